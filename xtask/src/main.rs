@@ -1,1 +1,39 @@
-fn main() {}
+//! The project's task runner: `cargo xtask <task>`. A bare `cargo xtask` lists
+//! the tasks; `cargo xtask <task> --help` documents each flag.
+
+use clap::{Parser, Subcommand};
+
+mod baseline;
+mod reproduce;
+
+/// Robust deep RL for underwater navigation: the project's tasks.
+#[derive(Parser)]
+#[command(
+    name = "cargo xtask",
+    bin_name = "cargo xtask",
+    arg_required_else_help = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand)]
+enum Task {
+    /// Evaluate the paper's baseline θ = atan2(−y, −x) and print its row of Table 1.
+    Baseline(baseline::Baseline),
+    /// Reproduce the paper's results into `results/` (for now: the baseline row).
+    Reproduce(reproduce::Reproduce),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.task {
+        Task::Baseline(task) => task.run(),
+        Task::Reproduce(task) => task.run(),
+    };
+    if let Err(err) = result {
+        eprintln!("error: {err:#}");
+        std::process::exit(1);
+    }
+}

@@ -86,7 +86,10 @@ impl fmt::Display for FieldError {
                 kind,
                 parameter,
                 value,
-            } => write!(f, "{kind}: parameter `{parameter}` must be finite, got {value}"),
+            } => write!(
+                f,
+                "{kind}: parameter `{parameter}` must be finite, got {value}"
+            ),
             FieldError::ZeroBreadth { kind } => {
                 write!(f, "{kind}: parameter `w` (breadth) must be non-zero, got 0")
             }
@@ -297,25 +300,29 @@ impl Store {
     }
 }
 
+/// 2^600: brings any non-zero subnormal or tiny offset into the normal range
+/// with room to square it.
+const TINY_RESCALE: f64 = 4.149515568880993e180;
+
 /// Eq. (3), in the authors' order of operations, and zero at the centre.
 #[inline]
 fn swirl(b: f64, x0: f64, y0: f64, x: f64, y: f64) -> [f64; 2] {
-    let ex = x - x0;
-    let ey = y - y0;
-    let r_squared = ex * ex + ey * ey;
-    let r = if r_squared >= f64::MIN_POSITIVE {
-        r_squared.sqrt()
-    } else {
-        // Within about 1e-154 of the centre the squares underflow; `hypot`
-        // does not, so the magnitude stays |b| right up to the centre.
-        let r = ex.hypot(ey);
-        if r == 0.0 {
+    let mut ex = x - x0;
+    let mut ey = y - y0;
+    let mut r_squared = ex * ex + ey * ey;
+    if r_squared < f64::MIN_POSITIVE {
+        if ex == 0.0 && ey == 0.0 {
             // The limit does not exist at the centre; zero is the symmetric
             // choice and keeps every trajectory finite.
             return [0.0, 0.0];
         }
-        r
-    };
+        // Within about 1e-154 of the centre the squares underflow: scale the
+        // offset by a power of two (exact) so the magnitude stays |b|.
+        ex *= TINY_RESCALE;
+        ey *= TINY_RESCALE;
+        r_squared = ex * ex + ey * ey;
+    }
+    let r = r_squared.sqrt();
     [b * ey / r, -b * ex / r]
 }
 
@@ -359,7 +366,10 @@ mod tests {
         let err = Field::named("vortex").unwrap_err();
         assert_eq!(err, FieldError::UnknownName("vortex".into()));
         let message = err.to_string();
-        assert!(message.contains("`vortex`") && message.contains("current_h"), "{message}");
+        assert!(
+            message.contains("`vortex`") && message.contains("current_h"),
+            "{message}"
+        );
     }
 
     #[test]
@@ -377,7 +387,10 @@ mod tests {
         let [hx, hy] = Field::named("current_h").unwrap().at(-2.0, 8.0);
         assert!((hx - (-1f64).exp()).abs() < 1e-16 && hy == 0.0);
         // On its axis the current is exactly c.
-        assert_eq!(Field::named("current_h").unwrap().at(123.0, 5.0), [1.0, 0.0]);
+        assert_eq!(
+            Field::named("current_h").unwrap().at(123.0, 5.0),
+            [1.0, 0.0]
+        );
 
         // Vertical current (1, 5, 3) at x = 2: exp(-9/9) = 1/e, in y only.
         let [vx, vy] = Field::named("current_v").unwrap().at(2.0, 40.0);
@@ -392,11 +405,20 @@ mod tests {
             y0: -0.5,
         };
         assert_eq!(swirl.at(0.0, -0.5), [0.0, 0.0]);
-        let points = [(1e-300, -0.5), (-5e-324, -0.5), (1.5, 0.0), (-40.0, 13.0), (0.0, -0.5 + 1e-9)];
+        let points = [
+            (1e-300, -0.5),
+            (-5e-324, -0.5),
+            (1.5, 0.0),
+            (-40.0, 13.0),
+            (0.0, -0.5 + 1e-9),
+        ];
         for (x, y) in points {
             let [dx, dy] = swirl.at(x, y);
             let magnitude = (dx * dx + dy * dy).sqrt();
-            assert!((magnitude - 2.0).abs() < 1e-12, "|d| = {magnitude} at ({x}, {y})");
+            assert!(
+                (magnitude - 2.0).abs() < 1e-15,
+                "|d| = {magnitude} at ({x}, {y})"
+            );
         }
     }
 
@@ -448,7 +470,10 @@ mod tests {
         }
         .validate()
         .unwrap_err();
-        assert_eq!(err.to_string(), "swirl: parameter `b` must be finite, got NaN");
+        assert_eq!(
+            err.to_string(),
+            "swirl: parameter `b` must be finite, got NaN"
+        );
 
         let err = Field::CurrentV {
             c: 1.0,
@@ -457,7 +482,10 @@ mod tests {
         }
         .validate()
         .unwrap_err();
-        assert_eq!(err.to_string(), "current_v: parameter `x0` must be finite, got inf");
+        assert_eq!(
+            err.to_string(),
+            "current_v: parameter `x0` must be finite, got inf"
+        );
 
         let err = Field::Sum(vec![
             Field::Zero,

@@ -75,7 +75,9 @@ impl<'de> Visitor<'de> for FieldVisitor {
     type Value = Field;
 
     fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("a disturbance: a name such as \"swirl\", a table with a `kind` key, or a list of them")
+        f.write_str(
+            "a disturbance: a name such as \"swirl\", a table with a `kind` key, or a list of them",
+        )
     }
 
     fn visit_str<E: de::Error>(self, name: &str) -> Result<Field, E> {
@@ -143,7 +145,8 @@ mod tests {
 
     #[test]
     fn a_whole_file_describes_one_field_or_a_sum() {
-        let swirl: Field = toml::from_str("kind = \"swirl\"\nb = -1.0\nx0 = 0.0\ny0 = 2.5\n").unwrap();
+        let swirl: Field =
+            toml::from_str("kind = \"swirl\"\nb = -1.0\nx0 = 0.0\ny0 = 2.5\n").unwrap();
         assert_eq!(
             swirl,
             Field::Swirl {
@@ -186,8 +189,9 @@ mod tests {
 
     #[test]
     fn unknown_key_is_refused_by_name() {
-        let err = parse("disturbance = { kind = \"swirl\", b = 0.5, x0 = 5.0, y0 = 1.0, z0 = 3.0 }")
-            .unwrap_err();
+        let err =
+            parse("disturbance = { kind = \"swirl\", b = 0.5, x0 = 5.0, y0 = 1.0, z0 = 3.0 }")
+                .unwrap_err();
         assert!(err.contains("unknown field `z0`"), "{err}");
     }
 
@@ -205,18 +209,34 @@ mod tests {
 
     #[test]
     fn bad_values_are_refused_naming_the_parameter() {
-        let err = parse("disturbance = { kind = \"current_h\", c = 1, y0 = 5, w = 0 }").unwrap_err();
-        assert!(err.contains("current_h: parameter `w` (breadth) must be non-zero"), "{err}");
+        let err =
+            parse("disturbance = { kind = \"current_h\", c = 1, y0 = 5, w = 0 }").unwrap_err();
+        assert!(
+            err.contains("current_h: parameter `w` (breadth) must be non-zero"),
+            "{err}"
+        );
         let err = parse("disturbance = { kind = \"swirl\", b = nan, x0 = 5, y0 = 1 }").unwrap_err();
-        assert!(err.contains("swirl: parameter `b` must be finite, got NaN"), "{err}");
-        let err = parse("disturbance = { kind = \"constant\", a = 0.1, alpha = -inf }").unwrap_err();
-        assert!(err.contains("constant: parameter `alpha` must be finite"), "{err}");
+        assert!(
+            err.contains("swirl: parameter `b` must be finite, got NaN"),
+            "{err}"
+        );
+        let err =
+            parse("disturbance = { kind = \"constant\", a = 0.1, alpha = -inf }").unwrap_err();
+        assert!(
+            err.contains("constant: parameter `alpha` must be finite"),
+            "{err}"
+        );
         // Inside a list, too.
-        let err = parse("disturbance = [\"swirl\", { kind = \"current_v\", c = inf, x0 = 0, w = 1 }]")
-            .unwrap_err();
-        assert!(err.contains("current_v: parameter `c` must be finite"), "{err}");
+        let err =
+            parse("disturbance = [\"swirl\", { kind = \"current_v\", c = inf, x0 = 0, w = 1 }]")
+                .unwrap_err();
+        assert!(
+            err.contains("current_v: parameter `c` must be finite"),
+            "{err}"
+        );
         // A wrong type is named as such.
-        let err = parse("disturbance = { kind = \"swirl\", b = \"strong\", x0 = 5, y0 = 1 }").unwrap_err();
+        let err = parse("disturbance = { kind = \"swirl\", b = \"strong\", x0 = 5, y0 = 1 }")
+            .unwrap_err();
         assert!(err.contains("invalid type"), "{err}");
     }
 }

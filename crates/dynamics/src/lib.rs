@@ -1,1 +1,64 @@
-//! placeholder
+//! The vehicle model of the underwater navigation paper and its navigation
+//! environment, single and batched, in Gymnasium's shape.
+//!
+//! - [`Vehicle`] is eq. (1): one explicit-Euler step of a vehicle of state
+//!   [`State`] `(x, y, v_x, v_y)` under a unit thrust and a disturbance.
+//! - [`NavEnv`] is the task: reach within 1 m of the origin, −1 reward per
+//!   step, at most 101 steps, with `reset` and `step` returning a
+//!   [`Transition`] whose `terminated` (goal reached) and `truncated` (time
+//!   limit) are told apart.
+//! - [`BatchEnv`] steps many environments at once with automatic reset, in a
+//!   layout that feeds a network directly.
+//!
+//! The semantics are the authors' code's, to the order of floating-point
+//! operations: starts uniform over positions and velocities, no clipping of
+//! the state after reset, the position moving with the old velocity.
+//! Randomness comes only from the ChaCha8 RNG each environment is given, so a
+//! seed fixes the run bit for bit. The crate does no I/O.
+//!
+//! A user needs only this crate (and `disturbances` for fields) to run the
+//! environment:
+//!
+//! ```
+//! use disturbances::Field;
+//! use dynamics::{EnvConfig, NavEnv, State};
+//!
+//! let config = EnvConfig::with_disturbance(Field::named("current_v").unwrap());
+//! let mut env = NavEnv::new(config, 0).unwrap();
+//!
+//! // The paper's baseline: always accelerate towards the goal.
+//! let mut observation = env.reset_to(State { x: 6.0, y: -3.0, vx: 0.0, vy: 1.0 });
+//! let mut episode_return = 0.0;
+//! loop {
+//!     let theta = (-observation[1]).atan2(-observation[0]);
+//!     let transition = env.step([theta.cos(), theta.sin()]);
+//!     episode_return += transition.reward;
+//!     observation = transition.observation;
+//!     if transition.terminated {
+//!         break;
+//!     }
+//!     assert!(!transition.truncated, "the baseline arrives from this start");
+//! }
+//! assert!(env.state().distance_to_goal() <= 1.0);
+//! assert_eq!(episode_return, -(env.steps() as f64));
+//! ```
+//!
+//! The vehicle model can also be stepped by hand:
+//!
+//! ```
+//! use dynamics::{State, Vehicle, unit_heading};
+//!
+//! let vehicle = Vehicle::default(); // Δ = 0.1 s, k_f = 0.5
+//! let start = State { x: 1.0, y: 0.0, vx: 0.0, vy: 0.0 };
+//! let thrust = unit_heading([-2.0, 0.0], 1.0); // clipped, then scaled: (−1, 0)
+//! let next = vehicle.step(&start, thrust, [0.0, 0.0]);
+//! assert_eq!(next, State { x: 1.0, y: 0.0, vx: -0.1, vy: 0.0 });
+//! ```
+
+mod batch;
+mod env;
+mod vehicle;
+
+pub use batch::{BatchEnv, ObsScalar};
+pub use env::{ConfigError, EnvConfig, NavEnv, Observation, STEP_REWARD, Transition, env_rng};
+pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

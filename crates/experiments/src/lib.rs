@@ -1,1 +1,36 @@
-//! placeholder
+//! The paper's experiments: the evaluation protocol, the baseline, and (as
+//! later issues fill it) sweeps, tables and figures.
+//!
+//! - [`evaluate`] runs any [`Policy`] from each of a list of starts (the
+//!   paper's are [`paper_test_starts`]) and records every [`Episode`]: its
+//!   undiscounted and discounted returns, length, arrival and trajectory.
+//! - [`EvalSummary`] is what a table row says: mean ± population std of the
+//!   returns, success rate.
+//! - [`Baseline`] is the paper's baseline policy θ = atan2(−y, −x), and
+//!   [`baseline_rows`] its row of Table 1 under any list of fields.
+//! - [`resolve_disturbance`] turns a command-line name or TOML file into a
+//!   field; [`write_atomic`] writes every result file.
+//!
+//! ```
+//! use disturbances::Field;
+//! use dynamics::EnvConfig;
+//! use experiments::{Baseline, EvalSummary, PAPER_GAMMA, evaluate, paper_test_starts};
+//!
+//! let config = EnvConfig::with_disturbance(Field::named("constant").unwrap());
+//! let episodes = evaluate(&mut Baseline, &paper_test_starts(), &config, PAPER_GAMMA);
+//! let summary = EvalSummary::of(&episodes);
+//! // The first row of the paper's Table 1 for the constant field.
+//! assert_eq!(format!("{:.3} ± {:.2}", summary.discounted.mean, summary.discounted.std), "-59.072 ± 17.58");
+//! ```
+
+mod baseline;
+mod eval;
+mod files;
+mod starts;
+
+pub use baseline::{
+    BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
+};
+pub use eval::{Baseline, Episode, EvalSummary, MeanStd, PAPER_GAMMA, Policy, evaluate};
+pub use files::{NamedField, episodes_csv, resolve_disturbance, write_atomic};
+pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};

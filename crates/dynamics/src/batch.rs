@@ -1,0 +1,318 @@
+//! Many navigation environments stepped together, with automatic reset.
+
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+#[cfg(doc)]
+use crate::env::STEP_REWARD;
+use crate::env::{ConfigError, EnvConfig, env_rng};
+use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
+
+/// A scalar an observation can be written as: `f32` for networks, `f64` for
+/// exact work.
+pub trait ObsScalar: Copy {
+    /// Converts from the simulator's `f64`.
+    fn from_f64(value: f64) -> Self;
+}
+
+impl ObsScalar for f32 {
+    #[inline]
+    fn from_f64(value: f64) -> f32 {
+        value as f32
+    }
+}
+
+impl ObsScalar for f64 {
+    #[inline]
+    fn from_f64(value: f64) -> f64 {
+        value
+    }
+}
+
+/// `n_envs` navigation environments stepped together.
+///
+/// States are stored as one array per component (structure of arrays), so a
+/// step is a few tight loops over `n_envs` values. Actions come in as a
+/// row-major `n_envs × 2` slice and observations go out as a row-major
+/// `n_envs × obs_dim` slice in `f32` or `f64`: the layout of a network's input
+/// batch.
+///
+/// Every step of every environment earns [`STEP_REWARD`] (−1).
+///
+/// An environment whose episode ends is reset at once, in the same step, from
+/// its own RNG ([`env_rng`]`(seed, index)`): after [`BatchEnv::step`] the
+/// observations are those of the new episodes, while the observation that
+/// ended each old one is kept in [`BatchEnv::final_observation`], so that a
+/// learner can bootstrap from it at a truncation. Environment `i` behaves
+/// exactly like a [`crate::NavEnv`] built with `env_rng(seed, i)` and given the
+/// same actions, whatever the size of the batch.
+///
+/// ```
+/// use disturbances::Field;
+/// use dynamics::{BatchEnv, EnvConfig};
+///
+/// let config = EnvConfig::with_disturbance(Field::named("current_h").unwrap());
+/// let mut batch = BatchEnv::new(config, 3, 42).unwrap();
+/// let mut observations = vec![0.0f32; 3 * batch.obs_dim()];
+/// let mut actions = vec![0.0f32; 3 * 2];
+/// for _ in 0..200 {
+///     batch.observations_into(&mut observations);
+///     for (action, obs) in actions.chunks_mut(2).zip(observations.chunks(batch.obs_dim())) {
+///         action.copy_from_slice(&[-obs[0], -obs[1]]);
+///     }
+///     batch.step(&actions);
+/// }
+/// // Over 200 steps every environment has finished at least one episode.
+/// assert!(batch.episodes_finished().iter().all(|&count| count >= 1));
+/// ```
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct BatchEnv {
+    config: EnvConfig,
+    vehicle: Vehicle,
+    rngs: Vec<ChaCha8Rng>,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    /// The previous state, for memory observations (equal to the current one
+    /// at the start of an episode).
+    previous: [Vec<f64>; 4],
+    steps: Vec<u32>,
+    /// Scratch: the disturbance at each environment's position.
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    /// Row-major `n_envs × obs_dim`; row `i` is valid where env `i` just ended.
+    final_observations: Vec<f64>,
+    /// The length of the episode that ended in the last step, 0 where none did.
+    episode_lengths: Vec<u32>,
+    episodes_finished: Vec<u64>,
+}
+
+impl BatchEnv {
+    /// `n_envs` environments under `config`, environment `i` drawing its starts
+    /// from `env_rng(seed, i)`, each already reset.
+    pub fn new(config: EnvConfig, n_envs: usize, seed: u64) -> Result<BatchEnv, ConfigError> {
+        config.validate()?;
+        let zeros = vec![0.0; n_envs];
+        let obs_dim = config.obs_dim();
+        let mut batch = BatchEnv {
+            vehicle: config.vehicle(),
+            rngs: (0..n_envs as u64).map(|i| env_rng(seed, i)).collect(),
+            x: zeros.clone(),
+            y: zeros.clone(),
+            vx: zeros.clone(),
+            vy: zeros.clone(),
+            previous: [zeros.clone(), zeros.clone(), zeros.clone(), zeros.clone()],
+            steps: vec![0; n_envs],
+            dx: zeros.clone(),
+            dy: zeros,
+            terminated: vec![false; n_envs],
+            truncated: vec![false; n_envs],
+            final_observations: vec![0.0; n_envs * obs_dim],
+            episode_lengths: vec![0; n_envs],
+            episodes_finished: vec![0; n_envs],
+            config,
+        };
+        for i in 0..n_envs {
+            batch.reset_env(i);
+        }
+        Ok(batch)
+    }
+
+    /// The number of environments.
+    pub fn n_envs(&self) -> usize {
+        self.x.len()
+    }
+
+    /// The number of values in one observation (4, or 8 with memory).
+    pub fn obs_dim(&self) -> usize {
+        self.config.obs_dim()
+    }
+
+    /// The config every environment runs under.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// The state of environment `i`.
+    pub fn state(&self, i: usize) -> State {
+        State {
+            x: self.x[i],
+            y: self.y[i],
+            vx: self.vx[i],
+            vy: self.vy[i],
+        }
+    }
+
+    /// The steps taken so far in each environment's current episode.
+    pub fn steps(&self) -> &[u32] {
+        &self.steps
+    }
+
+    /// Writes the current observations, row-major `n_envs × obs_dim`.
+    ///
+    /// # Panics
+    /// If `out` does not hold exactly `n_envs × obs_dim` values.
+    pub fn observations_into<T: ObsScalar>(&self, out: &mut [T]) {
+        let obs_dim = self.obs_dim();
+        assert_eq!(
+            out.len(),
+            self.n_envs() * obs_dim,
+            "BatchEnv::observations_into: output holds {} values, expected n_envs × obs_dim = {} × {}",
+            out.len(),
+            self.n_envs(),
+            obs_dim
+        );
+        let [px, py, pvx, pvy] = &self.previous;
+        for (i, row) in out.chunks_exact_mut(obs_dim).enumerate() {
+            row[0] = T::from_f64(self.x[i]);
+            row[1] = T::from_f64(self.y[i]);
+            row[2] = T::from_f64(self.vx[i]);
+            row[3] = T::from_f64(self.vy[i]);
+            if obs_dim == 8 {
+                row[4] = T::from_f64(px[i]);
+                row[5] = T::from_f64(py[i]);
+                row[6] = T::from_f64(pvx[i]);
+                row[7] = T::from_f64(pvy[i]);
+            }
+        }
+    }
+
+    /// Which environments reached the goal in the last step.
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+
+    /// Which environments were cut by the time limit in the last step.
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+
+    /// The last observation of the episode that environment `i` ended in the
+    /// last step; meaningful only where `terminated[i] || truncated[i]`.
+    pub fn final_observation(&self, i: usize) -> &[f64] {
+        let obs_dim = self.obs_dim();
+        &self.final_observations[i * obs_dim..(i + 1) * obs_dim]
+    }
+
+    /// The length of the episode each environment ended in the last step (its
+    /// undiscounted return is minus this), 0 where none ended.
+    pub fn episode_lengths(&self) -> &[u32] {
+        &self.episode_lengths
+    }
+
+    /// How many episodes each environment has finished since construction.
+    pub fn episodes_finished(&self) -> &[u64] {
+        &self.episodes_finished
+    }
+
+    /// One step of every environment under the policy's actions (row-major
+    /// `n_envs × 2`, each row clipped to `[−1, 1]` and scaled to unit length),
+    /// disturbed by the config's field. Ended episodes are reset at once.
+    ///
+    /// # Panics
+    /// If `actions` does not hold `n_envs × 2` values, or one is not finite.
+    pub fn step<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
+        check_finite_rows("actions", actions, self.n_envs());
+        self.config
+            .disturbance
+            .eval_batch(&self.x, &self.y, &mut self.dx, &mut self.dy);
+        self.advance(actions);
+    }
+
+    /// One step of every environment under the policy's actions, disturbed by
+    /// `disturbances` (row-major `n_envs × 2` values of `(d_x, d_y)`) instead of
+    /// the config's field: the entry point of an adversary.
+    ///
+    /// # Panics
+    /// If either slice does not hold `n_envs × 2` values, or one is not finite.
+    pub fn step_with_disturbance<A: Copy + Into<f64>, D: Copy + Into<f64>>(
+        &mut self,
+        actions: &[A],
+        disturbances: &[D],
+    ) {
+        check_finite_rows("actions", actions, self.n_envs());
+        check_finite_rows("disturbances", disturbances, self.n_envs());
+        for (i, pair) in disturbances.chunks_exact(2).enumerate() {
+            self.dx[i] = pair[0].into();
+            self.dy[i] = pair[1].into();
+        }
+        self.advance(actions);
+    }
+
+    fn advance<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
+        let vehicle = self.vehicle;
+        let goal_radius = self.config.goal_radius;
+        let max_steps = self.config.max_episode_steps;
+        let [px, py, pvx, pvy] = &mut self.previous;
+        let mut any_done = false;
+        for i in 0..self.x.len() {
+            let thrust = unit_heading(
+                [actions[2 * i].into(), actions[2 * i + 1].into()],
+                THRUST_LIMIT,
+            );
+            let state = State {
+                x: self.x[i],
+                y: self.y[i],
+                vx: self.vx[i],
+                vy: self.vy[i],
+            };
+            let next = vehicle.step(&state, thrust, [self.dx[i], self.dy[i]]);
+            (px[i], py[i], pvx[i], pvy[i]) = (state.x, state.y, state.vx, state.vy);
+            (self.x[i], self.y[i], self.vx[i], self.vy[i]) = (next.x, next.y, next.vx, next.vy);
+            self.steps[i] += 1;
+            let terminated = next.distance_to_goal() <= goal_radius;
+            let truncated = !terminated && self.steps[i] >= max_steps;
+            self.terminated[i] = terminated;
+            self.truncated[i] = truncated;
+            any_done |= terminated | truncated;
+        }
+        self.episode_lengths.fill(0);
+        if !any_done {
+            return;
+        }
+        let obs_dim = self.obs_dim();
+        for i in 0..self.x.len() {
+            if self.terminated[i] || self.truncated[i] {
+                let row = &mut self.final_observations[i * obs_dim..(i + 1) * obs_dim];
+                row[..4].copy_from_slice(&[self.x[i], self.y[i], self.vx[i], self.vy[i]]);
+                if obs_dim == 8 {
+                    let [px, py, pvx, pvy] = &self.previous;
+                    row[4..].copy_from_slice(&[px[i], py[i], pvx[i], pvy[i]]);
+                }
+                self.episode_lengths[i] = self.steps[i];
+                self.episodes_finished[i] += 1;
+                self.reset_env(i);
+            }
+        }
+    }
+
+    /// Starts a new episode in environment `i` from its RNG.
+    fn reset_env(&mut self, i: usize) {
+        let start = self.config.sample_start(&mut self.rngs[i]);
+        (self.x[i], self.y[i], self.vx[i], self.vy[i]) = (start.x, start.y, start.vx, start.vy);
+        for (component, value) in self.previous.iter_mut().zip(start.to_array()) {
+            component[i] = value;
+        }
+        self.steps[i] = 0;
+    }
+}
+
+/// Panics, naming the row, unless `values` is `n_rows × 2` finite numbers.
+#[track_caller]
+fn check_finite_rows<T: Copy + Into<f64>>(what: &str, values: &[T], n_rows: usize) {
+    assert_eq!(
+        values.len(),
+        2 * n_rows,
+        "BatchEnv::step: {what} hold {} values, expected n_envs × 2 = {} × 2",
+        values.len(),
+        n_rows
+    );
+    if let Some(index) = values.iter().position(|&v| !v.into().is_finite()) {
+        let row = index / 2;
+        let (a, b) = (values[2 * row].into(), values[2 * row + 1].into());
+        panic!("BatchEnv::step: {what} of environment {row} are not finite: [{a}, {b}]");
+    }
+}

@@ -1,0 +1,424 @@
+//! The navigation environment, one vehicle at a time, in Gymnasium's shape.
+
+use std::fmt;
+
+use disturbances::{Field, FieldError};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
+
+/// Everything that defines the navigation task. The defaults are the authors'
+/// environment: Δ = 0.1 s, k_f = 0.5, goal radius 1 m, at most 101 steps,
+/// starts uniform over `x, y ∈ [−10, 10]`, `v_x, v_y ∈ [−2, 2]`, no field and
+/// no memory.
+///
+/// As TOML (every key optional; unknown keys are refused):
+/// ```toml
+/// dt = 0.1
+/// friction = 0.5
+/// goal_radius = 1.0
+/// max_episode_steps = 101
+/// start_position_bound = 10.0
+/// start_velocity_bound = 2.0
+/// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
+/// memory = false
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvConfig {
+    /// The time step Δ in seconds.
+    pub dt: f64,
+    /// The friction coefficient k_f in 1/s.
+    pub friction: f64,
+    /// An episode terminates when, after a step, the vehicle is within this
+    /// distance of the origin (metres).
+    pub goal_radius: f64,
+    /// An episode is truncated after this many steps if it has not terminated
+    /// (the authors' `n_max = 100`, checked before incrementing, allows 101).
+    pub max_episode_steps: u32,
+    /// Starts are drawn with `x, y` uniform in `[−bound, bound]`.
+    pub start_position_bound: f64,
+    /// Starts are drawn with `v_x, v_y` uniform in `[−bound, bound]`.
+    pub start_velocity_bound: f64,
+    /// The field that disturbs the vehicle (not used by the entry points that
+    /// take an external disturbance).
+    pub disturbance: Field,
+    /// Whether the observation is `[s_n, s_{n−1}]` (8 values, starting from
+    /// `[s_0, s_0]`) rather than `s_n` (4 values).
+    pub memory: bool,
+}
+
+impl Default for EnvConfig {
+    fn default() -> EnvConfig {
+        let vehicle = Vehicle::default();
+        EnvConfig {
+            dt: vehicle.dt,
+            friction: vehicle.friction,
+            goal_radius: 1.0,
+            max_episode_steps: 101,
+            start_position_bound: 10.0,
+            start_velocity_bound: 2.0,
+            disturbance: Field::Zero,
+            memory: false,
+        }
+    }
+}
+
+/// Why an [`EnvConfig`] was refused.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ConfigError {
+    /// A parameter is out of its range; the message says which and why.
+    Invalid {
+        /// The config key.
+        parameter: &'static str,
+        /// What the value must be.
+        requirement: &'static str,
+        /// The value given, as text.
+        value: String,
+    },
+    /// The disturbance field is invalid.
+    Disturbance(FieldError),
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::Invalid {
+                parameter,
+                requirement,
+                value,
+            } => write!(
+                f,
+                "env config: `{parameter}` must be {requirement}, got {value}"
+            ),
+            ConfigError::Disturbance(err) => write!(f, "env config: `disturbance`: {err}"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+impl EnvConfig {
+    /// The authors' environment under `disturbance`.
+    pub fn with_disturbance(disturbance: Field) -> EnvConfig {
+        EnvConfig {
+            disturbance,
+            ..EnvConfig::default()
+        }
+    }
+
+    /// The vehicle model this config describes.
+    pub fn vehicle(&self) -> Vehicle {
+        Vehicle {
+            dt: self.dt,
+            friction: self.friction,
+        }
+    }
+
+    /// The number of values in an observation: 4, or 8 with memory.
+    pub fn obs_dim(&self) -> usize {
+        if self.memory { 8 } else { 4 }
+    }
+
+    /// Checks every parameter; the environments call this on construction.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn check(
+            parameter: &'static str,
+            value: f64,
+            requirement: &'static str,
+            ok: bool,
+        ) -> Result<(), ConfigError> {
+            if ok && value.is_finite() {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid {
+                    parameter,
+                    requirement,
+                    value: value.to_string(),
+                })
+            }
+        }
+        check("dt", self.dt, "positive and finite", self.dt > 0.0)?;
+        check(
+            "friction",
+            self.friction,
+            "non-negative and finite",
+            self.friction >= 0.0,
+        )?;
+        check(
+            "goal_radius",
+            self.goal_radius,
+            "positive and finite",
+            self.goal_radius > 0.0,
+        )?;
+        check(
+            "start_position_bound",
+            self.start_position_bound,
+            "non-negative and finite",
+            self.start_position_bound >= 0.0,
+        )?;
+        check(
+            "start_velocity_bound",
+            self.start_velocity_bound,
+            "non-negative and finite",
+            self.start_velocity_bound >= 0.0,
+        )?;
+        if self.max_episode_steps == 0 {
+            return Err(ConfigError::Invalid {
+                parameter: "max_episode_steps",
+                requirement: "at least 1",
+                value: "0".into(),
+            });
+        }
+        self.disturbance
+            .validate()
+            .map_err(ConfigError::Disturbance)
+    }
+
+    /// Draws a start uniformly: `x, y` in `[−start_position_bound, +]`, then
+    /// `v_x, v_y` in `[−start_velocity_bound, +]`, in that order, from `rng`.
+    pub fn sample_start<R: Rng + ?Sized>(&self, rng: &mut R) -> State {
+        let (p, v) = (self.start_position_bound, self.start_velocity_bound);
+        // `u · (high − low) + low`, as the authors draw it.
+        let mut uniform = |bound: f64| rng.random::<f64>() * (2.0 * bound) - bound;
+        let x = uniform(p);
+        let y = uniform(p);
+        let vx = uniform(v);
+        let vy = uniform(v);
+        State { x, y, vx, vy }
+    }
+}
+
+/// The RNG of environment number `index` of a batch seeded with `seed`: a
+/// ChaCha8 generator seeded from `seed`, on stream `index`. Streams do not
+/// overlap, so environments draw independent starts, and environment `i` of a
+/// batch replays exactly in a [`NavEnv`] built with `env_rng(seed, i)`.
+pub fn env_rng(seed: u64, index: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index);
+    rng
+}
+
+/// The reward of every step, the one that reaches the goal included: the
+/// return of an episode is minus its length.
+pub const STEP_REWARD: f64 = -1.0;
+
+/// An observation: `s_n` (4 values) or, with memory, `[s_n, s_{n−1}]`
+/// (8 values). It dereferences to a slice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    values: [f64; 8],
+    len: usize,
+}
+
+impl Observation {
+    pub(crate) fn new(current: &State, previous: Option<&State>) -> Observation {
+        let mut values = [0.0; 8];
+        values[..4].copy_from_slice(&current.to_array());
+        let len = match previous {
+            Some(previous) => {
+                values[4..].copy_from_slice(&previous.to_array());
+                8
+            }
+            None => 4,
+        };
+        Observation { values, len }
+    }
+
+    /// The values of the observation.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+}
+
+impl std::ops::Deref for Observation {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        self.as_slice()
+    }
+}
+
+/// What [`NavEnv::step`] returns, as Gymnasium's `step` does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition {
+    /// The observation after the step.
+    pub observation: Observation,
+    /// The reward of the step: −1 on every step, the arriving one included.
+    pub reward: f64,
+    /// The episode ended because the vehicle reached the goal (an MDP end:
+    /// nothing follows, do not bootstrap).
+    pub terminated: bool,
+    /// The episode was cut by the time limit without reaching the goal
+    /// (bootstrap from the observation if the time limit is not part of the task).
+    /// Never true together with `terminated`.
+    pub truncated: bool,
+}
+
+impl Transition {
+    /// Whether the episode is over, either way.
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// The navigation environment for one vehicle.
+///
+/// [`NavEnv::reset`] (or [`NavEnv::reset_to`] for a given start) begins an
+/// episode; [`NavEnv::step`] advances it until the transition says `terminated`
+/// (goal reached) or `truncated` (time limit). Starts come only from the RNG
+/// the environment was given, so one seed gives one sequence of episodes.
+///
+/// ```
+/// use disturbances::Field;
+/// use dynamics::{EnvConfig, NavEnv};
+///
+/// let mut env = NavEnv::new(EnvConfig::with_disturbance(Field::named("swirl").unwrap()), 7).unwrap();
+/// let mut observation = env.reset();
+/// let mut steps = 0;
+/// loop {
+///     // Head for the goal.
+///     let transition = env.step([-observation[0], -observation[1]]);
+///     steps += 1;
+///     observation = transition.observation;
+///     if transition.done() {
+///         break;
+///     }
+/// }
+/// assert!(steps <= 101);
+/// ```
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct NavEnv {
+    config: EnvConfig,
+    vehicle: Vehicle,
+    rng: ChaCha8Rng,
+    state: State,
+    previous: State,
+    steps: u32,
+    running: bool,
+}
+
+impl NavEnv {
+    /// An environment whose starts come from a ChaCha8 RNG seeded with `seed`
+    /// (the same as `NavEnv::with_rng(config, env_rng(seed, 0))`).
+    pub fn new(config: EnvConfig, seed: u64) -> Result<NavEnv, ConfigError> {
+        NavEnv::with_rng(config, env_rng(seed, 0))
+    }
+
+    /// An environment whose starts come from `rng`.
+    pub fn with_rng(config: EnvConfig, rng: ChaCha8Rng) -> Result<NavEnv, ConfigError> {
+        config.validate()?;
+        Ok(NavEnv {
+            vehicle: config.vehicle(),
+            config,
+            rng,
+            state: State::default(),
+            previous: State::default(),
+            steps: 0,
+            running: false,
+        })
+    }
+
+    /// The environment's config.
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// Starts an episode from a start drawn from the environment's RNG.
+    pub fn reset(&mut self) -> Observation {
+        let start = self.config.sample_start(&mut self.rng);
+        self.reset_to(start)
+    }
+
+    /// Re-seeds the environment's RNG with `seed`, then resets, as Gymnasium's
+    /// `reset(seed=seed)`: later [`NavEnv::reset`]s continue from that seed.
+    pub fn reset_with_seed(&mut self, seed: u64) -> Observation {
+        self.rng = env_rng(seed, 0);
+        self.reset()
+    }
+
+    /// Starts an episode from `start`, which is used as given (the authors'
+    /// code clipped it to the start box, a no-op for starts drawn from it).
+    ///
+    /// # Panics
+    /// If `start` is not finite.
+    pub fn reset_to(&mut self, start: State) -> Observation {
+        assert!(
+            start.is_finite(),
+            "NavEnv::reset_to: start {start:?} is not finite"
+        );
+        self.state = start;
+        self.previous = start;
+        self.steps = 0;
+        self.running = true;
+        self.observation()
+    }
+
+    /// The current observation.
+    pub fn observation(&self) -> Observation {
+        Observation::new(&self.state, self.config.memory.then_some(&self.previous))
+    }
+
+    /// The current state of the vehicle.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// The number of steps taken in the current episode.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+
+    /// One step under the policy's `action`, disturbed by the config's field.
+    ///
+    /// The action is clipped to `[−1, 1]` per component and scaled to unit
+    /// length ([`unit_heading`]).
+    ///
+    /// # Panics
+    /// If the episode is over or was never reset, or if `action` is not finite.
+    pub fn step(&mut self, action: [f64; 2]) -> Transition {
+        let disturbance = self.config.disturbance.at(self.state.x, self.state.y);
+        self.advance(action, disturbance)
+    }
+
+    /// One step under the policy's `action`, disturbed by `disturbance`
+    /// `(d_x, d_y)` instead of the config's field: the entry point of an
+    /// adversary, whose action becomes a disturbance through
+    /// `unit_heading(nature_action, NATURE_LIMIT)`.
+    ///
+    /// # Panics
+    /// As [`NavEnv::step`], and if `disturbance` is not finite.
+    pub fn step_with_disturbance(&mut self, action: [f64; 2], disturbance: [f64; 2]) -> Transition {
+        assert!(
+            disturbance.iter().all(|d| d.is_finite()),
+            "NavEnv::step_with_disturbance: disturbance {disturbance:?} is not finite"
+        );
+        self.advance(action, disturbance)
+    }
+
+    fn advance(&mut self, action: [f64; 2], disturbance: [f64; 2]) -> Transition {
+        assert!(
+            self.running,
+            "NavEnv::step: the episode is over (or never began); call reset first"
+        );
+        assert!(
+            action.iter().all(|a| a.is_finite()),
+            "NavEnv::step: action {action:?} is not finite"
+        );
+        let thrust = unit_heading(action, THRUST_LIMIT);
+        let next = self.vehicle.step(&self.state, thrust, disturbance);
+        self.previous = self.state;
+        self.state = next;
+        self.steps += 1;
+        let terminated = next.distance_to_goal() <= self.config.goal_radius;
+        let truncated = !terminated && self.steps >= self.config.max_episode_steps;
+        self.running = !(terminated || truncated);
+        Transition {
+            observation: self.observation(),
+            reward: STEP_REWARD,
+            terminated,
+            truncated,
+        }
+    }
+}

@@ -1,0 +1,117 @@
+//! The baseline row of Table 1: the paper's baseline evaluated under a list of
+//! disturbances, and its tables.
+
+use std::fmt::Write as _;
+
+use dynamics::{EnvConfig, State};
+
+use crate::eval::{Baseline, Episode, EvalSummary, PAPER_GAMMA, evaluate};
+use crate::files::NamedField;
+
+/// The baseline's discounted mean and std on the paper's test starts, as
+/// REFERENCE.md gives them (reproduced from the authors' simulator), and as
+/// the paper's Table 1 prints them.
+pub const PAPER_BASELINE: [(&str, &str, &str); 4] = [
+    ("swirl", "-79.117 ± 25.15", "-79.11 ± 25.2"),
+    ("current_v", "-68.897 ± 23.61", "-68.90 ± 23.6"),
+    ("current_h", "-69.043 ± 24.92", "-69.04 ± 24.9"),
+    ("constant", "-59.072 ± 17.58", "-59.07 ± 17.6"),
+];
+
+/// The baseline under one disturbance.
+#[derive(Debug, Clone)]
+pub struct BaselineRow {
+    /// The disturbance's label.
+    pub label: String,
+    /// The summary of its episodes.
+    pub summary: EvalSummary,
+    /// Every episode, in start order.
+    pub episodes: Vec<Episode>,
+}
+
+/// Evaluates the baseline from `starts` under each of `fields` (the authors'
+/// environment otherwise), with the paper's discount.
+pub fn baseline_rows(starts: &[State], fields: &[NamedField]) -> Vec<BaselineRow> {
+    fields
+        .iter()
+        .map(|named| {
+            let config = EnvConfig::with_disturbance(named.field.clone());
+            let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA);
+            BaselineRow {
+                label: named.label.clone(),
+                summary: EvalSummary::of(&episodes),
+                episodes,
+            }
+        })
+        .collect()
+}
+
+/// `mean ± std` with the digits REFERENCE.md shows (3 and 2).
+pub fn format_discounted(summary: &EvalSummary) -> String {
+    format!(
+        "{:.3} ± {:.2}",
+        summary.discounted.mean, summary.discounted.std
+    )
+}
+
+/// The rows as a Markdown table, with the reference values beside ours for
+/// the paper's disturbances. `starts_label` says which starts were used.
+pub fn baseline_markdown(rows: &[BaselineRow], starts_label: &str) -> String {
+    let mut text = String::new();
+    writeln!(text, "Baseline θ = atan2(−y, −x) on {starts_label}; discounted return γ = {PAPER_GAMMA}, mean ± population std.\n").unwrap();
+    text.push_str("| disturbance | discounted | reference | paper's Table 1 | undiscounted | reached goal |\n");
+    text.push_str("|---|---|---|---|---|---|\n");
+    for row in rows {
+        let s = &row.summary;
+        let (reference, paper) = PAPER_BASELINE
+            .iter()
+            .find(|(name, _, _)| *name == row.label)
+            .map_or(("", ""), |(_, reference, paper)| (*reference, *paper));
+        writeln!(
+            text,
+            "| {} | {} | {} | {} | {:.2} ± {:.2} | {:.0} % |",
+            row.label,
+            format_discounted(s),
+            reference,
+            paper,
+            s.undiscounted.mean,
+            s.undiscounted.std,
+            100.0 * s.success_rate,
+        )
+        .unwrap();
+    }
+    text
+}
+
+/// The rows as CSV, full precision.
+pub fn baseline_csv(rows: &[BaselineRow]) -> String {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    writer
+        .write_record([
+            "disturbance",
+            "episodes",
+            "discounted_mean",
+            "discounted_std",
+            "undiscounted_mean",
+            "undiscounted_std",
+            "success_rate",
+            "mean_length",
+        ])
+        .expect("writing to memory");
+    for row in rows {
+        let s = &row.summary;
+        writer
+            .write_record([
+                row.label.clone(),
+                s.episodes.to_string(),
+                format!("{:?}", s.discounted.mean),
+                format!("{:?}", s.discounted.std),
+                format!("{:?}", s.undiscounted.mean),
+                format!("{:?}", s.undiscounted.std),
+                format!("{:?}", s.success_rate),
+                format!("{:?}", s.mean_length),
+            ])
+            .expect("writing to memory");
+    }
+    String::from_utf8(writer.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
+}

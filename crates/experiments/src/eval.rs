@@ -1,0 +1,182 @@
+//! The evaluation protocol: run a policy from each of a list of starts and
+//! record every episode.
+
+use dynamics::{EnvConfig, NavEnv, State};
+use serde::Serialize;
+
+/// The discount of the paper's Table 1 (γ = 0.9999).
+pub const PAPER_GAMMA: f64 = 0.9999;
+
+/// A policy that maps a batch of observations to a batch of actions.
+///
+/// Evaluation calls it with the observations of the episodes still running,
+/// row-major `n × obs_dim`, and expects `n × 2` raw actions back (the
+/// environment clips and normalises them).
+pub trait Policy {
+    /// Writes one action per observation row into `actions`.
+    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]);
+}
+
+/// The paper's baseline (eq. 10): accelerate towards the goal,
+/// θ = atan2(−y, −x), whatever the velocity or the disturbance.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Baseline;
+
+impl Baseline {
+    /// The baseline's action `(cos θ, sin θ)` at position `(x, y)`, computed as
+    /// the authors do (through the angle, not by normalising `(−x, −y)`).
+    #[inline]
+    pub fn action(x: f64, y: f64) -> [f64; 2] {
+        let theta = (-y).atan2(-x);
+        [theta.cos(), theta.sin()]
+    }
+}
+
+impl Policy for Baseline {
+    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+        for (obs, action) in observations
+            .chunks_exact(obs_dim)
+            .zip(actions.chunks_exact_mut(2))
+        {
+            action.copy_from_slice(&Baseline::action(obs[0], obs[1]));
+        }
+    }
+}
+
+/// One evaluated episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Episode {
+    /// The start it ran from.
+    pub start: State,
+    /// The number of steps taken.
+    pub length: u32,
+    /// Whether it reached the goal (`terminated`), rather than being truncated.
+    pub reached: bool,
+    /// The sum of the rewards.
+    pub undiscounted_return: f64,
+    /// `Σ_t γ^(t−1) r_t` over the steps `t = 1..=length`.
+    pub discounted_return: f64,
+    /// The states `s_0 ..= s_length`.
+    pub trajectory: Vec<State>,
+    /// The raw actions the policy returned, one per step.
+    pub actions: Vec<[f64; 2]>,
+}
+
+/// Runs `policy` once from each start under `config` and records the episodes,
+/// in the order of `starts`, with discount `gamma` for the discounted return.
+///
+/// All episodes advance in lockstep, so the policy sees one batch per step
+/// (the observations of the episodes still running, in start order).
+///
+/// # Panics
+/// If `config` is invalid, a start is not finite, or the policy returns a
+/// non-finite action.
+pub fn evaluate<P: Policy + ?Sized>(
+    policy: &mut P,
+    starts: &[State],
+    config: &EnvConfig,
+    gamma: f64,
+) -> Vec<Episode> {
+    let obs_dim = config.obs_dim();
+    let mut envs: Vec<NavEnv> = Vec::with_capacity(starts.len());
+    let mut episodes: Vec<Episode> = Vec::with_capacity(starts.len());
+    for &start in starts {
+        // The seed is never used: every episode starts from a given state.
+        let mut env = NavEnv::new(config.clone(), 0).expect("evaluate: invalid env config");
+        env.reset_to(start);
+        envs.push(env);
+        episodes.push(Episode {
+            start,
+            length: 0,
+            reached: false,
+            undiscounted_return: 0.0,
+            discounted_return: 0.0,
+            trajectory: vec![start],
+            actions: Vec::new(),
+        });
+    }
+    let mut running: Vec<usize> = (0..starts.len()).collect();
+    let mut observations = Vec::with_capacity(starts.len() * obs_dim);
+    let mut actions = Vec::with_capacity(starts.len() * 2);
+    while !running.is_empty() {
+        observations.clear();
+        for &i in &running {
+            observations.extend_from_slice(&envs[i].observation());
+        }
+        actions.clear();
+        actions.resize(running.len() * 2, 0.0);
+        policy.act(&observations, obs_dim, &mut actions);
+        let mut still_running = Vec::with_capacity(running.len());
+        for (row, &i) in running.iter().enumerate() {
+            let action = [actions[2 * row], actions[2 * row + 1]];
+            let transition = envs[i].step(action);
+            let episode = &mut episodes[i];
+            episode.length += 1;
+            episode.undiscounted_return += transition.reward;
+            // γ^(t−1) through `powf`, as the authors' `gamma ** (t − 1)`.
+            episode.discounted_return +=
+                gamma.powf(f64::from(episode.length - 1)) * transition.reward;
+            episode.trajectory.push(envs[i].state());
+            episode.actions.push(action);
+            if transition.done() {
+                episode.reached = transition.terminated;
+            } else {
+                still_running.push(i);
+            }
+        }
+        running = still_running;
+    }
+    episodes
+}
+
+/// Mean and population standard deviation of a list of numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MeanStd {
+    /// The arithmetic mean.
+    pub mean: f64,
+    /// The population standard deviation (divides by n, as numpy's `std`).
+    pub std: f64,
+}
+
+impl MeanStd {
+    /// Mean and population std of `values` (NaN for an empty list).
+    pub fn of(values: impl IntoIterator<Item = f64>) -> MeanStd {
+        let values: Vec<f64> = values.into_iter().collect();
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let variance = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+        MeanStd {
+            mean,
+            std: variance.sqrt(),
+        }
+    }
+}
+
+/// What a table row says about a set of episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EvalSummary {
+    /// The number of episodes.
+    pub episodes: usize,
+    /// Discounted return, mean ± population std (Table 1's metric).
+    pub discounted: MeanStd,
+    /// Undiscounted return (minus the episode length), mean ± population std.
+    pub undiscounted: MeanStd,
+    /// The share of episodes that reached the goal, in [0, 1].
+    pub success_rate: f64,
+    /// The mean episode length in steps.
+    pub mean_length: f64,
+}
+
+impl EvalSummary {
+    /// Summarises `episodes`.
+    pub fn of(episodes: &[Episode]) -> EvalSummary {
+        let n = episodes.len();
+        EvalSummary {
+            episodes: n,
+            discounted: MeanStd::of(episodes.iter().map(|e| e.discounted_return)),
+            undiscounted: MeanStd::of(episodes.iter().map(|e| e.undiscounted_return)),
+            success_rate: episodes.iter().filter(|e| e.reached).count() as f64 / n as f64,
+            mean_length: episodes.iter().map(|e| f64::from(e.length)).sum::<f64>() / n as f64,
+        }
+    }
+}

@@ -1,0 +1,64 @@
+//! `cargo xtask baseline`: the baseline's row of Table 1 on any starts and fields.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use disturbances::PAPER_DISTURBANCES;
+use experiments::{
+    baseline_markdown, baseline_rows, episodes_csv, load_starts, paper_test_starts,
+    resolve_disturbance, write_atomic,
+};
+
+/// Evaluate the baseline on test starts under one or more disturbances.
+#[derive(clap::Args)]
+pub struct Baseline {
+    /// A CSV of start states with the header `x,y,vx,vy` [default: the paper's 100 test starts].
+    #[arg(long, value_name = "FILE")]
+    starts: Option<PathBuf>,
+    /// A disturbance: swirl, current_v, current_h, constant, zero, or a TOML
+    /// file describing a field. Repeat for several [default: the paper's four].
+    #[arg(long, value_name = "NAME_OR_TOML")]
+    disturbance: Vec<String>,
+    /// Also write every episode (start, length, arrival, returns) as CSV files
+    /// into this directory, one per disturbance.
+    #[arg(long, value_name = "DIR")]
+    episodes: Option<PathBuf>,
+}
+
+impl Baseline {
+    pub fn run(self) -> Result<()> {
+        let (starts, starts_label) = match &self.starts {
+            Some(path) => (
+                load_starts(path)?,
+                format!("the starts of {}", path.display()),
+            ),
+            None => (
+                paper_test_starts(),
+                "the paper's 100 test starts".to_owned(),
+            ),
+        };
+        let arguments: Vec<String> = if self.disturbance.is_empty() {
+            PAPER_DISTURBANCES
+                .iter()
+                .map(|name| name.to_string())
+                .collect()
+        } else {
+            self.disturbance.clone()
+        };
+        let fields = arguments
+            .iter()
+            .map(|argument| resolve_disturbance(argument).map_err(anyhow::Error::msg))
+            .collect::<Result<Vec<_>>>()?;
+        let rows = baseline_rows(&starts, &fields);
+        print!("{}", baseline_markdown(&rows, &starts_label));
+        if let Some(dir) = &self.episodes {
+            for row in &rows {
+                let path = dir.join(format!("baseline_{}.csv", row.label));
+                write_atomic(&path, episodes_csv(&row.episodes).as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
+                println!("wrote {}", path.display());
+            }
+        }
+        Ok(())
+    }
+}
