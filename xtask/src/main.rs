@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 
 mod baseline;
+mod oracle;
 mod reproduce;
 
 /// Robust deep RL for underwater navigation: the project's tasks.
@@ -22,6 +23,8 @@ struct Cli {
 enum Task {
     /// Evaluate the paper's baseline θ = atan2(−y, −x) and print its row of Table 1.
     Baseline(baseline::Baseline),
+    /// Plan minimum-time headings with a planner that knows the disturbance, beside the baseline.
+    Oracle(oracle::Oracle),
     /// Reproduce the paper's results into `results/` (for now: the baseline row).
     Reproduce(reproduce::Reproduce),
 }
@@ -30,6 +33,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Baseline(task) => task.run(),
+        Task::Oracle(task) => task.run(),
         Task::Reproduce(task) => task.run(),
     };
     if let Err(err) = result {
