@@ -1,0 +1,258 @@
+//! Parameters that persist across steps, with their accumulated gradients.
+
+use serde::{Deserialize, Serialize};
+
+use crate::{Float, Tensor, kernels};
+
+/// The index of one parameter tensor in a [`Params`] store.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct ParamId(usize);
+
+impl ParamId {
+    /// The position of the parameter in its store (0 for the first added).
+    pub fn index(self) -> usize {
+        self.0
+    }
+}
+
+/// Every trainable tensor of a model, each with a name and a gradient of the
+/// same shape.
+///
+/// Layers add their tensors at construction and keep the [`ParamId`]s. Each
+/// step, [`Graph::param`](crate::Graph::param) copies a value onto the tape,
+/// [`Graph::backward`](crate::Graph::backward) adds the loss's gradient into
+/// the store (`+=`, as PyTorch accumulates into `.grad`), and an optimizer
+/// reads the gradients and updates the values. Call [`Params::zero_grad`]
+/// before each new step.
+///
+/// Serialising saves names and values; gradients come back as zeros.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "ParamsData<T>", bound(deserialize = "T: Float"))]
+pub struct Params<T> {
+    names: Vec<String>,
+    values: Vec<Tensor<T>>,
+    #[serde(skip)]
+    grads: Vec<Tensor<T>>,
+}
+
+/// The serialised form of a parameter store.
+#[derive(Deserialize)]
+struct ParamsData<T> {
+    names: Vec<String>,
+    values: Vec<Tensor<T>>,
+}
+
+impl<T: Float> TryFrom<ParamsData<T>> for Params<T> {
+    type Error = String;
+
+    fn try_from(raw: ParamsData<T>) -> Result<Self, Self::Error> {
+        if raw.names.len() != raw.values.len() {
+            return Err(format!(
+                "parameter store has {} names but {} values",
+                raw.names.len(),
+                raw.values.len()
+            ));
+        }
+        let grads = raw
+            .values
+            .iter()
+            .map(|v| Tensor::zeros(v.rows(), v.cols()))
+            .collect();
+        Ok(Params {
+            names: raw.names,
+            values: raw.values,
+            grads,
+        })
+    }
+}
+
+impl<T: Float> Params<T> {
+    /// An empty store.
+    pub fn new() -> Self {
+        Params {
+            names: Vec::new(),
+            values: Vec::new(),
+            grads: Vec::new(),
+        }
+    }
+
+    /// Adds a tensor with a zero gradient, and returns its id.
+    pub fn add(&mut self, name: impl Into<String>, value: Tensor<T>) -> ParamId {
+        self.grads.push(Tensor::zeros(value.rows(), value.cols()));
+        self.values.push(value);
+        self.names.push(name.into());
+        ParamId(self.values.len() - 1)
+    }
+
+    /// Adds a free `1 x len` row vector with every entry `init`: for
+    /// instance a state-independent log standard deviation, which broadcasts
+    /// over the rows of a batch.
+    pub fn add_vector(&mut self, name: impl Into<String>, len: usize, init: T) -> ParamId {
+        self.add(name, Tensor::full(1, len, init))
+    }
+
+    /// The number of parameter tensors.
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Whether the store holds no tensors.
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    /// The total number of scalars in all tensors.
+    pub fn num_scalars(&self) -> usize {
+        self.values.iter().map(Tensor::len).sum()
+    }
+
+    /// The ids of all tensors, in the order they were added.
+    pub fn ids(&self) -> impl Iterator<Item = ParamId> + use<T> {
+        (0..self.values.len()).map(ParamId)
+    }
+
+    /// The name a tensor was added with.
+    #[track_caller]
+    pub fn name(&self, id: ParamId) -> &str {
+        self.check(id);
+        &self.names[id.0]
+    }
+
+    /// The id of the first tensor with this name.
+    pub fn find(&self, name: &str) -> Option<ParamId> {
+        self.names.iter().position(|n| n == name).map(ParamId)
+    }
+
+    /// A tensor's value.
+    #[track_caller]
+    pub fn value(&self, id: ParamId) -> &Tensor<T> {
+        self.check(id);
+        &self.values[id.0]
+    }
+
+    /// A tensor's value, mutably (to set it by hand; keep its shape).
+    #[track_caller]
+    pub fn value_mut(&mut self, id: ParamId) -> &mut Tensor<T> {
+        self.check(id);
+        &mut self.values[id.0]
+    }
+
+    /// A tensor's accumulated gradient.
+    #[track_caller]
+    pub fn grad(&self, id: ParamId) -> &Tensor<T> {
+        self.check(id);
+        &self.grads[id.0]
+    }
+
+    /// A tensor's accumulated gradient, mutably.
+    #[track_caller]
+    pub fn grad_mut(&mut self, id: ParamId) -> &mut Tensor<T> {
+        self.check(id);
+        &mut self.grads[id.0]
+    }
+
+    /// A value and its gradient together, for an optimizer.
+    pub(crate) fn value_and_grad_mut(&mut self, index: usize) -> (&mut Tensor<T>, &Tensor<T>) {
+        (&mut self.values[index], &self.grads[index])
+    }
+
+    /// Sets every gradient to zero.
+    pub fn zero_grad(&mut self) {
+        for grad in &mut self.grads {
+            grad.as_mut_slice().fill(T::ZERO);
+        }
+    }
+
+    /// The Euclidean norm of all gradients taken as one vector.
+    pub fn grad_norm(&self) -> T {
+        let squares: f64 = self
+            .grads
+            .iter()
+            .map(|g| {
+                let squared: Vec<T> = g.as_slice().iter().map(|&x| x * x).collect();
+                kernels::sum(&squared).to_f64()
+            })
+            .sum();
+        T::from_f64(squares.sqrt())
+    }
+
+    /// Scales all gradients so that their joint norm is at most `max_norm`,
+    /// as PyTorch's `clip_grad_norm_` does: the factor is
+    /// `min(1, max_norm / (norm + 1e-6))`. Returns the norm before clipping.
+    pub fn clip_grad_norm(&mut self, max_norm: T) -> T {
+        let norm = self.grad_norm();
+        let factor = (max_norm.to_f64() / (norm.to_f64() + 1e-6)).min(1.0);
+        if factor < 1.0 {
+            let factor = T::from_f64(factor);
+            for grad in &mut self.grads {
+                kernels::map_in_place(grad.as_mut_slice(), |g| g * factor);
+            }
+        }
+        norm
+    }
+
+    /// Adds `grad` into the gradient of the tensor at `index`.
+    pub(crate) fn accumulate_grad(&mut self, index: usize, grad: &Tensor<T>) {
+        let dst = &mut self.grads[index];
+        debug_assert_eq!(dst.shape(), grad.shape());
+        kernels::add_assign(dst.as_mut_slice(), grad.as_slice());
+    }
+
+    /// All values flattened into one vector, tensor after tensor.
+    pub fn to_flat(&self) -> Vec<T> {
+        self.values
+            .iter()
+            .flat_map(|v| v.as_slice().iter().copied())
+            .collect()
+    }
+
+    #[track_caller]
+    fn check(&self, id: ParamId) {
+        assert!(
+            id.0 < self.values.len(),
+            "parameter id {} is not in this store of {} tensors",
+            id.0,
+            self.values.len()
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clip_grad_norm_scales_like_pytorch() {
+        let mut params = Params::<f64>::new();
+        let a = params.add("a", Tensor::zeros(1, 2));
+        let b = params.add("b", Tensor::zeros(1, 1));
+        params
+            .grad_mut(a)
+            .as_mut_slice()
+            .copy_from_slice(&[3.0, 0.0]);
+        params.grad_mut(b).as_mut_slice().copy_from_slice(&[4.0]);
+        // The joint norm is sqrt(9 + 16) = 5; clipping to 1 scales by
+        // 1 / (5 + 1e-6).
+        let norm = params.clip_grad_norm(1.0);
+        assert_eq!(norm, 5.0);
+        let factor = 1.0 / (5.0 + 1e-6);
+        assert!((params.grad(a)[(0, 0)] - 3.0 * factor).abs() < 1e-15);
+        assert!((params.grad(b)[(0, 0)] - 4.0 * factor).abs() < 1e-15);
+        // Below the limit nothing changes.
+        let before = params.grad(a).clone();
+        params.clip_grad_norm(10.0);
+        assert_eq!(params.grad(a), &before);
+    }
+
+    #[test]
+    fn serde_round_trip_keeps_values_and_zeroes_grads() {
+        let mut params = Params::<f32>::new();
+        let w = params.add("w", Tensor::from_rows(&[[0.1, -0.2], [0.3, 1e-7]]));
+        params.grad_mut(w).as_mut_slice().fill(5.0);
+        let text = serde_json::to_string(&params).unwrap();
+        let back: Params<f32> = serde_json::from_str(&text).unwrap();
+        assert_eq!(back.value(w), params.value(w));
+        assert_eq!(back.name(w), "w");
+        assert_eq!(back.grad(w), &Tensor::zeros(2, 2));
+    }
+}
