@@ -4,8 +4,10 @@
 use clap::{Parser, Subcommand};
 
 mod baseline;
+mod eval;
 mod oracle;
 mod reproduce;
+mod train;
 
 /// Robust deep RL for underwater navigation: the project's tasks.
 #[derive(Parser)]
@@ -27,6 +29,10 @@ enum Task {
     Oracle(oracle::Oracle),
     /// Reproduce the paper's results into `results/` (for now: the baseline row).
     Reproduce(reproduce::Reproduce),
+    /// Train one agent (PPO on a disturbance) into a run directory, resumably.
+    Train(train::Train),
+    /// Evaluate a saved agent on any starts under any disturbance.
+    Eval(eval::Eval),
 }
 
 fn main() {
@@ -35,6 +41,8 @@ fn main() {
         Task::Baseline(task) => task.run(),
         Task::Oracle(task) => task.run(),
         Task::Reproduce(task) => task.run(),
+        Task::Train(task) => task.run(),
+        Task::Eval(task) => task.run(),
     };
     if let Err(err) = result {
         eprintln!("error: {err:#}");

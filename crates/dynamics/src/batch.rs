@@ -65,7 +65,7 @@ impl ObsScalar for f64 {
 /// // Over 200 steps every environment has finished at least one episode.
 /// assert!(batch.episodes_finished().iter().all(|&count| count >= 1));
 /// ```
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BatchEnv {
     config: EnvConfig,
     vehicle: Vehicle,

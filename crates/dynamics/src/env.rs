@@ -288,7 +288,7 @@ impl Transition {
 /// }
 /// assert!(steps <= 101);
 /// ```
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NavEnv {
     config: EnvConfig,
     vehicle: Vehicle,

@@ -1,8 +1,7 @@
-//! Files the experiments read and write: disturbance arguments, atomic writes,
+//! Files the experiments read and write: disturbance arguments and
 //! per-episode CSVs.
 
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use disturbances::{Field, PAPER_DISTURBANCES};
 
@@ -45,36 +44,6 @@ pub fn resolve_disturbance(argument: &str) -> Result<NamedField, String> {
     Ok(NamedField { label, field })
 }
 
-/// Writes `contents` to `path` atomically: into a temporary file in the same
-/// directory, flushed to disk, then renamed over `path`. A reader sees the old
-/// file or the new one, never a part; a crash leaves the old one intact.
-/// Creates the parent directories.
-pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
-    let parent = match path.parent() {
-        Some(parent) if !parent.as_os_str().is_empty() => parent.to_owned(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent)?;
-    let file_name = path
-        .file_name()
-        .ok_or_else(|| std::io::Error::other(format!("{} names no file", path.display())))?;
-    let temporary = parent.join(format!(
-        ".{}.{}.tmp",
-        file_name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| {
-        let mut file = std::fs::File::create(&temporary)?;
-        file.write_all(contents)?;
-        file.sync_all()?;
-        std::fs::rename(&temporary, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&temporary);
-    }
-    result
-}
-
 /// The per-episode results as CSV: one row per episode with its start, length,
 /// arrival and returns (not the trajectory).
 pub fn episodes_csv(episodes: &[Episode]) -> String {
@@ -114,6 +83,7 @@ pub fn episodes_csv(episodes: &[Episode]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn temp_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("experiments-{name}-{}", std::process::id()));
@@ -161,20 +131,5 @@ mod tests {
         std::fs::write(&path, "kind = \"current_v\"\nc = 1.0\nx0 = 0.0\nw = 0.0\n").unwrap();
         let err = resolve_disturbance(path.to_str().unwrap()).unwrap_err();
         assert!(err.contains("must be non-zero"), "{err}");
-    }
-
-    #[test]
-    fn atomic_write_replaces_whole_files_and_leaves_no_temporaries() {
-        let dir = temp_dir("atomic");
-        let path = dir.join("nested/table.md");
-        write_atomic(&path, b"first").unwrap();
-        write_atomic(&path, b"second").unwrap();
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "second");
-        let entries: Vec<_> = std::fs::read_dir(dir.join("nested")).unwrap().collect();
-        assert_eq!(entries.len(), 1);
-        // A failing write (the target is a directory) leaves the old file alone.
-        let dir_target = dir.join("nested");
-        assert!(write_atomic(&dir_target, b"x").is_err());
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), "second");
     }
 }

@@ -23,14 +23,23 @@
 //! assert_eq!(format!("{:.3} ± {:.2}", summary.discounted.mean, summary.discounted.std), "-59.072 ± 17.58");
 //! ```
 
+mod agent_policy;
 mod baseline;
 mod eval;
 mod files;
 mod starts;
+mod training;
 
+pub use agent_policy::{ActionMode, AgentPolicy};
 pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
 };
 pub use eval::{Baseline, Episode, EvalSummary, MeanStd, PAPER_GAMMA, Policy, evaluate};
-pub use files::{NamedField, episodes_csv, resolve_disturbance, write_atomic};
+pub use files::{NamedField, episodes_csv, resolve_disturbance};
+pub use ppo::write_atomic;
 pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};
+pub use training::{
+    Algo, DisturbanceEval, EVAL_NOISE_SEED, RunOptions, RunSummary, TrainConfig, Training,
+    evaluate_agent, load_checkpoint, load_training, log_path, paper_fields, run_files,
+    run_training, summary_markdown,
+};

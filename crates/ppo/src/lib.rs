@@ -1,6 +1,26 @@
 //! Proximal Policy Optimization for the navigation environment.
 //!
-//! This crate will hold the paper's PPO agent (separate policy and value MLPs,
-//! a Gaussian policy with a state-independent log-std, GAE, the clipped
-//! objective), written on `nn` and rolled out through the batched environment
-//! of `dynamics`. Nothing is public yet: see the project's issue list.
+//! In progress.
+
+mod agent;
+mod config;
+mod files;
+mod gae;
+mod rollout;
+mod train;
+mod update;
+mod vec_env;
+
+pub use agent::{ACT_DIM, ActOutput, ActorCritic, RunningMeanStd};
+pub use config::{PpoConfig, PpoConfigError, TimeLimit, Update, ValueTarget};
+pub use files::write_atomic;
+pub use gae::{Advantages, compute_advantages};
+pub use rollout::{EpisodeRecord, EpisodeTracker, Rollout, collect_rollout};
+pub use train::{
+    CHECKPOINT_FORMAT, CHECKPOINT_VERSION, IterationLog, LearnInfo, Learner, TrainError, Trainer,
+    derive_seed, seed_purpose,
+};
+pub use update::{
+    Batch, NonFinite, Optimizers, PolicyInfo, UpdateInfo, policy_loss, update, value_loss,
+};
+pub use vec_env::VecEnv;

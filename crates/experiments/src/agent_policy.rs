@@ -1,0 +1,55 @@
+//! Learned agents as evaluation policies.
+
+use ppo::ActorCritic;
+use rand_chacha::ChaCha8Rng;
+
+use crate::eval::Policy;
+
+/// How a learned policy picks its action at evaluation.
+#[derive(Debug, Clone)]
+pub enum ActionMode {
+    /// The mean of the Gaussian.
+    Deterministic,
+    /// A sample from it, drawn from this RNG (the authors' protocol).
+    Stochastic(Box<ChaCha8Rng>),
+}
+
+/// An [`ActorCritic`] as a [`Policy`]: observations are cast to `f32` (and
+/// normalised with the agent's frozen statistics, if it normalises).
+#[derive(Debug, Clone)]
+pub struct AgentPolicy<'a> {
+    agent: &'a ActorCritic,
+    mode: ActionMode,
+    buffer: Vec<f32>,
+}
+
+impl<'a> AgentPolicy<'a> {
+    /// `agent` acting in `mode`.
+    pub fn new(agent: &'a ActorCritic, mode: ActionMode) -> AgentPolicy<'a> {
+        AgentPolicy {
+            agent,
+            mode,
+            buffer: Vec::new(),
+        }
+    }
+}
+
+impl Policy for AgentPolicy<'_> {
+    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+        assert_eq!(
+            obs_dim, self.agent.obs_dim,
+            "AgentPolicy: the environment observes {obs_dim} values, the agent expects {}",
+            self.agent.obs_dim
+        );
+        self.buffer.clear();
+        self.buffer.extend(observations.iter().map(|&v| v as f32));
+        let input = self.agent.input(&self.buffer);
+        let chosen = match &mut self.mode {
+            ActionMode::Deterministic => self.agent.mean_action(&input),
+            ActionMode::Stochastic(rng) => self.agent.sample_action(&input, rng),
+        };
+        for (slot, value) in actions.iter_mut().zip(chosen.to_row_major()) {
+            *slot = f64::from(value);
+        }
+    }
+}

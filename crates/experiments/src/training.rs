@@ -1,0 +1,483 @@
+//! Training runs on disk: a run directory with its config, CSV logs,
+//! checkpoints and final evaluation, resumable at any checkpoint.
+//!
+//! A run directory holds:
+//! - `config.toml`: the whole config of the run;
+//! - `log_<player>.csv`: one row per iteration for each learning player
+//!   (`vehicle`, and `nature` for robust training);
+//! - `checkpoint.json`: the whole training state, every `checkpoint_every`
+//!   iterations and at the end;
+//! - `summary.json` and `summary.md`: the final evaluation on the paper's test
+//!   starts under the four paper disturbances. They are written last: a run is
+//!   finished exactly when `summary.json` exists.
+
+use std::fmt::Write as _;
+use std::io::IsTerminal as _;
+use std::path::{Path, PathBuf};
+
+use disturbances::{Field, PAPER_DISTURBANCES};
+use dynamics::{EnvConfig, State};
+use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent_policy::{ActionMode, AgentPolicy};
+use crate::eval::{EvalSummary, PAPER_GAMMA, evaluate};
+use crate::starts::paper_test_starts;
+
+/// The learning algorithm of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algo {
+    /// PPO on a known disturbance (the paper's "optimal" agent).
+    Ppo,
+}
+
+impl Algo {
+    /// The algorithm's name in configs and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Ppo => "ppo",
+        }
+    }
+}
+
+/// Everything that defines a training run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// The algorithm.
+    pub algo: Algo,
+    /// Save a checkpoint every this many iterations (and always at the end).
+    pub checkpoint_every: u32,
+    /// The environment (for PPO, its `disturbance` is the field trained on).
+    pub env: EnvConfig,
+    /// PPO's hyperparameters (for robust training, both players').
+    pub ppo: PpoConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> TrainConfig {
+        TrainConfig {
+            algo: Algo::Ppo,
+            checkpoint_every: 25,
+            env: EnvConfig::default(),
+            ppo: PpoConfig::default(),
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Reads a config file; unknown keys and malformed values are errors that
+    /// name the file and the key.
+    pub fn from_file(path: &Path) -> Result<TrainConfig, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read config file {}: {e}", path.display()))?;
+        toml::from_str(&text).map_err(|e| format!("config file {}: {e}", path.display()))
+    }
+
+    /// Checks the whole config.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.checkpoint_every == 0 {
+            return Err("config: `checkpoint_every` must be at least 1, got 0".into());
+        }
+        self.env.validate().map_err(|e| e.to_string())?;
+        self.ppo.validate().map_err(|e| e.to_string())
+    }
+}
+
+/// A training algorithm as the run driver sees it.
+pub trait Training {
+    /// The learning players, in the order [`Training::iterate`] reports them.
+    fn players(&self) -> &'static [&'static str];
+    /// Iterations completed.
+    fn iteration(&self) -> u32;
+    /// Iterations the run is configured for.
+    fn total_iterations(&self) -> u32;
+    /// One iteration; one log row per player.
+    fn iterate(&mut self) -> Result<Vec<IterationLog>, TrainError>;
+    /// Writes the whole state atomically.
+    fn save(&self, path: &Path) -> Result<(), TrainError>;
+    /// The vehicle's agent, which evaluation runs.
+    fn vehicle(&self) -> &ActorCritic;
+    /// Whether the state was trained under `config` (for resuming).
+    fn matches(&self, config: &TrainConfig) -> bool;
+    /// The environment config the vehicle was trained in (its observation
+    /// layout, time limit...).
+    fn env_config(&self) -> &EnvConfig;
+}
+
+impl Training for Trainer {
+    fn players(&self) -> &'static [&'static str] {
+        &["vehicle"]
+    }
+
+    fn iteration(&self) -> u32 {
+        Trainer::iteration(self)
+    }
+
+    fn total_iterations(&self) -> u32 {
+        self.config.iterations
+    }
+
+    fn iterate(&mut self) -> Result<Vec<IterationLog>, TrainError> {
+        Trainer::iterate(self).map(|log| vec![log])
+    }
+
+    fn save(&self, path: &Path) -> Result<(), TrainError> {
+        Trainer::save(self, path)
+    }
+
+    fn vehicle(&self) -> &ActorCritic {
+        self.agent()
+    }
+
+    fn matches(&self, config: &TrainConfig) -> bool {
+        config.algo == Algo::Ppo && self.config == config.ppo && self.env_config == config.env
+    }
+
+    fn env_config(&self) -> &EnvConfig {
+        &self.env_config
+    }
+}
+
+/// How to run: resume or start over, and whether to show progress.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Continue from the run directory's checkpoint.
+    pub resume: bool,
+    /// Hide the progress bar (it is also hidden when stderr is not a terminal).
+    pub quiet: bool,
+}
+
+/// The final evaluation of a run: the vehicle on the paper's test starts
+/// under each paper disturbance, with mean and with sampled actions.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSummary {
+    /// The algorithm.
+    pub algo: Algo,
+    /// The run's seed.
+    pub seed: u64,
+    /// Iterations trained.
+    pub iterations: u32,
+    /// One entry per disturbance.
+    pub evaluations: Vec<DisturbanceEval>,
+}
+
+/// The vehicle under one disturbance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DisturbanceEval {
+    /// The disturbance's name.
+    pub disturbance: String,
+    /// Acting with the mean of the policy.
+    pub deterministic: EvalSummary,
+    /// Acting with samples from the policy (the authors' protocol).
+    pub stochastic: EvalSummary,
+}
+
+/// The seed of the action noise when a run evaluates itself stochastically.
+pub const EVAL_NOISE_SEED: u64 = 0x5EED_E7A1;
+
+/// Evaluates `agent` on `starts` under each `(name, field)`, deterministically
+/// and stochastically (noise from `EVAL_NOISE_SEED`), with the paper's γ.
+/// `env` gives everything but the field (memory, time limit...).
+pub fn evaluate_agent(
+    agent: &ActorCritic,
+    env: &EnvConfig,
+    starts: &[State],
+    fields: &[(String, Field)],
+) -> Vec<DisturbanceEval> {
+    fields
+        .iter()
+        .map(|(name, field)| {
+            let config = EnvConfig {
+                disturbance: field.clone(),
+                ..env.clone()
+            };
+            let mut deterministic = AgentPolicy::new(agent, ActionMode::Deterministic);
+            let mut stochastic = AgentPolicy::new(
+                agent,
+                ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED))),
+            );
+            DisturbanceEval {
+                disturbance: name.clone(),
+                deterministic: EvalSummary::of(&evaluate(
+                    &mut deterministic,
+                    starts,
+                    &config,
+                    PAPER_GAMMA,
+                )),
+                stochastic: EvalSummary::of(&evaluate(
+                    &mut stochastic,
+                    starts,
+                    &config,
+                    PAPER_GAMMA,
+                )),
+            }
+        })
+        .collect()
+}
+
+/// The paper's four disturbances by name.
+pub fn paper_fields() -> Vec<(String, Field)> {
+    PAPER_DISTURBANCES
+        .iter()
+        .map(|name| {
+            (
+                name.to_string(),
+                Field::named(name).expect("paper disturbances exist"),
+            )
+        })
+        .collect()
+}
+
+/// The file names of a run directory.
+pub mod run_files {
+    /// The config of the run.
+    pub const CONFIG: &str = "config.toml";
+    /// The training state.
+    pub const CHECKPOINT: &str = "checkpoint.json";
+    /// The final evaluation (its presence marks a finished run).
+    pub const SUMMARY_JSON: &str = "summary.json";
+    /// The final evaluation as a table.
+    pub const SUMMARY_MD: &str = "summary.md";
+}
+
+/// The log file of `player`.
+pub fn log_path(dir: &Path, player: &str) -> PathBuf {
+    dir.join(format!("log_{player}.csv"))
+}
+
+/// Trains under `config` in `dir` and evaluates the result.
+///
+/// - A new run needs a directory that is absent or empty: an existing run is
+///   never overwritten (resume it, or remove it).
+/// - With `options.resume`, the run continues from `checkpoint.json`; its
+///   config must equal `config`, the logs are cut back to the checkpoint's
+///   iteration, and the result is bit-identical to an uninterrupted run.
+/// - Errors (including divergence) leave the last checkpoint as it was, and
+///   no `summary.json`.
+pub fn run_training(
+    dir: &Path,
+    config: &TrainConfig,
+    options: RunOptions,
+) -> Result<RunSummary, String> {
+    config.validate()?;
+    let checkpoint = dir.join(run_files::CHECKPOINT);
+    let mut training: Box<dyn Training> = if options.resume {
+        if !checkpoint.exists() {
+            return Err(format!(
+                "cannot resume: {} has no checkpoint (start the run without --resume)",
+                dir.display()
+            ));
+        }
+        let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG))?;
+        if &stored != config {
+            return Err(format!(
+                "cannot resume {}: its config.toml differs from the config given",
+                dir.display()
+            ));
+        }
+        let training = load_training(config.algo, &checkpoint).map_err(|e| e.to_string())?;
+        if !training.matches(config) {
+            return Err(format!(
+                "cannot resume: {} was trained under another config",
+                checkpoint.display()
+            ));
+        }
+        for player in training.players() {
+            truncate_log(&log_path(dir, player), training.iteration())?;
+        }
+        training
+    } else {
+        if dir.exists()
+            && std::fs::read_dir(dir)
+                .map_err(|e| e.to_string())?
+                .next()
+                .is_some()
+        {
+            return Err(format!(
+                "{} is not empty: resume it with --resume, or choose another --out",
+                dir.display()
+            ));
+        }
+        let training = new_training(config).map_err(|e| e.to_string())?;
+        let text = toml::to_string(config).map_err(|e| e.to_string())?;
+        crate::write_atomic(&dir.join(run_files::CONFIG), text.as_bytes())
+            .map_err(|e| e.to_string())?;
+        training
+    };
+
+    let progress = progress_bar(
+        training.total_iterations(),
+        training.iteration(),
+        options.quiet,
+    );
+    while training.iteration() < training.total_iterations() {
+        let logs = training.iterate().map_err(|e| e.to_string())?;
+        for (player, log) in training.players().iter().zip(&logs) {
+            append_log(&log_path(dir, player), log)?;
+        }
+        let vehicle = &logs[0];
+        progress.set_position(u64::from(training.iteration()));
+        progress.set_message(format!(
+            "return {:.1}, reached {:.0} %",
+            vehicle.return_mean,
+            100.0 * vehicle.success_rate
+        ));
+        let iteration = training.iteration();
+        if iteration % config.checkpoint_every == 0 || iteration == training.total_iterations() {
+            training.save(&checkpoint).map_err(|e| e.to_string())?;
+        }
+    }
+    progress.finish_and_clear();
+
+    let summary = RunSummary {
+        algo: config.algo,
+        seed: config.ppo.seed,
+        iterations: training.iteration(),
+        evaluations: evaluate_agent(
+            training.vehicle(),
+            &config.env,
+            &paper_test_starts(),
+            &paper_fields(),
+        ),
+    };
+    crate::write_atomic(
+        &dir.join(run_files::SUMMARY_MD),
+        summary_markdown(&summary).as_bytes(),
+    )
+    .map_err(|e| e.to_string())?;
+    let json = serde_json::to_string_pretty(&summary).expect("a summary serialises");
+    crate::write_atomic(&dir.join(run_files::SUMMARY_JSON), json.as_bytes())
+        .map_err(|e| e.to_string())?;
+    Ok(summary)
+}
+
+fn new_training(config: &TrainConfig) -> Result<Box<dyn Training>, TrainError> {
+    match config.algo {
+        Algo::Ppo => Ok(Box::new(Trainer::new(
+            config.env.clone(),
+            config.ppo.clone(),
+        )?)),
+    }
+}
+
+/// Loads the checkpoint of a run of `algo`.
+pub fn load_training(algo: Algo, path: &Path) -> Result<Box<dyn Training>, TrainError> {
+    match algo {
+        Algo::Ppo => Ok(Box::new(Trainer::load(path)?)),
+    }
+}
+
+/// Loads a saved agent from a run directory or a checkpoint file, whichever
+/// algorithm wrote it (the file names its format).
+pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
+    let file = if path.is_dir() {
+        path.join(run_files::CHECKPOINT)
+    } else {
+        path.to_owned()
+    };
+    #[derive(Deserialize)]
+    struct Header {
+        format: String,
+    }
+    let bytes = std::fs::read(&file)
+        .map_err(|e| format!("cannot read checkpoint {}: {e}", file.display()))?;
+    let header: Header = serde_json::from_slice(&bytes).map_err(|e| {
+        format!(
+            "checkpoint {} refused: not a checkpoint ({e})",
+            file.display()
+        )
+    })?;
+    let algo = match header.format.as_str() {
+        ppo::CHECKPOINT_FORMAT => Algo::Ppo,
+        other => {
+            return Err(format!(
+                "checkpoint {} refused: unknown format `{other}`",
+                file.display()
+            ));
+        }
+    };
+    load_training(algo, &file).map_err(|e| e.to_string())
+}
+
+fn progress_bar(total: u32, done: u32, quiet: bool) -> indicatif::ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(u64::from(total));
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} iterations  {msg}  [{elapsed_precise} < {eta}]",
+        )
+        .expect("a valid template"),
+    );
+    bar.set_position(u64::from(done));
+    bar
+}
+
+/// Appends one row to a CSV log, writing the header if the file is new.
+fn append_log(path: &Path, log: &IterationLog) -> Result<(), String> {
+    let is_new = !path.exists();
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut writer = csv::WriterBuilder::new()
+        .has_headers(is_new)
+        .from_writer(file);
+    writer
+        .serialize(log)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    writer
+        .flush()
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Keeps the rows of a CSV log up to `iteration` (rows logged after the
+/// checkpoint belong to iterations that will be run again).
+fn truncate_log(path: &Path, iteration: u32) -> Result<(), String> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let mut reader =
+        csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    for row in reader.deserialize::<IterationLog>() {
+        let row = row.map_err(|e| format!("{}: corrupt log ({e})", path.display()))?;
+        if row.iteration <= iteration {
+            writer.serialize(row).map_err(|e| e.to_string())?;
+        }
+    }
+    let bytes = writer.into_inner().map_err(|e| e.to_string())?;
+    crate::write_atomic(path, &bytes).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The summary as a Markdown table.
+pub fn summary_markdown(summary: &RunSummary) -> String {
+    let mut text = format!(
+        "{} (seed {}, {} iterations) on the paper's 100 test starts; discounted return γ = {PAPER_GAMMA}.\n\n",
+        summary.algo.name(),
+        summary.seed,
+        summary.iterations
+    );
+    text.push_str("| disturbance | mean action | reached | sampled actions | reached |\n|---|---|---|---|---|\n");
+    for eval in &summary.evaluations {
+        writeln!(
+            text,
+            "| {} | {:.3} ± {:.2} | {:.0} % | {:.3} ± {:.2} | {:.0} % |",
+            eval.disturbance,
+            eval.deterministic.discounted.mean,
+            eval.deterministic.discounted.std,
+            100.0 * eval.deterministic.success_rate,
+            eval.stochastic.discounted.mean,
+            eval.stochastic.discounted.std,
+            100.0 * eval.stochastic.success_rate
+        )
+        .unwrap();
+    }
+    text
+}

@@ -1,0 +1,261 @@
+//! The actor-critic: a Gaussian policy MLP with a state-independent log-std,
+//! a value MLP, and an optional observation normaliser.
+
+use nn::{Activation, Mlp, ParamId, Params, Tensor, gaussian_log_prob_values, sample_gaussian};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// The dimension of the vehicle's (and nature's) action.
+pub const ACT_DIM: usize = 2;
+
+/// Running mean and variance of observations, merged batch by batch (Chan et
+/// al.'s parallel update, as SB3's `RunningMeanStd`), in `f64`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunningMeanStd {
+    /// Per-dimension mean.
+    pub mean: Vec<f64>,
+    /// Per-dimension population variance.
+    pub var: Vec<f64>,
+    /// The number of observations seen (starts at a small epsilon, as SB3).
+    pub count: f64,
+}
+
+/// Normalised observations are clipped to ± this.
+const OBS_CLIP: f64 = 10.0;
+
+impl RunningMeanStd {
+    /// Statistics for `dim`-dimensional observations: mean 0, variance 1.
+    pub fn new(dim: usize) -> RunningMeanStd {
+        RunningMeanStd {
+            mean: vec![0.0; dim],
+            var: vec![1.0; dim],
+            count: 1e-4,
+        }
+    }
+
+    /// Merges a row-major batch of observations into the statistics.
+    pub fn update(&mut self, observations: &[f32]) {
+        let dim = self.mean.len();
+        let n = (observations.len() / dim) as f64;
+        if n == 0.0 {
+            return;
+        }
+        for j in 0..dim {
+            let column = observations
+                .iter()
+                .skip(j)
+                .step_by(dim)
+                .map(|&v| f64::from(v));
+            let batch_mean = column.clone().sum::<f64>() / n;
+            let batch_var = column
+                .map(|v| (v - batch_mean) * (v - batch_mean))
+                .sum::<f64>()
+                / n;
+            let delta = batch_mean - self.mean[j];
+            let total = self.count + n;
+            self.mean[j] += delta * n / total;
+            let m2 =
+                self.var[j] * self.count + batch_var * n + delta * delta * self.count * n / total;
+            self.var[j] = m2 / total;
+        }
+        self.count += n;
+    }
+
+    /// `clip((obs − mean) / sqrt(var + 1e-8), ±10)` for a row-major batch.
+    pub fn normalize(&self, observations: &mut [f32]) {
+        let dim = self.mean.len();
+        for row in observations.chunks_exact_mut(dim) {
+            for (j, value) in row.iter_mut().enumerate() {
+                let z = (f64::from(*value) - self.mean[j]) / (self.var[j] + 1e-8).sqrt();
+                *value = z.clamp(-OBS_CLIP, OBS_CLIP) as f32;
+            }
+        }
+    }
+}
+
+/// What the policy did for a batch of observations during a rollout.
+#[derive(Debug, Clone)]
+pub struct ActOutput {
+    /// The sampled raw actions, `n × ACT_DIM` (the environment clips and
+    /// normalises them; log-probabilities use them unclipped).
+    pub actions: Tensor<f32>,
+    /// `log π(a | s)`, `n × 1`.
+    pub log_probs: Tensor<f32>,
+    /// `V(s)`, `n × 1`.
+    pub values: Tensor<f32>,
+}
+
+/// The paper's actor-critic: separate policy and value MLPs (tanh hidden
+/// layers, PyTorch's default initialisation), a Gaussian policy whose
+/// log-std is a free parameter vector, and, optionally, observation
+/// normalisation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActorCritic {
+    /// Observation size (4, or 8 with memory).
+    pub obs_dim: usize,
+    /// The policy's mean network, `obs_dim → hidden → ACT_DIM`.
+    pub policy: Mlp,
+    /// The log-std vector, `1 × ACT_DIM`, in `pi_params`.
+    pub log_std: ParamId,
+    /// The value network, `obs_dim → hidden → 1`.
+    pub value: Mlp,
+    /// The policy's parameters (the mean network and the log-std).
+    pub pi_params: Params<f32>,
+    /// The value network's parameters.
+    pub v_params: Params<f32>,
+    /// Observation statistics, when observations are normalised.
+    pub obs_norm: Option<RunningMeanStd>,
+}
+
+impl ActorCritic {
+    /// A freshly initialised agent. Like Spinning Up's `MLPActorCritic`, the
+    /// log-std comes first, then the policy network, then the value network,
+    /// all drawn from `rng` in that order.
+    pub fn new<R: Rng + ?Sized>(
+        obs_dim: usize,
+        hidden_sizes: &[usize],
+        log_std_init: f64,
+        normalize_observations: bool,
+        rng: &mut R,
+    ) -> ActorCritic {
+        let sizes = |out: usize| {
+            let mut sizes = vec![obs_dim];
+            sizes.extend_from_slice(hidden_sizes);
+            sizes.push(out);
+            sizes
+        };
+        let mut pi_params = Params::new();
+        let log_std = pi_params.add_vector("log_std", ACT_DIM, log_std_init as f32);
+        let policy = Mlp::new(&mut pi_params, "pi", &sizes(ACT_DIM), Activation::Tanh, rng);
+        let mut v_params = Params::new();
+        let value = Mlp::new(&mut v_params, "v", &sizes(1), Activation::Tanh, rng);
+        ActorCritic {
+            obs_dim,
+            policy,
+            log_std,
+            value,
+            pi_params,
+            v_params,
+            obs_norm: normalize_observations.then(|| RunningMeanStd::new(obs_dim)),
+        }
+    }
+
+    /// The network input for a row-major batch of raw observations:
+    /// normalised if the agent normalises, as an `n × obs_dim` tensor.
+    pub fn input(&self, observations: &[f32]) -> Tensor<f32> {
+        assert_eq!(
+            observations.len() % self.obs_dim,
+            0,
+            "ActorCritic::input: {} values are not rows of {}",
+            observations.len(),
+            self.obs_dim
+        );
+        let rows = observations.len() / self.obs_dim;
+        match &self.obs_norm {
+            Some(norm) => {
+                let mut normalized = observations.to_vec();
+                norm.normalize(&mut normalized);
+                Tensor::from_row_major(rows, self.obs_dim, &normalized)
+            }
+            None => Tensor::from_row_major(rows, self.obs_dim, observations),
+        }
+    }
+
+    /// Samples actions for a batch of network inputs (see
+    /// [`ActorCritic::input`]) and records their log-probabilities and values.
+    pub fn act<R: Rng + ?Sized>(&self, input: &Tensor<f32>, rng: &mut R) -> ActOutput {
+        let mean = self.policy.infer(&self.pi_params, input);
+        let log_std = self.pi_params.value(self.log_std);
+        let actions = sample_gaussian(&mean, log_std, rng);
+        let log_probs = gaussian_log_prob_values(&mean, log_std, &actions);
+        let values = self.value.infer(&self.v_params, input);
+        ActOutput {
+            actions,
+            log_probs,
+            values,
+        }
+    }
+
+    /// The policy's mean action for a batch of network inputs (deterministic
+    /// evaluation).
+    pub fn mean_action(&self, input: &Tensor<f32>) -> Tensor<f32> {
+        self.policy.infer(&self.pi_params, input)
+    }
+
+    /// Sampled actions only, for evaluation with a stochastic policy.
+    pub fn sample_action<R: Rng + ?Sized>(&self, input: &Tensor<f32>, rng: &mut R) -> Tensor<f32> {
+        let mean = self.policy.infer(&self.pi_params, input);
+        sample_gaussian(&mean, self.pi_params.value(self.log_std), rng)
+    }
+
+    /// `V(s)` for a batch of network inputs, `n × 1`.
+    pub fn values(&self, input: &Tensor<f32>) -> Tensor<f32> {
+        self.value.infer(&self.v_params, input)
+    }
+
+    /// Whether every parameter (and normaliser statistic) is finite.
+    pub fn is_finite(&self) -> bool {
+        let finite = |params: &Params<f32>| {
+            params
+                .ids()
+                .all(|id| params.value(id).as_slice().iter().all(|v| v.is_finite()))
+        };
+        let norm_finite = self.obs_norm.as_ref().is_none_or(|norm| {
+            norm.mean.iter().chain(&norm.var).all(|v| v.is_finite()) && norm.count.is_finite()
+        });
+        finite(&self.pi_params) && finite(&self.v_params) && norm_finite
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn running_statistics_match_the_whole_batch() {
+        let data: Vec<f32> = (0..300)
+            .map(|i| ((i * 37) % 101) as f32 / 7.0 - (i % 3) as f32)
+            .collect();
+        let mut merged = RunningMeanStd::new(3);
+        for chunk in data.chunks(30) {
+            merged.update(chunk);
+        }
+        let mut once = RunningMeanStd::new(3);
+        once.update(&data);
+        for j in 0..3 {
+            assert!((merged.mean[j] - once.mean[j]).abs() < 1e-9);
+            assert!((merged.var[j] - once.var[j]).abs() < 1e-9);
+            let column: Vec<f64> = data
+                .iter()
+                .skip(j)
+                .step_by(3)
+                .map(|&v| f64::from(v))
+                .collect();
+            let mean = column.iter().sum::<f64>() / 100.0;
+            let var = column.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / 100.0;
+            // The epsilon prior count moves the estimate by about 1e-6.
+            assert!((once.mean[j] - mean).abs() < 1e-5 && (once.var[j] - var).abs() < 1e-4);
+        }
+    }
+
+    #[test]
+    fn log_probs_of_sampled_actions_match_the_formula() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let agent = ActorCritic::new(4, &[8, 8], -0.5, false, &mut rng);
+        let input = agent.input(&[1.0, 2.0, 0.5, -0.5, -3.0, 0.0, 0.25, 1.0]);
+        let out = agent.act(&input, &mut rng);
+        let mean = agent.mean_action(&input);
+        let std = (-0.5f64).exp();
+        for i in 0..2 {
+            let mut log_prob = 0.0;
+            for j in 0..ACT_DIM {
+                let z = (f64::from(out.actions[(i, j)]) - f64::from(mean[(i, j)])) / std;
+                log_prob += -0.5 * z * z - (-0.5) - 0.5 * (2.0 * std::f64::consts::PI).ln();
+            }
+            assert!((f64::from(out.log_probs[(i, 0)]) - log_prob).abs() < 1e-5);
+        }
+        assert_eq!(out.values.shape(), (2, 1));
+    }
+}

@@ -1,0 +1,400 @@
+//! The PPO configuration: one struct, a doc on every field, read from TOML.
+
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+/// How an episode cut by the time limit is treated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeLimit {
+    /// As the authors did: the value after the last step is 0, as if the task
+    /// ended there.
+    Terminal,
+    /// Bootstrap with `V(final observation)`: the time limit is not part of the
+    /// task (Spinning Up and SB3 do this for real time-outs).
+    Bootstrap,
+}
+
+/// The target the value network regresses on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ValueTarget {
+    /// The discounted reward-to-go (Spinning Up).
+    RewardToGo,
+    /// `A_t + V(s_t)`, the TD(λ) return (CleanRL, SB3).
+    LambdaReturn,
+}
+
+/// How the networks are updated from a rollout.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum Update {
+    /// The authors' protocol (Spinning Up's PPO): full-batch policy steps that
+    /// stop early once the approximate KL from the rollout's policy exceeds
+    /// `1.5 × target_kl`, then full-batch value steps. No gradient clipping.
+    SpinningUp {
+        /// The most policy steps per iteration (authors: 80).
+        pi_iters: u32,
+        /// Value steps per iteration (authors: 80).
+        v_iters: u32,
+        /// The KL target; steps stop when approx-KL > 1.5 × this (authors: 0.01).
+        target_kl: f64,
+    },
+    /// CleanRL/SB3-style: `epochs` passes over the rollout in `minibatches`
+    /// shuffled minibatches, each step updating policy and value together.
+    Minibatch {
+        /// Passes over the rollout per iteration.
+        epochs: u32,
+        /// Minibatches per pass (the rollout must divide evenly).
+        minibatches: usize,
+        /// Clip the global gradient norm of each network to this (0: no clipping).
+        max_grad_norm: f64,
+        /// Stop the passes early when approx-KL exceeds this (0: never).
+        target_kl: f64,
+    },
+}
+
+/// Everything that defines a PPO run besides the environment. The default is
+/// [`PpoConfig::fast`]; [`PpoConfig::spinning_up`] is the authors' protocol.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    /// Seeds network initialisation, action sampling, minibatch order and the
+    /// environments' starts.
+    pub seed: u64,
+    /// Training iterations (the paper's epochs): collect a rollout, update.
+    pub iterations: u32,
+    /// Environments stepped in parallel.
+    pub n_envs: usize,
+    /// Steps per environment per iteration; a rollout holds `n_envs × n_steps`.
+    pub n_steps: usize,
+    /// Discount γ.
+    pub gamma: f64,
+    /// GAE's λ.
+    pub gae_lambda: f64,
+    /// The clip range ε of the ratio.
+    pub clip_coef: f64,
+    /// Hidden layer widths of both MLPs (tanh).
+    pub hidden_sizes: Vec<usize>,
+    /// The initial state-independent log standard deviation of the policy.
+    pub log_std_init: f64,
+    /// Adam's learning rate for the policy.
+    pub pi_lr: f64,
+    /// Adam's learning rate for the value function.
+    pub vf_lr: f64,
+    /// Decay both learning rates linearly to 0 over the run.
+    pub anneal_lr: bool,
+    /// Weight of the entropy bonus in the policy loss.
+    pub ent_coef: f64,
+    /// Normalise advantages to mean 0 and (population) std 1 per batch.
+    pub normalize_advantages: bool,
+    /// Normalise observations by running mean and std (kept in checkpoints).
+    pub normalize_observations: bool,
+    /// How a time-limit cut is bootstrapped.
+    pub time_limit: TimeLimit,
+    /// What the value network regresses on.
+    pub value_target: ValueTarget,
+    /// The update scheme.
+    pub update: Update,
+}
+
+impl Default for PpoConfig {
+    fn default() -> PpoConfig {
+        PpoConfig::fast()
+    }
+}
+
+impl PpoConfig {
+    /// The authors' protocol: Spinning Up's defaults with their changes
+    /// (REFERENCE.md): 10000 steps per epoch from one environment, 80+80
+    /// full-batch steps, the time limit treated as terminal, reward-to-go
+    /// value targets, 2000 iterations.
+    pub fn spinning_up() -> PpoConfig {
+        PpoConfig {
+            seed: 0,
+            iterations: 2000,
+            n_envs: 1,
+            n_steps: 10_000,
+            gamma: 0.9999,
+            gae_lambda: 0.97,
+            clip_coef: 0.2,
+            hidden_sizes: vec![64, 64],
+            log_std_init: -0.5,
+            pi_lr: 3e-4,
+            vf_lr: 1e-3,
+            anneal_lr: false,
+            ent_coef: 0.0,
+            normalize_advantages: true,
+            normalize_observations: false,
+            time_limit: TimeLimit::Terminal,
+            value_target: ValueTarget::RewardToGo,
+            update: Update::SpinningUp {
+                pi_iters: 80,
+                v_iters: 80,
+                target_kl: 0.01,
+            },
+        }
+    }
+
+    /// A faster configuration in the CleanRL/SB3 style: many environments,
+    /// minibatch updates, time limits bootstrapped.
+    pub fn fast() -> PpoConfig {
+        PpoConfig {
+            iterations: 100,
+            n_envs: 50,
+            n_steps: 200,
+            pi_lr: 1e-3,
+            vf_lr: 1e-3,
+            anneal_lr: true,
+            time_limit: TimeLimit::Bootstrap,
+            value_target: ValueTarget::LambdaReturn,
+            update: Update::Minibatch {
+                epochs: 10,
+                minibatches: 10,
+                max_grad_norm: 0.5,
+                target_kl: 0.0,
+            },
+            ..PpoConfig::spinning_up()
+        }
+    }
+
+    /// The number of steps in one rollout.
+    pub fn batch_size(&self) -> usize {
+        self.n_envs * self.n_steps
+    }
+
+    /// Checks every field; training calls this before it starts.
+    pub fn validate(&self) -> Result<(), PpoConfigError> {
+        let invalid = |parameter: &'static str, requirement: &'static str, value: String| {
+            Err(PpoConfigError {
+                parameter,
+                requirement,
+                value,
+            })
+        };
+        let unit = |value: f64| value.is_finite() && (0.0..=1.0).contains(&value);
+        let positive = |value: f64| value.is_finite() && value > 0.0;
+        let non_negative = |value: f64| value.is_finite() && value >= 0.0;
+        if self.iterations == 0 {
+            return invalid("iterations", "at least 1", "0".into());
+        }
+        if self.n_envs == 0 {
+            return invalid("n_envs", "at least 1", "0".into());
+        }
+        if self.n_steps == 0 {
+            return invalid("n_steps", "at least 1", "0".into());
+        }
+        if !unit(self.gamma) {
+            return invalid("gamma", "in [0, 1]", self.gamma.to_string());
+        }
+        if !unit(self.gae_lambda) {
+            return invalid("gae_lambda", "in [0, 1]", self.gae_lambda.to_string());
+        }
+        if !positive(self.clip_coef) {
+            return invalid(
+                "clip_coef",
+                "positive and finite",
+                self.clip_coef.to_string(),
+            );
+        }
+        if self.hidden_sizes.contains(&0) {
+            return invalid(
+                "hidden_sizes",
+                "non-zero widths",
+                format!("{:?}", self.hidden_sizes),
+            );
+        }
+        if !self.log_std_init.is_finite() {
+            return invalid("log_std_init", "finite", self.log_std_init.to_string());
+        }
+        if !positive(self.pi_lr) {
+            return invalid("pi_lr", "positive and finite", self.pi_lr.to_string());
+        }
+        if !positive(self.vf_lr) {
+            return invalid("vf_lr", "positive and finite", self.vf_lr.to_string());
+        }
+        if !non_negative(self.ent_coef) {
+            return invalid(
+                "ent_coef",
+                "non-negative and finite",
+                self.ent_coef.to_string(),
+            );
+        }
+        match self.update {
+            Update::SpinningUp {
+                pi_iters,
+                v_iters,
+                target_kl,
+            } => {
+                if pi_iters == 0 || v_iters == 0 {
+                    return invalid(
+                        "update.pi_iters/v_iters",
+                        "at least 1",
+                        format!("{pi_iters}/{v_iters}"),
+                    );
+                }
+                if !positive(target_kl) {
+                    return invalid(
+                        "update.target_kl",
+                        "positive and finite",
+                        target_kl.to_string(),
+                    );
+                }
+            }
+            Update::Minibatch {
+                epochs,
+                minibatches,
+                max_grad_norm,
+                target_kl,
+            } => {
+                if epochs == 0 {
+                    return invalid("update.epochs", "at least 1", "0".into());
+                }
+                if minibatches == 0 || self.batch_size() % minibatches != 0 {
+                    return invalid(
+                        "update.minibatches",
+                        "at least 1 and a divisor of n_envs × n_steps",
+                        format!("{minibatches} (n_envs × n_steps = {})", self.batch_size()),
+                    );
+                }
+                if !non_negative(max_grad_norm) {
+                    return invalid(
+                        "update.max_grad_norm",
+                        "non-negative and finite",
+                        max_grad_norm.to_string(),
+                    );
+                }
+                if !non_negative(target_kl) {
+                    return invalid(
+                        "update.target_kl",
+                        "non-negative and finite",
+                        target_kl.to_string(),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A [`PpoConfig`] field out of its range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PpoConfigError {
+    /// The config key.
+    pub parameter: &'static str,
+    /// What the value must be.
+    pub requirement: &'static str,
+    /// The value given, as text.
+    pub value: String,
+}
+
+impl fmt::Display for PpoConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "ppo config: `{}` must be {}, got {}",
+            self.parameter, self.requirement, self.value
+        )
+    }
+}
+
+impl std::error::Error for PpoConfigError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_are_valid_and_round_trip_through_toml() {
+        for config in [PpoConfig::spinning_up(), PpoConfig::fast()] {
+            config.validate().unwrap();
+            let text = toml::to_string(&config).unwrap();
+            assert_eq!(
+                toml::from_str::<PpoConfig>(&text).unwrap(),
+                config,
+                "{text}"
+            );
+        }
+    }
+
+    #[test]
+    fn toml_overrides_the_defaults() {
+        let config: PpoConfig = toml::from_str(
+            "seed = 3\niterations = 7\n[update]\nmode = \"spinning-up\"\npi_iters = 5\nv_iters = 6\ntarget_kl = 0.02\n",
+        )
+        .unwrap();
+        assert_eq!(config.seed, 3);
+        assert_eq!(config.iterations, 7);
+        assert_eq!(
+            config.update,
+            Update::SpinningUp {
+                pi_iters: 5,
+                v_iters: 6,
+                target_kl: 0.02
+            }
+        );
+        assert_eq!(config.n_envs, PpoConfig::fast().n_envs);
+    }
+
+    #[test]
+    fn unknown_keys_and_modes_are_refused() {
+        let err = toml::from_str::<PpoConfig>("gamma = 0.9\nlearning_rate = 1.0\n").unwrap_err();
+        assert!(
+            err.to_string().contains("unknown field `learning_rate`"),
+            "{err}"
+        );
+        let err = toml::from_str::<PpoConfig>("[update]\nmode = \"trpo\"\n").unwrap_err();
+        assert!(err.to_string().contains("unknown variant `trpo`"), "{err}");
+        let err = toml::from_str::<PpoConfig>(
+            "[update]\nmode = \"minibatch\"\nepochs = 1\nminibatches = 1\nmax_grad_norm = 0.5\ntarget_kl = 0\nlr = 3\n",
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("unknown field `lr`"), "{err}");
+    }
+
+    #[test]
+    fn impossible_values_are_refused_by_name() {
+        let cases = [
+            (
+                PpoConfig {
+                    gamma: 1.5,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `gamma` must be in [0, 1], got 1.5",
+            ),
+            (
+                PpoConfig {
+                    n_envs: 0,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `n_envs` must be at least 1, got 0",
+            ),
+            (
+                PpoConfig {
+                    pi_lr: f64::NAN,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `pi_lr` must be positive and finite, got NaN",
+            ),
+            (
+                PpoConfig {
+                    hidden_sizes: vec![64, 0],
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `hidden_sizes` must be non-zero widths, got [64, 0]",
+            ),
+            (
+                PpoConfig {
+                    n_envs: 3,
+                    n_steps: 7,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `update.minibatches` must be at least 1 and a divisor of n_envs × n_steps, got 10 (n_envs × n_steps = 21)",
+            ),
+        ];
+        for (config, message) in cases {
+            assert_eq!(config.validate().unwrap_err().to_string(), message);
+        }
+    }
+}

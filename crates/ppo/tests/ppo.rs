@@ -1,0 +1,227 @@
+//! PPO end to end: determinism, exact resume, refusal of bad checkpoints, the
+//! divergence guard, and a short run that learns.
+
+use std::path::PathBuf;
+
+use disturbances::Field;
+use dynamics::{EnvConfig, NavEnv};
+use ppo::{IterationLog, PpoConfig, TrainError, Trainer, Update};
+
+/// A small, fast configuration (the test profile is barely optimised).
+fn small(seed: u64) -> PpoConfig {
+    PpoConfig {
+        seed,
+        iterations: 6,
+        n_envs: 8,
+        n_steps: 64,
+        hidden_sizes: vec![16, 16],
+        update: Update::Minibatch {
+            epochs: 2,
+            minibatches: 4,
+            max_grad_norm: 0.5,
+            target_kl: 0.0,
+        },
+        normalize_observations: true,
+        ..PpoConfig::fast()
+    }
+}
+
+fn env() -> EnvConfig {
+    EnvConfig::with_disturbance(Field::named("swirl").unwrap())
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ppo-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// The log without its timings, which are the only part allowed to differ.
+fn untimed(log: &IterationLog) -> IterationLog {
+    IterationLog {
+        rollout_seconds: 0.0,
+        update_seconds: 0.0,
+        ..*log
+    }
+}
+
+fn run(trainer: &mut Trainer, iterations: u32) -> Vec<IterationLog> {
+    (0..iterations)
+        .map(|_| untimed(&trainer.iterate().unwrap()))
+        .collect()
+}
+
+fn same_bits(a: &[IterationLog], b: &[IterationLog]) -> bool {
+    // NaN != NaN, so compare the text of the rows.
+    format!("{a:?}") == format!("{b:?}")
+}
+
+#[test]
+fn same_seed_and_config_give_bit_identical_runs() {
+    for update in [
+        small(0).update,
+        Update::SpinningUp {
+            pi_iters: 5,
+            v_iters: 5,
+            target_kl: 0.01,
+        },
+    ] {
+        let config = PpoConfig {
+            update,
+            ..small(11)
+        };
+        let mut a = Trainer::new(env(), config.clone()).unwrap();
+        let mut b = Trainer::new(env(), config.clone()).unwrap();
+        let (logs_a, logs_b) = (run(&mut a, 3), run(&mut b, 3));
+        assert!(same_bits(&logs_a, &logs_b));
+        assert!(a == b, "same seed, different states");
+        // Another seed gives another run.
+        let mut c = Trainer::new(env(), PpoConfig { seed: 12, ..config }).unwrap();
+        assert_ne!(run(&mut c, 1)[0], logs_a[0]);
+    }
+}
+
+#[test]
+fn a_run_resumed_from_a_checkpoint_ends_bit_identical() {
+    let dir = temp_dir("resume");
+    let config = small(5);
+    let mut straight = Trainer::new(env(), config.clone()).unwrap();
+    let straight_logs = run(&mut straight, 6);
+
+    let mut first = Trainer::new(env(), config).unwrap();
+    let mut logs = run(&mut first, 2);
+    let path = dir.join("checkpoint.json");
+    first.save(&path).unwrap();
+    drop(first);
+    let mut resumed = Trainer::load(&path).unwrap();
+    assert_eq!(resumed.iteration(), 2);
+    logs.extend(run(&mut resumed, 4));
+
+    assert!(same_bits(&logs, &straight_logs));
+    assert!(
+        resumed == straight,
+        "the resumed run ended in another state"
+    );
+    assert!(resumed.is_done());
+}
+
+#[test]
+fn bad_checkpoints_are_refused_with_a_reason() {
+    let dir = temp_dir("bad");
+    let trainer = Trainer::new(env(), small(0)).unwrap();
+    let good = dir.join("good.json");
+    trainer.save(&good).unwrap();
+    let text = std::fs::read_to_string(&good).unwrap();
+
+    let refuse = |name: &str, contents: &str| -> String {
+        let path = dir.join(name);
+        std::fs::write(&path, contents).unwrap();
+        let err = Trainer::load(&path).unwrap_err();
+        assert!(
+            matches!(err, TrainError::BadCheckpoint { .. }),
+            "{name}: {err}"
+        );
+        err.to_string()
+    };
+    assert!(refuse("garbage.json", "not json at all").contains("not a checkpoint"));
+    assert!(refuse("truncated.json", &text[..text.len() / 2]).contains("not a checkpoint"));
+    let other_format = text.replacen("underwater-nav-ppo-checkpoint", "someone-else", 1);
+    assert!(refuse("format.json", &other_format).contains("format `someone-else`"));
+    let other_version = text.replacen("\"version\":1", "\"version\":99", 1);
+    assert!(refuse("version.json", &other_version).contains("version 99"));
+    // An agent for 4 observations in an environment with memory (8).
+    let memory = text.replacen("\"memory\":false", "\"memory\":true", 1);
+    assert!(
+        refuse("memory.json", &memory).contains("observes 4 values but the environment gives 8")
+    );
+    // A config that is no longer valid.
+    let gamma = text.replacen("\"gamma\":0.9999", "\"gamma\":2.0", 1);
+    assert!(refuse("gamma.json", &gamma).contains("`gamma` must be in [0, 1]"));
+
+    let err = Trainer::load(&dir.join("missing.json")).unwrap_err();
+    assert!(matches!(err, TrainError::Io { .. }), "{err}");
+    // The good file still loads, to the same state.
+    assert!(
+        Trainer::load(&good).unwrap() == trainer,
+        "a checkpoint does not round-trip"
+    );
+}
+
+#[test]
+fn a_non_finite_parameter_stops_training_naming_the_iteration() {
+    let mut trainer = Trainer::new(env(), small(0)).unwrap();
+    run(&mut trainer, 1);
+    // A NaN weight in the value network makes the advantages NaN, so the
+    // policy loss is the first quantity to fail.
+    let id = trainer.learner.agent.v_params.ids().next().unwrap();
+    trainer.learner.agent.v_params.value_mut(id).as_mut_slice()[0] = f32::NAN;
+    let err = trainer.iterate().unwrap_err();
+    assert!(
+        matches!(
+            err,
+            TrainError::NonFinite {
+                iteration: 2,
+                quantity: "policy loss",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "training diverged at iteration 2: policy loss is NaN; the last checkpoint is kept"
+    );
+    assert_eq!(trainer.iteration(), 1);
+}
+
+/// The mean return of the agent's mean action from 40 starts drawn from a
+/// fixed seed.
+fn deterministic_return(trainer: &Trainer, env: &EnvConfig) -> f64 {
+    let mut total = 0.0;
+    for seed in 0..40 {
+        let mut nav = NavEnv::new(env.clone(), 1000 + seed).unwrap();
+        let mut observation = nav.reset();
+        loop {
+            let raw: Vec<f32> = observation.iter().map(|&v| v as f32).collect();
+            let action = trainer.agent().mean_action(&trainer.agent().input(&raw));
+            let transition = nav.step([f64::from(action[(0, 0)]), f64::from(action[(0, 1)])]);
+            total += transition.reward;
+            observation = transition.observation;
+            if transition.done() {
+                break;
+            }
+        }
+    }
+    total / 40.0
+}
+
+#[test]
+fn a_short_run_on_the_constant_field_learns() {
+    // From seed 3, 30 iterations of 4000 steps (about a second in release):
+    // the mean action's return from 40 fixed starts rises from −92.5 (few
+    // arrive) to −78.4. The test asks for 10 steps of that.
+    let config = PpoConfig {
+        iterations: 30,
+        n_envs: 20,
+        n_steps: 200,
+        pi_lr: 3e-3,
+        vf_lr: 3e-3,
+        update: Update::Minibatch {
+            epochs: 10,
+            minibatches: 8,
+            max_grad_norm: 0.5,
+            target_kl: 0.0,
+        },
+        ..PpoConfig::fast()
+    };
+    let env = EnvConfig::with_disturbance(Field::named("constant").unwrap());
+    let mut trainer = Trainer::new(env.clone(), PpoConfig { seed: 3, ..config }).unwrap();
+    let before = deterministic_return(&trainer, &env);
+    run(&mut trainer, 30);
+    let after = deterministic_return(&trainer, &env);
+    assert!(
+        after > before + 10.0,
+        "before {before:.1}, after {after:.1}"
+    );
+}

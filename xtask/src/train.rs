@@ -1,0 +1,99 @@
+//! `cargo xtask train`: one training run into a run directory.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use experiments::{
+    Algo, RunOptions, TrainConfig, resolve_disturbance, run_training, summary_markdown,
+};
+
+/// Train one agent and evaluate it on the paper's test starts.
+#[derive(clap::Args)]
+pub struct Train {
+    /// The algorithm: `ppo` (trained on a known disturbance).
+    #[arg(long, value_name = "ALGO")]
+    algo: Option<String>,
+    /// The disturbance PPO trains on: a name or a TOML file [default: the config's, else none].
+    #[arg(long, value_name = "NAME_OR_TOML")]
+    disturbance: Option<String>,
+    /// Observe [s_n, s_{n-1}] instead of s_n (robust training only).
+    #[arg(long)]
+    memory: bool,
+    /// The run's seed [default: the config's, else 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// A TOML file with the run's config (keys: algo, checkpoint_every, [env], [ppo]).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Training iterations [default: the config's].
+    #[arg(long)]
+    iterations: Option<u32>,
+    /// The run directory [default: runs/<algo>-<disturbance>-seed<seed>].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Parses an algorithm name.
+pub fn parse_algo(name: &str) -> Result<Algo> {
+    match name {
+        "ppo" => Ok(Algo::Ppo),
+        other => bail!("unknown algorithm `{other}`: expected ppo"),
+    }
+}
+
+impl Train {
+    pub fn run(self) -> Result<()> {
+        let mut config = match &self.config {
+            Some(path) => TrainConfig::from_file(path).map_err(anyhow::Error::msg)?,
+            None => TrainConfig::default(),
+        };
+        if let Some(name) = &self.algo {
+            config.algo = parse_algo(name)?;
+        }
+        if self.memory && config.algo == Algo::Ppo {
+            bail!(
+                "--memory does not fit --algo ppo: memory is a variant of robust training (--algo rarl)"
+            );
+        }
+        let mut label = "none".to_owned();
+        if let Some(argument) = &self.disturbance {
+            let named = resolve_disturbance(argument).map_err(anyhow::Error::msg)?;
+            label = named.label;
+            config.env.disturbance = named.field;
+        } else if config.env.disturbance != disturbances::Field::Zero {
+            label = config.env.disturbance.kind().to_owned();
+        }
+        if let Some(seed) = self.seed {
+            config.ppo.seed = seed;
+        }
+        if let Some(iterations) = self.iterations {
+            config.ppo.iterations = iterations;
+        }
+        config.validate().map_err(anyhow::Error::msg)?;
+        let out = self.out.unwrap_or_else(|| {
+            PathBuf::from(format!(
+                "runs/{}-{label}-seed{}",
+                config.algo.name(),
+                config.ppo.seed
+            ))
+        });
+        let summary = run_training(
+            &out,
+            &config,
+            RunOptions {
+                resume: self.resume,
+                quiet: self.quiet,
+            },
+        )
+        .map_err(anyhow::Error::msg)?;
+        print!("{}", summary_markdown(&summary));
+        println!("run directory: {}", out.display());
+        Ok(())
+    }
+}
