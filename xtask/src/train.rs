@@ -10,7 +10,7 @@ use experiments::{
 /// Train one agent and evaluate it on the paper's test starts.
 #[derive(clap::Args)]
 pub struct Train {
-    /// The algorithm: `ppo` (trained on a known disturbance).
+    /// The algorithm: `ppo` (trained on a known disturbance) or `rarl` (robust, against nature).
     #[arg(long, value_name = "ALGO")]
     algo: Option<String>,
     /// The disturbance PPO trains on: a name or a TOML file [default: the config's, else none].
@@ -28,7 +28,7 @@ pub struct Train {
     /// Training iterations [default: the config's].
     #[arg(long)]
     iterations: Option<u32>,
-    /// The run directory [default: runs/<algo>-<disturbance>-seed<seed>].
+    /// The run directory [default: runs/ppo-<disturbance>-seed<seed>, runs/rarl[-memory]-seed<seed>].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Continue the run in --out from its last checkpoint.
@@ -43,7 +43,8 @@ pub struct Train {
 pub fn parse_algo(name: &str) -> Result<Algo> {
     match name {
         "ppo" => Ok(Algo::Ppo),
-        other => bail!("unknown algorithm `{other}`: expected ppo"),
+        "rarl" => Ok(Algo::Rarl),
+        other => bail!("unknown algorithm `{other}`: expected ppo or rarl"),
     }
 }
 
@@ -56,9 +57,15 @@ impl Train {
         if let Some(name) = &self.algo {
             config.algo = parse_algo(name)?;
         }
-        if self.memory && config.algo == Algo::Ppo {
+        if self.memory {
+            if config.algo == Algo::Ppo {
+                bail!("--memory does not fit --algo ppo: memory is a variant of robust training (--algo rarl)");
+            }
+            config.env.memory = true;
+        }
+        if self.disturbance.is_some() && config.algo == Algo::Rarl {
             bail!(
-                "--memory does not fit --algo ppo: memory is a variant of robust training (--algo rarl)"
+                "--disturbance does not fit --algo rarl: nature replaces the field in robust training (evaluate under a field with `cargo xtask eval`)"
             );
         }
         let mut label = "none".to_owned();
@@ -77,11 +84,12 @@ impl Train {
         }
         config.validate().map_err(anyhow::Error::msg)?;
         let out = self.out.unwrap_or_else(|| {
-            PathBuf::from(format!(
-                "runs/{}-{label}-seed{}",
-                config.algo.name(),
-                config.ppo.seed
-            ))
+            let name = match config.algo {
+                Algo::Ppo => format!("ppo-{label}"),
+                Algo::Rarl if config.env.memory => "rarl-memory".to_owned(),
+                Algo::Rarl => "rarl".to_owned(),
+            };
+            PathBuf::from(format!("runs/{name}-seed{}", config.ppo.seed))
         });
         let summary = run_training(
             &out,

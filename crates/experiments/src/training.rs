@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 use disturbances::{Field, PAPER_DISTURBANCES};
 use dynamics::{EnvConfig, State};
 use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer};
+use rarl::RarlTrainer;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -32,6 +33,8 @@ use crate::starts::paper_test_starts;
 pub enum Algo {
     /// PPO on a known disturbance (the paper's "optimal" agent).
     Ppo,
+    /// Robust adversarial training against nature (the field is not used).
+    Rarl,
 }
 
 impl Algo {
@@ -39,6 +42,7 @@ impl Algo {
     pub fn name(self) -> &'static str {
         match self {
             Algo::Ppo => "ppo",
+            Algo::Rarl => "rarl",
         }
     }
 }
@@ -51,7 +55,9 @@ pub struct TrainConfig {
     pub algo: Algo,
     /// Save a checkpoint every this many iterations (and always at the end).
     pub checkpoint_every: u32,
-    /// The environment (for PPO, its `disturbance` is the field trained on).
+    /// The environment: for PPO its `disturbance` is the field trained on;
+    /// for robust training nature replaces the field, and `memory` chooses
+    /// the variant.
     pub env: EnvConfig,
     /// PPO's hyperparameters (for robust training, both players').
     pub ppo: PpoConfig,
@@ -79,6 +85,12 @@ impl TrainConfig {
 
     /// Checks the whole config.
     pub fn validate(&self) -> Result<(), String> {
+        if self.algo == Algo::Ppo && self.env.memory {
+            return Err("config: `env.memory` does not fit algo `ppo`: memory is a variant of robust training (`rarl`)".into());
+        }
+        if self.algo == Algo::Rarl && self.env.disturbance != Field::Zero {
+            return Err("config: `env.disturbance` does not fit algo `rarl`: nature replaces the field in robust training".into());
+        }
         if self.checkpoint_every == 0 {
             return Err("config: `checkpoint_every` must be at least 1, got 0".into());
         }
@@ -142,6 +154,40 @@ impl Training for Trainer {
     }
 }
 
+impl Training for RarlTrainer {
+    fn players(&self) -> &'static [&'static str] {
+        &["vehicle", "nature"]
+    }
+
+    fn iteration(&self) -> u32 {
+        RarlTrainer::iteration(self)
+    }
+
+    fn total_iterations(&self) -> u32 {
+        self.config.iterations
+    }
+
+    fn iterate(&mut self) -> Result<Vec<IterationLog>, TrainError> {
+        RarlTrainer::iterate(self).map(Vec::from)
+    }
+
+    fn save(&self, path: &Path) -> Result<(), TrainError> {
+        RarlTrainer::save(self, path)
+    }
+
+    fn vehicle(&self) -> &ActorCritic {
+        self.vehicle_agent()
+    }
+
+    fn matches(&self, config: &TrainConfig) -> bool {
+        config.algo == Algo::Rarl && self.config == config.ppo && self.env_config == config.env
+    }
+
+    fn env_config(&self) -> &EnvConfig {
+        &self.env_config
+    }
+}
+
 /// How to run: resume or start over, and whether to show progress.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunOptions {
@@ -157,6 +203,8 @@ pub struct RunOptions {
 pub struct RunSummary {
     /// The algorithm.
     pub algo: Algo,
+    /// Whether the vehicle observed `[s_n, s_{n−1}]`.
+    pub memory: bool,
     /// The run's seed.
     pub seed: u64,
     /// Iterations trained.
@@ -335,6 +383,7 @@ pub fn run_training(
 
     let summary = RunSummary {
         algo: config.algo,
+        memory: config.env.memory,
         seed: config.ppo.seed,
         iterations: training.iteration(),
         evaluations: evaluate_agent(
@@ -357,10 +406,8 @@ pub fn run_training(
 
 fn new_training(config: &TrainConfig) -> Result<Box<dyn Training>, TrainError> {
     match config.algo {
-        Algo::Ppo => Ok(Box::new(Trainer::new(
-            config.env.clone(),
-            config.ppo.clone(),
-        )?)),
+        Algo::Ppo => Ok(Box::new(Trainer::new(config.env.clone(), config.ppo.clone())?)),
+        Algo::Rarl => Ok(Box::new(RarlTrainer::new(config.env.clone(), config.ppo.clone())?)),
     }
 }
 
@@ -368,6 +415,7 @@ fn new_training(config: &TrainConfig) -> Result<Box<dyn Training>, TrainError> {
 pub fn load_training(algo: Algo, path: &Path) -> Result<Box<dyn Training>, TrainError> {
     match algo {
         Algo::Ppo => Ok(Box::new(Trainer::load(path)?)),
+        Algo::Rarl => Ok(Box::new(RarlTrainer::load(path)?)),
     }
 }
 
@@ -393,6 +441,7 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
     })?;
     let algo = match header.format.as_str() {
         ppo::CHECKPOINT_FORMAT => Algo::Ppo,
+        rarl::RARL_CHECKPOINT_FORMAT => Algo::Rarl,
         other => {
             return Err(format!(
                 "checkpoint {} refused: unknown format `{other}`",
@@ -459,8 +508,9 @@ fn truncate_log(path: &Path, iteration: u32) -> Result<(), String> {
 /// The summary as a Markdown table.
 pub fn summary_markdown(summary: &RunSummary) -> String {
     let mut text = format!(
-        "{} (seed {}, {} iterations) on the paper's 100 test starts; discounted return γ = {PAPER_GAMMA}.\n\n",
+        "{}{} (seed {}, {} iterations) on the paper's 100 test starts; discounted return γ = {PAPER_GAMMA}.\n\n",
         summary.algo.name(),
+        if summary.memory { " with memory" } else { "" },
         summary.seed,
         summary.iterations
     );

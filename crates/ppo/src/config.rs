@@ -87,6 +87,10 @@ pub struct PpoConfig {
     pub anneal_lr: bool,
     /// Weight of the entropy bonus in the policy loss.
     pub ent_coef: f64,
+    /// Rewards are multiplied by this before learning, so that values and
+    /// their targets live on a scale the value network fits quickly (logged
+    /// returns are unscaled).
+    pub reward_scale: f64,
     /// Normalise advantages to mean 0 and (population) std 1 per batch.
     pub normalize_advantages: bool,
     /// Normalise observations by running mean and std (kept in checkpoints).
@@ -125,6 +129,7 @@ impl PpoConfig {
             vf_lr: 1e-3,
             anneal_lr: false,
             ent_coef: 0.0,
+            reward_scale: 1.0,
             normalize_advantages: true,
             normalize_observations: false,
             time_limit: TimeLimit::Terminal,
@@ -213,6 +218,9 @@ impl PpoConfig {
         }
         if !positive(self.vf_lr) {
             return invalid("vf_lr", "positive and finite", self.vf_lr.to_string());
+        }
+        if !positive(self.reward_scale) {
+            return invalid("reward_scale", "positive and finite", self.reward_scale.to_string());
         }
         if !non_negative(self.ent_coef) {
             return invalid(

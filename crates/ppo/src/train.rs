@@ -102,9 +102,17 @@ impl Learner {
         config: &PpoConfig,
         iteration: u32,
     ) -> Result<LearnInfo, NonFinite> {
+        let scaled: Vec<f32>;
+        let rewards = if config.reward_scale == 1.0 {
+            &rollout.rewards
+        } else {
+            let scale = config.reward_scale as f32;
+            scaled = rollout.rewards.iter().map(|r| r * scale).collect();
+            &scaled
+        };
         let targets = compute_advantages(
             rollout.n_envs,
-            &rollout.rewards,
+            rewards,
             &rollout.values,
             &rollout.next_values,
             &rollout.episode_ended,

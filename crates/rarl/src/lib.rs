@@ -2,4 +2,35 @@
 //! adapts it: the vehicle and nature, two PPO agents with opposite rewards,
 //! trained in turn, with or without memory of the previous state.
 //!
-//! Nothing is public yet: see the project's issue list.
+//! - [`RarlTrainer`] runs the alternation: each iteration the vehicle learns
+//!   against nature's fixed policy, then nature learns against the vehicle's.
+//!   Its whole state (both players, both environment batches) checkpoints and
+//!   resumes bit for bit.
+//! - [`AdversarialEnv`] is the batch seen by one player, with the other acting
+//!   inside it; nature's action becomes the disturbance of eq. (1), clipped to
+//!   ±0.5 and scaled to length 0.5.
+//!
+//! Both players reuse `ppo`'s [`ppo::Learner`]: there is one PPO update in
+//! the workspace. At test time the robust vehicle faces real fields, never
+//! nature.
+//!
+//! ```
+//! use dynamics::EnvConfig;
+//! use ppo::PpoConfig;
+//! use rarl::RarlTrainer;
+//!
+//! let env = EnvConfig { memory: true, ..EnvConfig::default() };
+//! let config = PpoConfig { iterations: 1, n_envs: 4, n_steps: 25, hidden_sizes: vec![8], ..PpoConfig::fast() };
+//! let config = PpoConfig { update: ppo::Update::Minibatch { epochs: 1, minibatches: 2, max_grad_norm: 0.5, target_kl: 0.0 }, ..config };
+//! let mut trainer = RarlTrainer::new(env, config).unwrap();
+//! let [vehicle, nature] = trainer.iterate().unwrap();
+//! assert_eq!((vehicle.iteration, nature.iteration), (1, 1));
+//! assert_eq!(nature.env_steps, 200); // both phases' steps
+//! assert!(trainer.is_done());
+//! ```
+
+mod adversarial;
+mod train;
+
+pub use adversarial::{AdversarialEnv, Role, nature_disturbances};
+pub use train::{RARL_CHECKPOINT_FORMAT, RARL_CHECKPOINT_VERSION, RarlTrainer, rarl_seed_purpose};

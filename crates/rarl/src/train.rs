@@ -1,0 +1,332 @@
+//! Robust adversarial training: the vehicle and nature in turn.
+
+use std::path::Path;
+use std::time::Instant;
+
+use dynamics::{BatchEnv, EnvConfig};
+use ppo::{
+    ActorCritic, EpisodeTracker, IterationLog, Learner, PpoConfig, TrainError, derive_seed,
+    seed_purpose,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::adversarial::{AdversarialEnv, Role};
+
+/// The name a robust-training checkpoint carries.
+pub const RARL_CHECKPOINT_FORMAT: &str = "underwater-nav-rarl-checkpoint";
+/// The checkpoint layout version.
+pub const RARL_CHECKPOINT_VERSION: u32 = 1;
+
+/// Seeds of the second player and of the second phase's environments,
+/// derived from the run's seed like those of [`ppo::seed_purpose`].
+pub mod rarl_seed_purpose {
+    /// Nature's initialisation and sampling (the vehicle uses the run's seed).
+    pub const NATURE: u64 = 101;
+    /// The environments of nature's phase.
+    pub const NATURE_ENV: u64 = 102;
+}
+
+/// Robust adversarial RL (Pinto et al., 2017) as the paper adapts it.
+///
+/// Each iteration has two phases:
+/// 1. the vehicle collects `n_envs × n_steps` steps against nature's fixed
+///    policy and updates;
+/// 2. nature collects as many fresh steps against the vehicle's fixed policy
+///    and updates, with the opposite reward (+1 per step).
+///
+/// Both players are PPO agents with the same hyperparameters; both act in
+/// both phases (sampling from their policies) and only the one whose phase it
+/// is learns. Each phase has its own batch of environments, which carries its
+/// episodes from one iteration to the next. With `env_config.memory`, both
+/// observe `[s_n, s_{n−1}]`. The config's disturbance is not used in training:
+/// nature replaces it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RarlTrainer {
+    /// Both players' PPO config.
+    pub config: PpoConfig,
+    /// The environment (its `memory` flag matters; its field does not).
+    pub env_config: EnvConfig,
+    /// The vehicle (the protagonist).
+    pub vehicle: Learner,
+    /// Nature (the adversary).
+    pub nature: Learner,
+    vehicle_env: BatchEnv,
+    nature_env: BatchEnv,
+    vehicle_tracker: EpisodeTracker,
+    nature_tracker: EpisodeTracker,
+    iteration: u32,
+    env_steps: u64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct CheckpointFile<T> {
+    format: String,
+    version: u32,
+    trainer: T,
+}
+
+impl RarlTrainer {
+    /// A fresh run; both configs are validated.
+    pub fn new(env_config: EnvConfig, config: PpoConfig) -> Result<RarlTrainer, TrainError> {
+        config.validate().map_err(TrainError::Config)?;
+        let batch = |purpose| {
+            BatchEnv::new(env_config.clone(), config.n_envs, derive_seed(config.seed, purpose)).map_err(TrainError::Env)
+        };
+        let obs_dim = env_config.obs_dim();
+        Ok(RarlTrainer {
+            vehicle: Learner::new(obs_dim, &config, config.seed),
+            nature: Learner::new(obs_dim, &config, derive_seed(config.seed, rarl_seed_purpose::NATURE)),
+            vehicle_env: batch(seed_purpose::ENV)?,
+            nature_env: batch(rarl_seed_purpose::NATURE_ENV)?,
+            vehicle_tracker: EpisodeTracker::new(config.n_envs),
+            nature_tracker: EpisodeTracker::new(config.n_envs),
+            iteration: 0,
+            env_steps: 0,
+            config,
+            env_config,
+        })
+    }
+
+    /// Iterations completed.
+    pub fn iteration(&self) -> u32 {
+        self.iteration
+    }
+
+    /// Whether `config.iterations` iterations are done.
+    pub fn is_done(&self) -> bool {
+        self.iteration >= self.config.iterations
+    }
+
+    /// The vehicle's agent.
+    pub fn vehicle_agent(&self) -> &ActorCritic {
+        &self.vehicle.agent
+    }
+
+    /// One iteration: the vehicle's phase, then nature's. Returns the two
+    /// phases' logs, vehicle first. On error the trainer must not be saved.
+    pub fn iterate(&mut self) -> Result<[IterationLog; 2], TrainError> {
+        let iteration = self.iteration;
+        let batch_size = self.config.batch_size() as u64;
+        // Names the player in a divergence error.
+        let diverged = |err: ppo::NonFinite, qualify: fn(&'static str) -> &'static str| TrainError::NonFinite {
+            iteration: iteration + 1,
+            quantity: qualify(err.quantity),
+            value: err.value,
+        };
+
+        // Phase 1: the vehicle learns against nature's fixed policy.
+        let started = Instant::now();
+        let rollout = {
+            let mut env = AdversarialEnv::new(
+                &mut self.vehicle_env,
+                &self.nature.agent,
+                &mut self.nature.rng,
+                Role::Vehicle,
+            );
+            self.vehicle.collect(&mut env, &mut self.vehicle_tracker, &self.config)
+        };
+        let rollout_seconds = started.elapsed().as_secs_f64();
+        let started = Instant::now();
+        let info = self
+            .vehicle
+            .learn(&rollout, &self.config, iteration)
+            .map_err(|e| diverged(e, vehicle_quantity))?;
+        let vehicle_log = IterationLog::new(
+            iteration + 1,
+            self.env_steps + batch_size,
+            &rollout,
+            &info,
+            (rollout_seconds, started.elapsed().as_secs_f64()),
+        );
+
+        // Phase 2: nature learns against the vehicle's fixed policy.
+        let started = Instant::now();
+        let rollout = {
+            let mut env = AdversarialEnv::new(
+                &mut self.nature_env,
+                &self.vehicle.agent,
+                &mut self.vehicle.rng,
+                Role::Nature,
+            );
+            self.nature.collect(&mut env, &mut self.nature_tracker, &self.config)
+        };
+        let rollout_seconds = started.elapsed().as_secs_f64();
+        let started = Instant::now();
+        let info = self
+            .nature
+            .learn(&rollout, &self.config, iteration)
+            .map_err(|e| diverged(e, nature_quantity))?;
+        self.env_steps += 2 * batch_size;
+        self.iteration += 1;
+        let nature_log = IterationLog::new(
+            self.iteration,
+            self.env_steps,
+            &rollout,
+            &info,
+            (rollout_seconds, started.elapsed().as_secs_f64()),
+        );
+        Ok([vehicle_log, nature_log])
+    }
+
+    /// Writes the whole state (both players, both batches) atomically.
+    pub fn save(&self, path: &Path) -> Result<(), TrainError> {
+        let file = CheckpointFile {
+            format: RARL_CHECKPOINT_FORMAT.to_owned(),
+            version: RARL_CHECKPOINT_VERSION,
+            trainer: self,
+        };
+        let json = serde_json::to_vec(&file).expect("a trainer serialises");
+        ppo::write_atomic(path, &json).map_err(|source| TrainError::Io {
+            path: path.to_owned(),
+            source,
+        })
+    }
+
+    /// Reads a state written by [`RarlTrainer::save`], refusing other files,
+    /// corrupt ones and inconsistent states.
+    pub fn load(path: &Path) -> Result<RarlTrainer, TrainError> {
+        let bad = |reason: String| TrainError::BadCheckpoint {
+            path: path.to_owned(),
+            reason,
+        };
+        let bytes = std::fs::read(path).map_err(|source| TrainError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let header: CheckpointFile<serde::de::IgnoredAny> =
+            serde_json::from_slice(&bytes).map_err(|e| bad(format!("not a checkpoint ({e})")))?;
+        if header.format != RARL_CHECKPOINT_FORMAT {
+            return Err(bad(format!("format `{}` is not `{RARL_CHECKPOINT_FORMAT}`", header.format)));
+        }
+        if header.version != RARL_CHECKPOINT_VERSION {
+            return Err(bad(format!(
+                "version {} is not the supported {RARL_CHECKPOINT_VERSION}",
+                header.version
+            )));
+        }
+        let file: CheckpointFile<RarlTrainer> =
+            serde_json::from_slice(&bytes).map_err(|e| bad(format!("corrupt ({e})")))?;
+        let trainer = file.trainer;
+        trainer.config.validate().map_err(|e| bad(e.to_string()))?;
+        trainer.env_config.validate().map_err(|e| bad(e.to_string()))?;
+        let obs_dim = trainer.env_config.obs_dim();
+        for (player, learner) in [("vehicle", &trainer.vehicle), ("nature", &trainer.nature)] {
+            if learner.agent.obs_dim != obs_dim {
+                return Err(bad(format!(
+                    "the {player} observes {} values but the environment gives {obs_dim}",
+                    learner.agent.obs_dim
+                )));
+            }
+            if !learner.agent.is_finite() {
+                return Err(bad(format!("the {player}'s parameters are not finite")));
+            }
+        }
+        for env in [&trainer.vehicle_env, &trainer.nature_env] {
+            if env.obs_dim() != obs_dim || env.n_envs() != trainer.config.n_envs {
+                return Err(bad("an environment batch does not match the config".into()));
+            }
+        }
+        Ok(trainer)
+    }
+}
+
+fn vehicle_quantity(quantity: &'static str) -> &'static str {
+    match quantity {
+        "policy loss" => "vehicle policy loss",
+        "value loss" => "vehicle value loss",
+        "policy gradient norm" => "vehicle policy gradient norm",
+        "value gradient norm" => "vehicle value gradient norm",
+        _ => "vehicle parameters",
+    }
+}
+
+fn nature_quantity(quantity: &'static str) -> &'static str {
+    match quantity {
+        "policy loss" => "nature policy loss",
+        "value loss" => "nature value loss",
+        "policy gradient norm" => "nature policy gradient norm",
+        "value gradient norm" => "nature value gradient norm",
+        _ => "nature parameters",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ppo::Update;
+
+    fn small() -> PpoConfig {
+        PpoConfig {
+            seed: 4,
+            iterations: 3,
+            n_envs: 4,
+            n_steps: 32,
+            hidden_sizes: vec![8],
+            update: Update::Minibatch {
+                epochs: 1,
+                minibatches: 2,
+                max_grad_norm: 0.5,
+                target_kl: 0.0,
+            },
+            ..PpoConfig::fast()
+        }
+    }
+
+    #[test]
+    fn each_phase_changes_only_the_learning_players_networks() {
+        let env = EnvConfig {
+            memory: true,
+            ..EnvConfig::default()
+        };
+        let mut trainer = RarlTrainer::new(env, small()).unwrap();
+        let (vehicle_before, nature_before) = (trainer.vehicle.agent.clone(), trainer.nature.agent.clone());
+        let nature_rng_before = trainer.nature.rng.clone();
+
+        // Phase 1 alone: the vehicle's networks move, nature's do not (only
+        // its RNG advances, because it acts).
+        let mut env = AdversarialEnv::new(
+            &mut trainer.vehicle_env,
+            &trainer.nature.agent,
+            &mut trainer.nature.rng,
+            Role::Vehicle,
+        );
+        let rollout = trainer.vehicle.collect(&mut env, &mut trainer.vehicle_tracker, &trainer.config);
+        trainer.vehicle.learn(&rollout, &trainer.config, 0).unwrap();
+        assert!(trainer.vehicle.agent.pi_params != vehicle_before.pi_params);
+        assert!(trainer.vehicle.agent.v_params != vehicle_before.v_params);
+        assert!(trainer.nature.agent == nature_before);
+        assert!(trainer.nature.rng != nature_rng_before);
+
+        // Phase 2 alone: the reverse.
+        let vehicle_after_phase_1 = trainer.vehicle.agent.clone();
+        let mut env = AdversarialEnv::new(
+            &mut trainer.nature_env,
+            &trainer.vehicle.agent,
+            &mut trainer.vehicle.rng,
+            Role::Nature,
+        );
+        let rollout = trainer.nature.collect(&mut env, &mut trainer.nature_tracker, &trainer.config);
+        // Nature is rewarded +1 per step.
+        assert!(rollout.rewards.iter().all(|&r| r == 1.0));
+        trainer.nature.learn(&rollout, &trainer.config, 0).unwrap();
+        assert!(trainer.nature.agent.pi_params != nature_before.pi_params);
+        assert!(trainer.vehicle.agent == vehicle_after_phase_1);
+    }
+
+    #[test]
+    fn an_iteration_is_both_phases_in_order() {
+        let mut trainer = RarlTrainer::new(EnvConfig::default(), small()).unwrap();
+        let mut by_hand = trainer.clone();
+        let [vehicle_log, nature_log] = trainer.iterate().unwrap();
+        assert_eq!((vehicle_log.env_steps, nature_log.env_steps), (128, 256));
+
+        let mut env = AdversarialEnv::new(&mut by_hand.vehicle_env, &by_hand.nature.agent, &mut by_hand.nature.rng, Role::Vehicle);
+        let rollout = by_hand.vehicle.collect(&mut env, &mut by_hand.vehicle_tracker, &by_hand.config);
+        assert!(rollout.rewards.iter().all(|&r| r == -1.0));
+        by_hand.vehicle.learn(&rollout, &by_hand.config, 0).unwrap();
+        let mut env = AdversarialEnv::new(&mut by_hand.nature_env, &by_hand.vehicle.agent, &mut by_hand.vehicle.rng, Role::Nature);
+        let rollout = by_hand.nature.collect(&mut env, &mut by_hand.nature_tracker, &by_hand.config);
+        by_hand.nature.learn(&rollout, &by_hand.config, 0).unwrap();
+        assert!(trainer.vehicle == by_hand.vehicle && trainer.nature == by_hand.nature);
+    }
+}
