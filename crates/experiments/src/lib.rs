@@ -26,6 +26,7 @@
 mod agent_policy;
 mod baseline;
 mod eval;
+mod figures;
 mod files;
 mod starts;
 mod training;
@@ -35,6 +36,9 @@ pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
 };
 pub use eval::{Baseline, Episode, EvalSummary, MeanStd, PAPER_GAMMA, Policy, evaluate};
+pub use figures::{
+    Curve, CurvePanel, Figure1Panel, MethodTrajectories, band, figure1_svg, learning_curves_svg,
+};
 pub use files::{NamedField, episodes_csv, resolve_disturbance};
 pub use ppo::write_atomic;
 pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};

@@ -1,0 +1,1148 @@
+//! The paper's figures as SVG text: Figure 1 (trajectories over the
+//! disturbance field) and learning curves.
+//!
+//! Both are drawn with `plotters`' SVG backend, which writes text as SVG
+//! `<text>` elements (no font files are read) and every coordinate as a whole
+//! pixel. To keep trajectories smooth the figures are drawn on a canvas
+//! [`SCALE`] times larger than they are shown, and the `<svg>` element's
+//! `width` and `height` are set back to the display size (its `viewBox` keeps
+//! the fine grid).
+//!
+//! The functions are deterministic: the same input gives the same bytes. They
+//! return the SVG text; the caller writes it (with `write_atomic`).
+
+use std::ops::Range;
+
+use disturbances::Field;
+use dynamics::State;
+use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// How many canvas pixels make one displayed pixel.
+const SCALE: i32 = 4;
+
+/// The half-width of Figure 1's view, in metres: [−10, 10]² with room for the
+/// dots of starts at its edge.
+const VIEW: f64 = 10.5;
+/// The field's arrows sit at the centres of a `ARROW_CELLS × ARROW_CELLS` grid
+/// over [−10, 10]².
+const ARROW_CELLS: usize = 12;
+/// The strongest arrow's length, in grid cells.
+const ARROW_LENGTH: f64 = 0.8;
+/// Arrows shorter than this share of the strongest one are not drawn (they
+/// would be dots).
+const ARROW_MIN_SHARE: f64 = 0.2;
+/// The radius of the goal disc, in metres (the environment's default).
+const GOAL_RADIUS: f64 = 1.0;
+
+/// The field's arrows.
+const ARROW_GREY: RGBColor = RGBColor(0xA6, 0xA6, 0xA6);
+/// The goal disc's fill and outline.
+const GOAL_FILL: RGBColor = RGBColor(0xFF, 0xEE, 0xB0);
+const GOAL_EDGE: RGBColor = RGBColor(0xB8, 0x86, 0x0B);
+/// Light grid lines of the learning curves.
+const GRID_GREY: RGBColor = RGBColor(0xE4, 0xE4, 0xE4);
+/// One colour per method or curve, in order of first appearance: the
+/// Okabe–Ito palette (safe for colour-blind readers), without its yellow and
+/// black, then Tableau's brown, grey and olive.
+const PALETTE: [RGBColor; 9] = [
+    RGBColor(0x00, 0x72, 0xB2),
+    RGBColor(0xD5, 0x5E, 0x00),
+    RGBColor(0x00, 0x9E, 0x73),
+    RGBColor(0xCC, 0x79, 0xA7),
+    RGBColor(0xE6, 0x9F, 0x00),
+    RGBColor(0x56, 0xB4, 0xE9),
+    RGBColor(0x8C, 0x56, 0x4B),
+    RGBColor(0x59, 0x59, 0x59),
+    RGBColor(0xA8, 0xA8, 0x20),
+];
+
+/// The font of every text.
+const FONT: &str = "sans-serif";
+
+/// One method's trajectories for a figure panel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MethodTrajectories {
+    /// The method's name, as the legend shows it; it also picks the colour,
+    /// so a method keeps its colour across panels.
+    pub method: String,
+    /// The trajectories, each the states `s_0 ..= s_T` of one episode (an
+    /// [`Episode`](crate::Episode)'s `trajectory`).
+    pub trajectories: Vec<Vec<State>>,
+    /// Whether its lines are dashed (solid otherwise).
+    pub dashed: bool,
+}
+
+/// One panel of Figure 1: a disturbance and the trajectories under it.
+///
+/// [`figure1_svg`] sets the panels side by side, or 2 × 2 for four.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure1Panel {
+    /// The panel's title (the disturbance's name, say).
+    pub title: String,
+    /// The disturbance, drawn as grey arrows.
+    pub field: Field,
+    /// The methods, drawn in this order (later ones on top).
+    pub methods: Vec<MethodTrajectories>,
+}
+
+/// One learning curve: the mean over seeds of a per-iteration series, with
+/// the band between the seeds' min and max (see [`band`]).
+///
+/// The four vectors have one length; NaN entries leave gaps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Curve {
+    /// The legend's label; it also picks the colour, so a label keeps its
+    /// colour across panels.
+    pub label: String,
+    /// The iterations (x), ascending.
+    pub iterations: Vec<u32>,
+    /// The mean over seeds at each iteration.
+    pub mean: Vec<f64>,
+    /// The lower edge of the band at each iteration.
+    pub min: Vec<f64>,
+    /// The upper edge of the band at each iteration.
+    pub max: Vec<f64>,
+}
+
+/// One panel of learning curves (one method under one disturbance, say).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurvePanel {
+    /// The panel's title.
+    pub title: String,
+    /// The y axis' label (x is the iteration).
+    pub y_label: String,
+    /// The curves, drawn in this order (later ones on top).
+    pub curves: Vec<Curve>,
+}
+
+/// The mean, min and max across seeds of per-iteration series, at each of
+/// `iterations`' indices: entry `i` of each output summarises `per_seed[s][i]`
+/// over the seeds `s` whose series is long enough and not NaN there, and is NaN
+/// where there is none. The outputs have the length of `iterations`; entries
+/// of a series beyond it are ignored.
+///
+/// ```
+/// let (mean, min, max) = experiments::band(&[1, 2], &[vec![1.0, 4.0], vec![3.0]]);
+/// assert_eq!((mean, min, max), (vec![2.0, 4.0], vec![1.0, 4.0], vec![3.0, 4.0]));
+/// ```
+pub fn band(iterations: &[u32], per_seed: &[Vec<f64>]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let n = iterations.len();
+    let (mut mean, mut min, mut max) = (
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    );
+    for i in 0..n {
+        let (mut count, mut sum) = (0usize, 0.0);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for value in per_seed.iter().filter_map(|series| series.get(i).copied()) {
+            if value.is_nan() {
+                continue;
+            }
+            count += 1;
+            sum += value;
+            lo = lo.min(value);
+            hi = hi.max(value);
+        }
+        if count == 0 {
+            mean.push(f64::NAN);
+            min.push(f64::NAN);
+            max.push(f64::NAN);
+        } else {
+            mean.push(sum / count as f64);
+            min.push(lo);
+            max.push(hi);
+        }
+    }
+    (mean, min, max)
+}
+
+/// Figure 1 as SVG: one square panel per disturbance (in one row, or 2 × 2 for
+/// four, or rows of three for more), each with the field as grey arrows, the
+/// goal disc, every method's trajectories in its colour (dashed where asked)
+/// and a black dot at each start; one legend below the panels lists the
+/// methods. The view is [−10, 10]² (with a little room) at equal scale;
+/// trajectories are clipped to it.
+pub fn figure1_svg(panels: &[Figure1Panel]) -> String {
+    // Display sizes in pixels; the canvas is SCALE times larger.
+    const PLOT: i32 = 330;
+    const PAD: i32 = 6;
+    const LEFT: i32 = 56;
+    const RIGHT: i32 = 14;
+    const TITLE: i32 = 30;
+    const BOTTOM: i32 = 44;
+    const PANEL_W: i32 = LEFT + PLOT + RIGHT;
+    const PANEL_H: i32 = TITLE + PLOT + BOTTOM;
+
+    let methods = names_in_order(
+        panels
+            .iter()
+            .flat_map(|panel| panel.methods.iter())
+            .map(|m| (m.method.as_str(), m.dashed)),
+    );
+    let (rows, cols) = grid(panels.len(), 3, if panels.len() == 4 { 2 } else { 3 });
+    let width = cols as i32 * PANEL_W;
+    let mut entries: Vec<LegendEntry> = methods
+        .iter()
+        .enumerate()
+        .map(|(i, (name, dashed))| LegendEntry {
+            label: name.clone(),
+            symbol: Symbol::Line {
+                color: palette(i),
+                dashed: *dashed,
+            },
+        })
+        .collect();
+    entries.push(LegendEntry {
+        label: "start".into(),
+        symbol: Symbol::Dot,
+    });
+    entries.push(LegendEntry {
+        label: "goal".into(),
+        symbol: Symbol::Disc,
+    });
+    entries.push(LegendEntry {
+        label: "disturbance".into(),
+        symbol: Symbol::Arrow,
+    });
+    let legend_rows = legend_layout(&entries, width - 40);
+    let legend_h = 16 + LEGEND_ROW * legend_rows.len() as i32;
+    let height = rows as i32 * PANEL_H + legend_h;
+
+    render(width, height, |root| {
+        let (panel_area, legend_area) = root.split_vertically(rows as i32 * PANEL_H * SCALE);
+        let areas = panel_area.split_evenly((rows, cols));
+        for (panel, area) in panels.iter().zip(&areas) {
+            draw_title(area, &panel.title, LEFT + PLOT / 2, TITLE);
+            let body = area.margin(TITLE * SCALE, 0, 0, 0);
+            let mut chart = ChartBuilder::on(&body)
+                .margin_left(PAD * SCALE)
+                .margin_right(RIGHT * SCALE)
+                .x_label_area_size(BOTTOM * SCALE)
+                .y_label_area_size((LEFT - PAD) * SCALE)
+                .build_cartesian_2d(-VIEW..VIEW, -VIEW..VIEW)
+                .expect("drawing to memory");
+            debug_assert_eq!(
+                chart.plotting_area().dim_in_pixel(),
+                ((PLOT * SCALE) as u32, (PLOT * SCALE) as u32),
+                "figure 1: the plotting area must be square"
+            );
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_labels(5)
+                .y_labels(5)
+                .x_label_formatter(&|v| format_tick(*v))
+                .y_label_formatter(&|v| format_tick(*v))
+                .x_desc("x (m)")
+                .y_desc("y (m)")
+                .label_style(font(11))
+                .axis_desc_style(font(12))
+                .axis_style(BLACK.stroke_width(px(1)))
+                .set_all_tick_mark_size(px(4))
+                .draw()
+                .expect("drawing to memory");
+            let plot = chart.plotting_area();
+
+            // The field, under everything.
+            for arrow in field_arrows(&panel.field) {
+                plot.draw(&PathElement::new(
+                    vec![arrow.tail, arrow.head_base],
+                    ARROW_GREY.stroke_width(px(1)),
+                ))
+                .expect("drawing to memory");
+                plot.draw(&Polygon::new(arrow.head.to_vec(), ARROW_GREY.filled()))
+                    .expect("drawing to memory");
+            }
+
+            // The goal.
+            let disc = circle_points(GOAL_RADIUS, 72);
+            plot.draw(&Polygon::new(disc.clone(), GOAL_FILL.filled()))
+                .expect("drawing to memory");
+            let mut outline = disc;
+            outline.push(outline[0]);
+            plot.draw(&PathElement::new(outline, GOAL_EDGE.stroke_width(px(1))))
+                .expect("drawing to memory");
+
+            // The trajectories, then every start on top.
+            for method in &panel.methods {
+                let index = methods
+                    .iter()
+                    .position(|(name, _)| *name == method.method)
+                    .expect("every method was listed");
+                let style = palette(index).mix(0.9).stroke_width(px(3) / 2);
+                for trajectory in &method.trajectories {
+                    let points: Vec<(f64, f64)> = trajectory.iter().map(|s| (s.x, s.y)).collect();
+                    for piece in clip_polyline(&points, VIEW) {
+                        if method.dashed {
+                            plot.draw(&DashedPathElement::new(piece, px(6), px(4), style))
+                        } else {
+                            plot.draw(&PathElement::new(piece, style))
+                        }
+                        .expect("drawing to memory");
+                    }
+                }
+            }
+            for method in &panel.methods {
+                for start in method.trajectories.iter().filter_map(|t| t.first()) {
+                    if start.x.abs() <= VIEW && start.y.abs() <= VIEW {
+                        plot.draw(&Circle::new((start.x, start.y), px(3), BLACK.filled()))
+                            .expect("drawing to memory");
+                    }
+                }
+            }
+            plot.draw(&Rectangle::new(
+                [(-VIEW, -VIEW), (VIEW, VIEW)],
+                BLACK.stroke_width(px(1)),
+            ))
+            .expect("drawing to memory");
+        }
+        draw_legend(&legend_area, &entries, &legend_rows, width / 2, 8);
+    })
+}
+
+/// Learning curves as SVG: one panel per [`CurvePanel`] (in rows of up to
+/// ⌈√n⌉), each with every curve's mean as a line over a translucent band
+/// between its min and max, a legend under the title, and axis labels
+/// (x: iteration, y: the panel's `y_label`).
+///
+/// # Panics
+/// If a curve's four vectors differ in length.
+pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
+    const PLOT_W: i32 = 300;
+    const PLOT_H: i32 = 190;
+    const PAD: i32 = 8;
+    const LEFT: i32 = 70;
+    const RIGHT: i32 = 16;
+    const TITLE: i32 = 28;
+    const BOTTOM: i32 = 44;
+    const PANEL_W: i32 = LEFT + PLOT_W + RIGHT;
+    // The legend is centred over the plot and must stay inside the panel.
+    const LEGEND_W: i32 = 2 * (PANEL_W - (LEFT + PLOT_W / 2)) - 8;
+
+    for curve in panels.iter().flat_map(|p| p.curves.iter()) {
+        let n = curve.iterations.len();
+        assert!(
+            curve.mean.len() == n && curve.min.len() == n && curve.max.len() == n,
+            "learning_curves_svg: curve `{}` has {} iterations but {} means, {} mins, {} maxes",
+            curve.label,
+            n,
+            curve.mean.len(),
+            curve.min.len(),
+            curve.max.len()
+        );
+    }
+    let labels = names_in_order(
+        panels
+            .iter()
+            .flat_map(|p| p.curves.iter())
+            .map(|c| (c.label.as_str(), false)),
+    );
+    let legend_of = |panel: &CurvePanel| -> Vec<LegendEntry> {
+        let mut entries: Vec<LegendEntry> = Vec::new();
+        for curve in &panel.curves {
+            if entries.iter().any(|e| e.label == curve.label) {
+                continue;
+            }
+            entries.push(LegendEntry {
+                label: curve.label.clone(),
+                symbol: Symbol::Band {
+                    color: palette(color_index(&labels, &curve.label)),
+                },
+            });
+        }
+        entries
+    };
+    let legend_rows = panels
+        .iter()
+        .map(|p| legend_layout(&legend_of(p), LEGEND_W).len())
+        .max()
+        .unwrap_or(0) as i32;
+    let legend_h = LEGEND_ROW * legend_rows;
+    let panel_h = TITLE + legend_h + 6 + PLOT_H + BOTTOM + PAD;
+    let cols = (panels.len() as f64).sqrt().ceil().max(1.0) as usize;
+    let (rows, cols) = grid(panels.len(), cols, cols);
+    let (width, height) = (cols as i32 * PANEL_W, rows as i32 * panel_h);
+
+    render(width, height, |root| {
+        let areas = root.split_evenly((rows, cols));
+        for (panel, area) in panels.iter().zip(&areas) {
+            draw_title(area, &panel.title, LEFT + PLOT_W / 2, TITLE);
+            let entries = legend_of(panel);
+            let layout = legend_layout(&entries, LEGEND_W);
+            let legend_area = area.margin(TITLE * SCALE, 0, 0, 0);
+            draw_legend(&legend_area, &entries, &layout, LEFT + PLOT_W / 2, 0);
+
+            let (x_range, y_range) = curve_ranges(&panel.curves);
+            let body = area.margin((TITLE + legend_h + 6) * SCALE, PAD * SCALE, 0, 0);
+            let mut chart = ChartBuilder::on(&body)
+                .margin_left(PAD * SCALE)
+                .margin_right(RIGHT * SCALE)
+                .x_label_area_size(BOTTOM * SCALE)
+                .y_label_area_size((LEFT - PAD) * SCALE)
+                .build_cartesian_2d(x_range, y_range)
+                .expect("drawing to memory");
+            chart
+                .configure_mesh()
+                // (`max_light_lines(0)` overflows in plotters' integer ticks.)
+                .light_line_style(TRANSPARENT)
+                .bold_line_style(GRID_GREY.stroke_width(px(1)))
+                .x_labels(6)
+                .y_labels(6)
+                .y_label_formatter(&|v| format_tick(*v))
+                .x_desc("iteration")
+                .y_desc(panel.y_label.as_str())
+                .label_style(font(11))
+                .axis_desc_style(font(12))
+                .axis_style(BLACK.stroke_width(px(1)))
+                .set_all_tick_mark_size(px(4))
+                .draw()
+                .expect("drawing to memory");
+            let plot = chart.plotting_area();
+            for curve in &panel.curves {
+                let color = palette(color_index(&labels, &curve.label));
+                let band_runs = runs(&curve.iterations, |i| {
+                    (curve.min[i].is_finite() && curve.max[i].is_finite())
+                        .then_some((curve.min[i], curve.max[i]))
+                });
+                for run in band_runs {
+                    let mut outline: Vec<(u32, f64)> =
+                        run.iter().map(|&(x, (_, hi))| (x, hi)).collect();
+                    outline.extend(run.iter().rev().map(|&(x, (lo, _))| (x, lo)));
+                    plot.draw(&Polygon::new(outline, color.mix(0.2).filled()))
+                        .expect("drawing to memory");
+                }
+            }
+            for curve in &panel.curves {
+                let color = palette(color_index(&labels, &curve.label));
+                let mean_runs = runs(&curve.iterations, |i| {
+                    curve.mean[i].is_finite().then_some(curve.mean[i])
+                });
+                for run in mean_runs {
+                    if run.len() == 1 {
+                        plot.draw(&Circle::new(run[0], px(2), color.filled()))
+                    } else {
+                        plot.draw(&PathElement::new(run, color.stroke_width(px(3) / 2)))
+                    }
+                    .expect("drawing to memory");
+                }
+            }
+        }
+    })
+}
+
+/// Draws on a fresh white canvas of `width × height` display pixels and
+/// returns the SVG, shown at the display size.
+fn render(width: i32, height: i32, draw: impl FnOnce(&DrawingArea<SVGBackend, Shift>)) -> String {
+    let (canvas_w, canvas_h) = ((width * SCALE) as u32, (height * SCALE) as u32);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (canvas_w, canvas_h)).into_drawing_area();
+        root.fill(&WHITE).expect("drawing to memory");
+        draw(&root);
+        root.present().expect("drawing to memory");
+    }
+    let canvas = format!("<svg width=\"{canvas_w}\" height=\"{canvas_h}\"");
+    let display = format!("<svg width=\"{width}\" height=\"{height}\"");
+    assert!(
+        svg.starts_with(&canvas),
+        "plotters' SVG header changed: {}",
+        &svg[..svg.len().min(80)]
+    );
+    svg.replacen(&canvas, &display, 1)
+}
+
+/// `display` pixels on the canvas.
+fn px(display: i32) -> u32 {
+    (display * SCALE) as u32
+}
+
+/// The font at `size` display pixels (plotters writes `font-size` as the
+/// size it is given divided by 1.24).
+fn font(size: i32) -> TextStyle<'static> {
+    TextStyle::from((FONT, f64::from(size * SCALE) * 1.24).into_font()).color(&BLACK)
+}
+
+/// The rough width of `text` in `size`-pixel sans-serif, in display pixels.
+fn text_width(text: &str, size: i32) -> i32 {
+    (0.58 * f64::from(size) * text.chars().count() as f64).ceil() as i32
+}
+
+/// A tick label: at most two decimals, trailing zeros dropped, a real minus.
+fn format_tick(value: f64) -> String {
+    let digits = if value.abs() >= 100.0 {
+        0
+    } else if value.abs() >= 10.0 {
+        1
+    } else {
+        2
+    };
+    let mut text = format!("{value:.digits$}");
+    if text.contains('.') {
+        text = text.trim_end_matches('0').trim_end_matches('.').to_owned();
+    }
+    if text == "-0" {
+        text = "0".into();
+    }
+    text.replace('-', "\u{2212}")
+}
+
+/// Rows and columns for `n` panels: one row if `n ≤ single_row`, else rows of
+/// `cols`.
+fn grid(n: usize, single_row: usize, cols: usize) -> (usize, usize) {
+    let n = n.max(1);
+    if n <= single_row {
+        (1, n)
+    } else {
+        (n.div_ceil(cols), cols)
+    }
+}
+
+/// The distinct names in order of first appearance, each with the first flag
+/// it came with.
+fn names_in_order<'a>(names: impl Iterator<Item = (&'a str, bool)>) -> Vec<(String, bool)> {
+    let mut out: Vec<(String, bool)> = Vec::new();
+    for (name, flag) in names {
+        if !out.iter().any(|(n, _)| n == name) {
+            out.push((name.to_owned(), flag));
+        }
+    }
+    out
+}
+
+fn color_index(names: &[(String, bool)], name: &str) -> usize {
+    names
+        .iter()
+        .position(|(n, _)| n == name)
+        .expect("every name was listed")
+}
+
+fn palette(index: usize) -> RGBColor {
+    PALETTE[index % PALETTE.len()]
+}
+
+/// The panel's title, centred on `centre` (display pixels from the left) in
+/// its top `title_h` display pixels.
+fn draw_title(area: &DrawingArea<SVGBackend, Shift>, title: &str, centre: i32, title_h: i32) {
+    let style = font(14).pos(Pos::new(HPos::Center, VPos::Center));
+    area.draw_text(title, &style, (centre * SCALE, (title_h / 2 + 2) * SCALE))
+        .expect("drawing to memory");
+}
+
+/// The height of one legend row, in display pixels.
+const LEGEND_ROW: i32 = 20;
+/// The width of a legend's symbol, in display pixels.
+const LEGEND_SYMBOL: i32 = 26;
+
+struct LegendEntry {
+    label: String,
+    symbol: Symbol,
+}
+
+enum Symbol {
+    Line { color: RGBColor, dashed: bool },
+    Band { color: RGBColor },
+    Dot,
+    Disc,
+    Arrow,
+}
+
+fn legend_entry_width(entry: &LegendEntry) -> i32 {
+    LEGEND_SYMBOL + 6 + text_width(&entry.label, 12) + 18
+}
+
+/// Splits the entries into rows that fit `width` display pixels: the index
+/// ranges of each row.
+fn legend_layout(entries: &[LegendEntry], width: i32) -> Vec<Range<usize>> {
+    let mut rows = Vec::new();
+    let (mut start, mut used) = (0, 0);
+    for (i, entry) in entries.iter().enumerate() {
+        let w = legend_entry_width(entry);
+        if i > start && used + w > width {
+            rows.push(start..i);
+            start = i;
+            used = 0;
+        }
+        used += w;
+    }
+    if start < entries.len() {
+        rows.push(start..entries.len());
+    }
+    rows
+}
+
+/// Draws the legend's rows, each centred on `centre` (display pixels from the
+/// left), the first `top` display pixels down `area`.
+fn draw_legend(
+    area: &DrawingArea<SVGBackend, Shift>,
+    entries: &[LegendEntry],
+    rows: &[Range<usize>],
+    centre: i32,
+    top: i32,
+) {
+    let s = SCALE;
+    let label_style = font(12).pos(Pos::new(HPos::Left, VPos::Center));
+    for (r, row) in rows.iter().enumerate() {
+        let row_w: i32 = entries[row.clone()]
+            .iter()
+            .map(legend_entry_width)
+            .sum::<i32>()
+            - 18;
+        let mut x = centre - row_w / 2;
+        let y = top + LEGEND_ROW * r as i32 + LEGEND_ROW / 2;
+        for entry in &entries[row.clone()] {
+            let (x0, x1) = (x * s, (x + LEGEND_SYMBOL) * s);
+            let yc = y * s;
+            let drawn = match entry.symbol {
+                Symbol::Line { color, dashed } => {
+                    let style = color.stroke_width(px(2));
+                    let line = vec![(x0, yc), (x1, yc)];
+                    if dashed {
+                        area.draw(&DashedPathElement::new(line, px(6), px(4), style))
+                    } else {
+                        area.draw(&PathElement::new(line, style))
+                    }
+                }
+                Symbol::Band { color } => area
+                    .draw(&Rectangle::new(
+                        [(x0, yc - 5 * s), (x1, yc + 5 * s)],
+                        color.mix(0.2).filled(),
+                    ))
+                    .and_then(|()| {
+                        area.draw(&PathElement::new(
+                            vec![(x0, yc), (x1, yc)],
+                            color.stroke_width(px(2)),
+                        ))
+                    }),
+                Symbol::Dot => area.draw(&Circle::new(((x0 + x1) / 2, yc), px(3), BLACK.filled())),
+                Symbol::Disc => {
+                    let centre = ((x0 + x1) / 2, yc);
+                    area.draw(&Circle::new(centre, px(7), GOAL_FILL.filled()))
+                        .and_then(|()| {
+                            area.draw(&Circle::new(centre, px(7), GOAL_EDGE.stroke_width(px(1))))
+                        })
+                }
+                Symbol::Arrow => {
+                    let (tip, base) = (x1 - 2 * s, x1 - 9 * s);
+                    area.draw(&PathElement::new(
+                        vec![(x0 + 2 * s, yc), (base, yc)],
+                        ARROW_GREY.stroke_width(px(1)),
+                    ))
+                    .and_then(|()| {
+                        area.draw(&Polygon::new(
+                            vec![(tip, yc), (base, yc - 4 * s), (base, yc + 4 * s)],
+                            ARROW_GREY.filled(),
+                        ))
+                    })
+                }
+            };
+            drawn.expect("drawing to memory");
+            area.draw_text(
+                &entry.label,
+                &label_style,
+                ((x + LEGEND_SYMBOL + 6) * s, yc),
+            )
+            .expect("drawing to memory");
+            x += legend_entry_width(entry);
+        }
+    }
+}
+
+/// One arrow of the field, in metres.
+struct Arrow {
+    tail: (f64, f64),
+    head_base: (f64, f64),
+    head: [(f64, f64); 3],
+}
+
+/// The field on a regular grid over [−10, 10]², as arrows centred on the grid
+/// points and scaled so that the strongest is [`ARROW_LENGTH`] cells long; none for a field
+/// that is zero on the grid.
+fn field_arrows(field: &Field) -> Vec<Arrow> {
+    let cell = 20.0 / ARROW_CELLS as f64;
+    let centres: Vec<f64> = (0..ARROW_CELLS)
+        .map(|i| -10.0 + (i as f64 + 0.5) * cell)
+        .collect();
+    let mut samples = Vec::with_capacity(ARROW_CELLS * ARROW_CELLS);
+    for &y in &centres {
+        for &x in &centres {
+            let [dx, dy] = field.at(x, y);
+            samples.push((x, y, dx, dy, dx.hypot(dy)));
+        }
+    }
+    let strongest = samples
+        .iter()
+        .map(|s| s.4)
+        .filter(|m| m.is_finite())
+        .fold(0.0, f64::max);
+    if strongest <= 0.0 {
+        return Vec::new();
+    }
+    let scale = ARROW_LENGTH * cell / strongest;
+    samples
+        .into_iter()
+        .filter(|s| s.4.is_finite() && s.4 >= ARROW_MIN_SHARE * strongest)
+        .map(|(x, y, dx, dy, magnitude)| {
+            let (vx, vy) = (dx * scale, dy * scale);
+            let length = magnitude * scale;
+            let (ux, uy) = (vx / length, vy / length);
+            let tail = (x - vx / 2.0, y - vy / 2.0);
+            let tip = (x + vx / 2.0, y + vy / 2.0);
+            let head_length = (0.6 * length).min(0.28 * cell);
+            let half_width = 0.5 * head_length;
+            let base = (tip.0 - ux * head_length, tip.1 - uy * head_length);
+            Arrow {
+                tail,
+                head_base: base,
+                head: [
+                    tip,
+                    (base.0 - uy * half_width, base.1 + ux * half_width),
+                    (base.0 + uy * half_width, base.1 - ux * half_width),
+                ],
+            }
+        })
+        .collect()
+}
+
+/// `n` points on the circle of radius `r` about the origin.
+fn circle_points(r: f64, n: usize) -> Vec<(f64, f64)> {
+    (0..n)
+        .map(|i| {
+            let angle = std::f64::consts::TAU * i as f64 / n as f64;
+            (r * angle.cos(), r * angle.sin())
+        })
+        .collect()
+}
+
+/// The parts of the polyline inside the square [−h, h]², each a polyline of
+/// at least two points (segments are cut where they cross the edge; points
+/// that are not finite break the line).
+fn clip_polyline(points: &[(f64, f64)], h: f64) -> Vec<Vec<(f64, f64)>> {
+    let mut pieces = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    for pair in points.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        match clip_segment(a, b, h) {
+            Some((t0, t1)) => {
+                let at = |t: f64| (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+                let continues = t0 == 0.0 && !current.is_empty();
+                if !continues {
+                    flush(&mut current, &mut pieces);
+                    current.push(if t0 == 0.0 { a } else { at(t0) });
+                }
+                current.push(if t1 == 1.0 { b } else { at(t1) });
+                if t1 < 1.0 {
+                    flush(&mut current, &mut pieces);
+                }
+            }
+            None => flush(&mut current, &mut pieces),
+        }
+    }
+    flush(&mut current, &mut pieces);
+    pieces
+}
+
+fn flush(current: &mut Vec<(f64, f64)>, pieces: &mut Vec<Vec<(f64, f64)>>) {
+    if current.len() >= 2 {
+        pieces.push(std::mem::take(current));
+    } else {
+        current.clear();
+    }
+}
+
+/// Liang–Barsky: the parameters `t0 ≤ t1` in [0, 1] of the part of segment
+/// `a → b` inside [−h, h]², or `None` if it misses (or is not finite).
+fn clip_segment(a: (f64, f64), b: (f64, f64), h: f64) -> Option<(f64, f64)> {
+    if !(a.0.is_finite() && a.1.is_finite() && b.0.is_finite() && b.1.is_finite()) {
+        return None;
+    }
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [(-dx, a.0 + h), (dx, h - a.0), (-dy, a.1 + h), (dy, h - a.1)] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return None;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    (t0 <= t1).then_some((t0, t1))
+}
+
+/// The runs of consecutive indices where `value` gives something, as
+/// `(iteration, value)` lists.
+fn runs<T: Copy>(iterations: &[u32], value: impl Fn(usize) -> Option<T>) -> Vec<Vec<(u32, T)>> {
+    let mut out = Vec::new();
+    let mut current = Vec::new();
+    for (i, &iteration) in iterations.iter().enumerate() {
+        match value(i) {
+            Some(v) => current.push((iteration, v)),
+            None => {
+                if !current.is_empty() {
+                    out.push(std::mem::take(&mut current));
+                }
+            }
+        }
+    }
+    if !current.is_empty() {
+        out.push(current);
+    }
+    out
+}
+
+/// The axes' ranges for a panel's curves: the iterations, and every finite
+/// mean, min and max with 5 % room (a unit range where there is nothing).
+fn curve_ranges(curves: &[Curve]) -> (Range<u32>, Range<f64>) {
+    let (mut x_lo, mut x_hi) = (u32::MAX, 0);
+    let (mut y_lo, mut y_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for curve in curves {
+        for (i, &iteration) in curve.iterations.iter().enumerate() {
+            x_lo = x_lo.min(iteration);
+            x_hi = x_hi.max(iteration);
+            for v in [curve.mean[i], curve.min[i], curve.max[i]] {
+                if v.is_finite() {
+                    y_lo = y_lo.min(v);
+                    y_hi = y_hi.max(v);
+                }
+            }
+        }
+    }
+    if x_lo > x_hi {
+        (x_lo, x_hi) = (0, 1);
+    } else if x_lo == x_hi {
+        x_hi = x_lo.saturating_add(1);
+        x_lo = x_hi - 1;
+    }
+    if y_lo > y_hi {
+        (y_lo, y_hi) = (0.0, 1.0);
+    } else if y_lo == y_hi {
+        let room = if y_lo == 0.0 { 1.0 } else { 0.1 * y_lo.abs() };
+        (y_lo, y_hi) = (y_lo - room, y_hi + room);
+    } else {
+        let room = 0.05 * (y_hi - y_lo);
+        (y_lo, y_hi) = (y_lo - room, y_hi + room);
+    }
+    (x_lo..x_hi, y_lo..y_hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(x: f64, y: f64) -> State {
+        State {
+            x,
+            y,
+            vx: 0.0,
+            vy: 0.0,
+        }
+    }
+
+    /// A straight trajectory from `(x, y)` to near the origin.
+    fn line_to_goal(x: f64, y: f64, steps: usize) -> Vec<State> {
+        (0..=steps)
+            .map(|i| {
+                let f = 1.0 - 0.95 * i as f64 / steps as f64;
+                state(f * x, f * y)
+            })
+            .collect()
+    }
+
+    fn panel(title: &str, field: Field) -> Figure1Panel {
+        Figure1Panel {
+            title: title.into(),
+            field,
+            methods: vec![
+                MethodTrajectories {
+                    method: "PPO".into(),
+                    trajectories: vec![
+                        line_to_goal(8.0, 3.0, 20),
+                        line_to_goal(-6.0, 7.0, 25),
+                        line_to_goal(-2.0, -9.0, 30),
+                    ],
+                    dashed: false,
+                },
+                MethodTrajectories {
+                    method: "baseline & co".into(),
+                    trajectories: vec![line_to_goal(5.0, -5.0, 20), line_to_goal(-9.0, -1.0, 40)],
+                    dashed: true,
+                },
+            ],
+        }
+    }
+
+    /// The opening tags named `name` (`<name ` or `<name>`).
+    fn tags<'a>(svg: &'a str, name: &str) -> Vec<&'a str> {
+        let open = format!("<{name} ");
+        svg.match_indices(&open)
+            .map(|(i, _)| &svg[i..i + svg[i..].find('>').unwrap() + 1])
+            .collect()
+    }
+
+    /// The tags open and close in order and every attribute value is quoted.
+    fn assert_well_formed(svg: &str) {
+        assert!(svg.starts_with("<svg "), "{}", &svg[..40]);
+        let mut stack: Vec<&str> = Vec::new();
+        let mut rest = svg;
+        while let Some(start) = rest.find('<') {
+            let end = start + rest[start..].find('>').expect("an unclosed tag");
+            let tag = &rest[start + 1..end];
+            assert!(!tag.contains('<'), "a `<` inside a tag: {tag}");
+            assert_eq!(tag.matches('"').count() % 2, 0, "unbalanced quotes: {tag}");
+            if let Some(name) = tag.strip_prefix('/') {
+                assert_eq!(stack.pop(), Some(name), "mismatched </{name}>");
+            } else if !tag.ends_with('/') {
+                stack.push(tag.split_whitespace().next().unwrap());
+            }
+            rest = &rest[end + 1..];
+        }
+        assert!(stack.is_empty(), "unclosed: {stack:?}");
+    }
+
+    fn hex(color: RGBColor) -> String {
+        format!("#{:02X}{:02X}{:02X}", color.0, color.1, color.2)
+    }
+
+    #[test]
+    fn figure1_has_one_path_and_dot_per_trajectory_and_a_legend() {
+        let panels = [
+            panel("swirl", Field::named("swirl").unwrap()),
+            panel("none", Field::Zero),
+        ];
+        let svg = figure1_svg(&panels);
+        assert_well_formed(&svg);
+        let polylines = tags(&svg, "polyline");
+        let solid = polylines
+            .iter()
+            .filter(|t| t.contains(&format!("stroke=\"{}\"", hex(PALETTE[0]))))
+            .count();
+        // Three trajectories per panel, plus the legend's line.
+        assert_eq!(solid, 2 * 3 + 1);
+        let dashed = polylines
+            .iter()
+            .filter(|t| t.contains(&format!("stroke=\"{}\"", hex(PALETTE[1]))))
+            .count();
+        assert!(dashed > 2 * 2, "dashes are drawn piece by piece: {dashed}");
+        // Five starts per panel and the legend's dot.
+        let dots = tags(&svg, "circle")
+            .iter()
+            .filter(|t| t.contains("fill=\"#000000\""))
+            .count();
+        assert_eq!(dots, 2 * 5 + 1);
+        // The legend names each method once (escaped), and the titles show.
+        assert_eq!(
+            svg.matches(">\nPPO\n<").count() + svg.matches(">PPO<").count(),
+            1,
+            "{svg}"
+        );
+        assert_eq!(svg.matches("baseline &amp; co").count(), 1);
+        assert!(svg.contains("swirl") && svg.contains("none"));
+        assert!(svg.contains("x (m)") && svg.contains("y (m)"));
+        // Shown at display size, drawn on a finer grid.
+        assert!(
+            svg.starts_with("<svg width=\"800\" height=\""),
+            "{}",
+            &svg[..80]
+        );
+        assert!(svg.contains("viewBox=\"0 0 3200 "));
+    }
+
+    #[test]
+    fn zero_field_draws_no_arrows() {
+        let arrow_heads = |svg: &str| {
+            tags(svg, "polygon")
+                .iter()
+                .filter(|t| t.contains(&format!("fill=\"{}\"", hex(ARROW_GREY))))
+                .count()
+        };
+        let legend_arrow = 1;
+        let zero = figure1_svg(&[panel("none", Field::Zero)]);
+        assert_eq!(arrow_heads(&zero), legend_arrow);
+        let constant = figure1_svg(&[panel("constant", Field::named("constant").unwrap())]);
+        assert_eq!(
+            arrow_heads(&constant),
+            ARROW_CELLS * ARROW_CELLS + legend_arrow
+        );
+        // A current fades away from its axis: the faint arrows are left out.
+        let current = figure1_svg(&[panel("current", Field::named("current_h").unwrap())]);
+        let n = arrow_heads(&current) - legend_arrow;
+        assert!(n > 0 && n < ARROW_CELLS * ARROW_CELLS, "{n}");
+    }
+
+    #[test]
+    fn arrows_are_scaled_to_one_cell() {
+        let arrows = field_arrows(&Field::named("swirl").unwrap());
+        let cell = 20.0 / ARROW_CELLS as f64;
+        let longest = arrows
+            .iter()
+            .map(|a| (a.head[0].0 - a.tail.0).hypot(a.head[0].1 - a.tail.1))
+            .fold(0.0, f64::max);
+        assert!((longest - ARROW_LENGTH * cell).abs() < 1e-12, "{longest}");
+        assert!(field_arrows(&Field::Zero).is_empty());
+    }
+
+    #[test]
+    fn clipping_cuts_at_the_edge() {
+        // In, out through x = 10, back in through y = 10... and a NaN.
+        let points = [
+            (0.0, 0.0),
+            (20.0, 0.0),
+            (5.0, 20.0),
+            (5.0, 5.0),
+            (4.0, 4.0),
+            (f64::NAN, 0.0),
+            (1.0, 1.0),
+            (2.0, 2.0),
+        ];
+        let pieces = clip_polyline(&points, 10.0);
+        assert_eq!(
+            pieces,
+            vec![
+                vec![(0.0, 0.0), (10.0, 0.0)],
+                vec![(5.0, 10.0), (5.0, 5.0), (4.0, 4.0)],
+                vec![(1.0, 1.0), (2.0, 2.0)],
+            ]
+        );
+        // A segment that lies wholly outside gives nothing; one point, nothing.
+        assert!(clip_polyline(&[(11.0, 0.0), (12.0, 5.0)], 10.0).is_empty());
+        assert!(clip_polyline(&[(1.0, 0.0)], 10.0).is_empty());
+        // Passing through the corner region: cut on both sides.
+        let pieces = clip_polyline(&[(-20.0, 0.0), (20.0, 0.0)], 10.0);
+        assert_eq!(pieces, vec![vec![(-10.0, 0.0), (10.0, 0.0)]]);
+    }
+
+    #[test]
+    fn band_skips_nan_and_short_series() {
+        let iterations = [10, 20, 30, 40];
+        let per_seed = vec![
+            vec![1.0, 2.0, f64::NAN, 7.0, 99.0],
+            vec![3.0, f64::NAN, f64::NAN],
+            vec![-1.0, 5.0],
+        ];
+        let (mean, min, max) = band(&iterations, &per_seed);
+        assert_eq!(mean.len(), 4);
+        assert_eq!(mean[0], 1.0);
+        assert_eq!((min[0], max[0]), (-1.0, 3.0));
+        assert_eq!((mean[1], min[1], max[1]), (3.5, 2.0, 5.0));
+        assert!(mean[2].is_nan() && min[2].is_nan() && max[2].is_nan());
+        assert_eq!((mean[3], min[3], max[3]), (7.0, 7.0, 7.0));
+        let (mean, min, max) = band(&[], &per_seed);
+        assert!(mean.is_empty() && min.is_empty() && max.is_empty());
+        let (mean, _, _) = band(&[1, 2], &[]);
+        assert!(mean.iter().all(|m| m.is_nan()));
+    }
+
+    fn curve(label: &str, n: u32, offset: f64) -> Curve {
+        let iterations: Vec<u32> = (0..n).map(|i| 5 * i).collect();
+        let per_seed: Vec<Vec<f64>> = (0..3)
+            .map(|s| {
+                iterations
+                    .iter()
+                    .map(|&i| offset - 100.0 * (-f64::from(i) / 40.0).exp() + f64::from(s))
+                    .collect()
+            })
+            .collect();
+        let (mean, min, max) = band(&iterations, &per_seed);
+        Curve {
+            label: label.into(),
+            iterations,
+            mean,
+            min,
+            max,
+        }
+    }
+
+    #[test]
+    fn learning_curves_draw_a_band_and_a_line_per_curve() {
+        let mut gappy = curve("robust", 30, -20.0);
+        gappy.mean[10] = f64::NAN;
+        gappy.min[10] = f64::NAN;
+        gappy.max[10] = f64::NAN;
+        let panels = [
+            CurvePanel {
+                title: "PPO, swirl".into(),
+                y_label: "discounted return".into(),
+                curves: vec![curve("train", 30, -40.0), gappy],
+            },
+            CurvePanel {
+                title: "PPO, constant".into(),
+                y_label: "discounted return".into(),
+                curves: vec![curve("robust", 12, -30.0)],
+            },
+        ];
+        let svg = learning_curves_svg(&panels);
+        assert_well_formed(&svg);
+        let with_colour = |tag: &str, attr: &str, color: RGBColor| {
+            tags(&svg, tag)
+                .iter()
+                .filter(|t| t.contains(&format!("{attr}=\"{}\"", hex(color))))
+                .count()
+        };
+        // "train": one band and one line, and its legend's line; "robust": two
+        // of each in the first panel (split by the NaN), one in the second,
+        // and two legend lines.
+        assert_eq!(with_colour("polygon", "fill", PALETTE[0]), 1);
+        assert_eq!(with_colour("polyline", "stroke", PALETTE[0]), 1 + 1);
+        assert_eq!(with_colour("polygon", "fill", PALETTE[1]), 3);
+        assert_eq!(with_colour("polyline", "stroke", PALETTE[1]), 3 + 2);
+        assert!(svg.contains("iteration") && svg.contains("discounted return"));
+        assert!(svg.contains("PPO, swirl") && svg.contains("PPO, constant"));
+        assert_eq!(svg.matches("robust").count(), 2, "one legend per panel");
+    }
+
+    #[test]
+    #[should_panic(expected = "curve `bad` has 2 iterations but 1 means")]
+    fn mismatched_curve_panics() {
+        let panels = [CurvePanel {
+            title: "t".into(),
+            y_label: "y".into(),
+            curves: vec![Curve {
+                label: "bad".into(),
+                iterations: vec![1, 2],
+                mean: vec![1.0],
+                min: vec![1.0, 2.0],
+                max: vec![1.0, 2.0],
+            }],
+        }];
+        learning_curves_svg(&panels);
+    }
+
+    #[test]
+    fn same_input_same_bytes() {
+        let panels = [
+            panel("swirl", Field::named("swirl").unwrap()),
+            panel("current_v", Field::named("current_v").unwrap()),
+            panel("current_h", Field::named("current_h").unwrap()),
+            panel("constant", Field::named("constant").unwrap()),
+        ];
+        assert_eq!(figure1_svg(&panels), figure1_svg(&panels));
+        let curves = [CurvePanel {
+            title: "t".into(),
+            y_label: "y".into(),
+            curves: vec![curve("a", 20, 0.0), curve("b", 20, 5.0)],
+        }];
+        assert_eq!(learning_curves_svg(&curves), learning_curves_svg(&curves));
+        // Empty inputs still give a valid picture.
+        assert_well_formed(&figure1_svg(&[]));
+        assert_well_formed(&learning_curves_svg(&[]));
+    }
+
+    #[test]
+    fn ticks_are_short_with_a_real_minus() {
+        assert_eq!(format_tick(-10.0), "\u{2212}10");
+        assert_eq!(format_tick(0.0), "0");
+        assert_eq!(format_tick(-0.0001), "0");
+        assert_eq!(format_tick(2.5), "2.5");
+        assert_eq!(format_tick(-120.0), "\u{2212}120");
+        assert_eq!(format_tick(0.25), "0.25");
+    }
+}
