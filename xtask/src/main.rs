@@ -27,8 +27,10 @@ enum Task {
     Baseline(baseline::Baseline),
     /// Plan minimum-time headings with a planner that knows the disturbance, beside the baseline.
     Oracle(oracle::Oracle),
-    /// Reproduce the paper's results into `results/` (for now: the baseline row).
+    /// Reproduce Table 1 and Figure 1: run a profile's sweep, then write its tables and figures.
     Reproduce(reproduce::Reproduce),
+    /// Write (or --check) a profile's tables and figures from its job results.
+    Table(reproduce::Table),
     /// Train one agent (PPO on a disturbance) into a run directory, resumably.
     Train(train::Train),
     /// Evaluate a saved agent on any starts under any disturbance.
@@ -41,6 +43,7 @@ fn main() {
         Task::Baseline(task) => task.run(),
         Task::Oracle(task) => task.run(),
         Task::Reproduce(task) => task.run(),
+        Task::Table(task) => task.run(),
         Task::Train(task) => task.run(),
         Task::Eval(task) => task.run(),
     };

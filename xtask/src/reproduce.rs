@@ -1,68 +1,158 @@
-//! `cargo xtask reproduce`: the paper's results, regenerated into `results/`.
-//!
-//! For now this is the baseline row of Table 1 on the paper's test starts;
-//! the learned methods join it as their crates land.
+//! `cargo xtask reproduce` and `cargo xtask table`: the sweep behind Table 1
+//! and Figure 1, and the tables and figures made from its job results.
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use disturbances::PAPER_DISTURBANCES;
 use experiments::{
-    baseline_csv, baseline_markdown, baseline_rows, paper_test_starts, resolve_disturbance,
-    write_atomic,
+    Profile, SweepPaths, jobs, read_job_result, render_results, run_sweep, shard, write_atomic,
 };
 
-/// Reproduce the paper's results (for now: the baseline row of Table 1).
+/// The default profile: `configs/quick.toml`.
+const DEFAULT_PROFILE: &str = "configs/quick.toml";
+
+/// Run the sweep of a profile (training resumably, in parallel), then write
+/// its tables and figures under results/<profile>/.
 #[derive(clap::Args)]
 pub struct Reproduce {
-    /// Where to write the results.
-    #[arg(long, value_name = "DIR", default_value = "results/quick")]
-    out: PathBuf,
-    /// Regenerate the results in memory and fail if the files under `--out`
-    /// differ from them, instead of writing.
+    /// The sweep profile (TOML).
+    #[arg(long, value_name = "FILE", default_value = DEFAULT_PROFILE)]
+    config: PathBuf,
+    /// Start over: delete the jobs' results and run directories first.
+    #[arg(long)]
+    fresh: bool,
+    /// Run only the K-th of N slices of the job list (1-based), e.g. 3/10 for
+    /// a cluster's job array; `cargo xtask table` then merges the shards.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Worker threads [default: the number of cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Write the tables and figures of a profile from its job results.
+#[derive(clap::Args)]
+pub struct Table {
+    /// The sweep profile (TOML).
+    #[arg(long, value_name = "FILE", default_value = DEFAULT_PROFILE)]
+    config: PathBuf,
+    /// Regenerate in memory and fail if the files under results/<profile>/
+    /// differ, instead of writing.
     #[arg(long)]
     check: bool,
 }
 
-impl Reproduce {
-    pub fn run(self) -> Result<()> {
-        let fields = PAPER_DISTURBANCES
-            .iter()
-            .map(|name| resolve_disturbance(name).map_err(anyhow::Error::msg))
-            .collect::<Result<Vec<_>>>()?;
-        let rows = baseline_rows(&paper_test_starts(), &fields);
-        let markdown = format!(
-            "# Baseline row of Table 1\n\nMade by `cargo xtask reproduce`.\n\n{}",
-            baseline_markdown(&rows, "the paper's 100 test starts")
-        );
-        print!("{markdown}");
-        let outputs = [
-            ("baseline.md", markdown),
-            ("baseline.csv", baseline_csv(&rows)),
-        ];
-        let mut stale = Vec::new();
-        for (name, contents) in outputs {
-            let path = self.out.join(name);
-            if self.check {
-                if !same_contents(&path, &contents) {
-                    stale.push(path.display().to_string());
-                }
-            } else {
-                write_atomic(&path, contents.as_bytes())
-                    .with_context(|| format!("writing {}", path.display()))?;
-                println!("wrote {}", path.display());
-            }
-        }
-        if !stale.is_empty() {
-            bail!(
-                "committed results differ from a fresh run: {} (run `cargo xtask reproduce` and commit)",
-                stale.join(", ")
-            );
-        }
-        Ok(())
+/// Parses `K/N`.
+fn parse_shard(text: &str) -> Result<(usize, usize)> {
+    let parsed = text
+        .split_once('/')
+        .and_then(|(k, n)| Some((k.parse::<usize>().ok()?, n.parse::<usize>().ok()?)));
+    match parsed {
+        Some((k, n)) if n >= 1 && (1..=n).contains(&k) => Ok((k, n)),
+        _ => bail!("--shard must be K/N with 1 ≤ K ≤ N, got `{text}`"),
     }
 }
 
-fn same_contents(path: &Path, contents: &str) -> bool {
-    std::fs::read_to_string(path).is_ok_and(|existing| existing == contents)
+impl Reproduce {
+    pub fn run(self) -> Result<()> {
+        let profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
+        let paths = SweepPaths::new(Path::new("."), &profile);
+        let all = jobs(&profile);
+        let selected = match &self.shard {
+            Some(text) => {
+                let (k, n) = parse_shard(text)?;
+                shard(&all, k, n)
+            }
+            None => all.clone(),
+        };
+        let threads = self
+            .threads
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        eprintln!(
+            "profile `{}`: {} jobs{} on {threads} threads",
+            profile.name,
+            selected.len(),
+            self.shard
+                .as_ref()
+                .map_or(String::new(), |s| format!(" (shard {s} of {})", all.len()))
+        );
+        let started = Instant::now();
+        let failures = run_sweep(&paths, &profile, &selected, threads, self.fresh, self.quiet)
+            .map_err(anyhow::Error::msg)?;
+        eprintln!("sweep took {:.0} s", started.elapsed().as_secs_f64());
+        if !failures.is_empty() {
+            for (job, err) in &failures {
+                eprintln!("job {job} failed: {err}");
+            }
+            bail!(
+                "{} of {} jobs failed; their last checkpoints are kept: run again to resume",
+                failures.len(),
+                selected.len()
+            );
+        }
+        if self.shard.is_some() {
+            let missing = all
+                .iter()
+                .filter(|job| read_job_result(&paths, &profile, job).map_or(true, |r| r.is_none()))
+                .count();
+            if missing > 0 {
+                eprintln!(
+                    "{missing} jobs of other shards are not done yet: run `cargo xtask table` once they are"
+                );
+                return Ok(());
+            }
+        }
+        write_tables(&profile, &paths, false)
+    }
+}
+
+impl Table {
+    pub fn run(self) -> Result<()> {
+        let profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
+        let paths = SweepPaths::new(Path::new("."), &profile);
+        write_tables(&profile, &paths, self.check)
+    }
+}
+
+/// Renders the tables and figures from every job's result, and writes them
+/// (or, with `check`, compares them with the files).
+fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()> {
+    let mut results = Vec::new();
+    for job in jobs(profile) {
+        match read_job_result(paths, profile, &job).map_err(anyhow::Error::msg)? {
+            Some(result) => results.push(result),
+            None => bail!(
+                "job {job} has no current result in {}: run `cargo xtask reproduce --config <profile>`",
+                paths.job_result(&job).display()
+            ),
+        }
+    }
+    let files = render_results(profile, &results).map_err(anyhow::Error::msg)?;
+    let mut stale = Vec::new();
+    for (name, contents) in &files {
+        let path = paths.results.join(name);
+        if check {
+            if std::fs::read_to_string(&path).map_or(true, |existing| existing != *contents) {
+                stale.push(path.display().to_string());
+            }
+        } else {
+            write_atomic(&path, contents.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    if !stale.is_empty() {
+        bail!(
+            "committed results differ from the job results: {} (run `cargo xtask table` and commit)",
+            stale.join(", ")
+        );
+    }
+    if !check {
+        print!("{}", files[0].1);
+        eprintln!("wrote {}", paths.results.display());
+    }
+    Ok(())
 }

@@ -59,7 +59,9 @@ impl Train {
         }
         if self.memory {
             if config.algo == Algo::Ppo {
-                bail!("--memory does not fit --algo ppo: memory is a variant of robust training (--algo rarl)");
+                bail!(
+                    "--memory does not fit --algo ppo: memory is a variant of robust training (--algo rarl)"
+                );
             }
             config.env.memory = true;
         }
@@ -98,6 +100,7 @@ impl Train {
                 resume: self.resume,
                 quiet: self.quiet,
             },
+            None,
         )
         .map_err(anyhow::Error::msg)?;
         print!("{}", summary_markdown(&summary));

@@ -96,7 +96,9 @@ fn bad_input_is_one_clear_error_and_a_failure() {
 
 #[test]
 fn committed_results_are_what_the_code_makes() {
-    let output = xtask(&["reproduce", "--check"]);
+    // The tables and figures under results/quick/ are regenerated from the
+    // committed job results and compared byte for byte.
+    let output = xtask(&["table", "--check"]);
     assert!(
         output.status.success(),
         "results/quick is stale: {output:?}"
@@ -104,14 +106,212 @@ fn committed_results_are_what_the_code_makes() {
 }
 
 #[test]
-fn reproduce_check_fails_on_a_stale_table() {
+fn table_check_fails_on_a_stale_table() {
     let dir = temp_dir("stale");
-    std::fs::write(dir.join("baseline.md"), "old").unwrap();
-    let output = xtask(&["reproduce", "--check", "--out", dir.to_str().unwrap()]);
+    let root = workspace_root();
+    std::fs::create_dir_all(dir.join("configs")).unwrap();
+    std::fs::copy(
+        root.join("configs/quick.toml"),
+        dir.join("configs/quick.toml"),
+    )
+    .unwrap();
+    copy_dir(&root.join("results/quick"), &dir.join("results/quick"));
+    std::fs::write(dir.join("results/quick/README.md"), "old").unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["table", "--check"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
-        stderr.contains("committed results differ from a fresh run"),
+        stderr.contains("committed results differ from the job results"),
         "{stderr}"
     );
+}
+
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        if entry.file_type().unwrap().is_dir() {
+            copy_dir(&entry.path(), &to.join(entry.file_name()));
+        } else {
+            std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+        }
+    }
+}
+
+/// A tiny training config, written to `dir`.
+fn tiny_config(dir: &std::path::Path, algo: &str) -> PathBuf {
+    let path = dir.join(format!("{algo}.toml"));
+    let text = format!(
+        "algo = \"{algo}\"\ncheckpoint_every = 1\n[ppo]\niterations = 2\nn_envs = 4\nn_steps = 25\nhidden_sizes = [8]\n[ppo.update]\nmode = \"minibatch\"\nepochs = 1\nminibatches = 2\nmax_grad_norm = 0.5\ntarget_kl = 0.0\n"
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn train_then_eval_round_trip() {
+    let dir = temp_dir("roundtrip");
+    for (algo, extra) in [
+        ("ppo", vec!["--disturbance", "swirl"]),
+        ("rarl", vec!["--memory"]),
+    ] {
+        let config = tiny_config(&dir, algo);
+        let out = dir.join(format!("run-{algo}"));
+        let mut args = vec![
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ];
+        args.extend(extra);
+        let output = xtask(&args);
+        assert!(output.status.success(), "{output:?}");
+        for file in [
+            "config.toml",
+            "checkpoint.json",
+            "log_vehicle.csv",
+            "summary.json",
+            "summary.md",
+        ] {
+            assert!(out.join(file).exists(), "{algo}: no {file}");
+        }
+        assert_eq!(out.join("log_nature.csv").exists(), algo == "rarl");
+        let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+        assert!(summary.contains("| constant |"), "{summary}");
+
+        let episodes = dir.join(format!("episodes-{algo}.csv"));
+        let output = xtask(&[
+            "eval",
+            "--checkpoint",
+            out.to_str().unwrap(),
+            "--disturbance",
+            "current_h",
+            "--stochastic",
+            "--episodes",
+            episodes.to_str().unwrap(),
+        ]);
+        assert!(output.status.success(), "{output:?}");
+        let stdout = String::from_utf8(output.stdout).unwrap();
+        assert!(
+            stdout.contains("discounted") && stdout.contains("reached goal"),
+            "{stdout}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&episodes).unwrap().lines().count(),
+            101
+        );
+
+        // Resuming a finished run trains nothing more and succeeds.
+        let mut args = vec![
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--resume",
+        ];
+        if algo == "rarl" {
+            args.push("--memory");
+        } else {
+            args.extend(["--disturbance", "swirl"]);
+        }
+        let output = xtask(&args);
+        assert!(output.status.success(), "{output:?}");
+        // A new run into the same directory is refused.
+        let output = xtask(&[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!output.status.success());
+    }
+}
+
+#[test]
+fn bad_training_input_is_one_line_and_leaves_no_run() {
+    let dir = temp_dir("badtrain");
+    let unknown_key = dir.join("unknown.toml");
+    std::fs::write(&unknown_key, "algo = \"ppo\"\n[ppo]\nlearning_rate = 3\n").unwrap();
+    let missing = dir.join("missing.toml");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec!["--algo".into(), "dqn".into()],
+            "error: unknown algorithm `dqn`: expected ppo or rarl",
+        ),
+        (
+            vec!["--algo".into(), "ppo".into(), "--memory".into()],
+            "error: --memory does not fit --algo ppo",
+        ),
+        (
+            vec![
+                "--algo".into(),
+                "rarl".into(),
+                "--disturbance".into(),
+                "swirl".into(),
+            ],
+            "error: --disturbance does not fit --algo rarl",
+        ),
+        (
+            vec!["--config".into(), missing.display().to_string()],
+            "error: cannot read config file",
+        ),
+        (
+            vec!["--config".into(), unknown_key.display().to_string()],
+            "unknown field `learning_rate`",
+        ),
+        (
+            vec![
+                "--algo".into(),
+                "ppo".into(),
+                "--iterations".into(),
+                "0".into(),
+            ],
+            "`iterations` must be at least 1",
+        ),
+    ];
+    for (extra, message) in cases {
+        let out = dir.join("run");
+        let mut args = vec![
+            "train".to_owned(),
+            "--out".to_owned(),
+            out.display().to_string(),
+        ];
+        args.extend(extra.clone());
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let output = xtask(&args);
+        assert!(!output.status.success(), "{extra:?} succeeded");
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(stderr.contains(message), "{extra:?}: {stderr}");
+        assert_eq!(stderr.trim_end().lines().count(), 1, "{extra:?}: {stderr}");
+        assert!(!out.exists(), "{extra:?} left a run directory");
+    }
+}
+
+#[test]
+fn a_bad_sweep_profile_fails_before_any_job() {
+    let dir = temp_dir("badprofile");
+    let profile = dir.join("bad.toml");
+    let text = std::fs::read_to_string(workspace_root().join("configs/quick.toml"))
+        .unwrap()
+        .replace("\"baseline\"", "\"dqn\"")
+        .replace("name = \"quick\"", "name = \"bad\"");
+    std::fs::write(&profile, text).unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--config", profile.to_str().unwrap()])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(stderr.contains("unknown variant `dqn`"), "{stderr}");
+    assert!(!dir.join("runs").exists() && !dir.join("results").exists());
 }

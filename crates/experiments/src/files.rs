@@ -35,13 +35,27 @@ pub fn resolve_disturbance(argument: &str) -> Result<NamedField, String> {
     }
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read disturbance file {}: {e}", path.display()))?;
-    let field: Field =
-        toml::from_str(&text).map_err(|e| format!("disturbance file {}: {e}", path.display()))?;
+    let field: Field = toml::from_str(&text)
+        .map_err(|e| toml_error(&format!("disturbance file {}", path.display()), &text, &e))?;
     let label = path
         .file_stem()
         .map(|stem| stem.to_string_lossy().into_owned())
         .unwrap_or_else(|| argument.to_owned());
     Ok(NamedField { label, field })
+}
+
+/// A TOML error on one line: `origin, line L, column C: message`.
+pub fn toml_error(origin: &str, text: &str, err: &toml::de::Error) -> String {
+    let message = err.message().trim().replace('\n', " ");
+    match err.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!("{origin}, line {line}, column {column}: {message}")
+        }
+        None => format!("{origin}: {message}"),
+    }
 }
 
 /// The per-episode results as CSV: one row per episode with its start, length,

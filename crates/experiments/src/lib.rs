@@ -29,6 +29,8 @@ mod eval;
 mod figures;
 mod files;
 mod starts;
+mod sweep;
+mod tables;
 mod training;
 
 pub use agent_policy::{ActionMode, AgentPolicy};
@@ -42,6 +44,14 @@ pub use figures::{
 pub use files::{NamedField, episodes_csv, resolve_disturbance};
 pub use ppo::write_atomic;
 pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};
+pub use sweep::{
+    Job, JobEvaluation, JobResult, Method, Outcomes, Profile, SweepPaths, ValidationStarts, jobs,
+    read_job_result, run_job, run_sweep, shard,
+};
+pub use tables::{
+    Actions, HonestCell, PAPER_TABLE_1, PaperCell, SeedOutcome, SweepResults, TableRow,
+    honest_cell, is_paper_set, paper_cell, render_results, rows_csv,
+};
 pub use training::{
     Algo, DisturbanceEval, EVAL_NOISE_SEED, RunOptions, RunSummary, TrainConfig, Training,
     evaluate_agent, load_checkpoint, load_training, log_path, paper_fields, run_files,

@@ -18,9 +18,9 @@ use std::path::{Path, PathBuf};
 use disturbances::{Field, PAPER_DISTURBANCES};
 use dynamics::{EnvConfig, State};
 use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer};
-use rarl::RarlTrainer;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rarl::RarlTrainer;
 use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::{ActionMode, AgentPolicy};
@@ -80,7 +80,9 @@ impl TrainConfig {
     pub fn from_file(path: &Path) -> Result<TrainConfig, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read config file {}: {e}", path.display()))?;
-        toml::from_str(&text).map_err(|e| format!("config file {}: {e}", path.display()))
+        toml::from_str(&text).map_err(|e| {
+            crate::files::toml_error(&format!("config file {}", path.display()), &text, &e)
+        })
     }
 
     /// Checks the whole config.
@@ -306,10 +308,13 @@ pub fn log_path(dir: &Path, player: &str) -> PathBuf {
 ///   iteration, and the result is bit-identical to an uninterrupted run.
 /// - Errors (including divergence) leave the last checkpoint as it was, and
 ///   no `summary.json`.
+/// - Progress shows on `progress` (advanced by one per iteration) if given,
+///   else on a bar of its own unless `options.quiet`.
 pub fn run_training(
     dir: &Path,
     config: &TrainConfig,
     options: RunOptions,
+    progress: Option<&indicatif::ProgressBar>,
 ) -> Result<RunSummary, String> {
     config.validate()?;
     let checkpoint = dir.join(run_files::CHECKPOINT);
@@ -357,18 +362,27 @@ pub fn run_training(
         training
     };
 
-    let progress = progress_bar(
-        training.total_iterations(),
-        training.iteration(),
-        options.quiet,
-    );
+    let own_bar = progress.is_none().then(|| {
+        let bar = progress_bar(u64::from(training.total_iterations()), options.quiet);
+        bar.set_position(u64::from(training.iteration()));
+        bar
+    });
+    let progress = match (progress, &own_bar) {
+        (Some(bar), _) => {
+            // Iterations done before a resume count as done.
+            bar.inc(u64::from(training.iteration()));
+            bar
+        }
+        (None, Some(bar)) => bar,
+        (None, None) => unreachable!("a bar was made when none was given"),
+    };
     while training.iteration() < training.total_iterations() {
         let logs = training.iterate().map_err(|e| e.to_string())?;
         for (player, log) in training.players().iter().zip(&logs) {
             append_log(&log_path(dir, player), log)?;
         }
         let vehicle = &logs[0];
-        progress.set_position(u64::from(training.iteration()));
+        progress.inc(1);
         progress.set_message(format!(
             "return {:.1}, reached {:.0} %",
             vehicle.return_mean,
@@ -379,7 +393,9 @@ pub fn run_training(
             training.save(&checkpoint).map_err(|e| e.to_string())?;
         }
     }
-    progress.finish_and_clear();
+    if let Some(bar) = own_bar {
+        bar.finish_and_clear();
+    }
 
     let summary = RunSummary {
         algo: config.algo,
@@ -406,8 +422,14 @@ pub fn run_training(
 
 fn new_training(config: &TrainConfig) -> Result<Box<dyn Training>, TrainError> {
     match config.algo {
-        Algo::Ppo => Ok(Box::new(Trainer::new(config.env.clone(), config.ppo.clone())?)),
-        Algo::Rarl => Ok(Box::new(RarlTrainer::new(config.env.clone(), config.ppo.clone())?)),
+        Algo::Ppo => Ok(Box::new(Trainer::new(
+            config.env.clone(),
+            config.ppo.clone(),
+        )?)),
+        Algo::Rarl => Ok(Box::new(RarlTrainer::new(
+            config.env.clone(),
+            config.ppo.clone(),
+        )?)),
     }
 }
 
@@ -452,18 +474,19 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
     load_training(algo, &file).map_err(|e| e.to_string())
 }
 
-fn progress_bar(total: u32, done: u32, quiet: bool) -> indicatif::ProgressBar {
+/// A bar over `total` iterations on stderr, hidden when `quiet` or when
+/// stderr is not a terminal.
+pub(crate) fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
     if quiet || !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
-    let bar = indicatif::ProgressBar::new(u64::from(total));
+    let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
             "{bar:30} {pos}/{len} iterations  {msg}  [{elapsed_precise} < {eta}]",
         )
         .expect("a valid template"),
     );
-    bar.set_position(u64::from(done));
     bar
 }
 

@@ -220,7 +220,11 @@ impl PpoConfig {
             return invalid("vf_lr", "positive and finite", self.vf_lr.to_string());
         }
         if !positive(self.reward_scale) {
-            return invalid("reward_scale", "positive and finite", self.reward_scale.to_string());
+            return invalid(
+                "reward_scale",
+                "positive and finite",
+                self.reward_scale.to_string(),
+            );
         }
         if !non_negative(self.ent_coef) {
             return invalid(

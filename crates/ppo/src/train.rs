@@ -94,14 +94,10 @@ impl Learner {
         )
     }
 
-    /// Learns from `rollout`: advantages and targets, then one update.
-    /// `iteration` (0-based) sets the learning rates when they anneal.
-    pub fn learn(
-        &mut self,
-        rollout: &Rollout,
-        config: &PpoConfig,
-        iteration: u32,
-    ) -> Result<LearnInfo, NonFinite> {
+    /// The training batch of a rollout: GAE advantages (normalised if the
+    /// config says so) and the config's value targets, with the explained
+    /// variance of the rollout's values against those targets.
+    pub fn batch(rollout: &Rollout, config: &PpoConfig) -> (Batch, f64) {
         let scaled: Vec<f32>;
         let rewards = if config.reward_scale == 1.0 {
             &rollout.rewards
@@ -136,6 +132,19 @@ impl Learner {
             advantages: Tensor::from_col_major(n, 1, advantages),
             returns: Tensor::from_col_major(n, 1, returns),
         };
+        (batch, explained_variance)
+    }
+
+    /// Learns from `rollout`: advantages and targets ([`Learner::batch`]),
+    /// then one update. `iteration` (0-based) sets the learning rates when
+    /// they anneal.
+    pub fn learn(
+        &mut self,
+        rollout: &Rollout,
+        config: &PpoConfig,
+        iteration: u32,
+    ) -> Result<LearnInfo, NonFinite> {
+        let (batch, explained_variance) = Learner::batch(rollout, config);
         let fraction = if config.anneal_lr {
             1.0 - f64::from(iteration) / f64::from(config.iterations)
         } else {

@@ -86,7 +86,8 @@ impl VecEnv for AdversarialEnv<'_> {
             }
             Role::Nature => {
                 let disturbances = nature_disturbances(actions);
-                self.batch.step_with_disturbance(&opponent_actions, &disturbances);
+                self.batch
+                    .step_with_disturbance(&opponent_actions, &disturbances);
             }
         }
     }

@@ -70,12 +70,21 @@ impl RarlTrainer {
     pub fn new(env_config: EnvConfig, config: PpoConfig) -> Result<RarlTrainer, TrainError> {
         config.validate().map_err(TrainError::Config)?;
         let batch = |purpose| {
-            BatchEnv::new(env_config.clone(), config.n_envs, derive_seed(config.seed, purpose)).map_err(TrainError::Env)
+            BatchEnv::new(
+                env_config.clone(),
+                config.n_envs,
+                derive_seed(config.seed, purpose),
+            )
+            .map_err(TrainError::Env)
         };
         let obs_dim = env_config.obs_dim();
         Ok(RarlTrainer {
             vehicle: Learner::new(obs_dim, &config, config.seed),
-            nature: Learner::new(obs_dim, &config, derive_seed(config.seed, rarl_seed_purpose::NATURE)),
+            nature: Learner::new(
+                obs_dim,
+                &config,
+                derive_seed(config.seed, rarl_seed_purpose::NATURE),
+            ),
             vehicle_env: batch(seed_purpose::ENV)?,
             nature_env: batch(rarl_seed_purpose::NATURE_ENV)?,
             vehicle_tracker: EpisodeTracker::new(config.n_envs),
@@ -108,10 +117,12 @@ impl RarlTrainer {
         let iteration = self.iteration;
         let batch_size = self.config.batch_size() as u64;
         // Names the player in a divergence error.
-        let diverged = |err: ppo::NonFinite, qualify: fn(&'static str) -> &'static str| TrainError::NonFinite {
-            iteration: iteration + 1,
-            quantity: qualify(err.quantity),
-            value: err.value,
+        let diverged = |err: ppo::NonFinite, qualify: fn(&'static str) -> &'static str| {
+            TrainError::NonFinite {
+                iteration: iteration + 1,
+                quantity: qualify(err.quantity),
+                value: err.value,
+            }
         };
 
         // Phase 1: the vehicle learns against nature's fixed policy.
@@ -123,7 +134,8 @@ impl RarlTrainer {
                 &mut self.nature.rng,
                 Role::Vehicle,
             );
-            self.vehicle.collect(&mut env, &mut self.vehicle_tracker, &self.config)
+            self.vehicle
+                .collect(&mut env, &mut self.vehicle_tracker, &self.config)
         };
         let rollout_seconds = started.elapsed().as_secs_f64();
         let started = Instant::now();
@@ -148,7 +160,8 @@ impl RarlTrainer {
                 &mut self.vehicle.rng,
                 Role::Nature,
             );
-            self.nature.collect(&mut env, &mut self.nature_tracker, &self.config)
+            self.nature
+                .collect(&mut env, &mut self.nature_tracker, &self.config)
         };
         let rollout_seconds = started.elapsed().as_secs_f64();
         let started = Instant::now();
@@ -196,7 +209,10 @@ impl RarlTrainer {
         let header: CheckpointFile<serde::de::IgnoredAny> =
             serde_json::from_slice(&bytes).map_err(|e| bad(format!("not a checkpoint ({e})")))?;
         if header.format != RARL_CHECKPOINT_FORMAT {
-            return Err(bad(format!("format `{}` is not `{RARL_CHECKPOINT_FORMAT}`", header.format)));
+            return Err(bad(format!(
+                "format `{}` is not `{RARL_CHECKPOINT_FORMAT}`",
+                header.format
+            )));
         }
         if header.version != RARL_CHECKPOINT_VERSION {
             return Err(bad(format!(
@@ -208,7 +224,10 @@ impl RarlTrainer {
             serde_json::from_slice(&bytes).map_err(|e| bad(format!("corrupt ({e})")))?;
         let trainer = file.trainer;
         trainer.config.validate().map_err(|e| bad(e.to_string()))?;
-        trainer.env_config.validate().map_err(|e| bad(e.to_string()))?;
+        trainer
+            .env_config
+            .validate()
+            .map_err(|e| bad(e.to_string()))?;
         let obs_dim = trainer.env_config.obs_dim();
         for (player, learner) in [("vehicle", &trainer.vehicle), ("nature", &trainer.nature)] {
             if learner.agent.obs_dim != obs_dim {
@@ -279,7 +298,8 @@ mod tests {
             ..EnvConfig::default()
         };
         let mut trainer = RarlTrainer::new(env, small()).unwrap();
-        let (vehicle_before, nature_before) = (trainer.vehicle.agent.clone(), trainer.nature.agent.clone());
+        let (vehicle_before, nature_before) =
+            (trainer.vehicle.agent.clone(), trainer.nature.agent.clone());
         let nature_rng_before = trainer.nature.rng.clone();
 
         // Phase 1 alone: the vehicle's networks move, nature's do not (only
@@ -290,7 +310,10 @@ mod tests {
             &mut trainer.nature.rng,
             Role::Vehicle,
         );
-        let rollout = trainer.vehicle.collect(&mut env, &mut trainer.vehicle_tracker, &trainer.config);
+        let rollout =
+            trainer
+                .vehicle
+                .collect(&mut env, &mut trainer.vehicle_tracker, &trainer.config);
         trainer.vehicle.learn(&rollout, &trainer.config, 0).unwrap();
         assert!(trainer.vehicle.agent.pi_params != vehicle_before.pi_params);
         assert!(trainer.vehicle.agent.v_params != vehicle_before.v_params);
@@ -305,7 +328,10 @@ mod tests {
             &mut trainer.vehicle.rng,
             Role::Nature,
         );
-        let rollout = trainer.nature.collect(&mut env, &mut trainer.nature_tracker, &trainer.config);
+        let rollout =
+            trainer
+                .nature
+                .collect(&mut env, &mut trainer.nature_tracker, &trainer.config);
         // Nature is rewarded +1 per step.
         assert!(rollout.rewards.iter().all(|&r| r == 1.0));
         trainer.nature.learn(&rollout, &trainer.config, 0).unwrap();
@@ -320,12 +346,28 @@ mod tests {
         let [vehicle_log, nature_log] = trainer.iterate().unwrap();
         assert_eq!((vehicle_log.env_steps, nature_log.env_steps), (128, 256));
 
-        let mut env = AdversarialEnv::new(&mut by_hand.vehicle_env, &by_hand.nature.agent, &mut by_hand.nature.rng, Role::Vehicle);
-        let rollout = by_hand.vehicle.collect(&mut env, &mut by_hand.vehicle_tracker, &by_hand.config);
+        let mut env = AdversarialEnv::new(
+            &mut by_hand.vehicle_env,
+            &by_hand.nature.agent,
+            &mut by_hand.nature.rng,
+            Role::Vehicle,
+        );
+        let rollout =
+            by_hand
+                .vehicle
+                .collect(&mut env, &mut by_hand.vehicle_tracker, &by_hand.config);
         assert!(rollout.rewards.iter().all(|&r| r == -1.0));
         by_hand.vehicle.learn(&rollout, &by_hand.config, 0).unwrap();
-        let mut env = AdversarialEnv::new(&mut by_hand.nature_env, &by_hand.vehicle.agent, &mut by_hand.vehicle.rng, Role::Nature);
-        let rollout = by_hand.nature.collect(&mut env, &mut by_hand.nature_tracker, &by_hand.config);
+        let mut env = AdversarialEnv::new(
+            &mut by_hand.nature_env,
+            &by_hand.vehicle.agent,
+            &mut by_hand.vehicle.rng,
+            Role::Nature,
+        );
+        let rollout =
+            by_hand
+                .nature
+                .collect(&mut env, &mut by_hand.nature_tracker, &by_hand.config);
         by_hand.nature.learn(&rollout, &by_hand.config, 0).unwrap();
         assert!(trainer.vehicle == by_hand.vehicle && trainer.nature == by_hand.nature);
     }

@@ -99,17 +99,30 @@ fn nature_acts_as_a_disturbance_of_length_half_and_memory_observes_the_past() {
     assert!((disturbances[2].hypot(disturbances[3]) - 0.5).abs() < 1e-15);
     for (i, start) in starts.iter().enumerate() {
         let thrust = unit_heading(
-            [f64::from(vehicle_actions[2 * i]), f64::from(vehicle_actions[2 * i + 1])],
+            [
+                f64::from(vehicle_actions[2 * i]),
+                f64::from(vehicle_actions[2 * i + 1]),
+            ],
             1.0,
         );
-        let expected: State = Vehicle::default().step(start, thrust, [disturbances[2 * i], disturbances[2 * i + 1]]);
+        let expected: State = Vehicle::default().step(
+            start,
+            thrust,
+            [disturbances[2 * i], disturbances[2 * i + 1]],
+        );
         assert_eq!(batch.state(i), expected, "env {i}");
     }
     // After a step, [s_1, s_0].
     batch.observations_into(&mut observation);
     for (i, start) in starts.iter().enumerate() {
-        assert_eq!(&observation[8 * i..8 * i + 4], &batch.state(i).to_array().map(|v| v as f32));
-        assert_eq!(&observation[8 * i + 4..8 * i + 8], &start.to_array().map(|v| v as f32));
+        assert_eq!(
+            &observation[8 * i..8 * i + 4],
+            &batch.state(i).to_array().map(|v| v as f32)
+        );
+        assert_eq!(
+            &observation[8 * i + 4..8 * i + 8],
+            &start.to_array().map(|v| v as f32)
+        );
     }
 }
 
@@ -129,7 +142,9 @@ fn same_seed_gives_bit_identical_robust_runs() {
 fn a_robust_run_resumed_from_a_checkpoint_ends_bit_identical() {
     let dir = temp_dir("resume");
     let mut straight = RarlTrainer::new(memory(), small(1)).unwrap();
-    let straight_logs: Vec<String> = (0..4).map(|_| untimed(straight.iterate().unwrap())).collect();
+    let straight_logs: Vec<String> = (0..4)
+        .map(|_| untimed(straight.iterate().unwrap()))
+        .collect();
 
     let mut first = RarlTrainer::new(memory(), small(1)).unwrap();
     let mut logs: Vec<String> = (0..1).map(|_| untimed(first.iterate().unwrap())).collect();
@@ -139,27 +154,48 @@ fn a_robust_run_resumed_from_a_checkpoint_ends_bit_identical() {
     let mut resumed = RarlTrainer::load(&path).unwrap();
     logs.extend((0..3).map(|_| untimed(resumed.iterate().unwrap())));
     assert_eq!(logs, straight_logs);
-    assert!(resumed == straight, "the resumed run ended in another state");
+    assert!(
+        resumed == straight,
+        "the resumed run ended in another state"
+    );
 }
 
 #[test]
 fn other_checkpoints_are_refused() {
     let dir = temp_dir("refuse");
     let ppo_path = dir.join("ppo.json");
-    Trainer::new(EnvConfig::default(), small(0)).unwrap().save(&ppo_path).unwrap();
+    Trainer::new(EnvConfig::default(), small(0))
+        .unwrap()
+        .save(&ppo_path)
+        .unwrap();
     let err = RarlTrainer::load(&ppo_path).unwrap_err();
-    assert!(err.to_string().contains("format `underwater-nav-ppo-checkpoint`"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("format `underwater-nav-ppo-checkpoint`"),
+        "{err}"
+    );
 
     let rarl_path = dir.join("rarl.json");
-    RarlTrainer::new(EnvConfig::default(), small(0)).unwrap().save(&rarl_path).unwrap();
+    RarlTrainer::new(EnvConfig::default(), small(0))
+        .unwrap()
+        .save(&rarl_path)
+        .unwrap();
     let err = Trainer::load(&rarl_path).unwrap_err();
     assert!(matches!(err, TrainError::BadCheckpoint { .. }), "{err}");
     // Memory switched on under agents built for 4 observations.
     let text = std::fs::read_to_string(&rarl_path).unwrap();
     let edited = dir.join("edited.json");
-    std::fs::write(&edited, text.replacen("\"memory\":false", "\"memory\":true", 1)).unwrap();
+    std::fs::write(
+        &edited,
+        text.replacen("\"memory\":false", "\"memory\":true", 1),
+    )
+    .unwrap();
     let err = RarlTrainer::load(&edited).unwrap_err();
-    assert!(err.to_string().contains("observes 4 values but the environment gives 8"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("observes 4 values but the environment gives 8"),
+        "{err}"
+    );
 }
 
 #[test]

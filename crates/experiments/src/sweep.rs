@@ -1,0 +1,758 @@
+//! The sweep behind Table 1: every method under every disturbance for every
+//! seed, run as independent, resumable jobs.
+//!
+//! A [`Profile`] (a TOML file such as `configs/quick.toml`) names the methods,
+//! disturbances and seeds and the training budgets. [`jobs`] expands it into
+//! a fixed list of [`Job`]s; each job trains (if its method learns) in its own
+//! run directory and writes one [`JobResult`] file atomically. A job whose
+//! result exists is skipped; one interrupted mid-training resumes from its
+//! checkpoint. Jobs are independent and own their seeds, so their results do
+//! not depend on the number of threads or on how the list is sharded.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use disturbances::Field;
+use dynamics::{EnvConfig, State};
+use oracle::{Oracle, OracleOptions};
+use ppo::PpoConfig;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::agent_policy::{ActionMode, AgentPolicy};
+use crate::eval::{Baseline, Episode, PAPER_GAMMA, Policy, evaluate};
+use crate::files::resolve_disturbance;
+use crate::starts::paper_test_starts;
+use crate::training::{
+    Algo, EVAL_NOISE_SEED, RunOptions, TrainConfig, load_checkpoint, log_path, run_files,
+    run_training,
+};
+
+/// A method of Table 1 (and the oracle row).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// PPO trained on the disturbance it is tested on (the paper's "optimal").
+    Ppo,
+    /// Robust PPO with memory: observes `[s_n, s_{n−1}]`.
+    RobustMemory,
+    /// Robust PPO without memory.
+    Robust,
+    /// The baseline θ = atan2(−y, −x).
+    Baseline,
+    /// The planner that knows the field.
+    Oracle,
+}
+
+impl Method {
+    /// The method's name in profiles and job ids.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Ppo => "ppo",
+            Method::RobustMemory => "robust_memory",
+            Method::Robust => "robust",
+            Method::Baseline => "baseline",
+            Method::Oracle => "oracle",
+        }
+    }
+
+    /// How tables call it.
+    pub fn title(self) -> &'static str {
+        match self {
+            Method::Ppo => "PPO (trained on the field)",
+            Method::RobustMemory => "Robust PPO with memory",
+            Method::Robust => "Robust PPO without memory",
+            Method::Baseline => "Baseline",
+            Method::Oracle => "Oracle (knows the field)",
+        }
+    }
+
+    /// Whether it trains (and so has seeds).
+    pub fn learns(self) -> bool {
+        matches!(self, Method::Ppo | Method::RobustMemory | Method::Robust)
+    }
+}
+
+/// The validation starts: drawn from the start distribution with a fixed seed,
+/// used only to choose a best seed honestly (never the test starts).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValidationStarts {
+    /// How many.
+    pub count: usize,
+    /// The seed they are drawn from.
+    pub seed: u64,
+}
+
+/// A sweep profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    /// The profile's name: results go to `results/<name>/`, runs to `runs/<name>/`.
+    pub name: String,
+    /// The seeds of every learned method.
+    pub seeds: Vec<u64>,
+    /// The disturbances (names, or TOML files), in table order.
+    pub disturbances: Vec<String>,
+    /// The methods, in table order.
+    pub methods: Vec<Method>,
+    /// Checkpoint every this many iterations.
+    pub checkpoint_every: u32,
+    /// How many test starts Figure 1 draws (the first ones).
+    pub figure_starts: usize,
+    /// The validation starts.
+    pub validation: ValidationStarts,
+    /// The environment of every job (its disturbance must be `zero`: jobs set it).
+    #[serde(default)]
+    pub env: EnvConfig,
+    /// PPO's config for the `ppo` method (its seed is replaced by each job's).
+    pub ppo: PpoConfig,
+    /// PPO's config for both players of the robust methods.
+    pub robust: PpoConfig,
+    /// The oracle's options.
+    #[serde(default)]
+    pub oracle: OracleOptions,
+}
+
+impl Profile {
+    /// Reads a profile, refusing unknown keys, methods and disturbances.
+    pub fn from_file(path: &Path) -> Result<Profile, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read profile {}: {e}", path.display()))?;
+        let profile: Profile = toml::from_str(&text).map_err(|e| {
+            crate::files::toml_error(&format!("profile {}", path.display()), &text, &e)
+        })?;
+        profile
+            .validate()
+            .map_err(|e| format!("profile {}: {e}", path.display()))?;
+        Ok(profile)
+    }
+
+    /// Checks everything a job will need, so that a bad profile fails before
+    /// any job starts.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.name.is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
+            return Err(format!(
+                "`name` must be letters, digits, - or _, got `{}`",
+                self.name
+            ));
+        }
+        if self.methods.is_empty() || self.disturbances.is_empty() {
+            return Err("`methods` and `disturbances` must not be empty".into());
+        }
+        if self.methods.iter().any(|m| m.learns()) && self.seeds.is_empty() {
+            return Err("`seeds` must not be empty when a method learns".into());
+        }
+        for (i, a) in self.methods.iter().enumerate() {
+            if self.methods[..i].contains(a) {
+                return Err(format!("method `{}` is listed twice", a.name()));
+            }
+        }
+        if self.validation.count == 0 {
+            return Err("`validation.count` must be at least 1".into());
+        }
+        if self.env.disturbance != Field::Zero || self.env.memory {
+            return Err(
+                "`env` must leave `disturbance` and `memory` unset: each job sets them".into(),
+            );
+        }
+        self.fields()?;
+        for (method, ppo) in [(Algo::Ppo, &self.ppo), (Algo::Rarl, &self.robust)] {
+            let config = TrainConfig {
+                algo: method,
+                checkpoint_every: self.checkpoint_every,
+                env: self.env.clone(),
+                ppo: ppo.clone(),
+            };
+            config.validate()?;
+        }
+        Oracle::new(self.env.clone(), self.oracle.clone()).map_err(|e| e.to_string())?;
+        Ok(())
+    }
+
+    /// The disturbances, resolved.
+    pub fn fields(&self) -> Result<Vec<(String, Field)>, String> {
+        self.disturbances
+            .iter()
+            .map(|argument| resolve_disturbance(argument).map(|named| (named.label, named.field)))
+            .collect()
+    }
+
+    /// The validation starts (deterministic from the profile).
+    pub fn validation_starts(&self) -> Vec<State> {
+        let mut rng = ChaCha8Rng::seed_from_u64(self.validation.seed);
+        (0..self.validation.count)
+            .map(|_| self.env.sample_start(&mut rng))
+            .collect()
+    }
+
+    /// The training config of a learned job.
+    fn train_config(&self, job: &Job, field: Option<&Field>) -> TrainConfig {
+        let seed = job.seed.expect("learned jobs have a seed");
+        let (algo, memory, ppo) = match job.method {
+            Method::Ppo => (Algo::Ppo, false, &self.ppo),
+            Method::RobustMemory => (Algo::Rarl, true, &self.robust),
+            Method::Robust => (Algo::Rarl, false, &self.robust),
+            Method::Baseline | Method::Oracle => unreachable!("only learned jobs train"),
+        };
+        TrainConfig {
+            algo,
+            checkpoint_every: self.checkpoint_every,
+            env: EnvConfig {
+                disturbance: field.cloned().unwrap_or(Field::Zero),
+                memory,
+                ..self.env.clone()
+            },
+            ppo: PpoConfig {
+                seed,
+                ..ppo.clone()
+            },
+        }
+    }
+}
+
+/// One unit of a sweep.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Job {
+    /// The method.
+    pub method: Method,
+    /// The disturbance, for methods tied to one (PPO, baseline, oracle).
+    pub disturbance: Option<String>,
+    /// The seed, for learned methods.
+    pub seed: Option<u64>,
+}
+
+impl Job {
+    /// The job's file-name id, e.g. `ppo-swirl-seed3`, `robust_memory-seed0`.
+    pub fn id(&self) -> String {
+        let mut id = self.method.name().to_owned();
+        if let Some(disturbance) = &self.disturbance {
+            id.push('-');
+            id.push_str(disturbance);
+        }
+        if let Some(seed) = self.seed {
+            id.push_str(&format!("-seed{seed}"));
+        }
+        id
+    }
+}
+
+impl fmt::Display for Job {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.id())
+    }
+}
+
+/// The profile's jobs, in a fixed order: methods in profile order; PPO per
+/// disturbance per seed, robust methods per seed, baseline and oracle per
+/// disturbance.
+pub fn jobs(profile: &Profile) -> Vec<Job> {
+    let labels: Vec<String> = profile
+        .fields()
+        .map(|f| f.into_iter().map(|(l, _)| l).collect())
+        .unwrap_or_default();
+    let mut jobs = Vec::new();
+    for &method in &profile.methods {
+        match method {
+            Method::Ppo => {
+                for label in &labels {
+                    for &seed in &profile.seeds {
+                        jobs.push(Job {
+                            method,
+                            disturbance: Some(label.clone()),
+                            seed: Some(seed),
+                        });
+                    }
+                }
+            }
+            Method::RobustMemory | Method::Robust => {
+                for &seed in &profile.seeds {
+                    jobs.push(Job {
+                        method,
+                        disturbance: None,
+                        seed: Some(seed),
+                    });
+                }
+            }
+            Method::Baseline | Method::Oracle => {
+                for label in &labels {
+                    jobs.push(Job {
+                        method,
+                        disturbance: Some(label.clone()),
+                        seed: None,
+                    });
+                }
+            }
+        }
+    }
+    jobs
+}
+
+/// A slice `k` of `n` (1-based, `k ≤ n`) of a job list: the jobs whose index
+/// is `k − 1` modulo `n`. The `n` shards cover every job exactly once.
+pub fn shard(jobs: &[Job], k: usize, n: usize) -> Vec<Job> {
+    assert!(
+        n >= 1 && (1..=n).contains(&k),
+        "shard {k}/{n}: need 1 ≤ k ≤ n"
+    );
+    jobs.iter().skip(k - 1).step_by(n).cloned().collect()
+}
+
+/// Per-episode outcomes: enough to recompute every statistic exactly (the
+/// discounted return is a function of the length, the reward being −1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcomes {
+    /// Episode lengths in steps.
+    pub lengths: Vec<u32>,
+    /// Whether each episode reached the goal.
+    pub reached: Vec<bool>,
+}
+
+impl Outcomes {
+    /// The outcomes of evaluated episodes.
+    pub fn of(episodes: &[Episode]) -> Outcomes {
+        Outcomes {
+            lengths: episodes.iter().map(|e| e.length).collect(),
+            reached: episodes.iter().map(|e| e.reached).collect(),
+        }
+    }
+
+    /// Discounted returns (γ = 0.9999), bit-identical to [`evaluate`]'s.
+    pub fn discounted(&self) -> Vec<f64> {
+        self.lengths
+            .iter()
+            .map(|&l| oracle::discounted_return(l, PAPER_GAMMA))
+            .collect()
+    }
+
+    /// Undiscounted returns (minus the lengths).
+    pub fn undiscounted(&self) -> Vec<f64> {
+        self.lengths.iter().map(|&l| -f64::from(l)).collect()
+    }
+
+    /// The share that reached the goal.
+    pub fn success_rate(&self) -> f64 {
+        self.reached.iter().filter(|&&r| r).count() as f64 / self.reached.len() as f64
+    }
+}
+
+/// A job's evaluation under one disturbance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobEvaluation {
+    /// The disturbance's label.
+    pub disturbance: String,
+    /// On the test starts, acting with the policy's mean.
+    pub test_deterministic: Outcomes,
+    /// On the test starts, sampling actions (the authors' protocol).
+    pub test_stochastic: Outcomes,
+    /// On the validation starts, mean actions.
+    pub validation_deterministic: Outcomes,
+    /// On the validation starts, sampled actions.
+    pub validation_stochastic: Outcomes,
+    /// Positions `[x, y]` (rounded to mm) of the first test starts' episodes
+    /// with mean actions, for Figure 1.
+    pub figure_trajectories: Vec<Vec<[f64; 2]>>,
+}
+
+/// What a job leaves behind.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobResult {
+    /// The job.
+    pub job: Job,
+    /// The training config of a learned job (a changed profile makes the
+    /// result stale).
+    pub config: Option<TrainConfig>,
+    /// The mean training return of the vehicle per iteration (`None` where
+    /// no episode ended).
+    pub curve: Vec<Option<f64>>,
+    /// One evaluation per disturbance it was tested under.
+    pub evaluations: Vec<JobEvaluation>,
+}
+
+/// Where a profile's results and runs go.
+#[derive(Debug, Clone)]
+pub struct SweepPaths {
+    /// `results/<name>`: tables, figures and `jobs/`.
+    pub results: PathBuf,
+    /// `runs/<name>`: run directories with checkpoints (not committed).
+    pub runs: PathBuf,
+}
+
+impl SweepPaths {
+    /// The usual layout under `root`.
+    pub fn new(root: &Path, profile: &Profile) -> SweepPaths {
+        SweepPaths {
+            results: root.join("results").join(&profile.name),
+            runs: root.join("runs").join(&profile.name),
+        }
+    }
+
+    /// The result file of a job.
+    pub fn job_result(&self, job: &Job) -> PathBuf {
+        self.results.join("jobs").join(format!("{}.json", job.id()))
+    }
+
+    /// The run directory of a learned job.
+    pub fn run_dir(&self, job: &Job) -> PathBuf {
+        self.runs.join(job.id())
+    }
+}
+
+/// Reads a job's result, if it exists and is current for `profile`.
+pub fn read_job_result(
+    paths: &SweepPaths,
+    profile: &Profile,
+    job: &Job,
+) -> Result<Option<JobResult>, String> {
+    let path = paths.job_result(job);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let result: JobResult = serde_json::from_str(&text)
+        .map_err(|e| format!("{}: corrupt job result ({e})", path.display()))?;
+    let expected_config = if job.method.learns() {
+        let field = job_field(profile, job)?;
+        Some(profile.train_config(job, field.as_ref()))
+    } else {
+        None
+    };
+    if result.job != *job || result.config != expected_config {
+        return Ok(None);
+    }
+    Ok(Some(result))
+}
+
+fn job_field(profile: &Profile, job: &Job) -> Result<Option<Field>, String> {
+    match &job.disturbance {
+        None => Ok(None),
+        Some(label) => profile
+            .fields()?
+            .into_iter()
+            .find(|(l, _)| l == label)
+            .map(|(_, field)| Some(field))
+            .ok_or_else(|| format!("job {job}: disturbance `{label}` is not in the profile")),
+    }
+}
+
+/// Runs one job (training or resuming it if it learns) and writes its result.
+pub fn run_job(
+    paths: &SweepPaths,
+    profile: &Profile,
+    job: &Job,
+    progress: Option<&indicatif::ProgressBar>,
+) -> Result<JobResult, String> {
+    let fields = profile.fields()?;
+    let test = paper_test_starts();
+    let validation = profile.validation_starts();
+    let figure_count = profile.figure_starts.min(test.len());
+    let field = job_field(profile, job)?;
+    let result = match job.method {
+        Method::Baseline | Method::Oracle => {
+            let field = field.expect("baseline and oracle jobs have a disturbance");
+            let config = EnvConfig {
+                disturbance: field,
+                ..profile.env.clone()
+            };
+            let outcomes = |starts: &[State]| -> Result<(Outcomes, Vec<Path2>), String> {
+                if job.method == Method::Baseline {
+                    let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA);
+                    Ok((
+                        Outcomes::of(&episodes),
+                        episodes.iter().map(|e| positions(&e.trajectory)).collect(),
+                    ))
+                } else {
+                    let planner = Oracle::new(config.clone(), profile.oracle.clone())
+                        .map_err(|e| e.to_string())?;
+                    let plans = planner.plan_all(starts);
+                    let outcomes = Outcomes {
+                        lengths: plans.iter().map(|p| p.steps).collect(),
+                        reached: plans.iter().map(|p| p.reached()).collect(),
+                    };
+                    Ok((
+                        outcomes,
+                        plans.iter().map(|p| positions(&p.trajectory)).collect(),
+                    ))
+                }
+            };
+            let (test_outcomes, trajectories) = outcomes(&test)?;
+            let (validation_outcomes, _) = outcomes(&validation)?;
+            JobResult {
+                job: job.clone(),
+                config: None,
+                curve: Vec::new(),
+                evaluations: vec![JobEvaluation {
+                    disturbance: job.disturbance.clone().expect("has a disturbance"),
+                    test_stochastic: test_outcomes.clone(),
+                    test_deterministic: test_outcomes,
+                    validation_stochastic: validation_outcomes.clone(),
+                    validation_deterministic: validation_outcomes,
+                    figure_trajectories: trajectories.into_iter().take(figure_count).collect(),
+                }],
+            }
+        }
+        Method::Ppo | Method::RobustMemory | Method::Robust => {
+            let config = profile.train_config(job, field.as_ref());
+            let dir = paths.run_dir(job);
+            let finished = dir.join(run_files::SUMMARY_JSON).exists();
+            let resumable = dir.join(run_files::CHECKPOINT).exists();
+            if !finished {
+                if !resumable && dir.exists() {
+                    // Started but never checkpointed: nothing to keep.
+                    std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+                }
+                let options = RunOptions {
+                    resume: resumable,
+                    quiet: true,
+                };
+                run_training(&dir, &config, options, progress)?;
+            } else if let Some(bar) = progress {
+                bar.inc(u64::from(config.ppo.iterations));
+            }
+            let training = load_checkpoint(&dir)?;
+            if !training.matches(&config) {
+                return Err(format!(
+                    "{}: trained under another config (run with --fresh)",
+                    dir.display()
+                ));
+            }
+            let agent = training.vehicle();
+            let evaluated: Vec<(String, Field)> = match &field {
+                Some(f) => vec![(
+                    job.disturbance.clone().expect("has a disturbance"),
+                    f.clone(),
+                )],
+                None => fields.clone(),
+            };
+            let evaluations = evaluated
+                .into_iter()
+                .map(|(label, field)| {
+                    let env = EnvConfig {
+                        disturbance: field,
+                        ..config.env.clone()
+                    };
+                    let run = |starts: &[State], stochastic: bool| {
+                        let mode = if stochastic {
+                            ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(
+                                EVAL_NOISE_SEED,
+                            )))
+                        } else {
+                            ActionMode::Deterministic
+                        };
+                        let mut policy = AgentPolicy::new(agent, mode);
+                        evaluate(&mut policy as &mut dyn Policy, starts, &env, PAPER_GAMMA)
+                    };
+                    let test_deterministic = run(&test, false);
+                    JobEvaluation {
+                        disturbance: label,
+                        figure_trajectories: test_deterministic
+                            .iter()
+                            .take(figure_count)
+                            .map(|e| positions(&e.trajectory))
+                            .collect(),
+                        test_deterministic: Outcomes::of(&test_deterministic),
+                        test_stochastic: Outcomes::of(&run(&test, true)),
+                        validation_deterministic: Outcomes::of(&run(&validation, false)),
+                        validation_stochastic: Outcomes::of(&run(&validation, true)),
+                    }
+                })
+                .collect();
+            JobResult {
+                job: job.clone(),
+                curve: read_curve(&log_path(&dir, "vehicle"))?,
+                config: Some(config),
+                evaluations,
+            }
+        }
+    };
+    let json = serde_json::to_string(&result).expect("a job result serialises");
+    let path = paths.job_result(job);
+    crate::write_atomic(&path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(result)
+}
+
+/// A trajectory's positions `[x, y]`.
+type Path2 = Vec<[f64; 2]>;
+
+/// Positions rounded to the millimetre (figures need no more, and the files
+/// stay small).
+fn positions(trajectory: &[State]) -> Vec<[f64; 2]> {
+    let round = |v: f64| (v * 1000.0).round() / 1000.0;
+    trajectory
+        .iter()
+        .map(|s| [round(s.x), round(s.y)])
+        .collect()
+}
+
+fn read_curve(path: &Path) -> Result<Vec<Option<f64>>, String> {
+    let mut reader =
+        csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    reader
+        .deserialize::<ppo::IterationLog>()
+        .map(|row| {
+            row.map(|r| r.return_mean.is_finite().then_some(r.return_mean))
+                .map_err(|e| format!("{}: {e}", path.display()))
+        })
+        .collect()
+}
+
+/// Runs `jobs` on `threads` threads (skipping those with a current result,
+/// unless `fresh`), with one progress bar over all their training iterations.
+/// Returns the ids of the jobs that failed, with their errors.
+pub fn run_sweep(
+    paths: &SweepPaths,
+    profile: &Profile,
+    jobs: &[Job],
+    threads: usize,
+    fresh: bool,
+    quiet: bool,
+) -> Result<Vec<(String, String)>, String> {
+    profile.validate()?;
+    if fresh {
+        for job in jobs {
+            let _ = std::fs::remove_file(paths.job_result(job));
+            let _ = std::fs::remove_dir_all(paths.run_dir(job));
+        }
+    }
+    let mut pending = Vec::new();
+    for job in jobs {
+        if read_job_result(paths, profile, job)?.is_none() {
+            pending.push(job.clone());
+        }
+    }
+    let total_iterations: u64 = pending
+        .iter()
+        .map(|job| match job.method {
+            Method::Ppo => u64::from(profile.ppo.iterations),
+            Method::RobustMemory | Method::Robust => u64::from(profile.robust.iterations),
+            Method::Baseline | Method::Oracle => 0,
+        })
+        .sum();
+    let bar = crate::training::progress_bar(total_iterations, quiet);
+    bar.set_message(format!(
+        "{} jobs to run, {} already done",
+        pending.len(),
+        jobs.len() - pending.len()
+    ));
+    let next = AtomicUsize::new(0);
+    let failures = Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.max(1) {
+            scope.spawn(|| {
+                loop {
+                    let index = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(job) = pending.get(index) else { break };
+                    if let Err(err) = run_job(paths, profile, job, Some(&bar)) {
+                        failures
+                            .lock()
+                            .expect("no thread panicked")
+                            .push((job.id(), err));
+                    }
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    Ok(failures.into_inner().expect("no thread panicked"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tiny_profile() -> Profile {
+        toml::from_str(TINY).unwrap()
+    }
+
+    /// A profile small enough for tests (shared with tests/sweep.rs).
+    const TINY: &str = include_str!("../tests/data/tiny.toml");
+
+    #[test]
+    fn jobs_cover_the_profile_in_order() {
+        let ids: Vec<String> = jobs(&tiny_profile()).iter().map(Job::id).collect();
+        assert_eq!(
+            ids,
+            [
+                "ppo-swirl-seed0",
+                "ppo-swirl-seed1",
+                "ppo-constant-seed0",
+                "ppo-constant-seed1",
+                "robust_memory-seed0",
+                "robust_memory-seed1",
+                "baseline-swirl",
+                "baseline-constant",
+                "oracle-swirl",
+                "oracle-constant",
+            ]
+        );
+    }
+
+    #[test]
+    fn shards_cover_every_job_exactly_once() {
+        let all = jobs(&tiny_profile());
+        for n in 1..=12 {
+            let mut seen: Vec<String> = (1..=n)
+                .flat_map(|k| shard(&all, k, n))
+                .map(|j| j.id())
+                .collect();
+            seen.sort();
+            let mut expected: Vec<String> = all.iter().map(Job::id).collect();
+            expected.sort();
+            assert_eq!(seen, expected, "n = {n}");
+        }
+    }
+
+    #[test]
+    fn bad_profiles_fail_before_any_job() {
+        let with = |from: &str, to: &str| TINY.replacen(from, to, 1);
+        let err = toml::from_str::<Profile>(&with("\"baseline\"", "\"dqn\"")).unwrap_err();
+        assert!(err.to_string().contains("unknown variant `dqn`"), "{err}");
+        let profile: Profile = toml::from_str(&with("\"constant\"]", "\"tornado\"]")).unwrap();
+        assert!(
+            profile
+                .validate()
+                .unwrap_err()
+                .contains("unknown disturbance `tornado`")
+        );
+        let err = toml::from_str::<Profile>(&with(
+            "figure_starts = 2",
+            "figure_starts = 2\nfigure_start = 3",
+        ))
+        .unwrap_err();
+        assert!(
+            err.to_string().contains("unknown field `figure_start`"),
+            "{err}"
+        );
+        let profile: Profile = toml::from_str(&with("iterations = 2", "iterations = 0")).unwrap();
+        assert!(
+            profile
+                .validate()
+                .unwrap_err()
+                .contains("`iterations` must be at least 1")
+        );
+        let profile: Profile = toml::from_str(&with("seeds = [0, 1]", "seeds = []")).unwrap();
+        assert!(
+            profile
+                .validate()
+                .unwrap_err()
+                .contains("`seeds` must not be empty")
+        );
+    }
+
+    #[test]
+    fn validation_starts_are_fixed_and_not_the_test_starts() {
+        let profile = tiny_profile();
+        let a = profile.validation_starts();
+        assert_eq!(a, profile.validation_starts());
+        let test = paper_test_starts();
+        assert!(a.iter().all(|s| !test.contains(s)));
+    }
+}

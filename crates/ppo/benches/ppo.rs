@@ -1,0 +1,345 @@
+//! Single-thread timings of whole PPO iterations (10000 environment steps
+//! each) on the swirl disturbance, in both update modes, next to the figures
+//! the reproduction is measured against.
+//!
+//! Run with `cargo bench -p ppo`. Each figure is the median of repeated
+//! iterations, taken after a few warm-up iterations of real training (a fresh
+//! network's KL behaves differently). Rollout and update are timed apart around
+//! [`Learner::collect`] and [`Learner::learn`].
+//!
+//! The spinning-up update stops its policy steps early on the KL, so its time
+//! depends on how far training has gone; the bench also times the same update
+//! with the early stop disabled, all 80 policy and 80 value steps, the worst
+//! case. GFLOP/s counts the matrix products only: a forward pass is
+//! `2 n (in·h + h·h + h·out)` per network, a backward pass about twice that.
+//!
+//! `PPO_BENCH_REPEATS` sets the number of timed iterations (default 7). On a
+//! shared machine run it while nothing else does: the figures are wall times.
+
+use std::time::Instant;
+
+use disturbances::Field;
+use dynamics::{BatchEnv, EnvConfig};
+use nn::Graph;
+use ppo::{
+    Batch, EpisodeTracker, Learner, PpoConfig, Rollout, Update, derive_seed, policy_loss,
+    seed_purpose, value_loss,
+};
+
+/// Warm-up iterations of real training before anything is timed.
+const WARM_UP: usize = 3;
+
+/// Reference figures from the issue, on a 2-core machine like this one.
+const SB3_STEPS_PER_SECOND: f64 = 16_000.0;
+const AUTHORS_ROLLOUT_SECONDS: f64 = 2.2;
+const AUTHORS_UPDATE_SECONDS: f64 = 1.2;
+/// The issue's total, as measured (its parts, rounded, add up to 3.4).
+const AUTHORS_TOTAL_SECONDS: f64 = 3.3;
+const FLOOR_GFLOP_PER_SECOND: f64 = 150.0;
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// The median wall time of `f` in seconds over `repeats` runs, after one
+/// warm-up run.
+fn median_seconds(repeats: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    median(
+        (0..repeats)
+            .map(|_| {
+                let start = Instant::now();
+                f();
+                start.elapsed().as_secs_f64()
+            })
+            .collect(),
+    )
+}
+
+/// Matrix-product FLOPs of one forward pass of `n` rows through `sizes`.
+fn forward_flops(n: usize, sizes: &[usize]) -> f64 {
+    sizes
+        .windows(2)
+        .map(|w| 2.0 * (n * w[0] * w[1]) as f64)
+        .sum()
+}
+
+/// A learner with its environment, as [`ppo::Trainer`] builds them, driven
+/// through [`Learner::collect`] and [`Learner::learn`] so each can be timed.
+struct Run {
+    config: PpoConfig,
+    env: BatchEnv,
+    tracker: EpisodeTracker,
+    learner: Learner,
+    iteration: u32,
+}
+
+/// One iteration's figures.
+struct Iteration {
+    rollout: f64,
+    update: f64,
+    policy_steps: u32,
+    approx_kl: f64,
+}
+
+impl Run {
+    fn new(env_config: &EnvConfig, config: PpoConfig) -> Run {
+        config.validate().unwrap();
+        let env = BatchEnv::new(
+            env_config.clone(),
+            config.n_envs,
+            derive_seed(config.seed, seed_purpose::ENV),
+        )
+        .unwrap();
+        Run {
+            learner: Learner::new(env_config.obs_dim(), &config, config.seed),
+            tracker: EpisodeTracker::new(config.n_envs),
+            env,
+            config,
+            iteration: 0,
+        }
+    }
+
+    fn collect(&mut self) -> (Rollout, f64) {
+        let start = Instant::now();
+        let rollout = self
+            .learner
+            .collect(&mut self.env, &mut self.tracker, &self.config);
+        (rollout, start.elapsed().as_secs_f64())
+    }
+
+    fn iterate(&mut self) -> Iteration {
+        let (rollout, rollout_seconds) = self.collect();
+        let start = Instant::now();
+        let info = self
+            .learner
+            .learn(&rollout, &self.config, self.iteration)
+            .unwrap();
+        let update = start.elapsed().as_secs_f64();
+        self.iteration += 1;
+        Iteration {
+            rollout: rollout_seconds,
+            update,
+            policy_steps: info.update.policy_steps,
+            approx_kl: info.update.policy.approx_kl,
+        }
+    }
+
+    /// Warms up, then times `repeats` iterations of real training.
+    fn time_iterations(&mut self, repeats: usize) -> Vec<Iteration> {
+        for _ in 0..WARM_UP {
+            self.iterate();
+        }
+        (0..repeats).map(|_| self.iterate()).collect()
+    }
+
+    /// The full-batch training batch of a rollout, as [`Learner::learn`]
+    /// builds it (for timing single steps on real data).
+    fn batch(&self, rollout: &Rollout) -> Batch {
+        Learner::batch(rollout, &self.config).0
+    }
+}
+
+/// Median seconds of one policy step and one value step (loss, backward,
+/// Adam; no gradient clipping) on `batch`, on a copy of `learner`.
+fn step_seconds(learner: &Learner, batch: &Batch, clip_coef: f64, repeats: usize) -> (f64, f64) {
+    let mut learner = learner.clone();
+    let mut g = Graph::new();
+    let policy = median_seconds(repeats, || {
+        g.reset();
+        let (loss, _) = policy_loss(&g, &learner.agent, batch, clip_coef, 0.0);
+        learner.agent.pi_params.zero_grad();
+        g.backward(loss, &mut learner.agent.pi_params);
+        learner.optimizers.pi.step(&mut learner.agent.pi_params);
+    });
+    let value = median_seconds(repeats, || {
+        g.reset();
+        let loss = value_loss(&g, &learner.agent, batch);
+        learner.agent.v_params.zero_grad();
+        g.backward(loss, &mut learner.agent.v_params);
+        learner.optimizers.v.step(&mut learner.agent.v_params);
+    });
+    (policy, value)
+}
+
+fn main() {
+    let repeats = std::env::var("PPO_BENCH_REPEATS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(7);
+    let env_config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+    let obs_dim = env_config.obs_dim();
+    println!(
+        "ppo benchmark: one thread, f32, swirl, {obs_dim} observations, median of {repeats} iterations after {WARM_UP} of warm-up"
+    );
+
+    // The authors' protocol.
+    let spinning_up = PpoConfig::spinning_up();
+    let Update::SpinningUp {
+        pi_iters, v_iters, ..
+    } = spinning_up.update
+    else {
+        unreachable!("the spinning-up preset updates in spinning-up mode")
+    };
+    let mut run = Run::new(&env_config, spinning_up.clone());
+    let timed = run.time_iterations(repeats);
+    let su_rollout = median(timed.iter().map(|i| i.rollout).collect());
+    let su_update = median(timed.iter().map(|i| i.update).collect());
+    let su_steps: Vec<u32> = timed.iter().map(|i| i.policy_steps).collect();
+    let su_kl = median(timed.iter().map(|i| i.approx_kl).collect());
+
+    // The same update on one trained learner's rollout with no early stop:
+    // all pi_iters + v_iters steps.
+    let no_stop = PpoConfig {
+        update: Update::SpinningUp {
+            pi_iters,
+            v_iters,
+            target_kl: 1e30,
+        },
+        ..spinning_up.clone()
+    };
+    let (rollout, _) = run.collect();
+    let trained = run.learner.clone();
+    let worst_repeats = repeats.clamp(1, 3);
+    let worst_update = median_seconds(worst_repeats, || {
+        let mut learner = trained.clone();
+        let info = learner.learn(&rollout, &no_stop, run.iteration).unwrap();
+        assert_eq!(info.update.policy_steps, pi_iters);
+    });
+    let batch = run.batch(&rollout);
+    let (policy_step, value_step) =
+        step_seconds(&trained, &batch, spinning_up.clip_coef, repeats.max(5));
+
+    // The CleanRL/SB3-style minibatch mode.
+    let fast = PpoConfig::fast();
+    let Update::Minibatch {
+        epochs,
+        minibatches,
+        ..
+    } = fast.update
+    else {
+        unreachable!("the fast preset updates in minibatch mode")
+    };
+    let mut run = Run::new(&env_config, fast.clone());
+    let timed = run.time_iterations(repeats);
+    let mb_rollout = median(timed.iter().map(|i| i.rollout).collect());
+    let mb_update = median(timed.iter().map(|i| i.update).collect());
+    let mb_total = median(timed.iter().map(|i| i.rollout + i.update).collect());
+    let mb_rate = fast.batch_size() as f64 / mb_total;
+    let (rollout, _) = run.collect();
+    let minibatch = run
+        .batch(&rollout)
+        .gather(&(0..fast.batch_size() / minibatches).collect::<Vec<_>>());
+    let (mb_policy_step, mb_value_step) =
+        step_seconds(&run.learner, &minibatch, fast.clip_coef, repeats.max(5) * 4);
+
+    // FLOPs of the full spinning-up update, all steps run.
+    let n = spinning_up.batch_size();
+    let hidden = &spinning_up.hidden_sizes;
+    let sizes = |out: usize| {
+        let mut sizes = vec![obs_dim];
+        sizes.extend_from_slice(hidden);
+        sizes.push(out);
+        sizes
+    };
+    let policy_flops = 3.0 * forward_flops(n, &sizes(2));
+    let value_flops = 3.0 * forward_flops(n, &sizes(1));
+    let update_flops = f64::from(pi_iters) * policy_flops + f64::from(v_iters) * value_flops;
+    let gflops = |flops: f64, seconds: f64| flops / seconds / 1e9;
+
+    let authors_total = AUTHORS_TOTAL_SECONDS;
+    let floor = update_flops / (FLOOR_GFLOP_PER_SECOND * 1e9);
+    println!("\nseconds per 10000-step iteration     rollout    update     total   env steps/s");
+    let row = |name: &str, rollout: f64, update: f64| {
+        println!(
+            "{name:<34} {rollout:>9.3} {update:>9.3} {:>9.3} {:>13.0}",
+            rollout + update,
+            10_000.0 / (rollout + update)
+        );
+    };
+    row(
+        &format!("spinning-up, KL stop (1 x {})", spinning_up.n_steps),
+        su_rollout,
+        su_update,
+    );
+    row(
+        &format!("spinning-up, all {pi_iters}+{v_iters} steps"),
+        su_rollout,
+        worst_update,
+    );
+    row(
+        &format!(
+            "minibatch ({} x {}, {epochs} x {minibatches})",
+            fast.n_envs, fast.n_steps
+        ),
+        mb_rollout,
+        mb_update,
+    );
+    println!("reference:");
+    println!(
+        "  {:<32} {AUTHORS_ROLLOUT_SECONDS:>9.3} {AUTHORS_UPDATE_SECONDS:>9.3} {AUTHORS_TOTAL_SECONDS:>9.3} {:>13.0}",
+        "authors' code (Spinning Up)",
+        10_000.0 / AUTHORS_TOTAL_SECONDS
+    );
+    println!(
+        "  {:<32} {:>9} {:>9} {:>9.3} {:>13.0}",
+        "SB3 PPO (10 envs, 10 x 1000)",
+        "",
+        "",
+        10_000.0 / SB3_STEPS_PER_SECOND,
+        SB3_STEPS_PER_SECOND
+    );
+    println!(
+        "  {:<32} {:>9} {:>9.3} {:>9} {:>13}",
+        format!("floor, {FLOOR_GFLOP_PER_SECOND:.0} GFLOP/s"),
+        "",
+        floor,
+        "",
+        ""
+    );
+
+    println!(
+        "\nspinning-up policy steps run per iteration (of {pi_iters}, KL stop at 1.5 x target): {su_steps:?}, median approx-KL at the stop {su_kl:.4}"
+    );
+    println!(
+        "minibatch mode including learning: {mb_rate:.0} env steps/s (median of rollout + update), SB3 {SB3_STEPS_PER_SECOND:.0}: {:.2}x",
+        mb_rate / SB3_STEPS_PER_SECOND
+    );
+    println!(
+        "spinning-up update, all steps: {:.1} GFLOP in {worst_update:.3} s = {:.1} GFLOP/s (floor {FLOOR_GFLOP_PER_SECOND:.0}); authors {:.1} s/iteration, ours {:.2}x faster (KL stop) / {:.2}x (all steps)",
+        update_flops / 1e9,
+        gflops(update_flops, worst_update),
+        authors_total,
+        authors_total / (su_rollout + su_update),
+        authors_total / (su_rollout + worst_update),
+    );
+
+    println!("\none step (loss, backward, Adam)        ms   GFLOP/s");
+    let step_row = |name: &str, seconds: f64, flops: f64| {
+        println!(
+            "{name:<34} {:>8.2} {:>9.1}",
+            seconds * 1e3,
+            gflops(flops, seconds)
+        );
+    };
+    step_row(&format!("policy, batch {n}"), policy_step, policy_flops);
+    step_row(&format!("value, batch {n}"), value_step, value_flops);
+    let mb = fast.batch_size() / minibatches;
+    step_row(
+        &format!("policy, minibatch {mb}"),
+        mb_policy_step,
+        policy_flops * mb as f64 / n as f64,
+    );
+    step_row(
+        &format!("value, minibatch {mb}"),
+        mb_value_step,
+        value_flops * mb as f64 / n as f64,
+    );
+    println!(
+        "rollout: {:.1} us per env step (spinning-up, 1 env), {:.2} us per env step (minibatch, {} envs)",
+        su_rollout / spinning_up.batch_size() as f64 * 1e6,
+        mb_rollout / fast.batch_size() as f64 * 1e6,
+        fast.n_envs
+    );
+}
