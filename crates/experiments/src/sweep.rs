@@ -502,6 +502,13 @@ pub fn run_job(
         Method::Ppo | Method::RobustMemory | Method::Robust => {
             let config = profile.train_config(job, field.as_ref());
             let dir = paths.run_dir(job);
+            let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG)).ok();
+            if dir.exists() && stored.as_ref() != Some(&config) {
+                // The profile changed since this run began (or it never wrote
+                // its config): its checkpoints belong to another experiment.
+                eprintln!("job {job}: the profile changed since its run began; starting it over");
+                std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            }
             let finished = dir.join(run_files::SUMMARY_JSON).exists();
             let resumable = dir.join(run_files::CHECKPOINT).exists();
             if !finished {
