@@ -25,18 +25,24 @@ pub struct Baseline {
     episodes: Option<PathBuf>,
 }
 
+/// The starts of `--starts FILE`, or the paper's test starts, with how
+/// tables call them.
+pub fn starts_or_paper(path: Option<&std::path::Path>) -> Result<(Vec<dynamics::State>, String)> {
+    Ok(match path {
+        Some(path) => (
+            load_starts(path)?,
+            format!("the starts of {}", path.display()),
+        ),
+        None => (
+            paper_test_starts(),
+            "the paper's 100 test starts".to_owned(),
+        ),
+    })
+}
+
 impl Baseline {
     pub fn run(self) -> Result<()> {
-        let (starts, starts_label) = match &self.starts {
-            Some(path) => (
-                load_starts(path)?,
-                format!("the starts of {}", path.display()),
-            ),
-            None => (
-                paper_test_starts(),
-                "the paper's 100 test starts".to_owned(),
-            ),
-        };
+        let (starts, starts_label) = starts_or_paper(self.starts.as_deref())?;
         let arguments: Vec<String> = if self.disturbance.is_empty() {
             PAPER_DISTURBANCES
                 .iter()

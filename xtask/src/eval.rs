@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use dynamics::EnvConfig;
 use experiments::{
     ActionMode, AgentPolicy, EVAL_NOISE_SEED, EvalSummary, PAPER_GAMMA, episodes_csv, evaluate,
-    load_checkpoint, load_starts, paper_test_starts, resolve_disturbance, write_atomic,
+    load_checkpoint, resolve_disturbance, write_atomic,
 };
 use rand::SeedableRng;
 
@@ -36,10 +36,7 @@ pub struct Eval {
 impl Eval {
     pub fn run(self) -> Result<()> {
         let training = load_checkpoint(&self.checkpoint).map_err(anyhow::Error::msg)?;
-        let starts = match &self.starts {
-            Some(path) => load_starts(path)?,
-            None => paper_test_starts(),
-        };
+        let (starts, _) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
         let named = resolve_disturbance(&self.disturbance).map_err(anyhow::Error::msg)?;
         let config = EnvConfig {
             disturbance: named.field,

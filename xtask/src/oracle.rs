@@ -8,8 +8,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use dynamics::EnvConfig;
 use experiments::{
-    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, evaluate, load_starts, paper_test_starts,
-    resolve_disturbance, write_atomic,
+    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, evaluate, resolve_disturbance,
+    write_atomic,
 };
 use oracle::{Oracle as Planner, OracleOptions, Plan, PlanReplay};
 
@@ -53,16 +53,7 @@ impl Policy for Replayed {
 impl Oracle {
     pub fn run(self) -> Result<()> {
         let named = resolve_disturbance(&self.disturbance).map_err(anyhow::Error::msg)?;
-        let (starts, starts_label) = match &self.starts {
-            Some(path) => (
-                load_starts(path)?,
-                format!("the starts of {}", path.display()),
-            ),
-            None => (
-                paper_test_starts(),
-                "the paper's 100 test starts".to_owned(),
-            ),
-        };
+        let (starts, starts_label) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
         let config = EnvConfig::with_disturbance(named.field.clone());
         let defaults = OracleOptions::default();
         let options = OracleOptions {

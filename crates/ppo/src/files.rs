@@ -1,7 +1,81 @@
-//! Writing files so that a crash never leaves a part of one.
+//! Writing files so that a crash never leaves a part of one, and the
+//! checkpoint file format shared by every trainer.
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::train::TrainError;
+
+/// A checkpoint on disk: a format name (so that other JSON is refused), a
+/// layout version, and the trainer's whole state.
+#[derive(Serialize, Deserialize)]
+struct CheckpointFile<T> {
+    format: String,
+    version: u32,
+    trainer: T,
+}
+
+/// Writes `state` as a checkpoint of `format` and `version` to `path`,
+/// atomically.
+pub fn save_checkpoint<T: Serialize>(
+    path: &Path,
+    format: &str,
+    version: u32,
+    state: &T,
+) -> Result<(), TrainError> {
+    let file = CheckpointFile {
+        format: format.to_owned(),
+        version,
+        trainer: state,
+    };
+    let json = serde_json::to_vec(&file).expect("a trainer serialises");
+    write_atomic(path, &json).map_err(|source| TrainError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// Reads a checkpoint written by [`save_checkpoint`] with the same `format`
+/// and `version`, refusing other files and corrupt ones with the reason.
+/// (The caller checks that the state is consistent.)
+pub fn load_checkpoint<T: DeserializeOwned>(
+    path: &Path,
+    format: &str,
+    version: u32,
+) -> Result<T, TrainError> {
+    let bytes = std::fs::read(path).map_err(|source| TrainError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let header: CheckpointFile<serde::de::IgnoredAny> = serde_json::from_slice(&bytes)
+        .map_err(|e| bad_checkpoint(path, format!("not a checkpoint ({e})")))?;
+    if header.format != format {
+        return Err(bad_checkpoint(
+            path,
+            format!("format `{}` is not `{format}`", header.format),
+        ));
+    }
+    if header.version != version {
+        return Err(bad_checkpoint(
+            path,
+            format!("version {} is not the supported {version}", header.version),
+        ));
+    }
+    let file: CheckpointFile<T> = serde_json::from_slice(&bytes)
+        .map_err(|e| bad_checkpoint(path, format!("corrupt ({e})")))?;
+    Ok(file.trainer)
+}
+
+/// The error for a checkpoint at `path` refused for `reason`.
+pub fn bad_checkpoint(path: &Path, reason: String) -> TrainError {
+    TrainError::BadCheckpoint {
+        path: path.to_owned(),
+        reason,
+    }
+}
 
 /// Writes `contents` to `path` atomically: into a temporary file in the same
 /// directory, flushed to disk, then renamed over `path`. A reader sees the old

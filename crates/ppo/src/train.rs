@@ -382,13 +382,6 @@ pub struct Trainer {
     env_steps: u64,
 }
 
-#[derive(Serialize, Deserialize)]
-struct CheckpointFile<T> {
-    format: String,
-    version: u32,
-    trainer: T,
-}
-
 impl Trainer {
     /// A fresh run; both configs are validated.
     pub fn new(env_config: EnvConfig, config: PpoConfig) -> Result<Trainer, TrainError> {
@@ -456,46 +449,14 @@ impl Trainer {
 
     /// Writes the whole state to `path` atomically.
     pub fn save(&self, path: &Path) -> Result<(), TrainError> {
-        let file = CheckpointFile {
-            format: CHECKPOINT_FORMAT.to_owned(),
-            version: CHECKPOINT_VERSION,
-            trainer: self,
-        };
-        let json = serde_json::to_vec(&file).expect("a trainer serialises");
-        crate::write_atomic(path, &json).map_err(|source| TrainError::Io {
-            path: path.to_owned(),
-            source,
-        })
+        crate::save_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, self)
     }
 
     /// Reads a state written by [`Trainer::save`], refusing files that are not
     /// checkpoints, are corrupt, or hold an inconsistent state.
     pub fn load(path: &Path) -> Result<Trainer, TrainError> {
-        let bad = |reason: String| TrainError::BadCheckpoint {
-            path: path.to_owned(),
-            reason,
-        };
-        let bytes = std::fs::read(path).map_err(|source| TrainError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        let header: CheckpointFile<serde::de::IgnoredAny> =
-            serde_json::from_slice(&bytes).map_err(|e| bad(format!("not a checkpoint ({e})")))?;
-        if header.format != CHECKPOINT_FORMAT {
-            return Err(bad(format!(
-                "format `{}` is not `{CHECKPOINT_FORMAT}`",
-                header.format
-            )));
-        }
-        if header.version != CHECKPOINT_VERSION {
-            return Err(bad(format!(
-                "version {} is not the supported {CHECKPOINT_VERSION}",
-                header.version
-            )));
-        }
-        let file: CheckpointFile<Trainer> =
-            serde_json::from_slice(&bytes).map_err(|e| bad(format!("corrupt ({e})")))?;
-        let trainer = file.trainer;
+        let bad = |reason: String| crate::bad_checkpoint(path, reason);
+        let trainer: Trainer = crate::load_checkpoint(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION)?;
         trainer.config.validate().map_err(|e| bad(e.to_string()))?;
         trainer
             .env_config

@@ -58,13 +58,6 @@ pub struct RarlTrainer {
     env_steps: u64,
 }
 
-#[derive(Serialize, Deserialize)]
-struct CheckpointFile<T> {
-    format: String,
-    version: u32,
-    trainer: T,
-}
-
 impl RarlTrainer {
     /// A fresh run; both configs are validated.
     pub fn new(env_config: EnvConfig, config: PpoConfig) -> Result<RarlTrainer, TrainError> {
@@ -183,46 +176,15 @@ impl RarlTrainer {
 
     /// Writes the whole state (both players, both batches) atomically.
     pub fn save(&self, path: &Path) -> Result<(), TrainError> {
-        let file = CheckpointFile {
-            format: RARL_CHECKPOINT_FORMAT.to_owned(),
-            version: RARL_CHECKPOINT_VERSION,
-            trainer: self,
-        };
-        let json = serde_json::to_vec(&file).expect("a trainer serialises");
-        ppo::write_atomic(path, &json).map_err(|source| TrainError::Io {
-            path: path.to_owned(),
-            source,
-        })
+        ppo::save_checkpoint(path, RARL_CHECKPOINT_FORMAT, RARL_CHECKPOINT_VERSION, self)
     }
 
     /// Reads a state written by [`RarlTrainer::save`], refusing other files,
     /// corrupt ones and inconsistent states.
     pub fn load(path: &Path) -> Result<RarlTrainer, TrainError> {
-        let bad = |reason: String| TrainError::BadCheckpoint {
-            path: path.to_owned(),
-            reason,
-        };
-        let bytes = std::fs::read(path).map_err(|source| TrainError::Io {
-            path: path.to_owned(),
-            source,
-        })?;
-        let header: CheckpointFile<serde::de::IgnoredAny> =
-            serde_json::from_slice(&bytes).map_err(|e| bad(format!("not a checkpoint ({e})")))?;
-        if header.format != RARL_CHECKPOINT_FORMAT {
-            return Err(bad(format!(
-                "format `{}` is not `{RARL_CHECKPOINT_FORMAT}`",
-                header.format
-            )));
-        }
-        if header.version != RARL_CHECKPOINT_VERSION {
-            return Err(bad(format!(
-                "version {} is not the supported {RARL_CHECKPOINT_VERSION}",
-                header.version
-            )));
-        }
-        let file: CheckpointFile<RarlTrainer> =
-            serde_json::from_slice(&bytes).map_err(|e| bad(format!("corrupt ({e})")))?;
-        let trainer = file.trainer;
+        let bad = |reason: String| ppo::bad_checkpoint(path, reason);
+        let trainer: RarlTrainer =
+            ppo::load_checkpoint(path, RARL_CHECKPOINT_FORMAT, RARL_CHECKPOINT_VERSION)?;
         trainer.config.validate().map_err(|e| bad(e.to_string()))?;
         trainer
             .env_config
