@@ -1,6 +1,10 @@
 //! The project's task runner: `cargo xtask <task>`. A bare `cargo xtask` lists
 //! the tasks; `cargo xtask <task> --help` documents each flag.
 
+// The `///` docs of this crate are clap's help text, shown verbatim in a
+// terminal: `<profile>` and `[ppo]` there are placeholders, not HTML or links.
+#![allow(rustdoc::invalid_html_tags, rustdoc::broken_intra_doc_links)]
+
 use clap::{Parser, Subcommand};
 
 mod baseline;
