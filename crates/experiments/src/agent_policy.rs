@@ -1,9 +1,32 @@
 //! Learned agents as evaluation policies.
 
+use dynamics::{EnvConfig, State};
 use ppo::ActorCritic;
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::eval::Policy;
+use crate::eval::{Episode, PAPER_GAMMA, Policy, evaluate};
+
+/// The seed of the action noise when an agent is evaluated with sampled
+/// actions.
+pub const EVAL_NOISE_SEED: u64 = 0x5EED_E7A1;
+
+/// Evaluates `agent` from each of `starts` under `env` with the paper's γ:
+/// with its mean action, or, if `stochastic`, sampling actions with noise
+/// from [`EVAL_NOISE_SEED`].
+pub fn evaluate_agent_episodes(
+    agent: &ActorCritic,
+    starts: &[State],
+    env: &EnvConfig,
+    stochastic: bool,
+) -> Vec<Episode> {
+    let mode = if stochastic {
+        ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED)))
+    } else {
+        ActionMode::Deterministic
+    };
+    evaluate(&mut AgentPolicy::new(agent, mode), starts, env, PAPER_GAMMA)
+}
 
 /// How a learned policy picks its action at evaluation.
 #[derive(Debug, Clone)]

@@ -33,7 +33,7 @@ mod sweep;
 mod tables;
 mod training;
 
-pub use agent_policy::{ActionMode, AgentPolicy};
+pub use agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED, evaluate_agent_episodes};
 pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
 };
@@ -53,7 +53,7 @@ pub use tables::{
     honest_cell, is_paper_set, paper_cell, render_results, rows_csv,
 };
 pub use training::{
-    Algo, DisturbanceEval, EVAL_NOISE_SEED, RunOptions, RunSummary, TrainConfig, Training,
-    evaluate_agent, load_checkpoint, load_training, log_path, paper_fields, run_files,
-    run_training, summary_markdown,
+    Algo, DisturbanceEval, RunOptions, RunSummary, TrainConfig, Training, evaluate_agent,
+    load_checkpoint, load_training, log_path, paper_fields, run_files, run_training,
+    summary_markdown,
 };

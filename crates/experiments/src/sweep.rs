@@ -22,13 +22,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::agent_policy::{ActionMode, AgentPolicy};
-use crate::eval::{Baseline, Episode, PAPER_GAMMA, Policy, evaluate};
+use crate::agent_policy::evaluate_agent_episodes;
+use crate::eval::{Baseline, Episode, PAPER_GAMMA, evaluate};
 use crate::files::resolve_disturbance;
 use crate::starts::paper_test_starts;
 use crate::training::{
-    Algo, EVAL_NOISE_SEED, RunOptions, TrainConfig, load_checkpoint, log_path, run_files,
-    run_training,
+    Algo, RunOptions, TrainConfig, load_checkpoint, log_path, run_files, run_training,
 };
 
 /// A method of Table 1 (and the oracle row).
@@ -547,15 +546,7 @@ pub fn run_job(
                         ..config.env.clone()
                     };
                     let run = |starts: &[State], stochastic: bool| {
-                        let mode = if stochastic {
-                            ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(
-                                EVAL_NOISE_SEED,
-                            )))
-                        } else {
-                            ActionMode::Deterministic
-                        };
-                        let mut policy = AgentPolicy::new(agent, mode);
-                        evaluate(&mut policy as &mut dyn Policy, starts, &env, PAPER_GAMMA)
+                        evaluate_agent_episodes(agent, starts, &env, stochastic)
                     };
                     let test_deterministic = run(&test, false);
                     JobEvaluation {

@@ -18,13 +18,11 @@ use std::path::{Path, PathBuf};
 use disturbances::{Field, PAPER_DISTURBANCES};
 use dynamics::{EnvConfig, State};
 use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rarl::RarlTrainer;
 use serde::{Deserialize, Serialize};
 
-use crate::agent_policy::{ActionMode, AgentPolicy};
-use crate::eval::{EvalSummary, PAPER_GAMMA, evaluate};
+use crate::agent_policy::evaluate_agent_episodes;
+use crate::eval::{EvalSummary, PAPER_GAMMA};
 use crate::starts::paper_test_starts;
 
 /// The learning algorithm of a run.
@@ -226,11 +224,8 @@ pub struct DisturbanceEval {
     pub stochastic: EvalSummary,
 }
 
-/// The seed of the action noise when a run evaluates itself stochastically.
-pub const EVAL_NOISE_SEED: u64 = 0x5EED_E7A1;
-
 /// Evaluates `agent` on `starts` under each `(name, field)`, deterministically
-/// and stochastically (noise from `EVAL_NOISE_SEED`), with the paper's γ.
+/// and stochastically ([`evaluate_agent_episodes`]).
 /// `env` gives everything but the field (memory, time limit...).
 pub fn evaluate_agent(
     agent: &ActorCritic,
@@ -245,25 +240,12 @@ pub fn evaluate_agent(
                 disturbance: field.clone(),
                 ..env.clone()
             };
-            let mut deterministic = AgentPolicy::new(agent, ActionMode::Deterministic);
-            let mut stochastic = AgentPolicy::new(
-                agent,
-                ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED))),
-            );
             DisturbanceEval {
                 disturbance: name.clone(),
-                deterministic: EvalSummary::of(&evaluate(
-                    &mut deterministic,
-                    starts,
-                    &config,
-                    PAPER_GAMMA,
+                deterministic: EvalSummary::of(&evaluate_agent_episodes(
+                    agent, starts, &config, false,
                 )),
-                stochastic: EvalSummary::of(&evaluate(
-                    &mut stochastic,
-                    starts,
-                    &config,
-                    PAPER_GAMMA,
-                )),
+                stochastic: EvalSummary::of(&evaluate_agent_episodes(agent, starts, &config, true)),
             }
         })
         .collect()
@@ -367,14 +349,13 @@ pub fn run_training(
         bar.set_position(u64::from(training.iteration()));
         bar
     });
-    let progress = match (progress, &own_bar) {
-        (Some(bar), _) => {
+    let progress = match progress {
+        Some(bar) => {
             // Iterations done before a resume count as done.
             bar.inc(u64::from(training.iteration()));
             bar
         }
-        (None, Some(bar)) => bar,
-        (None, None) => unreachable!("a bar was made when none was given"),
+        None => own_bar.as_ref().expect("made when none was given"),
     };
     while training.iteration() < training.total_iterations() {
         let logs = training.iterate().map_err(|e| e.to_string())?;

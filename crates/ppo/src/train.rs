@@ -316,6 +316,9 @@ pub enum TrainError {
     NonFinite {
         /// The iteration (from 1) that failed.
         iteration: u32,
+        /// The player whose update failed, when there are several
+        /// (`"vehicle"`, `"nature"`).
+        player: Option<&'static str>,
         /// What was not finite.
         quantity: &'static str,
         /// Its value.
@@ -344,12 +347,16 @@ impl fmt::Display for TrainError {
             TrainError::Env(err) => err.fmt(f),
             TrainError::NonFinite {
                 iteration,
+                player,
                 quantity,
                 value,
-            } => write!(
-                f,
-                "training diverged at iteration {iteration}: {quantity} is {value}; the last checkpoint is kept"
-            ),
+            } => {
+                let player = player.map_or(String::new(), |p| format!("{p} "));
+                write!(
+                    f,
+                    "training diverged at iteration {iteration}: {player}{quantity} is {value}; the last checkpoint is kept"
+                )
+            }
             TrainError::Io { path, source } => write!(f, "{}: {source}", path.display()),
             TrainError::BadCheckpoint { path, reason } => {
                 write!(f, "checkpoint {} refused: {reason}", path.display())
@@ -432,6 +439,7 @@ impl Trainer {
             .learn(&rollout, &self.config, self.iteration)
             .map_err(|err| TrainError::NonFinite {
                 iteration: self.iteration + 1,
+                player: None,
                 quantity: err.quantity,
                 value: err.value,
             })?;

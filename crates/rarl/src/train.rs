@@ -110,12 +110,11 @@ impl RarlTrainer {
         let iteration = self.iteration;
         let batch_size = self.config.batch_size() as u64;
         // Names the player in a divergence error.
-        let diverged = |err: ppo::NonFinite, qualify: fn(&'static str) -> &'static str| {
-            TrainError::NonFinite {
-                iteration: iteration + 1,
-                quantity: qualify(err.quantity),
-                value: err.value,
-            }
+        let diverged = |err: ppo::NonFinite, player: &'static str| TrainError::NonFinite {
+            iteration: iteration + 1,
+            player: Some(player),
+            quantity: err.quantity,
+            value: err.value,
         };
 
         // Phase 1: the vehicle learns against nature's fixed policy.
@@ -135,7 +134,7 @@ impl RarlTrainer {
         let info = self
             .vehicle
             .learn(&rollout, &self.config, iteration)
-            .map_err(|e| diverged(e, vehicle_quantity))?;
+            .map_err(|e| diverged(e, "vehicle"))?;
         let vehicle_log = IterationLog::new(
             iteration + 1,
             self.env_steps + batch_size,
@@ -161,7 +160,7 @@ impl RarlTrainer {
         let info = self
             .nature
             .learn(&rollout, &self.config, iteration)
-            .map_err(|e| diverged(e, nature_quantity))?;
+            .map_err(|e| diverged(e, "nature"))?;
         self.env_steps += 2 * batch_size;
         self.iteration += 1;
         let nature_log = IterationLog::new(
@@ -208,26 +207,6 @@ impl RarlTrainer {
             }
         }
         Ok(trainer)
-    }
-}
-
-fn vehicle_quantity(quantity: &'static str) -> &'static str {
-    match quantity {
-        "policy loss" => "vehicle policy loss",
-        "value loss" => "vehicle value loss",
-        "policy gradient norm" => "vehicle policy gradient norm",
-        "value gradient norm" => "vehicle value gradient norm",
-        _ => "vehicle parameters",
-    }
-}
-
-fn nature_quantity(quantity: &'static str) -> &'static str {
-    match quantity {
-        "policy loss" => "nature policy loss",
-        "value loss" => "nature value loss",
-        "policy gradient norm" => "nature policy gradient norm",
-        "value gradient norm" => "nature value gradient norm",
-        _ => "nature parameters",
     }
 }
 
