@@ -1,13 +1,18 @@
-//! `cargo xtask eval`: evaluate a saved agent on any starts under any field.
+//! `cargo xtask eval`: evaluate a saved agent on any starts under any field,
+//! or over a whole held-out suite against the oracle.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use disturbances::Field;
 use dynamics::EnvConfig;
 use experiments::{
-    ActionMode, AgentPolicy, EVAL_NOISE_SEED, EvalSummary, PAPER_GAMMA, episodes_csv, evaluate,
-    load_checkpoint, resolve_disturbance, write_atomic,
+    ActionMode, AgentPolicy, EVAL_NOISE_SEED, EvalSummary, Outcomes, PAPER_GAMMA, Suite, SuiteGaps,
+    Target, episodes_csv, evaluate, load_checkpoint, oracle_suite, resolve_disturbance,
+    suite_outcomes, write_atomic,
 };
+use oracle::OracleOptions;
+use ppo::ActorCritic;
 use rand::SeedableRng;
 
 /// Evaluate a saved agent (a run directory or its checkpoint file).
@@ -20,8 +25,19 @@ pub struct Eval {
     #[arg(long, value_name = "FILE")]
     starts: Option<PathBuf>,
     /// The disturbance to evaluate under: a name or a TOML file.
-    #[arg(long, value_name = "NAME_OR_TOML")]
-    disturbance: String,
+    #[arg(long, value_name = "NAME_OR_TOML", required_unless_present = "suite")]
+    disturbance: Option<String>,
+    /// Score over every field of a held-out suite (a TOML file such as
+    /// configs/heldout.toml) on its own starts, against the oracle: one line
+    /// per field and a summary.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["disturbance", "starts", "episodes"])]
+    suite: Option<PathBuf>,
+    /// With --suite: skip the oracle (no steps behind it).
+    #[arg(long, requires = "suite")]
+    no_oracle: bool,
+    /// With --suite: threads for the oracle [default: the number of cores].
+    #[arg(long, requires = "suite")]
+    threads: Option<usize>,
     /// Sample actions from the policy (the authors' protocol) instead of taking its mean.
     #[arg(long)]
     stochastic: bool,
@@ -36,8 +52,12 @@ pub struct Eval {
 impl Eval {
     pub fn run(self) -> Result<()> {
         let training = load_checkpoint(&self.checkpoint).map_err(anyhow::Error::msg)?;
+        if let Some(suite) = &self.suite {
+            return self.run_suite(training.vehicle(), training.env_config(), suite);
+        }
         let (starts, _) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
-        let named = resolve_disturbance(&self.disturbance).map_err(anyhow::Error::msg)?;
+        let disturbance = self.disturbance.as_deref().expect("clap requires it");
+        let named = resolve_disturbance(disturbance).map_err(anyhow::Error::msg)?;
         let config = EnvConfig {
             disturbance: named.field,
             ..training.env_config().clone()
@@ -69,6 +89,87 @@ impl Eval {
             write_atomic(path, episodes_csv(&episodes).as_bytes())
                 .with_context(|| format!("writing {}", path.display()))?;
             println!("wrote {}", path.display());
+        }
+        Ok(())
+    }
+}
+
+impl Eval {
+    /// `--suite`: one line per field of the suite and a summary.
+    fn run_suite(&self, agent: &ActorCritic, env: &EnvConfig, path: &Path) -> Result<()> {
+        let suite = Suite::from_file(path).map_err(anyhow::Error::msg)?;
+        let env = EnvConfig {
+            disturbance: Field::Zero,
+            ..env.clone()
+        };
+        let starts = suite.starts(&env);
+        let noise = self.stochastic.then_some(self.seed);
+        let scores = suite_outcomes(Target::Agent(agent), &suite, &env, noise);
+        let oracle = if self.no_oracle {
+            None
+        } else {
+            let bar = experiments::progress_bar(suite.fields.len() as u64, false);
+            bar.set_message("oracle over the suite");
+            let planned = oracle_suite(
+                &suite,
+                &env,
+                &OracleOptions::default(),
+                crate::threads(self.threads),
+                Some(&bar),
+            );
+            bar.finish_and_clear();
+            Some(planned.map_err(anyhow::Error::msg)?)
+        };
+        println!(
+            "{} over suite `{}` ({} fields, {} starts, {} actions):\n",
+            self.checkpoint.display(),
+            suite.name,
+            suite.fields.len(),
+            starts.len(),
+            if self.stochastic { "sampled" } else { "mean" }
+        );
+        println!(
+            "| field | family | discounted | reached | oracle | oracle reached | behind oracle |\n|---|---|---|---|---|---|---|"
+        );
+        for (i, (field, outcomes)) in suite.fields.iter().zip(&scores).enumerate() {
+            let summary = outcomes.summary();
+            let reference = oracle.as_ref().map_or(String::from("| | "), |o| {
+                format!(
+                    "{:.3} | {:.0} % | {:+.2}",
+                    o[i].mean_discounted(),
+                    100.0 * o[i].success_rate(),
+                    outcomes.mean_length() - o[i].mean_length()
+                )
+            });
+            println!(
+                "| {} | {} | {:.3} ± {:.2} | {:.0} % | {reference} |",
+                field.name,
+                field.family(),
+                summary.discounted.mean,
+                summary.discounted.std,
+                100.0 * summary.success_rate,
+            );
+        }
+        let mean_return =
+            scores.iter().map(Outcomes::mean_discounted).sum::<f64>() / scores.len() as f64;
+        let reached = scores
+            .iter()
+            .map(|o| o.reached.iter().filter(|&&r| r).count())
+            .sum::<usize>() as f64
+            / (scores.len() * starts.len()) as f64;
+        println!(
+            "\nover the suite: mean discounted return {mean_return:.3}, reached goal {:.1} %",
+            100.0 * reached
+        );
+        if let Some(oracle) = &oracle {
+            let gaps = SuiteGaps::of(&scores, oracle);
+            println!(
+                "steps behind the oracle: {:+.2} on average, worst {} ({:+.2}); the oracle reaches {:.1} %",
+                gaps.mean,
+                suite.fields[gaps.worst.0].name,
+                gaps.worst.1,
+                100.0 * SuiteGaps::of(oracle, oracle).success_rate
+            );
         }
         Ok(())
     }

@@ -7,10 +7,12 @@
 
 use clap::{Parser, Subcommand};
 
+mod attack;
 mod baseline;
 mod eval;
 mod oracle;
 mod reproduce;
+mod suite;
 mod train;
 
 /// Robust deep RL for underwater navigation: the project's tasks.
@@ -37,8 +39,17 @@ enum Task {
     Table(reproduce::Table),
     /// Train one agent (PPO on a disturbance) into a run directory, resumably.
     Train(train::Train),
-    /// Evaluate a saved agent on any starts under any disturbance.
+    /// Evaluate a saved agent on any starts under any disturbance, or over a held-out suite.
     Eval(eval::Eval),
+    /// Draw a held-out field suite into a TOML file and check its feasibility with the oracle.
+    Suite(suite::SuiteCmd),
+    /// Train a worst-case attacker against a frozen vehicle and report its return under attack.
+    Attack(attack::Attack),
+}
+
+/// `--threads`, or the number of cores.
+fn threads(requested: Option<usize>) -> usize {
+    requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 fn main() {
@@ -50,6 +61,8 @@ fn main() {
         Task::Table(task) => task.run(),
         Task::Train(task) => task.run(),
         Task::Eval(task) => task.run(),
+        Task::Attack(task) => task.run(),
+        Task::Suite(task) => task.run(),
     };
     if let Err(err) = result {
         eprintln!("error: {err:#}");

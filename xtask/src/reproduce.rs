@@ -69,9 +69,7 @@ impl Reproduce {
             }
             None => all.clone(),
         };
-        let threads = self
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        let threads = crate::threads(self.threads);
         eprintln!(
             "profile `{}`: {} jobs{} on {threads} threads",
             profile.name,

@@ -75,7 +75,7 @@ fn baseline_on_own_starts_and_field_files() {
 
 #[test]
 fn bad_input_is_one_clear_error_and_a_failure() {
-    let cases: [(&[&str], &str); 3] = [
+    let cases: [(&[&str], &str); 5] = [
         (
             &["baseline", "--disturbance", "tornado"],
             "error: unknown disturbance `tornado`",
@@ -85,6 +85,20 @@ fn bad_input_is_one_clear_error_and_a_failure() {
             "error: cannot read starts file /nonexistent.csv",
         ),
         (&["reproduce", "--bogus"], "unexpected argument '--bogus'"),
+        (
+            &["attack", "--baseline", "--budget", "0"],
+            "error: attack: `budget` must be in (0, 10]",
+        ),
+        (
+            &[
+                "eval",
+                "--checkpoint",
+                "/nonexistent",
+                "--suite",
+                "/nonexistent.toml",
+            ],
+            "error: ",
+        ),
     ];
     for (args, message) in cases {
         let output = xtask(args);
@@ -110,11 +124,13 @@ fn table_check_fails_on_a_stale_table() {
     let dir = temp_dir("stale");
     let root = workspace_root();
     std::fs::create_dir_all(dir.join("configs")).unwrap();
-    std::fs::copy(
-        root.join("configs/quick.toml"),
-        dir.join("configs/quick.toml"),
-    )
-    .unwrap();
+    for profile in ["quick.toml", "heldout.toml"] {
+        std::fs::copy(
+            root.join("configs").join(profile),
+            dir.join("configs").join(profile),
+        )
+        .unwrap();
+    }
     copy_dir(&root.join("results/quick"), &dir.join("results/quick"));
     std::fs::write(dir.join("results/quick/README.md"), "old").unwrap();
     let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
@@ -206,6 +222,48 @@ fn train_then_eval_round_trip() {
             std::fs::read_to_string(&episodes).unwrap().lines().count(),
             101
         );
+
+        // Over a whole suite, against the oracle: one line per field and a
+        // summary.
+        let suite = workspace_root().join("crates/experiments/tests/data/tiny_suite.toml");
+        let output = xtask(&[
+            "eval",
+            "--checkpoint",
+            out.to_str().unwrap(),
+            "--suite",
+            suite.to_str().unwrap(),
+        ]);
+        assert!(output.status.success(), "{output:?}");
+        let stdout = String::from_utf8(output.stdout).unwrap();
+        for line in [
+            "| swirl-1 | swirl |",
+            "| constant-1 | constant |",
+            "| sum-1 | sum |",
+        ] {
+            assert!(stdout.contains(line), "{line} missing in {stdout}");
+        }
+        assert!(stdout.contains("steps behind the oracle: "), "{stdout}");
+
+        // Attacked, with the report written out.
+        let report = dir.join(format!("attack-{algo}"));
+        let output = xtask(&[
+            "attack",
+            "--checkpoint",
+            out.to_str().unwrap(),
+            "--iterations",
+            "2",
+            "--quiet",
+            "--out",
+            report.to_str().unwrap(),
+        ]);
+        let stdout = String::from_utf8(output.stdout).unwrap();
+        for attacker in ["| none |", "| random |", "| analytic |", "| trained |"] {
+            assert!(stdout.contains(attacker), "{attacker} missing in {stdout}");
+        }
+        assert!(stdout.contains("worst case: "), "{stdout}");
+        for file in ["attack.json", "attacker.json", "log_attacker.csv"] {
+            assert!(report.join(file).exists(), "{algo}: no {file}");
+        }
 
         // Resuming a finished run trains nothing more and succeeds.
         let mut args = vec![
@@ -314,4 +372,76 @@ fn a_bad_sweep_profile_fails_before_any_job() {
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(stderr.contains("unknown variant `dqn`"), "{stderr}");
     assert!(!dir.join("runs").exists() && !dir.join("results").exists());
+}
+
+#[test]
+fn a_bad_suite_file_names_its_line_and_parameter() {
+    let dir = temp_dir("badsuite");
+    let text = std::fs::read_to_string(
+        workspace_root().join("crates/experiments/tests/data/tiny_suite.toml"),
+    )
+    .unwrap()
+    .replace("b = -0.6", "b = inf");
+    let suite = dir.join("suite.toml");
+    std::fs::write(&suite, &text).unwrap();
+    let line = text.lines().position(|l| l.contains("b = inf")).unwrap() + 1;
+    let config = tiny_config(&dir, "ppo");
+    let run = dir.join("run");
+    let output = xtask(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--disturbance",
+        "constant",
+        "--out",
+        run.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    // A freshly drawn suite scores (one line per field of its five
+    // families)...
+    let drawn = dir.join("drawn.toml");
+    let output = xtask(&[
+        "suite",
+        "--out",
+        drawn.to_str().unwrap(),
+        "--per-family",
+        "1",
+        "--starts",
+        "3",
+        "--no-oracle",
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let output = xtask(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--suite",
+        drawn.to_str().unwrap(),
+        "--no-oracle",
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    assert_eq!(
+        stdout.lines().filter(|l| l.contains("-1 | ")).count(),
+        5,
+        "{stdout}"
+    );
+    // ...and the bad one is refused before any work, naming the file, the
+    // line and the parameter.
+    let output = xtask(&[
+        "eval",
+        "--checkpoint",
+        run.to_str().unwrap(),
+        "--suite",
+        suite.to_str().unwrap(),
+    ]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains(&format!("suite file {}, line {line}", suite.display()))
+            && stderr.contains("swirl: parameter `b` must be finite, got inf"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
 }

@@ -9,6 +9,9 @@
 //!   limit) are told apart.
 //! - [`BatchEnv`] steps many environments at once with automatic reset, in a
 //!   layout that feeds a network directly.
+//! - [`FieldFamilies`] draws fields from families wider than the paper's four
+//!   (swirls, currents, constant fields anywhere, of either sign, and sums of
+//!   two), from an RNG it is given: the source of held-out suites.
 //!
 //! The semantics are the authors' code's, to the order of floating-point
 //! operations: starts uniform over positions and velocities, no clipping of
@@ -57,8 +60,10 @@
 
 mod batch;
 mod env;
+mod families;
 mod vehicle;
 
 pub use batch::{BatchEnv, ObsScalar};
 pub use env::{ConfigError, EnvConfig, NavEnv, Observation, STEP_REWARD, Transition, env_rng};
+pub use families::{FieldFamilies, FieldFamily, peak_magnitude};
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

@@ -62,6 +62,15 @@ pub struct Episode {
     pub actions: Vec<[f64; 2]>,
 }
 
+/// A source of disturbances other than a field: an attacker that pushes the
+/// vehicle each step (see [`evaluate_disturbed`]).
+pub trait Disturber {
+    /// Writes the disturbance `[d_x, d_y]` of each running episode into
+    /// `disturbances` (row-major `n × 2`), given the observations the vehicle
+    /// acts on (row-major `n × obs_dim`, the position first).
+    fn disturb(&mut self, observations: &[f64], obs_dim: usize, disturbances: &mut [f64]);
+}
+
 /// Runs `policy` once from each start under `config` and records the episodes,
 /// in the order of `starts`, with discount `gamma` for the discounted return.
 ///
@@ -73,6 +82,32 @@ pub struct Episode {
 /// non-finite action.
 pub fn evaluate<P: Policy + ?Sized>(
     policy: &mut P,
+    starts: &[State],
+    config: &EnvConfig,
+    gamma: f64,
+) -> Vec<Episode> {
+    run_episodes(policy, None::<&mut dyn Disturber>, starts, config, gamma)
+}
+
+/// As [`evaluate`], but each step's disturbance comes from `disturber`
+/// instead of `config`'s field: it sees the same observations as the policy,
+/// before the policy acts.
+///
+/// # Panics
+/// As [`evaluate`], and if the disturber writes a non-finite disturbance.
+pub fn evaluate_disturbed<P: Policy + ?Sized, D: Disturber + ?Sized>(
+    policy: &mut P,
+    disturber: &mut D,
+    starts: &[State],
+    config: &EnvConfig,
+    gamma: f64,
+) -> Vec<Episode> {
+    run_episodes(policy, Some(disturber), starts, config, gamma)
+}
+
+fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
+    policy: &mut P,
+    mut disturber: Option<&mut D>,
     starts: &[State],
     config: &EnvConfig,
     gamma: f64,
@@ -98,10 +133,16 @@ pub fn evaluate<P: Policy + ?Sized>(
     let mut running: Vec<usize> = (0..starts.len()).collect();
     let mut observations = Vec::with_capacity(starts.len() * obs_dim);
     let mut actions = Vec::with_capacity(starts.len() * 2);
+    let mut disturbances = Vec::with_capacity(starts.len() * 2);
     while !running.is_empty() {
         observations.clear();
         for &i in &running {
             observations.extend_from_slice(&envs[i].observation());
+        }
+        if let Some(disturber) = disturber.as_deref_mut() {
+            disturbances.clear();
+            disturbances.resize(running.len() * 2, 0.0);
+            disturber.disturb(&observations, obs_dim, &mut disturbances);
         }
         actions.clear();
         actions.resize(running.len() * 2, 0.0);
@@ -109,7 +150,12 @@ pub fn evaluate<P: Policy + ?Sized>(
         let mut still_running = Vec::with_capacity(running.len());
         for (row, &i) in running.iter().enumerate() {
             let action = [actions[2 * row], actions[2 * row + 1]];
-            let transition = envs[i].step(action);
+            let transition = if disturber.is_some() {
+                let push = [disturbances[2 * row], disturbances[2 * row + 1]];
+                envs[i].step_with_disturbance(action, push)
+            } else {
+                envs[i].step(action)
+            };
             let episode = &mut episodes[i];
             episode.length += 1;
             episode.undiscounted_return += transition.reward;

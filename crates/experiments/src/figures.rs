@@ -1,7 +1,8 @@
 //! The paper's figures as SVG text: Figure 1 (trajectories over the
-//! disturbance field) and learning curves.
+//! disturbance field), learning curves, and strip plots (one dot per held-out
+//! field, a column per method).
 //!
-//! Both are drawn with `plotters`' SVG backend, which writes text as SVG
+//! All are drawn with `plotters`' SVG backend, which writes text as SVG
 //! `<text>` elements (no font files are read) and every coordinate as a whole
 //! pixel. To keep trajectories smooth the figures are drawn on a canvas
 //! [`SCALE`] times larger than they are shown, and the `<svg>` element's
@@ -116,6 +117,26 @@ pub struct CurvePanel {
     pub y_label: String,
     /// The curves, drawn in this order (later ones on top).
     pub curves: Vec<Curve>,
+}
+
+/// One column of a strip plot: a method and one point per held-out field.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StripColumn {
+    /// The column's label under the x axis (short, e.g. "PPO: swirl", "Robust, memory", "Baseline").
+    pub label: String,
+    /// One point per field: the field's family (the colour, e.g. "swirl", "current_h", "current_v", "constant", "sum") and its value.
+    pub points: Vec<(String, f64)>,
+}
+
+/// One panel of a strip plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StripPanel {
+    /// The panel's title.
+    pub title: String,
+    /// The y axis label, e.g. "steps behind the oracle".
+    pub y_label: String,
+    /// The columns, left to right.
+    pub columns: Vec<StripColumn>,
 }
 
 /// The mean, min and max across seeds of per-iteration series, at each of
@@ -434,6 +455,276 @@ pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
     })
 }
 
+/// Strip plots (one panel per row, stacked vertically, one legend of
+/// families shared by all panels): per column, a dot per point at a
+/// deterministic horizontal jitter, coloured by family, a short thick
+/// horizontal bar at the column's mean, and a dashed horizontal line at
+/// y = 0 (the reference, e.g. the oracle). Deterministic: same input, same
+/// bytes.
+///
+/// Each panel's y axis runs from min(0, its smallest value) to its largest
+/// (and at least to 0), with a little room. Points whose value is NaN or
+/// infinite are skipped: they have no place on the axis, and the mean bar is
+/// the mean of the finite points.
+pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
+    // Display sizes in pixels; the canvas is SCALE times larger.
+    const WIDTH: i32 = 900;
+    const PLOT_H: i32 = 240;
+    const PAD: i32 = 8;
+    const LEFT: i32 = 70;
+    const RIGHT: i32 = 16;
+    const TITLE: i32 = 28;
+    const BOTTOM: i32 = 44;
+    const PLOT_W: i32 = WIDTH - LEFT - RIGHT;
+    const PANEL_H: i32 = TITLE + PLOT_H + BOTTOM + PAD;
+    // A column's dots spread over at most this width and its mean bar is at
+    // most this long: wide enough to show the spread, and capped so that a
+    // panel of few columns keeps them compact instead of smearing the dots.
+    const JITTER_W: f64 = 56.0;
+    const BAR_W: f64 = 72.0;
+
+    if panels.is_empty() {
+        return render(WIDTH, 40, |_| {});
+    }
+    // Only finite points count: a family whose every value was skipped would
+    // be a legend entry with nothing to point at.
+    let families = names_in_order(
+        panels
+            .iter()
+            .flat_map(|p| p.columns.iter())
+            .flat_map(|c| c.points.iter())
+            .filter(|(_, value)| value.is_finite())
+            .map(|(family, _)| (family.as_str(), false)),
+    );
+    let mut entries: Vec<LegendEntry> = families
+        .iter()
+        .enumerate()
+        .map(|(i, (name, _))| LegendEntry {
+            label: name.clone(),
+            symbol: Symbol::Point { color: palette(i) },
+        })
+        .collect();
+    entries.push(LegendEntry {
+        label: "mean".into(),
+        symbol: Symbol::Line {
+            color: BLACK,
+            dashed: false,
+        },
+    });
+    entries.push(LegendEntry {
+        label: "y = 0".into(),
+        symbol: Symbol::Line {
+            color: BLACK,
+            dashed: true,
+        },
+    });
+    let legend_rows = legend_layout(&entries, WIDTH - 40);
+    let legend_h = 16 + LEGEND_ROW * legend_rows.len() as i32;
+    let height = panels.len() as i32 * PANEL_H + legend_h;
+
+    render(WIDTH, height, |root| {
+        let (panel_area, legend_area) =
+            root.split_vertically(panels.len() as i32 * PANEL_H * SCALE);
+        let areas = panel_area.split_evenly((panels.len(), 1));
+        for (panel, area) in panels.iter().zip(&areas) {
+            draw_title(area, &panel.title, LEFT + PLOT_W / 2, TITLE);
+            let n = panel.columns.len().max(1);
+            // One column's share of the plot's width, in display pixels.
+            let slot = f64::from(PLOT_W) / n as f64;
+            let body = area.margin(TITLE * SCALE, PAD * SCALE, 0, 0);
+            let mut chart = ChartBuilder::on(&body)
+                .margin_left(PAD * SCALE)
+                .margin_right(RIGHT * SCALE)
+                .x_label_area_size(BOTTOM * SCALE)
+                .y_label_area_size((LEFT - PAD) * SCALE)
+                .build_cartesian_2d(0.0..n as f64, strip_range(&panel.columns))
+                .expect("drawing to memory");
+            chart
+                .configure_mesh()
+                // (`max_light_lines(0)` overflows in plotters' integer ticks.)
+                .light_line_style(TRANSPARENT)
+                .bold_line_style(GRID_GREY.stroke_width(px(1)))
+                // The columns are categories: their axis, ticks and wrapped
+                // labels are drawn by hand below.
+                .disable_x_mesh()
+                .disable_x_axis()
+                .y_labels(6)
+                .y_label_formatter(&|v| format_tick(*v))
+                .y_desc(panel.y_label.as_str())
+                .label_style(font(11))
+                .axis_desc_style(font(12))
+                .axis_style(BLACK.stroke_width(px(1)))
+                .set_all_tick_mark_size(px(4))
+                .draw()
+                .expect("drawing to memory");
+            let plot = chart.plotting_area();
+
+            // The reference under everything.
+            plot.draw(&DashedPathElement::new(
+                vec![(0.0, 0.0), (n as f64, 0.0)],
+                px(6),
+                px(4),
+                BLACK.mix(0.7).stroke_width(px(1)),
+            ))
+            .expect("drawing to memory");
+
+            // In column units (a column is 1 wide, centred on i + 0.5).
+            let jitter = JITTER_W.min(0.55 * slot) / slot;
+            let bar = BAR_W.min(0.75 * slot) / slot;
+            for (i, column) in panel.columns.iter().enumerate() {
+                let centre = i as f64 + 0.5;
+                for (k, (family, value)) in column.points.iter().enumerate() {
+                    if !value.is_finite() {
+                        continue;
+                    }
+                    let color = palette(color_index(&families, family));
+                    let x = centre + jitter * (strip_jitter(k) - 0.5);
+                    plot.draw(&Circle::new((x, *value), px(3), color.mix(0.75).filled()))
+                        .expect("drawing to memory");
+                }
+            }
+            // The means on top of every dot, with a white edge so that they
+            // stand out of a dense column.
+            for (i, column) in panel.columns.iter().enumerate() {
+                if let Some(mean) = finite_mean(column) {
+                    let centre = i as f64 + 0.5;
+                    let ends = vec![(centre - bar / 2.0, mean), (centre + bar / 2.0, mean)];
+                    plot.draw(&PathElement::new(ends.clone(), WHITE.stroke_width(px(6))))
+                        .expect("drawing to memory");
+                    plot.draw(&PathElement::new(ends, BLACK.stroke_width(px(3))))
+                        .expect("drawing to memory");
+                }
+            }
+
+            // The x axis, a tick at each column and its label, in canvas
+            // pixels of the root (the plotting area's range is absolute).
+            let (xs, ys) = plot.get_pixel_range();
+            // plotters draws the y axis on the column left of the area and
+            // stops it at the area's last row: meet it there, corner covered.
+            let axis_y = ys.end - 1;
+            root.draw(&PathElement::new(
+                vec![(xs.start - 1 - SCALE / 2, axis_y), (xs.end, axis_y)],
+                BLACK.stroke_width(px(1)),
+            ))
+            .expect("drawing to memory");
+            let labels: Vec<&str> = panel.columns.iter().map(|c| c.label.as_str()).collect();
+            // A little gap between neighbouring labels.
+            let (size, lines) = fit_labels(&labels, slot.floor() as i32 - 8);
+            for (i, label_lines) in lines.iter().enumerate() {
+                let cx = xs.start + ((i as f64 + 0.5) * slot * f64::from(SCALE)).round() as i32;
+                root.draw(&PathElement::new(
+                    vec![(cx, axis_y), (cx, axis_y + 4 * SCALE)],
+                    BLACK.stroke_width(px(1)),
+                ))
+                .expect("drawing to memory");
+                let style = font(size).pos(Pos::new(HPos::Center, VPos::Top));
+                for (l, line) in label_lines.iter().enumerate() {
+                    let y = axis_y + (8 + l as i32 * (size + 2)) * SCALE;
+                    root.draw_text(line, &style, (cx, y))
+                        .expect("drawing to memory");
+                }
+            }
+        }
+        draw_legend(&legend_area, &entries, &legend_rows, WIDTH / 2, 8);
+    })
+}
+
+/// The y range of a strip panel: from min(0, the smallest finite value) to
+/// max(0, the largest), with room below so that dots at 0 (the oracle's) are
+/// not cut by the axis and room above for the highest dot (a unit range where
+/// there is nothing but zeros).
+fn strip_range(columns: &[StripColumn]) -> Range<f64> {
+    let (lo, hi) = columns
+        .iter()
+        .flat_map(|c| c.points.iter())
+        .map(|&(_, v)| v)
+        .filter(|v| v.is_finite())
+        .fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    // Both are 0 when they are equal (the range always holds 0).
+    let hi = if hi > lo { hi } else { lo + 1.0 };
+    let span = hi - lo;
+    (lo - 0.04 * span)..(hi + 0.06 * span)
+}
+
+/// The mean of a column's finite values, if it has any.
+fn finite_mean(column: &StripColumn) -> Option<f64> {
+    let (count, sum) = column
+        .points
+        .iter()
+        .filter(|(_, v)| v.is_finite())
+        .fold((0usize, 0.0), |(count, sum), (_, v)| (count + 1, sum + v));
+    (count > 0).then(|| sum / count as f64)
+}
+
+/// Where the `k`-th point of a column sits across its strip, in [0, 1): the
+/// golden-ratio sequence, which spreads any number of points evenly without
+/// following their order (sorted input would otherwise draw a slope) and
+/// needs no random numbers.
+fn strip_jitter(k: usize) -> f64 {
+    const GOLDEN: f64 = 0.618_033_988_749_894_9;
+    (0.5 + k as f64 * GOLDEN).fract()
+}
+
+/// The largest tick-label size the column labels are drawn at.
+const COLUMN_LABEL_SIZE: i32 = 11;
+/// The smallest: below it they are cut short with an ellipsis instead.
+const COLUMN_LABEL_MIN_SIZE: i32 = 8;
+
+/// The font size and the lines of each column label so that every line fits
+/// `width` display pixels: the largest size at which each label fits on one
+/// line or, wrapped at a space, on two; at the smallest size, lines that
+/// still do not fit are cut short with "…" (overlapping labels would be
+/// unreadable, a cut one is only shortened).
+fn fit_labels(labels: &[&str], width: i32) -> (i32, Vec<Vec<String>>) {
+    let wrap_all = |size: i32| -> Vec<Vec<String>> {
+        labels.iter().map(|l| wrap_label(l, size, width)).collect()
+    };
+    for size in (COLUMN_LABEL_MIN_SIZE + 1..=COLUMN_LABEL_SIZE).rev() {
+        let lines = wrap_all(size);
+        if lines.iter().flatten().all(|l| text_width(l, size) <= width) {
+            return (size, lines);
+        }
+    }
+    let size = COLUMN_LABEL_MIN_SIZE;
+    let cut = wrap_all(size)
+        .into_iter()
+        .map(|lines| lines.iter().map(|l| shorten(l, size, width)).collect())
+        .collect();
+    (size, cut)
+}
+
+/// `label` on one line if it fits `width` at `size`, else split at the space
+/// that makes the longer of the two lines shortest (one line if it has no
+/// space).
+fn wrap_label(label: &str, size: i32, width: i32) -> Vec<String> {
+    if text_width(label, size) <= width {
+        return vec![label.to_owned()];
+    }
+    label
+        .match_indices(' ')
+        .map(|(i, _)| (label[..i].trim_end(), label[i + 1..].trim_start()))
+        .filter(|(a, b)| !a.is_empty() && !b.is_empty())
+        .min_by_key(|(a, b)| text_width(a, size).max(text_width(b, size)))
+        .map_or_else(
+            || vec![label.to_owned()],
+            |(a, b)| vec![a.to_owned(), b.to_owned()],
+        )
+}
+
+/// `line`, or as many of its first characters as fit `width` at `size`
+/// followed by "…".
+fn shorten(line: &str, size: i32, width: i32) -> String {
+    if text_width(line, size) <= width {
+        return line.to_owned();
+    }
+    let mut out: String = line.chars().collect();
+    while !out.is_empty() && text_width(&out, size) + text_width("…", size) > width {
+        out.pop();
+    }
+    out.push('…');
+    out
+}
+
 /// Draws on a fresh white canvas of `width × height` display pixels and
 /// returns the SVG, shown at the display size.
 fn render(width: i32, height: i32, draw: impl FnOnce(&DrawingArea<SVGBackend, Shift>)) -> String {
@@ -543,8 +834,17 @@ struct LegendEntry {
 }
 
 enum Symbol {
-    Line { color: RGBColor, dashed: bool },
-    Band { color: RGBColor },
+    Line {
+        color: RGBColor,
+        dashed: bool,
+    },
+    Band {
+        color: RGBColor,
+    },
+    /// A dot of the colour (a strip plot's family).
+    Point {
+        color: RGBColor,
+    },
     Dot,
     Disc,
     Arrow,
@@ -617,6 +917,11 @@ fn draw_legend(
                             color.stroke_width(px(2)),
                         ))
                     }),
+                Symbol::Point { color } => area.draw(&Circle::new(
+                    ((x0 + x1) / 2, yc),
+                    px(4),
+                    color.mix(0.75).filled(),
+                )),
                 Symbol::Dot => area.draw(&Circle::new(((x0 + x1) / 2, yc), px(3), BLACK.filled())),
                 Symbol::Disc => {
                     let centre = ((x0 + x1) / 2, yc);
@@ -1134,6 +1439,190 @@ mod tests {
         // Empty inputs still give a valid picture.
         assert_well_formed(&figure1_svg(&[]));
         assert_well_formed(&learning_curves_svg(&[]));
+    }
+
+    /// Eight columns of forty points from five families, like the held-out
+    /// suite's: the oracle's all zeros, the others spread up to 25 steps.
+    fn strip_panels() -> Vec<StripPanel> {
+        let labels = [
+            "PPO: swirl",
+            "PPO: current_v",
+            "PPO: current_h",
+            "PPO: constant",
+            "Robust, memory",
+            "Robust",
+            "Baseline",
+            "Oracle",
+        ];
+        let families = ["swirl", "current_h", "current_v", "constant", "sum"];
+        let column = |c: usize, label: &str, shift: f64| StripColumn {
+            label: label.into(),
+            points: (0..40)
+                .map(|k| {
+                    let family = families[k % families.len()].to_owned();
+                    if label == "Oracle" {
+                        return (family, 0.0);
+                    }
+                    // A deterministic spread in [0, 1), different per column
+                    // and unrelated to the point's index (a hash of both).
+                    let h = ((c * 40 + k) as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                    let u = ((h ^ (h >> 29)) % 1000) as f64 / 1000.0;
+                    let scale = 4.0 + 3.0 * c as f64;
+                    (family, (shift + scale * u * u - 0.5).min(25.0))
+                })
+                .collect(),
+        };
+        ["Mean actions", "Sampled actions"]
+            .iter()
+            .enumerate()
+            .map(|(p, title)| StripPanel {
+                title: (*title).into(),
+                y_label: "steps behind the oracle".into(),
+                columns: labels
+                    .iter()
+                    .enumerate()
+                    .map(|(c, label)| column(c, label, p as f64 * 1.5))
+                    .collect(),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn strip_plot_shows_every_label_and_family() {
+        let panels = strip_panels();
+        let svg = strip_plot_svg(&panels);
+        assert_eq!(svg, strip_plot_svg(&panels), "same input, same bytes");
+        assert_well_formed(&svg);
+        assert!(svg.starts_with("<svg width=\"900\" height=\""));
+        let shown = |text: &str| {
+            svg.contains(&format!(">{text}<")) || svg.contains(&format!(">\n{text}\n<"))
+        };
+        // Labels too wide for their column are wrapped at a space: each line
+        // is a text of its own, and none is wider than the column.
+        let slot = (900 - 70 - 16) / 8;
+        let labels: Vec<&str> = panels[0].columns.iter().map(|c| c.label.as_str()).collect();
+        let (size, lines) = fit_labels(&labels, slot - 8);
+        assert!(size >= 10, "{size}");
+        for (label, lines) in labels.iter().zip(&lines) {
+            assert!(lines.len() <= 2, "{lines:?}");
+            assert_eq!(lines.join(" "), *label, "wrapped, not cut");
+            for line in lines {
+                assert!(text_width(line, size) <= slot - 8, "{line}");
+                assert_eq!(
+                    svg.matches(&format!(">{line}<")).count()
+                        + svg.matches(&format!(">\n{line}\n<")).count(),
+                    2,
+                    "{line}: once per panel"
+                );
+            }
+        }
+        for family in ["swirl", "current_h", "current_v", "constant", "sum", "mean"] {
+            assert!(shown(family), "{family}");
+        }
+        assert!(shown("Mean actions") && shown("Sampled actions"));
+        assert!(svg.contains("steps behind the oracle"));
+        // A dot per point, coloured by family in order of first appearance,
+        // and the legend's five dots.
+        for (i, color) in PALETTE.iter().take(5).enumerate() {
+            let dots = tags(&svg, "circle")
+                .iter()
+                .filter(|t| t.contains(&format!("fill=\"{}\"", hex(*color))))
+                .count();
+            assert_eq!(dots, 2 * 8 * 8 + 1, "family {i}");
+        }
+    }
+
+    #[test]
+    fn strip_plot_skips_non_finite_points() {
+        let mut panels = strip_panels();
+        panels[0].columns[0].points[0].1 = f64::NAN;
+        panels[0].columns[1].points[3].1 = f64::INFINITY;
+        panels[1].columns[2].points = vec![("sum".into(), f64::NEG_INFINITY)];
+        panels[1].columns[3].points.clear();
+        let svg = strip_plot_svg(&panels);
+        assert_well_formed(&svg);
+        assert!(!svg.contains("NaN") && !svg.contains("inf"));
+        let dots = tags(&svg, "circle").len();
+        assert_eq!(dots, 2 * 8 * 40 - 2 - 2 * 40 + 5);
+        // A panel of no columns, or of nothing finite, and no panels at all.
+        let empty = [
+            StripPanel {
+                title: "nothing".into(),
+                y_label: "y".into(),
+                columns: vec![StripColumn {
+                    label: "only NaN".into(),
+                    points: vec![("swirl".into(), f64::NAN)],
+                }],
+            },
+            StripPanel {
+                title: "no columns".into(),
+                y_label: "y".into(),
+                columns: Vec::new(),
+            },
+        ];
+        assert_well_formed(&strip_plot_svg(&empty));
+        assert_well_formed(&strip_plot_svg(&[]));
+        assert_eq!(strip_plot_svg(&[]), strip_plot_svg(&[]));
+    }
+
+    #[test]
+    fn strip_range_starts_at_zero_or_below() {
+        let column = |values: &[f64]| StripColumn {
+            label: "c".into(),
+            points: values.iter().map(|&v| ("f".to_owned(), v)).collect(),
+        };
+        let r = strip_range(&[column(&[3.0, 10.0, f64::NAN])]);
+        assert!(
+            r.start < 0.0 && r.start > -1.0 && r.end > 10.0 && r.end < 11.0,
+            "{r:?}"
+        );
+        let r = strip_range(&[column(&[-2.0, 8.0])]);
+        assert!(r.start < -2.0 && r.end > 8.0, "{r:?}");
+        let r = strip_range(&[column(&[-3.0, -1.0])]);
+        assert!(
+            r.start < -3.0 && r.end > 0.0,
+            "the reference stays in view: {r:?}"
+        );
+        let r = strip_range(&[column(&[0.0, 0.0])]);
+        assert!(r.start < 0.0 && r.end >= 1.0, "{r:?}");
+        assert_eq!(finite_mean(&column(&[1.0, f64::NAN, 3.0])), Some(2.0));
+        assert_eq!(finite_mean(&column(&[f64::INFINITY])), None);
+    }
+
+    #[test]
+    fn strip_jitter_is_spread_and_fixed() {
+        let xs: Vec<f64> = (0..40).map(strip_jitter).collect();
+        assert!(xs.iter().all(|x| (0.0..1.0).contains(x)));
+        assert_eq!(xs[0], 0.5);
+        // Every tenth of the strip gets some of the forty points.
+        for tenth in 0..10 {
+            let lo = f64::from(tenth) / 10.0;
+            assert!(xs.iter().any(|x| (lo..lo + 0.1).contains(x)), "{tenth}");
+        }
+    }
+
+    #[test]
+    fn column_labels_wrap_then_shrink_then_shorten() {
+        assert_eq!(wrap_label("Baseline", 11, 100), vec!["Baseline"]);
+        assert_eq!(
+            wrap_label("Robust, memory and more", 11, 100),
+            vec!["Robust, memory", "and more"]
+        );
+        let (size, lines) = fit_labels(&["a rather long label indeed"], 60);
+        assert_eq!(size, COLUMN_LABEL_MIN_SIZE);
+        assert!(
+            lines[0].iter().all(|l| text_width(l, size) <= 60),
+            "{lines:?}"
+        );
+        assert!(lines[0].iter().any(|l| l.ends_with('…')), "{lines:?}");
+        let (size, lines) = fit_labels(&["short", "PPO: swirl"], 100);
+        assert_eq!(
+            (size, lines),
+            (
+                COLUMN_LABEL_SIZE,
+                vec![vec!["short".to_owned()], vec!["PPO: swirl".to_owned()]]
+            )
+        );
     }
 
     #[test]

@@ -24,29 +24,47 @@
 //! ```
 
 mod agent_policy;
+mod attack;
 mod baseline;
 mod eval;
 mod figures;
 mod files;
+mod robustness;
+mod robustness_tables;
 mod starts;
+mod suite;
 mod sweep;
 mod tables;
 mod training;
 
 pub use agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED, evaluate_agent_episodes};
+pub use attack::{
+    ATTACKERS, Attack, AttackConfig, AttackReport, AwayFromGoal, RandomPush, Target,
+    TrainedAttacker, attack, attack_seed_purpose,
+};
 pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
 };
-pub use eval::{Baseline, Episode, EvalSummary, MeanStd, PAPER_GAMMA, Policy, evaluate};
+pub use eval::{
+    Baseline, Disturber, Episode, EvalSummary, MeanStd, PAPER_GAMMA, Policy, evaluate,
+    evaluate_disturbed,
+};
 pub use figures::{
-    Curve, CurvePanel, Figure1Panel, MethodTrajectories, band, figure1_svg, learning_curves_svg,
+    Curve, CurvePanel, Figure1Panel, MethodTrajectories, StripColumn, StripPanel, band,
+    figure1_svg, learning_curves_svg, strip_plot_svg,
 };
 pub use files::{NamedField, episodes_csv, resolve_disturbance};
 pub use ppo::write_atomic;
+pub use robustness::{
+    Robustness, SuiteGaps, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,
+    suite_outcomes,
+};
+pub use robustness_tables::{AttackRow, RobustnessResults, SuiteRow};
 pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};
+pub use suite::{Suite, SuiteField, SuiteGenerator, SuiteStarts};
 pub use sweep::{
-    Job, JobEvaluation, JobResult, Method, Outcomes, Profile, SweepPaths, ValidationStarts, jobs,
-    read_job_result, run_job, run_sweep, shard,
+    Job, JobEvaluation, JobResult, JobRobustness, Method, Outcomes, Profile, SweepPaths,
+    ValidationStarts, jobs, read_job_result, run_job, run_sweep, shard,
 };
 pub use tables::{
     Actions, HonestCell, PAPER_TABLE_1, PaperCell, SeedOutcome, SweepResults, TableRow,
@@ -54,6 +72,6 @@ pub use tables::{
 };
 pub use training::{
     Algo, DisturbanceEval, RunOptions, RunSummary, TrainConfig, Training, evaluate_agent,
-    load_checkpoint, load_training, log_path, paper_fields, run_files, run_training,
-    summary_markdown,
+    load_checkpoint, load_training, log_path, logs_csv, paper_fields, progress_bar, run_files,
+    run_training, summary_markdown,
 };

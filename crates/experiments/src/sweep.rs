@@ -23,9 +23,14 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::evaluate_agent_episodes;
-use crate::eval::{Baseline, Episode, PAPER_GAMMA, evaluate};
+use crate::attack::{AttackConfig, AttackReport, Target, attack};
+use crate::eval::{Baseline, Episode, EvalSummary, MeanStd, PAPER_GAMMA, evaluate};
 use crate::files::resolve_disturbance;
+use crate::robustness::{
+    Robustness, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,
+};
 use crate::starts::paper_test_starts;
+use crate::suite::Suite;
 use crate::training::{
     Algo, RunOptions, TrainConfig, load_checkpoint, log_path, run_files, run_training,
 };
@@ -114,20 +119,39 @@ pub struct Profile {
     /// The oracle's options.
     #[serde(default)]
     pub oracle: OracleOptions,
+    /// The held-out suite and the attack, if the sweep measures robustness.
+    #[serde(default)]
+    pub robustness: Option<Robustness>,
+    /// The folder that files named in the profile (the suite, disturbance
+    /// files) are read from: the profile's own folder when it was read from
+    /// a file, the current directory if empty. Not part of the TOML.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
 }
 
 impl Profile {
     /// Reads a profile, refusing unknown keys, methods and disturbances.
+    /// Files it names are read relative to its folder.
     pub fn from_file(path: &Path) -> Result<Profile, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read profile {}: {e}", path.display()))?;
-        let profile: Profile = toml::from_str(&text).map_err(|e| {
-            crate::files::toml_error(&format!("profile {}", path.display()), &text, &e)
-        })?;
-        profile
-            .validate()
-            .map_err(|e| format!("profile {}: {e}", path.display()))?;
+        let base_dir = path.parent().map(Path::to_owned).unwrap_or_default();
+        Profile::parse(&text, &format!("profile {}", path.display()), &base_dir)
+    }
+
+    /// Parses and validates the text of a profile; `origin` names it in
+    /// errors, and files it names are read relative to `base_dir`.
+    pub fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Profile, String> {
+        let mut profile: Profile =
+            toml::from_str(text).map_err(|e| crate::files::toml_error(origin, text, &e))?;
+        profile.base_dir = base_dir.to_owned();
+        profile.validate().map_err(|e| format!("{origin}: {e}"))?;
         Ok(profile)
+    }
+
+    /// A file the profile names, relative to its folder.
+    fn path(&self, name: &Path) -> PathBuf {
+        self.base_dir.join(name)
     }
 
     /// Checks everything a job will need, so that a bad profile fails before
@@ -174,14 +198,73 @@ impl Profile {
             config.validate()?;
         }
         Oracle::new(self.env.clone(), self.oracle.clone()).map_err(|e| e.to_string())?;
+        if let Some(robustness) = &self.robustness {
+            let suite = self.suite()?.expect("the profile has a suite");
+            disjoint_suite_starts(&suite, &self.env, &self.validation_starts())?;
+            robustness
+                .attack
+                .validate()
+                .map_err(|e| format!("`robustness.attack`: {e}"))?;
+            if let Some(seeds) = &robustness.attack_seeds {
+                if let Some(seed) = seeds.iter().find(|s| !self.seeds.contains(s)) {
+                    return Err(format!(
+                        "`robustness.attack_seeds` lists seed {seed}, which is not in `seeds`"
+                    ));
+                }
+            }
+        }
         Ok(())
+    }
+
+    /// The held-out suite of the `[robustness]` section, read from its file.
+    pub fn suite(&self) -> Result<Option<Suite>, String> {
+        self.robustness
+            .as_ref()
+            .map(|r| Suite::from_file(&self.path(&r.suite)))
+            .transpose()
+    }
+
+    /// How the job is attacked, if it is: learned jobs whose seed is in
+    /// `attack_seeds` (every seed if absent), and the baseline's suite job.
+    /// The attack's seed is the job's (0 for the baseline).
+    pub fn attack_config(&self, job: &Job) -> Option<AttackConfig> {
+        let robustness = self.robustness.as_ref()?;
+        let attacked = match job.method {
+            Method::Ppo | Method::RobustMemory | Method::Robust => {
+                let seed = job.seed.expect("learned jobs have a seed");
+                robustness
+                    .attack_seeds
+                    .as_ref()
+                    .is_none_or(|seeds| seeds.contains(&seed))
+            }
+            Method::Baseline => job.disturbance.is_none(),
+            Method::Oracle => false,
+        };
+        attacked.then(|| AttackConfig {
+            seed: job.seed.unwrap_or(0),
+            ..robustness.attack.clone()
+        })
+    }
+
+    /// Whether the job scores an agent over the held-out suite: every
+    /// learned job, and the baseline's and the oracle's suite jobs.
+    fn scores_suite(&self, job: &Job) -> bool {
+        self.robustness.is_some() && (job.method.learns() || job.disturbance.is_none())
     }
 
     /// The disturbances, resolved.
     pub fn fields(&self) -> Result<Vec<(String, Field)>, String> {
         self.disturbances
             .iter()
-            .map(|argument| resolve_disturbance(argument).map(|named| (named.label, named.field)))
+            .map(|argument| {
+                // A file beside the profile, else a name or a file from here.
+                let beside = self.path(Path::new(argument));
+                let argument = match beside.to_str() {
+                    Some(path) if beside.is_file() => path,
+                    _ => argument.as_str(),
+                };
+                resolve_disturbance(argument).map(|named| (named.label, named.field))
+            })
             .collect()
     }
 
@@ -224,18 +307,23 @@ pub struct Job {
     /// The method.
     pub method: Method,
     /// The disturbance, for methods tied to one (PPO, baseline, oracle).
+    /// The baseline's and the oracle's jobs without one score the held-out
+    /// suite (their id ends in `-suite`).
     pub disturbance: Option<String>,
     /// The seed, for learned methods.
     pub seed: Option<u64>,
 }
 
 impl Job {
-    /// The job's file-name id, e.g. `ppo-swirl-seed3`, `robust_memory-seed0`.
+    /// The job's file-name id, e.g. `ppo-swirl-seed3`, `robust_memory-seed0`,
+    /// `oracle-suite`.
     pub fn id(&self) -> String {
         let mut id = self.method.name().to_owned();
         if let Some(disturbance) = &self.disturbance {
             id.push('-');
             id.push_str(disturbance);
+        } else if !self.method.learns() {
+            id.push_str("-suite");
         }
         if let Some(seed) = self.seed {
             id.push_str(&format!("-seed{seed}"));
@@ -252,7 +340,8 @@ impl fmt::Display for Job {
 
 /// The profile's jobs, in a fixed order: methods in profile order; PPO per
 /// disturbance per seed, robust methods per seed, baseline and oracle per
-/// disturbance.
+/// disturbance and, with a `[robustness]` section, one more each for the
+/// held-out suite (first, as the oracle's is the longest).
 pub fn jobs(profile: &Profile) -> Vec<Job> {
     let labels: Vec<String> = profile
         .fields()
@@ -282,6 +371,13 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
                 }
             }
             Method::Baseline | Method::Oracle => {
+                if profile.robustness.is_some() {
+                    jobs.push(Job {
+                        method,
+                        disturbance: None,
+                        seed: None,
+                    });
+                }
                 for label in &labels {
                     jobs.push(Job {
                         method,
@@ -341,6 +437,28 @@ impl Outcomes {
     pub fn success_rate(&self) -> f64 {
         self.reached.iter().filter(|&&r| r).count() as f64 / self.reached.len() as f64
     }
+
+    /// The mean discounted return.
+    pub fn mean_discounted(&self) -> f64 {
+        self.discounted().iter().sum::<f64>() / self.lengths.len() as f64
+    }
+
+    /// The mean episode length in steps.
+    pub fn mean_length(&self) -> f64 {
+        self.lengths.iter().map(|&l| f64::from(l)).sum::<f64>() / self.lengths.len() as f64
+    }
+
+    /// What a table row says about these episodes, as [`EvalSummary::of`]
+    /// says it of the episodes themselves.
+    pub fn summary(&self) -> EvalSummary {
+        EvalSummary {
+            episodes: self.lengths.len(),
+            discounted: MeanStd::of(self.discounted()),
+            undiscounted: MeanStd::of(self.undiscounted()),
+            success_rate: self.success_rate(),
+            mean_length: self.mean_length(),
+        }
+    }
 }
 
 /// A job's evaluation under one disturbance.
@@ -374,6 +492,24 @@ pub struct JobResult {
     pub curve: Vec<Option<f64>>,
     /// One evaluation per disturbance it was tested under.
     pub evaluations: Vec<JobEvaluation>,
+    /// Its robustness: the held-out suite (and the attack), for the jobs
+    /// that score it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robustness: Option<JobRobustness>,
+}
+
+/// A job's scores over the held-out suite and under attack.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobRobustness {
+    /// The [`Suite::fingerprint`] of the suite it was scored on (another
+    /// suite makes the result stale).
+    pub suite_fingerprint: String,
+    /// One entry per field of the suite, in its order.
+    pub suite: Vec<SuiteOutcomes>,
+    /// How it was attacked (`None`: it was not).
+    pub attack_config: Option<AttackConfig>,
+    /// The attack's report.
+    pub attack: Option<AttackReport>,
 }
 
 /// Where a profile's results and runs go.
@@ -424,10 +560,58 @@ pub fn read_job_result(
     } else {
         None
     };
-    if result.job != *job || result.config != expected_config {
+    let settings = |r: &JobRobustness| (r.suite_fingerprint.clone(), r.attack_config.clone());
+    let expected_robustness = robustness_settings(profile, job)?;
+    if result.job != *job
+        || result.config != expected_config
+        || result.robustness.as_ref().map(settings) != expected_robustness
+    {
         return Ok(None);
     }
     Ok(Some(result))
+}
+
+/// What a job's robustness result must have been made under: the suite's
+/// fingerprint and the attack config, for the jobs that score the suite.
+fn robustness_settings(
+    profile: &Profile,
+    job: &Job,
+) -> Result<Option<(String, Option<AttackConfig>)>, String> {
+    if !profile.scores_suite(job) {
+        return Ok(None);
+    }
+    let suite = profile
+        .suite()?
+        .expect("a profile that scores the suite has one");
+    Ok(Some((suite.fingerprint(), profile.attack_config(job))))
+}
+
+/// Scores `target` over the profile's suite and attacks it if the profile
+/// says so. `env` is the vehicle's environment (its memory flag matters).
+fn job_robustness(
+    profile: &Profile,
+    job: &Job,
+    target: Target<'_>,
+    env: &EnvConfig,
+    progress: Option<&indicatif::ProgressBar>,
+) -> Result<Option<JobRobustness>, String> {
+    if !profile.scores_suite(job) {
+        return Ok(None);
+    }
+    let suite = profile
+        .suite()?
+        .expect("a profile that scores the suite has one");
+    let attack_config = profile.attack_config(job);
+    let report = match &attack_config {
+        Some(config) => Some(attack(target, env, &paper_test_starts(), config, progress)?.report),
+        None => None,
+    };
+    Ok(Some(JobRobustness {
+        suite_fingerprint: suite.fingerprint(),
+        suite: score_suite(target, &suite, env),
+        attack_config,
+        attack: report,
+    }))
 }
 
 fn job_field(profile: &Profile, job: &Job) -> Result<Option<Field>, String> {
@@ -455,6 +639,18 @@ pub fn run_job(
     let figure_count = profile.figure_starts.min(test.len());
     let field = job_field(profile, job)?;
     let result = match job.method {
+        Method::Baseline | Method::Oracle if field.is_none() => JobResult {
+            job: job.clone(),
+            config: None,
+            curve: Vec::new(),
+            evaluations: Vec::new(),
+            robustness: match job.method {
+                Method::Baseline => {
+                    job_robustness(profile, job, Target::Baseline, &profile.env, progress)?
+                }
+                _ => Some(oracle_robustness(profile)?),
+            },
+        },
         Method::Baseline | Method::Oracle => {
             let field = field.expect("baseline and oracle jobs have a disturbance");
             let config = EnvConfig {
@@ -496,6 +692,7 @@ pub fn run_job(
                     validation_deterministic: validation_outcomes,
                     figure_trajectories: trajectories.into_iter().take(figure_count).collect(),
                 }],
+                robustness: None,
             }
         }
         Method::Ppo | Method::RobustMemory | Method::Robust => {
@@ -566,6 +763,13 @@ pub fn run_job(
             JobResult {
                 job: job.clone(),
                 curve: read_curve(&log_path(&dir, "vehicle"))?,
+                robustness: job_robustness(
+                    profile,
+                    job,
+                    Target::Agent(agent),
+                    &config.env,
+                    progress,
+                )?,
                 config: Some(config),
                 evaluations,
             }
@@ -575,6 +779,30 @@ pub fn run_job(
     let path = paths.job_result(job);
     crate::write_atomic(&path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(result)
+}
+
+/// The oracle over the profile's suite (one thread: the sweep runs jobs in
+/// parallel already).
+fn oracle_robustness(profile: &Profile) -> Result<JobRobustness, String> {
+    let suite = profile
+        .suite()?
+        .expect("the oracle's suite job has a suite");
+    let planned = oracle_suite(&suite, &profile.env, &profile.oracle, 1, None)?;
+    Ok(JobRobustness {
+        suite_fingerprint: suite.fingerprint(),
+        suite: suite
+            .fields
+            .iter()
+            .zip(planned)
+            .map(|(field, outcomes)| SuiteOutcomes {
+                field: field.name.clone(),
+                deterministic: outcomes.clone(),
+                stochastic: outcomes,
+            })
+            .collect(),
+        attack_config: None,
+        attack: None,
+    })
 }
 
 /// A trajectory's positions `[x, y]`.
@@ -628,10 +856,14 @@ pub fn run_sweep(
     }
     let total_iterations: u64 = pending
         .iter()
-        .map(|job| match job.method {
-            Method::Ppo => u64::from(profile.ppo.iterations),
-            Method::RobustMemory | Method::Robust => u64::from(profile.robust.iterations),
-            Method::Baseline | Method::Oracle => 0,
+        .map(|job| {
+            let training = match job.method {
+                Method::Ppo => profile.ppo.iterations,
+                Method::RobustMemory | Method::Robust => profile.robust.iterations,
+                Method::Baseline | Method::Oracle => 0,
+            };
+            let attack = profile.attack_config(job).map_or(0, |a| a.iterations);
+            u64::from(training) + u64::from(attack)
         })
         .sum();
     let bar = crate::training::progress_bar(total_iterations, quiet);
@@ -667,7 +899,7 @@ mod tests {
     use super::*;
 
     fn tiny_profile() -> Profile {
-        toml::from_str(TINY).unwrap()
+        Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap()
     }
 
     /// A profile small enough for tests (shared with tests/sweep.rs).
@@ -685,8 +917,10 @@ mod tests {
                 "ppo-constant-seed1",
                 "robust_memory-seed0",
                 "robust_memory-seed1",
+                "baseline-suite",
                 "baseline-swirl",
                 "baseline-constant",
+                "oracle-suite",
                 "oracle-swirl",
                 "oracle-constant",
             ]

@@ -10,6 +10,7 @@ use crate::eval::MeanStd;
 use crate::figures::{
     CurvePanel, Figure1Panel, MethodTrajectories, band, figure1_svg, learning_curves_svg,
 };
+use crate::robustness_tables::RobustnessResults;
 use crate::sweep::{JobEvaluation, JobResult, Method, Outcomes, Profile};
 use crate::training::paper_fields;
 
@@ -612,22 +613,33 @@ pub fn is_paper_set(profile: &Profile) -> bool {
 
 /// The files `cargo xtask table` writes under `results/<profile>/`, with
 /// their contents: `README.md` (both tables), `table.csv`, `table.json`,
-/// `figure1.svg` and `learning_curves.svg`.
+/// `figure1.svg` and `learning_curves.svg`; with a `[robustness]` section
+/// also `robustness.csv`, `robustness_fields.csv`, `robustness.json` and
+/// `robustness.svg` (and the README's Robustness section).
 pub fn render_results(
     profile: &Profile,
     results: &[JobResult],
 ) -> Result<Vec<(&'static str, String)>, String> {
     let sweep = SweepResults::new(profile, results)?;
+    let robustness = RobustnessResults::new(profile, results)?;
     let rows = sweep.rows();
+    let robustness_section = robustness
+        .as_ref()
+        .map_or(String::new(), |r| format!("\n{}", r.markdown(profile)));
+    let robustness_figure = if robustness.is_some() {
+        "- [Robustness](robustness.svg): per method, steps behind the oracle on every field of the held-out suite (mean over seeds; one dot per field, coloured by family; the bar is the mean).\n"
+    } else {
+        ""
+    };
     let readme = format!(
-        "# Results: profile `{name}`\n\nMade by `cargo xtask reproduce --config configs/{name}.toml` (tables and figures: `cargo xtask table --config configs/{name}.toml`) from the job results in `jobs/`. Seeds {seeds:?}; see the profile for the budgets.\n\n{paper}\n{honest}\n## Figures\n\n- [Figure 1](figure1.svg): trajectories from the first {figure} test starts with mean actions (learned methods: the validation-best seed; the oracle dashed).\n- [Learning curves](learning_curves.svg): the vehicle's mean training return per iteration, mean over seeds with a min–max band.\n",
+        "# Results: profile `{name}`\n\nMade by `cargo xtask reproduce --config configs/{name}.toml` (tables and figures: `cargo xtask table --config configs/{name}.toml`) from the job results in `jobs/`. Seeds {seeds:?}; see the profile for the budgets.\n\n{paper}\n{honest}{robustness_section}\n## Figures\n\n- [Figure 1](figure1.svg): trajectories from the first {figure} test starts with mean actions (learned methods: the validation-best seed; the oracle dashed).\n- [Learning curves](learning_curves.svg): the vehicle's mean training return per iteration, mean over seeds with a min–max band.\n{robustness_figure}",
         name = profile.name,
         seeds = profile.seeds,
         paper = sweep.paper_markdown(),
         honest = sweep.honest_markdown(),
         figure = profile.figure_starts,
     );
-    Ok(vec![
+    let mut files = vec![
         ("README.md", readme),
         ("table.csv", rows_csv(&rows)),
         (
@@ -636,7 +648,16 @@ pub fn render_results(
         ),
         ("figure1.svg", sweep.figure1()),
         ("learning_curves.svg", sweep.learning_curves()),
-    ])
+    ];
+    if let Some(robustness) = &robustness {
+        files.extend([
+            ("robustness.csv", robustness.csv()),
+            ("robustness_fields.csv", robustness.fields_csv()),
+            ("robustness.json", robustness.json()),
+            ("robustness.svg", robustness.figure()),
+        ]);
+    }
+    Ok(files)
 }
 
 #[cfg(test)]

@@ -457,7 +457,7 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
 
 /// A bar over `total` iterations on stderr, hidden when `quiet` or when
 /// stderr is not a terminal.
-pub(crate) fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
+pub fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
     if quiet || !std::io::stderr().is_terminal() {
         return indicatif::ProgressBar::hidden();
     }
@@ -469,6 +469,15 @@ pub(crate) fn progress_bar(total: u64, quiet: bool) -> indicatif::ProgressBar {
         .expect("a valid template"),
     );
     bar
+}
+
+/// A whole log as CSV, in the layout of a run's `log_<player>.csv`.
+pub fn logs_csv(logs: &[IterationLog]) -> String {
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    for log in logs {
+        writer.serialize(log).expect("writing to memory");
+    }
+    String::from_utf8(writer.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
 }
 
 /// Appends one row to a CSV log, writing the header if the file is new.

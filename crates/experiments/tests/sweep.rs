@@ -33,7 +33,7 @@ fn tables(root: &Path, profile: &Profile) -> Vec<(&'static str, String)> {
 
 #[test]
 fn an_interrupted_sweep_resumes_to_the_same_tables() {
-    let profile: Profile = toml::from_str(TINY).unwrap();
+    let profile = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
     profile.validate().unwrap();
     let all = jobs(&profile);
 
@@ -141,6 +141,12 @@ fn the_committed_profiles_are_valid_and_paper_is_the_authors_protocol() {
     assert_eq!(paper.ppo, authors);
     assert_eq!(paper.robust, authors);
     assert_eq!(paper.seeds, (0..10).collect::<Vec<u64>>());
-    // 4 × 10 PPO jobs, 2 × 10 robust jobs, 4 baseline and 4 oracle jobs.
-    assert_eq!(jobs(&paper).len(), 40 + 20 + 8);
+    // 4 × 10 PPO jobs, 2 × 10 robust jobs, 4 baseline and 4 oracle jobs,
+    // and the baseline's and the oracle's suite jobs.
+    assert_eq!(jobs(&paper).len(), 40 + 20 + 8 + 2);
+    // Both measure robustness on the committed suite, which is drawn from a
+    // seed other than the validation starts'.
+    for profile in [&quick, &paper] {
+        assert!(profile.suite().unwrap().is_some());
+    }
 }

@@ -93,7 +93,7 @@ impl Run {
         )
         .unwrap();
         Run {
-            learner: Learner::new(env_config.obs_dim(), &config, config.seed),
+            learner: Learner::new(env_config.obs_dim(), ppo::ACT_DIM, &config, config.seed),
             tracker: EpisodeTracker::new(config.n_envs),
             env,
             config,

@@ -5,7 +5,10 @@ use nn::{Activation, Mlp, ParamId, Params, Tensor, gaussian_log_prob_values, sam
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-/// The dimension of the vehicle's (and nature's) action.
+/// The dimension of the vehicle's action (and of nature's in the paper's
+/// robust training): a heading vector, clipped and normalised by the
+/// environment. Other players may act in other dimensions (a one-angle
+/// attacker), see [`ActorCritic::act_dim`].
 pub const ACT_DIM: usize = 2;
 
 /// Running mean and variance of observations, merged batch by batch (Chan et
@@ -76,7 +79,7 @@ impl RunningMeanStd {
 /// What the policy did for a batch of observations during a rollout.
 #[derive(Debug, Clone)]
 pub struct ActOutput {
-    /// The sampled raw actions, `n × ACT_DIM` (the environment clips and
+    /// The sampled raw actions, `n × act_dim` (the environment clips and
     /// normalises them; log-probabilities use them unclipped).
     pub actions: Tensor<f32>,
     /// `log π(a | s)`, `n × 1`.
@@ -93,9 +96,9 @@ pub struct ActOutput {
 pub struct ActorCritic {
     /// Observation size (4, or 8 with memory).
     pub obs_dim: usize,
-    /// The policy's mean network, `obs_dim → hidden → ACT_DIM`.
+    /// The policy's mean network, `obs_dim → hidden → act_dim`.
     pub policy: Mlp,
-    /// The log-std vector, `1 × ACT_DIM`, in `pi_params`.
+    /// The log-std vector, `1 × act_dim`, in `pi_params`.
     pub log_std: ParamId,
     /// The value network, `obs_dim → hidden → 1`.
     pub value: Mlp,
@@ -108,11 +111,13 @@ pub struct ActorCritic {
 }
 
 impl ActorCritic {
-    /// A freshly initialised agent. Like Spinning Up's `MLPActorCritic`, the
+    /// A freshly initialised agent acting in `act_dim` dimensions
+    /// ([`ACT_DIM`] for the vehicle). Like Spinning Up's `MLPActorCritic`, the
     /// log-std comes first, then the policy network, then the value network,
     /// all drawn from `rng` in that order.
     pub fn new<R: Rng + ?Sized>(
         obs_dim: usize,
+        act_dim: usize,
         hidden_sizes: &[usize],
         log_std_init: f64,
         normalize_observations: bool,
@@ -125,8 +130,8 @@ impl ActorCritic {
             sizes
         };
         let mut pi_params = Params::new();
-        let log_std = pi_params.add_vector("log_std", ACT_DIM, log_std_init as f32);
-        let policy = Mlp::new(&mut pi_params, "pi", &sizes(ACT_DIM), Activation::Tanh, rng);
+        let log_std = pi_params.add_vector("log_std", act_dim, log_std_init as f32);
+        let policy = Mlp::new(&mut pi_params, "pi", &sizes(act_dim), Activation::Tanh, rng);
         let mut v_params = Params::new();
         let value = Mlp::new(&mut v_params, "v", &sizes(1), Activation::Tanh, rng);
         ActorCritic {
@@ -138,6 +143,11 @@ impl ActorCritic {
             v_params,
             obs_norm: normalize_observations.then(|| RunningMeanStd::new(obs_dim)),
         }
+    }
+
+    /// The number of values in one action (the policy network's output).
+    pub fn act_dim(&self) -> usize {
+        self.policy.output_size()
     }
 
     /// The network input for a row-major batch of raw observations:
@@ -243,7 +253,7 @@ mod tests {
     #[test]
     fn log_probs_of_sampled_actions_match_the_formula() {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let agent = ActorCritic::new(4, &[8, 8], -0.5, false, &mut rng);
+        let agent = ActorCritic::new(4, ACT_DIM, &[8, 8], -0.5, false, &mut rng);
         let input = agent.input(&[1.0, 2.0, 0.5, -0.5, -3.0, 0.0, 0.25, 1.0]);
         let out = agent.act(&input, &mut rng);
         let mean = agent.mean_action(&input);

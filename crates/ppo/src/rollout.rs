@@ -4,7 +4,7 @@
 use nn::Tensor;
 use rand::Rng;
 
-use crate::agent::{ACT_DIM, ActorCritic};
+use crate::agent::ActorCritic;
 use crate::config::TimeLimit;
 use crate::vec_env::VecEnv;
 
@@ -19,7 +19,7 @@ pub struct Rollout {
     /// The network inputs (normalised observations if the agent normalises),
     /// `n_envs·n_steps × obs_dim`.
     pub inputs: Tensor<f32>,
-    /// The raw sampled actions, `n_envs·n_steps × ACT_DIM`.
+    /// The raw sampled actions, `n_envs·n_steps × act_dim`.
     pub actions: Tensor<f32>,
     /// `log π_old(a | s)`.
     pub log_probs: Vec<f32>,
@@ -95,8 +95,9 @@ pub fn collect_rollout<E: VecEnv + ?Sized, R: Rng + ?Sized>(
         "collect_rollout: tracker is for another batch"
     );
     let total = n_envs * n_steps;
+    let act_dim = agent.act_dim();
     let mut inputs = Vec::with_capacity(total * obs_dim);
-    let mut actions = Vec::with_capacity(total * ACT_DIM);
+    let mut actions = Vec::with_capacity(total * act_dim);
     let mut log_probs = Vec::with_capacity(total);
     let mut values = Vec::with_capacity(total);
     let mut rewards = Vec::with_capacity(total);
@@ -179,7 +180,7 @@ pub fn collect_rollout<E: VecEnv + ?Sized, R: Rng + ?Sized>(
         n_envs,
         n_steps,
         inputs: Tensor::from_row_major(total, obs_dim, &inputs),
-        actions: Tensor::from_row_major(total, ACT_DIM, &actions),
+        actions: Tensor::from_row_major(total, act_dim, &actions),
         log_probs,
         values,
         rewards,

@@ -51,12 +51,14 @@ pub struct Learner {
 }
 
 impl Learner {
-    /// A fresh learner for observations of `obs_dim` values. `seed` is the
-    /// player's seed: initialisation and sampling use streams derived from it.
-    pub fn new(obs_dim: usize, config: &PpoConfig, seed: u64) -> Learner {
+    /// A fresh learner for observations of `obs_dim` values and actions of
+    /// `act_dim` ([`crate::ACT_DIM`] for the vehicle). `seed` is the player's
+    /// seed: initialisation and sampling use streams derived from it.
+    pub fn new(obs_dim: usize, act_dim: usize, config: &PpoConfig, seed: u64) -> Learner {
         let mut init_rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, seed_purpose::INIT));
         let agent = ActorCritic::new(
             obs_dim,
+            act_dim,
             &config.hidden_sizes,
             config.log_std_init,
             config.normalize_observations,
@@ -400,7 +402,7 @@ impl Trainer {
         )
         .map_err(TrainError::Env)?;
         Ok(Trainer {
-            learner: Learner::new(env_config.obs_dim(), &config, config.seed),
+            learner: Learner::new(env_config.obs_dim(), crate::ACT_DIM, &config, config.seed),
             tracker: EpisodeTracker::new(config.n_envs),
             env,
             config,

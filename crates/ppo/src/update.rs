@@ -14,7 +14,7 @@ use crate::config::Update;
 pub struct Batch {
     /// `n × obs_dim`.
     pub inputs: Tensor<f32>,
-    /// `n × ACT_DIM`.
+    /// `n × act_dim`.
     pub actions: Tensor<f32>,
     /// `n × 1`.
     pub log_probs: Tensor<f32>,
@@ -287,7 +287,7 @@ mod tests {
     #[test]
     fn clipped_objective_on_hand_made_samples() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let agent = ActorCritic::new(4, &[8], -0.5, false, &mut rng);
+        let agent = ActorCritic::new(4, crate::ACT_DIM, &[8], -0.5, false, &mut rng);
         let g = Graph::new();
         // ratio = e^0.5 ≈ 1.6487 with A = 2: min(1.6487·2, 1.2·2) = 2.4, loss −2.4.
         let batch = one_sample(&agent, 0.5, 2.0);
@@ -314,7 +314,7 @@ mod tests {
     #[test]
     fn clipped_side_has_no_gradient_and_unclipped_side_does() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut agent = ActorCritic::new(4, &[8], -0.5, false, &mut rng);
+        let mut agent = ActorCritic::new(4, crate::ACT_DIM, &[8], -0.5, false, &mut rng);
         // Clipped (ratio e^0.5 > 1.2 with A > 0): d loss / d θ = 0.
         let g = Graph::new();
         let batch = one_sample(&agent, 0.5, 2.0);
@@ -347,7 +347,7 @@ mod tests {
     #[test]
     fn value_loss_is_the_mean_squared_error() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let agent = ActorCritic::new(4, &[8], -0.5, false, &mut rng);
+        let agent = ActorCritic::new(4, crate::ACT_DIM, &[8], -0.5, false, &mut rng);
         let inputs = Tensor::from_rows(&[[1.0f32, 0.0, 0.0, 0.0], [0.0, 1.0, 0.5, 0.0]]);
         let predicted = agent.values(&inputs);
         let returns = Tensor::from_rows(&[[1.0f32], [-2.0]]);

@@ -9,6 +9,9 @@
 //! - [`AdversarialEnv`] is the batch seen by one player, with the other acting
 //!   inside it; nature's action becomes the disturbance of eq. (1), clipped to
 //!   ±0.5 and scaled to length 0.5.
+//! - [`angle_push`] is the other way to turn an action into a push: an angle
+//!   measured from the direction away from the goal, of a given length (the
+//!   worst-case attacker's parametrisation).
 //!
 //! Both players reuse `ppo`'s [`ppo::Learner`]: there is one PPO update in
 //! the workspace. At test time the robust vehicle faces real fields, never
@@ -32,5 +35,5 @@
 mod adversarial;
 mod train;
 
-pub use adversarial::{AdversarialEnv, Role, nature_disturbances};
+pub use adversarial::{AdversarialEnv, Role, angle_push, nature_disturbances};
 pub use train::{RARL_CHECKPOINT_FORMAT, RARL_CHECKPOINT_VERSION, RarlTrainer, rarl_seed_purpose};

@@ -5,8 +5,8 @@ use std::time::Instant;
 
 use dynamics::{BatchEnv, EnvConfig};
 use ppo::{
-    ActorCritic, EpisodeTracker, IterationLog, Learner, PpoConfig, TrainError, derive_seed,
-    seed_purpose,
+    ACT_DIM, ActorCritic, EpisodeTracker, IterationLog, Learner, PpoConfig, TrainError,
+    derive_seed, seed_purpose,
 };
 use serde::{Deserialize, Serialize};
 
@@ -72,9 +72,10 @@ impl RarlTrainer {
         };
         let obs_dim = env_config.obs_dim();
         Ok(RarlTrainer {
-            vehicle: Learner::new(obs_dim, &config, config.seed),
+            vehicle: Learner::new(obs_dim, ACT_DIM, &config, config.seed),
             nature: Learner::new(
                 obs_dim,
+                ACT_DIM,
                 &config,
                 derive_seed(config.seed, rarl_seed_purpose::NATURE),
             ),

@@ -52,7 +52,7 @@ fn untimed(logs: [IterationLog; 2]) -> String {
 #[test]
 fn the_game_is_zero_sum() {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let opponent = ActorCritic::new(4, &[8], -0.5, false, &mut rng);
+    let opponent = ActorCritic::new(4, ppo::ACT_DIM, &[8], -0.5, false, &mut rng);
     let mut batch = BatchEnv::new(EnvConfig::default(), 3, 0).unwrap();
     let mut opponent_rng = ChaCha8Rng::seed_from_u64(1);
     let vehicle_reward = {
@@ -72,7 +72,7 @@ fn the_game_is_zero_sum() {
 #[test]
 fn nature_acts_as_a_disturbance_of_length_half_and_memory_observes_the_past() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let vehicle = ActorCritic::new(8, &[8], -0.5, false, &mut rng);
+    let vehicle = ActorCritic::new(8, ppo::ACT_DIM, &[8], -0.5, false, &mut rng);
     let mut batch = BatchEnv::new(memory(), 2, 9).unwrap();
     let starts = [batch.state(0), batch.state(1)];
     let mut observation = vec![0.0f32; 16];

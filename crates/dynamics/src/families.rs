@@ -1,0 +1,300 @@
+//! Families of fields wider than the paper's four, and a seeded sampler over
+//! them: the source of held-out suites (and of training distributions that
+//! must not overlap them).
+
+use std::f64::consts::PI;
+
+use disturbances::Field;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+/// A family of fields.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FieldFamily {
+    /// A swirl of either sign (eq. 3) centred anywhere in the arena.
+    Swirl,
+    /// A horizontal current of either sign (eq. 4) on any axis, of any breadth.
+    CurrentH,
+    /// A vertical current of either sign (eq. 5) on any axis, of any breadth.
+    CurrentV,
+    /// A constant field (eq. 2) in any direction.
+    Constant,
+    /// The sum of two fields of the four families above (repeats allowed),
+    /// whose peak magnitudes add up to at most the family's magnitude.
+    Sum,
+}
+
+impl FieldFamily {
+    /// Every family, in the order a suite lists them.
+    pub const ALL: [FieldFamily; 5] = [
+        FieldFamily::Swirl,
+        FieldFamily::CurrentH,
+        FieldFamily::CurrentV,
+        FieldFamily::Constant,
+        FieldFamily::Sum,
+    ];
+
+    /// The four families a sum draws its terms from.
+    pub const SINGLE: [FieldFamily; 4] = [
+        FieldFamily::Swirl,
+        FieldFamily::CurrentH,
+        FieldFamily::CurrentV,
+        FieldFamily::Constant,
+    ];
+
+    /// The family's name, as a field's `kind` names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            FieldFamily::Swirl => "swirl",
+            FieldFamily::CurrentH => "current_h",
+            FieldFamily::CurrentV => "current_v",
+            FieldFamily::Constant => "constant",
+            FieldFamily::Sum => "sum",
+        }
+    }
+
+    /// The family of `field`, if it belongs to one (a sum of more than two
+    /// terms, or the zero field, does not).
+    pub fn of(field: &Field) -> Option<FieldFamily> {
+        match field {
+            Field::Zero => None,
+            Field::Swirl { .. } => Some(FieldFamily::Swirl),
+            Field::CurrentH { .. } => Some(FieldFamily::CurrentH),
+            Field::CurrentV { .. } => Some(FieldFamily::CurrentV),
+            Field::Constant { .. } => Some(FieldFamily::Constant),
+            Field::Sum(terms) => (terms.len() == 2
+                && terms
+                    .iter()
+                    .all(|t| FieldFamily::of(t).is_some_and(|f| f != FieldFamily::Sum)))
+            .then_some(FieldFamily::Sum),
+        }
+    }
+}
+
+/// The ranges fields are drawn from. The defaults describe the held-out
+/// suite: magnitudes (the swirl's `|b|`, a current's `|c|` on its axis, the
+/// constant's `a`, a sum's total) uniform in `[0.1, 1]`, up to the vehicle's
+/// thrust; centres and axes uniform over the start box `[−10, 10]`; breadths
+/// uniform in `[1, 6]` (the paper's are 3); directions uniform; signs even.
+///
+/// Every parameter is rounded down to a multiple of `1/1000` as it is drawn,
+/// so that a suite file lists short numbers and a magnitude never exceeds
+/// its range.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FieldFamilies {
+    /// The range of a field's peak magnitude (for a sum, of the sum of its
+    /// terms' peaks).
+    pub magnitude: [f64; 2],
+    /// Centres and axes are drawn in `[−arena, arena]`.
+    pub arena: f64,
+    /// The range of a current's breadth `w`.
+    pub breadth: [f64; 2],
+    /// The range of the share of a sum's magnitude its first term takes.
+    pub sum_share: [f64; 2],
+}
+
+impl Default for FieldFamilies {
+    fn default() -> FieldFamilies {
+        FieldFamilies {
+            magnitude: [0.1, 1.0],
+            arena: 10.0,
+            breadth: [1.0, 6.0],
+            sum_share: [0.25, 0.75],
+        }
+    }
+}
+
+/// `x` rounded down to a multiple of 1/1000 (exactly `k / 1000` for an
+/// integer `k`, so that it prints short).
+fn milli(x: f64) -> f64 {
+    (x * 1000.0).floor() / 1000.0
+}
+
+impl FieldFamilies {
+    /// Checks that every range is finite, ordered and sensible.
+    pub fn validate(&self) -> Result<(), String> {
+        let range = |name: &str, [low, high]: [f64; 2], min: f64| {
+            if low.is_finite() && high.is_finite() && min <= low && low <= high {
+                Ok(())
+            } else {
+                Err(format!(
+                    "field families: `{name}` must be [low, high] with {min} ≤ low ≤ high, both finite, got [{low}, {high}]"
+                ))
+            }
+        };
+        range("magnitude", self.magnitude, 0.0)?;
+        range("breadth", self.breadth, 0.001)?;
+        range("sum_share", self.sum_share, 0.0)?;
+        if self.sum_share[1] > 1.0 {
+            return Err(format!(
+                "field families: `sum_share` must lie in [0, 1], got [{}, {}]",
+                self.sum_share[0], self.sum_share[1]
+            ));
+        }
+        if !(self.arena.is_finite() && self.arena >= 0.0) {
+            return Err(format!(
+                "field families: `arena` must be non-negative and finite, got {}",
+                self.arena
+            ));
+        }
+        Ok(())
+    }
+
+    /// A field of `family` drawn from `rng`, its magnitude drawn from the
+    /// magnitude range.
+    pub fn sample<R: Rng + ?Sized>(&self, family: FieldFamily, rng: &mut R) -> Field {
+        let magnitude = milli(uniform(rng, self.magnitude));
+        self.sample_with_magnitude(family, magnitude, rng)
+    }
+
+    /// A field of a family drawn uniformly from [`FieldFamily::ALL`].
+    pub fn sample_any<R: Rng + ?Sized>(&self, rng: &mut R) -> Field {
+        let family = FieldFamily::ALL[rng.random_range(0..FieldFamily::ALL.len())];
+        self.sample(family, rng)
+    }
+
+    /// A field of `family` whose peak magnitude is `magnitude`.
+    fn sample_with_magnitude<R: Rng + ?Sized>(
+        &self,
+        family: FieldFamily,
+        magnitude: f64,
+        rng: &mut R,
+    ) -> Field {
+        let sign = if rng.random::<f64>() < 0.5 { -1.0 } else { 1.0 };
+        let signed = sign * magnitude;
+        let arena = [-self.arena, self.arena];
+        match family {
+            FieldFamily::Swirl => Field::Swirl {
+                b: signed,
+                x0: milli(uniform(rng, arena)),
+                y0: milli(uniform(rng, arena)),
+            },
+            FieldFamily::CurrentH => Field::CurrentH {
+                c: signed,
+                y0: milli(uniform(rng, arena)),
+                w: milli(uniform(rng, self.breadth)),
+            },
+            FieldFamily::CurrentV => Field::CurrentV {
+                c: signed,
+                x0: milli(uniform(rng, arena)),
+                w: milli(uniform(rng, self.breadth)),
+            },
+            FieldFamily::Constant => Field::Constant {
+                a: magnitude,
+                alpha: milli(uniform(rng, [-PI, PI])),
+            },
+            FieldFamily::Sum => {
+                let share = uniform(rng, self.sum_share);
+                let first = milli(share * magnitude);
+                // Rounded down, the two never add up to more than the total.
+                let second = milli(magnitude - first);
+                let mut term = |m: f64| {
+                    let family = FieldFamily::SINGLE[rng.random_range(0..4)];
+                    self.sample_with_magnitude(family, m, rng)
+                };
+                let a = term(first);
+                let b = term(second);
+                Field::Sum(vec![a, b])
+            }
+        }
+    }
+}
+
+/// `u · (high − low) + low` with `u` uniform in `[0, 1)`.
+fn uniform<R: Rng + ?Sized>(rng: &mut R, [low, high]: [f64; 2]) -> f64 {
+    rng.random::<f64>() * (high - low) + low
+}
+
+/// The peak magnitude of a field of the families: `|b|`, `|c|`, `|a|`, or
+/// the sum of the terms' peaks (an upper bound of the sum's magnitude).
+pub fn peak_magnitude(field: &Field) -> f64 {
+    match field {
+        Field::Zero => 0.0,
+        Field::Constant { a, .. } => a.abs(),
+        Field::Swirl { b, .. } => b.abs(),
+        Field::CurrentH { c, .. } | Field::CurrentV { c, .. } => c.abs(),
+        Field::Sum(terms) => terms.iter().map(peak_magnitude).sum(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn draws_stay_in_their_ranges_and_are_valid() {
+        let families = FieldFamilies::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..500 {
+            for family in FieldFamily::ALL {
+                let field = families.sample(family, &mut rng);
+                field.validate().unwrap();
+                assert_eq!(FieldFamily::of(&field), Some(family), "{field:?}");
+                let peak = peak_magnitude(&field);
+                assert!(peak <= 1.0, "{field:?}");
+                if family != FieldFamily::Sum {
+                    assert!(peak >= 0.1, "{field:?}");
+                }
+                let in_arena = |v: f64| v.abs() <= 10.0;
+                let in_breadth = |w: f64| (1.0..=6.0).contains(&w);
+                let check = |f: &Field| match *f {
+                    Field::Swirl { x0, y0, .. } => assert!(in_arena(x0) && in_arena(y0)),
+                    Field::CurrentH { y0: axis, w, .. } | Field::CurrentV { x0: axis, w, .. } => {
+                        assert!(in_arena(axis) && in_breadth(w))
+                    }
+                    Field::Constant { alpha, .. } => assert!(alpha.abs() <= PI),
+                    _ => {}
+                };
+                match &field {
+                    Field::Sum(terms) => terms.iter().for_each(check),
+                    other => check(other),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn both_signs_appear() {
+        let families = FieldFamilies::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let signs: Vec<bool> = (0..64)
+            .map(|_| match families.sample(FieldFamily::Swirl, &mut rng) {
+                Field::Swirl { b, .. } => b > 0.0,
+                _ => unreachable!(),
+            })
+            .collect();
+        assert!(signs.contains(&true) && signs.contains(&false));
+    }
+
+    #[test]
+    fn the_same_seed_draws_the_same_fields() {
+        let families = FieldFamilies::default();
+        let draw = |seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            (0..20)
+                .map(|_| families.sample_any(&mut rng))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(draw(5), draw(5));
+        assert_ne!(draw(5), draw(6));
+    }
+
+    #[test]
+    fn bad_ranges_are_refused_by_name() {
+        let bad = FieldFamilies {
+            breadth: [0.0, 2.0],
+            ..FieldFamilies::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("`breadth`"));
+        let bad = FieldFamilies {
+            magnitude: [1.0, 0.5],
+            ..FieldFamilies::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("`magnitude`"));
+        FieldFamilies::default().validate().unwrap();
+    }
+}

@@ -1,0 +1,628 @@
+//! The Robustness section of a sweep's results: every method over the
+//! held-out suite against the oracle, and under attack, from the job results.
+
+use std::fmt::Write as _;
+
+use dynamics::FieldFamily;
+use serde::Serialize;
+
+use crate::attack::{ATTACKERS, AttackConfig};
+use crate::eval::MeanStd;
+use crate::figures::{StripColumn, StripPanel, strip_plot_svg};
+use crate::robustness::{SuiteGaps, SuiteOutcomes};
+use crate::suite::Suite;
+use crate::sweep::{JobResult, JobRobustness, Method, Outcomes, Profile};
+use crate::tables::Actions;
+
+/// One row of the robustness tables: a method, or PPO trained on one field.
+struct MethodRow<'a> {
+    /// How tables call it.
+    title: String,
+    /// How the figure calls it (short).
+    short: String,
+    method: Method,
+    /// The field PPO was trained on.
+    trained_on: Option<String>,
+    /// Each seed's (or the one job's) robustness, with its seed.
+    seeds: Vec<(Option<u64>, &'a JobRobustness)>,
+}
+
+/// A row's scores over the suite with one kind of actions.
+#[derive(Debug, Clone, Serialize)]
+pub struct SuiteRow {
+    /// How tables call the method.
+    pub title: String,
+    /// The method.
+    pub method: Method,
+    /// The field PPO was trained on.
+    pub trained_on: Option<String>,
+    /// Which actions.
+    pub actions: Actions,
+    /// The number of seeds (1 for the baseline and the oracle).
+    pub seeds: usize,
+    /// Steps behind the oracle averaged over the fields: mean over seeds ±
+    /// std across seeds.
+    pub behind_oracle: MeanStd,
+    /// The field with the largest gap (mean over seeds), and that gap.
+    pub worst_field: (String, f64),
+    /// The share of all episodes that reached the goal (mean over seeds).
+    pub success_rate: f64,
+    /// The mean discounted return over the suite (mean over seeds).
+    pub suite_return: f64,
+    /// Steps behind the oracle per family, mean over seeds and fields.
+    pub per_family: Vec<(String, f64)>,
+    /// Steps behind the oracle per field, mean over seeds, in suite order.
+    pub per_field: Vec<f64>,
+}
+
+/// A row's scores under attack (the attacked seeds only).
+#[derive(Debug, Clone, Serialize)]
+pub struct AttackRow {
+    /// How tables call the method.
+    pub title: String,
+    /// The method.
+    pub method: Method,
+    /// The field PPO was trained on.
+    pub trained_on: Option<String>,
+    /// The seeds attacked.
+    pub seeds: Vec<Option<u64>>,
+    /// Mean over seeds of the vehicle's mean discounted return under each
+    /// attacker of [`ATTACKERS`], in that order.
+    pub by_attacker: Vec<(String, f64)>,
+    /// Each seed's worst case (its lowest mean return over the attackers):
+    /// mean ± std across seeds.
+    pub worst_case: MeanStd,
+    /// The seeds whose trained attacker hurt at least as much as the analytic one.
+    pub trained_learnt: usize,
+}
+
+/// Every job result that scored the suite, arranged by method.
+pub struct RobustnessResults<'a> {
+    suite: Suite,
+    config: AttackConfig,
+    rows: Vec<MethodRow<'a>>,
+    oracle: &'a JobRobustness,
+}
+
+fn mean_of(values: impl IntoIterator<Item = f64>) -> f64 {
+    let values: Vec<f64> = values.into_iter().collect();
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+impl<'a> RobustnessResults<'a> {
+    /// Arranges `results` for `profile`'s robustness tables; `None` if the
+    /// profile has no `[robustness]` section.
+    pub fn new(
+        profile: &Profile,
+        results: &'a [JobResult],
+    ) -> Result<Option<RobustnessResults<'a>>, String> {
+        let Some(robustness) = &profile.robustness else {
+            return Ok(None);
+        };
+        let suite = profile
+            .suite()?
+            .expect("a profile with robustness has a suite");
+        let fingerprint = suite.fingerprint();
+        let scored: Vec<&JobResult> = results.iter().filter(|r| r.robustness.is_some()).collect();
+        for result in &scored {
+            let robustness = result.robustness.as_ref().expect("filtered");
+            if robustness.suite_fingerprint != fingerprint
+                || robustness.suite.len() != suite.fields.len()
+                || robustness
+                    .suite
+                    .iter()
+                    .zip(&suite.fields)
+                    .any(|(o, f)| o.field != f.name)
+            {
+                return Err(format!(
+                    "job {}: scored on another suite than {}: run the sweep again",
+                    result.job,
+                    robustness_path(profile)
+                ));
+            }
+        }
+        let find = |method: Method,
+                    trained_on: Option<&str>|
+         -> Vec<(Option<u64>, &'a JobRobustness)> {
+            scored
+                .iter()
+                .filter(|r| r.job.method == method && r.job.disturbance.as_deref() == trained_on)
+                .map(|r| (r.job.seed, r.robustness.as_ref().expect("filtered")))
+                .collect()
+        };
+        let oracle = find(Method::Oracle, None)
+            .first()
+            .map(|(_, r)| *r)
+            .ok_or("no oracle result over the suite: run the sweep first")?;
+        let mut rows = Vec::new();
+        for &method in &profile.methods {
+            let mut push = |title: String, short: String, trained_on: Option<String>| {
+                let seeds = find(method, trained_on.as_deref());
+                rows.push(MethodRow {
+                    title,
+                    short,
+                    method,
+                    trained_on,
+                    seeds,
+                });
+            };
+            match method {
+                Method::Ppo => {
+                    for (label, _) in profile.fields()? {
+                        push(
+                            format!("PPO trained on {label}"),
+                            format!("PPO: {label}"),
+                            Some(label),
+                        );
+                    }
+                }
+                Method::RobustMemory => push(method.title().into(), "Robust, memory".into(), None),
+                Method::Robust => push(method.title().into(), "Robust".into(), None),
+                Method::Baseline => push(method.title().into(), "Baseline".into(), None),
+                Method::Oracle => {}
+            }
+        }
+        if let Some(row) = rows.iter().find(|r| r.seeds.is_empty()) {
+            return Err(format!(
+                "no results over the suite for {}: run the sweep first",
+                row.title
+            ));
+        }
+        Ok(Some(RobustnessResults {
+            suite,
+            config: robustness.attack.clone(),
+            rows,
+            oracle,
+        }))
+    }
+
+    fn oracle_outcomes(&self) -> Vec<Outcomes> {
+        self.oracle
+            .suite
+            .iter()
+            .map(|o| o.deterministic.clone())
+            .collect()
+    }
+
+    /// The suite rows with `actions`, the oracle last.
+    pub fn suite_rows(&self, actions: Actions) -> Vec<SuiteRow> {
+        let oracle = self.oracle_outcomes();
+        let pick = |o: &'a SuiteOutcomes| match actions {
+            Actions::Deterministic => &o.deterministic,
+            Actions::Stochastic => &o.stochastic,
+        };
+        let mut rows: Vec<SuiteRow> =
+            self.rows
+                .iter()
+                .map(|row| {
+                    let per_seed: Vec<SuiteGaps> = row
+                        .seeds
+                        .iter()
+                        .map(|(_, r)| SuiteGaps::of(r.suite.iter().map(pick), &oracle))
+                        .collect();
+                    let suite_return =
+                        mean_of(row.seeds.iter().map(|(_, r)| {
+                            mean_of(r.suite.iter().map(|o| pick(o).mean_discounted()))
+                        }));
+                    self.summarise(row, actions, &per_seed, suite_return)
+                })
+                .collect();
+        let oracle_gaps = [SuiteGaps::of(&oracle, &oracle)];
+        let oracle_row = MethodRow {
+            title: Method::Oracle.title().into(),
+            short: "Oracle".into(),
+            method: Method::Oracle,
+            trained_on: None,
+            seeds: Vec::new(),
+        };
+        let oracle_return = mean_of(oracle.iter().map(Outcomes::mean_discounted));
+        rows.push(self.summarise(&oracle_row, actions, &oracle_gaps, oracle_return));
+        rows
+    }
+
+    fn summarise(
+        &self,
+        row: &MethodRow<'_>,
+        actions: Actions,
+        per_seed: &[SuiteGaps],
+        suite_return: f64,
+    ) -> SuiteRow {
+        let fields = &self.suite.fields;
+        let per_field: Vec<f64> = (0..fields.len())
+            .map(|i| mean_of(per_seed.iter().map(|g| g.per_field[i])))
+            .collect();
+        let mut worst = 0;
+        for (i, &gap) in per_field.iter().enumerate() {
+            if gap > per_field[worst] {
+                worst = i;
+            }
+        }
+        let per_family = FieldFamily::ALL
+            .iter()
+            .filter_map(|family| {
+                let gaps: Vec<f64> = fields
+                    .iter()
+                    .zip(&per_field)
+                    .filter(|(f, _)| f.family() == family.name())
+                    .map(|(_, &g)| g)
+                    .collect();
+                (!gaps.is_empty()).then(|| (family.name().to_owned(), mean_of(gaps)))
+            })
+            .collect();
+        SuiteRow {
+            title: row.title.clone(),
+            method: row.method,
+            trained_on: row.trained_on.clone(),
+            actions,
+            seeds: per_seed.len(),
+            behind_oracle: MeanStd::of(per_seed.iter().map(|g| g.mean)),
+            worst_field: (fields[worst].name.clone(), per_field[worst]),
+            success_rate: mean_of(per_seed.iter().map(|g| g.success_rate)),
+            suite_return,
+            per_family,
+            per_field,
+        }
+    }
+
+    /// The attack rows of the methods with attacked seeds.
+    pub fn attack_rows(&self) -> Vec<AttackRow> {
+        self.rows
+            .iter()
+            .filter_map(|row| {
+                let attacked: Vec<(Option<u64>, &crate::attack::AttackReport)> = row
+                    .seeds
+                    .iter()
+                    .filter_map(|(seed, r)| r.attack.as_ref().map(|a| (*seed, a)))
+                    .collect();
+                (!attacked.is_empty()).then(|| AttackRow {
+                    title: row.title.clone(),
+                    method: row.method,
+                    trained_on: row.trained_on.clone(),
+                    seeds: attacked.iter().map(|(s, _)| *s).collect(),
+                    by_attacker: ATTACKERS
+                        .iter()
+                        .map(|&name| {
+                            (
+                                name.to_owned(),
+                                mean_of(attacked.iter().map(|(_, a)| a.mean_return(name))),
+                            )
+                        })
+                        .collect(),
+                    worst_case: MeanStd::of(attacked.iter().map(|(_, a)| a.worst().1)),
+                    trained_learnt: attacked.iter().filter(|(_, a)| a.trained_learnt()).count(),
+                })
+            })
+            .collect()
+    }
+
+    /// The Robustness section of the results README.
+    pub fn markdown(&self, profile: &Profile) -> String {
+        let oracle = self.oracle_outcomes();
+        let oracle_reach = SuiteGaps::of(&oracle, &oracle).success_rate;
+        let families: Vec<&str> = FieldFamily::ALL
+            .iter()
+            .map(|f| f.name())
+            .filter(|name| self.suite.fields.iter().any(|f| f.family() == *name))
+            .collect();
+        let count = |family: &str| {
+            self.suite
+                .fields
+                .iter()
+                .filter(|f| f.family() == family)
+                .count()
+        };
+        let composition: Vec<String> = families
+            .iter()
+            .map(|f| format!("{} {f}", count(f)))
+            .collect();
+        let mut text = format!(
+            "## Robustness\n\nThe held-out suite `{name}` ({path}): {n} fields ({composition}), none of them trained on, each scored on {starts} fresh starts (seed {seed}) drawn from the start distribution, disjoint from the test and validation starts. The oracle, which knows each field, reaches the goal in {reach:.1} % of these episodes. \"Behind oracle\": a field's mean episode length minus the oracle's, averaged over the fields; mean over seeds ± std across seeds. \"Worst field\": the field with the largest gap (mean over seeds). \"Reached\": the share of all episodes that reach the goal. \"Suite return\": the mean discounted return over the fields.\n",
+            name = self.suite.name,
+            path = robustness_path(profile),
+            n = self.suite.fields.len(),
+            composition = composition.join(", "),
+            starts = self.suite.starts.count,
+            seed = self.suite.starts.seed,
+            reach = 100.0 * oracle_reach,
+        );
+        for actions in [Actions::Deterministic, Actions::Stochastic] {
+            let rows = self.suite_rows(actions);
+            let _ = write!(
+                text,
+                "\n### Held-out suite, {}\n\n| method | seeds | behind oracle | worst field | reached | suite return |\n|---|---|---|---|---|---|\n",
+                match actions {
+                    Actions::Deterministic => "mean actions",
+                    Actions::Stochastic => "sampled actions",
+                }
+            );
+            for row in &rows {
+                let behind = if row.seeds > 1 {
+                    format!(
+                        "{:+.2} ± {:.2}",
+                        row.behind_oracle.mean, row.behind_oracle.std
+                    )
+                } else {
+                    format!("{:+.2}", row.behind_oracle.mean)
+                };
+                let worst = if row.method == Method::Oracle {
+                    String::new()
+                } else {
+                    format!("{} ({:+.1})", row.worst_field.0, row.worst_field.1)
+                };
+                let _ = writeln!(
+                    text,
+                    "| {} | {} | {behind} | {worst} | {:.1} % | {:.2} |",
+                    row.title,
+                    row.seeds,
+                    100.0 * row.success_rate,
+                    row.suite_return
+                );
+            }
+            if actions == Actions::Deterministic {
+                text.push_str(&ranking(&rows));
+            }
+        }
+        let rows = self.suite_rows(Actions::Deterministic);
+        let _ = write!(
+            text,
+            "\n### Behind the oracle per family, mean actions\n\n| method | {} |\n|---|{}\n",
+            families.join(" | "),
+            "---|".repeat(families.len())
+        );
+        for row in rows.iter().filter(|r| r.method != Method::Oracle) {
+            let cells: Vec<String> = row
+                .per_family
+                .iter()
+                .map(|(_, g)| format!("{g:+.2}"))
+                .collect();
+            let _ = writeln!(text, "| {} | {} |", row.title, cells.join(" | "));
+        }
+        let attacks = self.attack_rows();
+        if !attacks.is_empty() {
+            let _ = write!(
+                text,
+                "\n### Under attack\n\nDiscounted return on the paper's 100 test starts when every step adds a push of length {budget} (the paper's nature; the thrust is 1), {vehicle} actions: no push; a push in a uniformly random direction every step; the analytic attacker (straight away from the goal); and an attacker trained against the frozen vehicle by PPO ({iterations} iterations, no entropy bonus, an angle from the away-from-goal direction, starting as the analytic attacker, the iterate most harmful on {validation} validation starts kept). \"Worst case\": each seed's lowest return over the four, mean ± std across the attacked seeds. \"Trained ≥ analytic\": seeds whose trained attacker hurt at least as much as the analytic one.\n\n| method | attacked seeds | none | random | analytic | trained | worst case | trained ≥ analytic |\n|---|---|---|---|---|---|---|---|\n",
+                budget = self.config.budget,
+                vehicle = if self.config.vehicle_stochastic {
+                    "sampled"
+                } else {
+                    "mean"
+                },
+                iterations = self.config.iterations,
+                validation = self.config.validation_starts,
+            );
+            for row in &attacks {
+                let seeds: Vec<String> = row
+                    .seeds
+                    .iter()
+                    .map(|s| s.map_or("-".into(), |s| s.to_string()))
+                    .collect();
+                let cells: Vec<String> = row
+                    .by_attacker
+                    .iter()
+                    .map(|(_, r)| format!("{r:.2}"))
+                    .collect();
+                let _ = writeln!(
+                    text,
+                    "| {} | {} | {} | {:.2} ± {:.2} | {}/{} |",
+                    row.title,
+                    seeds.join(", "),
+                    cells.join(" | "),
+                    row.worst_case.mean,
+                    row.worst_case.std,
+                    row.trained_learnt,
+                    row.seeds.len()
+                );
+            }
+        }
+        text
+    }
+
+    /// Every row of both suite tables and the attack table, as CSV.
+    pub fn csv(&self) -> String {
+        let attacks = self.attack_rows();
+        let mut writer = csv::Writer::from_writer(Vec::new());
+        let families: Vec<String> = self
+            .suite_rows(Actions::Deterministic)
+            .first()
+            .map(|r| {
+                r.per_family
+                    .iter()
+                    .map(|(f, _)| format!("behind_{f}"))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let mut header: Vec<String> = [
+            "method",
+            "trained_on",
+            "actions",
+            "seeds",
+            "behind_oracle_mean",
+            "behind_oracle_std",
+            "worst_field",
+            "worst_field_gap",
+            "success_rate",
+            "suite_return",
+        ]
+        .map(String::from)
+        .to_vec();
+        header.extend(families);
+        header.extend(ATTACKERS.iter().map(|a| format!("attack_{a}")));
+        header.extend(
+            [
+                "worst_case_mean",
+                "worst_case_std",
+                "attacked_seeds",
+                "trained_learnt",
+            ]
+            .map(String::from),
+        );
+        writer.write_record(&header).expect("writing to memory");
+        for actions in [Actions::Deterministic, Actions::Stochastic] {
+            for row in self.suite_rows(actions) {
+                let mut record = vec![
+                    row.method.name().to_owned(),
+                    row.trained_on.clone().unwrap_or_default(),
+                    format!("{actions:?}").to_lowercase(),
+                    row.seeds.to_string(),
+                    format!("{:?}", row.behind_oracle.mean),
+                    format!("{:?}", row.behind_oracle.std),
+                    row.worst_field.0.clone(),
+                    format!("{:?}", row.worst_field.1),
+                    format!("{:?}", row.success_rate),
+                    format!("{:?}", row.suite_return),
+                ];
+                record.extend(row.per_family.iter().map(|(_, g)| format!("{g:?}")));
+                let attack = attacks.iter().find(|a| {
+                    actions == Actions::Deterministic
+                        && a.method == row.method
+                        && a.trained_on == row.trained_on
+                });
+                match attack {
+                    Some(a) => {
+                        record.extend(a.by_attacker.iter().map(|(_, r)| format!("{r:?}")));
+                        record.push(format!("{:?}", a.worst_case.mean));
+                        record.push(format!("{:?}", a.worst_case.std));
+                        record.push(a.seeds.len().to_string());
+                        record.push(a.trained_learnt.to_string());
+                    }
+                    None => record.extend(std::iter::repeat_n(String::new(), ATTACKERS.len() + 4)),
+                }
+                writer.write_record(&record).expect("writing to memory");
+            }
+        }
+        String::from_utf8(writer.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
+    }
+
+    /// Per method, actions and field: steps behind the oracle and the share
+    /// that reached the goal, mean over seeds, as CSV.
+    pub fn fields_csv(&self) -> String {
+        let oracle = self.oracle_outcomes();
+        let mut writer = csv::Writer::from_writer(Vec::new());
+        writer
+            .write_record([
+                "method",
+                "trained_on",
+                "actions",
+                "field",
+                "family",
+                "behind_oracle",
+                "success_rate",
+                "oracle_success_rate",
+                "oracle_mean_length",
+            ])
+            .expect("writing to memory");
+        for actions in [Actions::Deterministic, Actions::Stochastic] {
+            for (row, summary) in self.rows.iter().zip(self.suite_rows(actions)) {
+                for (i, field) in self.suite.fields.iter().enumerate() {
+                    let reached = mean_of(row.seeds.iter().map(|(_, r)| {
+                        let o = &r.suite[i];
+                        match actions {
+                            Actions::Deterministic => o.deterministic.success_rate(),
+                            Actions::Stochastic => o.stochastic.success_rate(),
+                        }
+                    }));
+                    writer
+                        .write_record([
+                            row.method.name().to_owned(),
+                            row.trained_on.clone().unwrap_or_default(),
+                            format!("{actions:?}").to_lowercase(),
+                            field.name.clone(),
+                            field.family().to_owned(),
+                            format!("{:?}", summary.per_field[i]),
+                            format!("{reached:?}"),
+                            format!("{:?}", oracle[i].success_rate()),
+                            format!("{:?}", oracle[i].mean_length()),
+                        ])
+                        .expect("writing to memory");
+                }
+            }
+        }
+        String::from_utf8(writer.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
+    }
+
+    /// The suite and attack rows as JSON.
+    pub fn json(&self) -> String {
+        #[derive(Serialize)]
+        struct Document<'r> {
+            suite: &'r str,
+            fields: Vec<(&'r str, &'r str)>,
+            mean_actions: Vec<SuiteRow>,
+            sampled_actions: Vec<SuiteRow>,
+            attack: Vec<AttackRow>,
+        }
+        let document = Document {
+            suite: &self.suite.name,
+            fields: self
+                .suite
+                .fields
+                .iter()
+                .map(|f| (f.name.as_str(), f.family()))
+                .collect(),
+            mean_actions: self.suite_rows(Actions::Deterministic),
+            sampled_actions: self.suite_rows(Actions::Stochastic),
+            attack: self.attack_rows(),
+        };
+        serde_json::to_string_pretty(&document).expect("rows serialise") + "\n"
+    }
+
+    /// The figure: per method, steps behind the oracle on every held-out
+    /// field (mean over seeds), one panel per kind of actions.
+    pub fn figure(&self) -> String {
+        let shorts: Vec<String> = self
+            .rows
+            .iter()
+            .map(|r| r.short.clone())
+            .chain(std::iter::once("Oracle".to_owned()))
+            .collect();
+        let panels: Vec<StripPanel> = [Actions::Deterministic, Actions::Stochastic]
+            .into_iter()
+            .map(|actions| StripPanel {
+                title: format!(
+                    "Held-out suite `{}`: {} actions",
+                    self.suite.name,
+                    match actions {
+                        Actions::Deterministic => "mean",
+                        Actions::Stochastic => "sampled",
+                    }
+                ),
+                y_label: "steps behind the oracle".into(),
+                columns: self
+                    .suite_rows(actions)
+                    .iter()
+                    .zip(&shorts)
+                    .map(|(row, short)| StripColumn {
+                        label: short.clone(),
+                        points: self
+                            .suite
+                            .fields
+                            .iter()
+                            .zip(&row.per_field)
+                            .map(|(f, &g)| (f.family().to_owned(), g))
+                            .collect(),
+                    })
+                    .collect(),
+            })
+            .collect();
+        strip_plot_svg(&panels)
+    }
+}
+
+/// The methods ranked by steps behind the oracle, as a sentence.
+fn ranking(rows: &[SuiteRow]) -> String {
+    let mut ranked: Vec<&SuiteRow> = rows.iter().filter(|r| r.method != Method::Oracle).collect();
+    ranked.sort_by(|a, b| a.behind_oracle.mean.total_cmp(&b.behind_oracle.mean));
+    let order: Vec<String> = ranked
+        .iter()
+        .map(|r| format!("{} ({:+.2})", r.title, r.behind_oracle.mean))
+        .collect();
+    format!("\nClosest to the oracle first: {}.\n", order.join(", "))
+}
+
+/// The suite's path as the profile names it.
+fn robustness_path(profile: &Profile) -> String {
+    profile
+        .robustness
+        .as_ref()
+        .map_or(String::new(), |r| r.suite.display().to_string())
+}

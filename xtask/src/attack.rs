@@ -1,0 +1,132 @@
+//! `cargo xtask attack`: train a worst-case attacker against a frozen vehicle
+//! and report the vehicle's return under every attacker.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use dynamics::EnvConfig;
+use experiments::{ATTACKERS, AttackConfig, Target, attack, load_checkpoint, write_atomic};
+
+/// Train an attacker (PPO, no entropy bonus, pushes of a fixed length at an
+/// angle from the direction away from the goal) against a frozen vehicle, and
+/// report the vehicle's return under no push, random pushes, the analytic
+/// attacker (straight away from the goal) and the trained one. Exits non-zero
+/// if the trained attacker hurts less than the analytic one.
+#[derive(clap::Args)]
+pub struct Attack {
+    /// The vehicle: a run directory, or a checkpoint file in one.
+    #[arg(long, value_name = "DIR_OR_FILE", required_unless_present = "baseline")]
+    checkpoint: Option<PathBuf>,
+    /// Attack the paper's baseline θ = atan2(−y, −x) instead of a checkpoint.
+    #[arg(long, conflicts_with = "checkpoint")]
+    baseline: bool,
+    /// The length of every push (the thrust is 1; the paper's nature pushes 0.5).
+    #[arg(long, default_value_t = AttackConfig::default().budget)]
+    budget: f64,
+    /// PPO iterations (of 10000 steps) to train the attacker.
+    #[arg(long, default_value_t = AttackConfig::default().iterations)]
+    iterations: u32,
+    /// Seeds the attacker, its training starts and the random pushes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The vehicle samples its actions (the authors' protocol) instead of taking its mean.
+    #[arg(long)]
+    stochastic: bool,
+    /// A CSV of start states with the header `x,y,vx,vy` to score on [default: the paper's 100 test starts].
+    #[arg(long, value_name = "FILE")]
+    starts: Option<PathBuf>,
+    /// Write the report (`attack.json`), the trained attacker (`attacker.json`)
+    /// and its training log (`log_attacker.csv`) into this directory.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl Attack {
+    pub fn run(self) -> Result<()> {
+        let config = AttackConfig {
+            budget: self.budget,
+            seed: self.seed,
+            iterations: self.iterations,
+            vehicle_stochastic: self.stochastic,
+            ..AttackConfig::default()
+        };
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
+        let (starts, starts_label) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
+        let training;
+        let (target, env, name) = match &self.checkpoint {
+            Some(path) => {
+                training = load_checkpoint(path).map_err(anyhow::Error::msg)?;
+                (
+                    Target::Agent(training.vehicle()),
+                    training.env_config().clone(),
+                    path.display().to_string(),
+                )
+            }
+            None => (
+                Target::Baseline,
+                EnvConfig::default(),
+                "the baseline".into(),
+            ),
+        };
+        let bar = experiments::progress_bar(u64::from(config.iterations), self.quiet);
+        bar.set_message("training the attacker");
+        let result = attack(target, &env, &starts, &config, Some(&bar));
+        bar.finish_and_clear();
+        let result = result.map_err(anyhow::Error::msg)?;
+        let report = &result.report;
+        println!(
+            "{name} ({} actions) under pushes of length {} on {starts_label}; attacker trained for {} iterations (seed {}):\n",
+            if self.stochastic { "sampled" } else { "mean" },
+            config.budget,
+            config.iterations,
+            config.seed
+        );
+        println!("| attacker | discounted | undiscounted | reached goal |\n|---|---|---|---|");
+        for name in ATTACKERS {
+            let summary = report.outcomes(name).summary();
+            println!(
+                "| {name} | {:.3} ± {:.2} | {:.2} ± {:.2} | {:.0} % |",
+                summary.discounted.mean,
+                summary.discounted.std,
+                summary.undiscounted.mean,
+                summary.undiscounted.std,
+                100.0 * summary.success_rate
+            );
+        }
+        let (worst, worst_return) = report.worst();
+        println!(
+            "\nworst case: {worst_return:.3} ({worst}); the trained attacker is iteration {} of {}, the most harmful on {} validation starts (0: the analytic attack it starts as)",
+            report.selected_iteration, config.iterations, config.validation_starts
+        );
+        if let Some(dir) = &self.out {
+            let json = |value: serde_json::Result<String>| value.expect("serialises") + "\n";
+            let files = [
+                ("attack.json", json(serde_json::to_string_pretty(report))),
+                (
+                    "attacker.json",
+                    json(serde_json::to_string_pretty(&result.attacker)),
+                ),
+                ("log_attacker.csv", experiments::logs_csv(&result.log)),
+            ];
+            for (file, contents) in files {
+                let path = dir.join(file);
+                write_atomic(&path, contents.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            println!("wrote {}", dir.display());
+        }
+        if !report.trained_learnt() {
+            bail!(
+                "the trained attacker has not learnt: it leaves the vehicle {:.3}, the analytic attacker {:.3} (train it longer with --iterations, or try another --seed)",
+                report.mean_return("trained"),
+                report.mean_return("analytic")
+            );
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,99 @@
+//! `cargo xtask suite`: draw a held-out field suite and check with the oracle
+//! how feasible its fields are.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use dynamics::{EnvConfig, peak_magnitude};
+use experiments::{Suite, SuiteGenerator, SuiteStarts, oracle_suite, write_atomic};
+use oracle::OracleOptions;
+
+/// Draw a held-out field suite (fields of each family: swirls, horizontal and
+/// vertical currents, constant fields, sums of two) into a TOML file, and
+/// report which share of its episodes the oracle completes.
+#[derive(clap::Args)]
+pub struct SuiteCmd {
+    /// Where to write the suite.
+    #[arg(long, value_name = "FILE.toml")]
+    out: PathBuf,
+    /// The suite's name.
+    #[arg(long, default_value = "heldout")]
+    name: String,
+    /// The seed of the fields' draws.
+    #[arg(long, default_value_t = 20261215)]
+    seed: u64,
+    /// Fields drawn of each of the five families.
+    #[arg(long, default_value_t = 8)]
+    per_family: usize,
+    /// Starts every field is scored on.
+    #[arg(long, default_value_t = 100)]
+    starts: usize,
+    /// The seed of the starts (must differ from the profile's validation seed).
+    #[arg(long, default_value_t = 20261216)]
+    starts_seed: u64,
+    /// Skip the oracle's feasibility check.
+    #[arg(long)]
+    no_oracle: bool,
+    /// Threads for the oracle [default: the number of cores].
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+impl SuiteCmd {
+    pub fn run(self) -> Result<()> {
+        let suite = Suite::generate(
+            &self.name,
+            SuiteGenerator {
+                seed: self.seed,
+                per_family: self.per_family,
+            },
+            SuiteStarts {
+                count: self.starts,
+                seed: self.starts_seed,
+            },
+        );
+        suite.validate().map_err(anyhow::Error::msg)?;
+        write_atomic(&self.out, suite.to_toml().as_bytes())
+            .with_context(|| format!("writing {}", self.out.display()))?;
+        println!(
+            "wrote {} ({} fields, {} starts)",
+            self.out.display(),
+            suite.fields.len(),
+            suite.starts.count
+        );
+        if self.no_oracle {
+            return Ok(());
+        }
+        let env = EnvConfig::default();
+        experiments::disjoint_suite_starts(&suite, &env, &[]).map_err(anyhow::Error::msg)?;
+        let threads = crate::threads(self.threads);
+        let bar = experiments::progress_bar(suite.fields.len() as u64, false);
+        bar.set_message("oracle over the suite");
+        let oracle = oracle_suite(&suite, &env, &OracleOptions::default(), threads, Some(&bar));
+        bar.finish_and_clear();
+        let oracle = oracle.map_err(anyhow::Error::msg)?;
+        println!(
+            "\n| field | family | peak magnitude | oracle reaches | oracle mean length |\n|---|---|---|---|---|"
+        );
+        for (field, outcomes) in suite.fields.iter().zip(&oracle) {
+            println!(
+                "| {} | {} | {:.3} | {:.0} % | {:.2} |",
+                field.name,
+                field.family(),
+                peak_magnitude(&field.disturbance),
+                100.0 * outcomes.success_rate(),
+                outcomes.mean_length()
+            );
+        }
+        let reached: usize = oracle
+            .iter()
+            .map(|o| o.reached.iter().filter(|&&r| r).count())
+            .sum();
+        let episodes: usize = oracle.iter().map(|o| o.reached.len()).sum();
+        println!(
+            "\nthe oracle reaches the goal in {reached} of {episodes} episodes ({:.1} %)",
+            100.0 * reached as f64 / episodes as f64
+        );
+        Ok(())
+    }
+}
