@@ -58,10 +58,7 @@ impl Eval {
         let (starts, _) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
         let disturbance = self.disturbance.as_deref().expect("clap requires it");
         let named = resolve_disturbance(disturbance).map_err(anyhow::Error::msg)?;
-        let config = EnvConfig {
-            disturbance: named.field,
-            ..training.env_config().clone()
-        };
+        let config = training.env_config().under(named.field);
         let mode = if self.stochastic {
             ActionMode::Stochastic(Box::new(rand_chacha::ChaCha8Rng::seed_from_u64(self.seed)))
         } else {
@@ -98,10 +95,8 @@ impl Eval {
     /// `--suite`: one line per field of the suite and a summary.
     fn run_suite(&self, agent: &ActorCritic, env: &EnvConfig, path: &Path) -> Result<()> {
         let suite = Suite::from_file(path).map_err(anyhow::Error::msg)?;
-        let env = EnvConfig {
-            disturbance: Field::Zero,
-            ..env.clone()
-        };
+        let threads = crate::threads(self.threads)?;
+        let env = env.under(Field::Zero);
         let starts = suite.starts(&env);
         let noise = self.stochastic.then_some(self.seed);
         let scores = suite_outcomes(Target::Agent(agent), &suite, &env, noise);
@@ -110,13 +105,8 @@ impl Eval {
         } else {
             let bar = experiments::progress_bar(suite.fields.len() as u64, false);
             bar.set_message("oracle over the suite");
-            let planned = oracle_suite(
-                &suite,
-                &env,
-                &OracleOptions::default(),
-                crate::threads(self.threads),
-                Some(&bar),
-            );
+            let planned =
+                oracle_suite(&suite, &env, &OracleOptions::default(), threads, Some(&bar));
             bar.finish_and_clear();
             Some(planned.map_err(anyhow::Error::msg)?)
         };

@@ -47,9 +47,13 @@ enum Task {
     Attack(attack::Attack),
 }
 
-/// `--threads`, or the number of cores.
-fn threads(requested: Option<usize>) -> usize {
-    requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+/// `--threads`, or the number of cores; 0 is refused.
+fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
+    match requested {
+        Some(0) => anyhow::bail!("--threads must be at least 1, got 0"),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
 }
 
 fn main() {

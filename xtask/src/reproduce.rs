@@ -6,7 +6,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use experiments::{
-    Profile, SweepPaths, jobs, read_job_result, render_results, run_sweep, shard, write_atomic,
+    FolderLock, Profile, SweepPaths, jobs, read_job_result, render_results, run_sweep, shard,
+    write_atomic,
 };
 
 /// The default profile: `configs/quick.toml`.
@@ -61,6 +62,9 @@ impl Reproduce {
     pub fn run(self) -> Result<()> {
         let profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
         let paths = SweepPaths::new(Path::new("."), &profile);
+        // One sweep of a profile at a time: two would run each job twice.
+        let _lock = FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
+            .map_err(anyhow::Error::msg)?;
         let all = jobs(&profile);
         let selected = match &self.shard {
             Some(text) => {
@@ -69,7 +73,7 @@ impl Reproduce {
             }
             None => all.clone(),
         };
-        let threads = crate::threads(self.threads);
+        let threads = crate::threads(self.threads)?;
         eprintln!(
             "profile `{}`: {} jobs{} on {threads} threads",
             profile.name,
@@ -112,6 +116,14 @@ impl Table {
     pub fn run(self) -> Result<()> {
         let profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
         let paths = SweepPaths::new(Path::new("."), &profile);
+        let _lock = if self.check {
+            None
+        } else {
+            Some(
+                FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
+                    .map_err(anyhow::Error::msg)?,
+            )
+        };
         write_tables(&profile, &paths, self.check)
     }
 }

@@ -66,7 +66,7 @@ impl SuiteCmd {
         }
         let env = EnvConfig::default();
         experiments::disjoint_suite_starts(&suite, &env, &[]).map_err(anyhow::Error::msg)?;
-        let threads = crate::threads(self.threads);
+        let threads = crate::threads(self.threads)?;
         let bar = experiments::progress_bar(suite.fields.len() as u64, false);
         bar.set_message("oracle over the suite");
         let oracle = oracle_suite(&suite, &env, &OracleOptions::default(), threads, Some(&bar));

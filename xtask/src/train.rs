@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
+use dynamics::Memory;
 use experiments::{
     Algo, RunOptions, TrainConfig, resolve_disturbance, run_training, summary_markdown,
 };
@@ -16,19 +17,22 @@ pub struct Train {
     /// The disturbance PPO trains on: a name or a TOML file [default: the config's, else none].
     #[arg(long, value_name = "NAME_OR_TOML")]
     disturbance: Option<String>,
-    /// Observe [s_n, s_{n-1}] instead of s_n (robust training only).
-    #[arg(long)]
-    memory: bool,
+    /// Observe the past too: bare `--memory` is the paper's [s_n, s_{n-1}];
+    /// `--memory state_action` adds the thrust executed from s_{n-1};
+    /// `--memory history<k>` the last k states and thrusts (k ≤ 8).
+    #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "state")]
+    memory: Option<String>,
     /// The run's seed [default: the config's, else 0].
     #[arg(long)]
     seed: Option<u64>,
-    /// A TOML file with the run's config (keys: algo, checkpoint_every, [env], [ppo]).
+    /// A TOML file with the run's config (keys: algo, checkpoint_every, [env], [ppo], [nature]).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Training iterations [default: the config's].
     #[arg(long)]
     iterations: Option<u32>,
-    /// The run directory [default: runs/ppo-<disturbance>-seed<seed>, runs/rarl[-memory]-seed<seed>].
+    /// The run directory [default: runs/ppo-<disturbance>-seed<seed>, runs/rarl[-memory]-seed<seed>;
+    /// other memories than the paper's are named, e.g. runs/rarl-state_action-seed0].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// Continue the run in --out from its last checkpoint.
@@ -37,6 +41,26 @@ pub struct Train {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+/// Parses `--memory`'s kind: `none`, `state`, `state_action` or `history<k>`.
+fn parse_memory(kind: &str) -> Result<Memory> {
+    let memory = match kind {
+        "none" => Memory::None,
+        "state" => Memory::State,
+        "state_action" => Memory::History(1),
+        other => match other.strip_prefix("history").and_then(|k| k.parse().ok()) {
+            Some(k) => Memory::History(k),
+            None => bail!(
+                "--memory must be none, state, state_action or history<k> (k from 1 to {}), got `{other}`",
+                Memory::MAX_HISTORY
+            ),
+        },
+    };
+    memory
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--memory: {e}"))?;
+    Ok(memory)
 }
 
 /// Parses an algorithm name.
@@ -57,13 +81,8 @@ impl Train {
         if let Some(name) = &self.algo {
             config.algo = parse_algo(name)?;
         }
-        if self.memory {
-            if config.algo == Algo::Ppo {
-                bail!(
-                    "--memory does not fit --algo ppo: memory is a variant of robust training (--algo rarl)"
-                );
-            }
-            config.env.memory = true;
+        if let Some(kind) = &self.memory {
+            config.env.memory = parse_memory(kind)?;
         }
         if self.disturbance.is_some() && config.algo == Algo::Rarl {
             bail!(
@@ -71,6 +90,9 @@ impl Train {
             );
         }
         let mut label = "none".to_owned();
+        if config.env.randomized_disturbance.is_some() {
+            label = "randomized".to_owned();
+        }
         if let Some(argument) = &self.disturbance {
             let named = resolve_disturbance(argument).map_err(anyhow::Error::msg)?;
             label = named.label;
@@ -86,10 +108,14 @@ impl Train {
         }
         config.validate().map_err(anyhow::Error::msg)?;
         let out = self.out.unwrap_or_else(|| {
+            let memory = match config.env.memory {
+                Memory::None => String::new(),
+                Memory::State => "-memory".to_owned(),
+                other => format!("-{other}"),
+            };
             let name = match config.algo {
-                Algo::Ppo => format!("ppo-{label}"),
-                Algo::Rarl if config.env.memory => "rarl-memory".to_owned(),
-                Algo::Rarl => "rarl".to_owned(),
+                Algo::Ppo => format!("ppo-{label}{memory}"),
+                Algo::Rarl => format!("rarl{memory}"),
             };
             PathBuf::from(format!("runs/{name}-seed{}", config.ppo.seed))
         });

@@ -306,8 +306,13 @@ fn bad_training_input_is_one_line_and_leaves_no_run() {
             "error: unknown algorithm `dqn`: expected ppo or rarl",
         ),
         (
-            vec!["--algo".into(), "ppo".into(), "--memory".into()],
-            "error: --memory does not fit --algo ppo",
+            vec![
+                "--algo".into(),
+                "rarl".into(),
+                "--memory".into(),
+                "history9".into(),
+            ],
+            "error: --memory: `memory.history` must be in 1..=8, got 9",
         ),
         (
             vec![
@@ -370,7 +375,10 @@ fn a_bad_sweep_profile_fails_before_any_job() {
         .unwrap();
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
-    assert!(stderr.contains("unknown variant `dqn`"), "{stderr}");
+    assert!(
+        stderr.contains("method `dqn` is neither built in"),
+        "{stderr}"
+    );
     assert!(!dir.join("runs").exists() && !dir.join("results").exists());
 }
 
@@ -444,4 +452,112 @@ fn a_bad_suite_file_names_its_line_and_parameter() {
         "{stderr}"
     );
     assert_eq!(stderr.lines().count(), 1, "{stderr}");
+}
+
+#[test]
+fn robust_training_with_nature_of_its_own_and_domain_randomisation() {
+    let dir = temp_dir("variants");
+    // Robust training against an angle nature that persists, observing the
+    // last thrust.
+    let config = tiny_config(&dir, "rarl");
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text.push_str("[nature]\nparametrisation = \"angle\"\npersistence = 0.9\nbudget_warmup = 2\n");
+    std::fs::write(&config, text).unwrap();
+    let out = dir.join("rarl");
+    let output = xtask(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--memory",
+        "state_action",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let written = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(
+        written.contains("memory = \"state_action\"") && written.contains("[nature]"),
+        "{written}"
+    );
+    // Domain randomisation: PPO with fields drawn per episode; evaluated
+    // under one field, it meets that field only.
+    let config = tiny_config(&dir, "ppo");
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text.push_str("[env.randomized_disturbance]\nmagnitude = [0.1, 0.5]\n");
+    std::fs::write(&config, text).unwrap();
+    let out = dir.join("dr");
+    let output = xtask(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--memory",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    let rows: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| disturbance"))
+        .collect();
+    assert_eq!(rows.len(), 4, "{stdout}");
+    // Four fields, four different rows (a randomised evaluation would give
+    // one row four times).
+    let cells: Vec<&str> = rows.iter().map(|r| r.split('|').nth(2).unwrap()).collect();
+    assert!(cells.windows(2).any(|w| w[0] != w[1]), "{stdout}");
+    // A nature section does not fit PPO.
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text.push_str("[nature]\nbudget = 0.3\n");
+    std::fs::write(&config, text).unwrap();
+    let output = xtask(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        dir.join("refused").to_str().unwrap(),
+    ]);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains("`nature` fits only algo `rarl`"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_second_sweep_of_a_profile_is_refused_while_one_runs() {
+    let dir = temp_dir("locked");
+    let data = workspace_root().join("crates/experiments/tests/data");
+    for file in ["tiny.toml", "tiny_suite.toml"] {
+        std::fs::copy(data.join(file), dir.join(file)).unwrap();
+    }
+    // Another process's sweep holds the profile's lock.
+    let held = experiments::FolderLock::acquire(&dir.join("results/tiny"), "held").unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--config", "tiny.toml", "--quiet"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains("profile `tiny` is in use by another process"),
+        "{stderr}"
+    );
+    assert!(!dir.join("runs").exists(), "the refused sweep trained");
+    drop(held);
+    // And --threads 0 is refused rather than run on one.
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--config", "tiny.toml", "--threads", "0"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains("--threads must be at least 1, got 0"),
+        "{stderr}"
+    );
 }

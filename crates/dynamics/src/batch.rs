@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
 use crate::env::{ConfigError, EnvConfig, env_rng};
+use crate::memory::{fresh_history, push_history};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
+use disturbances::Field;
 
 /// A scalar an observation can be written as: `f32` for networks, `f64` for
 /// exact work.
@@ -77,6 +79,14 @@ pub struct BatchEnv {
     /// The previous state, for memory observations (equal to the current one
     /// at the start of an episode).
     previous: [Vec<f64>; 4],
+    /// For a history memory of `k` steps: `6k` values per environment,
+    /// `[s_{n−1}, u_{n−1}, …, s_{n−k}, u_{n−k}]` (empty otherwise).
+    #[serde(default)]
+    history: Vec<f64>,
+    /// Under domain randomisation, each environment's field for its current
+    /// episode (empty otherwise).
+    #[serde(default)]
+    fields: Vec<Field>,
     steps: Vec<u32>,
     /// Scratch: the disturbance at each environment's position.
     dx: Vec<f64>,
@@ -105,6 +115,12 @@ impl BatchEnv {
             vx: zeros.clone(),
             vy: zeros.clone(),
             previous: [zeros.clone(), zeros.clone(), zeros.clone(), zeros.clone()],
+            history: vec![0.0; n_envs * 6 * config.memory.history()],
+            fields: if config.randomized_disturbance.is_some() {
+                vec![Field::Zero; n_envs]
+            } else {
+                Vec::new()
+            },
             steps: vec![0; n_envs],
             dx: zeros.clone(),
             dy: zeros,
@@ -165,19 +181,27 @@ impl BatchEnv {
             self.n_envs(),
             obs_dim
         );
+        let memory = self.config.memory;
+        let lags = 6 * memory.history();
         let [px, py, pvx, pvy] = &self.previous;
         for (i, row) in out.chunks_exact_mut(obs_dim).enumerate() {
             row[0] = T::from_f64(self.x[i]);
             row[1] = T::from_f64(self.y[i]);
             row[2] = T::from_f64(self.vx[i]);
             row[3] = T::from_f64(self.vy[i]);
-            if obs_dim == 8 {
-                row[4] = T::from_f64(px[i]);
-                row[5] = T::from_f64(py[i]);
-                row[6] = T::from_f64(pvx[i]);
-                row[7] = T::from_f64(pvy[i]);
-            }
+            memory.write_past(
+                [px[i], py[i], pvx[i], pvy[i]],
+                &self.history[i * lags..(i + 1) * lags],
+                &mut row[4..],
+                T::from_f64,
+            );
         }
+    }
+
+    /// The field environment `i` is in: the config's, or the one its current
+    /// episode drew under domain randomisation.
+    pub fn field(&self, i: usize) -> &Field {
+        self.fields.get(i).unwrap_or(&self.config.disturbance)
     }
 
     /// Which environments reached the goal in the last step.
@@ -216,9 +240,15 @@ impl BatchEnv {
     /// If `actions` does not hold `n_envs × 2` values, or one is not finite.
     pub fn step<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         check_finite_rows("actions", actions, self.n_envs());
-        self.config
-            .disturbance
-            .eval_batch(&self.x, &self.y, &mut self.dx, &mut self.dy);
+        if self.fields.is_empty() {
+            self.config
+                .disturbance
+                .eval_batch(&self.x, &self.y, &mut self.dx, &mut self.dy);
+        } else {
+            for (i, field) in self.fields.iter().enumerate() {
+                [self.dx[i], self.dy[i]] = field.at(self.x[i], self.y[i]);
+            }
+        }
         self.advance(actions);
     }
 
@@ -246,6 +276,7 @@ impl BatchEnv {
         let vehicle = self.vehicle;
         let goal_radius = self.config.goal_radius;
         let max_steps = self.config.max_episode_steps;
+        let lags = 6 * self.config.memory.history();
         let [px, py, pvx, pvy] = &mut self.previous;
         let mut any_done = false;
         for i in 0..self.x.len() {
@@ -260,6 +291,13 @@ impl BatchEnv {
                 vy: self.vy[i],
             };
             let next = vehicle.step(&state, thrust, [self.dx[i], self.dy[i]]);
+            if lags > 0 {
+                push_history(
+                    &mut self.history[i * lags..(i + 1) * lags],
+                    state.to_array(),
+                    thrust,
+                );
+            }
             (px[i], py[i], pvx[i], pvy[i]) = (state.x, state.y, state.vx, state.vy);
             (self.x[i], self.y[i], self.vx[i], self.vy[i]) = (next.x, next.y, next.vx, next.vy);
             self.steps[i] += 1;
@@ -274,14 +312,18 @@ impl BatchEnv {
             return;
         }
         let obs_dim = self.obs_dim();
+        let memory = self.config.memory;
         for i in 0..self.x.len() {
             if self.terminated[i] || self.truncated[i] {
                 let row = &mut self.final_observations[i * obs_dim..(i + 1) * obs_dim];
                 row[..4].copy_from_slice(&[self.x[i], self.y[i], self.vx[i], self.vy[i]]);
-                if obs_dim == 8 {
-                    let [px, py, pvx, pvy] = &self.previous;
-                    row[4..].copy_from_slice(&[px[i], py[i], pvx[i], pvy[i]]);
-                }
+                let [px, py, pvx, pvy] = &self.previous;
+                memory.write_past(
+                    [px[i], py[i], pvx[i], pvy[i]],
+                    &self.history[i * lags..(i + 1) * lags],
+                    &mut row[4..],
+                    |v| v,
+                );
                 self.episode_lengths[i] = self.steps[i];
                 self.episodes_finished[i] += 1;
                 self.reset_env(i);
@@ -295,6 +337,15 @@ impl BatchEnv {
         (self.x[i], self.y[i], self.vx[i], self.vy[i]) = (start.x, start.y, start.vx, start.vy);
         for (component, value) in self.previous.iter_mut().zip(start.to_array()) {
             component[i] = value;
+        }
+        let lags = 6 * self.config.memory.history();
+        fresh_history(
+            start.to_array(),
+            self.config.memory.history(),
+            &mut self.history[i * lags..(i + 1) * lags],
+        );
+        if let Some(field) = self.config.sample_field(&mut self.rngs[i]) {
+            self.fields[i] = field;
         }
         self.steps[i] = 0;
     }

@@ -7,6 +7,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::families::FieldFamilies;
+use crate::memory::{Memory, fresh_history, push_history};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 
 /// Everything that defines the navigation task. The defaults are the authors'
@@ -23,7 +25,12 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// start_position_bound = 10.0
 /// start_velocity_bound = 2.0
 /// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
-/// memory = false
+/// memory = false          # true (the paper's), "state_action", { history = k }
+///
+/// # Domain randomisation: every episode draws its field from these families
+/// # instead (every key optional; see `FieldFamilies`).
+/// [randomized_disturbance]
+/// magnitude = [0.1, 1.0]
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -43,11 +50,16 @@ pub struct EnvConfig {
     /// Starts are drawn with `v_x, v_y` uniform in `[−bound, bound]`.
     pub start_velocity_bound: f64,
     /// The field that disturbs the vehicle (not used by the entry points that
-    /// take an external disturbance).
+    /// take an external disturbance, nor when `randomized_disturbance` is set).
     pub disturbance: Field,
-    /// Whether the observation is `[s_n, s_{n−1}]` (8 values, starting from
-    /// `[s_0, s_0]`) rather than `s_n` (4 values).
-    pub memory: bool,
+    /// What the observation remembers: nothing (`s_n`, 4 values), the paper's
+    /// `[s_n, s_{n−1}]` (8 values, starting from `[s_0, s_0]`), or a history
+    /// of states and thrusts (see [`Memory`]).
+    pub memory: Memory,
+    /// Domain randomisation: when set, every episode draws its field from
+    /// these families, from the environment's RNG right after its start.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub randomized_disturbance: Option<FieldFamilies>,
 }
 
 impl Default for EnvConfig {
@@ -61,7 +73,8 @@ impl Default for EnvConfig {
             start_position_bound: 10.0,
             start_velocity_bound: 2.0,
             disturbance: Field::Zero,
-            memory: false,
+            memory: Memory::None,
+            randomized_disturbance: None,
         }
     }
 }
@@ -80,6 +93,16 @@ pub enum ConfigError {
     },
     /// The disturbance field is invalid.
     Disturbance(FieldError),
+    /// The memory is invalid.
+    Memory {
+        /// What is wrong.
+        message: String,
+    },
+    /// The families of `randomized_disturbance` are invalid.
+    Families {
+        /// What is wrong.
+        message: String,
+    },
 }
 
 impl fmt::Display for ConfigError {
@@ -94,6 +117,10 @@ impl fmt::Display for ConfigError {
                 "env config: `{parameter}` must be {requirement}, got {value}"
             ),
             ConfigError::Disturbance(err) => write!(f, "env config: `disturbance`: {err}"),
+            ConfigError::Memory { message } => write!(f, "env config: {message}"),
+            ConfigError::Families { message } => {
+                write!(f, "env config: `randomized_disturbance`: {message}")
+            }
         }
     }
 }
@@ -109,6 +136,17 @@ impl EnvConfig {
         }
     }
 
+    /// The same task under `disturbance` alone, with no domain
+    /// randomisation: how an agent trained under this config is evaluated
+    /// on one field (its memory and everything else kept).
+    pub fn under(&self, disturbance: Field) -> EnvConfig {
+        EnvConfig {
+            disturbance,
+            randomized_disturbance: None,
+            ..self.clone()
+        }
+    }
+
     /// The vehicle model this config describes.
     pub fn vehicle(&self) -> Vehicle {
         Vehicle {
@@ -117,9 +155,18 @@ impl EnvConfig {
         }
     }
 
-    /// The number of values in an observation: 4, or 8 with memory.
+    /// The number of values in an observation: 4, 8 with the paper's memory,
+    /// `4 + 6k` with a history of `k` steps.
     pub fn obs_dim(&self) -> usize {
-        if self.memory { 8 } else { 4 }
+        self.memory.obs_dim()
+    }
+
+    /// Draws the field of a new episode under domain randomisation (`None`
+    /// without it: the config's field applies).
+    pub fn sample_field<R: Rng + ?Sized>(&self, rng: &mut R) -> Option<Field> {
+        self.randomized_disturbance
+            .as_ref()
+            .map(|families| families.sample_any(rng))
     }
 
     /// Checks every parameter; the environments call this on construction.
@@ -172,6 +219,14 @@ impl EnvConfig {
                 value: "0".into(),
             });
         }
+        self.memory
+            .validate()
+            .map_err(|message| ConfigError::Memory { message })?;
+        if let Some(families) = &self.randomized_disturbance {
+            families
+                .validate()
+                .map_err(|message| ConfigError::Families { message })?;
+        }
         self.disturbance
             .validate()
             .map_err(ConfigError::Disturbance)
@@ -205,25 +260,29 @@ pub fn env_rng(seed: u64, index: u64) -> ChaCha8Rng {
 /// return of an episode is minus its length.
 pub const STEP_REWARD: f64 = -1.0;
 
-/// An observation: `s_n` (4 values) or, with memory, `[s_n, s_{n−1}]`
-/// (8 values). It dereferences to a slice.
+/// The most values an observation holds (a history of
+/// [`Memory::MAX_HISTORY`] steps).
+const MAX_OBS_DIM: usize = 4 + 6 * Memory::MAX_HISTORY;
+
+/// An observation: `s_n` (4 values), with the paper's memory `[s_n, s_{n−1}]`
+/// (8 values), or with a history (see [`Memory`]). It dereferences to a slice.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
-    values: [f64; 8],
+    values: [f64; MAX_OBS_DIM],
     len: usize,
 }
 
 impl Observation {
-    pub(crate) fn new(current: &State, previous: Option<&State>) -> Observation {
-        let mut values = [0.0; 8];
+    pub(crate) fn new(
+        memory: Memory,
+        current: &State,
+        previous: &State,
+        history: &[f64],
+    ) -> Observation {
+        let mut values = [0.0; MAX_OBS_DIM];
         values[..4].copy_from_slice(&current.to_array());
-        let len = match previous {
-            Some(previous) => {
-                values[4..].copy_from_slice(&previous.to_array());
-                8
-            }
-            None => 4,
-        };
+        let len = memory.obs_dim();
+        memory.write_past(previous.to_array(), history, &mut values[4..len], |v| v);
         Observation { values, len }
     }
 
@@ -295,6 +354,12 @@ pub struct NavEnv {
     rng: ChaCha8Rng,
     state: State,
     previous: State,
+    /// `[s_{n−1}, u_{n−1}, …]` for a history memory (empty otherwise).
+    #[serde(default)]
+    history: Vec<f64>,
+    /// The episode's field under domain randomisation.
+    #[serde(default)]
+    field: Option<Field>,
     steps: u32,
     running: bool,
 }
@@ -311,12 +376,14 @@ impl NavEnv {
         config.validate()?;
         Ok(NavEnv {
             vehicle: config.vehicle(),
-            config,
             rng,
             state: State::default(),
             previous: State::default(),
+            history: vec![0.0; 6 * config.memory.history()],
+            field: None,
             steps: 0,
             running: false,
+            config,
         })
     }
 
@@ -340,6 +407,7 @@ impl NavEnv {
 
     /// Starts an episode from `start`, which is used as given (the authors'
     /// code clipped it to the start box, a no-op for starts drawn from it).
+    /// Under domain randomisation the episode's field is drawn now.
     ///
     /// # Panics
     /// If `start` is not finite.
@@ -350,6 +418,12 @@ impl NavEnv {
         );
         self.state = start;
         self.previous = start;
+        fresh_history(
+            start.to_array(),
+            self.config.memory.history(),
+            &mut self.history,
+        );
+        self.field = self.config.sample_field(&mut self.rng);
         self.steps = 0;
         self.running = true;
         self.observation()
@@ -357,7 +431,18 @@ impl NavEnv {
 
     /// The current observation.
     pub fn observation(&self) -> Observation {
-        Observation::new(&self.state, self.config.memory.then_some(&self.previous))
+        Observation::new(
+            self.config.memory,
+            &self.state,
+            &self.previous,
+            &self.history,
+        )
+    }
+
+    /// The field of the current episode: the config's, or the one drawn for
+    /// it under domain randomisation.
+    pub fn field(&self) -> &Field {
+        self.field.as_ref().unwrap_or(&self.config.disturbance)
     }
 
     /// The current state of the vehicle.
@@ -378,7 +463,7 @@ impl NavEnv {
     /// # Panics
     /// If the episode is over or was never reset, or if `action` is not finite.
     pub fn step(&mut self, action: [f64; 2]) -> Transition {
-        let disturbance = self.config.disturbance.at(self.state.x, self.state.y);
+        let disturbance = self.field().at(self.state.x, self.state.y);
         self.advance(action, disturbance)
     }
 
@@ -408,6 +493,9 @@ impl NavEnv {
         );
         let thrust = unit_heading(action, THRUST_LIMIT);
         let next = self.vehicle.step(&self.state, thrust, disturbance);
+        if !self.history.is_empty() {
+            push_history(&mut self.history, self.state.to_array(), thrust);
+        }
         self.previous = self.state;
         self.state = next;
         self.steps += 1;

@@ -61,9 +61,11 @@
 mod batch;
 mod env;
 mod families;
+mod memory;
 mod vehicle;
 
 pub use batch::{BatchEnv, ObsScalar};
 pub use env::{ConfigError, EnvConfig, NavEnv, Observation, STEP_REWARD, Transition, env_rng};
 pub use families::{FieldFamilies, FieldFamily, peak_magnitude};
+pub use memory::Memory;
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use disturbances::Field;
 use dynamics::{
-    BatchEnv, ConfigError, EnvConfig, NATURE_LIMIT, NavEnv, State, Transition, env_rng,
-    unit_heading,
+    BatchEnv, ConfigError, EnvConfig, FieldFamilies, FieldFamily, Memory, NATURE_LIMIT, NavEnv,
+    State, Transition, Vehicle, env_rng, unit_heading,
 };
 use proptest::prelude::*;
 
@@ -157,11 +157,20 @@ fn run_episode(env: &mut NavEnv, first: dynamics::Observation) -> Vec<(Vec<f64>,
     }
 }
 
+/// Every kind of memory.
+const MEMORIES: [Memory; 4] = [
+    Memory::None,
+    Memory::State,
+    Memory::History(1),
+    Memory::History(3),
+];
+
 #[test]
 fn reset_twice_with_one_seed_gives_identical_transitions() {
-    for memory in [false, true] {
+    for (memory, randomized) in MEMORIES.iter().flat_map(|&m| [(m, false), (m, true)]) {
         let config = EnvConfig {
             memory,
+            randomized_disturbance: randomized.then(FieldFamilies::default),
             ..config(paper("swirl"))
         };
         let mut env = NavEnv::new(config.clone(), 999).unwrap();
@@ -209,10 +218,12 @@ fn one_seed_gives_one_sequence_of_starts_inside_the_box() {
 #[test]
 fn batch_environments_replay_as_single_environments() {
     // Environment i of a batch is a NavEnv on env_rng(seed, i): same starts,
-    // same steps, same automatic resets, with and without memory.
-    for memory in [false, true] {
+    // same steps, same automatic resets, with every memory, with and without
+    // domain randomisation.
+    for (memory, randomized) in MEMORIES.iter().flat_map(|&m| [(m, false), (m, true)]) {
         let config = EnvConfig {
             memory,
+            randomized_disturbance: randomized.then(FieldFamilies::default),
             ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
         };
         let (n_envs, seed) = (5, 31);
@@ -248,6 +259,8 @@ fn batch_environments_replay_as_single_environments() {
                     assert_eq!(batch.final_observation(i), &transition.observation[..]);
                     assert_eq!(batch.episode_lengths()[i], singles[i].steps());
                     single_obs[i] = singles[i].reset().to_vec();
+                    // The next episode's field, drawn from the same stream.
+                    assert_eq!(batch.field(i), singles[i].field());
                 } else {
                     assert_eq!(batch.episode_lengths()[i], 0);
                     single_obs[i] = transition.observation.to_vec();
@@ -343,7 +356,7 @@ fn arrival_on_the_last_step_is_terminated_not_truncated() {
 #[test]
 fn memory_observation_is_current_then_previous_state() {
     let config = EnvConfig {
-        memory: true,
+        memory: Memory::State,
         ..config(paper("current_h"))
     };
     let mut env = NavEnv::new(config.clone(), 0).unwrap();
@@ -361,13 +374,84 @@ fn memory_observation_is_current_then_previous_state() {
     // Without memory the observation is the state alone.
     let mut plain = NavEnv::new(
         EnvConfig {
-            memory: false,
+            memory: Memory::None,
             ..config
         },
         0,
     )
     .unwrap();
     assert_eq!(&plain.reset_to(s0)[..], &s0.to_array());
+}
+
+#[test]
+fn history_observation_holds_the_executed_thrusts() {
+    // [s_n, s_{n−1}, u_{n−1}, s_{n−2}, u_{n−2}]: from the last two states and
+    // thrusts the disturbance of the last step is exact (eq. 1).
+    let config = EnvConfig {
+        memory: Memory::History(2),
+        ..config(paper("current_h"))
+    };
+    let mut env = NavEnv::new(config, 0).unwrap();
+    let s0 = State::from_array([3.0, 4.0, 0.5, 0.25]);
+    let observation = env.reset_to(s0);
+    assert_eq!(observation.len(), 16);
+    let start = [3.0, 4.0, 0.5, 0.25, 0.0, 0.0];
+    assert_eq!(&observation[4..], &[start, start].concat()[..]);
+    let action = [3.0, 4.0];
+    let first = env.step(action);
+    let s1 = env.state();
+    let thrust = unit_heading(action, 1.0);
+    assert_eq!(&first.observation[..4], &s1.to_array());
+    assert_eq!(&first.observation[4..8], &s0.to_array());
+    assert_eq!(&first.observation[8..10], &thrust);
+    assert_eq!(&first.observation[10..], &start);
+    let second = env.step([-1.0, 0.0]);
+    assert_eq!(&second.observation[4..8], &s1.to_array());
+    assert_eq!(&second.observation[8..10], &[-1.0, 0.0]);
+    assert_eq!(&second.observation[10..14], &s0.to_array());
+    assert_eq!(&second.observation[14..16], &thrust);
+    // The disturbance of the first step, recovered from the observation.
+    let field = paper("current_h").at(s0.x, s0.y);
+    let (dt, friction) = (0.1, 0.5);
+    for axis in 0..2 {
+        let (v1, v0) = (first.observation[2 + axis], first.observation[6 + axis]);
+        let recovered = (v1 - v0) / dt + friction * v0 - first.observation[8 + axis];
+        assert!(
+            (recovered - field[axis]).abs() < 1e-12,
+            "{recovered} vs {field:?}"
+        );
+    }
+}
+
+#[test]
+fn randomized_episodes_draw_their_own_fields() {
+    let config = EnvConfig {
+        randomized_disturbance: Some(FieldFamilies::default()),
+        ..EnvConfig::default()
+    };
+    let mut env = NavEnv::new(config, 4).unwrap();
+    let fields: Vec<Field> = (0..40)
+        .map(|_| {
+            env.reset();
+            env.field().clone()
+        })
+        .collect();
+    assert!(fields.iter().all(|f| *f != Field::Zero));
+    for family in FieldFamily::ALL {
+        assert!(
+            fields.iter().any(|f| FieldFamily::of(f) == Some(family)),
+            "{family:?}"
+        );
+    }
+    // The episode moves under its own field.
+    env.reset_to(State::from_array([2.0, 3.0, 0.0, 0.0]));
+    let expected = Vehicle::default().step(
+        &State::from_array([2.0, 3.0, 0.0, 0.0]),
+        [1.0, 0.0],
+        env.field().at(2.0, 3.0),
+    );
+    env.step([1.0, 0.0]);
+    assert_eq!(env.state(), expected);
 }
 
 #[test]
@@ -429,7 +513,7 @@ fn config_reads_from_toml_with_defaults() {
     assert_eq!(
         config,
         EnvConfig {
-            memory: true,
+            memory: Memory::State,
             ..EnvConfig::with_disturbance(paper("swirl"))
         }
     );

@@ -17,7 +17,9 @@
 //! there. Every [`AttackConfig::select_every`] iterations its mean is scored
 //! on validation starts of its own (drawn from the start distribution, never
 //! the starts it is reported on); the most harmful iterate is the trained
-//! attacker, iteration 0 (the analytic attack itself) included.
+//! attacker, iteration 0 (the analytic attack itself) included, and an
+//! iterate counts only if it beats the analytic attack there by more than
+//! two standard errors of the paired difference.
 //!
 //! The worst of them is the vehicle's worst-case return. A trained attacker
 //! that hurts less than the analytic one has not learnt
@@ -361,10 +363,33 @@ impl AttackReport {
     }
 
     /// Whether the trained attacker hurts at least as much as the analytic
-    /// one; if not, it has not learnt a best response.
+    /// one: costs the vehicle at least as many steps over the starts (an
+    /// exact count, where means of discounted returns can differ in their
+    /// last digits for the same steps in another order). If not, it has not
+    /// learnt a best response.
     pub fn trained_learnt(&self) -> bool {
-        self.mean_return("trained") <= self.mean_return("analytic")
+        let steps =
+            |outcomes: &Outcomes| outcomes.lengths.iter().map(|&l| u64::from(l)).sum::<u64>();
+        steps(&self.trained) >= steps(&self.analytic)
     }
+}
+
+fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+/// Whether the vehicle's returns under a candidate attacker are lower than
+/// under the analytic one by more than two standard errors of their paired
+/// difference, start by start. Against a vehicle for which pushing straight
+/// away from the goal is already (nearly) the best attack, an iterate that
+/// differs from it a little wins on some starts and loses on others; such
+/// a tie is not a better attack, and the analytic one is kept.
+fn significantly_more_harmful(candidate: &[f64], analytic: &[f64]) -> bool {
+    let differences: Vec<f64> = candidate.iter().zip(analytic).map(|(c, a)| c - a).collect();
+    let n = differences.len() as f64;
+    let mean = mean(&differences);
+    let variance = differences.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    mean < 0.0 && -mean > 2.0 * (variance / n).sqrt()
 }
 
 /// What [`attack`] returns: the report, the trained attacker and its
@@ -390,18 +415,15 @@ pub fn attack(
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<Attack, String> {
     config.validate().map_err(|e| format!("attack: {e}"))?;
-    let env = EnvConfig {
-        disturbance: Field::Zero,
-        ..env.clone()
-    };
-    if let Target::Agent(agent) = target {
-        if agent.obs_dim != env.obs_dim() {
-            return Err(format!(
-                "attack: the vehicle observes {} values but its environment gives {}",
-                agent.obs_dim,
-                env.obs_dim()
-            ));
-        }
+    let env = env.under(Field::Zero);
+    if let Target::Agent(agent) = target
+        && agent.obs_dim != env.obs_dim()
+    {
+        return Err(format!(
+            "attack: the vehicle observes {} values but its environment gives {}",
+            agent.obs_dim,
+            env.obs_dim()
+        ));
     }
     let ppo = config.ppo();
     let seed = config.seed;
@@ -448,7 +470,7 @@ pub fn attack(
     let validation: Vec<State> = (0..config.validation_starts)
         .map(|_| env.sample_start(&mut rng))
         .collect();
-    // The vehicle's mean return under an attacker's mean, on the validation starts.
+    // The vehicle's returns under an attacker's mean, on the validation starts.
     let validate = |attacker: &ActorCritic| {
         let mut vehicle = target.policy(vehicle_noise(EVAL_NOISE_SEED));
         let mut disturber = TrainedAttacker {
@@ -462,9 +484,13 @@ pub fn attack(
             &env,
             PAPER_GAMMA,
         ))
-        .mean_discounted()
+        .discounted()
     };
-    let mut best = (0, validate(&learner.agent), learner.agent.clone());
+    // Iteration 0 is the analytic attack itself; an iterate replaces the best
+    // so far only if it is more harmful than the analytic attack beyond the
+    // noise of the validation starts (see `significantly_more_harmful`).
+    let analytic = validate(&learner.agent);
+    let mut best = (0, mean(&analytic), learner.agent.clone());
     let mut tracker = EpisodeTracker::new(n_envs);
     let mut log = Vec::new();
     for iteration in 0..ppo.iterations {
@@ -489,8 +515,9 @@ pub fn attack(
         ));
         let done = iteration + 1;
         if done % config.select_every == 0 || done == ppo.iterations {
-            let score = validate(&learner.agent);
-            if score < best.1 {
+            let returns = validate(&learner.agent);
+            let score = mean(&returns);
+            if score < best.1 && significantly_more_harmful(&returns, &analytic) {
                 best = (done, score, learner.agent.clone());
             }
         }

@@ -1,6 +1,7 @@
 //! Files the experiments read and write: disturbance arguments and
 //! per-episode CSVs.
 
+use std::ops::Range;
 use std::path::Path;
 
 use disturbances::{Field, PAPER_DISTURBANCES};
@@ -27,6 +28,15 @@ pub fn resolve_disturbance(argument: &str) -> Result<NamedField, String> {
         });
     }
     let path = Path::new(argument);
+    let looks_like_a_path = argument.contains(std::path::MAIN_SEPARATOR)
+        || argument.contains('/')
+        || argument.ends_with(".toml");
+    if !path.exists() && looks_like_a_path {
+        return Err(format!(
+            "disturbance file {argument} does not exist (a disturbance is one of {}, zero, or the path of a TOML file describing a field)",
+            PAPER_DISTURBANCES.join(", ")
+        ));
+    }
     if !path.exists() {
         return Err(format!(
             "unknown disturbance `{argument}`: expected one of {}, zero, or the path of a TOML file describing a field",
@@ -44,10 +54,57 @@ pub fn resolve_disturbance(argument: &str) -> Result<NamedField, String> {
     Ok(NamedField { label, field })
 }
 
+/// An exclusive claim on a folder's work (a profile's results, a run),
+/// held while the value lives: the OS's advisory lock on `<folder>/.lock`,
+/// which a process's death releases, however it dies. A second process
+/// asking for it is refused at once.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: std::fs::File,
+}
+
+/// The lock file's name in a locked folder.
+pub const LOCK_FILE: &str = ".lock";
+
+impl FolderLock {
+    /// Locks `folder` (made if absent); `what` names its work in the error,
+    /// e.g. "profile `quick`".
+    pub fn acquire(folder: &Path, what: &str) -> Result<FolderLock, String> {
+        std::fs::create_dir_all(folder).map_err(|e| format!("{}: {e}", folder.display()))?;
+        let path = folder.join(LOCK_FILE);
+        let file = std::fs::File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        match file.try_lock() {
+            Ok(()) => Ok(FolderLock { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => Err(format!(
+                "{what} is in use by another process (it holds {}): wait for it to finish",
+                path.display()
+            )),
+            Err(std::fs::TryLockError::Error(e)) => Err(format!("{}: {e}", path.display())),
+        }
+    }
+}
+
+/// Whether `name`, in a run's folder, is ours but no part of the run: the
+/// lock file, or a temporary a killed writer left.
+pub fn is_housekeeping(name: &str) -> bool {
+    name == LOCK_FILE || (name.starts_with('.') && name.ends_with(".tmp"))
+}
+
 /// A TOML error on one line: `origin, line L, column C: message`.
+///
+/// The place is the key the message names where it can be found (see
+/// [`narrow_span`]), else the place the parser gives.
 pub fn toml_error(origin: &str, text: &str, err: &toml::de::Error) -> String {
     let message = err.message().trim().replace('\n', " ");
-    match err.span() {
+    let span = err
+        .span()
+        .map(|span| narrow_span(text, span.clone(), &message).unwrap_or(span));
+    match span {
         Some(span) => {
             let before = &text[..span.start.min(text.len())];
             let line = before.matches('\n').count() + 1;
@@ -56,6 +113,73 @@ pub fn toml_error(origin: &str, text: &str, err: &toml::de::Error) -> String {
         }
         None => format!("{origin}: {message}"),
     }
+}
+
+/// Narrows an error's span to the key its message names.
+///
+/// A field table is read by serde into a buffer before its `kind` is known
+/// (it is internally tagged), and an error raised from the buffer points at
+/// the whole table: for a disturbance file, at line 1. When the message
+/// names a key in backticks (``unknown field `alph` ``, ``parameter `b` ``),
+/// this finds that key inside the span; of several keys of that name, the
+/// one whose value the message quotes (`got 0`) wins, else the first.
+fn narrow_span(text: &str, span: Range<usize>, message: &str) -> Option<Range<usize>> {
+    use toml::de::{DeTable, DeValue};
+
+    /// Every `(key span, value)` named `name` in `table` and below.
+    fn find<'a>(
+        table: &'a DeTable<'_>,
+        name: &str,
+        found: &mut Vec<(Range<usize>, &'a DeValue<'a>)>,
+    ) {
+        for (key, value) in table {
+            if key.get_ref() == name {
+                found.push((key.span(), value.get_ref()));
+            }
+            walk(value.get_ref(), name, found);
+        }
+    }
+    fn walk<'a>(
+        value: &'a DeValue<'_>,
+        name: &str,
+        found: &mut Vec<(Range<usize>, &'a DeValue<'a>)>,
+    ) {
+        match value {
+            DeValue::Table(table) => find(table, name, found),
+            DeValue::Array(items) => items
+                .iter()
+                .for_each(|item| walk(item.get_ref(), name, found)),
+            _ => {}
+        }
+    }
+
+    // A missing key has no line of its own.
+    if message.starts_with("missing field") {
+        return None;
+    }
+    // An error about the document itself comes with an empty span at 0.
+    let span = if span.is_empty() { 0..text.len() } else { span };
+    let document = DeTable::parse(text).ok()?;
+    let quoted = message.split('`').skip(1).step_by(2);
+    let number = |text: &str| text.trim().trim_end_matches(',').parse::<f64>().ok();
+    let got = message.rsplit_once("got ").and_then(|(_, v)| number(v));
+    for name in quoted {
+        let mut found = Vec::new();
+        find(document.get_ref(), name, &mut found);
+        found.retain(|(key, _)| key.start >= span.start && key.end <= span.end);
+        let value_of = |value: &DeValue<'_>| match value {
+            DeValue::Float(f) => number(f.as_str()),
+            DeValue::Integer(i) => number(i.as_str()),
+            _ => None,
+        };
+        let matching = found.iter().find(|(_, value)| {
+            matches!((value_of(value), got), (Some(v), Some(g)) if v == g || (v.is_nan() && g.is_nan()))
+        });
+        if let Some((key, _)) = matching.or(found.first()) {
+            return Some(key.clone());
+        }
+    }
+    None
 }
 
 /// The per-episode results as CSV: one row per episode with its start, length,
@@ -145,5 +269,57 @@ mod tests {
         std::fs::write(&path, "kind = \"current_v\"\nc = 1.0\nx0 = 0.0\nw = 0.0\n").unwrap();
         let err = resolve_disturbance(path.to_str().unwrap()).unwrap_err();
         assert!(err.contains("must be non-zero"), "{err}");
+    }
+
+    #[test]
+    fn a_locked_folder_refuses_a_second_claim_until_released() {
+        let dir = temp_dir("lock");
+        let first = FolderLock::acquire(&dir, "profile `x`").unwrap();
+        let err = FolderLock::acquire(&dir, "profile `x`").unwrap_err();
+        assert!(
+            err.starts_with("profile `x` is in use by another process"),
+            "{err}"
+        );
+        drop(first);
+        FolderLock::acquire(&dir, "profile `x`").unwrap();
+    }
+
+    #[test]
+    fn a_missing_file_is_called_missing() {
+        let err = resolve_disturbance("no/such/file.toml").unwrap_err();
+        assert!(
+            err.starts_with("disturbance file no/such/file.toml does not exist"),
+            "{err}"
+        );
+        let err = resolve_disturbance("gulf.toml").unwrap_err();
+        assert!(err.contains("does not exist"), "{err}");
+    }
+
+    #[test]
+    fn a_bad_key_is_reported_on_its_own_line() {
+        let dir = temp_dir("lines");
+        let path = dir.join("mixture.toml");
+        let cases = [
+            // An unknown key on line 6, inside the first term of a sum.
+            (
+                "kind = \"sum\"\n\n[[fields]]\nkind = \"constant\"\na = 0.1\nalph = 0.3\n",
+                "line 6, column 1: unknown field `alph`",
+            ),
+            // Two currents, the second of zero breadth (line 11), not the first.
+            (
+                "kind = \"sum\"\n\n[[fields]]\nkind = \"current_v\"\nc = 1.0\nx0 = 0.0\nw = 3.0\n\n[[fields]]\nkind = \"current_h\"\nw = 0.0\nc = 1.0\ny0 = 2.0\n",
+                "line 11, column 1: current_h: parameter `w` (breadth) must be non-zero",
+            ),
+            // A non-finite parameter of a single field.
+            (
+                "kind = \"swirl\"\nx0 = 0.0\ny0 = 0.0\nb = nan\n",
+                "line 4, column 1: swirl: parameter `b` must be finite, got NaN",
+            ),
+        ];
+        for (text, expected) in cases {
+            std::fs::write(&path, text).unwrap();
+            let err = resolve_disturbance(path.to_str().unwrap()).unwrap_err();
+            assert!(err.contains(expected), "{err}\nexpected {expected}");
+        }
     }
 }

@@ -53,7 +53,9 @@ pub use figures::{
     Curve, CurvePanel, Figure1Panel, MethodTrajectories, StripColumn, StripPanel, band,
     figure1_svg, learning_curves_svg, strip_plot_svg,
 };
-pub use files::{NamedField, episodes_csv, resolve_disturbance};
+pub use files::{
+    FolderLock, LOCK_FILE, NamedField, episodes_csv, is_housekeeping, resolve_disturbance,
+};
 pub use ppo::write_atomic;
 pub use robustness::{
     Robustness, SuiteGaps, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,

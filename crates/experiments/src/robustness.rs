@@ -94,10 +94,7 @@ pub fn suite_outcomes(
         .fields
         .iter()
         .map(|field| {
-            let config = EnvConfig {
-                disturbance: field.disturbance.clone(),
-                ..env.clone()
-            };
+            let config = env.under(field.disturbance.clone());
             let mut policy = target.policy(noise_seed);
             Outcomes::of(&evaluate(policy.as_mut(), &starts, &config, PAPER_GAMMA))
         })
@@ -116,10 +113,7 @@ pub fn oracle_suite(
 ) -> Result<Vec<Outcomes>, String> {
     let starts = suite.starts(env);
     let plan = |index: usize| -> Result<Outcomes, String> {
-        let config = EnvConfig {
-            disturbance: suite.fields[index].disturbance.clone(),
-            ..env.clone()
-        };
+        let config = env.under(suite.fields[index].disturbance.clone());
         let oracle = Oracle::new(config, options.clone())
             .map_err(|e| format!("field `{}`: {e}", suite.fields[index].name))?;
         let plans = oracle.plan_all(&starts);

@@ -121,27 +121,27 @@ impl<'a> RobustnessResults<'a> {
                 ));
             }
         }
-        let find = |method: Method,
+        let find = |method: &Method,
                     trained_on: Option<&str>|
          -> Vec<(Option<u64>, &'a JobRobustness)> {
             scored
                 .iter()
-                .filter(|r| r.job.method == method && r.job.disturbance.as_deref() == trained_on)
+                .filter(|r| r.job.method == *method && r.job.disturbance.as_deref() == trained_on)
                 .map(|r| (r.job.seed, r.robustness.as_ref().expect("filtered")))
                 .collect()
         };
-        let oracle = find(Method::Oracle, None)
+        let oracle = find(&Method::Oracle, None)
             .first()
             .map(|(_, r)| *r)
             .ok_or("no oracle result over the suite: run the sweep first")?;
         let mut rows = Vec::new();
-        for &method in &profile.methods {
+        for method in &profile.methods {
             let mut push = |title: String, short: String, trained_on: Option<String>| {
                 let seeds = find(method, trained_on.as_deref());
                 rows.push(MethodRow {
                     title,
                     short,
-                    method,
+                    method: method.clone(),
                     trained_on,
                     seeds,
                 });
@@ -158,6 +158,14 @@ impl<'a> RobustnessResults<'a> {
                 }
                 Method::RobustMemory => push(method.title().into(), "Robust, memory".into(), None),
                 Method::Robust => push(method.title().into(), "Robust".into(), None),
+                Method::Variant(name) => push(
+                    profile.title(method),
+                    profile.variants[name]
+                        .short
+                        .clone()
+                        .unwrap_or_else(|| name.clone()),
+                    None,
+                ),
                 Method::Baseline => push(method.title().into(), "Baseline".into(), None),
                 Method::Oracle => {}
             }
@@ -251,7 +259,7 @@ impl<'a> RobustnessResults<'a> {
             .collect();
         SuiteRow {
             title: row.title.clone(),
-            method: row.method,
+            method: row.method.clone(),
             trained_on: row.trained_on.clone(),
             actions,
             seeds: per_seed.len(),
@@ -276,7 +284,7 @@ impl<'a> RobustnessResults<'a> {
                     .collect();
                 (!attacked.is_empty()).then(|| AttackRow {
                     title: row.title.clone(),
-                    method: row.method,
+                    method: row.method.clone(),
                     trained_on: row.trained_on.clone(),
                     seeds: attacked.iter().map(|(s, _)| *s).collect(),
                     by_attacker: ATTACKERS
@@ -381,7 +389,7 @@ impl<'a> RobustnessResults<'a> {
         if !attacks.is_empty() {
             let _ = write!(
                 text,
-                "\n### Under attack\n\nDiscounted return on the paper's 100 test starts when every step adds a push of length {budget} (the paper's nature; the thrust is 1), {vehicle} actions: no push; a push in a uniformly random direction every step; the analytic attacker (straight away from the goal); and an attacker trained against the frozen vehicle by PPO ({iterations} iterations, no entropy bonus, an angle from the away-from-goal direction, starting as the analytic attacker, the iterate most harmful on {validation} validation starts kept). \"Worst case\": each seed's lowest return over the four, mean ± std across the attacked seeds. \"Trained ≥ analytic\": seeds whose trained attacker hurt at least as much as the analytic one.\n\n| method | attacked seeds | none | random | analytic | trained | worst case | trained ≥ analytic |\n|---|---|---|---|---|---|---|---|\n",
+                "\n### Under attack\n\nDiscounted return on the paper's 100 test starts when every step adds a push of length {budget} (the paper's nature; the thrust is 1), {vehicle} actions: no push; a push in a uniformly random direction every step; the analytic attacker (straight away from the goal); and an attacker trained against the frozen vehicle by PPO ({iterations} iterations, no entropy bonus, an angle from the away-from-goal direction, starting as the analytic attacker; the iterate most harmful on {validation} validation starts of its own is kept if it beats the analytic attack there by more than two standard errors). \"Worst case\": each seed's lowest return over the four, mean ± std across the attacked seeds. \"Trained ≥ analytic\": seeds whose trained attacker cost the vehicle at least as many steps as the analytic one.\n\n| method | attacked seeds | none | random | analytic | trained | worst case | trained ≥ analytic |\n|---|---|---|---|---|---|---|---|\n",
                 budget = self.config.budget,
                 vehicle = if self.config.vehicle_stochastic {
                     "sampled"

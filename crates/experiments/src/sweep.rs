@@ -15,7 +15,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use disturbances::Field;
-use dynamics::{EnvConfig, State};
+use dynamics::{EnvConfig, Memory, State};
 use oracle::{Oracle, OracleOptions};
 use ppo::PpoConfig;
 use rand::SeedableRng;
@@ -35,9 +35,9 @@ use crate::training::{
     Algo, RunOptions, TrainConfig, load_checkpoint, log_path, run_files, run_training,
 };
 
-/// A method of Table 1 (and the oracle row).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+/// A method of Table 1 (and the oracle row), or a variant the profile
+/// defines.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Method {
     /// PPO trained on the disturbance it is tested on (the paper's "optimal").
     Ppo,
@@ -49,35 +49,138 @@ pub enum Method {
     Baseline,
     /// The planner that knows the field.
     Oracle,
+    /// A learned method defined under `[variants.<name>]` of the profile:
+    /// robust training with nature's own settings, or domain randomisation,
+    /// with any memory. Not tied to one field, like the robust methods.
+    Variant(String),
 }
 
 impl Method {
+    /// The built-in methods, by name.
+    const BUILT_IN: [(&'static str, Method); 5] = [
+        ("ppo", Method::Ppo),
+        ("robust_memory", Method::RobustMemory),
+        ("robust", Method::Robust),
+        ("baseline", Method::Baseline),
+        ("oracle", Method::Oracle),
+    ];
+
     /// The method's name in profiles and job ids.
-    pub fn name(self) -> &'static str {
+    pub fn name(&self) -> &str {
         match self {
             Method::Ppo => "ppo",
             Method::RobustMemory => "robust_memory",
             Method::Robust => "robust",
             Method::Baseline => "baseline",
             Method::Oracle => "oracle",
+            Method::Variant(name) => name,
         }
     }
 
-    /// How tables call it.
-    pub fn title(self) -> &'static str {
+    /// The method called `name`: a built-in one, else a variant.
+    pub fn from_name(name: &str) -> Method {
+        Method::BUILT_IN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or_else(|| Method::Variant(name.to_owned()), |(_, m)| m.clone())
+    }
+
+    /// How tables call a built-in method (a variant's title is its
+    /// profile's: [`Profile::title`]).
+    pub fn title(&self) -> &str {
         match self {
             Method::Ppo => "PPO (trained on the field)",
             Method::RobustMemory => "Robust PPO with memory",
             Method::Robust => "Robust PPO without memory",
             Method::Baseline => "Baseline",
             Method::Oracle => "Oracle (knows the field)",
+            Method::Variant(name) => name,
         }
     }
 
     /// Whether it trains (and so has seeds).
-    pub fn learns(self) -> bool {
-        matches!(self, Method::Ppo | Method::RobustMemory | Method::Robust)
+    pub fn learns(&self) -> bool {
+        !matches!(self, Method::Baseline | Method::Oracle)
     }
+
+    /// Whether it trains on no single field, so is tested under every one
+    /// (the robust methods and the variants).
+    pub fn is_general(&self) -> bool {
+        matches!(
+            self,
+            Method::RobustMemory | Method::Robust | Method::Variant(_)
+        )
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Method, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        Ok(Method::from_name(&name))
+    }
+}
+
+/// Which of the profile's PPO sections a variant starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Base {
+    /// `[ppo]`.
+    Ppo,
+    /// `[robust]`.
+    Robust,
+}
+
+/// A learned method of the profile's own, `[variants.<name>]`:
+///
+/// ```toml
+/// [variants.dr_state_action]
+/// title = "PPO, domain randomisation, state+thrust memory"
+/// short = "DR, s+u"            # optional: the figure's label
+/// algo = "ppo"                 # "ppo" needs `randomized_disturbance`; or "rarl"
+/// base = "ppo"                 # start from the profile's [ppo] (or [robust])
+/// memory = "state_action"
+/// iterations = 300             # optional overrides of the base
+/// ent_coef = 0.01
+/// log_std_min = -1.6
+/// [variants.dr_state_action.randomized_disturbance]   # the families (defaults)
+/// [variants.robust_angle.nature]                      # rarl: nature's settings
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    /// How tables call it.
+    pub title: String,
+    /// How figures call it, in a few characters (default: its name).
+    #[serde(default)]
+    pub short: Option<String>,
+    /// `ppo` (domain randomisation) or `rarl` (robust training).
+    pub algo: Algo,
+    /// The PPO section it starts from.
+    pub base: Base,
+    /// What the vehicle's observation remembers.
+    #[serde(default)]
+    pub memory: dynamics::Memory,
+    /// Domain randomisation's training families (`algo = "ppo"`).
+    #[serde(default)]
+    pub randomized_disturbance: Option<dynamics::FieldFamilies>,
+    /// Nature's own settings (`algo = "rarl"`; absent: the paper's nature).
+    #[serde(default)]
+    pub nature: Option<rarl::NatureConfig>,
+    /// Training iterations, if not the base's.
+    #[serde(default)]
+    pub iterations: Option<u32>,
+    /// The vehicle's entropy bonus, if not the base's.
+    #[serde(default)]
+    pub ent_coef: Option<f64>,
+    /// A floor for the vehicle's log-std, if not the base's.
+    #[serde(default)]
+    pub log_std_min: Option<f64>,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -122,6 +225,9 @@ pub struct Profile {
     /// The held-out suite and the attack, if the sweep measures robustness.
     #[serde(default)]
     pub robustness: Option<Robustness>,
+    /// Learned methods of the profile's own, by name (listed in `methods`).
+    #[serde(default)]
+    pub variants: std::collections::BTreeMap<String, Variant>,
     /// The folder that files named in the profile (the suite, disturbance
     /// files) are read from: the profile's own folder when it was read from
     /// a file, the current directory if empty. Not part of the TOML.
@@ -182,9 +288,12 @@ impl Profile {
         if self.validation.count == 0 {
             return Err("`validation.count` must be at least 1".into());
         }
-        if self.env.disturbance != Field::Zero || self.env.memory {
+        if self.env.disturbance != Field::Zero
+            || self.env.memory.remembers()
+            || self.env.randomized_disturbance.is_some()
+        {
             return Err(
-                "`env` must leave `disturbance` and `memory` unset: each job sets them".into(),
+                "`env` must leave `disturbance`, `memory` and `randomized_disturbance` unset: each job sets them".into(),
             );
         }
         self.fields()?;
@@ -194,8 +303,31 @@ impl Profile {
                 checkpoint_every: self.checkpoint_every,
                 env: self.env.clone(),
                 ppo: ppo.clone(),
+                nature: None,
             };
             config.validate()?;
+        }
+        for method in &self.methods {
+            if let Method::Variant(name) = method {
+                let variant = self.variants.get(name).ok_or_else(|| {
+                    format!(
+                        "method `{name}` is neither built in (ppo, robust_memory, robust, baseline, oracle) nor defined under `[variants.{name}]`"
+                    )
+                })?;
+                if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                    return Err(format!(
+                        "variant name `{name}` must be letters, digits or _"
+                    ));
+                }
+                if variant.algo == Algo::Ppo && variant.randomized_disturbance.is_none() {
+                    return Err(format!(
+                        "`variants.{name}`: algo `ppo` needs `randomized_disturbance` (a variant is tested under every field, so it trains on none in particular)"
+                    ));
+                }
+                self.variant_config(variant, 0)
+                    .validate()
+                    .map_err(|e| format!("`variants.{name}`: {e}"))?;
+            }
         }
         Oracle::new(self.env.clone(), self.oracle.clone()).map_err(|e| e.to_string())?;
         if let Some(robustness) = &self.robustness {
@@ -205,12 +337,12 @@ impl Profile {
                 .attack
                 .validate()
                 .map_err(|e| format!("`robustness.attack`: {e}"))?;
-            if let Some(seeds) = &robustness.attack_seeds {
-                if let Some(seed) = seeds.iter().find(|s| !self.seeds.contains(s)) {
-                    return Err(format!(
-                        "`robustness.attack_seeds` lists seed {seed}, which is not in `seeds`"
-                    ));
-                }
+            if let Some(seeds) = &robustness.attack_seeds
+                && let Some(seed) = seeds.iter().find(|s| !self.seeds.contains(s))
+            {
+                return Err(format!(
+                    "`robustness.attack_seeds` lists seed {seed}, which is not in `seeds`"
+                ));
             }
         }
         Ok(())
@@ -230,7 +362,7 @@ impl Profile {
     pub fn attack_config(&self, job: &Job) -> Option<AttackConfig> {
         let robustness = self.robustness.as_ref()?;
         let attacked = match job.method {
-            Method::Ppo | Method::RobustMemory | Method::Robust => {
+            Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
                 let seed = job.seed.expect("learned jobs have a seed");
                 robustness
                     .attack_seeds
@@ -276,13 +408,25 @@ impl Profile {
             .collect()
     }
 
+    /// How tables call `method`: its title, or its variant's.
+    pub fn title(&self, method: &Method) -> String {
+        match method {
+            Method::Variant(name) => self
+                .variants
+                .get(name)
+                .map_or_else(|| name.clone(), |v| v.title.clone()),
+            builtin => builtin.title().to_owned(),
+        }
+    }
+
     /// The training config of a learned job.
     fn train_config(&self, job: &Job, field: Option<&Field>) -> TrainConfig {
         let seed = job.seed.expect("learned jobs have a seed");
-        let (algo, memory, ppo) = match job.method {
-            Method::Ppo => (Algo::Ppo, false, &self.ppo),
-            Method::RobustMemory => (Algo::Rarl, true, &self.robust),
-            Method::Robust => (Algo::Rarl, false, &self.robust),
+        let (algo, memory, ppo) = match &job.method {
+            Method::Ppo => (Algo::Ppo, Memory::None, &self.ppo),
+            Method::RobustMemory => (Algo::Rarl, Memory::State, &self.robust),
+            Method::Robust => (Algo::Rarl, Memory::None, &self.robust),
+            Method::Variant(name) => return self.variant_config(&self.variants[name], seed),
             Method::Baseline | Method::Oracle => unreachable!("only learned jobs train"),
         };
         TrainConfig {
@@ -297,6 +441,32 @@ impl Profile {
                 seed,
                 ..ppo.clone()
             },
+            nature: None,
+        }
+    }
+
+    /// The training config of a variant's job with `seed`.
+    fn variant_config(&self, variant: &Variant, seed: u64) -> TrainConfig {
+        let base = match variant.base {
+            Base::Ppo => &self.ppo,
+            Base::Robust => &self.robust,
+        };
+        TrainConfig {
+            algo: variant.algo,
+            checkpoint_every: self.checkpoint_every,
+            env: EnvConfig {
+                memory: variant.memory,
+                randomized_disturbance: variant.randomized_disturbance.clone(),
+                ..self.env.clone()
+            },
+            ppo: PpoConfig {
+                seed,
+                iterations: variant.iterations.unwrap_or(base.iterations),
+                ent_coef: variant.ent_coef.unwrap_or(base.ent_coef),
+                log_std_min: variant.log_std_min.or(base.log_std_min),
+                ..base.clone()
+            },
+            nature: variant.nature.clone(),
         }
     }
 }
@@ -348,42 +518,33 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
         .map(|f| f.into_iter().map(|(l, _)| l).collect())
         .unwrap_or_default();
     let mut jobs = Vec::new();
-    for &method in &profile.methods {
+    for method in &profile.methods {
+        let mut push = |disturbance: Option<&String>, seed: Option<u64>| {
+            jobs.push(Job {
+                method: method.clone(),
+                disturbance: disturbance.cloned(),
+                seed,
+            })
+        };
         match method {
             Method::Ppo => {
                 for label in &labels {
                     for &seed in &profile.seeds {
-                        jobs.push(Job {
-                            method,
-                            disturbance: Some(label.clone()),
-                            seed: Some(seed),
-                        });
+                        push(Some(label), Some(seed));
                     }
                 }
             }
-            Method::RobustMemory | Method::Robust => {
+            Method::RobustMemory | Method::Robust | Method::Variant(_) => {
                 for &seed in &profile.seeds {
-                    jobs.push(Job {
-                        method,
-                        disturbance: None,
-                        seed: Some(seed),
-                    });
+                    push(None, Some(seed));
                 }
             }
             Method::Baseline | Method::Oracle => {
                 if profile.robustness.is_some() {
-                    jobs.push(Job {
-                        method,
-                        disturbance: None,
-                        seed: None,
-                    });
+                    push(None, None);
                 }
                 for label in &labels {
-                    jobs.push(Job {
-                        method,
-                        disturbance: Some(label.clone()),
-                        seed: None,
-                    });
+                    push(Some(label), None);
                 }
             }
         }
@@ -498,6 +659,71 @@ pub struct JobResult {
     pub robustness: Option<JobRobustness>,
 }
 
+impl JobResult {
+    /// Checks that the stored outcomes are ones the profile's protocol can
+    /// make: one per start of each set, every length in `1..=max_episode_steps`.
+    pub fn check(&self, profile: &Profile) -> Result<(), String> {
+        let max_steps = profile.env.max_episode_steps;
+        let check = |what: &str, outcomes: &Outcomes, starts: usize| -> Result<(), String> {
+            if outcomes.lengths.len() != starts || outcomes.reached.len() != starts {
+                return Err(format!(
+                    "{what} holds {} lengths and {} arrivals for {starts} starts",
+                    outcomes.lengths.len(),
+                    outcomes.reached.len()
+                ));
+            }
+            if let Some(length) = outcomes.lengths.iter().find(|&&l| l == 0 || l > max_steps) {
+                return Err(format!(
+                    "{what} holds an episode of {length} steps (possible: 1 to {max_steps})"
+                ));
+            }
+            Ok(())
+        };
+        let test = paper_test_starts().len();
+        for e in &self.evaluations {
+            let label = &e.disturbance;
+            check(
+                &format!("{label}, test, mean actions"),
+                &e.test_deterministic,
+                test,
+            )?;
+            check(&format!("{label}, test, sampled"), &e.test_stochastic, test)?;
+            let validation = profile.validation.count;
+            check(
+                &format!("{label}, validation, mean actions"),
+                &e.validation_deterministic,
+                validation,
+            )?;
+            check(
+                &format!("{label}, validation, sampled"),
+                &e.validation_stochastic,
+                validation,
+            )?;
+        }
+        if let Some(robustness) = &self.robustness {
+            let count = profile.suite()?.map_or(0, |s| s.starts.count);
+            for o in &robustness.suite {
+                check(
+                    &format!("suite field {}, mean actions", o.field),
+                    &o.deterministic,
+                    count,
+                )?;
+                check(
+                    &format!("suite field {}, sampled", o.field),
+                    &o.stochastic,
+                    count,
+                )?;
+            }
+            if let Some(attack) = &robustness.attack {
+                for name in crate::attack::ATTACKERS {
+                    check(&format!("attack `{name}`"), attack.outcomes(name), test)?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A job's scores over the held-out suite and under attack.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JobRobustness {
@@ -562,12 +788,25 @@ pub fn read_job_result(
     };
     let settings = |r: &JobRobustness| (r.suite_fingerprint.clone(), r.attack_config.clone());
     let expected_robustness = robustness_settings(profile, job)?;
+    let same_config = match (&result.config, &expected_config) {
+        (Some(stored), Some(expected)) => stored.same_results(expected),
+        (None, None) => true,
+        _ => false,
+    };
+    let figure_count = profile.figure_starts.min(paper_test_starts().len());
     if result.job != *job
-        || result.config != expected_config
+        || !same_config
         || result.robustness.as_ref().map(settings) != expected_robustness
+        || result
+            .evaluations
+            .iter()
+            .any(|e| e.figure_trajectories.len() != figure_count)
     {
         return Ok(None);
     }
+    result
+        .check(profile)
+        .map_err(|e| format!("{}: {e} (hand-edited? rerun the job)", path.display()))?;
     Ok(Some(result))
 }
 
@@ -653,10 +892,7 @@ pub fn run_job(
         },
         Method::Baseline | Method::Oracle => {
             let field = field.expect("baseline and oracle jobs have a disturbance");
-            let config = EnvConfig {
-                disturbance: field,
-                ..profile.env.clone()
-            };
+            let config = profile.env.under(field);
             let outcomes = |starts: &[State]| -> Result<(Outcomes, Vec<Path2>), String> {
                 if job.method == Method::Baseline {
                     let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA);
@@ -695,25 +931,34 @@ pub fn run_job(
                 robustness: None,
             }
         }
-        Method::Ppo | Method::RobustMemory | Method::Robust => {
+        Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
             let config = profile.train_config(job, field.as_ref());
             let dir = paths.run_dir(job);
-            let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG)).ok();
-            if dir.exists() && stored.as_ref() != Some(&config) {
-                // The profile changed since this run began (or it never wrote
-                // its config): its checkpoints belong to another experiment.
-                eprintln!("job {job}: the profile changed since its run began; starting it over");
-                std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let has_config = dir.join(run_files::CONFIG).exists();
+            if has_config {
+                // A run made under other settings is another experiment's:
+                // never deleted without --fresh.
+                let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG))?;
+                let differences = stored.result_differences(&config);
+                if !differences.is_empty() {
+                    return Err(format!(
+                        "{} was trained under other settings than the profile's: {} (the run's against the profile's); restore them, or start the job over with --fresh",
+                        dir.display(),
+                        differences.join(", ")
+                    ));
+                }
             }
             let finished = dir.join(run_files::SUMMARY_JSON).exists();
-            let resumable = dir.join(run_files::CHECKPOINT).exists();
             if !finished {
-                if !resumable && dir.exists() {
-                    // Started but never checkpointed: nothing to keep.
+                if !has_config && dir.exists() {
+                    // Made but never configured (killed before its first
+                    // write): nothing was trained in it.
                     std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
                 }
+                // Resuming continues from the checkpoint, or starts over a
+                // run killed before its first one.
                 let options = RunOptions {
-                    resume: resumable,
+                    resume: has_config,
                     quiet: true,
                 };
                 run_training(&dir, &config, options, progress)?;
@@ -738,10 +983,7 @@ pub fn run_job(
             let evaluations = evaluated
                 .into_iter()
                 .map(|(label, field)| {
-                    let env = EnvConfig {
-                        disturbance: field,
-                        ..config.env.clone()
-                    };
+                    let env = config.env.under(field);
                     let run = |starts: &[State], stochastic: bool| {
                         evaluate_agent_episodes(agent, starts, &env, stochastic)
                     };
@@ -857,10 +1099,10 @@ pub fn run_sweep(
     let total_iterations: u64 = pending
         .iter()
         .map(|job| {
-            let training = match job.method {
-                Method::Ppo => profile.ppo.iterations,
-                Method::RobustMemory | Method::Robust => profile.robust.iterations,
-                Method::Baseline | Method::Oracle => 0,
+            let training = if job.method.learns() {
+                profile.train_config(job, None).ppo.iterations
+            } else {
+                0
             };
             let attack = profile.attack_config(job).map_or(0, |a| a.iterations);
             u64::from(training) + u64::from(attack)
@@ -917,6 +1159,10 @@ mod tests {
                 "ppo-constant-seed1",
                 "robust_memory-seed0",
                 "robust_memory-seed1",
+                "dr_state_action-seed0",
+                "dr_state_action-seed1",
+                "rarl_angle-seed0",
+                "rarl_angle-seed1",
                 "baseline-suite",
                 "baseline-swirl",
                 "baseline-constant",
@@ -945,8 +1191,16 @@ mod tests {
     #[test]
     fn bad_profiles_fail_before_any_job() {
         let with = |from: &str, to: &str| TINY.replacen(from, to, 1);
-        let err = toml::from_str::<Profile>(&with("\"baseline\"", "\"dqn\"")).unwrap_err();
-        assert!(err.to_string().contains("unknown variant `dqn`"), "{err}");
+        let err = Profile::parse(
+            &with("\"baseline\"", "\"dqn\""),
+            "tiny",
+            Path::new("tests/data"),
+        )
+        .unwrap_err();
+        assert!(
+            err.contains("method `dqn` is neither built in") && err.contains("`[variants.dqn]`"),
+            "{err}"
+        );
         let profile: Profile = toml::from_str(&with("\"constant\"]", "\"tornado\"]")).unwrap();
         assert!(
             profile
@@ -977,6 +1231,72 @@ mod tests {
                 .unwrap_err()
                 .contains("`seeds` must not be empty")
         );
+    }
+
+    #[test]
+    fn variants_train_as_their_sections_say() {
+        let profile = tiny_profile();
+        let job = |name: &str| Job {
+            method: Method::from_name(name),
+            disturbance: None,
+            seed: Some(1),
+        };
+        let dr = profile.train_config(&job("dr_state_action"), None);
+        assert_eq!(dr.algo, Algo::Ppo);
+        assert_eq!(dr.env.memory, Memory::History(1));
+        assert!(dr.env.randomized_disturbance.is_some() && dr.nature.is_none());
+        assert_eq!(
+            (dr.ppo.seed, dr.ppo.iterations),
+            (1, profile.ppo.iterations)
+        );
+        let robust = profile.train_config(&job("rarl_angle"), None);
+        assert_eq!(robust.algo, Algo::Rarl);
+        assert_eq!(robust.ppo.iterations, 3);
+        let nature = robust.nature.expect("its own nature");
+        assert_eq!(nature.parametrisation, rarl::Parametrisation::Angle);
+        assert_eq!(
+            profile.title(&job("rarl_angle").method),
+            "Robust, angle nature"
+        );
+        // A variant's name travels through job files as its name.
+        let json = serde_json::to_string(&job("rarl_angle")).unwrap();
+        assert!(json.contains("\"method\":\"rarl_angle\""), "{json}");
+        assert_eq!(
+            serde_json::from_str::<Job>(&json).unwrap(),
+            job("rarl_angle")
+        );
+    }
+
+    #[test]
+    fn bad_variants_are_refused_by_name() {
+        let base = Path::new("tests/data");
+        let err = Profile::parse(
+            &TINY.replace("randomized_disturbance = {}\n", ""),
+            "tiny",
+            base,
+        )
+        .unwrap_err();
+        assert!(
+            err.contains("`variants.dr_state_action`: algo `ppo` needs `randomized_disturbance`"),
+            "{err}"
+        );
+        let err = Profile::parse(
+            &TINY.replace("persistence = 0.5", "persistence = 1.5"),
+            "tiny",
+            base,
+        )
+        .unwrap_err();
+        assert!(
+            err.contains("`variants.rarl_angle`: nature config: `persistence` must be in [0, 1)"),
+            "{err}"
+        );
+        let err = Profile::parse(
+            &TINY.replace("[variants.rarl_angle]", "[variants.rarl_angle]\ncolour = 1"),
+            "tiny",
+            base,
+        )
+        .unwrap_err();
+        assert!(err.contains("unknown field `colour`"), "{err}");
     }
 
     #[test]

@@ -12,7 +12,7 @@ use crate::figures::{
 };
 use crate::robustness_tables::RobustnessResults;
 use crate::sweep::{JobEvaluation, JobResult, Method, Outcomes, Profile};
-use crate::training::paper_fields;
+use crate::training::{Algo, paper_fields};
 
 /// The paper's Table 1, best seed (best three seeds), discounted return on
 /// the authors' test starts with sampled actions: rows swirl, vertical
@@ -248,7 +248,7 @@ impl<'a> SweepResults<'a> {
         for result in results {
             for evaluation in &result.evaluations {
                 by_cell
-                    .entry((result.job.method, evaluation.disturbance.clone()))
+                    .entry((result.job.method.clone(), evaluation.disturbance.clone()))
                     .or_default()
                     .push(SeedOutcome {
                         seed: result.job.seed,
@@ -257,15 +257,15 @@ impl<'a> SweepResults<'a> {
             }
             if result.job.method.learns() {
                 curves
-                    .entry((result.job.method, result.job.disturbance.clone()))
+                    .entry((result.job.method.clone(), result.job.disturbance.clone()))
                     .or_default()
                     .push(&result.curve);
             }
         }
         let labels: Vec<String> = profile.fields()?.into_iter().map(|(l, _)| l).collect();
-        for &method in &profile.methods {
+        for method in &profile.methods {
             for label in &labels {
-                if !by_cell.contains_key(&(method, label.clone())) {
+                if !by_cell.contains_key(&(method.clone(), label.clone())) {
                     return Err(format!(
                         "no results for {} under {label}: run the sweep first",
                         method.name()
@@ -289,8 +289,8 @@ impl<'a> SweepResults<'a> {
             .collect()
     }
 
-    fn cell(&self, method: Method, label: &str) -> &[SeedOutcome<'a>] {
-        &self.by_cell[&(method, label.to_owned())]
+    fn cell(&self, method: &Method, label: &str) -> &[SeedOutcome<'a>] {
+        &self.by_cell[&(method.clone(), label.to_owned())]
     }
 
     fn single(&self, method: Method, label: &str) -> Option<&Outcomes> {
@@ -305,13 +305,19 @@ impl<'a> SweepResults<'a> {
         let mut text = String::from(
             "## Paper protocol\n\nDiscounted return (γ = 0.9999) on the authors' 100 test starts, sampled actions: the best seed chosen on the test starts by its mean, and in brackets the three best seeds (by undiscounted mean) pooled, mean ± population std over episodes. Baseline and oracle have no seeds.\n\n",
         );
-        header(&mut text, self.profile.methods.iter().map(|m| m.title()));
+        let titles: Vec<String> = self
+            .profile
+            .methods
+            .iter()
+            .map(|m| self.profile.title(m))
+            .collect();
+        header(&mut text, titles.iter().map(String::as_str));
         for label in self.labels() {
             let cells: Vec<String> = self
                 .profile
                 .methods
                 .iter()
-                .map(|&m| {
+                .map(|m| {
                     let cell = paper_cell(self.cell(m, &label), Actions::Stochastic);
                     match (m.learns(), cell.best_three) {
                         (true, Some(three)) => format!("{} ({})", fmt_ms(cell.best), fmt_ms(three)),
@@ -356,7 +362,7 @@ impl<'a> SweepResults<'a> {
                 }
             );
             for label in self.labels() {
-                for &method in &self.profile.methods {
+                for method in &self.profile.methods {
                     let cell = honest_cell(
                         self.cell(method, &label),
                         actions,
@@ -384,7 +390,7 @@ impl<'a> SweepResults<'a> {
                     let _ = writeln!(
                         text,
                         "| {label} | {} | {all} | {:.0} % | {}{seed} | {beat} | {behind} |",
-                        method.title(),
+                        self.profile.title(method),
                         100.0 * cell.success_rate,
                         fmt_ms(cell.validation_best),
                     );
@@ -398,12 +404,12 @@ impl<'a> SweepResults<'a> {
     pub fn rows(&self) -> Vec<TableRow> {
         let mut rows = Vec::new();
         for label in self.labels() {
-            for &method in &self.profile.methods {
+            for method in &self.profile.methods {
                 for actions in [Actions::Deterministic, Actions::Stochastic] {
                     let seeds = self.cell(method, &label);
                     rows.push(TableRow {
                         disturbance: label.clone(),
-                        method,
+                        method: method.clone(),
                         actions,
                         paper: paper_cell(seeds, actions),
                         honest: honest_cell(
@@ -433,13 +439,13 @@ impl<'a> SweepResults<'a> {
                     .profile
                     .methods
                     .iter()
-                    .map(|&method| {
+                    .map(|method| {
                         let seeds = self.cell(method, &label);
                         let best = honest_cell(seeds, Actions::Deterministic, None, None)
                             .validation_best_seed;
                         let chosen = seeds.iter().find(|s| s.seed == best).unwrap_or(&seeds[0]);
                         MethodTrajectories {
-                            method: method.title().to_owned(),
+                            method: self.profile.title(method),
                             trajectories: chosen
                                 .evaluation
                                 .figure_trajectories
@@ -456,7 +462,7 @@ impl<'a> SweepResults<'a> {
                                         .collect()
                                 })
                                 .collect(),
-                            dashed: method == Method::Oracle,
+                            dashed: *method == Method::Oracle,
                         }
                     })
                     .collect(),
@@ -466,11 +472,12 @@ impl<'a> SweepResults<'a> {
     }
 
     /// Learning curves: the vehicle's mean training return per iteration,
-    /// mean over seeds with a min–max band; one panel per PPO disturbance and
-    /// one for the robust methods.
+    /// mean over seeds with a min–max band; one panel per PPO disturbance,
+    /// one for robust training (the paper's and the variants against
+    /// nature) and one for domain randomisation.
     pub fn learning_curves(&self) -> String {
-        let curve = |method: Method, disturbance: Option<String>| {
-            let series = self.curves.get(&(method, disturbance.clone()))?;
+        let curve = |method: &Method, disturbance: Option<String>| {
+            let series = self.curves.get(&(method.clone(), disturbance.clone()))?;
             let per_seed: Vec<Vec<f64>> = series
                 .iter()
                 .map(|s| s.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
@@ -479,7 +486,7 @@ impl<'a> SweepResults<'a> {
             let iterations: Vec<u32> = (1..=length as u32).collect();
             let (mean, min, max) = band(&iterations, &per_seed);
             Some(crate::figures::Curve {
-                label: method.title().to_owned(),
+                label: self.profile.title(method),
                 iterations,
                 mean,
                 min,
@@ -488,7 +495,7 @@ impl<'a> SweepResults<'a> {
         };
         let mut panels = Vec::new();
         for label in self.labels() {
-            if let Some(c) = curve(Method::Ppo, Some(label.clone())) {
+            if let Some(c) = curve(&Method::Ppo, Some(label.clone())) {
                 panels.push(CurvePanel {
                     title: format!("PPO on {label}"),
                     y_label: "training return".into(),
@@ -496,16 +503,32 @@ impl<'a> SweepResults<'a> {
                 });
             }
         }
-        let robust: Vec<_> = [Method::RobustMemory, Method::Robust]
-            .into_iter()
-            .filter_map(|m| curve(m, None))
+        let algo = |method: &Method| match method {
+            Method::Variant(name) => self.profile.variants[name].algo,
+            _ => Algo::Rarl,
+        };
+        let general: Vec<&Method> = self
+            .profile
+            .methods
+            .iter()
+            .filter(|m| m.is_general())
             .collect();
-        if !robust.is_empty() {
-            panels.push(CurvePanel {
-                title: "Robust PPO against nature".into(),
-                y_label: "training return".into(),
-                curves: robust,
-            });
+        for (wanted, title) in [
+            (Algo::Rarl, "Robust PPO against nature"),
+            (Algo::Ppo, "PPO, domain randomisation"),
+        ] {
+            let curves: Vec<_> = general
+                .iter()
+                .filter(|m| algo(m) == wanted)
+                .filter_map(|m| curve(m, None))
+                .collect();
+            if !curves.is_empty() {
+                panels.push(CurvePanel {
+                    title: title.into(),
+                    y_label: "training return".into(),
+                    curves,
+                });
+            }
         }
         learning_curves_svg(&panels)
     }

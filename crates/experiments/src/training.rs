@@ -16,9 +16,9 @@ use std::io::IsTerminal as _;
 use std::path::{Path, PathBuf};
 
 use disturbances::{Field, PAPER_DISTURBANCES};
-use dynamics::{EnvConfig, State};
+use dynamics::{EnvConfig, Memory, State};
 use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer};
-use rarl::RarlTrainer;
+use rarl::{NatureConfig, RarlTrainer};
 use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::evaluate_agent_episodes;
@@ -57,8 +57,13 @@ pub struct TrainConfig {
     /// for robust training nature replaces the field, and `memory` chooses
     /// the variant.
     pub env: EnvConfig,
-    /// PPO's hyperparameters (for robust training, both players').
+    /// PPO's hyperparameters (for robust training, both players', unless
+    /// nature has its own).
     pub ppo: PpoConfig,
+    /// Nature's own settings, for robust training (absent: the paper's
+    /// nature, with the vehicle's PPO settings).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub nature: Option<NatureConfig>,
 }
 
 impl Default for TrainConfig {
@@ -68,6 +73,7 @@ impl Default for TrainConfig {
             checkpoint_every: 25,
             env: EnvConfig::default(),
             ppo: PpoConfig::default(),
+            nature: None,
         }
     }
 }
@@ -83,19 +89,80 @@ impl TrainConfig {
         })
     }
 
+    /// The keys (dotted, `ppo.iterations`) whose values differ between the
+    /// two configs and change what training makes: every key but
+    /// `checkpoint_every`, which only says how often to save.
+    pub fn result_differences(&self, other: &TrainConfig) -> Vec<String> {
+        let mut differences = Vec::new();
+        let as_json = |config: &TrainConfig| {
+            serde_json::to_value(TrainConfig {
+                checkpoint_every: 1,
+                ..config.clone()
+            })
+            .expect("a config serialises")
+        };
+        json_differences("", &as_json(self), &as_json(other), &mut differences);
+        differences
+    }
+
+    /// Whether training under either config makes the same result.
+    pub fn same_results(&self, other: &TrainConfig) -> bool {
+        self.result_differences(other).is_empty()
+    }
+
     /// Checks the whole config.
     pub fn validate(&self) -> Result<(), String> {
-        if self.algo == Algo::Ppo && self.env.memory {
-            return Err("config: `env.memory` does not fit algo `ppo`: memory is a variant of robust training (`rarl`)".into());
-        }
         if self.algo == Algo::Rarl && self.env.disturbance != Field::Zero {
             return Err("config: `env.disturbance` does not fit algo `rarl`: nature replaces the field in robust training".into());
+        }
+        if self.algo == Algo::Rarl && self.env.randomized_disturbance.is_some() {
+            return Err("config: `env.randomized_disturbance` does not fit algo `rarl`: nature replaces the field in robust training (domain randomisation is algo `ppo`)".into());
+        }
+        if let Some(nature) = &self.nature {
+            if self.algo != Algo::Rarl {
+                return Err(
+                    "config: `nature` fits only algo `rarl`: PPO trains against no nature".into(),
+                );
+            }
+            nature.validate().map_err(|e| e.to_string())?;
         }
         if self.checkpoint_every == 0 {
             return Err("config: `checkpoint_every` must be at least 1, got 0".into());
         }
         self.env.validate().map_err(|e| e.to_string())?;
         self.ppo.validate().map_err(|e| e.to_string())
+    }
+}
+
+/// Appends to `out` the dotted paths at which `a` and `b` differ, with both
+/// values: `ppo.iterations (300 against 200)`.
+fn json_differences(
+    prefix: &str,
+    a: &serde_json::Value,
+    b: &serde_json::Value,
+    out: &mut Vec<String>,
+) {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(a), Value::Object(b)) => {
+            let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+            for key in keys {
+                let path = if prefix.is_empty() {
+                    key.clone()
+                } else {
+                    format!("{prefix}.{key}")
+                };
+                let missing = Value::Null;
+                json_differences(
+                    &path,
+                    a.get(key).unwrap_or(&missing),
+                    b.get(key).unwrap_or(&missing),
+                    out,
+                );
+            }
+        }
+        (a, b) if a != b => out.push(format!("{prefix} ({a} against {b})")),
+        _ => {}
     }
 }
 
@@ -180,7 +247,10 @@ impl Training for RarlTrainer {
     }
 
     fn matches(&self, config: &TrainConfig) -> bool {
-        config.algo == Algo::Rarl && self.config == config.ppo && self.env_config == config.env
+        config.algo == Algo::Rarl
+            && self.config == config.ppo
+            && self.env_config == config.env
+            && self.nature_config == config.nature
     }
 
     fn env_config(&self) -> &EnvConfig {
@@ -203,8 +273,8 @@ pub struct RunOptions {
 pub struct RunSummary {
     /// The algorithm.
     pub algo: Algo,
-    /// Whether the vehicle observed `[s_n, s_{n−1}]`.
-    pub memory: bool,
+    /// What the vehicle's observation remembered.
+    pub memory: Memory,
     /// The run's seed.
     pub seed: u64,
     /// Iterations trained.
@@ -236,10 +306,7 @@ pub fn evaluate_agent(
     fields
         .iter()
         .map(|(name, field)| {
-            let config = EnvConfig {
-                disturbance: field.clone(),
-                ..env.clone()
-            };
+            let config = env.under(field.clone());
             DisturbanceEval {
                 disturbance: name.clone(),
                 deterministic: EvalSummary::of(&evaluate_agent_episodes(
@@ -286,8 +353,12 @@ pub fn log_path(dir: &Path, player: &str) -> PathBuf {
 /// - A new run needs a directory that is absent or empty: an existing run is
 ///   never overwritten (resume it, or remove it).
 /// - With `options.resume`, the run continues from `checkpoint.json`; its
-///   config must equal `config`, the logs are cut back to the checkpoint's
-///   iteration, and the result is bit-identical to an uninterrupted run.
+///   config must train what `config` trains (only `checkpoint_every` may
+///   differ; the keys that do are named), the logs are cut back to the
+///   checkpoint's iteration, and the result is bit-identical to an
+///   uninterrupted run. A run killed before its first checkpoint kept
+///   nothing: resuming it starts it over.
+/// - One process at a time works in a run directory (`FolderLock`).
 /// - Errors (including divergence) leave the last checkpoint as it was, and
 ///   no `summary.json`.
 /// - Progress shows on `progress` (advanced by one per iteration) if given,
@@ -299,21 +370,32 @@ pub fn run_training(
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<RunSummary, String> {
     config.validate()?;
+    if options.resume && !dir.join(run_files::CONFIG).exists() {
+        return Err(format!(
+            "cannot resume: {} holds no run (start it without --resume)",
+            dir.display()
+        ));
+    }
+    // One process at a time in a run directory.
+    let _lock = crate::files::FolderLock::acquire(dir, &format!("run {}", dir.display()))?;
     let checkpoint = dir.join(run_files::CHECKPOINT);
-    let mut training: Box<dyn Training> = if options.resume {
-        if !checkpoint.exists() {
-            return Err(format!(
-                "cannot resume: {} has no checkpoint (start the run without --resume)",
-                dir.display()
-            ));
+    let config_path = dir.join(run_files::CONFIG);
+    // A run killed before its first checkpoint trained nothing that was
+    // kept: resuming it starts it over (under the same config).
+    let resumable = options.resume && checkpoint.exists();
+    if options.resume && !resumable && config_path.exists() {
+        check_same_results(dir, config)?;
+        for player in ["vehicle", "nature"] {
+            remove_if_present(&log_path(dir, player))?;
         }
-        let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG))?;
-        if &stored != config {
-            return Err(format!(
-                "cannot resume {}: its config.toml differs from the config given",
-                dir.display()
-            ));
-        }
+        remove_if_present(&config_path)?;
+    }
+    let mut training: Box<dyn Training> = if resumable {
+        check_same_results(dir, config)?;
+        // Only `checkpoint_every` may differ: the run's config now says the new one.
+        let text = toml::to_string(config).map_err(|e| e.to_string())?;
+        crate::write_atomic(&config_path, text.as_bytes())
+            .map_err(|e| format!("{}: {e}", config_path.display()))?;
         let training = load_training(config.algo, &checkpoint).map_err(|e| e.to_string())?;
         if !training.matches(config) {
             return Err(format!(
@@ -326,12 +408,11 @@ pub fn run_training(
         }
         training
     } else {
-        if dir.exists()
-            && std::fs::read_dir(dir)
-                .map_err(|e| e.to_string())?
-                .next()
-                .is_some()
-        {
+        let in_use = std::fs::read_dir(dir)
+            .map_err(|e| format!("{}: {e}", dir.display()))?
+            .flatten()
+            .any(|entry| !crate::files::is_housekeeping(&entry.file_name().to_string_lossy()));
+        if in_use {
             return Err(format!(
                 "{} is not empty: resume it with --resume, or choose another --out",
                 dir.display()
@@ -358,7 +439,14 @@ pub fn run_training(
         None => own_bar.as_ref().expect("made when none was given"),
     };
     while training.iteration() < training.total_iterations() {
-        let logs = training.iterate().map_err(|e| e.to_string())?;
+        let logs = training.iterate().map_err(|e| {
+            let kept = if checkpoint.exists() {
+                format!("the last checkpoint ({}) is kept", checkpoint.display())
+            } else {
+                "no checkpoint had been written yet: --resume starts the run over".to_owned()
+            };
+            format!("{e}; {kept}")
+        })?;
         for (player, log) in training.players().iter().zip(&logs) {
             append_log(&log_path(dir, player), log)?;
         }
@@ -370,7 +458,9 @@ pub fn run_training(
             100.0 * vehicle.success_rate
         ));
         let iteration = training.iteration();
-        if iteration % config.checkpoint_every == 0 || iteration == training.total_iterations() {
+        if iteration.is_multiple_of(config.checkpoint_every)
+            || iteration == training.total_iterations()
+        {
             training.save(&checkpoint).map_err(|e| e.to_string())?;
         }
     }
@@ -401,15 +491,42 @@ pub fn run_training(
     Ok(summary)
 }
 
+/// Refuses to continue the run in `dir` under `config` if its own config
+/// would train something else, naming the keys.
+fn check_same_results(dir: &Path, config: &TrainConfig) -> Result<(), String> {
+    let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG))?;
+    let differences = stored.result_differences(config);
+    if differences.is_empty() {
+        Ok(())
+    } else {
+        Err(format!(
+            "cannot resume {}: its config.toml differs from the config given in {} (the run's against the given)",
+            dir.display(),
+            differences.join(", ")
+        ))
+    }
+}
+
+/// Removes a file if it exists.
+fn remove_if_present(path: &Path) -> Result<(), String> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(format!("{}: {e}", path.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn new_training(config: &TrainConfig) -> Result<Box<dyn Training>, TrainError> {
     match config.algo {
         Algo::Ppo => Ok(Box::new(Trainer::new(
             config.env.clone(),
             config.ppo.clone(),
         )?)),
-        Algo::Rarl => Ok(Box::new(RarlTrainer::new(
+        Algo::Rarl => Ok(Box::new(RarlTrainer::with_nature(
             config.env.clone(),
             config.ppo.clone(),
+            config.nature.clone(),
         )?)),
     }
 }
@@ -523,7 +640,10 @@ pub fn summary_markdown(summary: &RunSummary) -> String {
     let mut text = format!(
         "{}{} (seed {}, {} iterations) on the paper's 100 test starts; discounted return γ = {PAPER_GAMMA}.\n\n",
         summary.algo.name(),
-        if summary.memory { " with memory" } else { "" },
+        match summary.memory {
+            Memory::None => String::new(),
+            memory => format!(" with memory ({memory})"),
+        },
         summary.seed,
         summary.iterations
     );

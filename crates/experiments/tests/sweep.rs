@@ -125,7 +125,146 @@ fn a_finished_training_run_is_refused_as_a_new_run() {
         None,
     )
     .unwrap_err();
-    assert!(err.contains("has no checkpoint"), "{err}");
+    assert!(
+        err.contains("holds no run (start it without --resume)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_run_killed_before_its_first_checkpoint_resumes_by_starting_over() {
+    let root = temp_root("killed-early");
+    let config = TrainConfig {
+        checkpoint_every: 2,
+        ppo: ppo::PpoConfig {
+            iterations: 2,
+            n_envs: 4,
+            n_steps: 30,
+            hidden_sizes: vec![8],
+            update: ppo::Update::Minibatch {
+                epochs: 1,
+                minibatches: 2,
+                max_grad_norm: 0.5,
+                target_kl: 0.0,
+            },
+            ..ppo::PpoConfig::fast()
+        },
+        ..TrainConfig::default()
+    };
+    let options = |resume| RunOptions {
+        resume,
+        quiet: true,
+    };
+    let straight = run_training(&root.join("straight"), &config, options(false), None).unwrap();
+    // Killed during iteration 2, before the checkpoint at 2: its config and a
+    // log row of iteration 1 are on disk, and a temporary of the checkpoint.
+    let dir = root.join("killed");
+    run_training(&dir, &config, options(false), None).unwrap();
+    for file in [
+        run_files::CHECKPOINT,
+        run_files::SUMMARY_JSON,
+        run_files::SUMMARY_MD,
+    ] {
+        std::fs::remove_file(dir.join(file)).unwrap();
+    }
+    std::fs::write(dir.join(".checkpoint.json.99999.tmp"), "half").unwrap();
+    // Starting it anew is refused (it is not empty), resuming starts it over.
+    let err = run_training(&dir, &config, options(false), None).unwrap_err();
+    assert!(err.contains("resume it with --resume"), "{err}");
+    let resumed = run_training(&dir, &config, options(true), None).unwrap();
+    assert_eq!(resumed, straight);
+    let log = std::fs::read_to_string(dir.join("log_vehicle.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 2, "{log}");
+    // Resuming under settings that train something else names the keys; a
+    // new `checkpoint_every` alone is fine.
+    let other = TrainConfig {
+        ppo: ppo::PpoConfig {
+            iterations: 3,
+            seed: 7,
+            ..config.ppo.clone()
+        },
+        ..config.clone()
+    };
+    let err = run_training(&dir, &other, options(true), None).unwrap_err();
+    assert!(
+        err.contains("ppo.iterations (2 against 3)") && err.contains("ppo.seed (0 against 7)"),
+        "{err}"
+    );
+    let every = TrainConfig {
+        checkpoint_every: 1,
+        ..config.clone()
+    };
+    assert_eq!(
+        run_training(&dir, &every, options(true), None).unwrap(),
+        straight
+    );
+}
+
+#[test]
+fn only_settings_that_change_results_make_a_sweep_redo_a_job() {
+    let root = temp_root("settings");
+    let profile = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
+    let paths = SweepPaths::new(&root, &profile);
+    let job = jobs(&profile)
+        .into_iter()
+        .find(|j| j.method == Method::Ppo)
+        .unwrap();
+    assert!(
+        run_sweep(&paths, &profile, std::slice::from_ref(&job), 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    let first = read_job_result(&paths, &profile, &job).unwrap().unwrap();
+    // Another `checkpoint_every`: the result is still current, the run kept.
+    let every = Profile::parse(
+        &TINY.replace("checkpoint_every = 1", "checkpoint_every = 5"),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap();
+    assert_eq!(
+        read_job_result(&paths, &every, &job).unwrap(),
+        Some(first.clone())
+    );
+    // Another `figure_starts`: the result is stale and re-made from the
+    // finished run, whose trajectories it now has one more of.
+    let figure = Profile::parse(
+        &TINY.replace("figure_starts = 2", "figure_starts = 3"),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap();
+    assert_eq!(read_job_result(&paths, &figure, &job).unwrap(), None);
+    assert!(
+        run_sweep(&paths, &figure, std::slice::from_ref(&job), 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    let redone = read_job_result(&paths, &figure, &job).unwrap().unwrap();
+    assert_eq!(redone.evaluations[0].figure_trajectories.len(), 3);
+    assert_eq!(redone.curve, first.curve);
+    // Settings that change training: the job fails, naming the keys, and
+    // the run is kept.
+    let seeds = Profile::parse(
+        &TINY.replacen("iterations = 2", "iterations = 3", 1),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap();
+    let failures = run_sweep(&paths, &seeds, std::slice::from_ref(&job), 1, false, true).unwrap();
+    assert_eq!(failures.len(), 1);
+    assert!(
+        failures[0].1.contains("ppo.iterations (2 against 3)"),
+        "{failures:?}"
+    );
+    assert!(paths.run_dir(&job).join(run_files::SUMMARY_JSON).exists());
+    // A hand-edited result is refused by name.
+    let path = paths.job_result(&job);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let edited = text.replacen("\"lengths\":[", "\"lengths\":[100000,", 1);
+    std::fs::write(&path, edited).unwrap();
+    let err = read_job_result(&paths, &figure, &job).unwrap_err();
+    assert!(err.contains("lengths") || err.contains("steps"), "{err}");
 }
 
 #[test]

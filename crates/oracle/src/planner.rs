@@ -263,10 +263,10 @@ impl Oracle {
         let lower_bound = reach.first_feasible(goal_radius);
         let mut best = baseline.clone();
         if let Some(lower_bound) = lower_bound {
-            if reach.sets[0].exact {
-                if let Some(exact) = self.exact(&start, &reach, lower_bound) {
-                    best = exact;
-                }
+            if reach.sets[0].exact
+                && let Some(exact) = self.exact(&start, &reach, lower_bound)
+            {
+                best = exact;
             }
             if best.rank(max_steps) > lower_bound {
                 let mut rng = ChaCha8Rng::seed_from_u64(self.options.seed);

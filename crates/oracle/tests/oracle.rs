@@ -312,7 +312,7 @@ fn deterministic_from_a_seed() {
 #[test]
 fn replay_runs_in_the_protocols_lockstep() {
     let config = EnvConfig {
-        memory: true,
+        memory: dynamics::Memory::State,
         ..EnvConfig::with_disturbance(Field::named("current_h").unwrap())
     };
     let starts: Vec<State> = paper_test_starts().into_iter().take(8).collect();

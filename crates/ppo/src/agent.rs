@@ -198,6 +198,13 @@ impl ActorCritic {
         sample_gaussian(&mean, self.pi_params.value(self.log_std), rng)
     }
 
+    /// Keeps every component of the log-std within `[min, max]`.
+    pub fn clamp_log_std(&mut self, min: f64, max: f64) {
+        for value in self.pi_params.value_mut(self.log_std).as_mut_slice() {
+            *value = value.clamp(min as f32, max as f32);
+        }
+    }
+
     /// `V(s)` for a batch of network inputs, `n × 1`.
     pub fn values(&self, input: &Tensor<f32>) -> Tensor<f32> {
         self.value.infer(&self.v_params, input)

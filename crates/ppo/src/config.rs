@@ -79,6 +79,11 @@ pub struct PpoConfig {
     pub hidden_sizes: Vec<usize>,
     /// The initial state-independent log standard deviation of the policy.
     pub log_std_init: f64,
+    /// A floor for the policy's log-std, applied after every update (none:
+    /// the std may shrink freely). Keeps a policy from collapsing by its own
+    /// means, whatever its opponent does.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log_std_min: Option<f64>,
     /// Adam's learning rate for the policy.
     pub pi_lr: f64,
     /// Adam's learning rate for the value function.
@@ -125,6 +130,7 @@ impl PpoConfig {
             clip_coef: 0.2,
             hidden_sizes: vec![64, 64],
             log_std_init: -0.5,
+            log_std_min: None,
             pi_lr: 3e-4,
             vf_lr: 1e-3,
             anneal_lr: false,
@@ -213,6 +219,11 @@ impl PpoConfig {
         if !self.log_std_init.is_finite() {
             return invalid("log_std_init", "finite", self.log_std_init.to_string());
         }
+        if let Some(floor) = self.log_std_min
+            && !floor.is_finite()
+        {
+            return invalid("log_std_min", "finite", floor.to_string());
+        }
         if !positive(self.pi_lr) {
             return invalid("pi_lr", "positive and finite", self.pi_lr.to_string());
         }
@@ -263,7 +274,7 @@ impl PpoConfig {
                 if epochs == 0 {
                     return invalid("update.epochs", "at least 1", "0".into());
                 }
-                if minibatches == 0 || self.batch_size() % minibatches != 0 {
+                if minibatches == 0 || !self.batch_size().is_multiple_of(minibatches) {
                     return invalid(
                         "update.minibatches",
                         "at least 1 and a divisor of n_envs × n_steps",

@@ -103,8 +103,33 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&temporary);
+    } else {
+        remove_stale_temporaries(&parent, &file_name.to_string_lossy());
     }
     result
+}
+
+/// Removes the temporaries of earlier writes of `file_name` that a killed
+/// process left in `parent`. A live writer's temporary lasts as long as one
+/// write; one untouched for a minute is a dead writer's.
+fn remove_stale_temporaries(parent: &Path, file_name: &str) {
+    let prefix = format!(".{file_name}.");
+    let Ok(entries) = std::fs::read_dir(parent) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let stale = entry
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|modified| modified.elapsed().ok())
+            .is_some_and(|age| age.as_secs() >= 60);
+        if name.starts_with(&prefix) && name.ends_with(".tmp") && stale {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }
 
 #[cfg(test)]
@@ -125,5 +150,28 @@ mod tests {
         assert!(write_atomic(&dir.join("nested"), b"x").is_err());
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "second");
         assert_eq!(std::fs::read_dir(dir.join("nested")).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_killed_writers_temporary_is_cleaned_up() {
+        let dir = std::env::temp_dir().join(format!("ppo-stale-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("checkpoint.json");
+        // A temporary of a writer killed long ago, and one of a writer busy now.
+        let stale = dir.join(".checkpoint.json.4242.tmp");
+        let fresh = dir.join(".checkpoint.json.4343.tmp");
+        std::fs::write(&stale, b"half").unwrap();
+        std::fs::write(&fresh, b"half").unwrap();
+        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+        std::fs::File::options()
+            .write(true)
+            .open(&stale)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        write_atomic(&path, b"whole").unwrap();
+        assert!(!stale.exists() && fresh.exists());
+        assert_eq!(std::fs::read(&path).unwrap(), b"whole");
     }
 }

@@ -51,7 +51,7 @@ pub fn compute_advantages(
         episode_ended.len()
     );
     assert!(
-        n_envs > 0 && len % n_envs == 0,
+        n_envs > 0 && len.is_multiple_of(n_envs),
         "compute_advantages: {len} entries are not a whole number of steps of {n_envs} environments"
     );
     let n_steps = len / n_envs;

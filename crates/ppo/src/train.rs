@@ -163,6 +163,9 @@ impl Learner {
             config.ent_coef,
             &mut self.rng,
         )?;
+        if let Some(floor) = config.log_std_min {
+            self.agent.clamp_log_std(floor, f64::INFINITY);
+        }
         if !self.agent.is_finite() {
             return Err(NonFinite {
                 quantity: "network parameters",
@@ -333,6 +336,9 @@ pub enum TrainError {
         /// What the OS said.
         source: std::io::Error,
     },
+    /// A setting beside PPO's own (a second player's, say) is invalid; the
+    /// message names it.
+    Invalid(String),
     /// A checkpoint is corrupt or does not fit.
     BadCheckpoint {
         /// The file.
@@ -356,10 +362,11 @@ impl fmt::Display for TrainError {
                 let player = player.map_or(String::new(), |p| format!("{p} "));
                 write!(
                     f,
-                    "training diverged at iteration {iteration}: {player}{quantity} is {value}; the last checkpoint is kept"
+                    "training diverged at iteration {iteration}: {player}{quantity} is {value}"
                 )
             }
             TrainError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            TrainError::Invalid(message) => f.write_str(message),
             TrainError::BadCheckpoint { path, reason } => {
                 write!(f, "checkpoint {} refused: {reason}", path.display())
             }

@@ -170,7 +170,7 @@ fn a_non_finite_parameter_stops_training_naming_the_iteration() {
     );
     assert_eq!(
         err.to_string(),
-        "training diverged at iteration 2: policy loss is NaN; the last checkpoint is kept"
+        "training diverged at iteration 2: policy loss is NaN"
     );
     assert_eq!(trainer.iteration(), 1);
 }
@@ -223,5 +223,50 @@ fn a_short_run_on_the_constant_field_learns() {
     assert!(
         after > before + 10.0,
         "before {before:.1}, after {after:.1}"
+    );
+}
+
+#[test]
+fn a_log_std_floor_holds_after_every_update() {
+    // A floor above where the policy starts lifts it at the first update
+    // and holds it there; without the floor it stays where it was.
+    let config = PpoConfig {
+        log_std_init: -0.5,
+        log_std_min: Some(-0.3),
+        ..small(3)
+    };
+    let mut trainer = Trainer::new(env(), config.clone()).unwrap();
+    let mut free = Trainer::new(
+        env(),
+        PpoConfig {
+            log_std_min: None,
+            ..config
+        },
+    )
+    .unwrap();
+    run(&mut trainer, 6);
+    run(&mut free, 6);
+    let log_std = |t: &Trainer| {
+        let agent = &t.learner.agent;
+        agent.pi_params.value(agent.log_std).as_slice().to_vec()
+    };
+    assert!(
+        log_std(&trainer).iter().all(|&v| v >= -0.45),
+        "{:?}",
+        log_std(&trainer)
+    );
+    assert!(
+        log_std(&free).iter().any(|&v| v < -0.45),
+        "{:?}",
+        log_std(&free)
+    );
+    // The floor is checked when the config is.
+    let bad = PpoConfig {
+        log_std_min: Some(f64::NAN),
+        ..small(3)
+    };
+    assert_eq!(
+        bad.validate().unwrap_err().to_string(),
+        "ppo config: `log_std_min` must be finite, got NaN"
     );
 }

@@ -5,6 +5,8 @@ use dynamics::{BatchEnv, NATURE_LIMIT, unit_heading};
 use ppo::{ACT_DIM, ActorCritic, VecEnv};
 use rand_chacha::ChaCha8Rng;
 
+use crate::nature::Push;
+
 /// Which player is learning in an [`AdversarialEnv`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
@@ -20,20 +22,26 @@ pub enum Role {
 ///
 /// Both players observe the same observation. The opponent samples its action
 /// from its (fixed) stochastic policy with its own RNG, as the authors' code
-/// does. Nature's raw action `a` becomes the disturbance
-/// `unit_heading(a, NATURE_LIMIT)` (clipped to ±0.5 and scaled to length 0.5),
-/// which replaces the field in eq. (1).
+/// does. Nature's raw action `a` becomes the disturbance through its [`Push`]
+/// (the paper's: `unit_heading(a, NATURE_LIMIT)`, clipped to ±0.5 and scaled
+/// to length 0.5), which replaces the field in eq. (1). With persistence ρ the
+/// disturbance follows the pushes, `d_n = ρ d_{n−1} + (1 − ρ) push_n`, from
+/// the first push of each episode; `d_{n−1}` lives in the caller's buffer, so
+/// that it carries over from one rollout to the next.
 pub struct AdversarialEnv<'a> {
     batch: &'a mut BatchEnv,
     opponent: &'a ActorCritic,
     opponent_rng: &'a mut ChaCha8Rng,
     role: Role,
+    push: Push,
+    last: Option<&'a mut Vec<f64>>,
     raw: Vec<f32>,
+    disturbances: Vec<f64>,
 }
 
 impl<'a> AdversarialEnv<'a> {
     /// `batch` seen by the player in `role`, with `opponent` acting from
-    /// `opponent_rng`.
+    /// `opponent_rng`, and the paper's nature.
     pub fn new(
         batch: &'a mut BatchEnv,
         opponent: &'a ActorCritic,
@@ -41,12 +49,57 @@ impl<'a> AdversarialEnv<'a> {
         role: Role,
     ) -> AdversarialEnv<'a> {
         let raw = vec![0.0; batch.n_envs() * batch.obs_dim()];
+        let disturbances = vec![0.0; batch.n_envs() * 2];
         AdversarialEnv {
             batch,
             opponent,
             opponent_rng,
             role,
+            push: Push::PAPER,
+            last: None,
             raw,
+            disturbances,
+        }
+    }
+
+    /// The same with nature pushing by `push`; `last` keeps the disturbance
+    /// of each environment's last step (`n_envs × 2`, resized if it is not),
+    /// needed when the push persists.
+    pub fn with_push(mut self, push: Push, last: &'a mut Vec<f64>) -> AdversarialEnv<'a> {
+        last.resize(self.batch.n_envs() * 2, 0.0);
+        self.push = push;
+        self.last = Some(last);
+        self
+    }
+
+    /// Nature's actions (row-major, `act_dim` per row) as this step's
+    /// disturbances, into `self.disturbances`.
+    fn disturb(&mut self, nature_actions: &[f32]) {
+        let n_envs = self.batch.n_envs();
+        let act_dim = nature_actions.len() / n_envs;
+        let rho = self.push.persistence;
+        for i in 0..n_envs {
+            let state = self.batch.state(i);
+            let mut d = self.push.push(
+                &nature_actions[i * act_dim..(i + 1) * act_dim],
+                state.x,
+                state.y,
+            );
+            if rho > 0.0 {
+                let last = self
+                    .last
+                    .as_deref_mut()
+                    .expect("a persistent push keeps its last");
+                // The first step of an episode starts from its first push.
+                if self.batch.steps()[i] > 0 {
+                    d = [
+                        rho * last[2 * i] + (1.0 - rho) * d[0],
+                        rho * last[2 * i + 1] + (1.0 - rho) * d[1],
+                    ];
+                }
+                last[2 * i..2 * i + 2].copy_from_slice(&d);
+            }
+            self.disturbances[2 * i..2 * i + 2].copy_from_slice(&d);
         }
     }
 }
@@ -99,13 +152,14 @@ impl VecEnv for AdversarialEnv<'_> {
             .to_row_major();
         match self.role {
             Role::Vehicle => {
-                let disturbances = nature_disturbances(&opponent_actions);
-                self.batch.step_with_disturbance(actions, &disturbances);
+                self.disturb(&opponent_actions);
+                self.batch
+                    .step_with_disturbance(actions, &self.disturbances);
             }
             Role::Nature => {
-                let disturbances = nature_disturbances(actions);
+                self.disturb(actions);
                 self.batch
-                    .step_with_disturbance(&opponent_actions, &disturbances);
+                    .step_with_disturbance(&opponent_actions, &self.disturbances);
             }
         }
     }

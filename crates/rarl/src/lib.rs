@@ -9,6 +9,9 @@
 //! - [`AdversarialEnv`] is the batch seen by one player, with the other acting
 //!   inside it; nature's action becomes the disturbance of eq. (1), clipped to
 //!   ±0.5 and scaled to length 0.5.
+//! - [`NatureConfig`] gives nature settings of its own (entropy bonus,
+//!   log-std bounds, parametrisation, budget, updates per vehicle update,
+//!   persistence); without it nature is the paper's.
 //! - [`angle_push`] is the other way to turn an action into a push: an angle
 //!   measured from the direction away from the goal, of a given length (the
 //!   worst-case attacker's parametrisation).
@@ -22,7 +25,7 @@
 //! use ppo::PpoConfig;
 //! use rarl::RarlTrainer;
 //!
-//! let env = EnvConfig { memory: true, ..EnvConfig::default() };
+//! let env = EnvConfig { memory: dynamics::Memory::State, ..EnvConfig::default() };
 //! let config = PpoConfig { iterations: 1, n_envs: 4, n_steps: 25, hidden_sizes: vec![8], ..PpoConfig::fast() };
 //! let config = PpoConfig { update: ppo::Update::Minibatch { epochs: 1, minibatches: 2, max_grad_norm: 0.5, target_kl: 0.0 }, ..config };
 //! let mut trainer = RarlTrainer::new(env, config).unwrap();
@@ -33,7 +36,9 @@
 //! ```
 
 mod adversarial;
+mod nature;
 mod train;
 
 pub use adversarial::{AdversarialEnv, Role, angle_push, nature_disturbances};
+pub use nature::{NatureConfig, NatureConfigError, Parametrisation, Push};
 pub use train::{RARL_CHECKPOINT_FORMAT, RARL_CHECKPOINT_VERSION, RarlTrainer, rarl_seed_purpose};

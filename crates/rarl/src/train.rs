@@ -11,6 +11,7 @@ use ppo::{
 use serde::{Deserialize, Serialize};
 
 use crate::adversarial::{AdversarialEnv, Role};
+use crate::nature::{NatureConfig, Push};
 
 /// The name a robust-training checkpoint carries.
 pub const RARL_CHECKPOINT_FORMAT: &str = "underwater-nav-rarl-checkpoint";
@@ -34,12 +35,14 @@ pub mod rarl_seed_purpose {
 /// 2. nature collects as many fresh steps against the vehicle's fixed policy
 ///    and updates, with the opposite reward (+1 per step).
 ///
-/// Both players are PPO agents with the same hyperparameters; both act in
-/// both phases (sampling from their policies) and only the one whose phase it
-/// is learns. Each phase has its own batch of environments, which carries its
-/// episodes from one iteration to the next. With `env_config.memory`, both
-/// observe `[s_n, s_{n−1}]`. The config's disturbance is not used in training:
-/// nature replaces it.
+/// Both players are PPO agents with the same hyperparameters (unless nature
+/// has settings of its own, [`NatureConfig`]: then its entropy bonus, log-std
+/// bounds, parametrisation, budget, number of updates and persistence are
+/// its own); both act in both phases (sampling from their policies) and only
+/// the one whose phase it is learns. Each phase has its own batch of
+/// environments, which carries its episodes from one iteration to the next.
+/// Both observe what `env_config.memory` says. The config's disturbance is
+/// not used in training: nature replaces it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RarlTrainer {
     /// Both players' PPO config.
@@ -50,18 +53,41 @@ pub struct RarlTrainer {
     pub vehicle: Learner,
     /// Nature (the adversary).
     pub nature: Learner,
+    /// Nature's own settings (`None`: the paper's nature).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nature_config: Option<NatureConfig>,
     vehicle_env: BatchEnv,
     nature_env: BatchEnv,
     vehicle_tracker: EpisodeTracker,
     nature_tracker: EpisodeTracker,
+    /// Each phase's disturbance of the last step, per environment, for a
+    /// persistent push.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    vehicle_pushes: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    nature_pushes: Vec<f64>,
     iteration: u32,
     env_steps: u64,
 }
 
 impl RarlTrainer {
-    /// A fresh run; both configs are validated.
+    /// A fresh run of the paper's method; both configs are validated.
     pub fn new(env_config: EnvConfig, config: PpoConfig) -> Result<RarlTrainer, TrainError> {
+        RarlTrainer::with_nature(env_config, config, None)
+    }
+
+    /// A fresh run with nature's own settings (`None`: the paper's nature).
+    pub fn with_nature(
+        env_config: EnvConfig,
+        config: PpoConfig,
+        nature_config: Option<NatureConfig>,
+    ) -> Result<RarlTrainer, TrainError> {
         config.validate().map_err(TrainError::Config)?;
+        if let Some(nature) = &nature_config {
+            nature
+                .validate()
+                .map_err(|e| TrainError::Invalid(e.to_string()))?;
+        }
         let batch = |purpose| {
             BatchEnv::new(
                 env_config.clone(),
@@ -75,10 +101,15 @@ impl RarlTrainer {
             vehicle: Learner::new(obs_dim, ACT_DIM, &config, config.seed),
             nature: Learner::new(
                 obs_dim,
-                ACT_DIM,
-                &config,
+                nature_config
+                    .as_ref()
+                    .map_or(ACT_DIM, |n| n.parametrisation.act_dim()),
+                &nature_ppo(&config, nature_config.as_ref()),
                 derive_seed(config.seed, rarl_seed_purpose::NATURE),
             ),
+            nature_config,
+            vehicle_pushes: Vec::new(),
+            nature_pushes: Vec::new(),
             vehicle_env: batch(seed_purpose::ENV)?,
             nature_env: batch(rarl_seed_purpose::NATURE_ENV)?,
             vehicle_tracker: EpisodeTracker::new(config.n_envs),
@@ -120,13 +151,15 @@ impl RarlTrainer {
 
         // Phase 1: the vehicle learns against nature's fixed policy.
         let started = Instant::now();
+        let push = Push::of(self.nature_config.as_ref(), iteration);
         let rollout = {
             let mut env = AdversarialEnv::new(
                 &mut self.vehicle_env,
                 &self.nature.agent,
                 &mut self.nature.rng,
                 Role::Vehicle,
-            );
+            )
+            .with_push(push, &mut self.vehicle_pushes);
             self.vehicle
                 .collect(&mut env, &mut self.vehicle_tracker, &self.config)
         };
@@ -144,32 +177,53 @@ impl RarlTrainer {
             (rollout_seconds, started.elapsed().as_secs_f64()),
         );
 
-        // Phase 2: nature learns against the vehicle's fixed policy.
-        let started = Instant::now();
-        let rollout = {
-            let mut env = AdversarialEnv::new(
-                &mut self.nature_env,
-                &self.vehicle.agent,
-                &mut self.vehicle.rng,
-                Role::Nature,
-            );
-            self.nature
-                .collect(&mut env, &mut self.nature_tracker, &self.config)
-        };
-        let rollout_seconds = started.elapsed().as_secs_f64();
-        let started = Instant::now();
-        let info = self
-            .nature
-            .learn(&rollout, &self.config, iteration)
-            .map_err(|e| diverged(e, "nature"))?;
-        self.env_steps += 2 * batch_size;
+        // Phase 2: nature learns against the vehicle's fixed policy (as many
+        // times as its settings say).
+        let nature_config = nature_ppo(&self.config, self.nature_config.as_ref());
+        let updates = self.nature_config.as_ref().map_or(1, |n| n.updates);
+        let mut nature_log = None;
+        for _ in 0..updates {
+            let started = Instant::now();
+            let rollout = {
+                let mut env = AdversarialEnv::new(
+                    &mut self.nature_env,
+                    &self.vehicle.agent,
+                    &mut self.vehicle.rng,
+                    Role::Nature,
+                )
+                .with_push(push, &mut self.nature_pushes);
+                self.nature
+                    .collect(&mut env, &mut self.nature_tracker, &nature_config)
+            };
+            let rollout_seconds = started.elapsed().as_secs_f64();
+            let started = Instant::now();
+            let info = self
+                .nature
+                .learn(&rollout, &nature_config, iteration)
+                .map_err(|e| diverged(e, "nature"))?;
+            if let Some(bounds) = &self.nature_config {
+                self.nature
+                    .agent
+                    .clamp_log_std(bounds.log_std_min, bounds.log_std_max);
+            }
+            self.env_steps += batch_size;
+            nature_log = Some((
+                rollout,
+                info,
+                rollout_seconds,
+                started.elapsed().as_secs_f64(),
+            ));
+        }
+        self.env_steps += batch_size;
         self.iteration += 1;
+        let (rollout, info, rollout_seconds, update_seconds) =
+            nature_log.expect("nature updates at least once");
         let nature_log = IterationLog::new(
             self.iteration,
             self.env_steps,
             &rollout,
             &info,
-            (rollout_seconds, started.elapsed().as_secs_f64()),
+            (rollout_seconds, update_seconds),
         );
         Ok([vehicle_log, nature_log])
     }
@@ -191,6 +245,20 @@ impl RarlTrainer {
             .validate()
             .map_err(|e| bad(e.to_string()))?;
         let obs_dim = trainer.env_config.obs_dim();
+        if let Some(nature) = &trainer.nature_config {
+            nature.validate().map_err(|e| bad(e.to_string()))?;
+        }
+        let nature_act_dim = trainer
+            .nature_config
+            .as_ref()
+            .map_or(ACT_DIM, |n| n.parametrisation.act_dim());
+        if trainer.nature.agent.act_dim() != nature_act_dim
+            || trainer.vehicle.agent.act_dim() != ACT_DIM
+        {
+            return Err(bad(
+                "a player's action size does not fit its settings".into()
+            ));
+        }
         for (player, learner) in [("vehicle", &trainer.vehicle), ("nature", &trainer.nature)] {
             if learner.agent.obs_dim != obs_dim {
                 return Err(bad(format!(
@@ -208,6 +276,20 @@ impl RarlTrainer {
             }
         }
         Ok(trainer)
+    }
+}
+
+/// Nature's PPO config: the vehicle's, with nature's own entropy bonus when
+/// it has settings of its own.
+fn nature_ppo(config: &PpoConfig, nature: Option<&NatureConfig>) -> PpoConfig {
+    match nature {
+        None => config.clone(),
+        Some(nature) => PpoConfig {
+            ent_coef: nature.ent_coef,
+            // The floor is the vehicle's; nature has its own bounds.
+            log_std_min: None,
+            ..config.clone()
+        },
     }
 }
 
@@ -236,7 +318,7 @@ mod tests {
     #[test]
     fn each_phase_changes_only_the_learning_players_networks() {
         let env = EnvConfig {
-            memory: true,
+            memory: dynamics::Memory::State,
             ..EnvConfig::default()
         };
         let mut trainer = RarlTrainer::new(env, small()).unwrap();

@@ -3,11 +3,14 @@
 
 use std::path::PathBuf;
 
-use dynamics::{BatchEnv, EnvConfig, NATURE_LIMIT, State, Vehicle, unit_heading};
+use dynamics::{BatchEnv, EnvConfig, Memory, NATURE_LIMIT, State, Vehicle, unit_heading};
 use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer, Update, VecEnv};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rarl::{AdversarialEnv, RarlTrainer, Role, nature_disturbances};
+use rarl::{
+    AdversarialEnv, NatureConfig, Parametrisation, Push, RarlTrainer, Role, angle_push,
+    nature_disturbances,
+};
 
 fn small(seed: u64) -> PpoConfig {
     PpoConfig {
@@ -28,7 +31,7 @@ fn small(seed: u64) -> PpoConfig {
 
 fn memory() -> EnvConfig {
     EnvConfig {
-        memory: true,
+        memory: dynamics::Memory::State,
         ..EnvConfig::default()
     }
 }
@@ -208,6 +211,158 @@ fn divergence_names_the_player() {
     let err = trainer.iterate().unwrap_err();
     assert_eq!(
         err.to_string(),
-        "training diverged at iteration 1: nature policy loss is NaN; the last checkpoint is kept"
+        "training diverged at iteration 1: nature policy loss is NaN"
     );
+}
+
+/// FNV-1a over a string, for pinning a whole training state in a test.
+fn fingerprint(text: &str) -> u64 {
+    text.bytes().fold(0xcbf2_9ce4_8422_2325, |hash, byte| {
+        (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
+}
+
+#[test]
+fn the_papers_robust_training_is_unchanged_bit_for_bit() {
+    // Both players after four iterations of the paper's robust training,
+    // with and without memory, pinned when nature got settings of its own
+    // and memory its variants: with none given, nothing of the paper's
+    // method may change.
+    for (env, expected) in [
+        (EnvConfig::default(), 8405149666264959188u64),
+        (memory(), 16628170220580600033),
+    ] {
+        let mut trainer = RarlTrainer::new(env, small(3)).unwrap();
+        let mut logs = String::new();
+        while !trainer.is_done() {
+            logs.push_str(&untimed(trainer.iterate().unwrap()));
+        }
+        // Both learners (networks, Adam moments, RNGs) and every log row.
+        let state = serde_json::to_string(&(&trainer.vehicle, &trainer.nature)).unwrap() + &logs;
+        assert_eq!(fingerprint(&state), expected);
+    }
+}
+
+/// A nature of its own: angle pushes that persist, two updates per vehicle
+/// update, a log-std cap, a warmed-up budget, and state-and-thrust memory.
+fn own_nature() -> NatureConfig {
+    NatureConfig {
+        parametrisation: Parametrisation::Angle,
+        persistence: 0.8,
+        updates: 2,
+        log_std_max: -0.7,
+        budget_warmup: 3,
+        ..NatureConfig::default()
+    }
+}
+
+fn state_action() -> EnvConfig {
+    EnvConfig {
+        memory: Memory::History(1),
+        ..EnvConfig::default()
+    }
+}
+
+#[test]
+fn nature_with_default_settings_is_the_papers_but_for_its_entropy_bonus() {
+    // The defaults of a [nature] section are the paper's nature, except
+    // that its entropy bonus is its own (0): with a vehicle that has none
+    // either, the two runs are the same run.
+    let config = PpoConfig {
+        ent_coef: 0.0,
+        ..small(5)
+    };
+    let mut paper = RarlTrainer::new(memory(), config.clone()).unwrap();
+    let mut own =
+        RarlTrainer::with_nature(memory(), config, Some(NatureConfig::default())).unwrap();
+    for _ in 0..2 {
+        assert_eq!(
+            untimed(paper.iterate().unwrap()),
+            untimed(own.iterate().unwrap())
+        );
+    }
+    assert!(paper.vehicle == own.vehicle && paper.nature == own.nature);
+}
+
+#[test]
+fn nature_of_its_own_acts_learns_and_resumes_as_configured() {
+    let mut trainer =
+        RarlTrainer::with_nature(state_action(), small(2), Some(own_nature())).unwrap();
+    // One angle per action, observations with the last thrust.
+    assert_eq!(trainer.nature.agent.act_dim(), 1);
+    assert_eq!(trainer.vehicle.agent.obs_dim, 10);
+    let [vehicle_log, nature_log] = trainer.iterate().unwrap();
+    // The vehicle's phase, then two of nature's.
+    assert_eq!((vehicle_log.env_steps, nature_log.env_steps), (160, 480));
+    let log_std = trainer
+        .nature
+        .agent
+        .pi_params
+        .value(trainer.nature.agent.log_std);
+    assert!(log_std.as_slice().iter().all(|&v| v <= -0.7), "{log_std:?}");
+
+    // A checkpoint holds nature's settings and its pushes in flight.
+    let dir = temp_dir("own-nature");
+    let path = dir.join("checkpoint.json");
+    trainer.save(&path).unwrap();
+    let mut resumed = RarlTrainer::load(&path).unwrap();
+    assert_eq!(resumed.nature_config, Some(own_nature()));
+    for _ in 0..3 {
+        assert_eq!(
+            untimed(trainer.iterate().unwrap()),
+            untimed(resumed.iterate().unwrap())
+        );
+    }
+    assert!(resumed == trainer);
+    // A bad nature section is refused, naming the key.
+    let err = RarlTrainer::with_nature(
+        state_action(),
+        small(2),
+        Some(NatureConfig {
+            budget: -1.0,
+            ..own_nature()
+        }),
+    )
+    .err()
+    .unwrap();
+    assert_eq!(
+        err.to_string(),
+        "nature config: `budget` must be in (0, 10] (the thrust is 1), got -1"
+    );
+}
+
+#[test]
+fn a_persistent_push_follows_natures_angles_slowly() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let vehicle = ActorCritic::new(4, ppo::ACT_DIM, &[8], -0.5, false, &mut rng);
+    let mut batch = BatchEnv::new(EnvConfig::default(), 2, 3).unwrap();
+    let mut vehicle_rng = ChaCha8Rng::seed_from_u64(5);
+    let push = Push {
+        parametrisation: Parametrisation::Angle,
+        budget: 0.5,
+        persistence: 0.75,
+    };
+    let mut last = Vec::new();
+    let mut step = |batch: &mut BatchEnv, last: &mut Vec<f64>, angles: [f32; 2]| {
+        let before = [batch.state(0), batch.state(1)];
+        AdversarialEnv::new(batch, &vehicle, &mut vehicle_rng, Role::Nature)
+            .with_push(push, last)
+            .step(&angles);
+        before
+    };
+    // The first step of an episode is its first push, whole.
+    let before = step(&mut batch, &mut last, [0.0, 1.0]);
+    let first: Vec<[f64; 2]> = (0..2)
+        .map(|i| angle_push([0.0, 1.0][i], 0.5, before[i].x, before[i].y))
+        .collect();
+    assert_eq!(last, [first[0], first[1]].concat());
+    // Then d = ρ d_prev + (1 − ρ) push.
+    let before = step(&mut batch, &mut last, [2.0, -1.0]);
+    for i in 0..2 {
+        let fresh = angle_push([2.0, -1.0][i], 0.5, before[i].x, before[i].y);
+        for axis in 0..2 {
+            let expected = 0.75 * first[i][axis] + 0.25 * fresh[axis];
+            assert_eq!(last[2 * i + axis], expected, "env {i}");
+        }
+    }
 }

@@ -1,0 +1,170 @@
+//! What memory variants, domain randomisation and nature's own settings cost:
+//! whole training iterations (10000 environment steps per player, the fast
+//! preset, single thread), each against its plain counterpart.
+//!
+//! Run with `cargo bench -p rarl --bench variants`. The two trainers of a
+//! pair iterate in turn, and the figure is the median over the turns of the
+//! ratio of their times, so that a machine whose speed drifts (a shared
+//! host) slows both alike. `VARIANTS_BENCH_REPEATS` sets the number of turns
+//! (default 9).
+
+use std::time::Instant;
+
+use disturbances::Field;
+use dynamics::{EnvConfig, FieldFamilies, Memory};
+use ppo::{PpoConfig, TrainError, Trainer};
+use rarl::{NatureConfig, Parametrisation, RarlTrainer};
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+/// Times one call in seconds.
+fn seconds(iterate: &mut dyn FnMut() -> Result<(), TrainError>) -> f64 {
+    let start = Instant::now();
+    iterate().expect("training iterates");
+    start.elapsed().as_secs_f64()
+}
+
+/// The median time of `plain`'s iterations and the median ratio of
+/// `variant`'s to `plain`'s, over `turns` alternating turns after two
+/// warm-up iterations each.
+fn compare(
+    turns: usize,
+    plain: &mut dyn FnMut() -> Result<(), TrainError>,
+    variant: &mut dyn FnMut() -> Result<(), TrainError>,
+) -> (f64, f64) {
+    for _ in 0..2 {
+        seconds(plain);
+        seconds(variant);
+    }
+    let (mut plain_times, mut ratios) = (Vec::new(), Vec::new());
+    for _ in 0..turns {
+        let a = seconds(plain);
+        let b = seconds(variant);
+        plain_times.push(a);
+        ratios.push(b / a);
+    }
+    (median(plain_times), median(ratios))
+}
+
+fn main() {
+    let turns: usize = std::env::var("VARIANTS_BENCH_REPEATS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(9);
+    let config = PpoConfig {
+        iterations: 1000,
+        ..PpoConfig::fast()
+    };
+    println!(
+        "cost of a training iteration against its plain counterpart (median of {turns} alternating turns), single thread:"
+    );
+
+    let swirl = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+    let ppo = |env: EnvConfig| Trainer::new(env, config.clone()).unwrap();
+    for (label, env) in [
+        (
+            "PPO, memory s_{n-1}       ",
+            EnvConfig {
+                memory: Memory::State,
+                ..swirl.clone()
+            },
+        ),
+        (
+            "PPO, memory state_action  ",
+            EnvConfig {
+                memory: Memory::History(1),
+                ..swirl.clone()
+            },
+        ),
+        (
+            "PPO, memory history4      ",
+            EnvConfig {
+                memory: Memory::History(4),
+                ..swirl.clone()
+            },
+        ),
+        (
+            "PPO, domain randomisation ",
+            EnvConfig {
+                randomized_disturbance: Some(FieldFamilies::default()),
+                ..swirl.clone()
+            },
+        ),
+    ] {
+        let mut plain = ppo(swirl.clone());
+        let mut variant = ppo(env);
+        let (base, ratio) = compare(turns, &mut || plain.iterate().map(drop), &mut || {
+            variant.iterate().map(drop)
+        });
+        println!(
+            "{label}{:+5.1} %   (plain PPO on the swirl: {base:.4} s)",
+            100.0 * (ratio - 1.0)
+        );
+    }
+
+    // The environment alone: 200 steps of 10000 environments, observations
+    // written each step, as a rollout does.
+    let env_steps = |env: EnvConfig| {
+        let mut batch = dynamics::BatchEnv::new(env, 10_000, 0).unwrap();
+        let actions: Vec<f32> = (0..20_000).map(|i| (i as f32 * 0.37).sin()).collect();
+        let mut observations = vec![0.0f32; 10_000 * batch.obs_dim()];
+        move || {
+            for _ in 0..200 {
+                batch.observations_into(&mut observations);
+                batch.step(&actions);
+            }
+            Ok(())
+        }
+    };
+    for (label, memory) in [
+        ("env. alone, state_action    ", Memory::History(1)),
+        ("env. alone, history4        ", Memory::History(4)),
+    ] {
+        let mut plain = env_steps(swirl.clone());
+        let mut variant = env_steps(EnvConfig {
+            memory,
+            ..swirl.clone()
+        });
+        let (base, ratio) = compare(turns, &mut plain, &mut variant);
+        println!(
+            "{label}{:+5.1} %   (2 M steps without memory: {base:.4} s)",
+            100.0 * (ratio - 1.0)
+        );
+    }
+
+    let own = NatureConfig {
+        parametrisation: Parametrisation::Angle,
+        persistence: 0.9,
+        budget_warmup: 150,
+        ..NatureConfig::default()
+    };
+    let memory = |memory| EnvConfig {
+        memory,
+        ..EnvConfig::default()
+    };
+    for (label, env, nature) in [
+        (
+            "robust, angle persistent nature  ",
+            memory(Memory::State),
+            own.clone(),
+        ),
+        (
+            "robust, the same, state_action   ",
+            memory(Memory::History(1)),
+            own.clone(),
+        ),
+    ] {
+        let mut plain = RarlTrainer::new(memory(Memory::State), config.clone()).unwrap();
+        let mut variant = RarlTrainer::with_nature(env, config.clone(), Some(nature)).unwrap();
+        let (base, ratio) = compare(turns, &mut || plain.iterate().map(drop), &mut || {
+            variant.iterate().map(drop)
+        });
+        println!(
+            "{label}{:+5.1} %   (the paper's robust training, memory s: {base:.4} s)",
+            100.0 * (ratio - 1.0)
+        );
+    }
+}
