@@ -5,7 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use dynamics::EnvConfig;
-use experiments::{ATTACKERS, AttackConfig, Target, attack, load_checkpoint, write_atomic};
+use experiments::{
+    ATTACKERS, AttackConfig, Target, attack, check_writable, load_checkpoint, write_atomic,
+};
 
 /// Train an attacker (PPO, no entropy bonus, pushes of a fixed length at an
 /// angle from the direction away from the goal) against a frozen vehicle, and
@@ -57,6 +59,9 @@ impl Attack {
             .validate()
             .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
         let (starts, starts_label) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
+        if let Some(dir) = &self.out {
+            check_writable(&dir.join("attack.json")).map_err(anyhow::Error::msg)?;
+        }
         let training;
         let (target, env, name) = match &self.checkpoint {
             Some(path) => {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use disturbances::PAPER_DISTURBANCES;
 use experiments::{
-    baseline_markdown, baseline_rows, episodes_csv, load_starts, paper_test_starts,
+    baseline_markdown, baseline_rows, check_writable, episodes_csv, load_starts, paper_test_starts,
     resolve_disturbance, write_atomic,
 };
 
@@ -55,6 +55,9 @@ impl Baseline {
             .iter()
             .map(|argument| resolve_disturbance(argument).map_err(anyhow::Error::msg))
             .collect::<Result<Vec<_>>>()?;
+        if let Some(dir) = &self.episodes {
+            check_writable(&dir.join("baseline.csv")).map_err(anyhow::Error::msg)?;
+        }
         let rows = baseline_rows(&starts, &fields);
         print!("{}", baseline_markdown(&rows, &starts_label));
         if let Some(dir) = &self.episodes {

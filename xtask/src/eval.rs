@@ -8,8 +8,8 @@ use disturbances::Field;
 use dynamics::EnvConfig;
 use experiments::{
     ActionMode, AgentPolicy, EVAL_NOISE_SEED, EvalSummary, Outcomes, PAPER_GAMMA, Suite, SuiteGaps,
-    Target, episodes_csv, evaluate, load_checkpoint, oracle_suite, resolve_disturbance,
-    suite_outcomes, write_atomic,
+    Target, check_writable, episodes_csv, evaluate, load_checkpoint, oracle_suite,
+    resolve_disturbance, suite_outcomes, write_atomic,
 };
 use oracle::OracleOptions;
 use ppo::ActorCritic;
@@ -56,6 +56,9 @@ impl Eval {
             return self.run_suite(training.vehicle(), training.env_config(), suite);
         }
         let (starts, _) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
+        if let Some(path) = &self.episodes {
+            check_writable(path).map_err(anyhow::Error::msg)?;
+        }
         let disturbance = self.disturbance.as_deref().expect("clap requires it");
         let named = resolve_disturbance(disturbance).map_err(anyhow::Error::msg)?;
         let config = training.env_config().under(named.field);

@@ -8,8 +8,8 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use dynamics::EnvConfig;
 use experiments::{
-    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, evaluate, resolve_disturbance,
-    write_atomic,
+    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, check_writable, evaluate,
+    resolve_disturbance, write_atomic,
 };
 use oracle::{Oracle as Planner, OracleOptions, Plan, PlanReplay};
 
@@ -65,6 +65,23 @@ impl Oracle {
             ..defaults
         };
         let planner = Planner::new(config.clone(), options)?;
+        let out = self.out.clone().unwrap_or_else(|| {
+            // A label that is a path names the file by the whole path, so
+            // that no two fields share an output.
+            let name: String = named
+                .label
+                .chars()
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            PathBuf::from(format!("results/oracle/{name}.csv"))
+        });
+        check_writable(&out).map_err(anyhow::Error::msg)?;
 
         let cpu_before = cpu_seconds();
         let wall = Instant::now();
@@ -135,10 +152,6 @@ impl Oracle {
             None => println!("Planning took {wall_seconds:.3} s wall (CPU time unavailable)."),
         }
 
-        let out = self
-            .out
-            .clone()
-            .unwrap_or_else(|| PathBuf::from(format!("results/oracle/{}.csv", named.label)));
         write_atomic(&out, plans_csv(&plans).as_bytes())
             .with_context(|| format!("writing {}", out.display()))?;
         println!("wrote {}", out.display());

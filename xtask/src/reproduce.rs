@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use experiments::{
-    FolderLock, Profile, SweepPaths, jobs, read_job_result, render_results, run_sweep, shard,
-    write_atomic,
+    FolderLock, JobStatus, Profile, SweepPaths, job_status, jobs, read_job_result, render_results,
+    run_sweep, shard, write_atomic,
 };
 
 /// The default profile: `configs/quick.toml`.
@@ -133,11 +133,14 @@ impl Table {
 fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()> {
     let mut results = Vec::new();
     for job in jobs(profile) {
-        match read_job_result(paths, profile, &job).map_err(anyhow::Error::msg)? {
-            Some(result) => results.push(result),
-            None => bail!(
-                "job {job} has no current result in {}: run `cargo xtask reproduce --config <profile>`",
+        match job_status(paths, profile, &job).map_err(anyhow::Error::msg)? {
+            JobStatus::Current(result) => results.push(*result),
+            JobStatus::Missing => bail!(
+                "job {job} has no result in {}: run `cargo xtask reproduce --config <profile>`",
                 paths.job_result(&job).display()
+            ),
+            JobStatus::Stale(reason) => bail!(
+                "job {job}'s result is stale, {reason}: run `cargo xtask reproduce --config <profile>`"
             ),
         }
     }

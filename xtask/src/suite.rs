@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use dynamics::{EnvConfig, peak_magnitude};
-use experiments::{Suite, SuiteGenerator, SuiteStarts, oracle_suite, write_atomic};
+use dynamics::EnvConfig;
+use experiments::{Suite, SuiteGenerator, SuiteStarts, check_writable, oracle_suite, write_atomic};
 use oracle::OracleOptions;
 
 /// Draw a held-out field suite (fields of each family: swirls, horizontal and
@@ -53,6 +53,7 @@ impl SuiteCmd {
             },
         );
         suite.validate().map_err(anyhow::Error::msg)?;
+        check_writable(&self.out).map_err(anyhow::Error::msg)?;
         write_atomic(&self.out, suite.to_toml().as_bytes())
             .with_context(|| format!("writing {}", self.out.display()))?;
         println!(
@@ -80,7 +81,7 @@ impl SuiteCmd {
                 "| {} | {} | {:.3} | {:.0} % | {:.2} |",
                 field.name,
                 field.family(),
-                peak_magnitude(&field.disturbance),
+                field.disturbance.peak_magnitude(),
                 100.0 * outcomes.success_rate(),
                 outcomes.mean_length()
             );

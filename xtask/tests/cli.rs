@@ -561,3 +561,192 @@ fn a_second_sweep_of_a_profile_is_refused_while_one_runs() {
         "{stderr}"
     );
 }
+
+#[test]
+fn huge_values_are_refused_when_read_never_a_panic() {
+    let dir = temp_dir("huge");
+    let write = |name: &str, text: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path.to_str().unwrap().to_owned()
+    };
+    let swirl = write(
+        "swirl.toml",
+        "kind = \"swirl\"\nb = 1e308\nx0 = 0.0\ny0 = 0.0\n",
+    );
+    let constant = write(
+        "constant.toml",
+        "kind = \"constant\"\na = 1e200\nalpha = 0.0\n",
+    );
+    let starts = write("starts.csv", "x,y,vx,vy\n1e300,0,0,0\n");
+    let config = |name: &str, extra: &str| {
+        write(
+            name,
+            &format!(
+                "algo = \"ppo\"\ncheckpoint_every = 1\n{extra}[ppo]\niterations = 1\nn_envs = 2\nn_steps = 10\nhidden_sizes = [8]\n[ppo.update]\nmode = \"minibatch\"\nepochs = 1\nminibatches = 2\nmax_grad_norm = 0.5\ntarget_kl = 0.0\n"
+            ),
+        )
+    };
+    let bound = config("bound.toml", "[env]\nstart_position_bound = 1e308\n");
+    let log_std = config("logstd.toml", "");
+    std::fs::write(
+        &log_std,
+        std::fs::read_to_string(&log_std).unwrap().replace(
+            "hidden_sizes = [8]",
+            "hidden_sizes = [8]\nlog_std_init = 100.0",
+        ),
+    )
+    .unwrap();
+    let wide = config("wide.toml", "");
+    std::fs::write(
+        &wide,
+        std::fs::read_to_string(&wide)
+            .unwrap()
+            .replace("hidden_sizes = [8]", "hidden_sizes = [100000, 100000]"),
+    )
+    .unwrap();
+    let out = dir.join("run").to_str().unwrap().to_owned();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["baseline", "--disturbance", &swirl],
+            "swirl: parameter `b` must be at most 100 in size (the thrust is 1), got 1e308",
+        ),
+        (
+            vec!["oracle", "--disturbance", &constant],
+            "constant: parameter `a` must be at most 100 in size",
+        ),
+        (
+            vec!["baseline", "--starts", &starts],
+            "line 2: `x` must be within 1000 m of the goal, got 1e300",
+        ),
+        (
+            vec!["train", "--config", &bound, "--out", &out],
+            "`start_position_bound` must be in [0, 1000] metres, got 1e308",
+        ),
+        (
+            vec!["train", "--config", &log_std, "--out", &out],
+            "`log_std_init` must be in [-20, 5]",
+        ),
+        (
+            vec!["train", "--config", &wide, "--out", &out],
+            "`hidden_sizes` must be at most 16 layers of widths from 1 to 4096, got [100000, 100000]",
+        ),
+    ];
+    for (args, message) in cases {
+        let output = xtask(&args);
+        assert_eq!(output.status.code(), Some(1), "{args:?}: {output:?}");
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(stderr.contains(message), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{args:?}: {stderr}");
+    }
+    assert!(!dir.join("run").exists());
+}
+
+#[test]
+fn references_labels_and_outputs_say_what_they_are() {
+    let dir = temp_dir("labels");
+    // Other starts: no reference columns (they are the paper's starts').
+    let starts = dir.join("starts.csv");
+    std::fs::write(&starts, "x,y,vx,vy\n3.0,4.0,0.0,0.0\n").unwrap();
+    let output = xtask(&[
+        "baseline",
+        "--starts",
+        starts.to_str().unwrap(),
+        "--disturbance",
+        "swirl",
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    assert!(
+        !stdout.contains("reference") && !stdout.contains("-79.117"),
+        "{stdout}"
+    );
+    // A field file called swirl.toml is not the paper's swirl: it is called
+    // by its path, has no reference, and gives the table two rows apart.
+    let own = dir.join("swirl.toml");
+    std::fs::write(&own, "kind = \"swirl\"\nb = -0.2\nx0 = 2.0\ny0 = 2.0\n").unwrap();
+    let own = own.to_str().unwrap();
+    let output = xtask(&["baseline", "--disturbance", "swirl", "--disturbance", own]);
+    assert!(output.status.success(), "{output:?}");
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    assert!(
+        stdout.contains("| swirl | -79.117 ± 25.15 | -79.117 ± 25.15 |"),
+        "{stdout}"
+    );
+    let own_row = stdout
+        .lines()
+        .find(|l| l.starts_with(&format!("| {own} |")))
+        .unwrap();
+    assert!(own_row.contains("| | |"), "{own_row}");
+    // The oracle writes it beside, not over, the paper's swirl.
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args([
+            "oracle",
+            "--disturbance",
+            own,
+            "--starts",
+            starts.to_str().unwrap(),
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let written: Vec<String> = std::fs::read_dir(dir.join("results/oracle"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        written.len() == 1 && written[0] != "swirl.csv",
+        "{written:?}"
+    );
+    // An output that cannot be written is found before the work.
+    std::fs::write(dir.join("plain"), "x").unwrap();
+    let blocked = dir.join("plain/plans.csv");
+    let output = xtask(&[
+        "oracle",
+        "--disturbance",
+        "swirl",
+        "--out",
+        blocked.to_str().unwrap(),
+    ]);
+    assert_eq!(output.status.code(), Some(1), "{output:?}");
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains(&format!("cannot write {}", blocked.display())),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_stale_job_result_says_why() {
+    let dir = temp_dir("stale-why");
+    let root = workspace_root();
+    std::fs::create_dir_all(dir.join("configs")).unwrap();
+    for profile in ["quick.toml", "heldout.toml"] {
+        std::fs::copy(
+            root.join("configs").join(profile),
+            dir.join("configs").join(profile),
+        )
+        .unwrap();
+    }
+    copy_dir(&root.join("results/quick"), &dir.join("results/quick"));
+    let job = dir.join("results/quick/jobs/ppo-swirl-seed0.json");
+    let text = std::fs::read_to_string(&job).unwrap();
+    std::fs::write(
+        &job,
+        text.replacen("\"iterations\":200", "\"iterations\":201", 1),
+    )
+    .unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["table", "--check"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains("job ppo-swirl-seed0's result is stale")
+            && stderr.contains("ppo.iterations (201 against 200)"),
+        "{stderr}"
+    );
+}

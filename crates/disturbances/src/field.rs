@@ -75,9 +75,33 @@ pub enum FieldError {
         /// `"current_h"` or `"current_v"`.
         kind: &'static str,
     },
+    /// A parameter is finite but outside the physical range fields are
+    /// defined over (see [`Field::validate`]).
+    OutOfRange {
+        /// The kind of field.
+        kind: &'static str,
+        /// The parameter's name.
+        parameter: &'static str,
+        /// The range it must lie in, in words.
+        range: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// [`Field::named`] was given a name it does not know.
     UnknownName(String),
 }
+
+/// The largest strength (`|a|`, `|b|`, `|c|`) a field may have: a hundred
+/// times the vehicle's thrust, beyond which no question of this task makes
+/// sense and trajectories leave the range of the numbers.
+pub const MAX_STRENGTH: f64 = 100.0;
+/// The largest coordinate of a centre or an axis, in metres.
+pub const MAX_COORDINATE: f64 = 1.0e4;
+/// The narrowest breadth of a current, in metres (narrower ones square to
+/// zero and divide by it).
+pub const MIN_BREADTH: f64 = 1.0e-3;
+/// The broadest breadth of a current, in metres.
+pub const MAX_BREADTH: f64 = 1.0e4;
 
 impl fmt::Display for FieldError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -93,6 +117,16 @@ impl fmt::Display for FieldError {
             FieldError::ZeroBreadth { kind } => {
                 write!(f, "{kind}: parameter `w` (breadth) must be non-zero, got 0")
             }
+            FieldError::OutOfRange {
+                kind,
+                parameter,
+                range,
+                value,
+            } => write!(
+                f,
+                "{kind}: parameter `{parameter}` must be {range}, got {}",
+                short_number(*value)
+            ),
             FieldError::UnknownName(name) => write!(
                 f,
                 "unknown disturbance `{name}`: expected one of {}, zero",
@@ -103,6 +137,15 @@ impl fmt::Display for FieldError {
 }
 
 impl std::error::Error for FieldError {}
+
+/// A number as a person reads it: `1e308` rather than its 309 digits.
+fn short_number(value: f64) -> String {
+    if value != 0.0 && !(1e-4..1e6).contains(&value.abs()) {
+        format!("{value:e}")
+    } else {
+        value.to_string()
+    }
+}
 
 impl Field {
     /// The field called `name`: one of the paper's four disturbances with its
@@ -153,38 +196,84 @@ impl Field {
         }
     }
 
-    /// Checks that every parameter is finite and that no current has zero
-    /// breadth, recursively through sums.
+    /// An upper bound on `|self.at(x, y)|` over the whole plane, reached
+    /// somewhere by a single field: `|a|`, `|b|` or `|c|`; for a sum, the sum
+    /// of its terms' bounds.
+    pub fn peak_magnitude(&self) -> f64 {
+        match *self {
+            Field::Zero => 0.0,
+            Field::Constant { a, .. } => a.abs(),
+            Field::Swirl { b, .. } => b.abs(),
+            Field::CurrentH { c, .. } | Field::CurrentV { c, .. } => c.abs(),
+            Field::Sum(ref fields) => fields.iter().map(Field::peak_magnitude).sum(),
+        }
+    }
+
+    /// Checks, recursively through sums, that every parameter is finite and
+    /// within the physical range fields are defined over: strengths up to
+    /// [`MAX_STRENGTH`] in size, centres and axes within [`MAX_COORDINATE`]
+    /// of the goal, breadths from [`MIN_BREADTH`] to [`MAX_BREADTH`] in size
+    /// (zero is refused as such); any finite angle.
     pub fn validate(&self) -> Result<(), FieldError> {
         let kind = self.kind();
-        let finite = |parameter: &'static str, value: f64| {
-            if value.is_finite() {
-                Ok(())
-            } else {
+        let check = |parameter: &'static str, value: f64, bound: f64, range: &'static str| {
+            if !value.is_finite() {
                 Err(FieldError::NonFinite {
                     kind,
                     parameter,
                     value,
                 })
+            } else if value.abs() > bound {
+                Err(FieldError::OutOfRange {
+                    kind,
+                    parameter,
+                    range,
+                    value,
+                })
+            } else {
+                Ok(())
             }
+        };
+        let strength = |parameter, value| {
+            check(
+                parameter,
+                value,
+                MAX_STRENGTH,
+                "at most 100 in size (the thrust is 1)",
+            )
+        };
+        let coordinate = |parameter, value| {
+            check(
+                parameter,
+                value,
+                MAX_COORDINATE,
+                "within 10000 m of the goal",
+            )
         };
         match *self {
             Field::Zero => Ok(()),
             Field::Constant { a, alpha } => {
-                finite("a", a)?;
-                finite("alpha", alpha)
+                strength("a", a)?;
+                check("alpha", alpha, f64::INFINITY, "finite")
             }
             Field::Swirl { b, x0, y0 } => {
-                finite("b", b)?;
-                finite("x0", x0)?;
-                finite("y0", y0)
+                strength("b", b)?;
+                coordinate("x0", x0)?;
+                coordinate("y0", y0)
             }
             Field::CurrentH { c, y0: axis, w } | Field::CurrentV { c, x0: axis, w } => {
-                finite("c", c)?;
-                finite(if kind == "current_h" { "y0" } else { "x0" }, axis)?;
-                finite("w", w)?;
+                strength("c", c)?;
+                coordinate(if kind == "current_h" { "y0" } else { "x0" }, axis)?;
+                check("w", w, MAX_BREADTH, "at most 10000 m in size")?;
                 if w == 0.0 {
                     Err(FieldError::ZeroBreadth { kind })
+                } else if w.abs() < MIN_BREADTH {
+                    Err(FieldError::OutOfRange {
+                        kind,
+                        parameter: "w",
+                        range: "at least 0.001 m in size",
+                        value: w,
+                    })
                 } else {
                     Ok(())
                 }
@@ -458,6 +547,71 @@ mod tests {
                 assert_eq!(dx[i].to_bits(), ex.to_bits(), "{field:?} dx at {i}");
                 assert_eq!(dy[i].to_bits(), ey.to_bits(), "{field:?} dy at {i}");
             }
+        }
+    }
+
+    #[test]
+    fn huge_or_tiny_parameters_are_refused_by_name() {
+        let err = Field::Swirl {
+            b: 1e308,
+            x0: 0.0,
+            y0: 0.0,
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "swirl: parameter `b` must be at most 100 in size (the thrust is 1), got 1e308"
+        );
+        let err = Field::Constant {
+            a: -1e200,
+            alpha: 0.0,
+        }
+        .validate()
+        .unwrap_err();
+        assert!(
+            matches!(err, FieldError::OutOfRange { parameter: "a", .. }),
+            "{err}"
+        );
+        let err = Field::CurrentV {
+            c: 1.0,
+            x0: 2e4,
+            w: 1.0,
+        }
+        .validate()
+        .unwrap_err();
+        assert!(
+            err.to_string().contains("`x0` must be within 10000 m"),
+            "{err}"
+        );
+        let err = Field::CurrentH {
+            c: 1.0,
+            y0: 0.0,
+            w: 1e-300,
+        }
+        .validate()
+        .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("`w` must be at least 0.001 m in size"),
+            "{err}"
+        );
+        // At the limits, fields stay finite wherever the vehicle can go.
+        let strong = Field::Sum(vec![
+            Field::Swirl {
+                b: 100.0,
+                x0: 1e4,
+                y0: -1e4,
+            },
+            Field::CurrentH {
+                c: -100.0,
+                y0: 3.0,
+                w: 1e-3,
+            },
+        ]);
+        strong.validate().unwrap();
+        for (x, y) in [(0.0, 3.0), (1e4, -1e4), (1e6, 1e6)] {
+            assert!(strong.at(x, y).iter().all(|v| v.is_finite()));
         }
     }
 

@@ -43,4 +43,6 @@
 mod field;
 mod serde_repr;
 
-pub use field::{Field, FieldError, PAPER_DISTURBANCES};
+pub use field::{
+    Field, FieldError, MAX_BREADTH, MAX_COORDINATE, MAX_STRENGTH, MIN_BREADTH, PAPER_DISTURBANCES,
+};

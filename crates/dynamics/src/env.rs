@@ -183,40 +183,50 @@ impl EnvConfig {
                 Err(ConfigError::Invalid {
                     parameter,
                     requirement,
-                    value: value.to_string(),
+                    value: if value.is_finite() && value.abs() >= 1e6 {
+                        format!("{value:e}")
+                    } else {
+                        value.to_string()
+                    },
                 })
             }
         }
-        check("dt", self.dt, "positive and finite", self.dt > 0.0)?;
+        // The physical ranges keep every trajectory of a valid field finite.
+        check(
+            "dt",
+            self.dt,
+            "in (0, 10] seconds",
+            self.dt > 0.0 && self.dt <= 10.0,
+        )?;
         check(
             "friction",
             self.friction,
-            "non-negative and finite",
-            self.friction >= 0.0,
+            "in [0, 100] per second",
+            (0.0..=100.0).contains(&self.friction),
         )?;
         check(
             "goal_radius",
             self.goal_radius,
-            "positive and finite",
-            self.goal_radius > 0.0,
+            "in (0, 10000] metres",
+            self.goal_radius > 0.0 && self.goal_radius <= MAX_START_POSITION * 10.0,
         )?;
         check(
             "start_position_bound",
             self.start_position_bound,
-            "non-negative and finite",
-            self.start_position_bound >= 0.0,
+            "in [0, 1000] metres",
+            (0.0..=MAX_START_POSITION).contains(&self.start_position_bound),
         )?;
         check(
             "start_velocity_bound",
             self.start_velocity_bound,
-            "non-negative and finite",
-            self.start_velocity_bound >= 0.0,
+            "in [0, 100] metres per second",
+            (0.0..=MAX_START_SPEED).contains(&self.start_velocity_bound),
         )?;
-        if self.max_episode_steps == 0 {
+        if self.max_episode_steps == 0 || self.max_episode_steps > 1_000_000 {
             return Err(ConfigError::Invalid {
                 parameter: "max_episode_steps",
-                requirement: "at least 1",
-                value: "0".into(),
+                requirement: "in 1..=1000000",
+                value: self.max_episode_steps.to_string(),
             });
         }
         self.memory
@@ -245,6 +255,14 @@ impl EnvConfig {
         State { x, y, vx, vy }
     }
 }
+
+/// The largest start coordinate, in metres from the goal: larger starts are
+/// refused where starts are read and configured (a hundred times the paper's
+/// start box).
+pub const MAX_START_POSITION: f64 = 1000.0;
+/// The largest start velocity component, in metres per second (fifty times
+/// the paper's).
+pub const MAX_START_SPEED: f64 = 100.0;
 
 /// The RNG of environment number `index` of a batch seeded with `seed`: a
 /// ChaCha8 generator seeded from `seed`, on stream `index`. Streams do not

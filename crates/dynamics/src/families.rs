@@ -207,18 +207,6 @@ fn uniform<R: Rng + ?Sized>(rng: &mut R, [low, high]: [f64; 2]) -> f64 {
     rng.random::<f64>() * (high - low) + low
 }
 
-/// The peak magnitude of a field of the families: `|b|`, `|c|`, `|a|`, or
-/// the sum of the terms' peaks (an upper bound of the sum's magnitude).
-pub fn peak_magnitude(field: &Field) -> f64 {
-    match field {
-        Field::Zero => 0.0,
-        Field::Constant { a, .. } => a.abs(),
-        Field::Swirl { b, .. } => b.abs(),
-        Field::CurrentH { c, .. } | Field::CurrentV { c, .. } => c.abs(),
-        Field::Sum(terms) => terms.iter().map(peak_magnitude).sum(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,7 +222,7 @@ mod tests {
                 let field = families.sample(family, &mut rng);
                 field.validate().unwrap();
                 assert_eq!(FieldFamily::of(&field), Some(family), "{field:?}");
-                let peak = peak_magnitude(&field);
+                let peak = field.peak_magnitude();
                 assert!(peak <= 1.0, "{field:?}");
                 if family != FieldFamily::Sum {
                     assert!(peak >= 0.1, "{field:?}");

@@ -65,7 +65,10 @@ mod memory;
 mod vehicle;
 
 pub use batch::{BatchEnv, ObsScalar};
-pub use env::{ConfigError, EnvConfig, NavEnv, Observation, STEP_REWARD, Transition, env_rng};
-pub use families::{FieldFamilies, FieldFamily, peak_magnitude};
+pub use env::{
+    ConfigError, EnvConfig, MAX_START_POSITION, MAX_START_SPEED, NavEnv, Observation, STEP_REWARD,
+    Transition, env_rng,
+};
+pub use families::{FieldFamilies, FieldFamily};
 pub use memory::Memory;
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

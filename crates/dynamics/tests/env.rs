@@ -539,49 +539,56 @@ fn config_refuses_impossible_parameters_by_name() {
                 dt: 0.0,
                 ..EnvConfig::default()
             },
-            "env config: `dt` must be positive and finite, got 0",
+            "env config: `dt` must be in (0, 10] seconds, got 0",
         ),
         (
             EnvConfig {
                 dt: f64::NAN,
                 ..EnvConfig::default()
             },
-            "env config: `dt` must be positive and finite, got NaN",
+            "env config: `dt` must be in (0, 10] seconds, got NaN",
         ),
         (
             EnvConfig {
                 friction: -0.5,
                 ..EnvConfig::default()
             },
-            "env config: `friction` must be non-negative and finite, got -0.5",
+            "env config: `friction` must be in [0, 100] per second, got -0.5",
         ),
         (
             EnvConfig {
                 goal_radius: 0.0,
                 ..EnvConfig::default()
             },
-            "env config: `goal_radius` must be positive and finite, got 0",
+            "env config: `goal_radius` must be in (0, 10000] metres, got 0",
         ),
         (
             EnvConfig {
                 start_position_bound: f64::INFINITY,
                 ..EnvConfig::default()
             },
-            "env config: `start_position_bound` must be non-negative and finite, got inf",
+            "env config: `start_position_bound` must be in [0, 1000] metres, got inf",
         ),
         (
             EnvConfig {
                 start_velocity_bound: -1.0,
                 ..EnvConfig::default()
             },
-            "env config: `start_velocity_bound` must be non-negative and finite, got -1",
+            "env config: `start_velocity_bound` must be in [0, 100] metres per second, got -1",
         ),
         (
             EnvConfig {
                 max_episode_steps: 0,
                 ..EnvConfig::default()
             },
-            "env config: `max_episode_steps` must be at least 1, got 0",
+            "env config: `max_episode_steps` must be in 1..=1000000, got 0",
+        ),
+        (
+            EnvConfig {
+                start_position_bound: 1e308,
+                ..EnvConfig::default()
+            },
+            "env config: `start_position_bound` must be in [0, 1000] metres, got 1e308",
         ),
         (
             config(Field::CurrentV {

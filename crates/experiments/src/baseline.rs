@@ -3,10 +3,12 @@
 
 use std::fmt::Write as _;
 
+use disturbances::Field;
 use dynamics::{EnvConfig, State};
 
 use crate::eval::{Baseline, Episode, EvalSummary, PAPER_GAMMA, evaluate};
 use crate::files::NamedField;
+use crate::starts::paper_test_starts;
 
 /// The baseline's discounted mean and std on the paper's test starts, as
 /// REFERENCE.md gives them (reproduced from the authors' simulator), and as
@@ -27,20 +29,31 @@ pub struct BaselineRow {
     pub summary: EvalSummary,
     /// Every episode, in start order.
     pub episodes: Vec<Episode>,
+    /// The reference values (REFERENCE.md's, the paper's Table 1) when they
+    /// apply: the paper's field, on the paper's test starts.
+    pub reference: Option<(&'static str, &'static str)>,
 }
 
 /// Evaluates the baseline from `starts` under each of `fields` (the authors'
 /// environment otherwise), with the paper's discount.
 pub fn baseline_rows(starts: &[State], fields: &[NamedField]) -> Vec<BaselineRow> {
+    let paper_starts = starts == paper_test_starts().as_slice();
     fields
         .iter()
         .map(|named| {
             let config = EnvConfig::with_disturbance(named.field.clone());
             let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA);
+            let reference = PAPER_BASELINE
+                .iter()
+                .find(|(name, _, _)| {
+                    paper_starts && Field::named(name).is_ok_and(|paper| paper == named.field)
+                })
+                .map(|(_, reference, paper)| (*reference, *paper));
             BaselineRow {
                 label: named.label.clone(),
                 summary: EvalSummary::of(&episodes),
                 episodes,
+                reference,
             }
         })
         .collect()
@@ -54,26 +67,33 @@ pub fn format_discounted(summary: &EvalSummary) -> String {
     )
 }
 
-/// The rows as a Markdown table, with the reference values beside ours for
-/// the paper's disturbances. `starts_label` says which starts were used.
+/// The rows as a Markdown table, with the reference values beside ours
+/// where they apply (the paper's fields on its test starts; the columns are
+/// left out when no row has them). `starts_label` says which starts were
+/// used.
 pub fn baseline_markdown(rows: &[BaselineRow], starts_label: &str) -> String {
     let mut text = String::new();
     writeln!(text, "Baseline θ = atan2(−y, −x) on {starts_label}; discounted return γ = {PAPER_GAMMA}, mean ± population std.\n").unwrap();
-    text.push_str("| disturbance | discounted | reference | paper's Table 1 | undiscounted | reached goal |\n");
-    text.push_str("|---|---|---|---|---|---|\n");
+    let references = rows.iter().any(|row| row.reference.is_some());
+    if references {
+        text.push_str("| disturbance | discounted | reference | paper's Table 1 | undiscounted | reached goal |\n");
+        text.push_str("|---|---|---|---|---|---|\n");
+    } else {
+        text.push_str("| disturbance | discounted | undiscounted | reached goal |\n");
+        text.push_str("|---|---|---|---|\n");
+    }
     for row in rows {
         let s = &row.summary;
-        let (reference, paper) = PAPER_BASELINE
-            .iter()
-            .find(|(name, _, _)| *name == row.label)
-            .map_or(("", ""), |(_, reference, paper)| (*reference, *paper));
+        let columns = match (references, row.reference) {
+            (false, _) => String::new(),
+            (true, Some((reference, paper))) => format!(" {reference} | {paper} |"),
+            (true, None) => " | |".to_owned(),
+        };
         writeln!(
             text,
-            "| {} | {} | {} | {} | {:.2} ± {:.2} | {:.0} % |",
+            "| {} | {} |{columns} {:.2} ± {:.2} | {:.0} % |",
             row.label,
             format_discounted(s),
-            reference,
-            paper,
             s.undiscounted.mean,
             s.undiscounted.std,
             100.0 * s.success_rate,

@@ -11,7 +11,8 @@ use crate::eval::Episode;
 /// A disturbance as a user named it on the command line, resolved.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NamedField {
-    /// How tables call it: the name, or the file's stem.
+    /// How tables call it: the name, or the file's stem (its path as given
+    /// if the stem is a field's name).
     pub label: String,
     /// The field.
     pub field: Field,
@@ -47,9 +48,12 @@ pub fn resolve_disturbance(argument: &str) -> Result<NamedField, String> {
         .map_err(|e| format!("cannot read disturbance file {}: {e}", path.display()))?;
     let field: Field = toml::from_str(&text)
         .map_err(|e| toml_error(&format!("disturbance file {}", path.display()), &text, &e))?;
+    // A file is called by its stem, unless the stem is a field's name: a
+    // `swirl.toml` of one's own is not the paper's swirl.
     let label = path
         .file_stem()
         .map(|stem| stem.to_string_lossy().into_owned())
+        .filter(|stem| Field::named(stem).is_err())
         .unwrap_or_else(|| argument.to_owned());
     Ok(NamedField { label, field })
 }
@@ -87,6 +91,28 @@ impl FolderLock {
             Err(std::fs::TryLockError::Error(e)) => Err(format!("{}: {e}", path.display())),
         }
     }
+}
+
+/// Checks, before any work, that a file can be written at `path`: makes its
+/// folder and writes and removes a probe beside it. The error names the
+/// path.
+pub fn check_writable(path: &Path) -> Result<(), String> {
+    let parent = match path.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent.to_owned(),
+        _ => Path::new(".").to_owned(),
+    };
+    if path.is_dir() {
+        return Err(format!(
+            "cannot write {}: it is a directory",
+            path.display()
+        ));
+    }
+    std::fs::create_dir_all(&parent)
+        .map_err(|e| format!("cannot write {}: {}: {e}", path.display(), parent.display()))?;
+    let probe = parent.join(format!(".write-probe.{}.tmp", std::process::id()));
+    std::fs::write(&probe, b"").map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// Whether `name`, in a run's folder, is ours but no part of the run: the
@@ -282,6 +308,30 @@ mod tests {
         );
         drop(first);
         FolderLock::acquire(&dir, "profile `x`").unwrap();
+    }
+
+    #[test]
+    fn a_file_named_like_a_paper_field_is_called_by_its_path() {
+        let dir = temp_dir("alias");
+        let path = dir.join("swirl.toml");
+        std::fs::write(&path, "kind = \"swirl\"\nb = -0.3\nx0 = 1.0\ny0 = 1.0\n").unwrap();
+        let named = resolve_disturbance(path.to_str().unwrap()).unwrap();
+        assert_eq!(named.label, path.to_str().unwrap());
+        assert_ne!(named.label, "swirl");
+    }
+
+    #[test]
+    fn an_unwritable_output_is_found_before_any_work() {
+        let dir = temp_dir("writable");
+        check_writable(&dir.join("new/nested/out.csv")).unwrap();
+        std::fs::write(dir.join("file"), "x").unwrap();
+        let err = check_writable(&dir.join("file/out.csv")).unwrap_err();
+        assert!(
+            err.starts_with("cannot write ") && err.contains("file/out.csv"),
+            "{err}"
+        );
+        let err = check_writable(&dir).unwrap_err();
+        assert!(err.contains("it is a directory"), "{err}");
     }
 
     #[test]

@@ -54,7 +54,8 @@ pub use figures::{
     figure1_svg, learning_curves_svg, strip_plot_svg,
 };
 pub use files::{
-    FolderLock, LOCK_FILE, NamedField, episodes_csv, is_housekeeping, resolve_disturbance,
+    FolderLock, LOCK_FILE, NamedField, check_writable, episodes_csv, is_housekeeping,
+    resolve_disturbance,
 };
 pub use ppo::write_atomic;
 pub use robustness::{
@@ -65,8 +66,8 @@ pub use robustness_tables::{AttackRow, RobustnessResults, SuiteRow};
 pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};
 pub use suite::{Suite, SuiteField, SuiteGenerator, SuiteStarts};
 pub use sweep::{
-    Job, JobEvaluation, JobResult, JobRobustness, Method, Outcomes, Profile, SweepPaths,
-    ValidationStarts, jobs, read_job_result, run_job, run_sweep, shard,
+    Job, JobEvaluation, JobResult, JobRobustness, JobStatus, Method, Outcomes, Profile, SweepPaths,
+    ValidationStarts, job_status, jobs, read_job_result, run_job, run_sweep, shard,
 };
 pub use tables::{
     Actions, HonestCell, PAPER_TABLE_1, PaperCell, SeedOutcome, SweepResults, TableRow,

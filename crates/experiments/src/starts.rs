@@ -70,7 +70,9 @@ pub fn paper_test_starts() -> Vec<State> {
 }
 
 /// Reads a starts file: a CSV with the header `x,y,vx,vy` and one start per
-/// row, every value a finite number, at least one row.
+/// row, at least one row, every value a finite number, positions within
+/// [`dynamics::MAX_START_POSITION`] of the goal and velocities up to
+/// [`dynamics::MAX_START_SPEED`] in size.
 pub fn load_starts(path: &Path) -> Result<Vec<State>, StartsError> {
     let text = std::fs::read_to_string(path).map_err(|source| StartsError::Io {
         path: path.to_owned(),
@@ -122,6 +124,17 @@ pub fn parse_starts(text: &str, origin: &str) -> Result<Vec<State>, StartsError>
                 return Err(malformed(
                     line,
                     format!("`{name}` must be finite, got {value}"),
+                ));
+            }
+            let (bound, what) = if name.starts_with('v') {
+                (dynamics::MAX_START_SPEED, "at most 100 m/s in size")
+            } else {
+                (dynamics::MAX_START_POSITION, "within 1000 m of the goal")
+            };
+            if value.abs() > bound {
+                return Err(malformed(
+                    line,
+                    format!("`{name}` must be {what}, got {value:e}"),
                 ));
             }
             *slot = value;
@@ -179,6 +192,16 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "f.csv, line 3: `vx` is not a number: `three`"
+        );
+        let err = parse_starts("x,y,vx,vy\n1,2,0,0\n1e300,2,0,0\n", "f.csv").unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "f.csv, line 3: `x` must be within 1000 m of the goal, got 1e300"
+        );
+        let err = parse_starts("x,y,vx,vy\n1,2,0,-150\n", "f.csv").unwrap_err();
+        assert!(
+            err.to_string().contains("`vy` must be at most 100 m/s"),
+            "{err}"
         );
         let err = parse_starts("x,y,vx,vy\n1,NaN,3,4\n", "f.csv").unwrap_err();
         assert_eq!(

@@ -773,9 +773,31 @@ pub fn read_job_result(
     profile: &Profile,
     job: &Job,
 ) -> Result<Option<JobResult>, String> {
+    Ok(match job_status(paths, profile, job)? {
+        JobStatus::Current(result) => Some(*result),
+        JobStatus::Missing | JobStatus::Stale(_) => None,
+    })
+}
+
+/// Where a job's result stands.
+#[derive(Debug)]
+pub enum JobStatus {
+    /// There is none.
+    Missing,
+    /// There is one, made under other settings than the profile's: the
+    /// message says which.
+    Stale(String),
+    /// There is a current one.
+    Current(Box<JobResult>),
+}
+
+/// Reads a job's result and says whether it is current for `profile`, and
+/// if not, why. A result the protocol cannot have made (hand-edited) is an
+/// error.
+pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<JobStatus, String> {
     let path = paths.job_result(job);
     if !path.exists() {
-        return Ok(None);
+        return Ok(JobStatus::Missing);
     }
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let result: JobResult = serde_json::from_str(&text)
@@ -788,26 +810,42 @@ pub fn read_job_result(
     };
     let settings = |r: &JobRobustness| (r.suite_fingerprint.clone(), r.attack_config.clone());
     let expected_robustness = robustness_settings(profile, job)?;
-    let same_config = match (&result.config, &expected_config) {
-        (Some(stored), Some(expected)) => stored.same_results(expected),
-        (None, None) => true,
-        _ => false,
-    };
     let figure_count = profile.figure_starts.min(paper_test_starts().len());
-    if result.job != *job
-        || !same_config
-        || result.robustness.as_ref().map(settings) != expected_robustness
-        || result
+    let stale = if result.job != *job {
+        Some(format!("it is the result of job {}", result.job))
+    } else if let (Some(stored), Some(expected)) = (&result.config, &expected_config)
+        && !stored.same_results(expected)
+    {
+        Some(format!(
+            "its training settings differ from the profile's in {} (the result's against the profile's)",
+            stored.result_differences(expected).join(", ")
+        ))
+    } else if result.config.is_some() != expected_config.is_some() {
+        Some("it is not the result of a job of this method".to_owned())
+    } else if result.robustness.as_ref().map(settings) != expected_robustness {
+        Some(
+            "it was scored on another held-out suite or attack than the profile's `[robustness]`"
+                .to_owned(),
+        )
+    } else {
+        result
             .evaluations
             .iter()
-            .any(|e| e.figure_trajectories.len() != figure_count)
-    {
-        return Ok(None);
+            .find(|e| e.figure_trajectories.len() != figure_count)
+            .map(|e| {
+                format!(
+                    "it holds {} figure trajectories, the profile's `figure_starts` asks for {figure_count}",
+                    e.figure_trajectories.len()
+                )
+            })
+    };
+    if let Some(reason) = stale {
+        return Ok(JobStatus::Stale(format!("{}: {reason}", path.display())));
     }
     result
         .check(profile)
         .map_err(|e| format!("{}: {e} (hand-edited? rerun the job)", path.display()))?;
-    Ok(Some(result))
+    Ok(JobStatus::Current(Box::new(result)))
 }
 
 /// What a job's robustness result must have been made under: the suite's

@@ -40,7 +40,7 @@ fn the_committed_suite_is_drawn_bit_identically_from_its_seed() {
         suite
             .fields
             .iter()
-            .all(|f| dynamics::peak_magnitude(&f.disturbance) <= 1.0)
+            .all(|f| f.disturbance.peak_magnitude() <= 1.0)
     );
 }
 

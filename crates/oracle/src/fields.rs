@@ -63,18 +63,6 @@ pub fn field_jacobian(field: &Field, x: f64, y: f64) -> [[f64; 2]; 2] {
     }
 }
 
-/// An upper bound on `|field.at(x, y)|` over the whole plane: `|a|`, `|b|` or
-/// `|c|` for a single field, the sum of the terms' bounds for a sum.
-pub fn field_bound(field: &Field) -> f64 {
-    match *field {
-        Field::Zero => 0.0,
-        Field::Constant { a, .. } => a.abs(),
-        Field::Swirl { b, .. } => b.abs(),
-        Field::CurrentH { c, .. } | Field::CurrentV { c, .. } => c.abs(),
-        Field::Sum(ref fields) => fields.iter().map(field_bound).sum(),
-    }
-}
-
 /// A convex set that contains every value of a field: a box
 /// `[x_lo, x_hi] × [y_lo, y_hi]` plus a disc of radius `disc` about the
 /// origin (their Minkowski sum). The swirl's values lie on a circle, the
@@ -245,7 +233,7 @@ mod tests {
     #[test]
     fn bounds_hold_and_uniform_fields_are_recognised() {
         for field in fields() {
-            let bound = field_bound(&field);
+            let bound = field.peak_magnitude();
             for i in 0..200 {
                 let (x, y) = (-20.0 + 0.2 * i as f64, 15.0 - 0.17 * i as f64);
                 let [dx, dy] = field.at(x, y);

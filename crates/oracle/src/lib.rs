@@ -46,7 +46,7 @@ mod reach;
 mod replay;
 mod rollout;
 
-pub use fields::{field_bound, field_jacobian, is_uniform};
+pub use fields::{field_jacobian, is_uniform};
 pub use planner::{Oracle, OracleError, OracleOptions, Plan, PlanMethod, discounted_return};
 pub use reach::{ReachableSet, reachable_set};
 pub use replay::PlanReplay;

@@ -4,6 +4,15 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+/// The most hidden layers a network may have.
+const MAX_HIDDEN_LAYERS: usize = 16;
+/// The widest hidden layer.
+const MAX_HIDDEN_WIDTH: usize = 4096;
+/// The most steps in one rollout.
+const MAX_BATCH_SIZE: usize = 10_000_000;
+/// The most memory a gradient step's activations may take, in GiB.
+const MAX_ACTIVATION_GIB: f64 = 8.0;
+
 /// How an episode cut by the time limit is treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -170,9 +179,27 @@ impl PpoConfig {
         }
     }
 
-    /// The number of steps in one rollout.
+    /// The number of steps in one rollout (saturating: the bound on it is
+    /// checked by [`PpoConfig::validate`]).
     pub fn batch_size(&self) -> usize {
-        self.n_envs * self.n_steps
+        self.n_envs.saturating_mul(self.n_steps)
+    }
+
+    /// The rows one gradient step processes: the whole rollout, or a
+    /// minibatch of it.
+    fn update_rows(&self) -> usize {
+        match self.update {
+            Update::SpinningUp { .. } => self.batch_size(),
+            Update::Minibatch { minibatches, .. } => self.batch_size() / minibatches.max(1),
+        }
+    }
+
+    /// An upper estimate of the memory a gradient step's activations take:
+    /// per row, every hidden value of both networks in `f32`, kept by the
+    /// tape with its pre-activation, gradient and scratch (four copies).
+    fn activation_bytes(&self) -> u128 {
+        let hidden: u128 = self.hidden_sizes.iter().map(|&w| w as u128).sum();
+        self.update_rows() as u128 * hidden * 4 * 4 * 2
     }
 
     /// Checks every field; training calls this before it starts.
@@ -209,20 +236,47 @@ impl PpoConfig {
                 self.clip_coef.to_string(),
             );
         }
-        if self.hidden_sizes.contains(&0) {
+        if self.hidden_sizes.contains(&0)
+            || self.hidden_sizes.len() > MAX_HIDDEN_LAYERS
+            || self.hidden_sizes.iter().any(|&w| w > MAX_HIDDEN_WIDTH)
+        {
             return invalid(
                 "hidden_sizes",
-                "non-zero widths",
+                "at most 16 layers of widths from 1 to 4096",
                 format!("{:?}", self.hidden_sizes),
             );
         }
-        if !self.log_std_init.is_finite() {
-            return invalid("log_std_init", "finite", self.log_std_init.to_string());
+        if self.batch_size() > MAX_BATCH_SIZE {
+            return invalid(
+                "n_envs × n_steps",
+                "at most 10000000 steps per rollout",
+                format!("{} × {}", self.n_envs, self.n_steps),
+            );
+        }
+        let gib = self.activation_bytes() as f64 / f64::from(1u32 << 30);
+        if gib > MAX_ACTIVATION_GIB {
+            return invalid(
+                "hidden_sizes",
+                "small enough that a batch's activations fit in 8 GiB",
+                format!(
+                    "{:?} ({gib:.1} GiB for batches of {} rows)",
+                    self.hidden_sizes,
+                    self.update_rows()
+                ),
+            );
+        }
+        let log_std = |value: f64| value.is_finite() && (-20.0..=5.0).contains(&value);
+        if !log_std(self.log_std_init) {
+            return invalid(
+                "log_std_init",
+                "in [-20, 5] (a std from 2e-9 to 148)",
+                self.log_std_init.to_string(),
+            );
         }
         if let Some(floor) = self.log_std_min
-            && !floor.is_finite()
+            && !log_std(floor)
         {
-            return invalid("log_std_min", "finite", floor.to_string());
+            return invalid("log_std_min", "in [-20, 5]", floor.to_string());
         }
         if !positive(self.pi_lr) {
             return invalid("pi_lr", "positive and finite", self.pi_lr.to_string());
@@ -405,7 +459,42 @@ mod tests {
                     hidden_sizes: vec![64, 0],
                     ..PpoConfig::fast()
                 },
-                "ppo config: `hidden_sizes` must be non-zero widths, got [64, 0]",
+                "ppo config: `hidden_sizes` must be at most 16 layers of widths from 1 to 4096, got [64, 0]",
+            ),
+            (
+                PpoConfig {
+                    hidden_sizes: vec![100_000, 100_000],
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `hidden_sizes` must be at most 16 layers of widths from 1 to 4096, got [100000, 100000]",
+            ),
+            (
+                PpoConfig {
+                    hidden_sizes: vec![usize::MAX],
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `hidden_sizes` must be at most 16 layers of widths from 1 to 4096, got [18446744073709551615]",
+            ),
+            (
+                PpoConfig {
+                    hidden_sizes: vec![4096; 16],
+                    ..PpoConfig::spinning_up()
+                },
+                "ppo config: `hidden_sizes` must be small enough that a batch's activations fit in 8 GiB, got [4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096, 4096] (19.5 GiB for batches of 10000 rows)",
+            ),
+            (
+                PpoConfig {
+                    log_std_init: 100.0,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `log_std_init` must be in [-20, 5] (a std from 2e-9 to 148), got 100",
+            ),
+            (
+                PpoConfig {
+                    n_envs: usize::MAX,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `n_envs × n_steps` must be at most 10000000 steps per rollout, got 18446744073709551615 × 200",
             ),
             (
                 PpoConfig {

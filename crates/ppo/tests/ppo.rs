@@ -267,6 +267,6 @@ fn a_log_std_floor_holds_after_every_update() {
     };
     assert_eq!(
         bad.validate().unwrap_err().to_string(),
-        "ppo config: `log_std_min` must be finite, got NaN"
+        "ppo config: `log_std_min` must be in [-20, 5], got NaN"
     );
 }
