@@ -2,11 +2,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use disturbances::PAPER_DISTURBANCES;
 use experiments::{
-    baseline_markdown, baseline_rows, check_writable, episodes_csv, load_starts, paper_test_starts,
-    resolve_disturbance, write_atomic,
+    baseline_markdown, baseline_rows, load_starts, paper_test_starts, resolve_disturbance,
 };
 
 /// Evaluate the baseline on test starts under one or more disturbances.
@@ -55,18 +54,14 @@ impl Baseline {
             .iter()
             .map(|argument| resolve_disturbance(argument).map_err(anyhow::Error::msg))
             .collect::<Result<Vec<_>>>()?;
-        if let Some(dir) = &self.episodes {
-            check_writable(&dir.join("baseline.csv")).map_err(anyhow::Error::msg)?;
-        }
-        let rows = baseline_rows(&starts, &fields);
+        let rows = baseline_rows(&starts, &fields, self.episodes.as_deref())
+            .map_err(anyhow::Error::msg)?;
         print!("{}", baseline_markdown(&rows, &starts_label));
         if let Some(dir) = &self.episodes {
-            for row in &rows {
-                let path = dir.join(format!("baseline_{}.csv", row.label));
-                write_atomic(&path, episodes_csv(&row.episodes).as_bytes())
-                    .with_context(|| format!("writing {}", path.display()))?;
-                println!("wrote {}", path.display());
-            }
+            println!(
+                "wrote the episodes of each disturbance into {}",
+                dir.display()
+            );
         }
         Ok(())
     }

@@ -3,13 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use disturbances::Field;
 use dynamics::EnvConfig;
 use experiments::{
-    ActionMode, AgentPolicy, EVAL_NOISE_SEED, EvalSummary, Outcomes, PAPER_GAMMA, Suite, SuiteGaps,
-    Target, check_writable, episodes_csv, evaluate, load_checkpoint, oracle_suite,
-    resolve_disturbance, suite_outcomes, write_atomic,
+    ActionMode, AgentPolicy, EVAL_NOISE_SEED, EpisodeWriter, Outcomes, PAPER_GAMMA, Suite,
+    SuiteGaps, Target, evaluate_streaming, load_checkpoint, oracle_suite, resolve_disturbance,
+    suite_outcomes,
 };
 use oracle::OracleOptions;
 use ppo::ActorCritic;
@@ -56,9 +56,13 @@ impl Eval {
             return self.run_suite(training.vehicle(), training.env_config(), suite);
         }
         let (starts, _) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
-        if let Some(path) = &self.episodes {
-            check_writable(path).map_err(anyhow::Error::msg)?;
-        }
+        // Checked before the work, and written as the episodes end.
+        let mut writer = self
+            .episodes
+            .as_deref()
+            .map(EpisodeWriter::create)
+            .transpose()
+            .map_err(anyhow::Error::msg)?;
         let disturbance = self.disturbance.as_deref().expect("clap requires it");
         let named = resolve_disturbance(disturbance).map_err(anyhow::Error::msg)?;
         let config = training.env_config().under(named.field);
@@ -68,8 +72,11 @@ impl Eval {
             ActionMode::Deterministic
         };
         let mut policy = AgentPolicy::new(training.vehicle(), mode);
-        let episodes = evaluate(&mut policy, &starts, &config, PAPER_GAMMA);
-        let summary = EvalSummary::of(&episodes);
+        let outcomes = evaluate_streaming(&mut policy, &starts, &config, PAPER_GAMMA, |episode| {
+            writer.as_mut().map_or(Ok(()), |w| w.write(episode))
+        })
+        .map_err(anyhow::Error::msg)?;
+        let summary = outcomes.summary();
         println!(
             "{} under {} ({} actions), {} episodes:",
             self.checkpoint.display(),
@@ -85,9 +92,8 @@ impl Eval {
             summary.undiscounted.std,
             100.0 * summary.success_rate
         );
-        if let Some(path) = &self.episodes {
-            write_atomic(path, episodes_csv(&episodes).as_bytes())
-                .with_context(|| format!("writing {}", path.display()))?;
+        if let (Some(writer), Some(path)) = (writer, &self.episodes) {
+            writer.finish().map_err(anyhow::Error::msg)?;
             println!("wrote {}", path.display());
         }
         Ok(())

@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use dynamics::EnvConfig;
 use experiments::{
-    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, check_writable, evaluate,
+    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, check_writable, evaluate, file_name_for,
     resolve_disturbance, write_atomic,
 };
 use oracle::{Oracle as Planner, OracleOptions, Plan, PlanReplay};
@@ -68,18 +68,10 @@ impl Oracle {
         let out = self.out.clone().unwrap_or_else(|| {
             // A label that is a path names the file by the whole path, so
             // that no two fields share an output.
-            let name: String = named
-                .label
-                .chars()
-                .map(|c| {
-                    if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
-            PathBuf::from(format!("results/oracle/{name}.csv"))
+            PathBuf::from(format!(
+                "results/oracle/{}.csv",
+                file_name_for(&named.label)
+            ))
         });
         check_writable(&out).map_err(anyhow::Error::msg)?;
 

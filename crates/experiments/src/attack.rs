@@ -37,9 +37,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED};
 use crate::eval::{
-    Baseline, Disturber, Episode, PAPER_GAMMA, Policy, evaluate, evaluate_disturbed,
+    Baseline, Disturber, Episode, Outcomes, PAPER_GAMMA, Policy, evaluate, evaluate_disturbed,
 };
-use crate::sweep::Outcomes;
 
 /// The attacker's action: one angle.
 const ATTACKER_ACT_DIM: usize = 1;

@@ -6,8 +6,10 @@ use std::fmt::Write as _;
 use disturbances::Field;
 use dynamics::{EnvConfig, State};
 
-use crate::eval::{Baseline, Episode, EvalSummary, PAPER_GAMMA, evaluate};
-use crate::files::NamedField;
+use std::path::Path;
+
+use crate::eval::{Baseline, EvalSummary, PAPER_GAMMA, evaluate_streaming};
+use crate::files::{EpisodeWriter, NamedField, file_name_for};
 use crate::starts::paper_test_starts;
 
 /// The baseline's discounted mean and std on the paper's test starts, as
@@ -27,34 +29,50 @@ pub struct BaselineRow {
     pub label: String,
     /// The summary of its episodes.
     pub summary: EvalSummary,
-    /// Every episode, in start order.
-    pub episodes: Vec<Episode>,
     /// The reference values (REFERENCE.md's, the paper's Table 1) when they
     /// apply: the paper's field, on the paper's test starts.
     pub reference: Option<(&'static str, &'static str)>,
 }
 
 /// Evaluates the baseline from `starts` under each of `fields` (the authors'
-/// environment otherwise), with the paper's discount.
-pub fn baseline_rows(starts: &[State], fields: &[NamedField]) -> Vec<BaselineRow> {
+/// environment otherwise), with the paper's discount, in bounded memory
+/// ([`evaluate_streaming`]); with `episodes_dir`, every episode goes to
+/// `<dir>/baseline_<label>.csv` as it ends.
+pub fn baseline_rows(
+    starts: &[State],
+    fields: &[NamedField],
+    episodes_dir: Option<&Path>,
+) -> Result<Vec<BaselineRow>, String> {
     let paper_starts = starts == paper_test_starts().as_slice();
     fields
         .iter()
         .map(|named| {
             let config = EnvConfig::with_disturbance(named.field.clone());
-            let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA);
+            let mut writer = episodes_dir
+                .map(|dir| {
+                    EpisodeWriter::create(
+                        &dir.join(format!("baseline_{}.csv", file_name_for(&named.label))),
+                    )
+                })
+                .transpose()?;
+            let outcomes =
+                evaluate_streaming(&mut Baseline, starts, &config, PAPER_GAMMA, |episode| {
+                    writer.as_mut().map_or(Ok(()), |w| w.write(episode))
+                })?;
+            if let Some(writer) = writer {
+                writer.finish()?;
+            }
             let reference = PAPER_BASELINE
                 .iter()
                 .find(|(name, _, _)| {
                     paper_starts && Field::named(name).is_ok_and(|paper| paper == named.field)
                 })
                 .map(|(_, reference, paper)| (*reference, *paper));
-            BaselineRow {
+            Ok(BaselineRow {
                 label: named.label.clone(),
-                summary: EvalSummary::of(&episodes),
-                episodes,
+                summary: outcomes.summary(),
                 reference,
-            }
+            })
         })
         .collect()
 }

@@ -2,7 +2,7 @@
 //! record every episode.
 
 use dynamics::{EnvConfig, NavEnv, State};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The discount of the paper's Table 1 (γ = 0.9999).
 pub const PAPER_GAMMA: f64 = 0.9999;
@@ -86,7 +86,65 @@ pub fn evaluate<P: Policy + ?Sized>(
     config: &EnvConfig,
     gamma: f64,
 ) -> Vec<Episode> {
-    run_episodes(policy, None::<&mut dyn Disturber>, starts, config, gamma)
+    run_episodes(
+        policy,
+        None::<&mut dyn Disturber>,
+        starts,
+        config,
+        gamma,
+        true,
+    )
+}
+
+/// The most starts [`evaluate_streaming`] runs together.
+pub const EVAL_CHUNK: usize = 65_536;
+
+/// As [`evaluate`], in bounded memory: the starts run in chunks of
+/// [`EVAL_CHUNK`], no trajectory is kept (an episode's `trajectory` holds
+/// its start only, its `actions` nothing), and each episode is handed to
+/// `each` in start order, then dropped. Returns the outcomes, five bytes an
+/// episode.
+///
+/// Up to [`EVAL_CHUNK`] starts the episodes are [`evaluate`]'s, bit for bit;
+/// beyond, a policy that samples draws its noise chunk by chunk.
+pub fn evaluate_streaming<P: Policy + ?Sized>(
+    policy: &mut P,
+    starts: &[State],
+    config: &EnvConfig,
+    gamma: f64,
+    each: impl FnMut(&Episode) -> Result<(), String>,
+) -> Result<Outcomes, String> {
+    evaluate_in_chunks(policy, starts, config, gamma, EVAL_CHUNK, each)
+}
+
+fn evaluate_in_chunks<P: Policy + ?Sized>(
+    policy: &mut P,
+    starts: &[State],
+    config: &EnvConfig,
+    gamma: f64,
+    chunk_size: usize,
+    mut each: impl FnMut(&Episode) -> Result<(), String>,
+) -> Result<Outcomes, String> {
+    let mut outcomes = Outcomes {
+        lengths: Vec::with_capacity(starts.len()),
+        reached: Vec::with_capacity(starts.len()),
+    };
+    for chunk in starts.chunks(chunk_size) {
+        let episodes = run_episodes(
+            policy,
+            None::<&mut dyn Disturber>,
+            chunk,
+            config,
+            gamma,
+            false,
+        );
+        for episode in &episodes {
+            each(episode)?;
+            outcomes.lengths.push(episode.length);
+            outcomes.reached.push(episode.reached);
+        }
+    }
+    Ok(outcomes)
 }
 
 /// As [`evaluate`], but each step's disturbance comes from `disturber`
@@ -102,7 +160,7 @@ pub fn evaluate_disturbed<P: Policy + ?Sized, D: Disturber + ?Sized>(
     config: &EnvConfig,
     gamma: f64,
 ) -> Vec<Episode> {
-    run_episodes(policy, Some(disturber), starts, config, gamma)
+    run_episodes(policy, Some(disturber), starts, config, gamma, true)
 }
 
 fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
@@ -111,6 +169,7 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
     starts: &[State],
     config: &EnvConfig,
     gamma: f64,
+    record: bool,
 ) -> Vec<Episode> {
     let obs_dim = config.obs_dim();
     let mut envs: Vec<NavEnv> = Vec::with_capacity(starts.len());
@@ -162,8 +221,10 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
             // γ^(t−1) through `powf`, as the authors' `gamma ** (t − 1)`.
             episode.discounted_return +=
                 gamma.powf(f64::from(episode.length - 1)) * transition.reward;
-            episode.trajectory.push(envs[i].state());
-            episode.actions.push(action);
+            if record {
+                episode.trajectory.push(envs[i].state());
+                episode.actions.push(action);
+            }
             if transition.done() {
                 episode.reached = transition.terminated;
             } else {
@@ -224,5 +285,106 @@ impl EvalSummary {
             success_rate: episodes.iter().filter(|e| e.reached).count() as f64 / n as f64,
             mean_length: episodes.iter().map(|e| f64::from(e.length)).sum::<f64>() / n as f64,
         }
+    }
+}
+
+/// Per-episode outcomes: enough to recompute every statistic exactly (the
+/// discounted return is a function of the length, the reward being −1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcomes {
+    /// Episode lengths in steps.
+    pub lengths: Vec<u32>,
+    /// Whether each episode reached the goal.
+    pub reached: Vec<bool>,
+}
+
+impl Outcomes {
+    /// The outcomes of evaluated episodes.
+    pub fn of(episodes: &[Episode]) -> Outcomes {
+        Outcomes {
+            lengths: episodes.iter().map(|e| e.length).collect(),
+            reached: episodes.iter().map(|e| e.reached).collect(),
+        }
+    }
+
+    /// Discounted returns (γ = 0.9999), bit-identical to [`evaluate`]'s.
+    pub fn discounted(&self) -> Vec<f64> {
+        self.lengths
+            .iter()
+            .map(|&l| oracle::discounted_return(l, PAPER_GAMMA))
+            .collect()
+    }
+
+    /// Undiscounted returns (minus the lengths).
+    pub fn undiscounted(&self) -> Vec<f64> {
+        self.lengths.iter().map(|&l| -f64::from(l)).collect()
+    }
+
+    /// The share that reached the goal.
+    pub fn success_rate(&self) -> f64 {
+        self.reached.iter().filter(|&&r| r).count() as f64 / self.reached.len() as f64
+    }
+
+    /// The mean discounted return.
+    pub fn mean_discounted(&self) -> f64 {
+        self.discounted().iter().sum::<f64>() / self.lengths.len() as f64
+    }
+
+    /// The mean episode length in steps.
+    pub fn mean_length(&self) -> f64 {
+        self.lengths.iter().map(|&l| f64::from(l)).sum::<f64>() / self.lengths.len() as f64
+    }
+
+    /// What a table row says about these episodes, as [`EvalSummary::of`]
+    /// says it of the episodes themselves.
+    pub fn summary(&self) -> EvalSummary {
+        EvalSummary {
+            episodes: self.lengths.len(),
+            discounted: MeanStd::of(self.discounted()),
+            undiscounted: MeanStd::of(self.undiscounted()),
+            success_rate: self.success_rate(),
+            mean_length: self.mean_length(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::starts::paper_test_starts;
+    use disturbances::Field;
+
+    #[test]
+    fn streaming_in_chunks_gives_the_episodes_of_one_batch() {
+        let starts = paper_test_starts();
+        let config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+        let whole = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA);
+        let mut seen = Vec::new();
+        let outcomes = evaluate_in_chunks(&mut Baseline, &starts, &config, PAPER_GAMMA, 7, |e| {
+            seen.push(e.clone());
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(outcomes, Outcomes::of(&whole));
+        assert_eq!(outcomes.summary(), EvalSummary::of(&whole));
+        for (streamed, kept) in seen.iter().zip(&whole) {
+            // The same episode, without its trajectory.
+            assert_eq!(streamed.trajectory, vec![kept.start]);
+            assert!(streamed.actions.is_empty());
+            assert_eq!(
+                streamed.discounted_return.to_bits(),
+                kept.discounted_return.to_bits()
+            );
+            assert_eq!(
+                (streamed.length, streamed.reached),
+                (kept.length, kept.reached)
+            );
+        }
+        // An error from the consumer stops the run.
+        let err = evaluate_in_chunks(&mut Baseline, &starts, &config, PAPER_GAMMA, 7, |_| {
+            Err("disk full".into())
+        })
+        .unwrap_err();
+        assert_eq!(err, "disk full");
     }
 }

@@ -2,7 +2,7 @@
 //! per-episode CSVs.
 
 use std::ops::Range;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use disturbances::{Field, PAPER_DISTURBANCES};
 
@@ -208,40 +208,130 @@ fn narrow_span(text: &str, span: Range<usize>, message: &str) -> Option<Range<us
     None
 }
 
+/// A label as a file name: letters, digits, `-` and `_` kept, anything else
+/// (the `/` of a path) turned into `_`, so that a field called by its path
+/// gets a file of its own.
+pub fn file_name_for(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The columns of a per-episode CSV.
+const EPISODE_HEADER: [&str; 9] = [
+    "episode",
+    "x",
+    "y",
+    "vx",
+    "vy",
+    "length",
+    "reached",
+    "undiscounted_return",
+    "discounted_return",
+];
+
+/// One episode's row of a per-episode CSV.
+fn episode_record(index: usize, episode: &Episode) -> [String; 9] {
+    let s = episode.start;
+    [
+        index.to_string(),
+        format!("{:?}", s.x),
+        format!("{:?}", s.y),
+        format!("{:?}", s.vx),
+        format!("{:?}", s.vy),
+        episode.length.to_string(),
+        episode.reached.to_string(),
+        format!("{:?}", episode.undiscounted_return),
+        format!("{:?}", episode.discounted_return),
+    ]
+}
+
 /// The per-episode results as CSV: one row per episode with its start, length,
 /// arrival and returns (not the trajectory).
 pub fn episodes_csv(episodes: &[Episode]) -> String {
     let mut writer = csv::Writer::from_writer(Vec::new());
     writer
-        .write_record([
-            "episode",
-            "x",
-            "y",
-            "vx",
-            "vy",
-            "length",
-            "reached",
-            "undiscounted_return",
-            "discounted_return",
-        ])
+        .write_record(EPISODE_HEADER)
         .expect("writing to memory");
     for (index, episode) in episodes.iter().enumerate() {
-        let s = episode.start;
         writer
-            .write_record([
-                index.to_string(),
-                format!("{:?}", s.x),
-                format!("{:?}", s.y),
-                format!("{:?}", s.vx),
-                format!("{:?}", s.vy),
-                episode.length.to_string(),
-                episode.reached.to_string(),
-                format!("{:?}", episode.undiscounted_return),
-                format!("{:?}", episode.discounted_return),
-            ])
+            .write_record(episode_record(index, episode))
             .expect("writing to memory");
     }
     String::from_utf8(writer.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
+}
+
+/// A per-episode CSV written as the episodes come (the rows of
+/// [`episodes_csv`]), in bounded memory and atomically: into a temporary
+/// file beside `path`, renamed over it by [`EpisodeWriter::finish`]. One
+/// dropped unfinished leaves no file behind.
+pub struct EpisodeWriter {
+    writer: Option<csv::Writer<std::io::BufWriter<std::fs::File>>>,
+    temporary: PathBuf,
+    path: PathBuf,
+    next: usize,
+}
+
+impl EpisodeWriter {
+    /// Starts the file at `path` (its folder made if absent).
+    pub fn create(path: &Path) -> Result<EpisodeWriter, String> {
+        check_writable(path)?;
+        let name = path
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+        let temporary = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+        let file = std::fs::File::create(&temporary)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        let mut writer = csv::Writer::from_writer(std::io::BufWriter::new(file));
+        writer
+            .write_record(EPISODE_HEADER)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(EpisodeWriter {
+            writer: Some(writer),
+            temporary,
+            path: path.to_owned(),
+            next: 0,
+        })
+    }
+
+    /// Appends the next episode's row.
+    pub fn write(&mut self, episode: &Episode) -> Result<(), String> {
+        let writer = self.writer.as_mut().expect("not finished");
+        writer
+            .write_record(episode_record(self.next, episode))
+            .map_err(|e| format!("{}: {e}", self.path.display()))?;
+        self.next += 1;
+        Ok(())
+    }
+
+    /// Flushes the rows to disk and puts the file in place.
+    pub fn finish(mut self) -> Result<(), String> {
+        let writer = self.writer.take().expect("finished once");
+        let file = writer
+            .into_inner()
+            .map_err(|e| format!("{}: {e}", self.path.display()))?
+            .into_inner()
+            .map_err(|e| format!("{}: {e}", self.path.display()))?;
+        file.sync_all()
+            .map_err(|e| format!("{}: {e}", self.path.display()))?;
+        std::fs::rename(&self.temporary, &self.path)
+            .map_err(|e| format!("{}: {e}", self.path.display()))
+    }
+}
+
+impl Drop for EpisodeWriter {
+    fn drop(&mut self) {
+        if self.writer.is_some() {
+            let _ = std::fs::remove_file(&self.temporary);
+        }
+    }
 }
 
 #[cfg(test)]

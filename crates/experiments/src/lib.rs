@@ -46,16 +46,16 @@ pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
 };
 pub use eval::{
-    Baseline, Disturber, Episode, EvalSummary, MeanStd, PAPER_GAMMA, Policy, evaluate,
-    evaluate_disturbed,
+    Baseline, Disturber, EVAL_CHUNK, Episode, EvalSummary, MeanStd, Outcomes, PAPER_GAMMA, Policy,
+    evaluate, evaluate_disturbed, evaluate_streaming,
 };
 pub use figures::{
     Curve, CurvePanel, Figure1Panel, MethodTrajectories, StripColumn, StripPanel, band,
     figure1_svg, learning_curves_svg, strip_plot_svg,
 };
 pub use files::{
-    FolderLock, LOCK_FILE, NamedField, check_writable, episodes_csv, is_housekeeping,
-    resolve_disturbance,
+    EpisodeWriter, FolderLock, LOCK_FILE, NamedField, check_writable, episodes_csv, file_name_for,
+    is_housekeeping, resolve_disturbance,
 };
 pub use ppo::write_atomic;
 pub use robustness::{
@@ -66,7 +66,7 @@ pub use robustness_tables::{AttackRow, RobustnessResults, SuiteRow};
 pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};
 pub use suite::{Suite, SuiteField, SuiteGenerator, SuiteStarts};
 pub use sweep::{
-    Job, JobEvaluation, JobResult, JobRobustness, JobStatus, Method, Outcomes, Profile, SweepPaths,
+    Job, JobEvaluation, JobResult, JobRobustness, JobStatus, Method, Profile, SweepPaths,
     ValidationStarts, job_status, jobs, read_job_result, run_job, run_sweep, shard,
 };
 pub use tables::{

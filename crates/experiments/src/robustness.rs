@@ -18,9 +18,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::EVAL_NOISE_SEED;
 use crate::attack::{AttackConfig, Target};
+use crate::eval::Outcomes;
 use crate::eval::{PAPER_GAMMA, evaluate};
 use crate::suite::Suite;
-use crate::sweep::Outcomes;
 
 /// The `[robustness]` section of a profile.
 ///

@@ -8,10 +8,11 @@ use serde::Serialize;
 
 use crate::attack::{ATTACKERS, AttackConfig};
 use crate::eval::MeanStd;
+use crate::eval::Outcomes;
 use crate::figures::{StripColumn, StripPanel, strip_plot_svg};
 use crate::robustness::{SuiteGaps, SuiteOutcomes};
 use crate::suite::Suite;
-use crate::sweep::{JobResult, JobRobustness, Method, Outcomes, Profile};
+use crate::sweep::{JobResult, JobRobustness, Method, Profile};
 use crate::tables::Actions;
 
 /// One row of the robustness tables: a method, or PPO trained on one field.

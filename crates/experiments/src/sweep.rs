@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::evaluate_agent_episodes;
 use crate::attack::{AttackConfig, AttackReport, Target, attack};
-use crate::eval::{Baseline, Episode, EvalSummary, MeanStd, PAPER_GAMMA, evaluate};
+use crate::eval::{Baseline, Outcomes, PAPER_GAMMA, evaluate};
 use crate::files::resolve_disturbance;
 use crate::robustness::{
     Robustness, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,
@@ -560,66 +560,6 @@ pub fn shard(jobs: &[Job], k: usize, n: usize) -> Vec<Job> {
         "shard {k}/{n}: need 1 ≤ k ≤ n"
     );
     jobs.iter().skip(k - 1).step_by(n).cloned().collect()
-}
-
-/// Per-episode outcomes: enough to recompute every statistic exactly (the
-/// discounted return is a function of the length, the reward being −1).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Outcomes {
-    /// Episode lengths in steps.
-    pub lengths: Vec<u32>,
-    /// Whether each episode reached the goal.
-    pub reached: Vec<bool>,
-}
-
-impl Outcomes {
-    /// The outcomes of evaluated episodes.
-    pub fn of(episodes: &[Episode]) -> Outcomes {
-        Outcomes {
-            lengths: episodes.iter().map(|e| e.length).collect(),
-            reached: episodes.iter().map(|e| e.reached).collect(),
-        }
-    }
-
-    /// Discounted returns (γ = 0.9999), bit-identical to [`evaluate`]'s.
-    pub fn discounted(&self) -> Vec<f64> {
-        self.lengths
-            .iter()
-            .map(|&l| oracle::discounted_return(l, PAPER_GAMMA))
-            .collect()
-    }
-
-    /// Undiscounted returns (minus the lengths).
-    pub fn undiscounted(&self) -> Vec<f64> {
-        self.lengths.iter().map(|&l| -f64::from(l)).collect()
-    }
-
-    /// The share that reached the goal.
-    pub fn success_rate(&self) -> f64 {
-        self.reached.iter().filter(|&&r| r).count() as f64 / self.reached.len() as f64
-    }
-
-    /// The mean discounted return.
-    pub fn mean_discounted(&self) -> f64 {
-        self.discounted().iter().sum::<f64>() / self.lengths.len() as f64
-    }
-
-    /// The mean episode length in steps.
-    pub fn mean_length(&self) -> f64 {
-        self.lengths.iter().map(|&l| f64::from(l)).sum::<f64>() / self.lengths.len() as f64
-    }
-
-    /// What a table row says about these episodes, as [`EvalSummary::of`]
-    /// says it of the episodes themselves.
-    pub fn summary(&self) -> EvalSummary {
-        EvalSummary {
-            episodes: self.lengths.len(),
-            discounted: MeanStd::of(self.discounted()),
-            undiscounted: MeanStd::of(self.undiscounted()),
-            success_rate: self.success_rate(),
-            mean_length: self.mean_length(),
-        }
-    }
 }
 
 /// A job's evaluation under one disturbance.

@@ -7,11 +7,12 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use crate::eval::MeanStd;
+use crate::eval::Outcomes;
 use crate::figures::{
     CurvePanel, Figure1Panel, MethodTrajectories, band, figure1_svg, learning_curves_svg,
 };
 use crate::robustness_tables::RobustnessResults;
-use crate::sweep::{JobEvaluation, JobResult, Method, Outcomes, Profile};
+use crate::sweep::{JobEvaluation, JobResult, Method, Profile};
 use crate::training::{Algo, paper_fields};
 
 /// The paper's Table 1, best seed (best three seeds), discounted return on
