@@ -913,12 +913,15 @@ pub fn run_job(
             let config = profile.train_config(job, field.as_ref());
             let dir = paths.run_dir(job);
             let has_config = dir.join(run_files::CONFIG).exists();
+            let mut extends = false;
             if has_config {
                 // A run made under other settings is another experiment's:
-                // never deleted without --fresh.
+                // never deleted without --fresh. One the profile only makes
+                // longer trains on.
                 let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG))?;
                 let differences = stored.result_differences(&config);
-                if !differences.is_empty() {
+                extends = stored.extends_to(&config);
+                if !differences.is_empty() && !extends {
                     return Err(format!(
                         "{} was trained under other settings than the profile's: {} (the run's against the profile's); restore them, or start the job over with --fresh",
                         dir.display(),
@@ -926,7 +929,7 @@ pub fn run_job(
                     ));
                 }
             }
-            let finished = dir.join(run_files::SUMMARY_JSON).exists();
+            let finished = dir.join(run_files::SUMMARY_JSON).exists() && !extends;
             if !finished {
                 if !has_config && dir.exists() {
                     // Made but never configured (killed before its first

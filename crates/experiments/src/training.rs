@@ -110,6 +110,24 @@ impl TrainConfig {
         self.result_differences(other).is_empty()
     }
 
+    /// Whether a run made under `self` continues into the run `longer`
+    /// makes: the two differ only in `ppo.iterations` (and
+    /// `checkpoint_every`), `longer` has more, and the learning rates do not
+    /// anneal over the run's length (when they do, a longer run differs from
+    /// its first iteration on).
+    pub fn extends_to(&self, longer: &TrainConfig) -> bool {
+        let stretched = TrainConfig {
+            ppo: PpoConfig {
+                iterations: longer.ppo.iterations,
+                ..self.ppo.clone()
+            },
+            ..self.clone()
+        };
+        longer.ppo.iterations > self.ppo.iterations
+            && !self.ppo.anneal_lr
+            && stretched.same_results(longer)
+    }
+
     /// Checks the whole config.
     pub fn validate(&self) -> Result<(), String> {
         if self.algo == Algo::Rarl && self.env.disturbance != Field::Zero {
@@ -185,6 +203,8 @@ pub trait Training {
     /// The environment config the vehicle was trained in (its observation
     /// layout, time limit...).
     fn env_config(&self) -> &EnvConfig;
+    /// Trains on to `iterations` in all (see [`TrainConfig::extends_to`]).
+    fn extend(&mut self, iterations: u32);
 }
 
 impl Training for Trainer {
@@ -218,6 +238,10 @@ impl Training for Trainer {
 
     fn env_config(&self) -> &EnvConfig {
         &self.env_config
+    }
+
+    fn extend(&mut self, iterations: u32) {
+        self.config.iterations = iterations;
     }
 }
 
@@ -255,6 +279,10 @@ impl Training for RarlTrainer {
 
     fn env_config(&self) -> &EnvConfig {
         &self.env_config
+    }
+
+    fn extend(&mut self, iterations: u32) {
+        self.config.iterations = iterations;
     }
 }
 
@@ -384,19 +412,26 @@ pub fn run_training(
     // kept: resuming it starts it over (under the same config).
     let resumable = options.resume && checkpoint.exists();
     if options.resume && !resumable && config_path.exists() {
-        check_same_results(dir, config)?;
+        check_continuable(dir, config)?;
         for player in ["vehicle", "nature"] {
             remove_if_present(&log_path(dir, player))?;
         }
         remove_if_present(&config_path)?;
     }
     let mut training: Box<dyn Training> = if resumable {
-        check_same_results(dir, config)?;
-        // Only `checkpoint_every` may differ: the run's config now says the new one.
+        let extends = check_continuable(dir, config)?;
+        let mut training = load_training(config.algo, &checkpoint).map_err(|e| e.to_string())?;
+        if extends {
+            // A finished run trains on: it is not finished any more.
+            training.extend(config.ppo.iterations);
+            remove_if_present(&dir.join(run_files::SUMMARY_JSON))?;
+            remove_if_present(&dir.join(run_files::SUMMARY_MD))?;
+        }
+        // Only `checkpoint_every` (and a longer run) may differ: the run's
+        // config now says the given one.
         let text = toml::to_string(config).map_err(|e| e.to_string())?;
         crate::write_atomic(&config_path, text.as_bytes())
             .map_err(|e| format!("{}: {e}", config_path.display()))?;
-        let training = load_training(config.algo, &checkpoint).map_err(|e| e.to_string())?;
         if !training.matches(config) {
             return Err(format!(
                 "cannot resume: {} was trained under another config",
@@ -492,19 +527,32 @@ pub fn run_training(
 }
 
 /// Refuses to continue the run in `dir` under `config` if its own config
-/// would train something else, naming the keys.
-fn check_same_results(dir: &Path, config: &TrainConfig) -> Result<(), String> {
+/// would train something else, naming the keys; says whether the run is
+/// being extended to more iterations ([`TrainConfig::extends_to`]).
+fn check_continuable(dir: &Path, config: &TrainConfig) -> Result<bool, String> {
     let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG))?;
     let differences = stored.result_differences(config);
     if differences.is_empty() {
-        Ok(())
-    } else {
-        Err(format!(
-            "cannot resume {}: its config.toml differs from the config given in {} (the run's against the given)",
-            dir.display(),
-            differences.join(", ")
-        ))
+        return Ok(false);
     }
+    if stored.extends_to(config) {
+        return Ok(true);
+    }
+    let annealing = stored.ppo.anneal_lr
+        && stored
+            .result_differences(config)
+            .iter()
+            .all(|d| d.starts_with("ppo.iterations "));
+    Err(format!(
+        "cannot resume {}: its config.toml differs from the config given in {} (the run's against the given){}",
+        dir.display(),
+        differences.join(", "),
+        if annealing {
+            "; it cannot train on to more iterations, as its learning rates anneal over its length"
+        } else {
+            ""
+        }
+    ))
 }
 
 /// Removes a file if it exists.

@@ -289,3 +289,51 @@ fn the_committed_profiles_are_valid_and_paper_is_the_authors_protocol() {
         assert!(profile.suite().unwrap().is_some());
     }
 }
+
+#[test]
+fn a_finished_run_trains_on_to_more_iterations_when_that_is_sound() {
+    let root = temp_root("extend");
+    let config = |iterations, anneal_lr| TrainConfig {
+        checkpoint_every: 1,
+        ppo: ppo::PpoConfig {
+            iterations,
+            anneal_lr,
+            n_envs: 4,
+            n_steps: 30,
+            hidden_sizes: vec![8],
+            update: ppo::Update::Minibatch {
+                epochs: 1,
+                minibatches: 2,
+                max_grad_norm: 0.5,
+                target_kl: 0.0,
+            },
+            ..ppo::PpoConfig::fast()
+        },
+        ..TrainConfig::default()
+    };
+    let options = |resume| RunOptions {
+        resume,
+        quiet: true,
+    };
+    let straight = run_training(
+        &root.join("straight"),
+        &config(4, false),
+        options(false),
+        None,
+    )
+    .unwrap();
+    let dir = root.join("extended");
+    run_training(&dir, &config(2, false), options(false), None).unwrap();
+    let extended = run_training(&dir, &config(4, false), options(true), None).unwrap();
+    assert_eq!(extended, straight);
+    let log = std::fs::read_to_string(dir.join("log_vehicle.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 4, "{log}");
+    // With annealed learning rates a longer run is another run: refused.
+    let annealed = root.join("annealed");
+    run_training(&annealed, &config(2, true), options(false), None).unwrap();
+    let err = run_training(&annealed, &config(4, true), options(true), None).unwrap_err();
+    assert!(
+        err.contains("ppo.iterations (2 against 4)") && err.contains("anneal over its length"),
+        "{err}"
+    );
+}
