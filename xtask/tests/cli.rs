@@ -121,17 +121,7 @@ fn committed_results_are_what_the_code_makes() {
 
 #[test]
 fn table_check_fails_on_a_stale_table() {
-    let dir = temp_dir("stale");
-    let root = workspace_root();
-    std::fs::create_dir_all(dir.join("configs")).unwrap();
-    for profile in ["quick.toml", "heldout.toml"] {
-        std::fs::copy(
-            root.join("configs").join(profile),
-            dir.join("configs").join(profile),
-        )
-        .unwrap();
-    }
-    copy_dir(&root.join("results/quick"), &dir.join("results/quick"));
+    let dir = quick_copy("stale");
     std::fs::write(dir.join("results/quick/README.md"), "old").unwrap();
     let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
         .args(["table", "--check"])
@@ -144,6 +134,23 @@ fn table_check_fails_on_a_stale_table() {
         stderr.contains("committed results differ from the job results"),
         "{stderr}"
     );
+}
+
+/// A folder holding a copy of the quick profile (and its suite) and its
+/// committed results.
+fn quick_copy(name: &str) -> PathBuf {
+    let dir = temp_dir(name);
+    let root = workspace_root();
+    std::fs::create_dir_all(dir.join("configs")).unwrap();
+    for profile in ["quick.toml", "heldout.toml"] {
+        std::fs::copy(
+            root.join("configs").join(profile),
+            dir.join("configs").join(profile),
+        )
+        .unwrap();
+    }
+    copy_dir(&root.join("results/quick"), &dir.join("results/quick"));
+    dir
 }
 
 fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
@@ -719,17 +726,7 @@ fn references_labels_and_outputs_say_what_they_are() {
 
 #[test]
 fn a_stale_job_result_says_why() {
-    let dir = temp_dir("stale-why");
-    let root = workspace_root();
-    std::fs::create_dir_all(dir.join("configs")).unwrap();
-    for profile in ["quick.toml", "heldout.toml"] {
-        std::fs::copy(
-            root.join("configs").join(profile),
-            dir.join("configs").join(profile),
-        )
-        .unwrap();
-    }
-    copy_dir(&root.join("results/quick"), &dir.join("results/quick"));
+    let dir = quick_copy("stale-why");
     let job = dir.join("results/quick/jobs/ppo-swirl-seed0.json");
     let text = std::fs::read_to_string(&job).unwrap();
     std::fs::write(

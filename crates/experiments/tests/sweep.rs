@@ -131,13 +131,13 @@ fn a_finished_training_run_is_refused_as_a_new_run() {
     );
 }
 
-#[test]
-fn a_run_killed_before_its_first_checkpoint_resumes_by_starting_over() {
-    let root = temp_root("killed-early");
-    let config = TrainConfig {
-        checkpoint_every: 2,
+/// A PPO run small enough for a test, checkpointed every iteration.
+fn tiny_run(iterations: u32, anneal_lr: bool) -> TrainConfig {
+    TrainConfig {
+        checkpoint_every: 1,
         ppo: ppo::PpoConfig {
-            iterations: 2,
+            iterations,
+            anneal_lr,
             n_envs: 4,
             n_steps: 30,
             hidden_sizes: vec![8],
@@ -150,10 +150,23 @@ fn a_run_killed_before_its_first_checkpoint_resumes_by_starting_over() {
             ..ppo::PpoConfig::fast()
         },
         ..TrainConfig::default()
-    };
-    let options = |resume| RunOptions {
+    }
+}
+
+/// Run options: resume or not, quietly.
+fn options(resume: bool) -> RunOptions {
+    RunOptions {
         resume,
         quiet: true,
+    }
+}
+
+#[test]
+fn a_run_killed_before_its_first_checkpoint_resumes_by_starting_over() {
+    let root = temp_root("killed-early");
+    let config = TrainConfig {
+        checkpoint_every: 2,
+        ..tiny_run(2, true)
     };
     let straight = run_training(&root.join("straight"), &config, options(false), None).unwrap();
     // Killed during iteration 2, before the checkpoint at 2: its config and a
@@ -293,28 +306,7 @@ fn the_committed_profiles_are_valid_and_paper_is_the_authors_protocol() {
 #[test]
 fn a_finished_run_trains_on_to_more_iterations_when_that_is_sound() {
     let root = temp_root("extend");
-    let config = |iterations, anneal_lr| TrainConfig {
-        checkpoint_every: 1,
-        ppo: ppo::PpoConfig {
-            iterations,
-            anneal_lr,
-            n_envs: 4,
-            n_steps: 30,
-            hidden_sizes: vec![8],
-            update: ppo::Update::Minibatch {
-                epochs: 1,
-                minibatches: 2,
-                max_grad_norm: 0.5,
-                target_kl: 0.0,
-            },
-            ..ppo::PpoConfig::fast()
-        },
-        ..TrainConfig::default()
-    };
-    let options = |resume| RunOptions {
-        resume,
-        quiet: true,
-    };
+    let config = tiny_run;
     let straight = run_training(
         &root.join("straight"),
         &config(4, false),
