@@ -126,18 +126,10 @@ impl Attack {
             println!("wrote {}", dir.display());
         }
         if !report.trained_learnt() {
-            let steps = |name: &str| {
-                report
-                    .outcomes(name)
-                    .lengths
-                    .iter()
-                    .map(|&l| u64::from(l))
-                    .sum::<u64>()
-            };
             bail!(
                 "the trained attacker has not learnt: it costs the vehicle {} steps over the starts, the analytic attacker {} (return {:.3} against {:.3}); train it longer with --iterations, or try another --seed",
-                steps("trained"),
-                steps("analytic"),
+                report.steps("trained"),
+                report.steps("analytic"),
                 report.mean_return("trained"),
                 report.mean_return("analytic")
             );

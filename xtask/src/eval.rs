@@ -7,9 +7,8 @@ use anyhow::Result;
 use disturbances::Field;
 use dynamics::EnvConfig;
 use experiments::{
-    ActionMode, AgentPolicy, EVAL_NOISE_SEED, EpisodeWriter, Outcomes, PAPER_GAMMA, Suite,
-    SuiteGaps, Target, evaluate_streaming, load_checkpoint, oracle_suite, resolve_disturbance,
-    suite_outcomes,
+    ActionMode, AgentPolicy, EVAL_NOISE_SEED, EpisodeWriter, Outcomes, Suite, SuiteGaps, Target,
+    evaluate_streaming, load_checkpoint, oracle_suite, resolve_disturbance, suite_outcomes,
 };
 use oracle::OracleOptions;
 use ppo::ActorCritic;
@@ -72,7 +71,7 @@ impl Eval {
             ActionMode::Deterministic
         };
         let mut policy = AgentPolicy::new(training.vehicle(), mode);
-        let outcomes = evaluate_streaming(&mut policy, &starts, &config, PAPER_GAMMA, |episode| {
+        let outcomes = evaluate_streaming(&mut policy, &starts, &config, |episode| {
             writer.as_mut().map_or(Ok(()), |w| w.write(episode))
         })
         .map_err(anyhow::Error::msg)?;

@@ -165,6 +165,13 @@ fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
     }
 }
 
+/// Appends `text` to the file at `path`.
+fn append(path: &std::path::Path, text: &str) {
+    let mut contents = std::fs::read_to_string(path).unwrap();
+    contents.push_str(text);
+    std::fs::write(path, contents).unwrap();
+}
+
 /// A tiny training config, written to `dir`.
 fn tiny_config(dir: &std::path::Path, algo: &str) -> PathBuf {
     let path = dir.join(format!("{algo}.toml"));
@@ -467,9 +474,10 @@ fn robust_training_with_nature_of_its_own_and_domain_randomisation() {
     // Robust training against an angle nature that persists, observing the
     // last thrust.
     let config = tiny_config(&dir, "rarl");
-    let mut text = std::fs::read_to_string(&config).unwrap();
-    text.push_str("[nature]\nparametrisation = \"angle\"\npersistence = 0.9\nbudget_warmup = 2\n");
-    std::fs::write(&config, text).unwrap();
+    append(
+        &config,
+        "[nature]\nparametrisation = \"angle\"\npersistence = 0.9\nbudget_warmup = 2\n",
+    );
     let out = dir.join("rarl");
     let output = xtask(&[
         "train",
@@ -490,9 +498,10 @@ fn robust_training_with_nature_of_its_own_and_domain_randomisation() {
     // Domain randomisation: PPO with fields drawn per episode; evaluated
     // under one field, it meets that field only.
     let config = tiny_config(&dir, "ppo");
-    let mut text = std::fs::read_to_string(&config).unwrap();
-    text.push_str("[env.randomized_disturbance]\nmagnitude = [0.1, 0.5]\n");
-    std::fs::write(&config, text).unwrap();
+    append(
+        &config,
+        "[env.randomized_disturbance]\nmagnitude = [0.1, 0.5]\n",
+    );
     let out = dir.join("dr");
     let output = xtask(&[
         "train",
@@ -515,9 +524,7 @@ fn robust_training_with_nature_of_its_own_and_domain_randomisation() {
     let cells: Vec<&str> = rows.iter().map(|r| r.split('|').nth(2).unwrap()).collect();
     assert!(cells.windows(2).any(|w| w[0] != w[1]), "{stdout}");
     // A nature section does not fit PPO.
-    let mut text = std::fs::read_to_string(&config).unwrap();
-    text.push_str("[nature]\nbudget = 0.3\n");
-    std::fs::write(&config, text).unwrap();
+    append(&config, "[nature]\nbudget = 0.3\n");
     let output = xtask(&[
         "train",
         "--config",
@@ -586,32 +593,25 @@ fn huge_values_are_refused_when_read_never_a_panic() {
         "kind = \"constant\"\na = 1e200\nalpha = 0.0\n",
     );
     let starts = write("starts.csv", "x,y,vx,vy\n1e300,0,0,0\n");
-    let config = |name: &str, extra: &str| {
+    let config = |name: &str, env: &str, ppo: &str| {
         write(
             name,
             &format!(
-                "algo = \"ppo\"\ncheckpoint_every = 1\n{extra}[ppo]\niterations = 1\nn_envs = 2\nn_steps = 10\nhidden_sizes = [8]\n[ppo.update]\nmode = \"minibatch\"\nepochs = 1\nminibatches = 2\nmax_grad_norm = 0.5\ntarget_kl = 0.0\n"
+                "algo = \"ppo\"\ncheckpoint_every = 1\n{env}[ppo]\niterations = 1\nn_envs = 2\nn_steps = 10\n{ppo}\n[ppo.update]\nmode = \"minibatch\"\nepochs = 1\nminibatches = 2\nmax_grad_norm = 0.5\ntarget_kl = 0.0\n"
             ),
         )
     };
-    let bound = config("bound.toml", "[env]\nstart_position_bound = 1e308\n");
-    let log_std = config("logstd.toml", "");
-    std::fs::write(
-        &log_std,
-        std::fs::read_to_string(&log_std).unwrap().replace(
-            "hidden_sizes = [8]",
-            "hidden_sizes = [8]\nlog_std_init = 100.0",
-        ),
-    )
-    .unwrap();
-    let wide = config("wide.toml", "");
-    std::fs::write(
-        &wide,
-        std::fs::read_to_string(&wide)
-            .unwrap()
-            .replace("hidden_sizes = [8]", "hidden_sizes = [100000, 100000]"),
-    )
-    .unwrap();
+    let bound = config(
+        "bound.toml",
+        "[env]\nstart_position_bound = 1e308\n",
+        "hidden_sizes = [8]",
+    );
+    let log_std = config(
+        "logstd.toml",
+        "",
+        "hidden_sizes = [8]\nlog_std_init = 100.0",
+    );
+    let wide = config("wide.toml", "", "hidden_sizes = [100000, 100000]");
     let out = dir.join("run").to_str().unwrap().to_owned();
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (

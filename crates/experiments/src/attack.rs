@@ -38,6 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED};
 use crate::eval::{
     Baseline, Disturber, Episode, Outcomes, PAPER_GAMMA, Policy, evaluate, evaluate_disturbed,
+    mean_of,
 };
 
 /// The attacker's action: one angle.
@@ -367,14 +368,18 @@ impl AttackReport {
     /// last digits for the same steps in another order). If not, it has not
     /// learnt a best response.
     pub fn trained_learnt(&self) -> bool {
-        let steps =
-            |outcomes: &Outcomes| outcomes.lengths.iter().map(|&l| u64::from(l)).sum::<u64>();
-        steps(&self.trained) >= steps(&self.analytic)
+        self.steps("trained") >= self.steps("analytic")
     }
-}
 
-fn mean(values: &[f64]) -> f64 {
-    values.iter().sum::<f64>() / values.len() as f64
+    /// The steps the vehicle took under the attacker `name`, over all the
+    /// starts.
+    pub fn steps(&self, name: &str) -> u64 {
+        self.outcomes(name)
+            .lengths
+            .iter()
+            .map(|&l| u64::from(l))
+            .sum()
+    }
 }
 
 /// Whether the vehicle's returns under a candidate attacker are lower than
@@ -386,7 +391,7 @@ fn mean(values: &[f64]) -> f64 {
 fn significantly_more_harmful(candidate: &[f64], analytic: &[f64]) -> bool {
     let differences: Vec<f64> = candidate.iter().zip(analytic).map(|(c, a)| c - a).collect();
     let n = differences.len() as f64;
-    let mean = mean(&differences);
+    let mean = mean_of(&differences);
     let variance = differences.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
     mean < 0.0 && -mean > 2.0 * (variance / n).sqrt()
 }
@@ -489,7 +494,7 @@ pub fn attack(
     // so far only if it is more harmful than the analytic attack beyond the
     // noise of the validation starts (see `significantly_more_harmful`).
     let analytic = validate(&learner.agent);
-    let mut best = (0, mean(&analytic), learner.agent.clone());
+    let mut best = (0, mean_of(&analytic), learner.agent.clone());
     let mut tracker = EpisodeTracker::new(n_envs);
     let mut log = Vec::new();
     for iteration in 0..ppo.iterations {
@@ -515,7 +520,7 @@ pub fn attack(
         let done = iteration + 1;
         if done % config.select_every == 0 || done == ppo.iterations {
             let returns = validate(&learner.agent);
-            let score = mean(&returns);
+            let score = mean_of(&returns);
             if score < best.1 && significantly_more_harmful(&returns, &analytic) {
                 best = (done, score, learner.agent.clone());
             }

@@ -55,10 +55,9 @@ pub fn baseline_rows(
                     )
                 })
                 .transpose()?;
-            let outcomes =
-                evaluate_streaming(&mut Baseline, starts, &config, PAPER_GAMMA, |episode| {
-                    writer.as_mut().map_or(Ok(()), |w| w.write(episode))
-                })?;
+            let outcomes = evaluate_streaming(&mut Baseline, starts, &config, |episode| {
+                writer.as_mut().map_or(Ok(()), |w| w.write(episode))
+            })?;
             if let Some(writer) = writer {
                 writer.finish()?;
             }

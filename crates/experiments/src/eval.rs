@@ -105,23 +105,22 @@ pub const EVAL_CHUNK: usize = 65_536;
 /// `each` in start order, then dropped. Returns the outcomes, five bytes an
 /// episode.
 ///
-/// Up to [`EVAL_CHUNK`] starts the episodes are [`evaluate`]'s, bit for bit;
-/// beyond, a policy that samples draws its noise chunk by chunk.
+/// The discount is the paper's, as in [`Outcomes`]. Up to [`EVAL_CHUNK`]
+/// starts the episodes are [`evaluate`]'s, bit for bit; beyond, a policy
+/// that samples draws its noise chunk by chunk.
 pub fn evaluate_streaming<P: Policy + ?Sized>(
     policy: &mut P,
     starts: &[State],
     config: &EnvConfig,
-    gamma: f64,
     each: impl FnMut(&Episode) -> Result<(), String>,
 ) -> Result<Outcomes, String> {
-    evaluate_in_chunks(policy, starts, config, gamma, EVAL_CHUNK, each)
+    evaluate_in_chunks(policy, starts, config, EVAL_CHUNK, each)
 }
 
 fn evaluate_in_chunks<P: Policy + ?Sized>(
     policy: &mut P,
     starts: &[State],
     config: &EnvConfig,
-    gamma: f64,
     chunk_size: usize,
     mut each: impl FnMut(&Episode) -> Result<(), String>,
 ) -> Result<Outcomes, String> {
@@ -135,7 +134,7 @@ fn evaluate_in_chunks<P: Policy + ?Sized>(
             None::<&mut dyn Disturber>,
             chunk,
             config,
-            gamma,
+            PAPER_GAMMA,
             false,
         );
         for episode in &episodes {
@@ -236,6 +235,20 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
     episodes
 }
 
+/// The arithmetic mean of `values` (summed in order; NaN for none): of a
+/// slice or of an iterator of numbers.
+pub(crate) fn mean_of<V: std::borrow::Borrow<f64>>(values: impl IntoIterator<Item = V>) -> f64 {
+    let mut count = 0usize;
+    let sum: f64 = values
+        .into_iter()
+        .map(|v| {
+            count += 1;
+            *v.borrow()
+        })
+        .sum();
+    sum / count as f64
+}
+
 /// Mean and population standard deviation of a list of numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanStd {
@@ -327,12 +340,12 @@ impl Outcomes {
 
     /// The mean discounted return.
     pub fn mean_discounted(&self) -> f64 {
-        self.discounted().iter().sum::<f64>() / self.lengths.len() as f64
+        mean_of(self.discounted())
     }
 
     /// The mean episode length in steps.
     pub fn mean_length(&self) -> f64 {
-        self.lengths.iter().map(|&l| f64::from(l)).sum::<f64>() / self.lengths.len() as f64
+        mean_of(self.lengths.iter().map(|&l| f64::from(l)))
     }
 
     /// What a table row says about these episodes, as [`EvalSummary::of`]
@@ -360,7 +373,7 @@ mod tests {
         let config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
         let whole = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA);
         let mut seen = Vec::new();
-        let outcomes = evaluate_in_chunks(&mut Baseline, &starts, &config, PAPER_GAMMA, 7, |e| {
+        let outcomes = evaluate_in_chunks(&mut Baseline, &starts, &config, 7, |e| {
             seen.push(e.clone());
             Ok(())
         })
@@ -381,7 +394,7 @@ mod tests {
             );
         }
         // An error from the consumer stops the run.
-        let err = evaluate_in_chunks(&mut Baseline, &starts, &config, PAPER_GAMMA, 7, |_| {
+        let err = evaluate_in_chunks(&mut Baseline, &starts, &config, 7, |_| {
             Err("disk full".into())
         })
         .unwrap_err();

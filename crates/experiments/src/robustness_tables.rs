@@ -7,8 +7,8 @@ use dynamics::FieldFamily;
 use serde::Serialize;
 
 use crate::attack::{ATTACKERS, AttackConfig};
-use crate::eval::MeanStd;
 use crate::eval::Outcomes;
+use crate::eval::{MeanStd, mean_of};
 use crate::figures::{StripColumn, StripPanel, strip_plot_svg};
 use crate::robustness::{SuiteGaps, SuiteOutcomes};
 use crate::suite::Suite;
@@ -83,11 +83,6 @@ pub struct RobustnessResults<'a> {
     config: AttackConfig,
     rows: Vec<MethodRow<'a>>,
     oracle: &'a JobRobustness,
-}
-
-fn mean_of(values: impl IntoIterator<Item = f64>) -> f64 {
-    let values: Vec<f64> = values.into_iter().collect();
-    values.iter().sum::<f64>() / values.len() as f64
 }
 
 impl<'a> RobustnessResults<'a> {

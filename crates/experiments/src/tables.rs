@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::eval::MeanStd;
 use crate::eval::Outcomes;
+use crate::eval::{MeanStd, mean_of};
 use crate::figures::{
     CurvePanel, Figure1Panel, MethodTrajectories, band, figure1_svg, learning_curves_svg,
 };
@@ -129,21 +129,17 @@ pub struct HonestCell {
     pub steps_behind_oracle: Option<f64>,
 }
 
-fn mean_of(values: &[f64]) -> f64 {
-    values.iter().sum::<f64>() / values.len() as f64
-}
-
 /// The paper's protocol on `seeds` (at least one).
 pub fn paper_cell(seeds: &[SeedOutcome<'_>], actions: Actions) -> PaperCell {
     let discounted_means: Vec<f64> = seeds
         .iter()
-        .map(|s| mean_of(&actions.test(s.evaluation).discounted()))
+        .map(|s| mean_of(actions.test(s.evaluation).discounted()))
         .collect();
     let best = argmax(&discounted_means);
     let best_three = (seeds.len() >= 3).then(|| {
         let undiscounted_means: Vec<f64> = seeds
             .iter()
-            .map(|s| mean_of(&actions.test(s.evaluation).undiscounted()))
+            .map(|s| mean_of(actions.test(s.evaluation).undiscounted()))
             .collect();
         // The three highest undiscounted means (ties keep the earlier seed).
         let mut order: Vec<usize> = (0..seeds.len()).collect();
@@ -186,11 +182,11 @@ pub fn honest_cell(
 ) -> HonestCell {
     let test_means: Vec<f64> = seeds
         .iter()
-        .map(|s| mean_of(&actions.test(s.evaluation).discounted()))
+        .map(|s| mean_of(actions.test(s.evaluation).discounted()))
         .collect();
     let validation_means: Vec<f64> = seeds
         .iter()
-        .map(|s| mean_of(&actions.validation(s.evaluation).discounted()))
+        .map(|s| mean_of(actions.validation(s.evaluation).discounted()))
         .collect();
     let best = argmax(&validation_means);
     let lengths: Vec<f64> = seeds
@@ -207,13 +203,13 @@ pub fn honest_cell(
         seeds: seeds.len(),
         across_seeds: MeanStd::of(test_means.iter().copied()),
         undiscounted: mean_of(
-            &seeds
+            seeds
                 .iter()
-                .map(|s| mean_of(&actions.test(s.evaluation).undiscounted()))
+                .map(|s| mean_of(actions.test(s.evaluation).undiscounted()))
                 .collect::<Vec<_>>(),
         ),
         success_rate: mean_of(
-            &seeds
+            seeds
                 .iter()
                 .map(|s| actions.test(s.evaluation).success_rate())
                 .collect::<Vec<_>>(),
@@ -221,12 +217,11 @@ pub fn honest_cell(
         validation_best_seed: seeds[best].seed,
         validation_best: MeanStd::of(actions.test(seeds[best].evaluation).discounted()),
         seeds_beating_baseline: baseline.map(|b| {
-            let baseline_mean = mean_of(&b.discounted());
+            let baseline_mean = mean_of(b.discounted());
             test_means.iter().filter(|&&m| m > baseline_mean).count()
         }),
         steps_behind_oracle: oracle.map(|o| {
-            mean_of(&lengths)
-                - mean_of(&o.lengths.iter().map(|&l| f64::from(l)).collect::<Vec<_>>())
+            mean_of(&lengths) - mean_of(o.lengths.iter().map(|&l| f64::from(l)).collect::<Vec<_>>())
         }),
     }
 }

@@ -1,7 +1,7 @@
 //! The two-player environment: the vehicle and nature act on one batch, and
 //! whichever is learning sees the other as part of the environment.
 
-use dynamics::{BatchEnv, NATURE_LIMIT, unit_heading};
+use dynamics::BatchEnv;
 use ppo::{ACT_DIM, ActorCritic, VecEnv};
 use rand_chacha::ChaCha8Rng;
 
@@ -122,11 +122,12 @@ pub fn angle_push(angle: f64, budget: f64, x: f64, y: f64) -> [f64; 2] {
     ]
 }
 
-/// Nature's raw actions (row-major `n × 2`) as disturbances.
+/// The paper's nature's raw actions (row-major `n × 2`) as disturbances
+/// ([`Push::PAPER`], which needs no position).
 pub fn nature_disturbances(actions: &[f32]) -> Vec<f64> {
     actions
         .chunks_exact(ACT_DIM)
-        .flat_map(|a| unit_heading([f64::from(a[0]), f64::from(a[1])], NATURE_LIMIT))
+        .flat_map(|a| Push::PAPER.push(a, 0.0, 0.0))
         .collect()
 }
 
