@@ -107,7 +107,8 @@ impl Eval {
         let env = env.under(Field::Zero);
         let starts = suite.starts(&env);
         let noise = self.stochastic.then_some(self.seed);
-        let scores = suite_outcomes(Target::Agent(agent), &suite, &env, noise);
+        let scores = suite_outcomes(Target::Agent(agent), &suite, &env, noise)
+            .map_err(anyhow::Error::msg)?;
         let oracle = if self.no_oracle {
             None
         } else {

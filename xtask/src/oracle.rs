@@ -87,9 +87,11 @@ impl Oracle {
             &starts,
             &config,
             PAPER_GAMMA,
-        );
+        )
+        .map_err(|e| anyhow::anyhow!("oracle replay: {e}"))?;
         check_agreement(&plans, &oracle_episodes)?;
-        let baseline_episodes = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA);
+        let baseline_episodes = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA)
+            .map_err(|e| anyhow::anyhow!("baseline: {e}"))?;
         if let Some((i, plan)) = plans
             .iter()
             .enumerate()

@@ -305,6 +305,26 @@ fn train_then_eval_round_trip() {
             out.to_str().unwrap(),
         ]);
         assert!(!output.status.success());
+
+        // A hand-edited checkpoint is refused by its checksum, naming the
+        // file.
+        let checkpoint = out.join("checkpoint.json");
+        let text = std::fs::read_to_string(&checkpoint).unwrap();
+        let edited = dir.join(format!("edited-{algo}.json"));
+        std::fs::write(&edited, text.replacen("\"data\":[", "\"data\":[1e30,", 1)).unwrap();
+        let output = xtask(&[
+            "eval",
+            "--checkpoint",
+            edited.to_str().unwrap(),
+            "--disturbance",
+            "swirl",
+        ]);
+        assert_eq!(output.status.code(), Some(1), "{output:?}");
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(
+            stderr.contains(edited.to_str().unwrap()) && stderr.contains("checksum"),
+            "{stderr}"
+        );
     }
 }
 

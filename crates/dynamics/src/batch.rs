@@ -6,7 +6,6 @@ use serde::{Deserialize, Serialize};
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
 use crate::env::{ConfigError, EnvConfig, env_rng};
-use crate::memory::{fresh_history, push_history};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 use disturbances::Field;
 
@@ -80,7 +79,8 @@ pub struct BatchEnv {
     /// at the start of an episode).
     previous: [Vec<f64>; 4],
     /// For a history memory of `k` steps: `6k` values per environment,
-    /// `[s_{n−1}, u_{n−1}, …, s_{n−k}, u_{n−k}]` (empty otherwise).
+    /// `[s_{n−1}, u_{n−1}, …, s_{n−k}, u_{n−k}]`; for an estimate `d̂_{n−1}`
+    /// (empty otherwise).
     #[serde(default)]
     history: Vec<f64>,
     /// Under domain randomisation, each environment's field for its current
@@ -115,7 +115,7 @@ impl BatchEnv {
             vx: zeros.clone(),
             vy: zeros.clone(),
             previous: [zeros.clone(), zeros.clone(), zeros.clone(), zeros.clone()],
-            history: vec![0.0; n_envs * 6 * config.memory.history()],
+            history: vec![0.0; n_envs * config.memory.stored()],
             fields: if config.randomized_disturbance.is_some() {
                 vec![Field::Zero; n_envs]
             } else {
@@ -182,7 +182,7 @@ impl BatchEnv {
             obs_dim
         );
         let memory = self.config.memory;
-        let lags = 6 * memory.history();
+        let lags = memory.stored();
         let [px, py, pvx, pvy] = &self.previous;
         for (i, row) in out.chunks_exact_mut(obs_dim).enumerate() {
             row[0] = T::from_f64(self.x[i]);
@@ -276,7 +276,8 @@ impl BatchEnv {
         let vehicle = self.vehicle;
         let goal_radius = self.config.goal_radius;
         let max_steps = self.config.max_episode_steps;
-        let lags = 6 * self.config.memory.history();
+        let memory = self.config.memory;
+        let lags = memory.stored();
         let [px, py, pvx, pvy] = &mut self.previous;
         let mut any_done = false;
         for i in 0..self.x.len() {
@@ -292,10 +293,12 @@ impl BatchEnv {
             };
             let next = vehicle.step(&state, thrust, [self.dx[i], self.dy[i]]);
             if lags > 0 {
-                push_history(
-                    &mut self.history[i * lags..(i + 1) * lags],
-                    state.to_array(),
+                memory.push_past(
+                    &vehicle,
+                    &state,
                     thrust,
+                    &next,
+                    &mut self.history[i * lags..(i + 1) * lags],
                 );
             }
             (px[i], py[i], pvx[i], pvy[i]) = (state.x, state.y, state.vx, state.vy);
@@ -312,7 +315,6 @@ impl BatchEnv {
             return;
         }
         let obs_dim = self.obs_dim();
-        let memory = self.config.memory;
         for i in 0..self.x.len() {
             if self.terminated[i] || self.truncated[i] {
                 let row = &mut self.final_observations[i * obs_dim..(i + 1) * obs_dim];
@@ -331,6 +333,17 @@ impl BatchEnv {
         }
     }
 
+    /// Starts a new episode in every environment, each from its RNG, as if
+    /// every episode had just ended (none is counted as finished).
+    pub fn reset_all(&mut self) {
+        for i in 0..self.n_envs() {
+            self.reset_env(i);
+        }
+        self.terminated.fill(false);
+        self.truncated.fill(false);
+        self.episode_lengths.fill(0);
+    }
+
     /// Starts a new episode in environment `i` from its RNG.
     fn reset_env(&mut self, i: usize) {
         let start = self.config.sample_start(&mut self.rngs[i]);
@@ -338,10 +351,9 @@ impl BatchEnv {
         for (component, value) in self.previous.iter_mut().zip(start.to_array()) {
             component[i] = value;
         }
-        let lags = 6 * self.config.memory.history();
-        fresh_history(
+        let lags = self.config.memory.stored();
+        self.config.memory.fresh_past(
             start.to_array(),
-            self.config.memory.history(),
             &mut self.history[i * lags..(i + 1) * lags],
         );
         if let Some(field) = self.config.sample_field(&mut self.rngs[i]) {

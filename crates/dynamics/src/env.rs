@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::families::FieldFamilies;
-use crate::memory::{Memory, fresh_history, push_history};
+use crate::memory::Memory;
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 
 /// Everything that defines the navigation task. The defaults are the authors'
@@ -372,7 +372,8 @@ pub struct NavEnv {
     rng: ChaCha8Rng,
     state: State,
     previous: State,
-    /// `[s_{n−1}, u_{n−1}, …]` for a history memory (empty otherwise).
+    /// `[s_{n−1}, u_{n−1}, …]` for a history memory, `d̂_{n−1}` for an
+    /// estimate (empty otherwise).
     #[serde(default)]
     history: Vec<f64>,
     /// The episode's field under domain randomisation.
@@ -397,7 +398,7 @@ impl NavEnv {
             rng,
             state: State::default(),
             previous: State::default(),
-            history: vec![0.0; 6 * config.memory.history()],
+            history: vec![0.0; config.memory.stored()],
             field: None,
             steps: 0,
             running: false,
@@ -436,11 +437,9 @@ impl NavEnv {
         );
         self.state = start;
         self.previous = start;
-        fresh_history(
-            start.to_array(),
-            self.config.memory.history(),
-            &mut self.history,
-        );
+        self.config
+            .memory
+            .fresh_past(start.to_array(), &mut self.history);
         self.field = self.config.sample_field(&mut self.rng);
         self.steps = 0;
         self.running = true;
@@ -511,9 +510,9 @@ impl NavEnv {
         );
         let thrust = unit_heading(action, THRUST_LIMIT);
         let next = self.vehicle.step(&self.state, thrust, disturbance);
-        if !self.history.is_empty() {
-            push_history(&mut self.history, self.state.to_array(), thrust);
-        }
+        self.config
+            .memory
+            .push_past(&self.vehicle, &self.state, thrust, &next, &mut self.history);
         self.previous = self.state;
         self.state = next;
         self.steps += 1;

@@ -1,10 +1,13 @@
 //! What an observation remembers of the past: nothing, the paper's previous
-//! state, or the last `k` states with the thrusts executed from them.
+//! state, the last `k` states with the thrusts executed from them, or the
+//! disturbance of the last step that these identify.
 
 use std::fmt;
 
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
+
+use crate::vehicle::{State, Vehicle};
 
 /// The memory of an observation.
 ///
@@ -13,6 +16,7 @@ use serde::{Deserialize, Serialize, Serializer};
 /// | `None` | `s_n` | 4 |
 /// | `State` (the paper's) | `[s_n, s_{n−1}]` | 8 |
 /// | `History(k)` | `[s_n, s_{n−1}, u_{n−1}, …, s_{n−k}, u_{n−k}]` | 4 + 6k |
+/// | `Estimate` | `[s_n, d̂_{n−1}]` | 6 |
 ///
 /// `u_j` is the thrust the vehicle executed after `s_j` (its action clipped
 /// and scaled to unit length). With it the disturbance of the last step is
@@ -20,8 +24,13 @@ use serde::{Deserialize, Serialize, Serializer};
 /// u_{n−1}`; without it only up to a circle of radius 1. At the start of an
 /// episode the past states are the start and the past thrusts zero.
 ///
+/// `Estimate` hands the network that identification done: `d̂_{n−1}` is the
+/// disturbance of the last step computed from `s_{n−1}`, `u_{n−1}` and `s_n`
+/// by the formula above (what the vehicle's own sensors give it, not the
+/// field), and zero at the start of an episode, before any step.
+///
 /// In TOML: `memory = false` (none), `true` (the paper's), `"none"`,
-/// `"state"`, `"state_action"` (the history of one step), or
+/// `"state"`, `"state_action"` (the history of one step), `"estimate"`, or
 /// `{ history = k }` with `1 ≤ k ≤` [`Memory::MAX_HISTORY`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Memory {
@@ -32,6 +41,8 @@ pub enum Memory {
     State,
     /// The last `k` states and thrusts; `History(1)` is `"state_action"`.
     History(usize),
+    /// `s_n` and the last step's disturbance as the vehicle measures it.
+    Estimate,
 }
 
 impl Memory {
@@ -44,15 +55,74 @@ impl Memory {
             Memory::None => 4,
             Memory::State => 8,
             Memory::History(k) => 4 + 6 * k,
+            Memory::Estimate => 6,
         }
     }
 
     /// How many past steps it holds, thrusts included (0 for `None` and
-    /// `State`, whose previous state is kept apart).
+    /// `State`, whose previous state is kept apart, and for `Estimate`).
     pub fn history(self) -> usize {
         match self {
             Memory::History(k) => k,
+            Memory::None | Memory::State | Memory::Estimate => 0,
+        }
+    }
+
+    /// How many values an environment keeps for it besides its current and
+    /// previous state: `6k` for a history, 2 for an estimate, else 0.
+    pub(crate) fn stored(self) -> usize {
+        match self {
+            Memory::History(k) => 6 * k,
+            Memory::Estimate => 2,
             Memory::None | Memory::State => 0,
+        }
+    }
+
+    /// Fills the stored values (see [`Memory::stored`]) at the start of an
+    /// episode from `start`: `k` times the start with a zero thrust for a
+    /// history, a zero estimate.
+    #[inline]
+    pub(crate) fn fresh_past(self, start: [f64; 4], past: &mut [f64]) {
+        match self {
+            Memory::History(_) => {
+                for lag in past.chunks_exact_mut(6) {
+                    lag[..4].copy_from_slice(&start);
+                    lag[4] = 0.0;
+                    lag[5] = 0.0;
+                }
+            }
+            Memory::Estimate => past.fill(0.0),
+            Memory::None | Memory::State => {}
+        }
+    }
+
+    /// Updates the stored values after a step of `vehicle` from `state`
+    /// under `thrust` to `next`: a history takes `(state, thrust)` in front,
+    /// its oldest step falling off; an estimate becomes the disturbance that
+    /// step felt, solved from eq. (1).
+    #[inline]
+    pub(crate) fn push_past(
+        self,
+        vehicle: &Vehicle,
+        state: &State,
+        thrust: [f64; 2],
+        next: &State,
+        past: &mut [f64],
+    ) {
+        match self {
+            Memory::History(_) => {
+                let len = past.len();
+                past.copy_within(0..len - 6, 6);
+                past[..4].copy_from_slice(&state.to_array());
+                past[4..6].copy_from_slice(&thrust);
+            }
+            Memory::Estimate => {
+                past[0] =
+                    (next.vx - state.vx) / vehicle.dt + vehicle.friction * state.vx - thrust[0];
+                past[1] =
+                    (next.vy - state.vy) / vehicle.dt + vehicle.friction * state.vy - thrust[1];
+            }
+            Memory::None | Memory::State => {}
         }
     }
 
@@ -69,6 +139,7 @@ impl Memory {
             Memory::State => "state".into(),
             Memory::History(1) => "state_action".into(),
             Memory::History(k) => format!("history{k}"),
+            Memory::Estimate => "estimate".into(),
         }
     }
 
@@ -84,13 +155,14 @@ impl Memory {
     }
 
     /// Writes the memory part of an observation (everything after `s_n`):
-    /// `previous` is `s_{n−1}` (for `State`), `history` the `6k` values
-    /// `[s_{n−1}, u_{n−1}, …]` (for `History(k)`).
+    /// `previous` is `s_{n−1}` (for `State`), `past` the stored values
+    /// ([`Memory::stored`]): `[s_{n−1}, u_{n−1}, …]` for `History(k)`, `d̂_{n−1}`
+    /// for `Estimate`.
     #[inline]
     pub(crate) fn write_past<T: Copy>(
         self,
         previous: [f64; 4],
-        history: &[f64],
+        past: &[f64],
         out: &mut [T],
         from: impl Fn(f64) -> T,
     ) {
@@ -101,33 +173,13 @@ impl Memory {
                     *slot = from(value);
                 }
             }
-            Memory::History(_) => {
-                for (slot, &value) in out.iter_mut().zip(history) {
+            Memory::History(_) | Memory::Estimate => {
+                for (slot, &value) in out.iter_mut().zip(past) {
                     *slot = from(value);
                 }
             }
         }
     }
-}
-
-/// A history of `k` steps at the start of an episode from `start`: `k` times
-/// the start and a zero thrust.
-pub(crate) fn fresh_history(start: [f64; 4], k: usize, out: &mut [f64]) {
-    for lag in out.chunks_exact_mut(6).take(k) {
-        lag[..4].copy_from_slice(&start);
-        lag[4] = 0.0;
-        lag[5] = 0.0;
-    }
-}
-
-/// Pushes `(state, thrust)` into a history of `6k` values, the oldest step
-/// falling off its end.
-#[inline]
-pub(crate) fn push_history(history: &mut [f64], state: [f64; 4], thrust: [f64; 2]) {
-    let len = history.len();
-    history.copy_within(0..len - 6, 6);
-    history[..4].copy_from_slice(&state);
-    history[4..6].copy_from_slice(&thrust);
 }
 
 impl fmt::Display for Memory {
@@ -145,6 +197,7 @@ impl Serialize for Memory {
             Memory::None => serializer.serialize_bool(false),
             Memory::State => serializer.serialize_bool(true),
             Memory::History(1) => serializer.serialize_str("state_action"),
+            Memory::Estimate => serializer.serialize_str("estimate"),
             Memory::History(k) => {
                 use serde::ser::SerializeMap;
                 let mut map = serializer.serialize_map(Some(1))?;
@@ -168,7 +221,7 @@ impl<'de> Visitor<'de> for MemoryVisitor {
 
     fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(
-            "a memory: false, true, \"none\", \"state\", \"state_action\" or { history = k }",
+            "a memory: false, true, \"none\", \"state\", \"state_action\", \"estimate\" or { history = k }",
         )
     }
 
@@ -181,8 +234,9 @@ impl<'de> Visitor<'de> for MemoryVisitor {
             "none" => Ok(Memory::None),
             "state" => Ok(Memory::State),
             "state_action" => Ok(Memory::History(1)),
+            "estimate" => Ok(Memory::Estimate),
             other => Err(E::custom(format!(
-                "unknown memory `{other}`: expected \"none\", \"state\", \"state_action\" or {{ history = k }}"
+                "unknown memory `{other}`: expected \"none\", \"state\", \"state_action\", \"estimate\" or {{ history = k }}"
             ))),
         }
     }
@@ -231,6 +285,7 @@ mod tests {
             ("memory = \"state_action\"", Memory::History(1)),
             ("memory = { history = 1 }", Memory::History(1)),
             ("memory = { history = 4 }", Memory::History(4)),
+            ("memory = \"estimate\"", Memory::Estimate),
         ];
         for (text, memory) in cases {
             assert_eq!(parse(text).unwrap(), memory, "{text}");
@@ -267,13 +322,15 @@ mod tests {
 
     #[test]
     fn histories_shift_and_start_from_the_start() {
-        let mut history = vec![f64::NAN; 12];
-        fresh_history([1.0, 2.0, 3.0, 4.0], 2, &mut history);
+        let memory = Memory::History(2);
+        let mut history = vec![f64::NAN; memory.stored()];
+        memory.fresh_past([1.0, 2.0, 3.0, 4.0], &mut history);
         assert_eq!(
             history,
             [1.0, 2.0, 3.0, 4.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0, 0.0, 0.0]
         );
-        push_history(&mut history, [5.0, 6.0, 7.0, 8.0], [0.6, 0.8]);
+        let (state, next) = (State::from_array([5.0, 6.0, 7.0, 8.0]), State::default());
+        memory.push_past(&Vehicle::default(), &state, [0.6, 0.8], &next, &mut history);
         assert_eq!(
             history,
             [5.0, 6.0, 7.0, 8.0, 0.6, 0.8, 1.0, 2.0, 3.0, 4.0, 0.0, 0.0]

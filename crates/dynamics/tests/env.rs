@@ -158,11 +158,12 @@ fn run_episode(env: &mut NavEnv, first: dynamics::Observation) -> Vec<(Vec<f64>,
 }
 
 /// Every kind of memory.
-const MEMORIES: [Memory; 4] = [
+const MEMORIES: [Memory; 5] = [
     Memory::None,
     Memory::State,
     Memory::History(1),
     Memory::History(3),
+    Memory::Estimate,
 ];
 
 #[test]
@@ -421,6 +422,40 @@ fn history_observation_holds_the_executed_thrusts() {
             "{recovered} vs {field:?}"
         );
     }
+}
+
+#[test]
+fn estimate_observation_is_the_last_steps_disturbance() {
+    // [s_n, d̂_{n−1}]: zero before the first step, then the field at the
+    // previous position, whatever the thrust; under an adversary's push, the
+    // push.
+    let config = EnvConfig {
+        memory: Memory::Estimate,
+        ..config(paper("swirl"))
+    };
+    let mut env = NavEnv::new(config, 0).unwrap();
+    let s0 = State::from_array([3.0, 4.0, 0.5, 0.25]);
+    let observation = env.reset_to(s0);
+    assert_eq!(&observation[..], &[3.0, 4.0, 0.5, 0.25, 0.0, 0.0]);
+    let mut before = s0;
+    for action in [[3.0, 4.0], [-1.0, 0.2], [0.0, 0.0], [0.7, -5.0]] {
+        let transition = env.step(action);
+        assert_eq!(&transition.observation[..4], &env.state().to_array());
+        let field = paper("swirl").at(before.x, before.y);
+        for axis in 0..2 {
+            let estimate = transition.observation[4 + axis];
+            assert!(
+                (estimate - field[axis]).abs() < 1e-12,
+                "{estimate} vs {field:?}"
+            );
+        }
+        before = env.state();
+    }
+    let pushed = env.step_with_disturbance([1.0, 0.0], [0.25, -0.5]);
+    assert!((pushed.observation[4] - 0.25).abs() < 1e-12);
+    assert!((pushed.observation[5] + 0.5).abs() < 1e-12);
+    // A new episode forgets it.
+    assert_eq!(&env.reset_to(s0)[4..], &[0.0, 0.0]);
 }
 
 #[test]

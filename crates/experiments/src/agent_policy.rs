@@ -5,7 +5,7 @@ use ppo::ActorCritic;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::eval::{Episode, PAPER_GAMMA, Policy, evaluate};
+use crate::eval::{Episode, PAPER_GAMMA, Policy, RolloutError, evaluate};
 
 /// The seed of the action noise when an agent is evaluated with sampled
 /// actions.
@@ -14,12 +14,15 @@ pub const EVAL_NOISE_SEED: u64 = 0x5EED_E7A1;
 /// Evaluates `agent` from each of `starts` under `env` with the paper's γ:
 /// with its mean action, or, if `stochastic`, sampling actions with noise
 /// from [`EVAL_NOISE_SEED`].
+///
+/// # Errors
+/// If the agent's action, or the state it leads to, stops being finite.
 pub fn evaluate_agent_episodes(
     agent: &ActorCritic,
     starts: &[State],
     env: &EnvConfig,
     stochastic: bool,
-) -> Vec<Episode> {
+) -> Result<Vec<Episode>, RolloutError> {
     let mode = if stochastic {
         ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED)))
     } else {

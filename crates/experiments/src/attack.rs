@@ -300,6 +300,15 @@ impl VecEnv for AttackEnv<'_> {
             *slot = *value as f32;
         }
     }
+
+    /// An angle is never clipped.
+    fn action_bound(&self) -> Option<f32> {
+        None
+    }
+
+    fn reset_all(&mut self) {
+        self.batch.reset_all();
+    }
 }
 
 /// The vehicle's outcomes under each attacker, on the same starts.
@@ -481,19 +490,20 @@ pub fn attack(
             agent: attacker,
             budget: config.budget,
         };
-        Outcomes::of(&evaluate_disturbed(
+        evaluate_disturbed(
             vehicle.as_mut(),
             &mut disturber,
             &validation,
             &env,
             PAPER_GAMMA,
-        ))
-        .discounted()
+        )
+        .map(|episodes| Outcomes::of(&episodes).discounted())
+        .map_err(|e| format!("attack, validation: {e}"))
     };
     // Iteration 0 is the analytic attack itself; an iterate replaces the best
     // so far only if it is more harmful than the analytic attack beyond the
     // noise of the validation starts (see `significantly_more_harmful`).
-    let analytic = validate(&learner.agent);
+    let analytic = validate(&learner.agent)?;
     let mut best = (0, mean_of(&analytic), learner.agent.clone());
     let mut tracker = EpisodeTracker::new(n_envs);
     let mut log = Vec::new();
@@ -519,7 +529,7 @@ pub fn attack(
         ));
         let done = iteration + 1;
         if done % config.select_every == 0 || done == ppo.iterations {
-            let returns = validate(&learner.agent);
+            let returns = validate(&learner.agent)?;
             let score = mean_of(&returns);
             if score < best.1 && significantly_more_harmful(&returns, &analytic) {
                 best = (done, score, learner.agent.clone());
@@ -533,28 +543,29 @@ pub fn attack(
 
     // Scoring, every attacker against the same vehicle noise.
     let noise = vehicle_noise(EVAL_NOISE_SEED);
-    let score = |disturber: Option<&mut dyn Disturber>| -> Outcomes {
+    let score = |disturber: Option<&mut dyn Disturber>| -> Result<Outcomes, String> {
         let mut vehicle = target.policy(noise);
         let episodes: Vec<Episode> = match disturber {
             None => evaluate(vehicle.as_mut(), starts, &env, PAPER_GAMMA),
             Some(d) => evaluate_disturbed(vehicle.as_mut(), d, starts, &env, PAPER_GAMMA),
-        };
-        Outcomes::of(&episodes)
+        }
+        .map_err(|e| format!("attack, scoring: {e}"))?;
+        Ok(Outcomes::of(&episodes))
     };
     let budget = config.budget;
     let report = AttackReport {
         budget,
         vehicle_stochastic: config.vehicle_stochastic,
-        none: score(None),
+        none: score(None)?,
         random: score(Some(&mut RandomPush {
             budget,
             rng: ChaCha8Rng::seed_from_u64(derive_seed(seed, attack_seed_purpose::RANDOM_PUSH)),
-        })),
-        analytic: score(Some(&mut AwayFromGoal { budget })),
+        }))?,
+        analytic: score(Some(&mut AwayFromGoal { budget }))?,
         trained: score(Some(&mut TrainedAttacker {
             agent: &attacker,
             budget,
-        })),
+        }))?,
         selected_iteration,
         curve: log
             .iter()

@@ -71,21 +71,54 @@ pub trait Disturber {
     fn disturb(&mut self, observations: &[f64], obs_dim: usize, disturbances: &mut [f64]);
 }
 
+/// A rollout met a number that is not finite: the policy's action, the
+/// disturber's push, or the state it led to (a policy with absurd weights,
+/// say). It names the episode, its start and the step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RolloutError {
+    /// The episode's index in the starts.
+    pub episode: usize,
+    /// The start it ran from.
+    pub start: State,
+    /// The step (1-based) at which the number appeared.
+    pub step: u32,
+    /// What was not finite: `"action"`, `"disturbance"` or `"state"`.
+    pub what: &'static str,
+    /// Its values.
+    pub values: Vec<f64>,
+}
+
+impl std::fmt::Display for RolloutError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let State { x, y, vx, vy } = self.start;
+        write!(
+            f,
+            "episode {} (start x = {x}, y = {y}, vx = {vx}, vy = {vy}), step {}: the {} {:?} is not finite",
+            self.episode, self.step, self.what, self.values
+        )
+    }
+}
+
+impl std::error::Error for RolloutError {}
+
 /// Runs `policy` once from each start under `config` and records the episodes,
 /// in the order of `starts`, with discount `gamma` for the discounted return.
 ///
 /// All episodes advance in lockstep, so the policy sees one batch per step
 /// (the observations of the episodes still running, in start order).
 ///
+/// # Errors
+/// A [`RolloutError`] if the policy returns a non-finite action or a state
+/// stops being finite.
+///
 /// # Panics
-/// If `config` is invalid, a start is not finite, or the policy returns a
-/// non-finite action.
+/// If `config` is invalid or a start is not finite.
 pub fn evaluate<P: Policy + ?Sized>(
     policy: &mut P,
     starts: &[State],
     config: &EnvConfig,
     gamma: f64,
-) -> Vec<Episode> {
+) -> Result<Vec<Episode>, RolloutError> {
     run_episodes(
         policy,
         None::<&mut dyn Disturber>,
@@ -129,6 +162,7 @@ fn evaluate_in_chunks<P: Policy + ?Sized>(
         reached: Vec::with_capacity(starts.len()),
     };
     for chunk in starts.chunks(chunk_size) {
+        let offset = outcomes.lengths.len();
         let episodes = run_episodes(
             policy,
             None::<&mut dyn Disturber>,
@@ -136,7 +170,11 @@ fn evaluate_in_chunks<P: Policy + ?Sized>(
             config,
             PAPER_GAMMA,
             false,
-        );
+        )
+        .map_err(|mut e| {
+            e.episode += offset;
+            e.to_string()
+        })?;
         for episode in &episodes {
             each(episode)?;
             outcomes.lengths.push(episode.length);
@@ -150,15 +188,18 @@ fn evaluate_in_chunks<P: Policy + ?Sized>(
 /// instead of `config`'s field: it sees the same observations as the policy,
 /// before the policy acts.
 ///
-/// # Panics
+/// # Errors
 /// As [`evaluate`], and if the disturber writes a non-finite disturbance.
+///
+/// # Panics
+/// As [`evaluate`].
 pub fn evaluate_disturbed<P: Policy + ?Sized, D: Disturber + ?Sized>(
     policy: &mut P,
     disturber: &mut D,
     starts: &[State],
     config: &EnvConfig,
     gamma: f64,
-) -> Vec<Episode> {
+) -> Result<Vec<Episode>, RolloutError> {
     run_episodes(policy, Some(disturber), starts, config, gamma, true)
 }
 
@@ -169,7 +210,7 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
     config: &EnvConfig,
     gamma: f64,
     record: bool,
-) -> Vec<Episode> {
+) -> Result<Vec<Episode>, RolloutError> {
     let obs_dim = config.obs_dim();
     let mut envs: Vec<NavEnv> = Vec::with_capacity(starts.len());
     let mut episodes: Vec<Episode> = Vec::with_capacity(starts.len());
@@ -207,13 +248,29 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
         policy.act(&observations, obs_dim, &mut actions);
         let mut still_running = Vec::with_capacity(running.len());
         for (row, &i) in running.iter().enumerate() {
+            let fault = |what, values: &[f64]| RolloutError {
+                episode: i,
+                start: starts[i],
+                step: episodes[i].length + 1,
+                what,
+                values: values.to_vec(),
+            };
             let action = [actions[2 * row], actions[2 * row + 1]];
+            if !action.iter().all(|a| a.is_finite()) {
+                return Err(fault("action", &action));
+            }
             let transition = if disturber.is_some() {
                 let push = [disturbances[2 * row], disturbances[2 * row + 1]];
+                if !push.iter().all(|d| d.is_finite()) {
+                    return Err(fault("disturbance", &push));
+                }
                 envs[i].step_with_disturbance(action, push)
             } else {
                 envs[i].step(action)
             };
+            if !envs[i].state().is_finite() {
+                return Err(fault("state", &envs[i].state().to_array()));
+            }
             let episode = &mut episodes[i];
             episode.length += 1;
             episode.undiscounted_return += transition.reward;
@@ -232,7 +289,7 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
         }
         running = still_running;
     }
-    episodes
+    Ok(episodes)
 }
 
 /// The arithmetic mean of `values` (summed in order; NaN for none): of a
@@ -367,11 +424,64 @@ mod tests {
     use crate::starts::paper_test_starts;
     use disturbances::Field;
 
+    /// The baseline until step `at` of its second episode, then NaN there.
+    struct FailsAt {
+        at: u32,
+        step: u32,
+    }
+
+    impl Policy for FailsAt {
+        fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+            self.step += 1;
+            Baseline.act(observations, obs_dim, actions);
+            if self.step == self.at {
+                actions[2] = f64::NAN;
+            }
+        }
+    }
+
+    #[test]
+    fn a_non_finite_action_is_an_error_naming_episode_start_and_step() {
+        let starts = paper_test_starts();
+        let config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+        let err = evaluate(
+            &mut FailsAt { at: 3, step: 0 },
+            &starts,
+            &config,
+            PAPER_GAMMA,
+        )
+        .unwrap_err();
+        assert_eq!((err.episode, err.step, err.what), (1, 3, "action"));
+        assert_eq!(err.start, starts[1]);
+        let message = err.to_string();
+        assert!(
+            message.starts_with(&format!("episode 1 (start x = {}, ", starts[1].x))
+                && message.contains("step 3: the action [NaN, "),
+            "{message}"
+        );
+        // Streamed in chunks, the episode keeps its index in the starts.
+        let err = evaluate_in_chunks(&mut FailsAt { at: 1, step: 0 }, &starts, &config, 7, |_| {
+            Ok(())
+        })
+        .unwrap_err();
+        assert!(err.starts_with("episode 1 "), "{err}");
+        // A disturber's push is checked as well.
+        struct NanPush;
+        impl Disturber for NanPush {
+            fn disturb(&mut self, _: &[f64], _: usize, disturbances: &mut [f64]) {
+                disturbances.fill(f64::INFINITY);
+            }
+        }
+        let err = evaluate_disturbed(&mut Baseline, &mut NanPush, &starts, &config, PAPER_GAMMA)
+            .unwrap_err();
+        assert_eq!((err.episode, err.step, err.what), (0, 1, "disturbance"));
+    }
+
     #[test]
     fn streaming_in_chunks_gives_the_episodes_of_one_batch() {
         let starts = paper_test_starts();
         let config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
-        let whole = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA);
+        let whole = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA).unwrap();
         let mut seen = Vec::new();
         let outcomes = evaluate_in_chunks(&mut Baseline, &starts, &config, 7, |e| {
             seen.push(e.clone());

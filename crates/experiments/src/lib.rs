@@ -17,10 +17,11 @@
 //! use experiments::{Baseline, EvalSummary, PAPER_GAMMA, evaluate, paper_test_starts};
 //!
 //! let config = EnvConfig::with_disturbance(Field::named("constant").unwrap());
-//! let episodes = evaluate(&mut Baseline, &paper_test_starts(), &config, PAPER_GAMMA);
+//! let episodes = evaluate(&mut Baseline, &paper_test_starts(), &config, PAPER_GAMMA)?;
 //! let summary = EvalSummary::of(&episodes);
 //! // The first row of the paper's Table 1 for the constant field.
 //! assert_eq!(format!("{:.3} ± {:.2}", summary.discounted.mean, summary.discounted.std), "-59.072 ± 17.58");
+//! # Ok::<(), experiments::RolloutError>(())
 //! ```
 
 mod agent_policy;
@@ -47,7 +48,7 @@ pub use baseline::{
 };
 pub use eval::{
     Baseline, Disturber, EVAL_CHUNK, Episode, EvalSummary, MeanStd, Outcomes, PAPER_GAMMA, Policy,
-    evaluate, evaluate_disturbed, evaluate_streaming,
+    RolloutError, evaluate, evaluate_disturbed, evaluate_streaming,
 };
 pub use figures::{
     Curve, CurvePanel, Figure1Panel, MethodTrajectories, StripColumn, StripPanel, band,

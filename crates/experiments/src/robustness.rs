@@ -62,13 +62,20 @@ pub struct SuiteOutcomes {
 /// and with sampled actions (the baseline has no noise: both are its one
 /// run). `env` gives everything but the field (its memory flag must fit the
 /// vehicle).
-pub fn score_suite(target: Target<'_>, suite: &Suite, env: &EnvConfig) -> Vec<SuiteOutcomes> {
-    let deterministic = suite_outcomes(target, suite, env, None);
+///
+/// # Errors
+/// If a rollout meets a non-finite number, naming the field and episode.
+pub fn score_suite(
+    target: Target<'_>,
+    suite: &Suite,
+    env: &EnvConfig,
+) -> Result<Vec<SuiteOutcomes>, String> {
+    let deterministic = suite_outcomes(target, suite, env, None)?;
     let stochastic = match target {
         Target::Baseline => deterministic.clone(),
-        Target::Agent(_) => suite_outcomes(target, suite, env, Some(EVAL_NOISE_SEED)),
+        Target::Agent(_) => suite_outcomes(target, suite, env, Some(EVAL_NOISE_SEED))?,
     };
-    suite
+    Ok(suite
         .fields
         .iter()
         .zip(deterministic.into_iter().zip(stochastic))
@@ -77,18 +84,21 @@ pub fn score_suite(target: Target<'_>, suite: &Suite, env: &EnvConfig) -> Vec<Su
             deterministic,
             stochastic,
         })
-        .collect()
+        .collect())
 }
 
 /// Runs `target` from the suite's starts under each of its fields, in order:
 /// with its mean action, or sampling with noise from `noise_seed` (afresh
 /// for every field).
+///
+/// # Errors
+/// If a rollout meets a non-finite number, naming the field and episode.
 pub fn suite_outcomes(
     target: Target<'_>,
     suite: &Suite,
     env: &EnvConfig,
     noise_seed: Option<u64>,
-) -> Vec<Outcomes> {
+) -> Result<Vec<Outcomes>, String> {
     let starts = suite.starts(env);
     suite
         .fields
@@ -96,7 +106,9 @@ pub fn suite_outcomes(
         .map(|field| {
             let config = env.under(field.disturbance.clone());
             let mut policy = target.policy(noise_seed);
-            Outcomes::of(&evaluate(policy.as_mut(), &starts, &config, PAPER_GAMMA))
+            evaluate(policy.as_mut(), &starts, &config, PAPER_GAMMA)
+                .map(|episodes| Outcomes::of(&episodes))
+                .map_err(|e| format!("suite field {}: {e}", field.name))
         })
         .collect()
 }

@@ -217,7 +217,9 @@ pub struct Profile {
     pub env: EnvConfig,
     /// PPO's config for the `ppo` method (its seed is replaced by each job's).
     pub ppo: PpoConfig,
-    /// PPO's config for both players of the robust methods.
+    /// PPO's config for both players of the robust methods (may be left out
+    /// by a profile without them; `PpoConfig`'s defaults then).
+    #[serde(default)]
     pub robust: PpoConfig,
     /// The oracle's options.
     #[serde(default)]
@@ -825,7 +827,7 @@ fn job_robustness(
     };
     Ok(Some(JobRobustness {
         suite_fingerprint: suite.fingerprint(),
-        suite: score_suite(target, &suite, env),
+        suite: score_suite(target, &suite, env)?,
         attack_config,
         attack: report,
     }))
@@ -873,7 +875,8 @@ pub fn run_job(
             let config = profile.env.under(field);
             let outcomes = |starts: &[State]| -> Result<(Outcomes, Vec<Path2>), String> {
                 if job.method == Method::Baseline {
-                    let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA);
+                    let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA)
+                        .map_err(|e| format!("baseline: {e}"))?;
                     Ok((
                         Outcomes::of(&episodes),
                         episodes.iter().map(|e| positions(&e.trajectory)).collect(),
@@ -965,11 +968,13 @@ pub fn run_job(
                 .into_iter()
                 .map(|(label, field)| {
                     let env = config.env.under(field);
+                    let context = format!("{}, evaluated on {label}", job.id());
                     let run = |starts: &[State], stochastic: bool| {
                         evaluate_agent_episodes(agent, starts, &env, stochastic)
+                            .map_err(|e| format!("{context}: {e}"))
                     };
-                    let test_deterministic = run(&test, false);
-                    JobEvaluation {
+                    let test_deterministic = run(&test, false)?;
+                    Ok(JobEvaluation {
                         disturbance: label,
                         figure_trajectories: test_deterministic
                             .iter()
@@ -977,12 +982,12 @@ pub fn run_job(
                             .map(|e| positions(&e.trajectory))
                             .collect(),
                         test_deterministic: Outcomes::of(&test_deterministic),
-                        test_stochastic: Outcomes::of(&run(&test, true)),
-                        validation_deterministic: Outcomes::of(&run(&validation, false)),
-                        validation_stochastic: Outcomes::of(&run(&validation, true)),
-                    }
+                        test_stochastic: Outcomes::of(&run(&test, true)?),
+                        validation_deterministic: Outcomes::of(&run(&validation, false)?),
+                        validation_stochastic: Outcomes::of(&run(&validation, true)?),
+                    })
                 })
-                .collect();
+                .collect::<Result<Vec<_>, String>>()?;
             JobResult {
                 job: job.clone(),
                 curve: read_curve(&log_path(&dir, "vehicle"))?,

@@ -325,23 +325,29 @@ pub struct DisturbanceEval {
 /// Evaluates `agent` on `starts` under each `(name, field)`, deterministically
 /// and stochastically ([`evaluate_agent_episodes`]).
 /// `env` gives everything but the field (memory, time limit...).
+///
+/// # Errors
+/// If a rollout meets a non-finite number, naming the field and episode.
 pub fn evaluate_agent(
     agent: &ActorCritic,
     env: &EnvConfig,
     starts: &[State],
     fields: &[(String, Field)],
-) -> Vec<DisturbanceEval> {
+) -> Result<Vec<DisturbanceEval>, String> {
     fields
         .iter()
         .map(|(name, field)| {
             let config = env.under(field.clone());
-            DisturbanceEval {
+            let run = |stochastic| {
+                evaluate_agent_episodes(agent, starts, &config, stochastic)
+                    .map(|episodes| EvalSummary::of(&episodes))
+                    .map_err(|e| format!("evaluation on {name}: {e}"))
+            };
+            Ok(DisturbanceEval {
                 disturbance: name.clone(),
-                deterministic: EvalSummary::of(&evaluate_agent_episodes(
-                    agent, starts, &config, false,
-                )),
-                stochastic: EvalSummary::of(&evaluate_agent_episodes(agent, starts, &config, true)),
-            }
+                deterministic: run(false)?,
+                stochastic: run(true)?,
+            })
         })
         .collect()
 }
@@ -513,7 +519,7 @@ pub fn run_training(
             &config.env,
             &paper_test_starts(),
             &paper_fields(),
-        ),
+        )?,
     };
     crate::write_atomic(
         &dir.join(run_files::SUMMARY_MD),

@@ -7,12 +7,7 @@ use experiments::{Baseline, EvalSummary, PAPER_GAMMA, evaluate, paper_test_start
 
 fn baseline_summary(disturbance: &str) -> EvalSummary {
     let config = EnvConfig::with_disturbance(Field::named(disturbance).unwrap());
-    EvalSummary::of(&evaluate(
-        &mut Baseline,
-        &paper_test_starts(),
-        &config,
-        PAPER_GAMMA,
-    ))
+    EvalSummary::of(&evaluate(&mut Baseline, &paper_test_starts(), &config, PAPER_GAMMA).unwrap())
 }
 
 #[test]
@@ -52,7 +47,7 @@ fn baseline_undiscounted_means_and_arrivals_match_the_authors_results() {
     ];
     for (disturbance, mean, shorter_than_101, arrived_on_last_step) in expected {
         let config = EnvConfig::with_disturbance(Field::named(disturbance).unwrap());
-        let episodes = evaluate(&mut Baseline, &paper_test_starts(), &config, PAPER_GAMMA);
+        let episodes = evaluate(&mut Baseline, &paper_test_starts(), &config, PAPER_GAMMA).unwrap();
         let summary = EvalSummary::of(&episodes);
         assert_eq!(
             format!("{:.1}", summary.undiscounted.mean),

@@ -25,6 +25,32 @@ pub enum TimeLimit {
     Bootstrap,
 }
 
+/// Whose rollout bookkeeping PPO follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Compat {
+    /// The algorithm as published: the buffer stores the sampled action
+    /// with its log-probability, episodes run on across iterations, and the
+    /// cut bootstraps only episodes still running.
+    #[default]
+    Textbook,
+    /// What the authors' code does (`ppo.py`, `ppo_adv.py`, `adv_envs.py`):
+    /// the environment clips the sampled action in place, so the buffer
+    /// holds the clipped action beside the log-probability of the unclipped
+    /// sample (the ratio is not 1 at the first policy step); every
+    /// environment is reset at the end of each iteration; and the cut
+    /// bootstraps `V` of the last observation even after a terminal step.
+    Authors,
+}
+
+impl Compat {
+    /// Whether this is the default, textbook behaviour (which configs leave
+    /// unwritten).
+    pub fn is_textbook(&self) -> bool {
+        *self == Compat::Textbook
+    }
+}
+
 /// The target the value network regresses on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -115,6 +141,10 @@ pub struct PpoConfig {
     pub value_target: ValueTarget,
     /// The update scheme.
     pub update: Update,
+    /// `"textbook"` (the default) or `"authors"`: the authors' rollout
+    /// bookkeeping, clipped actions and all (see [`Compat`]).
+    #[serde(skip_serializing_if = "Compat::is_textbook")]
+    pub compat: Compat,
 }
 
 impl Default for PpoConfig {
@@ -154,6 +184,7 @@ impl PpoConfig {
                 v_iters: 80,
                 target_kl: 0.01,
             },
+            compat: Compat::Textbook,
         }
     }
 

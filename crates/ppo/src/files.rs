@@ -10,28 +10,44 @@ use serde::{Deserialize, Serialize};
 use crate::train::TrainError;
 
 /// A checkpoint on disk: a format name (so that other JSON is refused), a
-/// layout version, and the trainer's whole state.
+/// layout version, a checksum of the trainer's JSON (so that an edited or
+/// damaged file is refused; files written before it existed have none), and
+/// the trainer's whole state.
 #[derive(Serialize, Deserialize)]
 struct CheckpointFile<T> {
     format: String,
     version: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    checksum: Option<String>,
     trainer: T,
 }
 
+/// The checksum of a trainer's JSON text: FNV-1a over its bytes, 64 bits in
+/// hex, behind the name of the algorithm. It detects edits and damage, not
+/// forgery.
+fn checksum(json: &str) -> String {
+    let hash = json.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |hash, byte| {
+        (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    format!("fnv1a64:{hash:016x}")
+}
+
 /// Writes `state` as a checkpoint of `format` and `version` to `path`,
-/// atomically.
+/// atomically, with the checksum of its JSON.
 pub fn save_checkpoint<T: Serialize>(
     path: &Path,
     format: &str,
     version: u32,
     state: &T,
 ) -> Result<(), TrainError> {
+    let trainer = serde_json::to_string(state).expect("a trainer serialises");
     let file = CheckpointFile {
         format: format.to_owned(),
         version,
-        trainer: state,
+        checksum: Some(checksum(&trainer)),
+        trainer: serde_json::value::RawValue::from_string(trainer).expect("valid JSON"),
     };
-    let json = serde_json::to_vec(&file).expect("a trainer serialises");
+    let json = serde_json::to_vec(&file).expect("a checkpoint serialises");
     write_atomic(path, &json).map_err(|source| TrainError::Io {
         path: path.to_owned(),
         source,
@@ -39,8 +55,9 @@ pub fn save_checkpoint<T: Serialize>(
 }
 
 /// Reads a checkpoint written by [`save_checkpoint`] with the same `format`
-/// and `version`, refusing other files and corrupt ones with the reason.
-/// (The caller checks that the state is consistent.)
+/// and `version`, refusing other files, corrupt ones and ones whose trainer
+/// does not match its checksum, with the reason. (The caller checks that
+/// the state is consistent.)
 pub fn load_checkpoint<T: DeserializeOwned>(
     path: &Path,
     format: &str,
@@ -50,7 +67,7 @@ pub fn load_checkpoint<T: DeserializeOwned>(
         path: path.to_owned(),
         source,
     })?;
-    let header: CheckpointFile<serde::de::IgnoredAny> = serde_json::from_slice(&bytes)
+    let header: CheckpointFile<&serde_json::value::RawValue> = serde_json::from_slice(&bytes)
         .map_err(|e| bad_checkpoint(path, format!("not a checkpoint ({e})")))?;
     if header.format != format {
         return Err(bad_checkpoint(
@@ -64,9 +81,19 @@ pub fn load_checkpoint<T: DeserializeOwned>(
             format!("version {} is not the supported {version}", header.version),
         ));
     }
-    let file: CheckpointFile<T> = serde_json::from_slice(&bytes)
-        .map_err(|e| bad_checkpoint(path, format!("corrupt ({e})")))?;
-    Ok(file.trainer)
+    if let Some(stored) = &header.checksum {
+        let actual = checksum(header.trainer.get());
+        if *stored != actual {
+            return Err(bad_checkpoint(
+                path,
+                format!(
+                    "its trainer does not match its checksum (stored {stored}, computed {actual}): the file was edited or damaged"
+                ),
+            ));
+        }
+    }
+    serde_json::from_str(header.trainer.get())
+        .map_err(|e| bad_checkpoint(path, format!("corrupt ({e})")))
 }
 
 /// The error for a checkpoint at `path` refused for `reason`.

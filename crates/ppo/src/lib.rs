@@ -1,6 +1,8 @@
-//! Proximal Policy Optimization for the navigation environment.
-//!
-//! In progress.
+//! Proximal Policy Optimization for the navigation environment: the
+//! actor-critic ([`ActorCritic`]), rollouts through any [`VecEnv`], GAE, the
+//! authors' full-batch update and the minibatch one, and a resumable
+//! [`Trainer`] whose checkpoints replay bit for bit. [`PpoConfig`] holds
+//! every setting, the textbook bookkeeping or the authors' ([`Compat`]).
 
 mod agent;
 mod config;
@@ -12,7 +14,7 @@ mod update;
 mod vec_env;
 
 pub use agent::{ACT_DIM, ActOutput, ActorCritic, RunningMeanStd};
-pub use config::{PpoConfig, PpoConfigError, TimeLimit, Update, ValueTarget};
+pub use config::{Compat, PpoConfig, PpoConfigError, TimeLimit, Update, ValueTarget};
 pub use files::{bad_checkpoint, load_checkpoint, save_checkpoint, write_atomic};
 pub use gae::{Advantages, compute_advantages};
 pub use rollout::{EpisodeRecord, EpisodeTracker, Rollout, collect_rollout};

@@ -5,7 +5,7 @@ use nn::Tensor;
 use rand::Rng;
 
 use crate::agent::ActorCritic;
-use crate::config::TimeLimit;
+use crate::config::{Compat, TimeLimit};
 use crate::vec_env::VecEnv;
 
 /// The experience of one iteration, time-major: entry `t * n_envs + i` is step
@@ -19,9 +19,10 @@ pub struct Rollout {
     /// The network inputs (normalised observations if the agent normalises),
     /// `n_envs·n_steps × obs_dim`.
     pub inputs: Tensor<f32>,
-    /// The raw sampled actions, `n_envs·n_steps × act_dim`.
+    /// The sampled actions, `n_envs·n_steps × act_dim` (clipped to the
+    /// environment's bound under [`Compat::Authors`]).
     pub actions: Tensor<f32>,
-    /// `log π_old(a | s)`.
+    /// `log π_old(a | s)` of the sample (before any clipping).
     pub log_probs: Vec<f32>,
     /// `V_old(s)`.
     pub values: Vec<f32>,
@@ -31,7 +32,8 @@ pub struct Rollout {
     /// [`crate::compute_advantages`]): `V(s_{t+1})` inside an episode, 0 after
     /// a termination (and after a truncation under [`TimeLimit::Terminal`]),
     /// `V(final observation)` after a bootstrapped truncation, `V(s_T)` at the
-    /// cut.
+    /// cut (under [`Compat::Authors`], `V` of the episode's last observation
+    /// where it ended on the last step).
     pub next_values: Vec<f32>,
     /// Whether the episode ended with the step.
     pub episode_ended: Vec<bool>,
@@ -73,13 +75,18 @@ impl EpisodeTracker {
 /// actions from `rng`, and records the rollout.
 ///
 /// If the agent normalises observations, its statistics are updated with each
-/// batch of observations before it acts on them.
+/// batch of observations before it acts on them. Under [`Compat::Authors`]
+/// the rollout keeps the clipped actions, bootstraps the cut after a
+/// terminal step too, and ends by resetting every environment (the episodes
+/// it cuts are dropped from `tracker`, as the authors log only finished
+/// ones).
 pub fn collect_rollout<E: VecEnv + ?Sized, R: Rng + ?Sized>(
     agent: &mut ActorCritic,
     env: &mut E,
     tracker: &mut EpisodeTracker,
     n_steps: usize,
     time_limit: TimeLimit,
+    compat: Compat,
     rng: &mut R,
 ) -> Rollout {
     let n_envs = env.n_envs();
@@ -105,6 +112,7 @@ pub fn collect_rollout<E: VecEnv + ?Sized, R: Rng + ?Sized>(
     let mut episode_ended: Vec<bool> = Vec::with_capacity(total);
     let mut episodes = Vec::new();
 
+    let clip_bound = env.action_bound();
     let mut raw = vec![0.0f32; n_envs * obs_dim];
     let mut final_raw = vec![0.0f32; obs_dim];
     for t in 0..n_steps {
@@ -127,7 +135,12 @@ pub fn collect_rollout<E: VecEnv + ?Sized, R: Rng + ?Sized>(
         }
         inputs.extend_from_slice(&input.to_row_major());
         let step_actions = out.actions.to_row_major();
-        actions.extend_from_slice(&step_actions);
+        match (compat, clip_bound) {
+            (Compat::Authors, Some(bound)) => {
+                actions.extend(step_actions.iter().map(|&a| a.clamp(-bound, bound)))
+            }
+            _ => actions.extend_from_slice(&step_actions),
+        }
         log_probs.extend_from_slice(out.log_probs.as_slice());
         values.extend_from_slice(step_values);
 
@@ -166,14 +179,28 @@ pub fn collect_rollout<E: VecEnv + ?Sized, R: Rng + ?Sized>(
             }
         }
     }
-    // The cut: bootstrap every episode still running from its current state.
+    // The cut: bootstrap every episode still running from its current state;
+    // the authors' loop bootstraps one that just ended too, from its last
+    // observation, then resets every environment.
     env.observations(&mut raw);
-    let last_values = agent.values(&agent.input(&raw));
     let base = (n_steps - 1) * n_envs;
+    if compat == Compat::Authors {
+        for i in 0..n_envs {
+            if episode_ended[base + i] {
+                env.final_observation(i, &mut final_raw);
+                raw[i * obs_dim..(i + 1) * obs_dim].copy_from_slice(&final_raw);
+            }
+        }
+    }
+    let last_values = agent.values(&agent.input(&raw));
     for i in 0..n_envs {
-        if !episode_ended[base + i] {
+        if !episode_ended[base + i] || compat == Compat::Authors {
             next_values[base + i] = last_values.as_slice()[i];
         }
+    }
+    if compat == Compat::Authors {
+        env.reset_all();
+        *tracker = EpisodeTracker::new(n_envs);
     }
 
     Rollout {

@@ -92,6 +92,7 @@ impl Learner {
             tracker,
             config.n_steps,
             config.time_limit,
+            config.compat,
             &mut self.rng,
         )
     }

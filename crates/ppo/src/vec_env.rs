@@ -27,6 +27,13 @@ pub trait VecEnv {
     /// The last observation of the episode environment `i` ended in the last
     /// step, written into `out`.
     fn final_observation(&self, i: usize, out: &mut [f32]);
+    /// The bound `b` where the environment clips each action component to
+    /// `[−b, b]` before using it (the authors' bookkeeping stores the clipped
+    /// action, [`crate::Compat::Authors`]); `None` where it does not clip.
+    fn action_bound(&self) -> Option<f32>;
+    /// Starts a new episode in every environment, as the authors' loop does
+    /// at the end of each iteration.
+    fn reset_all(&mut self);
 }
 
 impl VecEnv for BatchEnv {
@@ -62,5 +69,13 @@ impl VecEnv for BatchEnv {
         for (slot, value) in out.iter_mut().zip(BatchEnv::final_observation(self, i)) {
             *slot = *value as f32;
         }
+    }
+
+    fn action_bound(&self) -> Option<f32> {
+        Some(dynamics::THRUST_LIMIT as f32)
+    }
+
+    fn reset_all(&mut self) {
+        BatchEnv::reset_all(self);
     }
 }

@@ -106,6 +106,14 @@ fn a_run_resumed_from_a_checkpoint_ends_bit_identical() {
     assert!(resumed.is_done());
 }
 
+/// A checkpoint's text as a file written before checksums existed: the
+/// `"checksum"` entry removed, so that an edit reaches the consistency checks.
+fn without_checksum(text: &str) -> String {
+    let from = text.find("\"checksum\":\"").expect("a checksum");
+    let to = from + text[from..].find("\",").expect("its end") + 2;
+    format!("{}{}", &text[..from], &text[to..])
+}
+
 #[test]
 fn bad_checkpoints_are_refused_with_a_reason() {
     let dir = temp_dir("bad");
@@ -130,13 +138,25 @@ fn bad_checkpoints_are_refused_with_a_reason() {
     assert!(refuse("format.json", &other_format).contains("format `someone-else`"));
     let other_version = text.replacen("\"version\":1", "\"version\":99", 1);
     assert!(refuse("version.json", &other_version).contains("version 99"));
-    // An agent for 4 observations in an environment with memory (8).
-    let memory = text.replacen("\"memory\":false", "\"memory\":true", 1);
+    // Any edit of the trainer breaks its checksum: a weight, a setting.
+    let weight = text.replacen("\"data\":[", "\"data\":[1e30,", 1);
+    assert_ne!(weight, text);
+    let err = refuse("weight.json", &weight);
+    assert!(err.contains("does not match its checksum"), "{err}");
+    let gamma = text.replacen("\"gamma\":0.9999", "\"gamma\":0.99", 1);
+    assert!(refuse("edited.json", &gamma).contains("edited or damaged"));
+    // A file from before checksums loads, to the same state...
+    let old = dir.join("old.json");
+    std::fs::write(&old, without_checksum(&text)).unwrap();
+    assert!(Trainer::load(&old).unwrap() == trainer);
+    // ...and is checked for consistency. An agent for 4 observations in an
+    // environment with memory (8):
+    let memory = without_checksum(&text).replacen("\"memory\":false", "\"memory\":true", 1);
     assert!(
         refuse("memory.json", &memory).contains("observes 4 values but the environment gives 8")
     );
     // A config that is no longer valid.
-    let gamma = text.replacen("\"gamma\":0.9999", "\"gamma\":2.0", 1);
+    let gamma = without_checksum(&text).replacen("\"gamma\":0.9999", "\"gamma\":2.0", 1);
     assert!(refuse("gamma.json", &gamma).contains("`gamma` must be in [0, 1]"));
 
     let err = Trainer::load(&dir.join("missing.json")).unwrap_err();

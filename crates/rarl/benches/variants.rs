@@ -87,6 +87,13 @@ fn main() {
             },
         ),
         (
+            "PPO, memory estimate      ",
+            EnvConfig {
+                memory: Memory::Estimate,
+                ..swirl.clone()
+            },
+        ),
+        (
             "PPO, domain randomisation ",
             EnvConfig {
                 randomized_disturbance: Some(FieldFamilies::default()),
@@ -122,6 +129,7 @@ fn main() {
     for (label, memory) in [
         ("env. alone, state_action    ", Memory::History(1)),
         ("env. alone, history4        ", Memory::History(4)),
+        ("env. alone, estimate        ", Memory::Estimate),
     ] {
         let mut plain = env_steps(swirl.clone());
         let mut variant = env_steps(EnvConfig {

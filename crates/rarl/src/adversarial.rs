@@ -5,7 +5,7 @@ use dynamics::BatchEnv;
 use ppo::{ACT_DIM, ActorCritic, VecEnv};
 use rand_chacha::ChaCha8Rng;
 
-use crate::nature::Push;
+use crate::nature::{Parametrisation, Push};
 
 /// Which player is learning in an [`AdversarialEnv`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -186,6 +186,20 @@ impl VecEnv for AdversarialEnv<'_> {
             *slot = *value as f32;
         }
     }
+
+    fn action_bound(&self) -> Option<f32> {
+        match self.role {
+            Role::Vehicle => Some(dynamics::THRUST_LIMIT as f32),
+            Role::Nature => match self.push.parametrisation {
+                Parametrisation::Vector => Some(self.push.budget as f32),
+                Parametrisation::Angle => None,
+            },
+        }
+    }
+
+    fn reset_all(&mut self) {
+        self.batch.reset_all();
+    }
 }
 
 #[cfg(test)]
@@ -212,5 +226,27 @@ mod tests {
             let [dx, dy] = angle_push(angle, 0.5, -2.0, 9.0);
             assert!((dx.hypot(dy) - 0.5).abs() < 1e-15);
         }
+    }
+
+    #[test]
+    fn each_player_clips_to_its_own_bound() {
+        // What the authors' bookkeeping stores: the vehicle's action clipped
+        // to [−1, 1], the paper's nature's to [−0.5, 0.5], an angle never.
+        use rand::SeedableRng;
+        let mut batch = BatchEnv::new(dynamics::EnvConfig::default(), 2, 0).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let opponent = ActorCritic::new(4, 2, &[4], 0.0, false, &mut rng);
+        for (role, bound) in [(Role::Vehicle, Some(1.0)), (Role::Nature, Some(0.5))] {
+            let env = AdversarialEnv::new(&mut batch, &opponent, &mut rng, role);
+            assert_eq!(env.action_bound(), bound);
+        }
+        let angle = Push {
+            parametrisation: Parametrisation::Angle,
+            ..Push::PAPER
+        };
+        let mut last = Vec::new();
+        let env = AdversarialEnv::new(&mut batch, &opponent, &mut rng, Role::Nature)
+            .with_push(angle, &mut last);
+        assert_eq!(env.action_bound(), None);
     }
 }

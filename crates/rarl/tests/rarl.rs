@@ -163,6 +163,14 @@ fn a_robust_run_resumed_from_a_checkpoint_ends_bit_identical() {
     );
 }
 
+/// A checkpoint's text as a file written before checksums existed: the
+/// `"checksum"` entry removed, so that an edit reaches the consistency checks.
+fn without_checksum(text: &str) -> String {
+    let from = text.find("\"checksum\":\"").expect("a checksum");
+    let to = from + text[from..].find("\",").expect("its end") + 2;
+    format!("{}{}", &text[..from], &text[to..])
+}
+
 #[test]
 fn other_checkpoints_are_refused() {
     let dir = temp_dir("refuse");
@@ -190,7 +198,7 @@ fn other_checkpoints_are_refused() {
     let edited = dir.join("edited.json");
     std::fs::write(
         &edited,
-        text.replacen("\"memory\":false", "\"memory\":true", 1),
+        without_checksum(&text).replacen("\"memory\":false", "\"memory\":true", 1),
     )
     .unwrap();
     let err = RarlTrainer::load(&edited).unwrap_err();
