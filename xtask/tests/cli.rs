@@ -110,13 +110,33 @@ fn bad_input_is_one_clear_error_and_a_failure() {
 
 #[test]
 fn committed_results_are_what_the_code_makes() {
-    // The tables and figures under results/quick/ are regenerated from the
-    // committed job results and compared byte for byte.
-    let output = xtask(&["table", "--check"]);
-    assert!(
-        output.status.success(),
-        "results/quick is stale: {output:?}"
-    );
+    // The tables and figures under results/<profile>/ are regenerated from
+    // the committed job results and compared byte for byte, for every
+    // profile in configs/ whose results are committed.
+    let root = workspace_root();
+    let mut checked = Vec::new();
+    for entry in std::fs::read_dir(root.join("configs")).unwrap() {
+        let path = entry.unwrap().path();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let Some(name) = text
+            .lines()
+            .find_map(|line| line.strip_prefix("name = \""))
+            .and_then(|rest| rest.strip_suffix('"'))
+        else {
+            continue; // a suite, not a profile
+        };
+        if !root.join("results").join(name).exists() {
+            continue;
+        }
+        let output = xtask(&["table", "--check", "--config", path.to_str().unwrap()]);
+        assert!(
+            output.status.success(),
+            "results/{name} is stale: {output:?}"
+        );
+        checked.push(name.to_owned());
+    }
+    assert!(checked.iter().any(|name| name == "quick"), "{checked:?}");
+    assert!(checked.iter().any(|name| name == "ablation"), "{checked:?}");
 }
 
 #[test]
@@ -323,6 +343,40 @@ fn train_then_eval_round_trip() {
         let stderr = String::from_utf8(output.stderr).unwrap();
         assert!(
             stderr.contains(edited.to_str().unwrap()) && stderr.contains("checksum"),
+            "{stderr}"
+        );
+
+        // A checkpoint from before checksums whose log-std is absurd: the
+        // sampled action is infinite, and evaluation says where, without a
+        // panic.
+        let from = text.find("\"checksum\":\"").unwrap();
+        let to = from + text[from..].find("\",").unwrap() + 2;
+        let old = format!("{}{}", &text[..from], &text[to..]);
+        let open = old.find("\"data\":[").unwrap() + "\"data\":[".len();
+        let close = open + old[open..].find(']').unwrap();
+        let count = old[open..close].split(',').count();
+        let huge = format!(
+            "{}{}{}",
+            &old[..open],
+            vec!["1e30"; count].join(","),
+            &old[close..]
+        );
+        let absurd = dir.join(format!("absurd-{algo}.json"));
+        std::fs::write(&absurd, huge).unwrap();
+        let output = xtask(&[
+            "eval",
+            "--checkpoint",
+            absurd.to_str().unwrap(),
+            "--disturbance",
+            "swirl",
+            "--stochastic",
+        ]);
+        assert_eq!(output.status.code(), Some(1), "{output:?}");
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(
+            stderr.contains("episode 0 (start x = ")
+                && stderr.contains("step 1: the action [inf, ")
+                && stderr.contains("is not finite"),
             "{stderr}"
         );
     }

@@ -72,17 +72,23 @@ pub fn paper_test_starts() -> Vec<State> {
 /// Reads a starts file: a CSV with the header `x,y,vx,vy` and one start per
 /// row, at least one row, every value a finite number, positions within
 /// [`dynamics::MAX_START_POSITION`] of the goal and velocities up to
-/// [`dynamics::MAX_START_SPEED`] in size.
+/// [`dynamics::MAX_START_SPEED`] in size. The file is read as it is
+/// parsed, never whole: memory grows by the 32 bytes of each start.
 pub fn load_starts(path: &Path) -> Result<Vec<State>, StartsError> {
-    let text = std::fs::read_to_string(path).map_err(|source| StartsError::Io {
+    let file = std::fs::File::open(path).map_err(|source| StartsError::Io {
         path: path.to_owned(),
         source,
     })?;
-    parse_starts(&text, &path.display().to_string())
+    read_starts(std::io::BufReader::new(file), &path.display().to_string())
 }
 
 /// Parses the text of a starts file; `origin` names it in errors.
 pub fn parse_starts(text: &str, origin: &str) -> Result<Vec<State>, StartsError> {
+    read_starts(text.as_bytes(), origin)
+}
+
+/// Parses a starts file from `source` as it reads it.
+fn read_starts(source: impl std::io::Read, origin: &str) -> Result<Vec<State>, StartsError> {
     let malformed = |line: Option<u64>, message: String| StartsError::Malformed {
         origin: origin.to_owned(),
         line,
@@ -90,7 +96,7 @@ pub fn parse_starts(text: &str, origin: &str) -> Result<Vec<State>, StartsError>
     };
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
+        .from_reader(source);
     let header = reader
         .headers()
         .map_err(|e| malformed(Some(1), e.to_string()))?

@@ -108,6 +108,7 @@ impl<T: Float> Adam<T> {
         let beta2 = T::from_f64(beta2);
         let eps = T::from_f64(eps);
         for index in 0..params.len() {
+            params.check_shape(index, self.exp_avg[index].shape());
             let (value, grad) = params.value_and_grad_mut(index);
             let m = self.exp_avg[index].as_mut_slice();
             let v = self.exp_avg_sq[index].as_mut_slice();

@@ -130,7 +130,9 @@ impl<T: Float> Params<T> {
         &self.values[id.0]
     }
 
-    /// A tensor's value, mutably (to set it by hand; keep its shape).
+    /// A tensor's value, mutably (to set it by hand). Its shape must stay:
+    /// the next gradient or optimizer step that meets a changed shape
+    /// panics, naming the parameter.
     #[track_caller]
     pub fn value_mut(&mut self, id: ParamId) -> &mut Tensor<T> {
         self.check(id);
@@ -152,8 +154,27 @@ impl<T: Float> Params<T> {
     }
 
     /// A value and its gradient together, for an optimizer.
+    ///
+    /// # Panics
+    /// If the value's shape is no longer its gradient's (changed through
+    /// [`Params::value_mut`]).
+    #[track_caller]
     pub(crate) fn value_and_grad_mut(&mut self, index: usize) -> (&mut Tensor<T>, &Tensor<T>) {
+        self.check_shape(index, self.grads[index].shape());
         (&mut self.values[index], &self.grads[index])
+    }
+
+    /// Panics, naming the parameter, unless its value has `shape`.
+    #[track_caller]
+    pub(crate) fn check_shape(&self, index: usize, shape: (usize, usize)) {
+        assert_eq!(
+            self.values[index].shape(),
+            shape,
+            "parameter `{}` has shape {:?} where {:?} was expected: a parameter keeps the shape it was added with",
+            self.names[index],
+            self.values[index].shape(),
+            shape
+        );
     }
 
     /// Sets every gradient to zero.
@@ -193,8 +214,9 @@ impl<T: Float> Params<T> {
 
     /// Adds `grad` into the gradient of the tensor at `index`.
     pub(crate) fn accumulate_grad(&mut self, index: usize, grad: &Tensor<T>) {
+        self.check_shape(index, self.grads[index].shape());
         let dst = &mut self.grads[index];
-        debug_assert_eq!(dst.shape(), grad.shape());
+        assert_eq!(dst.shape(), grad.shape(), "a gradient of another shape");
         kernels::add_assign(dst.as_mut_slice(), grad.as_slice());
     }
 
@@ -242,6 +264,27 @@ mod tests {
         let before = params.grad(a).clone();
         params.clip_grad_norm(10.0);
         assert_eq!(params.grad(a), &before);
+    }
+
+    #[test]
+    fn a_parameter_whose_shape_changed_is_a_hard_error() {
+        // Not a silent truncation in a zip: in release builds as in debug.
+        let mut params = Params::<f64>::new();
+        let w = params.add("w", Tensor::zeros(2, 3));
+        let mut adam = crate::Adam::new(crate::AdamConfig::default(), &params);
+        *params.value_mut(w) = Tensor::zeros(1, 3);
+        let step = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            adam.step(&mut params);
+        }));
+        let message = *step.unwrap_err().downcast::<String>().unwrap();
+        assert!(
+            message.contains("parameter `w` has shape (1, 3) where (2, 3) was expected"),
+            "{message}"
+        );
+        let accumulate = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            params.accumulate_grad(0, &Tensor::zeros(1, 3));
+        }));
+        assert!(accumulate.is_err());
     }
 
     #[test]
