@@ -70,9 +70,32 @@ impl Linear {
         }
     }
 
+    /// The layer's weight and bias in `params`.
+    ///
+    /// # Panics
+    /// If they are not of the layer's shapes: `params` is another store
+    /// than the one the layer was added to (or a value changed shape).
+    #[track_caller]
+    fn tensors<'p, T: Float>(&self, params: &'p Params<T>) -> (&'p Tensor<T>, &'p Tensor<T>) {
+        let (w, b) = (params.value(self.weight), params.value(self.bias));
+        assert!(
+            w.shape() == (self.in_features, self.out_features)
+                && b.shape() == (1, self.out_features),
+            "Linear: a layer of {} inputs and {} outputs finds a weight {:?} (`{}`) and a bias {:?} (`{}`) in this store: is it the store the layer was made in?",
+            self.in_features,
+            self.out_features,
+            w.shape(),
+            params.name(self.weight),
+            b.shape(),
+            params.name(self.bias)
+        );
+        (w, b)
+    }
+
     /// `x W + b` on the tape, for `x` of shape `(n, in)`.
     #[track_caller]
     pub fn forward<'g, T: Float>(&self, params: &Params<T>, x: Var<'g, T>) -> Var<'g, T> {
+        self.tensors(params);
         let g = x.graph();
         x.linear(g.param(params, self.weight), g.param(params, self.bias))
     }
@@ -93,6 +116,7 @@ impl Linear {
         x: Var<'g, T>,
         activation: Activation,
     ) -> Var<'g, T> {
+        self.tensors(params);
         let g = x.graph();
         x.linear_act(
             g.param(params, self.weight),
@@ -117,7 +141,7 @@ impl Linear {
             x.shape(),
             self.in_features
         );
-        let (w, b) = (params.value(self.weight), params.value(self.bias));
+        let (w, b) = self.tensors(params);
         kernels::linear_act_forward(x, w, b, activation, out);
     }
 }

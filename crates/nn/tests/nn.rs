@@ -787,3 +787,23 @@ fn shape_mismatches_panic_at_the_call_naming_both_shapes() {
         );
     }
 }
+
+#[test]
+fn a_layer_used_with_another_store_is_a_hard_error() {
+    // The policy's layers read with the value network's store: in release
+    // builds too, a panic naming the shapes, never a silent truncation.
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut pi = Params::<f32>::new();
+    pi.add_vector("log_std", 2, 0.0);
+    let policy = Mlp::new(&mut pi, "pi", &[4, 8, 2], Activation::Tanh, &mut rng);
+    let mut v = Params::<f32>::new();
+    let _value = Mlp::new(&mut v, "v", &[4, 8, 1], Activation::Tanh, &mut rng);
+    let x = Tensor::<f32>::zeros(3, 4);
+    assert_eq!(policy.infer(&pi, &x).shape(), (3, 2));
+    let wrong = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| policy.infer(&v, &x)));
+    let message = *wrong.unwrap_err().downcast::<String>().unwrap();
+    assert!(
+        message.contains("a layer of 4 inputs and 8 outputs finds a weight (1, 8) (`v.0.bias`)"),
+        "{message}"
+    );
+}
