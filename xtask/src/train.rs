@@ -19,7 +19,9 @@ pub struct Train {
     disturbance: Option<String>,
     /// Observe the past too: bare `--memory` is the paper's [s_n, s_{n-1}];
     /// `--memory state_action` adds the thrust executed from s_{n-1};
-    /// `--memory history<k>` the last k states and thrusts (k ≤ 8).
+    /// `--memory history<k>` the last k states and thrusts (k ≤ 8);
+    /// `--memory estimate` observes s_n and the last step's disturbance as
+    /// the vehicle measures it.
     #[arg(long, value_name = "KIND", num_args = 0..=1, default_missing_value = "state")]
     memory: Option<String>,
     /// The run's seed [default: the config's, else 0].
@@ -43,16 +45,18 @@ pub struct Train {
     quiet: bool,
 }
 
-/// Parses `--memory`'s kind: `none`, `state`, `state_action` or `history<k>`.
+/// Parses `--memory`'s kind: `none`, `state`, `state_action`, `estimate` or
+/// `history<k>`.
 fn parse_memory(kind: &str) -> Result<Memory> {
     let memory = match kind {
         "none" => Memory::None,
         "state" => Memory::State,
         "state_action" => Memory::History(1),
+        "estimate" => Memory::Estimate,
         other => match other.strip_prefix("history").and_then(|k| k.parse().ok()) {
             Some(k) => Memory::History(k),
             None => bail!(
-                "--memory must be none, state, state_action or history<k> (k from 1 to {}), got `{other}`",
+                "--memory must be none, state, state_action, estimate or history<k> (k from 1 to {}), got `{other}`",
                 Memory::MAX_HISTORY
             ),
         },

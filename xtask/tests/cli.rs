@@ -569,8 +569,9 @@ fn robust_training_with_nature_of_its_own_and_domain_randomisation() {
         written.contains("memory = \"state_action\"") && written.contains("[nature]"),
         "{written}"
     );
-    // Domain randomisation: PPO with fields drawn per episode; evaluated
-    // under one field, it meets that field only.
+    // Domain randomisation: PPO with fields drawn per episode, observing
+    // the disturbance it measures; evaluated under one field, it meets that
+    // field only.
     let config = tiny_config(&dir, "ppo");
     append(
         &config,
@@ -582,11 +583,14 @@ fn robust_training_with_nature_of_its_own_and_domain_randomisation() {
         "--config",
         config.to_str().unwrap(),
         "--memory",
+        "estimate",
         "--out",
         out.to_str().unwrap(),
         "--quiet",
     ]);
     assert!(output.status.success(), "{output:?}");
+    let written = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(written.contains("memory = \"estimate\""), "{written}");
     let stdout = String::from_utf8(output.stdout).unwrap();
     let rows: Vec<&str> = stdout
         .lines()
