@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use anyhow::Result;
 use disturbances::PAPER_DISTURBANCES;
 use experiments::{
-    baseline_markdown, baseline_rows, load_starts, paper_test_starts, resolve_disturbance,
+    EVAL_CHUNK, Starts, baseline_markdown, baseline_rows, load_starts, paper_test_starts,
+    resolve_disturbance,
 };
 
 /// Evaluate the baseline on test starts under one or more disturbances.
@@ -39,9 +40,25 @@ pub fn starts_or_paper(path: Option<&std::path::Path>) -> Result<(Vec<dynamics::
     })
 }
 
+/// As [`starts_or_paper`], for commands that stream their episodes: a
+/// file of more than [`EVAL_CHUNK`] starts is checked whole, then read
+/// chunk by chunk as it is evaluated, never held.
+pub fn streamed_starts_or_paper(path: Option<&std::path::Path>) -> Result<(Starts, String)> {
+    Ok(match path {
+        Some(path) => (
+            Starts::open(path, EVAL_CHUNK)?,
+            format!("the starts of {}", path.display()),
+        ),
+        None => (
+            paper_test_starts().into(),
+            "the paper's 100 test starts".to_owned(),
+        ),
+    })
+}
+
 impl Baseline {
     pub fn run(self) -> Result<()> {
-        let (starts, starts_label) = starts_or_paper(self.starts.as_deref())?;
+        let (starts, starts_label) = streamed_starts_or_paper(self.starts.as_deref())?;
         let arguments: Vec<String> = if self.disturbance.is_empty() {
             PAPER_DISTURBANCES
                 .iter()

@@ -54,7 +54,7 @@ impl Eval {
         if let Some(suite) = &self.suite {
             return self.run_suite(training.vehicle(), training.env_config(), suite);
         }
-        let (starts, _) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
+        let (starts, _) = crate::baseline::streamed_starts_or_paper(self.starts.as_deref())?;
         // Checked before the work, and written as the episodes end.
         let mut writer = self
             .episodes

@@ -4,13 +4,13 @@
 use std::fmt::Write as _;
 
 use disturbances::Field;
-use dynamics::{EnvConfig, State};
+use dynamics::EnvConfig;
 
 use std::path::Path;
 
 use crate::eval::{Baseline, EvalSummary, PAPER_GAMMA, evaluate_streaming};
 use crate::files::{EpisodeWriter, NamedField, file_name_for};
-use crate::starts::paper_test_starts;
+use crate::starts::Starts;
 
 /// The baseline's discounted mean and std on the paper's test starts, as
 /// REFERENCE.md gives them (reproduced from the authors' simulator), and as
@@ -39,11 +39,11 @@ pub struct BaselineRow {
 /// ([`evaluate_streaming`]); with `episodes_dir`, every episode goes to
 /// `<dir>/baseline_<label>.csv` as it ends.
 pub fn baseline_rows(
-    starts: &[State],
+    starts: &Starts,
     fields: &[NamedField],
     episodes_dir: Option<&Path>,
 ) -> Result<Vec<BaselineRow>, String> {
-    let paper_starts = starts == paper_test_starts().as_slice();
+    let paper_starts = starts.are_paper_test_starts();
     fields
         .iter()
         .map(|named| {

@@ -2,6 +2,8 @@
 //! record every episode.
 
 use dynamics::{EnvConfig, NavEnv, State};
+
+use crate::starts::Starts;
 use serde::{Deserialize, Serialize};
 
 /// The discount of the paper's Table 1 (γ = 0.9999).
@@ -133,7 +135,8 @@ pub fn evaluate<P: Policy + ?Sized>(
 pub const EVAL_CHUNK: usize = 65_536;
 
 /// As [`evaluate`], in bounded memory: the starts run in chunks of
-/// [`EVAL_CHUNK`], no trajectory is kept (an episode's `trajectory` holds
+/// [`EVAL_CHUNK`] (a starts file too large to hold is read chunk by chunk,
+/// [`Starts::File`]), no trajectory is kept (an episode's `trajectory` holds
 /// its start only, its `actions` nothing), and each episode is handed to
 /// `each` in start order, then dropped. Returns the outcomes, five bytes an
 /// episode.
@@ -143,7 +146,7 @@ pub const EVAL_CHUNK: usize = 65_536;
 /// that samples draws its noise chunk by chunk.
 pub fn evaluate_streaming<P: Policy + ?Sized>(
     policy: &mut P,
-    starts: &[State],
+    starts: &Starts,
     config: &EnvConfig,
     each: impl FnMut(&Episode) -> Result<(), String>,
 ) -> Result<Outcomes, String> {
@@ -152,7 +155,7 @@ pub fn evaluate_streaming<P: Policy + ?Sized>(
 
 fn evaluate_in_chunks<P: Policy + ?Sized>(
     policy: &mut P,
-    starts: &[State],
+    starts: &Starts,
     config: &EnvConfig,
     chunk_size: usize,
     mut each: impl FnMut(&Episode) -> Result<(), String>,
@@ -161,7 +164,7 @@ fn evaluate_in_chunks<P: Policy + ?Sized>(
         lengths: Vec::with_capacity(starts.len()),
         reached: Vec::with_capacity(starts.len()),
     };
-    for chunk in starts.chunks(chunk_size) {
+    starts.for_each_chunk(chunk_size, |chunk| {
         let offset = outcomes.lengths.len();
         let episodes = run_episodes(
             policy,
@@ -180,7 +183,8 @@ fn evaluate_in_chunks<P: Policy + ?Sized>(
             outcomes.lengths.push(episode.length);
             outcomes.reached.push(episode.reached);
         }
-    }
+        Ok(())
+    })?;
     Ok(outcomes)
 }
 
@@ -460,7 +464,8 @@ mod tests {
             "{message}"
         );
         // Streamed in chunks, the episode keeps its index in the starts.
-        let err = evaluate_in_chunks(&mut FailsAt { at: 1, step: 0 }, &starts, &config, 7, |_| {
+        let list = Starts::from(starts.clone());
+        let err = evaluate_in_chunks(&mut FailsAt { at: 1, step: 0 }, &list, &config, 7, |_| {
             Ok(())
         })
         .unwrap_err();
@@ -482,12 +487,42 @@ mod tests {
         let starts = paper_test_starts();
         let config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
         let whole = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA).unwrap();
+        // The same starts from a file read chunk by chunk, holding 10 at most.
+        let dir = std::env::temp_dir().join(format!("eval-chunks-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("starts.csv");
+        let mut csv = String::from("x,y,vx,vy\n");
+        for s in &starts {
+            csv.push_str(&format!("{},{},{},{}\n", s.x, s.y, s.vx, s.vy));
+        }
+        std::fs::write(&path, csv).unwrap();
+        let file = Starts::open(&path, 10).unwrap();
+        assert_eq!(
+            file,
+            Starts::File {
+                path: path.clone(),
+                count: 100
+            }
+        );
+        assert_eq!(
+            Starts::open(&path, 100).unwrap(),
+            Starts::from(starts.clone())
+        );
+        let mut from_file = Vec::new();
+        let outcomes = evaluate_in_chunks(&mut Baseline, &file, &config, 7, |e| {
+            from_file.push(e.clone());
+            Ok(())
+        })
+        .unwrap();
+        assert_eq!(outcomes, Outcomes::of(&whole));
+        let starts = Starts::from(starts);
         let mut seen = Vec::new();
         let outcomes = evaluate_in_chunks(&mut Baseline, &starts, &config, 7, |e| {
             seen.push(e.clone());
             Ok(())
         })
         .unwrap();
+        assert_eq!(seen, from_file);
         assert_eq!(outcomes, Outcomes::of(&whole));
         assert_eq!(outcomes.summary(), EvalSummary::of(&whole));
         for (streamed, kept) in seen.iter().zip(&whole) {
@@ -503,11 +538,13 @@ mod tests {
                 (kept.length, kept.reached)
             );
         }
-        // An error from the consumer stops the run.
-        let err = evaluate_in_chunks(&mut Baseline, &starts, &config, 7, |_| {
-            Err("disk full".into())
-        })
-        .unwrap_err();
-        assert_eq!(err, "disk full");
+        // An error from the consumer stops the run, from a file as well.
+        for starts in [&starts, &file] {
+            let err = evaluate_in_chunks(&mut Baseline, starts, &config, 7, |_| {
+                Err("disk full".into())
+            })
+            .unwrap_err();
+            assert_eq!(err, "disk full");
+        }
     }
 }

@@ -64,7 +64,9 @@ pub use robustness::{
     suite_outcomes,
 };
 pub use robustness_tables::{AttackRow, RobustnessResults, SuiteRow};
-pub use starts::{STARTS_HEADER, StartsError, load_starts, paper_test_starts, parse_starts};
+pub use starts::{
+    STARTS_HEADER, Starts, StartsError, load_starts, paper_test_starts, parse_starts,
+};
 pub use suite::{Suite, SuiteField, SuiteGenerator, SuiteStarts};
 pub use sweep::{
     Job, JobEvaluation, JobResult, JobRobustness, JobStatus, Method, Profile, SweepPaths,

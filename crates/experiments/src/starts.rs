@@ -75,20 +75,141 @@ pub fn paper_test_starts() -> Vec<State> {
 /// [`dynamics::MAX_START_SPEED`] in size. The file is read as it is
 /// parsed, never whole: memory grows by the 32 bytes of each start.
 pub fn load_starts(path: &Path) -> Result<Vec<State>, StartsError> {
-    let file = std::fs::File::open(path).map_err(|source| StartsError::Io {
-        path: path.to_owned(),
-        source,
+    let mut starts = Vec::new();
+    visit_file(path, |start| {
+        starts.push(start);
+        Ok(())
     })?;
-    read_starts(std::io::BufReader::new(file), &path.display().to_string())
+    Ok(starts)
 }
 
 /// Parses the text of a starts file; `origin` names it in errors.
 pub fn parse_starts(text: &str, origin: &str) -> Result<Vec<State>, StartsError> {
-    read_starts(text.as_bytes(), origin)
+    let mut starts = Vec::new();
+    visit_starts(text.as_bytes(), origin, |start| {
+        starts.push(start);
+        Ok(())
+    })?;
+    Ok(starts)
 }
 
-/// Parses a starts file from `source` as it reads it.
-fn read_starts(source: impl std::io::Read, origin: &str) -> Result<Vec<State>, StartsError> {
+/// The starts an evaluation runs from: a list, or a starts file too large
+/// to hold, read again chunk by chunk each time it is run through.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Starts {
+    /// Starts in memory.
+    List(Vec<State>),
+    /// A starts file already checked whole, and how many starts it holds.
+    File {
+        /// The file.
+        path: PathBuf,
+        /// Its number of starts.
+        count: usize,
+    },
+}
+
+impl Starts {
+    /// The starts of a file: in memory if it holds at most `hold` starts,
+    /// else read afresh chunk by chunk (the file is checked whole first, so
+    /// that a bad row is refused before any work, in memory that does not
+    /// grow with it).
+    pub fn open(path: &Path, hold: usize) -> Result<Starts, StartsError> {
+        let mut count = 0;
+        let mut held = Vec::new();
+        visit_file(path, |start| {
+            count += 1;
+            if count <= hold {
+                held.push(start);
+            } else {
+                held = Vec::new();
+            }
+            Ok(())
+        })?;
+        Ok(if count <= hold {
+            Starts::List(held)
+        } else {
+            Starts::File {
+                path: path.to_owned(),
+                count,
+            }
+        })
+    }
+
+    /// The number of starts.
+    pub fn len(&self) -> usize {
+        match self {
+            Starts::List(starts) => starts.len(),
+            Starts::File { count, .. } => *count,
+        }
+    }
+
+    /// Whether there are none (never, for a file).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Whether these are the paper's test starts, in order.
+    pub fn are_paper_test_starts(&self) -> bool {
+        matches!(self, Starts::List(starts) if *starts == paper_test_starts())
+    }
+
+    /// Hands the starts to `each` in order, in chunks of at most `chunk`.
+    pub fn for_each_chunk(
+        &self,
+        chunk: usize,
+        mut each: impl FnMut(&[State]) -> Result<(), String>,
+    ) -> Result<(), String> {
+        match self {
+            Starts::List(starts) => starts.chunks(chunk.max(1)).try_for_each(each),
+            Starts::File { path, .. } => {
+                let chunk = chunk.max(1);
+                let mut buffer = Vec::with_capacity(chunk);
+                let mut failure = None;
+                let read = visit_file(path, |start| {
+                    buffer.push(start);
+                    if buffer.len() == chunk {
+                        failure = each(&buffer).err();
+                        buffer.clear();
+                    }
+                    failure.as_ref().map_or(Ok(()), |_| Err(()))
+                });
+                match (failure, read) {
+                    (Some(failure), _) => Err(failure),
+                    (None, Err(e)) => Err(format!("{e} (the file changed since it was checked)")),
+                    (None, Ok(())) if buffer.is_empty() => Ok(()),
+                    (None, Ok(())) => each(&buffer),
+                }
+            }
+        }
+    }
+}
+
+impl From<Vec<State>> for Starts {
+    fn from(starts: Vec<State>) -> Starts {
+        Starts::List(starts)
+    }
+}
+
+/// Reads a starts file, handing each start to `each` as it is parsed.
+fn visit_file(path: &Path, each: impl FnMut(State) -> Result<(), ()>) -> Result<(), StartsError> {
+    let file = std::fs::File::open(path).map_err(|source| StartsError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    visit_starts(
+        std::io::BufReader::new(file),
+        &path.display().to_string(),
+        each,
+    )
+}
+
+/// Parses a starts file from `source` as it reads it, handing each start to
+/// `each` (which may stop the reading by failing).
+fn visit_starts(
+    source: impl std::io::Read,
+    origin: &str,
+    mut each: impl FnMut(State) -> Result<(), ()>,
+) -> Result<(), StartsError> {
     let malformed = |line: Option<u64>, message: String| StartsError::Malformed {
         origin: origin.to_owned(),
         line,
@@ -111,7 +232,7 @@ fn read_starts(source: impl std::io::Read, origin: &str) -> Result<Vec<State>, S
             ),
         ));
     }
-    let mut starts = Vec::new();
+    let mut count = 0usize;
     for record in reader.records() {
         let record = record.map_err(|e| {
             let line = e.position().map(|p| p.line());
@@ -145,15 +266,18 @@ fn read_starts(source: impl std::io::Read, origin: &str) -> Result<Vec<State>, S
             }
             *slot = value;
         }
-        starts.push(State::from_array(values));
+        count += 1;
+        if each(State::from_array(values)).is_err() {
+            return Err(malformed(line, "reading stopped".into()));
+        }
     }
-    if starts.is_empty() {
+    if count == 0 {
         return Err(malformed(
             None,
             "no starts: the file has a header but no rows".into(),
         ));
     }
-    Ok(starts)
+    Ok(())
 }
 
 #[cfg(test)]
