@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use disturbances::PAPER_DISTURBANCES;
 use experiments::{
-    EVAL_CHUNK, Starts, baseline_markdown, baseline_rows, load_starts, paper_test_starts,
-    resolve_disturbance,
+    EVAL_CHUNK, Starts, baseline_markdown, baseline_rows, paper_test_starts, resolve_disturbance,
 };
 
 /// Evaluate the baseline on test starts under one or more disturbances.
@@ -28,25 +27,25 @@ pub struct Baseline {
 /// The starts of `--starts FILE`, or the paper's test starts, with how
 /// tables call them.
 pub fn starts_or_paper(path: Option<&std::path::Path>) -> Result<(Vec<dynamics::State>, String)> {
-    Ok(match path {
-        Some(path) => (
-            load_starts(path)?,
-            format!("the starts of {}", path.display()),
-        ),
-        None => (
-            paper_test_starts(),
-            "the paper's 100 test starts".to_owned(),
-        ),
-    })
+    match starts_holding(path, usize::MAX)? {
+        (Starts::List(starts), label) => Ok((starts, label)),
+        (Starts::File { .. }, _) => unreachable!("a file of any length is held"),
+    }
 }
 
 /// As [`starts_or_paper`], for commands that stream their episodes: a
 /// file of more than [`EVAL_CHUNK`] starts is checked whole, then read
 /// chunk by chunk as it is evaluated, never held.
 pub fn streamed_starts_or_paper(path: Option<&std::path::Path>) -> Result<(Starts, String)> {
+    starts_holding(path, EVAL_CHUNK)
+}
+
+/// The starts of `path` (held in memory up to `hold` of them), or the
+/// paper's test starts, with how tables call them.
+fn starts_holding(path: Option<&std::path::Path>, hold: usize) -> Result<(Starts, String)> {
     Ok(match path {
         Some(path) => (
-            Starts::open(path, EVAL_CHUNK)?,
+            Starts::open(path, hold)?,
             format!("the starts of {}", path.display()),
         ),
         None => (
