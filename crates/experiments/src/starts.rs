@@ -120,7 +120,8 @@ impl Starts {
             count += 1;
             if count <= hold {
                 held.push(start);
-            } else {
+            } else if count == hold + 1 {
+                // Too many to hold: let the ones held go, once.
                 held = Vec::new();
             }
             Ok(())
