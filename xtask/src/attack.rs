@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use dynamics::EnvConfig;
 use experiments::{
-    ATTACKERS, AttackConfig, Target, attack, check_writable, load_checkpoint, write_atomic,
+    ATTACKERS, AttackConfig, Target, attack, check_writable, load_agent, write_atomic,
 };
 
 /// Train an attacker (PPO, no entropy bonus, pushes of a fixed length at an
@@ -62,13 +62,13 @@ impl Attack {
         if let Some(dir) = &self.out {
             check_writable(&dir.join("attack.json")).map_err(anyhow::Error::msg)?;
         }
-        let training;
+        let saved;
         let (target, env, name) = match &self.checkpoint {
             Some(path) => {
-                training = load_checkpoint(path).map_err(anyhow::Error::msg)?;
+                saved = load_agent(path).map_err(anyhow::Error::msg)?;
                 (
-                    Target::Agent(training.vehicle()),
-                    training.env_config().clone(),
+                    Target::Agent(&saved.agent),
+                    saved.env.clone(),
                     path.display().to_string(),
                 )
             }

@@ -8,7 +8,7 @@ use disturbances::Field;
 use dynamics::EnvConfig;
 use experiments::{
     ActionMode, AgentPolicy, EVAL_NOISE_SEED, EpisodeWriter, Outcomes, Suite, SuiteGaps, Target,
-    evaluate_streaming, load_checkpoint, oracle_suite, resolve_disturbance, suite_outcomes,
+    evaluate_streaming, load_agent, oracle_suite, resolve_disturbance, suite_outcomes,
 };
 use oracle::OracleOptions;
 use ppo::ActorCritic;
@@ -17,7 +17,7 @@ use rand::SeedableRng;
 /// Evaluate a saved agent (a run directory or its checkpoint file).
 #[derive(clap::Args)]
 pub struct Eval {
-    /// A run directory, or a checkpoint file in one.
+    /// A run directory, a checkpoint file in one, or an imported agent's file.
     #[arg(long, value_name = "DIR_OR_FILE")]
     checkpoint: PathBuf,
     /// A CSV of start states with the header `x,y,vx,vy` [default: the paper's 100 test starts].
@@ -50,9 +50,9 @@ pub struct Eval {
 
 impl Eval {
     pub fn run(self) -> Result<()> {
-        let training = load_checkpoint(&self.checkpoint).map_err(anyhow::Error::msg)?;
+        let saved = load_agent(&self.checkpoint).map_err(anyhow::Error::msg)?;
         if let Some(suite) = &self.suite {
-            return self.run_suite(training.vehicle(), training.env_config(), suite);
+            return self.run_suite(&saved.agent, &saved.env, suite);
         }
         let (starts, _) = crate::baseline::streamed_starts_or_paper(self.starts.as_deref())?;
         // Checked before the work, and written as the episodes end.
@@ -64,13 +64,13 @@ impl Eval {
             .map_err(anyhow::Error::msg)?;
         let disturbance = self.disturbance.as_deref().expect("clap requires it");
         let named = resolve_disturbance(disturbance).map_err(anyhow::Error::msg)?;
-        let config = training.env_config().under(named.field);
+        let config = saved.env.under(named.field);
         let mode = if self.stochastic {
             ActionMode::Stochastic(Box::new(rand_chacha::ChaCha8Rng::seed_from_u64(self.seed)))
         } else {
             ActionMode::Deterministic
         };
-        let mut policy = AgentPolicy::new(training.vehicle(), mode);
+        let mut policy = AgentPolicy::new(&saved.agent, mode);
         let outcomes = evaluate_streaming(&mut policy, &starts, &config, |episode| {
             writer.as_mut().map_or(Ok(()), |w| w.write(episode))
         })

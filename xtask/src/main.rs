@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 mod attack;
 mod baseline;
 mod eval;
+mod import_authors;
 mod oracle;
 mod reproduce;
 mod suite;
@@ -43,6 +44,8 @@ enum Task {
     Eval(eval::Eval),
     /// Draw a held-out field suite into a TOML file and check its feasibility with the oracle.
     Suite(suite::SuiteCmd),
+    /// Import the authors' released agents as our agent files and check them against their stored tests.
+    ImportAuthors(import_authors::ImportAuthors),
     /// Train a worst-case attacker against a frozen vehicle and report its return under attack.
     Attack(attack::Attack),
 }
@@ -66,6 +69,7 @@ fn main() {
         Task::Train(task) => task.run(),
         Task::Eval(task) => task.run(),
         Task::Attack(task) => task.run(),
+        Task::ImportAuthors(task) => task.run(),
         Task::Suite(task) => task.run(),
     };
     if let Err(err) = result {

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use experiments::{
-    FolderLock, JobStatus, Profile, SweepPaths, job_status, jobs, read_job_result, render_results,
-    run_sweep, shard, write_atomic,
+    FolderLock, JobStatus, Profile, SweepPaths, authors_res, job_status, jobs, read_job_result,
+    render_results, run_sweep, shard, write_atomic,
 };
 
 /// The default profile: `configs/quick.toml`.
@@ -33,6 +33,11 @@ pub struct Reproduce {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Add the authors' released agents to the tables: their repository
+    /// (a clone of jparras/robust_drl_navigation) or its res/ folder. Their
+    /// rows stay in the profile's results once made.
+    #[arg(long, value_name = "DIR")]
+    authors: Option<PathBuf>,
 }
 
 /// Write the tables and figures of a profile from its job results.
@@ -60,8 +65,17 @@ fn parse_shard(text: &str) -> Result<(usize, usize)> {
 
 impl Reproduce {
     pub fn run(self) -> Result<()> {
-        let profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
-        let paths = SweepPaths::new(Path::new("."), &profile);
+        let mut profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
+        let mut paths = SweepPaths::new(Path::new("."), &profile);
+        if let Some(dir) = &self.authors {
+            paths.authors = Some(authors_res(dir).map_err(anyhow::Error::msg)?);
+        }
+        if self.authors.is_some() || has_authors_results(&paths) {
+            profile.add_authors();
+            profile.validate().map_err(|e| {
+                anyhow::anyhow!("{}: with the authors' agents: {e}", self.config.display())
+            })?;
+        }
         // One sweep of a profile at a time: two would run each job twice.
         let _lock = FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
             .map_err(anyhow::Error::msg)?;
@@ -114,8 +128,11 @@ impl Reproduce {
 
 impl Table {
     pub fn run(self) -> Result<()> {
-        let profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
+        let mut profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
         let paths = SweepPaths::new(Path::new("."), &profile);
+        if has_authors_results(&paths) {
+            profile.add_authors();
+        }
         let _lock = if self.check {
             None
         } else {
@@ -128,6 +145,16 @@ impl Table {
     }
 }
 
+/// Whether the profile's results hold jobs of the authors' agents (made by
+/// an earlier `reproduce --authors`): then its tables show them.
+fn has_authors_results(paths: &SweepPaths) -> bool {
+    std::fs::read_dir(paths.results.join("jobs")).is_ok_and(|entries| {
+        entries
+            .flatten()
+            .any(|e| e.file_name().to_string_lossy().starts_with("authors_"))
+    })
+}
+
 /// Renders the tables and figures from every job's result, and writes them
 /// (or, with `check`, compares them with the files).
 fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()> {
@@ -136,8 +163,13 @@ fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()
         match job_status(paths, profile, &job).map_err(anyhow::Error::msg)? {
             JobStatus::Current(result) => results.push(*result),
             JobStatus::Missing => bail!(
-                "job {job} has no result in {}: run `cargo xtask reproduce --config <profile>`",
-                paths.job_result(&job).display()
+                "job {job} has no result in {}: run `cargo xtask reproduce --config <profile>{}`",
+                paths.job_result(&job).display(),
+                if job.method.is_imported() {
+                    " --authors DIR"
+                } else {
+                    ""
+                }
             ),
             JobStatus::Stale(reason) => bail!(
                 "job {job}'s result is stale, {reason}: run `cargo xtask reproduce --config <profile>`"

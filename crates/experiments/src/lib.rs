@@ -26,22 +26,29 @@
 
 mod agent_policy;
 mod attack;
+mod authors;
 mod baseline;
 mod eval;
 mod figures;
 mod files;
+mod pickle;
 mod robustness;
 mod robustness_tables;
 mod starts;
 mod suite;
 mod sweep;
 mod tables;
+mod torch_file;
 mod training;
 
 pub use agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED, evaluate_agent_episodes};
 pub use attack::{
     ATTACKERS, Attack, AttackConfig, AttackReport, AwayFromGoal, RandomPush, Target,
     TrainedAttacker, attack, attack_seed_purpose,
+};
+pub use authors::{
+    AUTHORS_SEEDS, AuthorsMethod, IMPORTED_FORMAT, ImportedAgent, StoredComparison, StoredEpisode,
+    agent_from_state_dict, authors_res, compare_with_stored, read_stored_starts, read_stored_test,
 };
 pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
@@ -58,6 +65,7 @@ pub use files::{
     EpisodeWriter, FolderLock, LOCK_FILE, NamedField, check_writable, episodes_csv, file_name_for,
     is_housekeeping, resolve_disturbance,
 };
+pub use pickle::{PickleError, Value as PickleValue};
 pub use ppo::write_atomic;
 pub use robustness::{
     Robustness, SuiteGaps, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,
@@ -69,15 +77,16 @@ pub use starts::{
 };
 pub use suite::{Suite, SuiteField, SuiteGenerator, SuiteStarts};
 pub use sweep::{
-    Job, JobEvaluation, JobResult, JobRobustness, JobStatus, Method, Profile, SweepPaths,
-    ValidationStarts, job_status, jobs, read_job_result, run_job, run_sweep, shard,
+    ImportedFrom, Job, JobEvaluation, JobResult, JobRobustness, JobStatus, Method, Profile,
+    SweepPaths, ValidationStarts, job_status, jobs, read_job_result, run_job, run_sweep, shard,
 };
 pub use tables::{
     Actions, HonestCell, PAPER_TABLE_1, PaperCell, SeedOutcome, SweepResults, TableRow,
     honest_cell, is_paper_set, paper_cell, render_results, rows_csv,
 };
+pub use torch_file::{TorchFileError, TorchTensor, parse_state_dict, read_state_dict};
 pub use training::{
-    Algo, DisturbanceEval, RunOptions, RunSummary, TrainConfig, Training, evaluate_agent,
-    load_checkpoint, load_training, log_path, logs_csv, paper_fields, progress_bar, run_files,
-    run_training, summary_markdown,
+    Algo, DisturbanceEval, LoadedAgent, RunOptions, RunSummary, TrainConfig, Training,
+    evaluate_agent, load_agent, load_checkpoint, load_training, log_path, logs_csv, paper_fields,
+    progress_bar, run_files, run_training, summary_markdown,
 };

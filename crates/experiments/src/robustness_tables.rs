@@ -7,6 +7,7 @@ use dynamics::FieldFamily;
 use serde::Serialize;
 
 use crate::attack::{ATTACKERS, AttackConfig};
+use crate::authors::AuthorsMethod;
 use crate::eval::Outcomes;
 use crate::eval::{MeanStd, mean_of};
 use crate::figures::{StripColumn, StripPanel, strip_plot_svg};
@@ -162,6 +163,23 @@ impl<'a> RobustnessResults<'a> {
                         .unwrap_or_else(|| name.clone()),
                     None,
                 ),
+                Method::Authors(AuthorsMethod::Ppo) => {
+                    for (label, _) in profile.fields()? {
+                        push(
+                            format!("Authors' PPO trained on {label} (released)"),
+                            format!("Authors' PPO: {label}"),
+                            Some(label),
+                        );
+                    }
+                }
+                Method::Authors(AuthorsMethod::RobustMemory) => push(
+                    method.title().into(),
+                    "Authors' robust, memory".into(),
+                    None,
+                ),
+                Method::Authors(AuthorsMethod::Robust) => {
+                    push(method.title().into(), "Authors' robust".into(), None)
+                }
                 Method::Baseline => push(method.title().into(), "Baseline".into(), None),
                 Method::Oracle => {}
             }

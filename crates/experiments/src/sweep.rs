@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use disturbances::Field;
+use disturbances::{Field, PAPER_DISTURBANCES};
 use dynamics::{EnvConfig, Memory, State};
 use oracle::{Oracle, OracleOptions};
 use ppo::PpoConfig;
@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::evaluate_agent_episodes;
 use crate::attack::{AttackConfig, AttackReport, Target, attack};
+use crate::authors::{AUTHORS_SEEDS, AuthorsMethod, ImportedAgent};
 use crate::eval::{Baseline, Outcomes, PAPER_GAMMA, evaluate};
 use crate::files::resolve_disturbance;
 use crate::robustness::{
@@ -53,6 +54,10 @@ pub enum Method {
     /// robust training with nature's own settings, or domain randomisation,
     /// with any memory. Not tied to one field, like the robust methods.
     Variant(String),
+    /// One of the authors' methods, its agents imported from their released
+    /// networks (`reproduce --authors DIR`) rather than trained; their seeds
+    /// are the authors' ([`AUTHORS_SEEDS`]).
+    Authors(AuthorsMethod),
 }
 
 impl Method {
@@ -74,11 +79,16 @@ impl Method {
             Method::Baseline => "baseline",
             Method::Oracle => "oracle",
             Method::Variant(name) => name,
+            Method::Authors(m) => m.name(),
         }
     }
 
-    /// The method called `name`: a built-in one, else a variant.
+    /// The method called `name`: a built-in one, one of the authors', else a
+    /// variant.
     pub fn from_name(name: &str) -> Method {
+        if let Some(authors) = AuthorsMethod::from_name(name) {
+            return Method::Authors(authors);
+        }
         Method::BUILT_IN
             .iter()
             .find(|(n, _)| *n == name)
@@ -95,12 +105,18 @@ impl Method {
             Method::Baseline => "Baseline",
             Method::Oracle => "Oracle (knows the field)",
             Method::Variant(name) => name,
+            Method::Authors(m) => m.title(),
         }
     }
 
-    /// Whether it trains (and so has seeds).
+    /// Whether it is learned (and so has seeds): trained here, or imported.
     pub fn learns(&self) -> bool {
         !matches!(self, Method::Baseline | Method::Oracle)
+    }
+
+    /// Whether its agents are imported, not trained here.
+    pub fn is_imported(&self) -> bool {
+        matches!(self, Method::Authors(_))
     }
 
     /// Whether it trains on no single field, so is tested under every one
@@ -108,7 +124,10 @@ impl Method {
     pub fn is_general(&self) -> bool {
         matches!(
             self,
-            Method::RobustMemory | Method::Robust | Method::Variant(_)
+            Method::RobustMemory
+                | Method::Robust
+                | Method::Variant(_)
+                | Method::Authors(AuthorsMethod::RobustMemory | AuthorsMethod::Robust)
         )
     }
 }
@@ -298,7 +317,16 @@ impl Profile {
                 "`env` must leave `disturbance`, `memory` and `randomized_disturbance` unset: each job sets them".into(),
             );
         }
-        self.fields()?;
+        let fields = self.fields()?;
+        if self.methods.contains(&Method::Authors(AuthorsMethod::Ppo))
+            && let Some((label, _)) = fields
+                .iter()
+                .find(|(label, _)| !PAPER_DISTURBANCES.contains(&label.as_str()))
+        {
+            return Err(format!(
+                "method `authors_ppo`: the authors released PPO agents for the paper's four fields only, and the profile has `{label}`"
+            ));
+        }
         for (method, ppo) in [(Algo::Ppo, &self.ppo), (Algo::Rarl, &self.robust)] {
             let config = TrainConfig {
                 algo: method,
@@ -364,7 +392,11 @@ impl Profile {
     pub fn attack_config(&self, job: &Job) -> Option<AttackConfig> {
         let robustness = self.robustness.as_ref()?;
         let attacked = match job.method {
-            Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
+            Method::Ppo
+            | Method::RobustMemory
+            | Method::Robust
+            | Method::Variant(_)
+            | Method::Authors(_) => {
                 let seed = job.seed.expect("learned jobs have a seed");
                 robustness
                     .attack_seeds
@@ -421,6 +453,31 @@ impl Profile {
         }
     }
 
+    /// The environment the authors' agents of `method` act in: the
+    /// profile's, with the method's memory.
+    pub fn authors_env(&self, method: AuthorsMethod) -> EnvConfig {
+        EnvConfig {
+            memory: method.memory(),
+            ..self.env.clone()
+        }
+    }
+
+    /// Adds the authors' three methods (after the learned ones, before the
+    /// baseline and the oracle), unless the profile lists them already.
+    pub fn add_authors(&mut self) {
+        let at = self
+            .methods
+            .iter()
+            .position(|m| !m.learns())
+            .unwrap_or(self.methods.len());
+        let new: Vec<Method> = AuthorsMethod::ALL
+            .into_iter()
+            .map(Method::Authors)
+            .filter(|m| !self.methods.contains(m))
+            .collect();
+        self.methods.splice(at..at, new);
+    }
+
     /// The training config of a learned job.
     fn train_config(&self, job: &Job, field: Option<&Field>) -> TrainConfig {
         let seed = job.seed.expect("learned jobs have a seed");
@@ -429,7 +486,9 @@ impl Profile {
             Method::RobustMemory => (Algo::Rarl, Memory::State, &self.robust),
             Method::Robust => (Algo::Rarl, Memory::None, &self.robust),
             Method::Variant(name) => return self.variant_config(&self.variants[name], seed),
-            Method::Baseline | Method::Oracle => unreachable!("only learned jobs train"),
+            Method::Baseline | Method::Oracle | Method::Authors(_) => {
+                unreachable!("only learned jobs train")
+            }
         };
         TrainConfig {
             algo,
@@ -536,6 +595,18 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
                     }
                 }
             }
+            Method::Authors(AuthorsMethod::Ppo) => {
+                for label in &labels {
+                    for seed in AUTHORS_SEEDS {
+                        push(Some(label), Some(seed));
+                    }
+                }
+            }
+            Method::Authors(_) => {
+                for seed in AUTHORS_SEEDS {
+                    push(None, Some(seed));
+                }
+            }
             Method::RobustMemory | Method::Robust | Method::Variant(_) => {
                 for &seed in &profile.seeds {
                     push(None, Some(seed));
@@ -599,6 +670,22 @@ pub struct JobResult {
     /// that score it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robustness: Option<JobRobustness>,
+    /// Where an imported agent came from, and the environment it was
+    /// evaluated in (another makes the result stale).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imported: Option<ImportedFrom>,
+}
+
+/// The provenance of an imported job's agent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ImportedFrom {
+    /// The file's name in the authors' `res/`.
+    pub source: String,
+    /// FNV-1a of its bytes.
+    pub source_checksum: String,
+    /// The environment the agent acted in (the profile's, with the
+    /// method's memory).
+    pub env: EnvConfig,
 }
 
 impl JobResult {
@@ -687,6 +774,9 @@ pub struct SweepPaths {
     pub results: PathBuf,
     /// `runs/<name>`: run directories with checkpoints (not committed).
     pub runs: PathBuf,
+    /// The authors' released files (their `res/` folder), which the jobs of
+    /// [`Method::Authors`] import their agents from.
+    pub authors: Option<PathBuf>,
 }
 
 impl SweepPaths {
@@ -695,6 +785,7 @@ impl SweepPaths {
         SweepPaths {
             results: root.join("results").join(&profile.name),
             runs: root.join("runs").join(&profile.name),
+            authors: None,
         }
     }
 
@@ -744,7 +835,7 @@ pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<Jo
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let result: JobResult = serde_json::from_str(&text)
         .map_err(|e| format!("{}: corrupt job result ({e})", path.display()))?;
-    let expected_config = if job.method.learns() {
+    let expected_config = if job.method.learns() && !job.method.is_imported() {
         let field = job_field(profile, job)?;
         Some(profile.train_config(job, field.as_ref()))
     } else {
@@ -762,8 +853,14 @@ pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<Jo
             "its training settings differ from the profile's in {} (the result's against the profile's)",
             stored.result_differences(expected).join(", ")
         ))
-    } else if result.config.is_some() != expected_config.is_some() {
+    } else if result.config.is_some() != expected_config.is_some()
+        || result.imported.is_some() != job.method.is_imported()
+    {
         Some("it is not the result of a job of this method".to_owned())
+    } else if let (Some(imported), Method::Authors(method)) = (&result.imported, &job.method)
+        && imported.env != profile.authors_env(*method)
+    {
+        Some("its agent acted in another environment than the profile's `[env]`".to_owned())
     } else if result.robustness.as_ref().map(settings) != expected_robustness {
         Some(
             "it was scored on another held-out suite or attack than the profile's `[robustness]`"
@@ -852,7 +949,6 @@ pub fn run_job(
     job: &Job,
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<JobResult, String> {
-    let fields = profile.fields()?;
     let test = paper_test_starts();
     let validation = profile.validation_starts();
     let figure_count = profile.figure_starts.min(test.len());
@@ -869,6 +965,7 @@ pub fn run_job(
                 }
                 _ => Some(oracle_robustness(profile)?),
             },
+            imported: None,
         },
         Method::Baseline | Method::Oracle => {
             let field = field.expect("baseline and oracle jobs have a disturbance");
@@ -910,6 +1007,7 @@ pub fn run_job(
                     figure_trajectories: trajectories.into_iter().take(figure_count).collect(),
                 }],
                 robustness: None,
+                imported: None,
             }
         }
         Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
@@ -957,37 +1055,7 @@ pub fn run_job(
                 ));
             }
             let agent = training.vehicle();
-            let evaluated: Vec<(String, Field)> = match &field {
-                Some(f) => vec![(
-                    job.disturbance.clone().expect("has a disturbance"),
-                    f.clone(),
-                )],
-                None => fields.clone(),
-            };
-            let evaluations = evaluated
-                .into_iter()
-                .map(|(label, field)| {
-                    let env = config.env.under(field);
-                    let context = format!("{}, evaluated on {label}", job.id());
-                    let run = |starts: &[State], stochastic: bool| {
-                        evaluate_agent_episodes(agent, starts, &env, stochastic)
-                            .map_err(|e| format!("{context}: {e}"))
-                    };
-                    let test_deterministic = run(&test, false)?;
-                    Ok(JobEvaluation {
-                        disturbance: label,
-                        figure_trajectories: test_deterministic
-                            .iter()
-                            .take(figure_count)
-                            .map(|e| positions(&e.trajectory))
-                            .collect(),
-                        test_deterministic: Outcomes::of(&test_deterministic),
-                        test_stochastic: Outcomes::of(&run(&test, true)?),
-                        validation_deterministic: Outcomes::of(&run(&validation, false)?),
-                        validation_stochastic: Outcomes::of(&run(&validation, true)?),
-                    })
-                })
-                .collect::<Result<Vec<_>, String>>()?;
+            let evaluations = evaluate_learned(profile, job, agent, &config.env, field.as_ref())?;
             JobResult {
                 job: job.clone(),
                 curve: read_curve(&log_path(&dir, "vehicle"))?,
@@ -1000,6 +1068,31 @@ pub fn run_job(
                 )?,
                 config: Some(config),
                 evaluations,
+                imported: None,
+            }
+        }
+        Method::Authors(method) => {
+            let res = paths.authors.as_deref().ok_or_else(|| {
+                format!(
+                    "job {job} imports one of the authors' released agents: give their files with --authors DIR"
+                )
+            })?;
+            let env = profile.authors_env(method);
+            let seed = job.seed.expect("learned jobs have a seed");
+            let imported =
+                ImportedAgent::read(res, method, seed, job.disturbance.as_deref(), &env)?;
+            let agent = &imported.agent;
+            JobResult {
+                job: job.clone(),
+                config: None,
+                curve: Vec::new(),
+                evaluations: evaluate_learned(profile, job, agent, &env, field.as_ref())?,
+                robustness: job_robustness(profile, job, Target::Agent(agent), &env, progress)?,
+                imported: Some(ImportedFrom {
+                    source: imported.source.clone(),
+                    source_checksum: imported.source_checksum.clone(),
+                    env,
+                }),
             }
         }
     };
@@ -1007,6 +1100,52 @@ pub fn run_job(
     let path = paths.job_result(job);
     crate::write_atomic(&path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(result)
+}
+
+/// Evaluates a learned job's `agent` (acting in `env`, whose field is
+/// replaced) on the test and validation starts, with mean and sampled
+/// actions: under its own `field`, or under every field of the profile.
+fn evaluate_learned(
+    profile: &Profile,
+    job: &Job,
+    agent: &ppo::ActorCritic,
+    env: &EnvConfig,
+    field: Option<&Field>,
+) -> Result<Vec<JobEvaluation>, String> {
+    let test = paper_test_starts();
+    let validation = profile.validation_starts();
+    let figure_count = profile.figure_starts.min(test.len());
+    let evaluated: Vec<(String, Field)> = match field {
+        Some(f) => vec![(
+            job.disturbance.clone().expect("has a disturbance"),
+            f.clone(),
+        )],
+        None => profile.fields()?,
+    };
+    evaluated
+        .into_iter()
+        .map(|(label, field)| {
+            let env = env.under(field);
+            let context = format!("{}, evaluated on {label}", job.id());
+            let run = |starts: &[State], stochastic: bool| {
+                evaluate_agent_episodes(agent, starts, &env, stochastic)
+                    .map_err(|e| format!("{context}: {e}"))
+            };
+            let test_deterministic = run(&test, false)?;
+            Ok(JobEvaluation {
+                disturbance: label,
+                figure_trajectories: test_deterministic
+                    .iter()
+                    .take(figure_count)
+                    .map(|e| positions(&e.trajectory))
+                    .collect(),
+                test_deterministic: Outcomes::of(&test_deterministic),
+                test_stochastic: Outcomes::of(&run(&test, true)?),
+                validation_deterministic: Outcomes::of(&run(&validation, false)?),
+                validation_stochastic: Outcomes::of(&run(&validation, true)?),
+            })
+        })
+        .collect::<Result<Vec<_>, String>>()
 }
 
 /// The oracle over the profile's suite (one thread: the sweep runs jobs in
@@ -1085,7 +1224,7 @@ pub fn run_sweep(
     let total_iterations: u64 = pending
         .iter()
         .map(|job| {
-            let training = if job.method.learns() {
+            let training = if job.method.learns() && !job.method.is_imported() {
                 profile.train_config(job, None).ppo.iterations
             } else {
                 0

@@ -251,7 +251,7 @@ impl<'a> SweepResults<'a> {
                         evaluation,
                     });
             }
-            if result.job.method.learns() {
+            if result.job.method.learns() && !result.job.method.is_imported() {
                 curves
                     .entry((result.job.method.clone(), result.job.disturbance.clone()))
                     .or_default()
@@ -650,8 +650,13 @@ pub fn render_results(
     } else {
         ""
     };
+    let authors = if profile.methods.iter().any(Method::is_imported) {
+        " The authors' released agents (\"Authors' ...\") are not trained here: they are the authors' own 10 seeds (0-9), imported from their `res/` by `reproduce --authors DIR`; `cargo xtask import-authors` checks them against the authors' stored tests."
+    } else {
+        ""
+    };
     let readme = format!(
-        "# Results: profile `{name}`\n\nMade by `cargo xtask reproduce --config configs/{name}.toml` (tables and figures: `cargo xtask table --config configs/{name}.toml`) from the job results in `jobs/`. Seeds {seeds:?}; see the profile for the budgets.\n\n{paper}\n{honest}{robustness_section}\n## Figures\n\n- [Figure 1](figure1.svg): trajectories from the first {figure} test starts with mean actions (learned methods: the validation-best seed; the oracle dashed).\n- [Learning curves](learning_curves.svg): the vehicle's mean training return per iteration, mean over seeds with a min–max band.\n{robustness_figure}",
+        "# Results: profile `{name}`\n\nMade by `cargo xtask reproduce --config configs/{name}.toml` (tables and figures: `cargo xtask table --config configs/{name}.toml`) from the job results in `jobs/`. Seeds {seeds:?}; see the profile for the budgets.{authors}\n\n{paper}\n{honest}{robustness_section}\n## Figures\n\n- [Figure 1](figure1.svg): trajectories from the first {figure} test starts with mean actions (learned methods: the validation-best seed; the oracle dashed).\n- [Learning curves](learning_curves.svg): the vehicle's mean training return per iteration, mean over seeds with a min–max band.\n{robustness_figure}",
         name = profile.name,
         seeds = profile.seeds,
         paper = sweep.paper_markdown(),

@@ -616,6 +616,12 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
     let algo = match header.format.as_str() {
         ppo::CHECKPOINT_FORMAT => Algo::Ppo,
         rarl::RARL_CHECKPOINT_FORMAT => Algo::Rarl,
+        crate::IMPORTED_FORMAT => {
+            return Err(format!(
+                "checkpoint {} refused: it is an imported agent, which evaluates and can be attacked but does not train",
+                file.display()
+            ));
+        }
         other => {
             return Err(format!(
                 "checkpoint {} refused: unknown format `{other}`",
@@ -624,6 +630,45 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
         }
     };
     load_training(algo, &file).map_err(|e| e.to_string())
+}
+
+/// A saved agent, whichever command wrote it: the vehicle and the
+/// environment it acts in.
+#[derive(Debug, Clone)]
+pub struct LoadedAgent {
+    /// The vehicle's agent.
+    pub agent: ActorCritic,
+    /// The environment it was trained in (or, imported, acts in).
+    pub env: EnvConfig,
+}
+
+/// Loads the agent of a run directory, of a training checkpoint (PPO or
+/// robust), or of an imported agent's file (`cargo xtask import-authors`).
+///
+/// # Errors
+/// The file cannot be read, or is none of these, with the reason.
+pub fn load_agent(path: &Path) -> Result<LoadedAgent, String> {
+    if path.is_file() {
+        #[derive(Deserialize)]
+        struct Header {
+            format: String,
+        }
+        if let Ok(bytes) = std::fs::read(path)
+            && let Ok(header) = serde_json::from_slice::<Header>(&bytes)
+            && header.format == crate::IMPORTED_FORMAT
+        {
+            let imported = crate::ImportedAgent::load(path).map_err(|e| e.to_string())?;
+            return Ok(LoadedAgent {
+                agent: imported.agent,
+                env: imported.env,
+            });
+        }
+    }
+    let training = load_checkpoint(path)?;
+    Ok(LoadedAgent {
+        agent: training.vehicle().clone(),
+        env: training.env_config().clone(),
+    })
 }
 
 /// A bar over `total` iterations on stderr, hidden when `quiet` or when

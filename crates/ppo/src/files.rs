@@ -22,11 +22,15 @@ struct CheckpointFile<T> {
     trainer: T,
 }
 
-/// The checksum of a trainer's JSON text: FNV-1a over its bytes, 64 bits in
-/// hex, behind the name of the algorithm. It detects edits and damage, not
-/// forgery.
+/// The checksum of a trainer's JSON text: [`fnv1a`] over its bytes.
 fn checksum(json: &str) -> String {
-    let hash = json.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |hash, byte| {
+    fnv1a(json.as_bytes())
+}
+
+/// FNV-1a over `bytes`, 64 bits in hex behind the name of the algorithm
+/// (`fnv1a64:…`). It detects edits and damage, not forgery.
+pub fn fnv1a(bytes: &[u8]) -> String {
+    let hash = bytes.iter().fold(0xcbf2_9ce4_8422_2325_u64, |hash, &byte| {
         (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
     });
     format!("fnv1a64:{hash:016x}")

@@ -15,7 +15,7 @@ mod vec_env;
 
 pub use agent::{ACT_DIM, ActOutput, ActorCritic, RunningMeanStd};
 pub use config::{Compat, PpoConfig, PpoConfigError, TimeLimit, Update, ValueTarget};
-pub use files::{bad_checkpoint, load_checkpoint, save_checkpoint, write_atomic};
+pub use files::{bad_checkpoint, fnv1a, load_checkpoint, save_checkpoint, write_atomic};
 pub use gae::{Advantages, compute_advantages};
 pub use rollout::{EpisodeRecord, EpisodeTracker, Rollout, collect_rollout};
 pub use train::{

@@ -1,0 +1,440 @@
+//! Importing the authors' released networks: files in PyTorch's legacy
+//! `torch.save` format and the authors' test records, written here by a
+//! small writer of the same opcodes, read back as our agents.
+
+use std::path::{Path, PathBuf};
+
+use experiments::{
+    AUTHORS_SEEDS, AuthorsMethod, ImportedAgent, Method, Profile, SweepPaths,
+    agent_from_state_dict, jobs, load_agent, load_checkpoint, read_state_dict, read_stored_test,
+    render_results, run_sweep,
+};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("authors-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Pickle opcodes, as CPython's protocol 2 writes them.
+#[derive(Default)]
+struct Pickle(Vec<u8>);
+
+impl Pickle {
+    fn op(&mut self, bytes: &[u8]) -> &mut Self {
+        self.0.extend_from_slice(bytes);
+        self
+    }
+    fn proto(&mut self) -> &mut Self {
+        self.op(&[0x80, 2])
+    }
+    fn str(&mut self, s: &str) -> &mut Self {
+        self.op(b"X")
+            .op(&(s.len() as u32).to_le_bytes())
+            .op(s.as_bytes())
+    }
+    fn int(&mut self, v: i32) -> &mut Self {
+        self.op(b"J").op(&v.to_le_bytes())
+    }
+    fn float(&mut self, v: f64) -> &mut Self {
+        self.op(b"G").op(&v.to_be_bytes())
+    }
+    fn global(&mut self, module: &str, name: &str) -> &mut Self {
+        self.op(b"c")
+            .op(module.as_bytes())
+            .op(b"\n")
+            .op(name.as_bytes())
+            .op(b"\n")
+    }
+    fn stop(&mut self) -> &mut Self {
+        self.op(b".")
+    }
+}
+
+/// A tensor to write: name, shape, row-major values.
+type Spec = (String, Vec<usize>, Vec<f32>);
+
+/// `torch.save(state_dict, path)` in the legacy format: the magic number,
+/// the protocol version, the system info, the dict (each tensor a
+/// `_rebuild_tensor_v2` of a persistent storage), the storage keys, and the
+/// storages' bytes.
+fn torch_save(path: &Path, tensors: &[Spec]) {
+    let mut p = Pickle::default();
+    p.proto()
+        .op(&[0x8a, 10])
+        .op(&0x1950a86a20f9469cfc6c_u128.to_le_bytes()[..10])
+        .stop();
+    p.proto().op(b"M").op(&1001_u16.to_le_bytes()).stop();
+    p.proto()
+        .op(b"}(")
+        .str("protocol_version")
+        .op(b"M")
+        .op(&1001_u16.to_le_bytes())
+        .str("little_endian")
+        .op(&[0x88])
+        .op(b"u")
+        .stop();
+    p.proto()
+        .global("collections", "OrderedDict")
+        .op(b")Rq\x01(");
+    for (k, (name, shape, data)) in tensors.iter().enumerate() {
+        p.str(name)
+            .global("torch._utils", "_rebuild_tensor_v2")
+            .op(b"((");
+        p.str("storage")
+            .global("torch", "FloatStorage")
+            .str(&format!("{}", 1000 + k))
+            .str("cpu")
+            .int(data.len() as i32)
+            .op(b"Nt")
+            .op(b"Q");
+        p.int(0).op(b"(");
+        for &n in shape {
+            p.int(n as i32);
+        }
+        p.op(b"t(");
+        let mut stride = 1;
+        let mut strides = vec![0; shape.len()];
+        for d in (0..shape.len()).rev() {
+            strides[d] = stride;
+            stride *= shape[d];
+        }
+        for s in strides {
+            p.int(s as i32);
+        }
+        p.op(b"t")
+            .op(&[0x89])
+            .global("collections", "OrderedDict")
+            .op(b")R")
+            .op(b"tR");
+    }
+    p.op(b"u").stop();
+    p.proto().op(b"](");
+    for k in 0..tensors.len() {
+        p.str(&format!("{}", 1000 + k));
+    }
+    p.op(b"e").stop();
+    for (_, _, data) in tensors {
+        p.op(&(data.len() as u64).to_le_bytes());
+        for v in data {
+            p.op(&v.to_le_bytes());
+        }
+    }
+    std::fs::write(path, &p.0).unwrap();
+}
+
+/// The authors' `MLPActorCritic` state dict for `obs` inputs and hidden
+/// widths `hidden`, with values from a simple deterministic sequence.
+fn actor_critic(obs: usize, hidden: &[usize], salt: f32) -> Vec<Spec> {
+    let mut counter = 0_u32;
+    let mut next = |n: usize| -> Vec<f32> {
+        (0..n)
+            .map(|_| {
+                counter += 1;
+                ((counter as f32 * 0.7548 + salt).sin()) * 0.5
+            })
+            .collect()
+    };
+    let mut specs = vec![("pi.log_std".to_owned(), vec![2], next(2))];
+    for (prefix, out) in [("pi.mu_net", 2), ("v.v_net", 1)] {
+        let mut widths = vec![obs];
+        widths.extend_from_slice(hidden);
+        widths.push(out);
+        for (k, pair) in widths.windows(2).enumerate() {
+            let (i, o) = (pair[0], pair[1]);
+            specs.push((
+                format!("{prefix}.{}.weight", 2 * k),
+                vec![o, i],
+                next(o * i),
+            ));
+            specs.push((format!("{prefix}.{}.bias", 2 * k), vec![o], next(o)));
+        }
+    }
+    specs
+}
+
+fn get<'a>(specs: &'a [Spec], name: &str) -> &'a [f32] {
+    &specs.iter().find(|(n, _, _)| n == name).unwrap().2
+}
+
+#[test]
+fn a_legacy_state_dict_reads_back_as_written() {
+    let dir = temp_dir("read");
+    let specs = actor_critic(4, &[3], 0.1);
+    let path = dir.join("nn_data_pposwirl_0");
+    torch_save(&path, &specs);
+    let read = read_state_dict(&path).unwrap();
+    assert_eq!(read.len(), specs.len());
+    for ((name, tensor), (n, shape, data)) in read.iter().zip(&specs) {
+        assert_eq!(name, n);
+        assert_eq!(&tensor.shape, shape);
+        assert_eq!(&tensor.data, data);
+    }
+}
+
+#[test]
+fn the_imported_network_computes_the_authors_forward_pass() {
+    let specs = actor_critic(4, &[3, 5], 0.3);
+    let dir = temp_dir("forward");
+    let path = dir.join("net");
+    torch_save(&path, &specs);
+    let agent = agent_from_state_dict(&read_state_dict(&path).unwrap(), 4).unwrap();
+    // PyTorch's Linear: y = x Wᵀ + b with W (out, in), row-major.
+    let linear = |x: &[f32], w: &[f32], b: &[f32]| -> Vec<f32> {
+        let out = b.len();
+        (0..out)
+            .map(|o| {
+                b[o] + x
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| v * w[o * x.len() + i])
+                    .sum::<f32>()
+            })
+            .collect()
+    };
+    let obs = [0.3_f32, -1.2, 0.05, 0.4];
+    let mut h = obs.to_vec();
+    for k in [0, 2] {
+        h = linear(
+            &h,
+            get(&specs, &format!("pi.mu_net.{k}.weight")),
+            get(&specs, &format!("pi.mu_net.{k}.bias")),
+        )
+        .into_iter()
+        .map(f32::tanh)
+        .collect();
+    }
+    let mean = linear(
+        &h,
+        get(&specs, "pi.mu_net.4.weight"),
+        get(&specs, "pi.mu_net.4.bias"),
+    );
+    let ours = agent.mean_action(&agent.input(&obs)).to_row_major();
+    for (a, b) in ours.iter().zip(&mean) {
+        assert!((a - b).abs() < 1e-6, "ours {ours:?}, PyTorch's {mean:?}");
+    }
+    assert_eq!(
+        agent.pi_params.value(agent.log_std).to_row_major(),
+        get(&specs, "pi.log_std")
+    );
+}
+
+#[test]
+fn files_that_are_not_such_state_dicts_are_refused_with_the_reason() {
+    let dir = temp_dir("bad");
+    let check = |name: &str, bytes: &[u8], expected: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let err = read_state_dict(&path).unwrap_err().to_string();
+        assert!(err.contains(name), "{err}");
+        assert!(err.contains(expected), "{name}: {err}");
+    };
+    check("zip", b"PK\x03\x04rest", "zip archive");
+    check("text", b"hello", "not a legacy torch.save file");
+    check("pickle", b"\x80\x02K\x05.", "not torch's magic number");
+    // A real file cut short, and one with bytes after it.
+    let specs = actor_critic(4, &[3], 0.2);
+    let whole = dir.join("whole");
+    torch_save(&whole, &specs);
+    let bytes = std::fs::read(&whole).unwrap();
+    check("cut", &bytes[..bytes.len() - 3], "does not fit");
+    let mut longer = bytes.clone();
+    longer.extend_from_slice(b"xyz");
+    check("longer", &longer, "3 bytes follow the last storage");
+    assert!(
+        read_state_dict(&dir.join("absent"))
+            .unwrap_err()
+            .to_string()
+            .contains("cannot read")
+    );
+}
+
+#[test]
+fn networks_of_other_shapes_are_refused_naming_the_tensor() {
+    let tensors = |specs: &[Spec]| {
+        let dir = temp_dir("shapes");
+        let path = dir.join("net");
+        torch_save(&path, specs);
+        read_state_dict(&path).unwrap()
+    };
+    // Eight inputs where the environment gives four.
+    let err = agent_from_state_dict(&tensors(&actor_critic(8, &[3], 0.0)), 4).unwrap_err();
+    assert!(
+        err.contains("pi.mu_net.0.weight") && err.contains("4 inputs"),
+        "{err}"
+    );
+    // A bias of the wrong length.
+    let mut specs = actor_critic(4, &[3], 0.0);
+    specs[2] = ("pi.mu_net.0.bias".into(), vec![2], vec![0.0; 2]);
+    let err = agent_from_state_dict(&tensors(&specs), 4).unwrap_err();
+    assert!(err.contains("pi.mu_net.0.bias"), "{err}");
+    // No log-std; a stray tensor.
+    let mut specs = actor_critic(4, &[3], 0.0);
+    specs.remove(0);
+    let err = agent_from_state_dict(&tensors(&specs), 4).unwrap_err();
+    assert!(err.contains("pi.log_std"), "{err}");
+    let mut specs = actor_critic(4, &[3], 0.0);
+    specs.push(("extra.weight".into(), vec![1], vec![1.0]));
+    let err = agent_from_state_dict(&tensors(&specs), 4).unwrap_err();
+    assert!(err.contains("extra.weight"), "{err}");
+    // Values that are not finite.
+    let mut specs = actor_critic(4, &[3], 0.0);
+    specs[1].2[0] = f32::NAN;
+    let err = agent_from_state_dict(&tensors(&specs), 4).unwrap_err();
+    assert!(err.contains("not finite"), "{err}");
+}
+
+/// A `res/` folder with every released network of the methods, for the
+/// paper's fields (small networks of the authors' layout).
+fn fake_res(dir: &Path) {
+    for seed in AUTHORS_SEEDS {
+        for (k, field) in ["swirl", "current_v", "current_h", "const"]
+            .iter()
+            .enumerate()
+        {
+            torch_save(
+                &dir.join(format!("nn_data_ppo{field}_{seed}")),
+                &actor_critic(4, &[6], seed as f32 + k as f32),
+            );
+        }
+        torch_save(
+            &dir.join(format!("nn_data_ppo_adv_single_{seed}_pro")),
+            &actor_critic(4, &[6], 10.0 + seed as f32),
+        );
+        torch_save(
+            &dir.join(format!("nn_data_ppo_adv_double_{seed}_pro")),
+            &actor_critic(8, &[6], 20.0 + seed as f32),
+        );
+    }
+}
+
+#[test]
+fn an_imported_agent_saves_and_loads_where_checkpoints_do() {
+    let dir = temp_dir("imported");
+    fake_res(&dir);
+    let env = dynamics::EnvConfig::default();
+    let imported = ImportedAgent::read(&dir, AuthorsMethod::RobustMemory, 3, None, &env).unwrap();
+    assert_eq!(imported.env.obs_dim(), 8);
+    assert_eq!(imported.agent.obs_dim, 8);
+    let path = dir.join("agent.json");
+    imported.save(&path).unwrap();
+    assert_eq!(ImportedAgent::load(&path).unwrap(), imported);
+    let loaded = load_agent(&path).unwrap();
+    assert_eq!(loaded.agent, imported.agent);
+    assert_eq!(loaded.env, imported.env);
+    // It evaluates but does not train: resuming it is refused, saying so.
+    let err = load_checkpoint(&path).err().unwrap();
+    assert!(err.contains("imported agent"), "{err}");
+    // PPO needs its field, one of the paper's.
+    let err = ImportedAgent::read(&dir, AuthorsMethod::Ppo, 0, Some("swirl-2"), &env).unwrap_err();
+    assert!(err.contains("swirl-2"), "{err}");
+    let err = ImportedAgent::read(&dir, AuthorsMethod::Ppo, 0, None, &env).unwrap_err();
+    assert!(err.contains("field"), "{err}");
+    // A file that is missing is named.
+    let err =
+        ImportedAgent::read(&dir.join("none"), AuthorsMethod::Robust, 0, None, &env).unwrap_err();
+    assert!(err.contains("nn_data_ppo_adv_single_0_pro"), "{err}");
+}
+
+#[test]
+fn the_authors_test_records_read_their_returns() {
+    // pickle.dump({'test': [{'episode_reward': -3, 'episode_reward_disc':
+    // -2.9997, 'episode_timestaps': 3}, ...]}), protocol 2.
+    let mut p = Pickle::default();
+    p.proto().op(b"}(").str("test").op(b"](");
+    for (reward, disc, steps) in [(-3, -2.9997, 3), (-101, -100.49666, 101)] {
+        p.op(b"}(")
+            .str("episode_reward")
+            .int(reward)
+            .str("episode_reward_disc")
+            .float(disc)
+            .str("episode_timestaps")
+            .int(steps)
+            .op(b"u");
+    }
+    p.op(b"e").op(b"u").stop();
+    let dir = temp_dir("records");
+    let path = dir.join("data_test_ppo_0_swirl.pickle");
+    std::fs::write(&path, &p.0).unwrap();
+    let episodes = read_stored_test(&path).unwrap();
+    assert_eq!(episodes.len(), 2);
+    assert_eq!(episodes[1].reward, -101.0);
+    assert_eq!(episodes[1].discounted, -100.49666);
+    assert_eq!(episodes[0].steps, 3);
+    let other = dir.join("other.pickle");
+    std::fs::write(&other, b"\x80\x02}.").unwrap();
+    let err = read_stored_test(&other).unwrap_err();
+    assert!(
+        err.contains("other.pickle") && err.contains("`test`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn reproduce_with_the_authors_adds_their_seeds_as_rows() {
+    let root = temp_dir("sweep");
+    let res = root.join("res");
+    std::fs::create_dir_all(&res).unwrap();
+    fake_res(&res);
+    let mut profile: Profile = toml::from_str(
+        r#"
+name = "authors-test"
+seeds = [0]
+disturbances = ["swirl"]
+methods = ["baseline"]
+checkpoint_every = 10
+figure_starts = 2
+[validation]
+count = 5
+seed = 7
+[ppo]
+iterations = 1
+"#,
+    )
+    .unwrap();
+    profile.add_authors();
+    profile.validate().unwrap();
+    assert_eq!(
+        profile.methods.iter().map(Method::name).collect::<Vec<_>>(),
+        [
+            "authors_ppo",
+            "authors_robust_memory",
+            "authors_robust",
+            "baseline"
+        ]
+    );
+    // 10 seeds each: PPO on its one field, the robust methods.
+    assert_eq!(jobs(&profile).len(), 31);
+    let mut paths = SweepPaths::new(&root, &profile);
+    // Without the files the jobs say what they need.
+    let failures = run_sweep(&paths, &profile, &jobs(&profile), 1, false, true).unwrap();
+    assert_eq!(failures.len(), 30);
+    assert!(failures[0].1.contains("--authors"), "{}", failures[0].1);
+    paths.authors = Some(res.clone());
+    let failures = run_sweep(&paths, &profile, &jobs(&profile), 2, false, true).unwrap();
+    assert!(failures.is_empty(), "{failures:?}");
+    let results: Vec<_> = jobs(&profile)
+        .iter()
+        .map(|job| {
+            experiments::read_job_result(&paths, &profile, job)
+                .unwrap()
+                .unwrap()
+        })
+        .collect();
+    let files = render_results(&profile, &results).unwrap();
+    let readme = &files[0].1;
+    assert!(
+        readme.contains("Authors' PPO (released agents)"),
+        "{readme}"
+    );
+    assert!(readme.contains("(seed "), "{readme}");
+    // The stored result names its source file.
+    let one = &results[0];
+    assert_eq!(one.imported.as_ref().unwrap().source, "nn_data_pposwirl_0");
+    // The authors' PPO is for the paper's fields only.
+    let mut other: Profile = profile.clone();
+    other.disturbances = vec!["zero".into()];
+    let err = other.validate();
+    assert!(err.is_err_and(|e| e.contains("authors_ppo")));
+}
