@@ -20,6 +20,11 @@
 //! (their sum). Unknown keys are refused, and so are non-finite parameters and a
 //! current of zero breadth, with an error that names the field and parameter.
 //!
+//! With the feature `toml`, `resolve_disturbance` reads what a user names on
+//! a command line (a field's name or the path of a TOML file describing one)
+//! into a `NamedField`, and `toml_error` writes a TOML error on one line, at
+//! the key it names.
+//!
 //! ```
 //! use disturbances::Field;
 //!
@@ -41,8 +46,12 @@
 //! ```
 
 mod field;
+#[cfg(feature = "toml")]
+mod files;
 mod serde_repr;
 
 pub use field::{
     Field, FieldError, MAX_BREADTH, MAX_COORDINATE, MAX_STRENGTH, MIN_BREADTH, PAPER_DISTURBANCES,
 };
+#[cfg(feature = "toml")]
+pub use files::{NamedField, resolve_disturbance, toml_error};

@@ -344,9 +344,29 @@ impl BatchEnv {
         self.episode_lengths.fill(0);
     }
 
+    /// Starts a new episode in environment `i` from `start`, used as given
+    /// (as [`crate::NavEnv::reset_to`]): under domain randomisation its field
+    /// is drawn now, from its RNG. Nothing is counted as finished, and the
+    /// flags of the last step are left as they are.
+    ///
+    /// # Panics
+    /// If `i` is not below `n_envs`, or `start` is not finite.
+    pub fn reset_env_to(&mut self, i: usize, start: State) {
+        assert!(
+            start.is_finite(),
+            "BatchEnv::reset_env_to: start {start:?} of environment {i} is not finite"
+        );
+        self.start_env(i, start);
+    }
+
     /// Starts a new episode in environment `i` from its RNG.
     fn reset_env(&mut self, i: usize) {
         let start = self.config.sample_start(&mut self.rngs[i]);
+        self.start_env(i, start);
+    }
+
+    /// Starts a new episode in environment `i` from `start`.
+    fn start_env(&mut self, i: usize, start: State) {
         (self.x[i], self.y[i], self.vx[i], self.vy[i]) = (start.x, start.y, start.vx, start.vy);
         for (component, value) in self.previous.iter_mut().zip(start.to_array()) {
             component[i] = value;

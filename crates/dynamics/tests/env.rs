@@ -216,6 +216,55 @@ fn one_seed_gives_one_sequence_of_starts_inside_the_box() {
     }
 }
 
+/// Steps `batch` and `singles` (environment `i` of the batch beside
+/// `singles[i]`, whose current observation is `single_obs[i]`) in lockstep
+/// for `steps` steps under the same actions, asserting that they agree bit
+/// for bit: observations, flags, final observations, episode lengths and,
+/// after each automatic reset, the next episode's field. Returns the number
+/// of episodes that ended.
+fn assert_lockstep(
+    batch: &mut BatchEnv,
+    singles: &mut [NavEnv],
+    single_obs: &mut [Vec<f64>],
+    steps: u32,
+) -> usize {
+    let (n_envs, obs_dim) = (batch.n_envs(), batch.obs_dim());
+    let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
+    let mut actions = vec![0.0f64; n_envs * 2];
+    let mut ended = 0;
+    for t in 0..steps {
+        batch.observations_into(&mut batch_obs);
+        for i in 0..n_envs {
+            assert_eq!(
+                &batch_obs[i * obs_dim..(i + 1) * obs_dim],
+                &single_obs[i][..],
+                "t {t} env {i}"
+            );
+            let obs = &single_obs[i];
+            actions[2 * i] = -obs[0] + (f64::from(t) * 0.1 + i as f64).sin();
+            actions[2 * i + 1] = -obs[1];
+        }
+        batch.step(&actions);
+        for i in 0..n_envs {
+            let transition = singles[i].step([actions[2 * i], actions[2 * i + 1]]);
+            assert_eq!(batch.terminated()[i], transition.terminated);
+            assert_eq!(batch.truncated()[i], transition.truncated);
+            if transition.done() {
+                ended += 1;
+                assert_eq!(batch.final_observation(i), &transition.observation[..]);
+                assert_eq!(batch.episode_lengths()[i], singles[i].steps());
+                single_obs[i] = singles[i].reset().to_vec();
+                // The next episode's field, drawn from the same stream.
+                assert_eq!(batch.field(i), singles[i].field());
+            } else {
+                assert_eq!(batch.episode_lengths()[i], 0);
+                single_obs[i] = transition.observation.to_vec();
+            }
+        }
+    }
+    ended
+}
+
 #[test]
 fn batch_environments_replay_as_single_environments() {
     // Environment i of a batch is a NavEnv on env_rng(seed, i): same starts,
@@ -228,48 +277,64 @@ fn batch_environments_replay_as_single_environments() {
             ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
         };
         let (n_envs, seed) = (5, 31);
-        let obs_dim = config.obs_dim();
         let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
         let mut singles: Vec<NavEnv> = (0..n_envs)
             .map(|i| NavEnv::with_rng(config.clone(), env_rng(seed, i as u64)).unwrap())
             .collect();
         let mut single_obs: Vec<Vec<f64>> =
             singles.iter_mut().map(|e| e.reset().to_vec()).collect();
-        let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
-        let mut actions = vec![0.0f64; n_envs * 2];
-        let mut ended = 0;
-        for t in 0..400 {
-            batch.observations_into(&mut batch_obs);
-            for i in 0..n_envs {
-                assert_eq!(
-                    &batch_obs[i * obs_dim..(i + 1) * obs_dim],
-                    &single_obs[i][..],
-                    "t {t} env {i}"
-                );
-                let obs = &single_obs[i];
-                actions[2 * i] = -obs[0] + (t as f64 * 0.1 + i as f64).sin();
-                actions[2 * i + 1] = -obs[1];
-            }
-            batch.step(&actions);
-            for i in 0..n_envs {
-                let transition = singles[i].step([actions[2 * i], actions[2 * i + 1]]);
-                assert_eq!(batch.terminated()[i], transition.terminated);
-                assert_eq!(batch.truncated()[i], transition.truncated);
-                if transition.done() {
-                    ended += 1;
-                    assert_eq!(batch.final_observation(i), &transition.observation[..]);
-                    assert_eq!(batch.episode_lengths()[i], singles[i].steps());
-                    single_obs[i] = singles[i].reset().to_vec();
-                    // The next episode's field, drawn from the same stream.
-                    assert_eq!(batch.field(i), singles[i].field());
-                } else {
-                    assert_eq!(batch.episode_lengths()[i], 0);
-                    single_obs[i] = transition.observation.to_vec();
-                }
-            }
-        }
+        let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 400);
         assert!(ended >= 15, "only {ended} episodes ended");
     }
+}
+
+#[test]
+fn a_batch_environment_reset_to_a_start_replays_nav_env_reset_to() {
+    // `BatchEnv::reset_env_to(i, start)` is `NavEnv::reset_to(start)` on
+    // environment i's stream: the same first observation, the same steps
+    // under the same actions, bit for bit, and afterwards the same automatic
+    // resets from the RNG; the environments not reset keep their episodes.
+    for (memory, randomized) in MEMORIES.iter().flat_map(|&m| [(m, false), (m, true)]) {
+        let config = EnvConfig {
+            memory,
+            randomized_disturbance: randomized.then(FieldFamilies::default),
+            ..config(paper("swirl"))
+        };
+        let (n_envs, seed) = (4, 7);
+        let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
+        // A new batch has drawn each environment's first start (and field):
+        // each single environment draws its own before the reset to a start.
+        let mut singles: Vec<NavEnv> = (0..n_envs)
+            .map(|i| NavEnv::with_rng(config.clone(), env_rng(seed, i as u64)).unwrap())
+            .collect();
+        let mut single_obs: Vec<Vec<f64>> =
+            singles.iter_mut().map(|e| e.reset().to_vec()).collect();
+        // Step a little first, so that a reset to a start also interrupts a
+        // running episode.
+        assert_lockstep(&mut batch, &mut singles, &mut single_obs, 5);
+        // Environments 0-2 from given starts (the swirl's centre at rest
+        // among them); environment 3 carries on.
+        for (i, start) in GOLDEN_STARTS.iter().enumerate() {
+            let start = State::from_array(*start);
+            batch.reset_env_to(i, start);
+            single_obs[i] = singles[i].reset_to(start).to_vec();
+            assert_eq!(batch.state(i), start);
+            assert_eq!(batch.steps()[i], 0);
+            assert_eq!(batch.field(i), singles[i].field());
+        }
+        assert_eq!(batch.steps()[3], 5);
+        let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 300);
+        assert!(ended >= 10, "only {ended} episodes ended");
+    }
+}
+
+#[test]
+#[should_panic(
+    expected = "BatchEnv::reset_env_to: start State { x: 1.0, y: NaN, vx: 0.0, vy: 0.0 } of environment 1 is not finite"
+)]
+fn a_batch_environment_refuses_a_non_finite_start() {
+    let mut batch = BatchEnv::new(EnvConfig::default(), 3, 0).unwrap();
+    batch.reset_env_to(1, State::from_array([1.0, f64::NAN, 0.0, 0.0]));
 }
 
 #[test]

@@ -70,6 +70,13 @@ impl Linear {
         }
     }
 
+    /// Tags the layer's ids in `params`, the store it was read with (ids
+    /// read from a file are untagged: see [`ParamId`]).
+    pub fn retag<T>(&mut self, params: &Params<T>) {
+        self.weight = self.weight.retagged(params);
+        self.bias = self.bias.retagged(params);
+    }
+
     /// The layer's weight and bias in `params`.
     ///
     /// # Panics
@@ -186,6 +193,13 @@ impl Mlp {
             sizes: sizes.to_vec(),
             activation,
             layers,
+        }
+    }
+
+    /// Tags every layer's ids in `params`, the store it was read with.
+    pub fn retag<T>(&mut self, params: &Params<T>) {
+        for layer in &mut self.layers {
+            layer.retag(params);
         }
     }
 

@@ -4,14 +4,88 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Float, Tensor, kernels};
 
-/// The index of one parameter tensor in a [`Params`] store.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub struct ParamId(usize);
+/// One parameter tensor of a [`Params`] store: its position, and a tag of
+/// its name, so that an id used on another store whose tensor at that
+/// position has another name is refused (a hard error, in release builds
+/// too), not read as that tensor.
+///
+/// It serialises as its index alone (checkpoints keep their layout) and
+/// reads back untagged (tag 0, which every store accepts):
+/// [`ParamId::retagged`] tags it again in the store it was saved with, as
+/// the holders of ids do when they are read ([`Mlp::retag`](crate::Mlp::retag)).
+///
+/// Ids compare by position only: the tag is a check, not part of the id.
+#[derive(Clone, Copy, Debug)]
+pub struct ParamId {
+    index: usize,
+    tag: u32,
+}
+
+impl PartialEq for ParamId {
+    fn eq(&self, other: &ParamId) -> bool {
+        self.index == other.index
+    }
+}
+
+impl Eq for ParamId {}
+
+impl std::hash::Hash for ParamId {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        self.index.hash(state);
+    }
+}
+
+impl PartialOrd for ParamId {
+    fn partial_cmp(&self, other: &ParamId) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for ParamId {
+    fn cmp(&self, other: &ParamId) -> std::cmp::Ordering {
+        self.index.cmp(&other.index)
+    }
+}
 
 impl ParamId {
     /// The position of the parameter in its store (0 for the first added).
     pub fn index(self) -> usize {
-        self.0
+        self.index
+    }
+
+    /// The id tagged with the name of its tensor in `params` (untagged if
+    /// `params` has no tensor at its position: using it then panics).
+    pub fn retagged<T>(self, params: &Params<T>) -> ParamId {
+        ParamId {
+            index: self.index,
+            tag: params
+                .names
+                .get(self.index)
+                .map_or(0, |name| name_tag(name)),
+        }
+    }
+}
+
+/// The tag of a parameter's name: FNV-1a, 32 bits, never 0.
+fn name_tag(name: &str) -> u32 {
+    let hash = name.bytes().fold(0x811c_9dc5_u32, |hash, byte| {
+        (hash ^ u32::from(byte)).wrapping_mul(0x0100_0193)
+    });
+    hash.max(1)
+}
+
+impl Serialize for ParamId {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.index.serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for ParamId {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<ParamId, D::Error> {
+        Ok(ParamId {
+            index: usize::deserialize(deserializer)?,
+            tag: 0,
+        })
     }
 }
 
@@ -80,8 +154,13 @@ impl<T: Float> Params<T> {
     pub fn add(&mut self, name: impl Into<String>, value: Tensor<T>) -> ParamId {
         self.grads.push(Tensor::zeros(value.rows(), value.cols()));
         self.values.push(value);
-        self.names.push(name.into());
-        ParamId(self.values.len() - 1)
+        let name = name.into();
+        let tag = name_tag(&name);
+        self.names.push(name);
+        ParamId {
+            index: self.values.len() - 1,
+            tag,
+        }
     }
 
     /// Adds a free `1 x len` row vector with every entry `init`: for
@@ -108,26 +187,41 @@ impl<T: Float> Params<T> {
 
     /// The ids of all tensors, in the order they were added.
     pub fn ids(&self) -> impl Iterator<Item = ParamId> + use<T> {
-        (0..self.values.len()).map(ParamId)
+        let ids: Vec<ParamId> = self
+            .names
+            .iter()
+            .enumerate()
+            .map(|(index, name)| ParamId {
+                index,
+                tag: name_tag(name),
+            })
+            .collect();
+        ids.into_iter()
     }
 
     /// The name a tensor was added with.
     #[track_caller]
     pub fn name(&self, id: ParamId) -> &str {
         self.check(id);
-        &self.names[id.0]
+        &self.names[id.index]
     }
 
     /// The id of the first tensor with this name.
     pub fn find(&self, name: &str) -> Option<ParamId> {
-        self.names.iter().position(|n| n == name).map(ParamId)
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|index| ParamId {
+                index,
+                tag: name_tag(name),
+            })
     }
 
     /// A tensor's value.
     #[track_caller]
     pub fn value(&self, id: ParamId) -> &Tensor<T> {
         self.check(id);
-        &self.values[id.0]
+        &self.values[id.index]
     }
 
     /// A tensor's value, mutably (to set it by hand). Its shape must stay:
@@ -136,21 +230,21 @@ impl<T: Float> Params<T> {
     #[track_caller]
     pub fn value_mut(&mut self, id: ParamId) -> &mut Tensor<T> {
         self.check(id);
-        &mut self.values[id.0]
+        &mut self.values[id.index]
     }
 
     /// A tensor's accumulated gradient.
     #[track_caller]
     pub fn grad(&self, id: ParamId) -> &Tensor<T> {
         self.check(id);
-        &self.grads[id.0]
+        &self.grads[id.index]
     }
 
     /// A tensor's accumulated gradient, mutably.
     #[track_caller]
     pub fn grad_mut(&mut self, id: ParamId) -> &mut Tensor<T> {
         self.check(id);
-        &mut self.grads[id.0]
+        &mut self.grads[id.index]
     }
 
     /// A value and its gradient together, for an optimizer.
@@ -228,13 +322,22 @@ impl<T: Float> Params<T> {
             .collect()
     }
 
+    /// Panics unless `id` names a tensor of this store: in range, and (for a
+    /// tagged id) under the name it was made for.
     #[track_caller]
     fn check(&self, id: ParamId) {
         assert!(
-            id.0 < self.values.len(),
+            id.index < self.values.len(),
             "parameter id {} is not in this store of {} tensors",
-            id.0,
+            id.index,
             self.values.len()
+        );
+        let name = &self.names[id.index];
+        assert!(
+            id.tag == 0 || id.tag == name_tag(name),
+            "parameter id {} was made for another store: this store's tensor {} is `{name}` (is the layer used with the store it was made in?)",
+            id.index,
+            id.index
         );
     }
 }
@@ -285,6 +388,31 @@ mod tests {
             params.accumulate_grad(0, &Tensor::zeros(1, 3));
         }));
         assert!(accumulate.is_err());
+    }
+
+    #[test]
+    fn an_id_from_another_store_is_a_hard_error() {
+        let mut pi = Params::<f32>::new();
+        let pi_w = pi.add("pi.0.weight", Tensor::zeros(4, 64));
+        let mut v = Params::<f32>::new();
+        v.add("v.0.weight", Tensor::zeros(4, 64));
+        // Same position, same shape, another tensor: refused.
+        let read = std::panic::catch_unwind(|| v.value(pi_w).len());
+        let message = *read.unwrap_err().downcast::<String>().unwrap();
+        assert!(message.contains("made for another store"), "{message}");
+        assert!(message.contains("`v.0.weight`"), "{message}");
+        // A clone of the store, or a store of the same layout, is the same.
+        let copy = pi.clone();
+        assert_eq!(copy.value(pi_w).len(), 256);
+        // Ids found by name or listed are tagged too.
+        assert_eq!(pi.find("pi.0.weight"), Some(pi_w));
+        assert_eq!(pi.ids().next(), Some(pi_w));
+        // An id read from a file is untagged until retagged in its store.
+        let read: ParamId = serde_json::from_str(&serde_json::to_string(&pi_w).unwrap()).unwrap();
+        assert_eq!(read.index(), 0);
+        assert_eq!(v.value(read).len(), 256);
+        assert_eq!(read.retagged(&pi).tag, pi_w.tag);
+        assert!(std::panic::catch_unwind(|| v.value(read.retagged(&pi)).len()).is_err());
     }
 
     #[test]

@@ -803,7 +803,23 @@ fn a_layer_used_with_another_store_is_a_hard_error() {
     let wrong = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| policy.infer(&v, &x)));
     let message = *wrong.unwrap_err().downcast::<String>().unwrap();
     assert!(
-        message.contains("a layer of 4 inputs and 8 outputs finds a weight (1, 8) (`v.0.bias`)"),
+        message.contains(
+            "parameter id 1 was made for another store: this store's tensor 1 is `v.0.bias`"
+        ),
+        "{message}"
+    );
+    // A store of the same layout and names (a clone, a loaded checkpoint)
+    // is the layer's own; one whose tensors changed shape is still refused
+    // by the layer, naming the shapes.
+    let same = pi.clone();
+    assert_eq!(policy.infer(&same, &x).shape(), (3, 2));
+    let mut reshaped = pi.clone();
+    *reshaped.value_mut(policy.layers[0].bias) = Tensor::zeros(1, 3);
+    let wrong =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| policy.infer(&reshaped, &x)));
+    let message = *wrong.unwrap_err().downcast::<String>().unwrap();
+    assert!(
+        message.contains("a layer of 4 inputs and 8 outputs finds a weight (4, 8) (`pi.0.weight`) and a bias (1, 3)"),
         "{message}"
     );
 }

@@ -93,6 +93,7 @@ pub struct ActOutput {
 /// log-std is a free parameter vector, and, optionally, observation
 /// normalisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "StoredActorCritic")]
 pub struct ActorCritic {
     /// Observation size (4, or 8 with memory).
     pub obs_dim: usize,
@@ -108,6 +109,44 @@ pub struct ActorCritic {
     pub v_params: Params<f32>,
     /// Observation statistics, when observations are normalised.
     pub obs_norm: Option<RunningMeanStd>,
+}
+
+/// An [`ActorCritic`] as a file holds it: its networks' ids untagged until
+/// they are tagged again in its own stores (see [`ParamId`]).
+#[derive(Deserialize)]
+struct StoredActorCritic {
+    obs_dim: usize,
+    policy: Mlp,
+    log_std: ParamId,
+    value: Mlp,
+    pi_params: Params<f32>,
+    v_params: Params<f32>,
+    obs_norm: Option<RunningMeanStd>,
+}
+
+impl From<StoredActorCritic> for ActorCritic {
+    fn from(stored: StoredActorCritic) -> ActorCritic {
+        let StoredActorCritic {
+            obs_dim,
+            mut policy,
+            log_std,
+            mut value,
+            pi_params,
+            v_params,
+            obs_norm,
+        } = stored;
+        policy.retag(&pi_params);
+        value.retag(&v_params);
+        ActorCritic {
+            obs_dim,
+            policy,
+            log_std: log_std.retagged(&pi_params),
+            value,
+            pi_params,
+            v_params,
+            obs_norm,
+        }
+    }
 }
 
 impl ActorCritic {
@@ -229,6 +268,23 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn a_read_agent_is_tagged_in_its_own_stores() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let agent = ActorCritic::new(4, 2, &[8, 8], -0.5, false, &mut rng);
+        let read: ActorCritic =
+            serde_json::from_str(&serde_json::to_string(&agent).unwrap()).unwrap();
+        // Equal, and tagged as a fresh agent is, so its ids are checked.
+        assert_eq!(read, agent);
+        assert_eq!(format!("{:?}", read.policy), format!("{:?}", agent.policy));
+        let x = Tensor::zeros(2, 4);
+        assert_eq!(read.mean_action(&x), agent.mean_action(&x));
+        // Its policy read with its value network's store is refused, though
+        // the first layers' shapes agree.
+        let wrong = std::panic::catch_unwind(|| read.policy.infer(&read.v_params, &x));
+        assert!(wrong.is_err());
+    }
 
     #[test]
     fn running_statistics_match_the_whole_batch() {

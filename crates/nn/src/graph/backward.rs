@@ -1,0 +1,289 @@
+//! Reverse mode: the one `match` over [`Op`]s, each arm the derivative of
+//! its op (stated in a comment), sending contributions to the op's inputs
+//! through a [`GradSink`].
+
+use super::{Op, Tape};
+use crate::kernels::{self, broadcast_grad, unary_grad};
+use crate::{Float, Params, Tensor};
+
+impl<T: Float> Tape<T> {
+    pub(super) fn backward(&mut self, loss: usize, params: &mut Params<T>) {
+        let Tape {
+            ops,
+            needs_grad,
+            values,
+            grads,
+            grad_live,
+            has_grads,
+            scratch,
+        } = self;
+        let values: &[Tensor<T>] = values;
+        let live = ops.len();
+        grad_live[..live].fill(false);
+        grads[loss].reshape_for_overwrite(1, 1);
+        grads[loss].as_mut_slice()[0] = T::ONE;
+        grad_live[loss] = true;
+        *has_grads = true;
+
+        for i in (0..=loss).rev() {
+            if !grad_live[i] || !needs_grad[i] {
+                continue;
+            }
+            let (before, rest) = grads.split_at_mut(i);
+            let dy = &rest[0];
+            let y = &values[i];
+            let mut sink = GradSink {
+                grads: before,
+                live: &mut grad_live[..i],
+                needs: &needs_grad[..i],
+                values,
+            };
+            match ops[i] {
+                Op::Leaf => {}
+                Op::Param(id) => params.accumulate_grad(id.index(), dy),
+                Op::MatMul(a, b) => {
+                    // y = a b: da = dy b^T, db = a^T dy.
+                    let (va, vb) = (&values[a], &values[b]);
+                    sink.add(a, |da, acc| {
+                        kernels::matmul(da, acc, dy.as_mat(), vb.as_mat().transpose())
+                    });
+                    sink.add(b, |db, acc| {
+                        kernels::matmul(db, acc, va.as_mat().transpose(), dy.as_mat())
+                    });
+                }
+                Op::Linear(x, w, b) => {
+                    // y = x w + 1 b: dx = dy w^T, dw = x^T dy, db = column sums of dy.
+                    let (vx, vw) = (&values[x], &values[w]);
+                    sink.add(x, |dx, acc| {
+                        kernels::matmul(dx, acc, dy.as_mat(), vw.as_mat().transpose())
+                    });
+                    sink.add(w, |dw, acc| {
+                        kernels::matmul(dw, acc, vx.as_mat().transpose(), dy.as_mat())
+                    });
+                    sink.add(b, |db, acc| kernels::col_sums(dy, db.as_mut_slice(), acc));
+                }
+                Op::LinearAct(x, w, b, activation) => {
+                    // y = act(z) with z = x w + 1 b: dz = dy act'(z) (for tanh,
+                    // dy (1 - y^2)), then as for Linear: dx = dz w^T,
+                    // dw = x^T dz, db = column sums of dz, which the pass that
+                    // computes dz also sums.
+                    let (vx, vw) = (&values[x], &values[w]);
+                    let mut dz_done = false;
+                    sink.add(b, |db, acc| {
+                        kernels::activation_grad_and_col_sums(
+                            activation,
+                            y,
+                            dy,
+                            scratch,
+                            Some((db.as_mut_slice(), acc)),
+                        );
+                        dz_done = true;
+                    });
+                    if !dz_done {
+                        kernels::activation_grad_and_col_sums(activation, y, dy, scratch, None);
+                    }
+                    let dz = &*scratch;
+                    sink.add(x, |dx, acc| {
+                        kernels::matmul(dx, acc, dz.as_mat(), vw.as_mat().transpose())
+                    });
+                    sink.add(w, |dw, acc| {
+                        kernels::matmul(dw, acc, vx.as_mat().transpose(), dz.as_mat())
+                    });
+                }
+                Op::Add(a, b) => {
+                    // d(a + b)/da = 1, d(a + b)/db = 1, summed over broadcast dimensions.
+                    sink.binary(a, (a, b, y, dy), |_, _, _, g| g);
+                    sink.binary(b, (a, b, y, dy), |_, _, _, g| g);
+                }
+                Op::Sub(a, b) => {
+                    // d(a - b)/da = 1, d(a - b)/db = -1.
+                    sink.binary(a, (a, b, y, dy), |_, _, _, g| g);
+                    sink.binary(b, (a, b, y, dy), |_, _, _, g| -g);
+                }
+                Op::Mul(a, b) => {
+                    // d(a b)/da = b, d(a b)/db = a.
+                    sink.binary(a, (a, b, y, dy), |_, vb, _, g| g * vb);
+                    sink.binary(b, (a, b, y, dy), |va, _, _, g| g * va);
+                }
+                Op::Div(a, b) => {
+                    // d(a / b)/da = 1 / b, d(a / b)/db = -a / b^2 = -y / b.
+                    sink.binary(a, (a, b, y, dy), |_, vb, _, g| g / vb);
+                    sink.binary(b, (a, b, y, dy), |_, vb, vy, g| -(g * vy) / vb);
+                }
+                Op::Minimum(a, b) => {
+                    // d min(a, b)/da = 1 where a < b, 0 where a > b, and 1/2 at
+                    // a tie, as PyTorch splits it; likewise for b.
+                    sink.binary(a, (a, b, y, dy), |va, vb, _, g| tie_share(va, vb, g));
+                    sink.binary(b, (a, b, y, dy), |va, vb, _, g| tie_share(vb, va, g));
+                }
+                Op::Maximum(a, b) => {
+                    // d max(a, b)/da = 1 where a > b, 0 where a < b, 1/2 at a tie.
+                    sink.binary(a, (a, b, y, dy), |va, vb, _, g| tie_share(vb, va, g));
+                    sink.binary(b, (a, b, y, dy), |va, vb, _, g| tie_share(va, vb, g));
+                }
+                Op::Neg(x) => {
+                    // d(-x)/dx = -1.
+                    sink.unary(x, dy, dy, |_, g| -g);
+                }
+                Op::AddScalar(x, _) => {
+                    // d(x + c)/dx = 1.
+                    sink.unary(x, dy, dy, |_, g| g);
+                }
+                Op::MulScalar(x, c) => {
+                    // d(c x)/dx = c.
+                    sink.unary(x, dy, dy, |_, g| c * g);
+                }
+                Op::Tanh(x) => {
+                    // d tanh(x)/dx = 1 - tanh(x)^2 = 1 - y^2.
+                    sink.unary(x, y, dy, |vy, g| g * (T::ONE - vy * vy));
+                }
+                Op::Relu(x) => {
+                    // d max(x, 0)/dx = 1 where x > 0, else 0.
+                    sink.unary(
+                        x,
+                        &values[x],
+                        dy,
+                        |vx, g| if vx > T::ZERO { g } else { T::ZERO },
+                    );
+                }
+                Op::Exp(x) => {
+                    // d e^x/dx = e^x = y.
+                    sink.unary(x, y, dy, |vy, g| g * vy);
+                }
+                Op::Log(x) => {
+                    // d ln(x)/dx = 1 / x.
+                    sink.unary(x, &values[x], dy, |vx, g| g / vx);
+                }
+                Op::Square(x) => {
+                    // d x^2/dx = 2 x.
+                    sink.unary(x, &values[x], dy, |vx, g| (vx + vx) * g);
+                }
+                Op::Sqrt(x) => {
+                    // d sqrt(x)/dx = 1 / (2 sqrt(x)) = 1 / (2 y).
+                    sink.unary(x, y, dy, |vy, g| g / (vy + vy));
+                }
+                Op::Clamp(x, low, high) => {
+                    // d clamp(x)/dx = 1 inside [low, high] (ends included, as
+                    // in PyTorch), else 0.
+                    sink.unary(x, &values[x], dy, |vx, g| {
+                        if vx >= low && vx <= high { g } else { T::ZERO }
+                    });
+                }
+                Op::Sum(x) => {
+                    // d sum(x)/dx_ij = 1.
+                    let g = dy.item();
+                    sink.fill(x, |_, _| g);
+                }
+                Op::Mean(x) => {
+                    // d mean(x)/dx_ij = 1 / (rows cols).
+                    let g = dy.item() / T::from_usize(values[x].len());
+                    sink.fill(x, |_, _| g);
+                }
+                Op::RowSums(x) => {
+                    // d (sum_j x_ij)/dx_ij = 1, for row i's gradient.
+                    let dy = dy.as_slice();
+                    sink.fill(x, |i, _| dy[i]);
+                }
+                Op::ColSums(x) => {
+                    // d (sum_i x_ij)/dx_ij = 1, for column j's gradient.
+                    let dy = dy.as_slice();
+                    sink.fill(x, |_, j| dy[j]);
+                }
+                Op::RowMeans(x) => {
+                    // d (sum_j x_ij / cols)/dx_ij = 1 / cols.
+                    let scale = T::ONE / T::from_usize(values[x].cols());
+                    let dy = dy.as_slice();
+                    sink.fill(x, |i, _| dy[i] * scale);
+                }
+                Op::ColMeans(x) => {
+                    // d (sum_i x_ij / rows)/dx_ij = 1 / rows.
+                    let scale = T::ONE / T::from_usize(values[x].rows());
+                    let dy = dy.as_slice();
+                    sink.fill(x, |_, j| dy[j] * scale);
+                }
+            }
+        }
+    }
+}
+
+/// The gradient share of `mine` in `min(mine, other)`: all of `g` if it is
+/// smaller, none if larger, half at a tie.
+#[inline(always)]
+fn tie_share<T: Float>(mine: T, other: T, g: T) -> T {
+    if mine < other {
+        g
+    } else if mine == other {
+        g * T::from_f64(0.5)
+    } else {
+        T::ZERO
+    }
+}
+
+/// Where one node's backward rule sends its contributions: the gradients of
+/// the nodes before it.
+struct GradSink<'a, T> {
+    grads: &'a mut [Tensor<T>],
+    live: &'a mut [bool],
+    needs: &'a [bool],
+    values: &'a [Tensor<T>],
+}
+
+impl<T: Float> GradSink<'_, T> {
+    /// The one accumulation helper: calls `write(dst, accumulate)` with the
+    /// gradient buffer of `input`, shaped like its value, if `input` needs a
+    /// gradient. `accumulate` is false for the first contribution, which
+    /// overwrites the stale buffer, and true after, when it must add.
+    fn add(&mut self, input: usize, write: impl FnOnce(&mut Tensor<T>, bool)) {
+        if !self.needs[input] {
+            return;
+        }
+        let dst = &mut self.grads[input];
+        let accumulate = self.live[input];
+        if !accumulate {
+            let (rows, cols) = self.values[input].shape();
+            dst.reshape_for_overwrite(rows, cols);
+        }
+        write(dst, accumulate);
+        self.live[input] = true;
+    }
+
+    /// A unary rule `dx = f(s, dy)`, entry by entry, where `s` is whichever
+    /// value the derivative needs: the op's input, its output, or `dy` again
+    /// when it needs neither.
+    fn unary(&mut self, input: usize, s: &Tensor<T>, dy: &Tensor<T>, f: impl Fn(T, T) -> T) {
+        self.add(input, |dx, acc| {
+            unary_grad(dx.as_mut_slice(), acc, s.as_slice(), dy.as_slice(), f)
+        });
+    }
+
+    /// A broadcasting binary rule for operand `input` of `y = op(a, b)`.
+    fn binary(
+        &mut self,
+        input: usize,
+        (a, b, y, dy): (usize, usize, &Tensor<T>, &Tensor<T>),
+        f: impl Fn(T, T, T, T) -> T,
+    ) {
+        let values = self.values;
+        self.add(input, |dst, acc| {
+            broadcast_grad(dst, acc, (&values[a], &values[b], y, dy), f)
+        });
+    }
+
+    /// A rule that spreads a reduced gradient back: `dx_ij = f(i, j)`.
+    fn fill(&mut self, input: usize, f: impl Fn(usize, usize) -> T) {
+        self.add(input, |dx, acc| {
+            for j in 0..dx.cols() {
+                let col = dx.col_mut(j);
+                if acc {
+                    for (i, d) in col.iter_mut().enumerate() {
+                        *d += f(i, j);
+                    }
+                } else {
+                    for (i, d) in col.iter_mut().enumerate() {
+                        *d = f(i, j);
+                    }
+                }
+            }
+        });
+    }
+}

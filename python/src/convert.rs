@@ -1,0 +1,76 @@
+//! Python values as TOML values, so that the Rust side's own serde
+//! descriptions (and their validation and messages) read Python dicts,
+//! lists and scalars exactly as they read a TOML file.
+
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+/// Converts `value` (found at `path`, for messages) to a TOML value: `bool`,
+/// `int`, `float`, `str`, lists and tuples, and dicts with string keys;
+/// other numbers (NumPy scalars) by `__index__` or `__float__`.
+///
+/// # Errors
+/// `TypeError` naming `path` for `None` (TOML has no null), a non-string key,
+/// an integer beyond 64 bits, or any other type.
+pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
+    // `bool` first: it is a subclass of `int`.
+    if let Ok(flag) = value.cast::<PyBool>() {
+        return Ok(toml::Value::Boolean(flag.is_true()));
+    }
+    if value.is_instance_of::<PyInt>() {
+        return value
+            .extract::<i64>()
+            .map(toml::Value::Integer)
+            .map_err(|_| PyTypeError::new_err(format!("{path}: {value} does not fit in 64 bits")));
+    }
+    if let Ok(number) = value.cast::<PyFloat>() {
+        return Ok(toml::Value::Float(number.value()));
+    }
+    if let Ok(text) = value.cast::<PyString>() {
+        return Ok(toml::Value::String(text.to_str()?.to_owned()));
+    }
+    if let Ok(dict) = value.cast::<PyDict>() {
+        let mut table = toml::Table::new();
+        for (key, item) in dict.iter() {
+            let Ok(key) = key.cast::<PyString>() else {
+                return Err(PyTypeError::new_err(format!(
+                    "{path}: keys must be strings, got {}",
+                    key.repr()?
+                )));
+            };
+            let key = key.to_str()?.to_owned();
+            let item = to_toml(&item, &format!("{path}.{key}"))?;
+            table.insert(key, item);
+        }
+        return Ok(toml::Value::Table(table));
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let items = value
+            .try_iter()?
+            .enumerate()
+            .map(|(i, item)| to_toml(&item?, &format!("{path}[{i}]")))
+            .collect::<PyResult<Vec<_>>>()?;
+        return Ok(toml::Value::Array(items));
+    }
+    if value.is_none() {
+        return Err(PyTypeError::new_err(format!(
+            "{path}: None has no TOML equivalent (leave the key out for its default)"
+        )));
+    }
+    // NumPy scalars and other numbers: integers by `__index__`, then floats.
+    if value.hasattr("__index__")?
+        && let Ok(integer) = value.extract::<i64>()
+    {
+        return Ok(toml::Value::Integer(integer));
+    }
+    if value.hasattr("__float__")?
+        && let Ok(number) = value.extract::<f64>()
+    {
+        return Ok(toml::Value::Float(number));
+    }
+    Err(PyTypeError::new_err(format!(
+        "{path}: a {} has no TOML equivalent (use bool, int, float, str, list or dict)",
+        value.get_type().name()?
+    )))
+}

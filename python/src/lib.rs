@@ -1,0 +1,694 @@
+//! The Python extension module `underwater_nav._core`: the simulator of the
+//! `dynamics` and `disturbances` crates, unchanged, behind three classes.
+//!
+//! - [`PyEnvConfig`] (`EnvConfig`): a `dynamics::EnvConfig` read from Python
+//!   values through the Rust serde descriptions, so that a disturbance given
+//!   by name, dict, list or TOML path, a memory and every other key are
+//!   validated by the Rust code and refused with its messages
+//!   ([`ConfigError`], [`DisturbanceError`], both `ValueError`s).
+//! - [`PyNavEnv`] (`NavEnv`): one `dynamics::NavEnv`.
+//! - [`PyBatchEnv`] (`BatchEnv`): one `dynamics::BatchEnv`, NumPy arrays in
+//!   and out, every environment stepped in one call without the GIL.
+//!
+//! The Gymnasium classes are written in Python on top of these
+//! (`underwater_nav/envs.py`, `underwater_nav/vector.py`).
+
+mod convert;
+
+use disturbances::{Field, resolve_disturbance};
+use dynamics::{
+    BatchEnv, ConfigError as RustConfigError, EnvConfig, NavEnv, STEP_REWARD, State, env_rng,
+};
+use numpy::ndarray::Array2;
+use numpy::{
+    AllowTypeChange, Element, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2,
+    PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods,
+};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+use serde::Deserialize;
+
+use crate::convert::to_toml;
+
+create_exception!(
+    underwater_nav,
+    ConfigError,
+    PyValueError,
+    "An environment config the Rust side refuses; the message is the Rust error's."
+);
+create_exception!(
+    underwater_nav,
+    DisturbanceError,
+    ConfigError,
+    "A disturbance (name, dict, list or TOML file) the Rust side refuses; the message is the Rust error's."
+);
+
+/// The Python exception for a refused `dynamics::EnvConfig`.
+fn config_error(err: &RustConfigError) -> PyErr {
+    match err {
+        RustConfigError::Disturbance(_) => DisturbanceError::new_err(err.to_string()),
+        _ => ConfigError::new_err(err.to_string()),
+    }
+}
+
+/// The message of an error from reading a TOML value (not a document) for
+/// `key`: `env config: `key.inner`: message`, with the keys inside the value
+/// the error names (toml prints them on a last line, `in `a.b``).
+fn value_error(key: Option<&str>, err: &toml::de::Error) -> String {
+    let text = err.to_string();
+    let inner = text
+        .trim_end()
+        .lines()
+        .last()
+        .and_then(|line| line.strip_prefix("in `"))
+        .and_then(|line| line.strip_suffix('`'));
+    let path = match (key, inner) {
+        (Some(key), Some(inner)) => Some(format!("{key}.{inner}")),
+        (Some(key), None) => Some(key.to_owned()),
+        (None, inner) => inner.map(str::to_owned),
+    };
+    let message = err.message().trim().replace('\n', " ");
+    match path {
+        Some(path) => format!("env config: `{path}`: {message}"),
+        None => format!("env config: {message}"),
+    }
+}
+
+/// Reads a field from its description as a TOML value.
+fn field_from(description: toml::Value) -> PyResult<Field> {
+    Field::deserialize(description)
+        .map_err(|err| DisturbanceError::new_err(value_error(Some("disturbance"), &err)))
+}
+
+/// A disturbance as Python gives it: a name or path (`str` or `os.PathLike`),
+/// or a description (dict, or list meaning a sum).
+fn resolve_field(value: &Bound<'_, PyAny>) -> PyResult<(String, Field)> {
+    let text = if let Ok(text) = value.cast::<PyString>() {
+        Some(text.to_str()?.to_owned())
+    } else if value.hasattr("__fspath__")? {
+        let path = value.call_method0("__fspath__")?;
+        Some(path.extract::<String>()?)
+    } else {
+        None
+    };
+    if let Some(argument) = text {
+        let named = resolve_disturbance(&argument).map_err(DisturbanceError::new_err)?;
+        return Ok((named.label, named.field));
+    }
+    let field = field_from(to_toml(value, "disturbance")?)?;
+    let label = field.kind().to_owned();
+    Ok((label, field))
+}
+
+/// A validated environment config: `dynamics::EnvConfig` built from Python
+/// values by the Rust side's serde description (the keys of its TOML form).
+///
+/// `disturbance` is a paper field's name (`"swirl"`, `"current_v"`,
+/// `"current_h"`, `"constant"`, `"zero"`), the path of a TOML file
+/// describing a field, a dict (`{"kind": "swirl", "b": 0.5, "x0": 5.0,
+/// "y0": 1.0}`) or a list of them (their sum). `memory` is `False`, `True`,
+/// `"none"`, `"state"`, `"state_action"`, `"estimate"` or `{"history": k}`.
+/// `config` holds the other keys (`dt`, `friction`, `goal_radius`,
+/// `max_episode_steps`, `start_position_bound`, `start_velocity_bound`,
+/// `randomized_disturbance`).
+#[pyclass(module = "underwater_nav._core", name = "EnvConfig", frozen)]
+pub struct PyEnvConfig {
+    config: EnvConfig,
+    label: String,
+}
+
+#[pymethods]
+impl PyEnvConfig {
+    /// Reads and validates a config; raises `DisturbanceError` or
+    /// `ConfigError` with the Rust side's message.
+    #[new]
+    #[pyo3(signature = (disturbance=None, memory=None, config=None))]
+    fn new(
+        disturbance: Option<&Bound<'_, PyAny>>,
+        memory: Option<&Bound<'_, PyAny>>,
+        config: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<PyEnvConfig> {
+        let mut table = match config {
+            Some(config) => match to_toml(config.as_any(), "config")? {
+                toml::Value::Table(table) => table,
+                _ => unreachable!("a dict converts to a table"),
+            },
+            None => toml::Table::new(),
+        };
+        let given_twice = |key: &str| {
+            ConfigError::new_err(format!(
+                "env config: `{key}` given both as an argument and in `config`"
+            ))
+        };
+        if let Some(memory) = memory {
+            if table.contains_key("memory") {
+                return Err(given_twice("memory"));
+            }
+            table.insert("memory".into(), to_toml(memory, "memory")?);
+        }
+        // The disturbance is read apart: a string may be a file's path.
+        let from_table = table.remove("disturbance");
+        let (label, field) = match (disturbance, from_table) {
+            (Some(_), Some(_)) => return Err(given_twice("disturbance")),
+            (Some(value), None) => resolve_field(value)?,
+            (None, Some(toml::Value::String(argument))) => {
+                let named = resolve_disturbance(&argument).map_err(DisturbanceError::new_err)?;
+                (named.label, named.field)
+            }
+            (None, Some(description)) => {
+                let field = field_from(description)?;
+                (field.kind().to_owned(), field)
+            }
+            (None, None) => ("zero".to_owned(), Field::Zero),
+        };
+        let mut config = EnvConfig::deserialize(toml::Value::Table(table))
+            .map_err(|err| ConfigError::new_err(value_error(None, &err)))?;
+        config.disturbance = field;
+        config.validate().map_err(|err| config_error(&err))?;
+        Ok(PyEnvConfig { config, label })
+    }
+
+    /// The number of values in an observation (4; 8 with the paper's memory,
+    /// 6 with the estimate, `4 + 6k` with a history of `k` steps).
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.config.obs_dim()
+    }
+
+    /// The memory's name: `none`, `state`, `state_action`, `history<k>` or
+    /// `estimate`.
+    #[getter]
+    fn memory(&self) -> String {
+        self.config.memory.name()
+    }
+
+    /// The time limit in steps (an episode that has not reached the goal
+    /// after this many steps is truncated).
+    #[getter]
+    fn max_episode_steps(&self) -> u32 {
+        self.config.max_episode_steps
+    }
+
+    /// The goal radius in metres.
+    #[getter]
+    fn goal_radius(&self) -> f64 {
+        self.config.goal_radius
+    }
+
+    /// The bound of start positions (`x, y` uniform in `[-bound, bound]`).
+    #[getter]
+    fn start_position_bound(&self) -> f64 {
+        self.config.start_position_bound
+    }
+
+    /// The bound of start velocities (`v_x, v_y` uniform in `[-bound, bound]`).
+    #[getter]
+    fn start_velocity_bound(&self) -> f64 {
+        self.config.start_velocity_bound
+    }
+
+    /// How the disturbance was named: its name, its file's stem, or its kind.
+    #[getter]
+    fn label(&self) -> &str {
+        &self.label
+    }
+
+    /// The reward of every step (`dynamics::STEP_REWARD`).
+    #[getter]
+    fn step_reward(&self) -> f64 {
+        STEP_REWARD
+    }
+
+    /// Whether every episode draws its field (domain randomisation).
+    #[getter]
+    fn randomized(&self) -> bool {
+        self.config.randomized_disturbance.is_some()
+    }
+
+    /// The disturbance `(d_x, d_y)` of the config's field at `(x, y)`.
+    fn disturbance_at(&self, x: f64, y: f64) -> (f64, f64) {
+        let [dx, dy] = self.config.disturbance.at(x, y);
+        (dx, dy)
+    }
+
+    /// The config as the TOML the Rust side reads (`[env]` of a training
+    /// config).
+    fn to_toml(&self) -> PyResult<String> {
+        toml::to_string(&self.config).map_err(|err| PyValueError::new_err(err.to_string()))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "EnvConfig(disturbance={:?}, memory={:?}, obs_dim={})",
+            self.label,
+            self.config.memory.name(),
+            self.config.obs_dim()
+        )
+    }
+}
+
+/// An observation as a NumPy vector, `float32` or `float64`.
+fn observation_array<'py>(py: Python<'py>, values: &[f64], float32: bool) -> Bound<'py, PyAny> {
+    if float32 {
+        let values: Vec<f32> = values.iter().map(|&v| v as f32).collect();
+        PyArray1::from_vec(py, values).into_any()
+    } else {
+        PyArray1::from_slice(py, values).into_any()
+    }
+}
+
+/// One navigation environment (`dynamics::NavEnv`), its starts drawn from
+/// `env_rng(seed, stream)`: stream `i` replays environment `i` of a
+/// `BatchEnv` with the same seed.
+#[pyclass(module = "underwater_nav._core", name = "NavEnv")]
+pub struct PyNavEnv {
+    env: NavEnv,
+    stream: u64,
+    running: bool,
+    float32: bool,
+}
+
+#[pymethods]
+impl PyNavEnv {
+    /// A new environment (not yet reset).
+    #[new]
+    #[pyo3(signature = (config, seed, stream=0, float32=false))]
+    fn new(config: &PyEnvConfig, seed: u64, stream: u64, float32: bool) -> PyResult<PyNavEnv> {
+        let env = NavEnv::with_rng(config.config.clone(), env_rng(seed, stream))
+            .map_err(|err| config_error(&err))?;
+        Ok(PyNavEnv {
+            env,
+            stream,
+            running: false,
+            float32,
+        })
+    }
+
+    /// Starts an episode from the environment's RNG; with `seed`, re-seeds it
+    /// first (`NavEnv::reset_with_seed` on stream 0; on stream `i`, a fresh
+    /// `env_rng(seed, i)`).
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyAny> {
+        let observation = match seed {
+            Some(seed) if self.stream == 0 => self.env.reset_with_seed(seed),
+            Some(seed) => {
+                let config = self.env.config().clone();
+                self.env = NavEnv::with_rng(config, env_rng(seed, self.stream))
+                    .expect("the config was validated when the environment was made");
+                self.env.reset()
+            }
+            None => self.env.reset(),
+        };
+        self.running = true;
+        observation_array(py, &observation, self.float32)
+    }
+
+    /// Re-seeds the environment's RNG with `env_rng(seed, stream)` without
+    /// starting an episode (the next `reset` draws its first start).
+    fn reseed(&mut self, seed: u64) {
+        let config = self.env.config().clone();
+        self.env = NavEnv::with_rng(config, env_rng(seed, self.stream))
+            .expect("the config was validated when the environment was made");
+        self.running = false;
+    }
+
+    /// Starts an episode from `start = (x, y, v_x, v_y)`, used as given
+    /// (`NavEnv::reset_to`); under domain randomisation the field is drawn.
+    fn reset_to<'py>(&mut self, py: Python<'py>, start: [f64; 4]) -> PyResult<Bound<'py, PyAny>> {
+        let start = State::from_array(start);
+        if !start.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "NavEnv::reset_to: start {start:?} is not finite"
+            )));
+        }
+        let observation = self.env.reset_to(start);
+        self.running = true;
+        Ok(observation_array(py, &observation, self.float32))
+    }
+
+    /// One step under `action` (two numbers, clipped to [-1, 1] and scaled to
+    /// unit length): `(observation, reward, terminated, truncated)`.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyArrayLike1<'py, f64, AllowTypeChange>,
+    ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool)> {
+        let action = action.as_array();
+        if action.len() != 2 {
+            return Err(PyValueError::new_err(format!(
+                "NavEnv::step: the action holds {} values, expected 2",
+                action.len()
+            )));
+        }
+        let action = [action[0], action[1]];
+        if !self.running {
+            return Err(PyRuntimeError::new_err(
+                "NavEnv::step: the episode is over (or never began); call reset first",
+            ));
+        }
+        if !action.iter().all(|a| a.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "NavEnv::step: action {action:?} is not finite"
+            )));
+        }
+        let transition = self.env.step(action);
+        self.running = !transition.done();
+        Ok((
+            observation_array(py, &transition.observation, self.float32),
+            transition.reward,
+            transition.terminated,
+            transition.truncated,
+        ))
+    }
+
+    /// The vehicle's state `(x, y, v_x, v_y)`.
+    #[getter]
+    fn state(&self) -> (f64, f64, f64, f64) {
+        let State { x, y, vx, vy } = self.env.state();
+        (x, y, vx, vy)
+    }
+
+    /// The steps taken in the current episode.
+    #[getter]
+    fn steps(&self) -> u32 {
+        self.env.steps()
+    }
+
+    /// The disturbance `(d_x, d_y)` of the current episode's field at `(x, y)`
+    /// (the drawn one under domain randomisation).
+    fn disturbance_at(&self, x: f64, y: f64) -> (f64, f64) {
+        let [dx, dy] = self.env.field().at(x, y);
+        (dx, dy)
+    }
+}
+
+/// `n_envs` environments (`dynamics::BatchEnv`): environment `i` draws its
+/// starts from `env_rng(seed, i)` and is reset in the step that ends its
+/// episode, the ended episode's last observation kept.
+#[pyclass(module = "underwater_nav._core", name = "BatchEnv")]
+pub struct PyBatchEnv {
+    batch: BatchEnv,
+    float32: bool,
+}
+
+/// What `BatchEnv.step` returns: observations, rewards, terminated,
+/// truncated, and the final observations and their mask (`None` when no
+/// episode ended).
+type StepResult<'py> = (
+    Bound<'py, PyAny>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Option<Bound<'py, PyAny>>,
+    Option<Bound<'py, PyArray1<bool>>>,
+);
+
+impl PyBatchEnv {
+    /// Replaces the batch by a fresh one under the same config whose
+    /// environment `i` draws from `env_rng(seed, i)` (already reset).
+    fn reseed(&mut self, seed: u64) {
+        let config = self.batch.config().clone();
+        let n_envs = self.batch.n_envs();
+        self.batch = BatchEnv::new(config, n_envs, seed)
+            .expect("the config was validated when the batch was made");
+    }
+
+    /// The current observations as an `n_envs × obs_dim` array.
+    fn observation_batch<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        let shape = (self.batch.n_envs(), self.batch.obs_dim());
+        if self.float32 {
+            let mut values = vec![0.0f32; shape.0 * shape.1];
+            self.batch.observations_into(&mut values);
+            into_array(py, shape, values)
+        } else {
+            let mut values = vec![0.0f64; shape.0 * shape.1];
+            self.batch.observations_into(&mut values);
+            into_array(py, shape, values)
+        }
+    }
+
+    /// The final observations of the episodes that ended in the last step
+    /// (zero rows elsewhere) and the mask of those environments, or `None`.
+    fn final_batch<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        Option<Bound<'py, PyAny>>,
+        Option<Bound<'py, PyArray1<bool>>>,
+    ) {
+        let ended: Vec<bool> = self
+            .batch
+            .terminated()
+            .iter()
+            .zip(self.batch.truncated())
+            .map(|(&terminated, &truncated)| terminated || truncated)
+            .collect();
+        if !ended.contains(&true) {
+            return (None, None);
+        }
+        let shape = (self.batch.n_envs(), self.batch.obs_dim());
+        let finals = if self.float32 {
+            let mut values = vec![0.0f32; shape.0 * shape.1];
+            fill_finals(&self.batch, &ended, &mut values, |v| v as f32);
+            into_array(py, shape, values)
+        } else {
+            let mut values = vec![0.0f64; shape.0 * shape.1];
+            fill_finals(&self.batch, &ended, &mut values, |v| v);
+            into_array(py, shape, values)
+        };
+        (Some(finals), Some(PyArray1::from_vec(py, ended)))
+    }
+
+    /// Checks `actions` (`n_envs × 2`, finite), steps every environment
+    /// without the GIL, and gathers the results.
+    fn step_slice<'py, T>(&mut self, py: Python<'py>, actions: &[T]) -> PyResult<StepResult<'py>>
+    where
+        T: Copy + Into<f64> + Send + Sync,
+    {
+        // `BatchEnv::step` panics on these; the same words as a ValueError.
+        if let Some(index) = actions.iter().position(|&v| !v.into().is_finite()) {
+            let row = index / 2;
+            let (a, b) = (actions[2 * row].into(), actions[2 * row + 1].into());
+            return Err(PyValueError::new_err(format!(
+                "BatchEnv::step: actions of environment {row} are not finite: [{a}, {b}]"
+            )));
+        }
+        let batch = &mut self.batch;
+        py.detach(|| batch.step(actions));
+        let n_envs = self.batch.n_envs();
+        let (finals, ended) = self.final_batch(py);
+        Ok((
+            self.observation_batch(py),
+            PyArray1::from_vec(py, vec![STEP_REWARD; n_envs]),
+            PyArray1::from_slice(py, self.batch.terminated()),
+            PyArray1::from_slice(py, self.batch.truncated()),
+            finals,
+            ended,
+        ))
+    }
+
+    /// Steps with a 2-D NumPy array of `T`, without copying it when it is
+    /// C-contiguous (row-major).
+    fn step_array<'py, T>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyArray2<T>>,
+    ) -> PyResult<StepResult<'py>>
+    where
+        T: Element + Copy + Into<f64> + Send + Sync,
+    {
+        self.check_shape(actions.shape())?;
+        let c_contiguous = actions.is_c_contiguous();
+        let actions = actions.readonly();
+        // `as_slice` also accepts a Fortran-ordered array, whose memory is
+        // not the row-major layout `BatchEnv::step` reads.
+        match actions.as_slice() {
+            Ok(slice) if c_contiguous => self.step_slice(py, slice),
+            _ => {
+                let owned: Vec<T> = actions.as_array().iter().copied().collect();
+                self.step_slice(py, &owned)
+            }
+        }
+    }
+
+    fn check_shape(&self, shape: &[usize]) -> PyResult<()> {
+        if shape != [self.batch.n_envs(), 2] {
+            return Err(PyValueError::new_err(format!(
+                "BatchEnv::step: actions have shape {shape:?}, expected (n_envs, 2) = ({}, 2)",
+                self.batch.n_envs()
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A row-major `shape` array handed to NumPy without a copy.
+fn into_array<T: Element>(
+    py: Python<'_>,
+    shape: (usize, usize),
+    values: Vec<T>,
+) -> Bound<'_, PyAny> {
+    Array2::from_shape_vec(shape, values)
+        .expect("the buffer holds n_envs × obs_dim values")
+        .into_pyarray(py)
+        .into_any()
+}
+
+/// Copies the final observation of every ended environment into its row.
+fn fill_finals<T>(batch: &BatchEnv, ended: &[bool], out: &mut [T], from: impl Fn(f64) -> T) {
+    let obs_dim = batch.obs_dim();
+    for (i, row) in out.chunks_exact_mut(obs_dim).enumerate() {
+        if ended[i] {
+            for (slot, &value) in row.iter_mut().zip(batch.final_observation(i)) {
+                *slot = from(value);
+            }
+        }
+    }
+}
+
+#[pymethods]
+impl PyBatchEnv {
+    /// `n_envs` environments under `config`, already reset (environment `i`
+    /// from `env_rng(seed, i)`).
+    #[new]
+    #[pyo3(signature = (config, n_envs, seed, float32=false))]
+    fn new(config: &PyEnvConfig, n_envs: usize, seed: u64, float32: bool) -> PyResult<PyBatchEnv> {
+        if n_envs == 0 {
+            return Err(PyValueError::new_err(
+                "BatchEnv: n_envs must be at least 1, got 0",
+            ));
+        }
+        let batch =
+            BatchEnv::new(config.config.clone(), n_envs, seed).map_err(|err| config_error(&err))?;
+        Ok(PyBatchEnv { batch, float32 })
+    }
+
+    /// Starts new episodes everywhere: with `seed`, a fresh batch whose
+    /// environment `i` draws from `env_rng(seed, i)`; without, each from its
+    /// RNG (`BatchEnv::reset_all`). Returns the observations.
+    #[pyo3(signature = (seed=None))]
+    fn reset<'py>(&mut self, py: Python<'py>, seed: Option<u64>) -> Bound<'py, PyAny> {
+        match seed {
+            Some(seed) => self.reseed(seed),
+            None => self.batch.reset_all(),
+        }
+        self.observation_batch(py)
+    }
+
+    /// Starts environment `i` from `starts[i]` (`n_envs × 4`, rows `(x, y,
+    /// v_x, v_y)`), used as given (`BatchEnv::reset_env_to`; under domain
+    /// randomisation each field is drawn now). With `seed`, first does what
+    /// `reset(seed)` does, so the later episodes draw from `env_rng(seed, i)`
+    /// (after the one draw that this reset replaces). Every start is checked
+    /// before any environment changes: a wrong shape or a non-finite start
+    /// raises `ValueError`. Returns the observations.
+    #[pyo3(signature = (starts, seed=None))]
+    fn reset_to<'py>(
+        &mut self,
+        py: Python<'py>,
+        starts: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        seed: Option<u64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let starts = starts.as_array();
+        let n_envs = self.batch.n_envs();
+        if starts.shape() != [n_envs, 4] {
+            return Err(PyValueError::new_err(format!(
+                "BatchEnv::reset_to: starts have shape {:?}, expected (n_envs, 4) = ({n_envs}, 4): one (x, y, v_x, v_y) per environment",
+                starts.shape()
+            )));
+        }
+        let starts: Vec<State> = starts
+            .outer_iter()
+            .map(|row| State::from_array([row[0], row[1], row[2], row[3]]))
+            .collect();
+        // `BatchEnv::reset_env_to` panics on these; the same words as a ValueError.
+        if let Some((i, start)) = starts.iter().enumerate().find(|(_, s)| !s.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "BatchEnv::reset_env_to: start {start:?} of environment {i} is not finite"
+            )));
+        }
+        if let Some(seed) = seed {
+            self.reseed(seed);
+        }
+        for (i, start) in starts.into_iter().enumerate() {
+            self.batch.reset_env_to(i, start);
+        }
+        Ok(self.observation_batch(py))
+    }
+
+    /// One step of every environment under `actions` (`n_envs × 2`; float32
+    /// and float64 arrays are read in place, anything else is converted):
+    /// `(observations, rewards, terminated, truncated, final_observations,
+    /// ended)`, the last two `None` when no episode ended.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<StepResult<'py>> {
+        if let Ok(actions) = actions.cast::<PyArray2<f32>>() {
+            return self.step_array(py, actions);
+        }
+        if let Ok(actions) = actions.cast::<PyArray2<f64>>() {
+            return self.step_array(py, actions);
+        }
+        let actions = actions.extract::<PyArrayLike2<'py, f64, AllowTypeChange>>()?;
+        self.check_shape(actions.shape())?;
+        let owned: Vec<f64> = actions.as_array().iter().copied().collect();
+        self.step_slice(py, &owned)
+    }
+
+    /// The current observations, `n_envs × obs_dim`.
+    fn observations<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        self.observation_batch(py)
+    }
+
+    /// The number of environments.
+    #[getter]
+    fn n_envs(&self) -> usize {
+        self.batch.n_envs()
+    }
+
+    /// The number of values in one observation.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.batch.obs_dim()
+    }
+
+    /// The length of the episode each environment ended in the last step, 0
+    /// where none ended.
+    fn episode_lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
+        PyArray1::from_slice(py, self.batch.episode_lengths())
+    }
+
+    /// How many episodes each environment has finished.
+    fn episodes_finished<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        PyArray1::from_slice(py, self.batch.episodes_finished())
+    }
+
+    /// The steps taken in each environment's current episode.
+    fn steps<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
+        PyArray1::from_slice(py, self.batch.steps())
+    }
+}
+
+/// The extension module.
+#[pymodule]
+mod _core {
+    #[pymodule_export]
+    use super::{ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv};
+
+    use pyo3::prelude::*;
+
+    #[pymodule_init]
+    fn init(module: &Bound<'_, PyModule>) -> PyResult<()> {
+        module.add("STEP_REWARD", dynamics::STEP_REWARD)?;
+        module.add("MAX_HISTORY", dynamics::Memory::MAX_HISTORY)?;
+        module.add(
+            "PAPER_DISTURBANCES",
+            disturbances::PAPER_DISTURBANCES.to_vec(),
+        )?;
+        Ok(())
+    }
+}

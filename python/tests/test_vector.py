@@ -1,0 +1,243 @@
+"""The vector env against the single env, step for step, and against
+Gymnasium's own SyncVectorEnv in the same autoreset mode."""
+
+from __future__ import annotations
+
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+import underwater_nav
+from underwater_nav import UnderwaterNavEnv, UnderwaterNavVectorEnv
+
+CASES = [
+    ("swirl", False, {}),
+    ("current_h", True, {}),
+    ("constant", "estimate", {}),
+    (["swirl", "current_v"], {"history": 2}, {}),
+    (None, "estimate", {"randomized_disturbance": {}}),
+    # Short episodes, so that many end by truncation too.
+    ("swirl", False, {"max_episode_steps": 7, "goal_radius": 3.0}),
+]
+
+
+def random_actions(rng: np.random.Generator, n: int, dtype) -> np.ndarray:
+    # Beyond [−1, 1] on purpose: the simulator clips, and zeros head along +x.
+    actions = rng.uniform(-2.0, 2.0, (n, 2)).astype(dtype)
+    actions[rng.random(n) < 0.05] = 0.0
+    return actions
+
+
+def step_as_singles(vector, singles, rng: np.random.Generator, steps: int) -> tuple[int, int, int]:
+    """Steps `vector` and `singles` (environment `i` beside `singles[i]`, each
+    at the same point of the same episode) under the same random actions for
+    `steps` steps, asserting that they agree bit for bit, final observations
+    and automatic resets included. Returns the episodes ended, terminated
+    and truncated."""
+    n = vector.num_envs
+    ended_count = terminated_count = truncated_count = 0
+    for _ in range(steps):
+        actions = random_actions(rng, n, np.float32)
+        observations, rewards, terminated, truncated, infos = vector.step(actions)
+        for i, env in enumerate(singles):
+            single_obs, reward, term, trunc, _ = env.step(actions[i])
+            assert rewards[i] == reward == -1.0
+            assert (terminated[i], truncated[i]) == (term, trunc)
+            if term or trunc:
+                assert infos["_final_obs"][i] and infos["_final_info"][i]
+                assert np.array_equal(infos["final_obs"][i], single_obs)
+                single_obs, _ = env.reset()
+            elif infos:
+                assert not infos["_final_obs"][i]
+            assert np.array_equal(observations[i], single_obs)
+        ended = terminated | truncated
+        assert not np.any(terminated & truncated)
+        assert bool(infos) == bool(ended.any())
+        if infos:
+            assert np.array_equal(infos["_final_obs"], ended)
+            assert np.array_equal(vector.episode_lengths() > 0, ended)
+        ended_count += ended.sum()
+        terminated_count += terminated.sum()
+        truncated_count += truncated.sum()
+    return ended_count, terminated_count, truncated_count
+
+
+@pytest.mark.parametrize(("disturbance", "memory", "config"), CASES)
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_vector_env_equals_single_envs_step_for_step(disturbance, memory, config, dtype):
+    n, seed = 5, 2024
+    vector = UnderwaterNavVectorEnv(n, disturbance, memory, config, dtype=dtype)
+    singles = [UnderwaterNavEnv(disturbance, memory, config, dtype=dtype, stream=i) for i in range(n)]
+    observations, _ = vector.reset(seed=seed)
+    expected = np.stack([env.reset(seed=seed)[0] for env in singles])
+    assert observations.dtype == dtype and np.array_equal(observations, expected)
+    rng = np.random.default_rng(0)
+    ended_count, terminated_count, truncated_count = step_as_singles(vector, singles, rng, 300)
+    assert ended_count > 0
+    if config.get("max_episode_steps"):
+        assert terminated_count > 0 and truncated_count > 0
+
+
+@pytest.mark.parametrize(("disturbance", "memory", "config"), CASES)
+def test_vector_env_reset_to_starts_equals_single_envs_reset_to_a_start(disturbance, memory, config):
+    # `reset(seed=s, options={"starts": S})` is `reset(seed=s)` then
+    # environment i started from S[i]: the single env of stream i reset with
+    # seed s, then reset to S[i]. Then the same steps and automatic resets
+    # (under domain randomisation, the same fields); a later reset to starts
+    # without a seed, mid-episode, continues each stream.
+    n, seed = 4, 99
+    rng = np.random.default_rng(3)
+    vector = UnderwaterNavVectorEnv(n, disturbance, memory, config)
+    singles = [UnderwaterNavEnv(disturbance, memory, config, stream=i) for i in range(n)]
+    for reset_seed in (seed, None):
+        starts = rng.uniform(-8.0, 8.0, (n, 4))
+        observations, info = vector.reset(seed=reset_seed, options={"starts": starts})
+        assert info == {}
+        expected = []
+        for i, env in enumerate(singles):
+            if reset_seed is not None:
+                env.reset(seed=reset_seed)
+            expected.append(env.reset(options={"start": starts[i]})[0])
+        assert np.array_equal(observations, np.stack(expected))
+        assert np.array_equal(observations[:, :4], starts)
+        assert np.array_equal(vector.unwrapped._batch.steps(), np.zeros(n))
+        ended_count, _, _ = step_as_singles(vector, singles, rng, 150)
+        assert ended_count > 0
+
+
+def test_reset_to_starts_takes_lists_and_float32_observations():
+    starts = [[6.0, -3.0, 0.0, 1.0], [5.0, 1.0, 0.0, 0.0]]
+    vector = UnderwaterNavVectorEnv(2, "swirl", dtype=np.float32)
+    observations, _ = vector.reset(options={"starts": starts})
+    assert observations.dtype == np.float32
+    assert np.array_equal(observations, np.array(starts, dtype=np.float32))
+
+
+def test_bad_starts_are_refused_and_change_nothing():
+    env = UnderwaterNavVectorEnv(3, "swirl")
+    twin = UnderwaterNavVectorEnv(3, "swirl")
+    observations, _ = env.reset(seed=0)
+    twin.reset(seed=0)
+    env.step(np.ones((3, 2)))
+    twin.step(np.ones((3, 2)))
+    observations = env.unwrapped._batch.observations()
+    shape_error = re.escape(
+        "options['starts'] must hold one start (x, y, v_x, v_y) per environment, "
+        "shape (num_envs, 4) = (3, 4), got shape "
+    )
+    for starts, shape in [
+        (np.zeros((2, 4)), "(2, 4)"),
+        (np.zeros((3, 3)), "(3, 3)"),
+        (np.zeros(4), "(4,)"),
+        (np.zeros((1, 3, 4)), "(1, 3, 4)"),
+        ([(0.0, 0.0, 0.0, 0.0)] * 4, "(4, 4)"),
+    ]:
+        with pytest.raises(ValueError, match=shape_error + re.escape(shape)):
+            env.reset(seed=5, options={"starts": starts})
+    starts = np.zeros((3, 4))
+    starts[2, 1] = np.inf
+    with pytest.raises(
+        ValueError,
+        match=re.escape(
+            "BatchEnv::reset_env_to: start State { x: 0.0, y: inf, vx: 0.0, vy: 0.0 } of environment 2 is not finite"
+        ),
+    ):
+        env.reset(seed=5, options={"starts": starts})
+    starts[2, 1] = 0.0
+    starts[0, 3] = np.nan
+    with pytest.raises(ValueError, match=r"start State \{ x: 0.0, y: 0.0, vx: 0.0, vy: NaN \} of environment 0"):
+        env.reset(options={"starts": starts})
+    with pytest.raises(ValueError, match=r"unknown reset options \['start'\]: the only option is 'starts'"):
+        env.reset(options={"start": (0.0, 0.0, 0.0, 0.0)})
+    # The extension refuses a bad shape by itself too.
+    with pytest.raises(
+        ValueError,
+        match=re.escape("BatchEnv::reset_to: starts have shape [3, 3], expected (n_envs, 4) = (3, 4)"),
+    ):
+        env.unwrapped._batch.reset_to(np.zeros((3, 3)))
+    # Nothing changed: not the episodes, not the RNGs (no re-seeding).
+    assert np.array_equal(env.unwrapped._batch.observations(), observations)
+    assert np.array_equal(env.unwrapped._batch.steps(), [1, 1, 1])
+    assert np.array_equal(env.reset()[0], twin.reset()[0])
+
+
+def test_vector_env_matches_gymnasium_sync_vector_env_in_same_step_mode():
+    n, seed = 4, 7
+    kwargs = {"disturbance": "swirl", "memory": "estimate", "config": {"max_episode_steps": 30}}
+    ours = UnderwaterNavVectorEnv(n, **kwargs)
+    theirs = SyncVectorEnv(
+        [lambda i=i: UnderwaterNavEnv(**kwargs, stream=i) for i in range(n)],
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )
+    assert ours.metadata["autoreset_mode"] == theirs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert ours.observation_space == theirs.observation_space
+    assert ours.action_space == theirs.action_space
+    # Sync seeds environment i with seed + i; ours takes one seed, stream i.
+    obs_ours, _ = ours.reset(seed=seed)
+    obs_theirs, _ = theirs.reset(seed=[seed] * n)
+    assert np.array_equal(obs_ours, obs_theirs)
+    rng = np.random.default_rng(1)
+    endings = 0
+    for _ in range(200):
+        actions = ours.action_space.sample() if rng.random() < 0.5 else random_actions(rng, n, np.float32)
+        a = ours.step(actions)
+        b = theirs.step(actions)
+        for x, y in zip(a[:4], b[:4]):
+            assert np.array_equal(x, y)
+        info_ours, info_theirs = a[4], b[4]
+        assert info_ours.keys() == info_theirs.keys()
+        if info_theirs:
+            mask = info_theirs["_final_obs"]
+            endings += mask.sum()
+            assert np.array_equal(info_ours["_final_obs"], mask)
+            assert np.array_equal(info_ours["_final_info"], info_theirs["_final_info"])
+            assert info_ours["final_info"] == info_theirs["final_info"] == {}
+            assert np.array_equal(info_ours["final_obs"][mask], np.stack(info_theirs["final_obs"][mask]))
+    assert endings > 0
+
+
+def test_make_vec_uses_the_batch_and_truncates_at_101_steps():
+    envs = gym.make_vec(underwater_nav.ENV_ID, num_envs=3, disturbance="zero")
+    assert isinstance(envs.unwrapped, UnderwaterNavVectorEnv)
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    observations, _ = envs.reset(seed=0)
+    for step in range(1, 102):
+        # Away from the goal: no episode can arrive.
+        observations, _, terminated, truncated, infos = envs.step(observations[:, :2].astype(np.float32))
+        assert not terminated.any()
+        assert truncated.all() == (step == 101)
+    assert np.array_equal(envs.unwrapped.episode_lengths(), [101, 101, 101])
+    assert np.array_equal(envs.unwrapped.episodes_finished(), [1, 1, 1])
+    assert infos["final_obs"].shape == (3, 4)
+
+
+def test_actions_in_any_float_layout():
+    env = UnderwaterNavVectorEnv(3, "swirl")
+    env.reset(seed=1)
+    base = np.random.default_rng(0).uniform(-1, 1, (3, 2))
+    results = []
+    for actions in (base, base.astype(np.float32).astype(np.float64), np.asfortranarray(base), base.tolist()):
+        env.reset(seed=1)
+        results.append(env.step(actions)[0])
+    assert np.array_equal(results[0], results[2]) and np.array_equal(results[0], results[3])
+    env.reset(seed=1)
+    float32 = env.step(base.astype(np.float32))[0]
+    assert np.array_equal(float32, results[1])
+
+
+def test_bad_actions_are_refused_naming_the_environment():
+    env = UnderwaterNavVectorEnv(3, "swirl")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions have shape \[2, 2\], expected \(n_envs, 2\) = \(3, 2\)"):
+        env.step(np.zeros((2, 2)))
+    actions = np.zeros((3, 2))
+    actions[1, 0] = np.nan
+    with pytest.raises(ValueError, match=r"actions of environment 1 are not finite: \[NaN, 0\]"):
+        env.step(actions)
+    with pytest.raises(ValueError, match="one seed"):
+        env.reset(seed=[1, 2, 3])
+    with pytest.raises(ValueError, match="num_envs"):
+        UnderwaterNavVectorEnv(0)

@@ -1,0 +1,60 @@
+"""The underwater navigation environment of *Robust Deep Reinforcement
+Learning for Underwater Navigation with Unknown Disturbances* (Parras &
+Zazo, ICASSP 2021) for Gymnasium, stepped by the Rust simulator of this
+repository (the ``dynamics`` and ``disturbances`` crates).
+
+>>> import gymnasium as gym
+>>> import underwater_nav  # registers UnderwaterNav-v0
+>>> env = gym.make("UnderwaterNav-v0", disturbance="swirl", memory="estimate")
+>>> observation, info = env.reset(seed=0)
+>>> observation.shape
+(6,)
+>>> envs = gym.make_vec("UnderwaterNav-v0", num_envs=1000, disturbance="swirl")
+>>> observations, infos = envs.reset(seed=0)
+>>> observations.shape
+(1000, 4)
+
+- :class:`UnderwaterNavEnv`: the ``gymnasium.Env`` (Rust ``NavEnv``).
+- :class:`UnderwaterNavVectorEnv`: the ``gymnasium.vector.VectorEnv`` (Rust
+  ``BatchEnv``), autoreset mode ``SAME_STEP``.
+- :func:`make_config`: a validated Rust ``EnvConfig`` from Python values.
+- :class:`ConfigError`, :class:`DisturbanceError`: what a refused config
+  raises (both ``ValueError``), with the Rust error's message.
+- :func:`baseline_action`: the paper's baseline policy.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
+from .baseline import baseline_action, baseline_actions
+from .envs import UnderwaterNavEnv, make_config
+from .vector import UnderwaterNavVectorEnv
+
+ENV_ID = "UnderwaterNav-v0"
+"""The Gymnasium id under which the environment is registered."""
+
+if ENV_ID not in registry:
+    # No `max_episode_steps`: the simulator truncates by itself (config key
+    # `max_episode_steps`, 101 by default), and a TimeLimit wrapper could
+    # report `truncated` on the step that also terminates.
+    register(
+        id=ENV_ID,
+        entry_point="underwater_nav.envs:UnderwaterNavEnv",
+        vector_entry_point="underwater_nav.vector:UnderwaterNavVectorEnv",
+        nondeterministic=False,
+    )
+
+__all__ = [
+    "ENV_ID",
+    "MAX_HISTORY",
+    "PAPER_DISTURBANCES",
+    "STEP_REWARD",
+    "ConfigError",
+    "DisturbanceError",
+    "EnvConfig",
+    "UnderwaterNavEnv",
+    "UnderwaterNavVectorEnv",
+    "baseline_action",
+    "baseline_actions",
+    "make_config",
+]

@@ -1,0 +1,156 @@
+"""The single environment: ``gymnasium.Env`` around the Rust ``NavEnv``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _core
+
+
+def make_config(disturbance: Any = None, memory: Any = None, config: dict | None = None) -> _core.EnvConfig:
+    """Builds and validates an environment config on the Rust side.
+
+    ``disturbance``: a paper field's name (``"swirl"``, ``"current_v"``,
+    ``"current_h"``, ``"constant"``, ``"zero"``), the path of a TOML file
+    describing a field (``str`` or ``os.PathLike``), a dict such as
+    ``{"kind": "swirl", "b": 0.5, "x0": 5.0, "y0": 1.0}``, or a list of
+    those (their sum). ``None`` is the Rust default, no field.
+
+    ``memory``: ``False``/``"none"`` (4 values), ``True``/``"state"`` (the
+    paper's ``[s_n, s_{n-1}]``, 8), ``"estimate"`` (``[s_n, d̂_{n-1}]``, 6),
+    ``"state_action"`` (10) or ``{"history": k}`` (``4 + 6k``, 1 ≤ k ≤ 8).
+
+    ``config``: the other keys of the Rust ``EnvConfig`` (``dt``,
+    ``friction``, ``goal_radius``, ``max_episode_steps``,
+    ``start_position_bound``, ``start_velocity_bound``,
+    ``randomized_disturbance``), as in its TOML form.
+
+    Raises :class:`underwater_nav.DisturbanceError` or
+    :class:`underwater_nav.ConfigError` (both ``ValueError``) with the Rust
+    error's message, or ``TypeError`` for a value TOML cannot hold.
+    """
+    if isinstance(config, _core.EnvConfig):
+        if disturbance is not None or memory is not None:
+            raise TypeError("pass either an EnvConfig or disturbance/memory/config values, not both")
+        return config
+    return _core.EnvConfig(disturbance=disturbance, memory=memory, config=config)
+
+
+def observation_space(config: _core.EnvConfig, dtype: Any) -> spaces.Box:
+    """The observation space of one environment: unbounded (the simulator
+    never clips the state), ``config.obs_dim`` values."""
+    return spaces.Box(-np.inf, np.inf, shape=(config.obs_dim,), dtype=dtype)
+
+
+def action_space() -> spaces.Box:
+    """The action space: two numbers in ``[-1, 1]``, a heading (the simulator
+    clips each component to ``[-1, 1]`` and scales the vector to length 1;
+    the zero vector heads along +x)."""
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def entropy_seed() -> int:
+    """A 64-bit seed from the OS, for an environment never given one (as
+    Gymnasium's own unseeded environments are)."""
+    return int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0])
+
+
+def check_seed(seed: Any) -> int:
+    """``seed`` as a ``u64``, or ``ValueError``."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    seed = int(seed)
+    if not 0 <= seed < 2**64:
+        raise ValueError(f"seed must be in [0, 2**64), got {seed}")
+    return seed
+
+
+class UnderwaterNavEnv(gym.Env):
+    """The navigation task of Parras & Zazo (ICASSP 2021), stepped by the
+    Rust ``dynamics::NavEnv``.
+
+    - Observation: ``[x, y, v_x, v_y]`` followed by the memory's values
+      (see ``README.md``), ``float64`` by default (the simulator's own
+      numbers; ``dtype=np.float32`` rounds them).
+    - Action: ``Box(-1, 1, (2,))``, a heading.
+    - Reward: -1 every step, the arriving one included.
+    - ``terminated``: within ``goal_radius`` (1 m) of the origin after the
+      step; ``truncated``: the time limit (101 steps) without arriving.
+      Never both.
+    - ``reset(seed=s)`` re-seeds the Rust RNG (``env_rng(s, stream)``), so
+      starts are reproducible and environment ``stream`` of a vector env
+      seeded with ``s`` replays exactly; ``reset(options={"start": (x, y,
+      v_x, v_y)})`` starts there.
+
+    The Rust RNG, not ``self.np_random``, draws every start: ``np_random``
+    is seeded as Gymnasium requires but unused.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        disturbance: Any = None,
+        memory: Any = None,
+        config: dict | _core.EnvConfig | None = None,
+        dtype: Any = np.float64,
+        stream: int = 0,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+        self.config = make_config(disturbance, memory, config)
+        self.dtype = np.dtype(dtype)
+        if self.dtype not in (np.float32, np.float64):
+            raise ValueError(f"dtype must be float32 or float64, got {self.dtype}")
+        self.stream = check_seed(stream)
+        self.observation_space = observation_space(self.config, self.dtype)
+        self.action_space = action_space()
+        self._env = _core.NavEnv(
+            self.config, entropy_seed(), stream=self.stream, float32=self.dtype == np.float32
+        )
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Starts an episode: from ``options["start"]`` if given, else drawn
+        from the Rust RNG, re-seeded first when ``seed`` is given."""
+        super().reset(seed=seed)
+        if seed is not None:
+            seed = check_seed(seed)
+        options = options or {}
+        unknown = set(options) - {"start"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}: the only option is 'start'")
+        if "start" in options:
+            start = np.asarray(options["start"], dtype=np.float64)
+            if start.shape != (4,):
+                raise ValueError(f"options['start'] must be (x, y, v_x, v_y), got shape {start.shape}")
+            if seed is not None:
+                # Re-seed for the episodes after this one (and, under domain
+                # randomisation, this one's field), then start here.
+                self._env.reseed(seed)
+            return self._env.reset_to(tuple(start.tolist())), {}
+        return self._env.reset(seed), {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """One step; ``action`` is any two numbers (clipped and scaled to
+        unit length by the simulator)."""
+        observation, reward, terminated, truncated = self._env.step(action)
+        return observation, reward, terminated, truncated, {}
+
+    @property
+    def state(self) -> tuple[float, float, float, float]:
+        """The vehicle's state ``(x, y, v_x, v_y)``."""
+        return self._env.state
+
+    @property
+    def steps(self) -> int:
+        """The steps taken in the current episode."""
+        return self._env.steps
+
+    def disturbance_at(self, x: float, y: float) -> tuple[float, float]:
+        """The current episode's field at ``(x, y)``."""
+        return self._env.disturbance_at(x, y)

@@ -1,0 +1,139 @@
+"""The vector environment: ``gymnasium.vector.VectorEnv`` around the Rust
+``BatchEnv``."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from . import _core
+from .envs import action_space, check_seed, entropy_seed, make_config, observation_space
+
+
+class UnderwaterNavVectorEnv(VectorEnv):
+    """``num_envs`` navigation environments stepped together by the Rust
+    ``dynamics::BatchEnv``: one call per step, NumPy arrays in and out, no
+    Python loop over environments.
+
+    Autoreset: ``AutoresetMode.SAME_STEP`` (``metadata["autoreset_mode"]``),
+    the simulator's own. An environment whose episode ends in a step is
+    reset in that same step: the observation ``step`` returns for it is the
+    first of its new episode, and ``terminated``/``truncated`` and the reward
+    are those of the step that ended the old one. When at least one episode
+    ended, ``infos`` holds, as Gymnasium's ``SyncVectorEnv`` in this mode:
+
+    - ``infos["final_obs"]``: the last observation of each ended episode
+      (bootstrap from it at a truncation), an ``(num_envs, obs_dim)`` array
+      whose other rows are zero (Gymnasium's is an object array holding
+      ``None`` there; rows, masks and ``np.stack(final_obs[mask])`` read the
+      same);
+    - ``infos["_final_obs"]``: the mask of the ended environments;
+    - ``infos["final_info"] = {}`` and ``infos["_final_info"]`` (the single
+      environment's step info is empty).
+
+    No step is ever spent on a reset, so there is no ``reset_mask`` option.
+
+    Seeding: ``reset(seed=s)`` makes environment ``i`` draw its starts from
+    the Rust ``env_rng(s, i)`` (stream ``i`` of seed ``s``), exactly as
+    ``UnderwaterNavEnv(stream=i)`` after ``reset(seed=s)``, whatever
+    ``num_envs``. A list of seeds is refused: the batch takes one seed.
+
+    Given starts: ``reset(options={"starts": starts})``, ``starts`` of shape
+    ``(num_envs, 4)``, starts environment ``i`` from ``starts[i] = (x, y,
+    v_x, v_y)``, used as given (the Rust ``BatchEnv::reset_env_to``; under
+    domain randomisation each field is drawn now), as
+    ``UnderwaterNavEnv.reset(options={"start": starts[i]})`` does; the
+    episodes after it draw from each environment's RNG. With ``seed=s`` as
+    well, the batch is first reset as by ``reset(seed=s)`` and then started
+    from ``starts``: environment ``i`` then replays ``UnderwaterNavEnv(
+    stream=i)`` after ``reset(seed=s)`` and ``reset(options={"start":
+    starts[i]})``. A wrong shape or a non-finite start raises ``ValueError``
+    and changes nothing.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        disturbance: Any = None,
+        memory: Any = None,
+        config: dict | _core.EnvConfig | None = None,
+        dtype: Any = np.float64,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.config = make_config(disturbance, memory, config)
+        self.dtype = np.dtype(dtype)
+        if self.dtype not in (np.float32, np.float64):
+            raise ValueError(f"dtype must be float32 or float64, got {self.dtype}")
+        self.num_envs = int(num_envs)
+        self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
+        self.render_mode = None
+        self.single_observation_space = observation_space(self.config, self.dtype)
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._batch = _core.BatchEnv(
+            self.config, self.num_envs, entropy_seed(), float32=self.dtype == np.float32
+        )
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Starts a new episode in every environment: from
+        ``options["starts"]`` (``(num_envs, 4)``) if given, else drawn from
+        the Rust RNGs, re-seeded first when ``seed`` is given (see the class
+        doc); returns the observations and an empty info."""
+        if isinstance(seed, (list, tuple)):
+            raise ValueError(
+                "UnderwaterNavVectorEnv takes one seed for the whole batch (environment i "
+                "draws from stream i of it), not a list"
+            )
+        options = options or {}
+        unknown = set(options) - {"starts"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}: the only option is 'starts'")
+        if seed is not None:
+            seed = check_seed(seed)
+        if "starts" in options:
+            starts = np.asarray(options["starts"], dtype=np.float64)
+            if starts.shape != (self.num_envs, 4):
+                raise ValueError(
+                    f"options['starts'] must hold one start (x, y, v_x, v_y) per environment, "
+                    f"shape (num_envs, 4) = ({self.num_envs}, 4), got shape {starts.shape}"
+                )
+            # The Rust side refuses a non-finite start before changing anything.
+            observations = self._batch.reset_to(starts, seed)
+            super().reset(seed=seed)
+            return observations, {}
+        super().reset(seed=seed)
+        return self._batch.reset(seed), {}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+        """One step of every environment under ``actions``
+        (``(num_envs, 2)``; float32 and float64 arrays are read in place)."""
+        observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(actions)
+        if final_obs is None:
+            return observations, rewards, terminated, truncated, {}
+        infos = {
+            "final_obs": final_obs,
+            "_final_obs": ended,
+            "final_info": {},
+            "_final_info": ended.copy(),
+        }
+        return observations, rewards, terminated, truncated, infos
+
+    def episode_lengths(self) -> np.ndarray:
+        """The length of the episode each environment ended in the last step
+        (its return is minus this), 0 where none ended."""
+        return self._batch.episode_lengths()
+
+    def episodes_finished(self) -> np.ndarray:
+        """How many episodes each environment has finished."""
+        return self._batch.episodes_finished()
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release: the batch lives in this process."""
