@@ -45,18 +45,21 @@ pub struct Train {
     quiet: bool,
 }
 
-/// Parses `--memory`'s kind: `none`, `state`, `state_action`, `estimate` or
-/// `history<k>`.
+/// Parses `--memory`'s kind: `none`, `state`, `state_action`, `estimate`,
+/// `history<k>` or `estimates<k>` (the names runs and tables use).
 fn parse_memory(kind: &str) -> Result<Memory> {
+    let numbered = |prefix: &str| kind.strip_prefix(prefix).and_then(|k| k.parse().ok());
     let memory = match kind {
         "none" => Memory::None,
         "state" => Memory::State,
         "state_action" => Memory::History(1),
         "estimate" => Memory::Estimate,
-        other => match other.strip_prefix("history").and_then(|k| k.parse().ok()) {
-            Some(k) => Memory::History(k),
-            None => bail!(
-                "--memory must be none, state, state_action, estimate or history<k> (k from 1 to {}), got `{other}`",
+        other => match (numbered("history"), numbered("estimates")) {
+            (Some(k), _) => Memory::History(k),
+            (_, Some(1)) => Memory::Estimate,
+            (_, Some(k)) => Memory::Estimates(k),
+            _ => bail!(
+                "--memory must be none, state, state_action, estimate, history<k> or estimates<k> (k from 1 to {}), got `{other}`",
                 Memory::MAX_HISTORY
             ),
         },

@@ -17,6 +17,7 @@ use crate::vehicle::{State, Vehicle};
 /// | `State` (the paper's) | `[s_n, s_{n−1}]` | 8 |
 /// | `History(k)` | `[s_n, s_{n−1}, u_{n−1}, …, s_{n−k}, u_{n−k}]` | 4 + 6k |
 /// | `Estimate` | `[s_n, d̂_{n−1}]` | 6 |
+/// | `Estimates(k)` | `[s_n, d̂_{n−1}, …, d̂_{n−k}]` | 4 + 2k |
 ///
 /// `u_j` is the thrust the vehicle executed after `s_j` (its action clipped
 /// and scaled to unit length). With it the disturbance of the last step is
@@ -28,10 +29,13 @@ use crate::vehicle::{State, Vehicle};
 /// disturbance of the last step computed from `s_{n−1}`, `u_{n−1}` and `s_n`
 /// by the formula above (what the vehicle's own sensors give it, not the
 /// field), and zero at the start of an episode, before any step.
+/// `Estimates(k)` keeps the last `k` of them, newest first (zero for the
+/// steps before the start): how the disturbance changes along the path.
 ///
 /// In TOML: `memory = false` (none), `true` (the paper's), `"none"`,
 /// `"state"`, `"state_action"` (the history of one step), `"estimate"`, or
-/// `{ history = k }` with `1 ≤ k ≤` [`Memory::MAX_HISTORY`].
+/// `{ history = k }` or `{ estimates = k }` with `1 ≤ k ≤`
+/// [`Memory::MAX_HISTORY`] (`{ estimates = 1 }` is `"estimate"`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Memory {
     /// `s_n` alone.
@@ -43,6 +47,8 @@ pub enum Memory {
     History(usize),
     /// `s_n` and the last step's disturbance as the vehicle measures it.
     Estimate,
+    /// `s_n` and the last `k ≥ 2` steps' disturbances, newest first.
+    Estimates(usize),
 }
 
 impl Memory {
@@ -56,6 +62,7 @@ impl Memory {
             Memory::State => 8,
             Memory::History(k) => 4 + 6 * k,
             Memory::Estimate => 6,
+            Memory::Estimates(k) => 4 + 2 * k,
         }
     }
 
@@ -64,16 +71,17 @@ impl Memory {
     pub fn history(self) -> usize {
         match self {
             Memory::History(k) => k,
-            Memory::None | Memory::State | Memory::Estimate => 0,
+            Memory::None | Memory::State | Memory::Estimate | Memory::Estimates(_) => 0,
         }
     }
 
     /// How many values an environment keeps for it besides its current and
-    /// previous state: `6k` for a history, 2 for an estimate, else 0.
+    /// previous state: `6k` for a history, `2k` for `k` estimates, else 0.
     pub(crate) fn stored(self) -> usize {
         match self {
             Memory::History(k) => 6 * k,
             Memory::Estimate => 2,
+            Memory::Estimates(k) => 2 * k,
             Memory::None | Memory::State => 0,
         }
     }
@@ -91,7 +99,7 @@ impl Memory {
                     lag[5] = 0.0;
                 }
             }
-            Memory::Estimate => past.fill(0.0),
+            Memory::Estimate | Memory::Estimates(_) => past.fill(0.0),
             Memory::None | Memory::State => {}
         }
     }
@@ -116,7 +124,9 @@ impl Memory {
                 past[..4].copy_from_slice(&state.to_array());
                 past[4..6].copy_from_slice(&thrust);
             }
-            Memory::Estimate => {
+            Memory::Estimate | Memory::Estimates(_) => {
+                let len = past.len();
+                past.copy_within(0..len - 2, 2);
                 past[0] =
                     (next.vx - state.vx) / vehicle.dt + vehicle.friction * state.vx - thrust[0];
                 past[1] =
@@ -140,6 +150,7 @@ impl Memory {
             Memory::History(1) => "state_action".into(),
             Memory::History(k) => format!("history{k}"),
             Memory::Estimate => "estimate".into(),
+            Memory::Estimates(k) => format!("estimates{k}"),
         }
     }
 
@@ -148,6 +159,10 @@ impl Memory {
         match self {
             Memory::History(k) if k == 0 || k > Memory::MAX_HISTORY => Err(format!(
                 "`memory.history` must be in 1..={}, got {k}",
+                Memory::MAX_HISTORY
+            )),
+            Memory::Estimates(k) if !(2..=Memory::MAX_HISTORY).contains(&k) => Err(format!(
+                "`memory.estimates` must be in 1..={} (1 is \"estimate\"), got {k}",
                 Memory::MAX_HISTORY
             )),
             _ => Ok(()),
@@ -173,7 +188,7 @@ impl Memory {
                     *slot = from(value);
                 }
             }
-            Memory::History(_) | Memory::Estimate => {
+            Memory::History(_) | Memory::Estimate | Memory::Estimates(_) => {
                 for (slot, &value) in out.iter_mut().zip(past) {
                     *slot = from(value);
                 }
@@ -198,10 +213,15 @@ impl Serialize for Memory {
             Memory::State => serializer.serialize_bool(true),
             Memory::History(1) => serializer.serialize_str("state_action"),
             Memory::Estimate => serializer.serialize_str("estimate"),
-            Memory::History(k) => {
+            Memory::History(k) | Memory::Estimates(k) => {
                 use serde::ser::SerializeMap;
+                let key = if let Memory::History(_) = self {
+                    "history"
+                } else {
+                    "estimates"
+                };
                 let mut map = serializer.serialize_map(Some(1))?;
-                map.serialize_entry("history", &k)?;
+                map.serialize_entry(key, &k)?;
                 map.end()
             }
         }
@@ -221,7 +241,7 @@ impl<'de> Visitor<'de> for MemoryVisitor {
 
     fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(
-            "a memory: false, true, \"none\", \"state\", \"state_action\", \"estimate\" or { history = k }",
+            "a memory: false, true, \"none\", \"state\", \"state_action\", \"estimate\", { history = k } or { estimates = k }",
         )
     }
 
@@ -242,19 +262,33 @@ impl<'de> Visitor<'de> for MemoryVisitor {
     }
 
     fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Memory, A::Error> {
-        let mut history = None;
+        let mut memory = None;
         while let Some(key) = map.next_key::<String>()? {
-            match key.as_str() {
-                "history" => history = Some(map.next_value::<usize>()?),
+            let make: fn(usize) -> Memory = match key.as_str() {
+                "history" => Memory::History,
+                // One estimate is `"estimate"`.
+                "estimates" => |k| {
+                    if k == 1 {
+                        Memory::Estimate
+                    } else {
+                        Memory::Estimates(k)
+                    }
+                },
                 other => {
                     return Err(de::Error::custom(format!(
-                        "unknown memory key `{other}`: expected `history`"
+                        "unknown memory key `{other}`: expected `history` or `estimates`"
                     )));
                 }
+            };
+            if memory.is_some() {
+                return Err(de::Error::custom(
+                    "memory: give one of `history` and `estimates`",
+                ));
             }
+            memory = Some(make(map.next_value::<usize>()?));
         }
-        let k = history.ok_or_else(|| de::Error::custom("memory: missing key `history`"))?;
-        let memory = Memory::History(k);
+        let memory = memory
+            .ok_or_else(|| de::Error::custom("memory: missing key `history` or `estimates`"))?;
         memory.validate().map_err(de::Error::custom)?;
         Ok(memory)
     }
@@ -286,6 +320,8 @@ mod tests {
             ("memory = { history = 1 }", Memory::History(1)),
             ("memory = { history = 4 }", Memory::History(4)),
             ("memory = \"estimate\"", Memory::Estimate),
+            ("memory = { estimates = 1 }", Memory::Estimate),
+            ("memory = { estimates = 3 }", Memory::Estimates(3)),
         ];
         for (text, memory) in cases {
             assert_eq!(parse(text).unwrap(), memory, "{text}");
@@ -316,6 +352,12 @@ mod tests {
         assert!(err.contains("got 9"), "{err}");
         let err = parse("memory = { depth = 2 }").unwrap_err();
         assert!(err.contains("unknown memory key `depth`"), "{err}");
+        let err = parse("memory = { estimates = 0 }").unwrap_err();
+        assert!(err.contains("`memory.estimates` must be in 1..=8"), "{err}");
+        let err = parse("memory = { estimates = 9 }").unwrap_err();
+        assert!(err.contains("got 9"), "{err}");
+        let err = parse("memory = { estimates = 2, history = 2 }").unwrap_err();
+        assert!(err.contains("one of `history` and `estimates`"), "{err}");
         let err = parse("memory = 3").unwrap_err();
         assert!(err.contains("a memory: false, true"), "{err}");
     }

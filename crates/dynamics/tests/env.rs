@@ -158,12 +158,13 @@ fn run_episode(env: &mut NavEnv, first: dynamics::Observation) -> Vec<(Vec<f64>,
 }
 
 /// Every kind of memory.
-const MEMORIES: [Memory; 5] = [
+const MEMORIES: [Memory; 6] = [
     Memory::None,
     Memory::State,
     Memory::History(1),
     Memory::History(3),
     Memory::Estimate,
+    Memory::Estimates(3),
 ];
 
 #[test]
@@ -521,6 +522,41 @@ fn estimate_observation_is_the_last_steps_disturbance() {
     assert!((pushed.observation[5] + 0.5).abs() < 1e-12);
     // A new episode forgets it.
     assert_eq!(&env.reset_to(s0)[4..], &[0.0, 0.0]);
+}
+
+#[test]
+fn estimates_observation_holds_the_last_k_estimates_newest_first() {
+    // [s_n, d̂_{n−1}, d̂_{n−2}, d̂_{n−3}]: the newest is `Estimate`'s, the
+    // older ones shift back a slot each step, zero before the start.
+    let (one, three) = (Memory::Estimate, Memory::Estimates(3));
+    let env_with = |memory| {
+        NavEnv::new(
+            EnvConfig {
+                memory,
+                ..config(paper("swirl"))
+            },
+            0,
+        )
+        .unwrap()
+    };
+    let (mut single, mut triple) = (env_with(one), env_with(three));
+    let s0 = State::from_array([3.0, 4.0, 0.5, 0.25]);
+    single.reset_to(s0);
+    let observation = triple.reset_to(s0);
+    assert_eq!(observation.len(), 10);
+    assert_eq!(&observation[4..], &[0.0; 6]);
+    let mut newest: Vec<[f64; 2]> = Vec::new();
+    for action in [[3.0, 4.0], [-1.0, 0.2], [0.0, 0.0], [0.7, -5.0], [1.0, 1.0]] {
+        let a = single.step(action);
+        let b = triple.step(action);
+        assert_eq!(&a.observation[..6], &b.observation[..6]);
+        newest.insert(0, [a.observation[4], a.observation[5]]);
+        for lag in 0..3 {
+            let expected = newest.get(lag).copied().unwrap_or([0.0, 0.0]);
+            assert_eq!(&b.observation[4 + 2 * lag..6 + 2 * lag], &expected);
+        }
+    }
+    assert_eq!(&triple.reset_to(s0)[4..], &[0.0; 6]);
 }
 
 #[test]
