@@ -346,9 +346,10 @@ fn train_then_eval_round_trip() {
             "{stderr}"
         );
 
-        // A checkpoint from before checksums whose log-std is absurd: the
-        // sampled action is infinite, and evaluation says where, without a
-        // panic.
+        // A checkpoint from before checksums whose log-std is absurd (its
+        // sampled actions would be infinite): refused when read, naming the
+        // file and the log-std, without a panic. (An evaluation that meets
+        // a non-finite action says where: `experiments`' eval tests.)
         let from = text.find("\"checksum\":\"").unwrap();
         let to = from + text[from..].find("\",").unwrap() + 2;
         let old = format!("{}{}", &text[..from], &text[to..]);
@@ -374,9 +375,9 @@ fn train_then_eval_round_trip() {
         assert_eq!(output.status.code(), Some(1), "{output:?}");
         let stderr = String::from_utf8(output.stderr).unwrap();
         assert!(
-            stderr.contains("episode 0 (start x = ")
-                && stderr.contains("step 1: the action [inf, ")
-                && stderr.contains("is not finite"),
+            stderr.contains(absurd.to_str().unwrap())
+                && stderr.contains("log-std 1")
+                && stderr.contains("is past 20: the run diverged"),
             "{stderr}"
         );
     }

@@ -261,7 +261,22 @@ impl ActorCritic {
         });
         finite(&self.pi_params) && finite(&self.v_params) && norm_finite
     }
+
+    /// The largest entry of the log-std vector.
+    pub fn max_log_std(&self) -> f64 {
+        self.pi_params
+            .value(self.log_std)
+            .as_slice()
+            .iter()
+            .fold(f64::NEG_INFINITY, |max, &v| max.max(f64::from(v)))
+    }
 }
+
+/// The largest log-std a policy may reach: a std of about 5·10⁸, for actions
+/// that the environment clips to length 1. Past it a run has diverged (an
+/// entropy bonus pushing the std up for thousands of iterations), and not
+/// far past it (88, for `f32`) its samples overflow to infinity.
+pub const MAX_LOG_STD: f64 = 20.0;
 
 #[cfg(test)]
 mod tests {

@@ -13,7 +13,7 @@ mod train;
 mod update;
 mod vec_env;
 
-pub use agent::{ACT_DIM, ActOutput, ActorCritic, RunningMeanStd};
+pub use agent::{ACT_DIM, ActOutput, ActorCritic, MAX_LOG_STD, RunningMeanStd};
 pub use config::{Compat, PpoConfig, PpoConfigError, TimeLimit, Update, ValueTarget};
 pub use files::{bad_checkpoint, fnv1a, load_checkpoint, save_checkpoint, write_atomic};
 pub use gae::{Advantages, compute_advantages};

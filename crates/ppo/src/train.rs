@@ -173,6 +173,13 @@ impl Learner {
                 value: f64::NAN,
             });
         }
+        let log_std = self.agent.max_log_std();
+        if log_std > crate::MAX_LOG_STD {
+            return Err(NonFinite {
+                quantity: "the policy's log-std, past the 20 beyond which its samples overflow,",
+                value: log_std,
+            });
+        }
         Ok(LearnInfo {
             update,
             explained_variance,
@@ -492,6 +499,13 @@ impl Trainer {
         }
         if !trainer.learner.agent.is_finite() {
             return Err(bad("its parameters are not finite".into()));
+        }
+        if trainer.learner.agent.max_log_std() > crate::MAX_LOG_STD {
+            return Err(bad(format!(
+                "its policy's log-std {} is past {}: the run diverged",
+                trainer.learner.agent.max_log_std(),
+                crate::MAX_LOG_STD
+            )));
         }
         Ok(trainer)
     }

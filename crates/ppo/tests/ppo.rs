@@ -290,3 +290,32 @@ fn a_log_std_floor_holds_after_every_update() {
         "ppo config: `log_std_min` must be in [-20, 5], got NaN"
     );
 }
+
+#[test]
+fn a_log_std_that_runs_away_stops_training_with_an_error_not_a_panic() {
+    // Past 20 the policy's samples are meaningless, and past 88 (f32) they
+    // overflow and the environment would refuse them: training stops first,
+    // naming it, and a checkpoint holding such a policy is refused.
+    let mut trainer = Trainer::new(EnvConfig::default(), small(3)).unwrap();
+    let log_std = trainer.learner.agent.log_std;
+    trainer
+        .learner
+        .agent
+        .pi_params
+        .value_mut(log_std)
+        .as_mut_slice()
+        .fill(30.0);
+    let err = trainer.iterate().unwrap_err().to_string();
+    assert!(
+        err.contains("training diverged at iteration 1") && err.contains("log-std"),
+        "{err}"
+    );
+    let dir = std::env::temp_dir().join(format!("ppo-logstd-{}", std::process::id()));
+    let path = dir.join("checkpoint.json");
+    trainer.save(&path).unwrap();
+    let err = Trainer::load(&path).unwrap_err().to_string();
+    assert!(
+        err.contains("log-std 30") && err.contains("is past 20"),
+        "{err}"
+    );
+}
