@@ -20,7 +20,8 @@ pub struct Reproduce {
     /// The sweep profile (TOML).
     #[arg(long, value_name = "FILE", default_value = DEFAULT_PROFILE)]
     config: PathBuf,
-    /// Start over: delete the jobs' results and run directories first.
+    /// Start over: delete the jobs' results and run directories first
+    /// (without --authors, the authors' agents' results too).
     #[arg(long)]
     fresh: bool,
     /// Run only the K-th of N slices of the job list (1-based), e.g. 3/10 for
@@ -70,15 +71,23 @@ impl Reproduce {
         if let Some(dir) = &self.authors {
             paths.authors = Some(authors_res(dir).map_err(anyhow::Error::msg)?);
         }
+        // One sweep of a profile at a time: two would run each job twice.
+        let _lock = FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
+            .map_err(anyhow::Error::msg)?;
+        if self.fresh && self.authors.is_none() && has_authors_results(&paths) {
+            // Starting over without the authors' files: their rows cannot be
+            // made again, so they go with the rest.
+            let removed = remove_authors_results(&paths)?;
+            eprintln!(
+                "--fresh without --authors: removed the {removed} results of the authors' agents (run with --authors DIR to add them back)"
+            );
+        }
         if self.authors.is_some() || has_authors_results(&paths) {
             profile.add_authors();
             profile.validate().map_err(|e| {
                 anyhow::anyhow!("{}: with the authors' agents: {e}", self.config.display())
             })?;
         }
-        // One sweep of a profile at a time: two would run each job twice.
-        let _lock = FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
-            .map_err(anyhow::Error::msg)?;
         let all = jobs(&profile);
         let selected = match &self.shard {
             Some(text) => {
@@ -153,6 +162,21 @@ fn has_authors_results(paths: &SweepPaths) -> bool {
             .flatten()
             .any(|e| e.file_name().to_string_lossy().starts_with("authors_"))
     })
+}
+
+/// Deletes the results of the authors' agents' jobs; returns how many.
+fn remove_authors_results(paths: &SweepPaths) -> Result<usize> {
+    let dir = paths.results.join("jobs");
+    let mut removed = 0;
+    for entry in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
+        let entry = entry?;
+        if entry.file_name().to_string_lossy().starts_with("authors_") {
+            std::fs::remove_file(entry.path())
+                .with_context(|| format!("removing {}", entry.path().display()))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
 }
 
 /// Renders the tables and figures from every job's result, and writes them
