@@ -11,21 +11,99 @@
 //! order of additions is fixed by the code, not by the vector width.
 
 use faer::traits::pulp::Arch;
-use faer::{Accum, MatRef, Par};
+use faer::{Accum, MatMut, MatRef, Par};
 
 use std::iter::zip;
 
 use crate::{Activation, Float, Tensor};
 
-/// Runs `f` compiled for the best instruction set available.
+/// Runs `f` compiled for the best instruction set available, for loops of
+/// about `len` iterations.
 ///
 /// Only code inlined into `f` gets the wider instructions, and the compiler
 /// inlines a closure's body at its own discretion. So each kernel below is a
 /// thin function whose closure only calls an `#[inline(always)]` body: the
 /// closure is trivially inlined, and the body with it.
+///
+/// With AVX-512 (`avx512f/bw/dq/vl`) and loops of at least
+/// [`AVX512_MIN_LEN`] iterations, `f` runs in an AVX-512 copy, twice the
+/// lanes of AVX2; shorter loops would run mostly in the scalar tail of
+/// 16-lane code, so they get `pulp`'s AVX2 + FMA copy. The choice cannot
+/// change a result: the code is the same scalar Rust, compiled under other
+/// target features, and the compiler keeps IEEE semantics (no contraction,
+/// no reassociation) at every width.
 #[inline(always)]
-pub(crate) fn simd<R>(f: impl FnOnce() -> R) -> R {
-    Arch::new().dispatch(f)
+pub(crate) fn simd<R>(len: usize, f: impl FnOnce() -> R) -> R {
+    simd_kernel(len, Closure(f))
+}
+
+/// A loop for [`simd_kernel`]: `run` is `#[inline(always)]`, so that it is
+/// compiled inside the dispatched copy whatever its size. (A closure passed
+/// to [`simd`] is inlined at the compiler's discretion; one that is not runs
+/// as baseline SSE2 code.)
+pub(crate) trait Kernel {
+    type Output;
+    fn run(self) -> Self::Output;
+}
+
+/// A closure as a [`Kernel`].
+struct Closure<F>(F);
+
+impl<R, F: FnOnce() -> R> Kernel for Closure<F> {
+    type Output = R;
+    #[inline(always)]
+    fn run(self) -> R {
+        (self.0)()
+    }
+}
+
+/// A [`Kernel`] as `pulp` runs it.
+struct Pulp<K>(K);
+
+impl<K: Kernel> faer::traits::pulp::WithSimd for Pulp<K> {
+    type Output = K::Output;
+    #[inline(always)]
+    fn with_simd<S: faer::traits::pulp::Simd>(self, _simd: S) -> K::Output {
+        self.0.run()
+    }
+}
+
+/// [`simd`] for a [`Kernel`].
+#[inline(always)]
+pub(crate) fn simd_kernel<K: Kernel>(len: usize, kernel: K) -> K::Output {
+    #[cfg(target_arch = "x86_64")]
+    if len >= AVX512_MIN_LEN && avx512_available() {
+        // SAFETY: the processor has every feature `with_avx512` enables.
+        return unsafe { with_avx512(kernel) };
+    }
+    let _ = len;
+    Arch::new().dispatch(Pulp(kernel))
+}
+
+/// The shortest loop that [`simd`] runs at AVX-512.
+const AVX512_MIN_LEN: usize = 64;
+
+/// Whether the processor has the AVX-512 subsets [`with_avx512`] enables
+/// (`std` caches the detection, so this is a few loads).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn avx512_available() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512bw")
+        && std::arch::is_x86_feature_detected!("avx512dq")
+        && std::arch::is_x86_feature_detected!("avx512vl")
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// Calls `f`, compiled with AVX-512 (and AVX2 + FMA) enabled.
+///
+/// # Safety
+/// The processor must have those features ([`avx512_available`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512bw,avx512dq,avx512vl,avx2,fma")]
+unsafe fn with_avx512<K: Kernel>(kernel: K) -> K::Output {
+    kernel.run()
 }
 
 /// `dst = lhs * rhs`, or `dst += lhs * rhs` when `accumulate`, through faer
@@ -56,8 +134,40 @@ pub(crate) fn linear_forward<T: Float>(
     linear_act_forward(x, w, b, Activation::Identity, out);
 }
 
-/// `out = act(x w + b)`, with one pass over `out` after the product: the
-/// fused hidden layer.
+/// Rows per block in the row-blocked layers: a block of a 64-wide layer
+/// (64 to 128 KiB of `f32`) stays in the L2 cache between the product that
+/// writes it and the pass that reads it. A multiple of 16, so that blocked
+/// column sums keep the chunks of [`sum`] (see [`linear_act_backward`]).
+pub(crate) const BLOCK_ROWS: usize = 256;
+
+/// The row blocks `(start, len)` covering `rows` rows in order: `BLOCK_ROWS`
+/// each, the last one taking the rest, so between `BLOCK_ROWS` and
+/// `2 BLOCK_ROWS - 1` rows. One block (all rows) below `2 BLOCK_ROWS`.
+///
+/// Blocking a product by rows leaves every entry's arithmetic unchanged: faer
+/// computes each entry of `lhs * rhs` as one chain of fused multiply-adds
+/// along the inner dimension, whatever the number of rows (a test compares
+/// bits across block sizes, shapes and inner dimensions). The exception is a
+/// product of one row, which faer turns into dot products that sum in
+/// another order; blocks are never that short. Products summed over rows
+/// (weight gradients, `x^T dz`) are never blocked.
+#[inline(always)]
+pub(crate) fn row_blocks(rows: usize) -> impl Iterator<Item = (usize, usize)> {
+    let blocks = (rows / BLOCK_ROWS).max(1);
+    (0..blocks).map(move |k| {
+        let start = k * BLOCK_ROWS;
+        let len = if k + 1 == blocks {
+            rows - start
+        } else {
+            BLOCK_ROWS
+        };
+        (start, len)
+    })
+}
+
+/// `out = act(x w + b)`, row block by row block: faer writes the block's
+/// product, then one pass adds the bias and applies the activation while the
+/// block is still in cache. The fused hidden layer.
 pub(crate) fn linear_act_forward<T: Float>(
     x: &Tensor<T>,
     w: &Tensor<T>,
@@ -66,23 +176,211 @@ pub(crate) fn linear_act_forward<T: Float>(
     out: &mut Tensor<T>,
 ) {
     out.reshape_for_overwrite(x.rows(), w.cols());
-    matmul(out, false, x.as_mat(), w.as_mat());
     let rows = out.rows();
-    let (bias, out) = (b.as_slice(), out.as_mut_slice());
-    match activation {
-        Activation::Tanh => simd(|| bias_act_body(out, rows, bias, Float::tanh)),
-        Activation::Relu => simd(|| bias_act_body(out, rows, bias, relu)),
-        Activation::Identity => simd(|| bias_act_body(out, rows, bias, |v| v)),
+    let (x, w) = (x.as_mat(), w.as_mat());
+    for (start, len) in row_blocks(rows) {
+        faer::linalg::matmul::matmul(
+            out.as_mat_mut().subrows_mut(start, len),
+            Accum::Replace,
+            x.subrows(start, len),
+            w,
+            T::ONE,
+            Par::Seq,
+        );
+        bias_act(
+            out.as_mut_slice(),
+            rows,
+            start,
+            len,
+            b.as_slice(),
+            activation,
+        );
     }
 }
 
+/// Adds the bias and applies the activation to rows `start..start + len` of
+/// the column-major `out` with `rows` rows.
 #[inline(always)]
-fn bias_act_body<T: Float>(out: &mut [T], rows: usize, bias: &[T], act: impl Fn(T) -> T) {
-    for (col, &bias_j) in zip(out.chunks_exact_mut(rows.max(1)), bias) {
-        for v in col {
-            *v = act(*v + bias_j);
+fn bias_act<T: Float>(
+    out: &mut [T],
+    rows: usize,
+    start: usize,
+    len: usize,
+    bias: &[T],
+    activation: Activation,
+) {
+    let block = (rows, start, len);
+    match activation {
+        Activation::Tanh => simd_kernel(
+            len,
+            BiasAct {
+                out,
+                block,
+                bias,
+                act: Float::tanh,
+            },
+        ),
+        Activation::Relu => simd_kernel(
+            len,
+            BiasAct {
+                out,
+                block,
+                bias,
+                act: relu,
+            },
+        ),
+        Activation::Identity => simd_kernel(
+            len,
+            BiasAct {
+                out,
+                block,
+                bias,
+                act: |v| v,
+            },
+        ),
+    }
+}
+
+/// The loop of [`bias_act`], as a [`Kernel`] so that it is compiled inside
+/// the dispatched copy at any optimisation level: `block` is `(rows, start,
+/// len)`.
+struct BiasAct<'a, T, F> {
+    out: &'a mut [T],
+    block: (usize, usize, usize),
+    bias: &'a [T],
+    act: F,
+}
+
+impl<T: Float, F: Fn(T) -> T> Kernel for BiasAct<'_, T, F> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let BiasAct {
+            out,
+            block: (rows, start, len),
+            bias,
+            act,
+        } = self;
+        for (col, &bias_j) in zip(out.chunks_exact_mut(rows.max(1)), bias) {
+            for v in &mut col[start..start + len] {
+                *v = act(*v + bias_j);
+            }
         }
     }
+}
+
+/// One layer of [`mlp_forward`]: weight, bias, activation.
+pub(crate) type Layer<'a, T> = (&'a Tensor<T>, &'a Tensor<T>, Activation);
+
+/// A whole MLP without a tape, `out = layer_L(... layer_1(x))`, each layer
+/// `act(h w + b)` as in [`linear_act_forward`], row block by row block
+/// through all the layers: the hidden activations of a block live in two
+/// small buffers that stay in cache and never go to memory. Each entry sees
+/// the same operations in the same order as layer-by-layer evaluation.
+pub(crate) fn mlp_forward<T: Float>(x: &Tensor<T>, layers: &[Layer<'_, T>], out: &mut Tensor<T>) {
+    let rows = x.rows();
+    let (last_w, _, _) = layers[layers.len() - 1];
+    out.reshape_for_overwrite(rows, last_w.cols());
+    let width = layers[..layers.len() - 1]
+        .iter()
+        .map(|(w, _, _)| w.cols())
+        .max()
+        .unwrap_or(0);
+    let block = row_blocks(rows).map(|(_, len)| len).max().unwrap_or(0);
+    let (mut even, mut odd) = (vec![T::ZERO; block * width], vec![T::ZERO; block * width]);
+    for (start, len) in row_blocks(rows) {
+        for (k, &(w, b, activation)) in layers.iter().enumerate() {
+            // Layer k writes one buffer and reads the other, which holds
+            // layer k - 1's output.
+            let (written, read) = if k % 2 == 0 {
+                (&mut even, &odd)
+            } else {
+                (&mut odd, &even)
+            };
+            let input = if k == 0 {
+                x.as_mat().subrows(start, len)
+            } else {
+                MatRef::from_column_major_slice(&read[..len * w.rows()], len, w.rows())
+            };
+            if k + 1 == layers.len() {
+                let out_rows = out.rows();
+                layer_block(
+                    out.as_mut_slice(),
+                    out_rows,
+                    start,
+                    len,
+                    input,
+                    w,
+                    b,
+                    activation,
+                );
+            } else {
+                let written = &mut written[..len * w.cols()];
+                layer_block(written, len, 0, len, input, w, b, activation);
+            }
+        }
+    }
+}
+
+/// The layers of [`mlp_forward`] on the tape: every layer's output written in
+/// full into `outputs` (one per layer, kept for the backward pass), row block
+/// by row block through all the layers, so that each block of a layer's
+/// output is read by the next layer while it is still in cache.
+pub(crate) fn chain_forward<T: Float>(
+    x: &Tensor<T>,
+    layers: &[Layer<'_, T>],
+    outputs: &mut [Tensor<T>],
+) {
+    let rows = x.rows();
+    for (out, &(w, _, _)) in zip(outputs.iter_mut(), layers) {
+        out.reshape_for_overwrite(rows, w.cols());
+    }
+    for (start, len) in row_blocks(rows) {
+        for (k, &(w, b, activation)) in layers.iter().enumerate() {
+            let (done, rest) = outputs.split_at_mut(k);
+            let input = if k == 0 {
+                x.as_mat().subrows(start, len)
+            } else {
+                done[k - 1].as_mat().subrows(start, len)
+            };
+            let out = &mut rest[0];
+            let out_rows = out.rows();
+            layer_block(
+                out.as_mut_slice(),
+                out_rows,
+                start,
+                len,
+                input,
+                w,
+                b,
+                activation,
+            );
+        }
+    }
+}
+
+/// One row block of a layer: rows `start..start + len` of `out` (column-major,
+/// `out_rows` rows, `w.cols()` columns) become `act(input w + b)`.
+#[allow(clippy::too_many_arguments)]
+fn layer_block<T: Float>(
+    out: &mut [T],
+    out_rows: usize,
+    start: usize,
+    len: usize,
+    input: MatRef<'_, T>,
+    w: &Tensor<T>,
+    b: &Tensor<T>,
+    activation: Activation,
+) {
+    faer::linalg::matmul::matmul(
+        MatMut::from_column_major_slice_mut(out, out_rows, w.cols()).subrows_mut(start, len),
+        Accum::Replace,
+        input,
+        w.as_mat(),
+        T::ONE,
+        Par::Seq,
+    );
+    bias_act(out, out_rows, start, len, b.as_slice(), activation);
 }
 
 /// The backward pass of the activation in [`linear_act_forward`]:
@@ -108,6 +406,142 @@ pub(crate) fn activation_grad_and_col_sums<T: Float>(
     }
 }
 
+/// The backward pass of a hidden layer `y = act(x w + b)` but for its weight
+/// gradient, row block by row block: `dz = dy * act'(z)` (written from `y`,
+/// as in [`activation_grad_and_col_sums`]) into `dz`, the 16 running partial
+/// sums of each column of `dz` into `partials` (`16 x cols`, for
+/// [`finish_col_sums`]) when given, and `dx = dz w^T` (written, or added when
+/// its flag is set) while the block of `dz` is still in cache. The caller
+/// then computes `dw = x^T dz` over all rows at once.
+///
+/// The partial sums see the entries of each column in the order [`sum`]
+/// does: every block but the last has a multiple of 16 rows, so the chunks
+/// of 16 line up, and the last block's tail is the column's tail.
+pub(crate) fn linear_act_backward<T: Float>(
+    activation: Activation,
+    (y, dy, w): (&Tensor<T>, &Tensor<T>, &Tensor<T>),
+    dz: &mut Tensor<T>,
+    mut partials: Option<&mut Tensor<T>>,
+    mut dx: Option<(&mut Tensor<T>, bool)>,
+) {
+    let (rows, cols) = y.shape();
+    dz.reshape_for_overwrite(rows, cols);
+    if let Some(p) = partials.as_mut() {
+        p.reshape_for_overwrite(SUM_LANES, cols);
+        p.as_mut_slice().fill(T::ZERO);
+    }
+    for (start, len) in row_blocks(rows) {
+        let partials = partials.as_deref_mut();
+        match activation {
+            // d tanh(z)/dz = 1 - y^2.
+            Activation::Tanh => simd_kernel(
+                len,
+                ActGradBlock {
+                    block: (y, dy, start, len),
+                    dz: &mut *dz,
+                    partials,
+                    derivative: |y: T, g: T| g * (T::ONE - y * y),
+                },
+            ),
+            // d max(z, 0)/dz = 1 where y > 0.
+            Activation::Relu => simd_kernel(
+                len,
+                ActGradBlock {
+                    block: (y, dy, start, len),
+                    dz: &mut *dz,
+                    partials,
+                    derivative: |y: T, g: T| if y > T::ZERO { g } else { T::ZERO },
+                },
+            ),
+            Activation::Identity => simd_kernel(
+                len,
+                ActGradBlock {
+                    block: (y, dy, start, len),
+                    dz: &mut *dz,
+                    partials,
+                    derivative: |_: T, g: T| g,
+                },
+            ),
+        }
+        if let Some((dx, accumulate)) = dx.as_mut() {
+            let beta = if *accumulate {
+                Accum::Add
+            } else {
+                Accum::Replace
+            };
+            faer::linalg::matmul::matmul(
+                dx.as_mat_mut().subrows_mut(start, len),
+                beta,
+                dz.as_mat().subrows(start, len),
+                w.as_mat().transpose(),
+                T::ONE,
+                Par::Seq,
+            );
+        }
+    }
+}
+
+/// Rows `start..start + len` of `dz = derivative(y, dy)`, column by column,
+/// each column's block then added to its running partial sums (the loop of
+/// [`sum_body`], carried across blocks).
+struct ActGradBlock<'a, T, F> {
+    block: (&'a Tensor<T>, &'a Tensor<T>, usize, usize),
+    dz: &'a mut Tensor<T>,
+    partials: Option<&'a mut Tensor<T>>,
+    derivative: F,
+}
+
+impl<T: Float, F: Fn(T, T) -> T + Copy> Kernel for ActGradBlock<'_, T, F> {
+    type Output = ();
+    #[inline(always)]
+    fn run(self) {
+        let ActGradBlock {
+            block: (y, dy, start, len),
+            dz,
+            mut partials,
+            derivative,
+        } = self;
+        for j in 0..y.cols() {
+            let range = start..start + len;
+            let (y_col, dy_col) = (&y.col(j)[range.clone()], &dy.col(j)[range.clone()]);
+            let dz_col = &mut dz.col_mut(j)[range];
+            zip2_body(dz_col, y_col, dy_col, derivative);
+            if let Some(p) = partials.as_mut() {
+                let partial_col = p.col_mut(j);
+                let mut partial: [T; SUM_LANES] = (&*partial_col)
+                    .try_into()
+                    .expect("16 partial sums per column");
+                let chunks = dz_col.chunks_exact(SUM_LANES);
+                let remainder = chunks.remainder();
+                for chunk in chunks {
+                    for k in 0..SUM_LANES {
+                        partial[k] += chunk[k];
+                    }
+                }
+                for (k, &v) in remainder.iter().enumerate() {
+                    partial[k] += v;
+                }
+                partial_col.copy_from_slice(&partial);
+            }
+        }
+    }
+}
+
+/// Finishes the column sums begun by [`linear_act_backward`]: each column's
+/// 16 partial sums combined pairwise as in [`sum`], written (or added when
+/// `accumulate`) into `out`.
+pub(crate) fn finish_col_sums<T: Float>(partials: &Tensor<T>, out: &mut [T], accumulate: bool) {
+    for (j, o) in out.iter_mut().enumerate() {
+        let mut partial: [T; SUM_LANES] = partials.col(j).try_into().expect("16 partial sums");
+        let s = combine_partials(&mut partial);
+        if accumulate {
+            *o += s;
+        } else {
+            *o = s;
+        }
+    }
+}
+
 /// Column by column, so that the sum reads a column just written: one
 /// dispatch per column keeps each closure small enough to be inlined into
 /// the SIMD context (see [`simd`]).
@@ -121,7 +555,9 @@ fn act_grad_columns<T: Float>(
 ) {
     for j in 0..y.cols() {
         let (y_col, dy_col, dz_col) = (y.col(j), dy.col(j), dz.col_mut(j));
-        simd(|| zip2_body(dz_col, y_col, dy_col, derivative));
+        simd(dz_col.len(), || {
+            zip2_body(dz_col, y_col, dy_col, derivative)
+        });
         if let Some((db, accumulate)) = db.as_mut() {
             let s = sum(dz_col);
             if *accumulate {
@@ -151,7 +587,7 @@ pub(crate) fn relu<T: Float>(x: T) -> T {
 #[inline(always)]
 pub(crate) fn map<T: Float>(out: &mut [T], x: &[T], f: impl Fn(T) -> T) {
     debug_assert_eq!(out.len(), x.len());
-    simd(|| map_body(out, x, f));
+    simd(x.len(), || map_body(out, x, f));
 }
 
 #[inline(always)]
@@ -164,7 +600,7 @@ fn map_body<T: Float>(out: &mut [T], x: &[T], f: impl Fn(T) -> T) {
 /// `x[k] = f(x[k])`, in place.
 #[inline(always)]
 pub(crate) fn map_in_place<T: Float>(x: &mut [T], f: impl Fn(T) -> T) {
-    simd(|| map_in_place_body(x, f));
+    simd(x.len(), || map_in_place_body(x, f));
 }
 
 #[inline(always)]
@@ -183,7 +619,7 @@ pub(crate) fn broadcast_map<T: Float>(
     out: &mut Tensor<T>,
     f: impl Fn(T, T) -> T,
 ) {
-    simd(|| broadcast_map_body(a, b, out, f));
+    simd(out.rows(), || broadcast_map_body(a, b, out, f));
 }
 
 #[inline(always)]
@@ -242,9 +678,9 @@ pub(crate) fn unary_grad<T: Float>(
 ) {
     debug_assert!(dst.len() == s.len() && s.len() == dy.len());
     if accumulate {
-        simd(|| unary_grad_body(dst, s, dy, |d, v| *d += v, f));
+        simd(dst.len(), || unary_grad_body(dst, s, dy, |d, v| *d += v, f));
     } else {
-        simd(|| unary_grad_body(dst, s, dy, |d, v| *d = v, f));
+        simd(dst.len(), || unary_grad_body(dst, s, dy, |d, v| *d = v, f));
     }
 }
 
@@ -272,7 +708,9 @@ pub(crate) fn broadcast_grad<T: Float>(
     operands: (&Tensor<T>, &Tensor<T>, &Tensor<T>, &Tensor<T>),
     f: impl Fn(T, T, T, T) -> T,
 ) {
-    simd(|| broadcast_grad_body(dst, accumulate, operands, f));
+    simd(operands.2.rows(), || {
+        broadcast_grad_body(dst, accumulate, operands, f)
+    });
 }
 
 #[inline(always)]
@@ -335,24 +773,32 @@ fn pick<T: Float>(col: &[T], i: usize) -> T {
 /// compiler keeps in vector registers), combined pairwise. Faster and more
 /// accurate than a single running sum, and the same on every machine.
 pub(crate) fn sum<T: Float>(x: &[T]) -> T {
-    simd(|| sum_body(x))
+    simd(x.len(), || sum_body(x))
 }
+
+/// The number of running partial sums in [`sum`].
+const SUM_LANES: usize = 16;
 
 #[inline(always)]
 fn sum_body<T: Float>(x: &[T]) -> T {
-    const LANES: usize = 16;
-    let mut partial = [T::ZERO; LANES];
-    let chunks = x.chunks_exact(LANES);
+    let mut partial = [T::ZERO; SUM_LANES];
+    let chunks = x.chunks_exact(SUM_LANES);
     let remainder = chunks.remainder();
     for chunk in chunks {
-        for k in 0..LANES {
+        for k in 0..SUM_LANES {
             partial[k] += chunk[k];
         }
     }
     for (k, &v) in remainder.iter().enumerate() {
         partial[k] += v;
     }
-    let mut width = LANES;
+    combine_partials(&mut partial)
+}
+
+/// The pairwise combination of [`sum`]'s partial sums, in its fixed order.
+#[inline(always)]
+fn combine_partials<T: Float>(partial: &mut [T; SUM_LANES]) -> T {
+    let mut width = SUM_LANES;
     while width > 1 {
         width /= 2;
         for k in 0..width {
@@ -364,7 +810,7 @@ fn sum_body<T: Float>(x: &[T]) -> T {
 
 /// Sums each column of `x` into `out` (length `x.cols()`), writing or adding.
 pub(crate) fn col_sums<T: Float>(x: &Tensor<T>, out: &mut [T], accumulate: bool) {
-    simd(|| col_sums_body(x, out, accumulate));
+    simd(x.rows(), || col_sums_body(x, out, accumulate));
 }
 
 #[inline(always)]
@@ -382,7 +828,7 @@ fn col_sums_body<T: Float>(x: &Tensor<T>, out: &mut [T], accumulate: bool) {
 /// Sums each row of `x` into `out` (length `x.rows()`), overwriting it:
 /// column by column, so the inner loop runs down contiguous memory.
 pub(crate) fn row_sums<T: Float>(x: &Tensor<T>, out: &mut [T]) {
-    simd(|| row_sums_body(x, out));
+    simd(x.rows(), || row_sums_body(x, out));
 }
 
 #[inline(always)]
@@ -397,7 +843,7 @@ fn row_sums_body<T: Float>(x: &Tensor<T>, out: &mut [T]) {
 
 /// `dst += src`, entry by entry.
 pub(crate) fn add_assign<T: Float>(dst: &mut [T], src: &[T]) {
-    simd(|| add_assign_body(dst, src));
+    simd(dst.len(), || add_assign_body(dst, src));
 }
 
 #[inline(always)]
@@ -433,5 +879,256 @@ mod tests {
                 assert!((out[(i, j)] - expected).abs() < 1e-12);
             }
         }
+    }
+
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Row counts around the block size and its multiples, and the batch
+    /// sizes PPO uses.
+    const ROWS: [usize; 12] = [1, 15, 16, 100, 255, 256, 511, 512, 513, 769, 1000, 2053];
+
+    #[test]
+    fn row_blocks_cover_the_rows_in_long_enough_blocks() {
+        for rows in (0..2000).chain([10_000, 10_001, 10_015]) {
+            let blocks: Vec<_> = row_blocks(rows).collect();
+            let mut next = 0;
+            for &(start, len) in &blocks {
+                assert_eq!(start, next, "{rows} rows");
+                assert!(len >= BLOCK_ROWS.min(rows), "{rows} rows: a block of {len}");
+                next = start + len;
+            }
+            assert_eq!(next, rows);
+            assert!(
+                blocks[..blocks.len() - 1]
+                    .iter()
+                    .all(|&(_, len)| len == BLOCK_ROWS)
+            );
+        }
+    }
+    /// Input widths of the paper's networks (4, 6 or 8 observations), the
+    /// hidden width, and the inner widths of the heads' input gradients.
+    const INNER: [usize; 6] = [1, 2, 4, 6, 8, 64];
+
+    fn random<T: Float>(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Tensor<T> {
+        Tensor::from_fn(rows, cols, |_, _| T::from_f64(rng.random_range(-2.0..2.0)))
+    }
+
+    fn assert_same_bits<T: Float>(a: &Tensor<T>, b: &Tensor<T>, what: &str) {
+        assert_eq!(a.shape(), b.shape(), "{what}: shapes");
+        for (k, (x, y)) in zip(a.as_slice(), b.as_slice()).enumerate() {
+            assert!(
+                x.to_f64().to_bits() == y.to_f64().to_bits(),
+                "{what}: entry {k} differs: {x} vs {y}"
+            );
+        }
+    }
+
+    /// The unblocked layer, as it was computed before row blocking: one
+    /// product over all rows, then one bias-and-activation pass.
+    fn reference_layer<T: Float>(
+        x: &Tensor<T>,
+        w: &Tensor<T>,
+        b: &Tensor<T>,
+        activation: Activation,
+    ) -> Tensor<T> {
+        let mut out = Tensor::zeros(x.rows(), w.cols());
+        matmul(&mut out, false, x.as_mat(), w.as_mat());
+        let rows = out.rows();
+        bias_act(out.as_mut_slice(), rows, 0, rows, b.as_slice(), activation);
+        out
+    }
+
+    /// The assumption behind every blocked product: faer's entries do not
+    /// depend on how many rows a product has, nor on where they sit, for
+    /// the products the layers block (inner dimension other than the rows).
+    #[test]
+    fn faer_products_do_not_depend_on_row_blocking() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for rows in [1000usize, 2053] {
+            for k in INNER {
+                for n in [1usize, 2, 64] {
+                    let x = random::<f32>(rows, k, &mut rng);
+                    let w = random::<f32>(k, n, &mut rng);
+                    let w_t = random::<f32>(n, k, &mut rng);
+                    let start = random::<f32>(rows, n, &mut rng);
+                    for (rhs, label) in [(w.as_mat(), "w"), (w_t.as_mat().transpose(), "w^T")] {
+                        for accumulate in [false, true] {
+                            let mut full = start.clone();
+                            matmul(&mut full, accumulate, x.as_mat(), rhs);
+                            for block in [16usize, 64, 100, 256, 512, 1000] {
+                                let mut blocked = start.clone();
+                                let mut r = 0;
+                                while r < rows {
+                                    // The last block takes the rest, as in `row_blocks`.
+                                    let len = if rows - r < 2 * block {
+                                        rows - r
+                                    } else {
+                                        block
+                                    };
+                                    let beta = if accumulate {
+                                        Accum::Add
+                                    } else {
+                                        Accum::Replace
+                                    };
+                                    faer::linalg::matmul::matmul(
+                                        blocked.as_mat_mut().subrows_mut(r, len),
+                                        beta,
+                                        x.as_mat().subrows(r, len),
+                                        rhs,
+                                        1.0,
+                                        Par::Seq,
+                                    );
+                                    r += len;
+                                }
+                                assert_same_bits(
+                                    &blocked,
+                                    &full,
+                                    &format!(
+                                        "{rows}x{k} times {label} ({k}x{n}), accumulate {accumulate}, blocks of {block}"
+                                    ),
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn blocked_layers_match_unblocked<T: Float>() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let activations = [Activation::Tanh, Activation::Relu, Activation::Identity];
+        for rows in ROWS {
+            for k in [4usize, 6, 8, 64] {
+                for activation in activations {
+                    let x = random::<T>(rows, k, &mut rng);
+                    let w = random::<T>(k, 64, &mut rng);
+                    let b = random::<T>(1, 64, &mut rng);
+                    let what = format!("{} rows {rows}, {k} inputs, {activation:?}", T::NAME);
+                    let expected = reference_layer(&x, &w, &b, activation);
+                    let mut out = Tensor::empty();
+                    linear_act_forward(&x, &w, &b, activation, &mut out);
+                    assert_same_bits(&out, &expected, &format!("layer, {what}"));
+
+                    // The whole network, tape-free and on the tape.
+                    let w2 = random::<T>(64, 64, &mut rng);
+                    let b2 = random::<T>(1, 64, &mut rng);
+                    for outputs in [1usize, 2] {
+                        let w3 = random::<T>(64, outputs, &mut rng);
+                        let b3 = random::<T>(1, outputs, &mut rng);
+                        let h2 = reference_layer(&expected, &w2, &b2, activation);
+                        let y = reference_layer(&h2, &w3, &b3, Activation::Identity);
+                        let layers = [
+                            (&w, &b, activation),
+                            (&w2, &b2, activation),
+                            (&w3, &b3, Activation::Identity),
+                        ];
+                        let mut out = Tensor::empty();
+                        mlp_forward(&x, &layers, &mut out);
+                        assert_same_bits(&out, &y, &format!("network, {what}"));
+                        let mut chain = [Tensor::empty(), Tensor::empty(), Tensor::empty()];
+                        chain_forward(&x, &layers, &mut chain);
+                        assert_same_bits(&chain[0], &expected, &format!("chain 1, {what}"));
+                        assert_same_bits(&chain[1], &h2, &format!("chain 2, {what}"));
+                        assert_same_bits(&chain[2], &y, &format!("chain 3, {what}"));
+                    }
+
+                    // The backward pass: dz, its column sums and dx.
+                    let dy = random::<T>(rows, 64, &mut rng);
+                    let mut dz_expected = Tensor::empty();
+                    let mut db_expected = vec![T::from_f64(0.25); 64];
+                    activation_grad_and_col_sums(
+                        activation,
+                        &expected,
+                        &dy,
+                        &mut dz_expected,
+                        Some((&mut db_expected, true)),
+                    );
+                    let dx_start = random::<T>(rows, k, &mut rng);
+                    for accumulate in [false, true] {
+                        let mut dx_expected = dx_start.clone();
+                        matmul(
+                            &mut dx_expected,
+                            accumulate,
+                            dz_expected.as_mat(),
+                            w.as_mat().transpose(),
+                        );
+                        let (mut dz, mut partials, mut dx) =
+                            (Tensor::empty(), Tensor::empty(), dx_start.clone());
+                        linear_act_backward(
+                            activation,
+                            (&expected, &dy, &w),
+                            &mut dz,
+                            Some(&mut partials),
+                            Some((&mut dx, accumulate)),
+                        );
+                        let mut db = vec![T::from_f64(0.25); 64];
+                        finish_col_sums(&partials, &mut db, true);
+                        assert_same_bits(&dz, &dz_expected, &format!("dz, {what}"));
+                        assert_same_bits(
+                            &dx,
+                            &dx_expected,
+                            &format!("dx (accumulate {accumulate}), {what}"),
+                        );
+                        assert_same_bits(
+                            &Tensor::from_col_major(1, 64, db),
+                            &Tensor::from_col_major(1, 64, db_expected.clone()),
+                            &format!("db, {what}"),
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn blocked_layers_match_unblocked_f32() {
+        blocked_layers_match_unblocked::<f32>();
+    }
+
+    #[test]
+    fn blocked_layers_match_unblocked_f64() {
+        blocked_layers_match_unblocked::<f64>();
+    }
+
+    /// The AVX-512 and the AVX2 copies of the elementwise loops agree bit for
+    /// bit (on a processor without AVX-512 both calls take the same path).
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let mut rng = ChaCha8Rng::seed_from_u64(15);
+        let mut x: Vec<f32> = (0..100_000)
+            .map(|_| rng.random_range(-12.0..12.0))
+            .collect();
+        x.extend([
+            0.0,
+            -0.0,
+            1e-6,
+            -3e-4,
+            4e-4,
+            7.9,
+            -7.95,
+            1e30,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+        ]);
+        x.extend((0..1000).map(|k| f32::from_bits(k * 4_294_967)));
+        let tanh_at = |len: usize| {
+            let mut out = x.clone();
+            simd(len, || map_in_place_body(&mut out, crate::tanh_f32));
+            out
+        };
+        let (narrow, wide) = (tanh_at(0), tanh_at(usize::MAX));
+        for (k, (a, b)) in zip(&narrow, &wide).enumerate() {
+            assert!(
+                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                "tanh of {}: {a} vs {b}",
+                x[k]
+            );
+        }
+        let finite: Vec<f32> = x.iter().copied().filter(|v| v.is_finite()).collect();
+        let sums = [0, usize::MAX].map(|len| simd(len, || sum_body(&finite)));
+        assert_eq!(sums[0].to_bits(), sums[1].to_bits());
     }
 }

@@ -214,24 +214,34 @@ impl Mlp {
     }
 
     /// The forward pass on the tape: `x` is `(n, inputs)`, the result
-    /// `(n, outputs)`.
+    /// `(n, outputs)`. One node per layer, as [`Linear::forward_act`] and
+    /// [`Linear::forward`] record them (after the parameters' nodes), whose
+    /// values are computed a row block at a time through all the layers.
     #[track_caller]
     pub fn forward<'g, T: Float>(&self, params: &Params<T>, x: Var<'g, T>) -> Var<'g, T> {
         let last = self.layers.len() - 1;
-        let mut h = x;
-        for (k, layer) in self.layers.iter().enumerate() {
-            h = if k < last {
-                layer.forward_act(params, h, self.activation)
-            } else {
-                layer.forward(params, h)
-            };
-        }
-        h
+        let g = x.graph();
+        let layers: Vec<_> = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(k, layer)| {
+                layer.tensors(params);
+                let activation = (k < last).then_some(self.activation);
+                (
+                    g.param(params, layer.weight),
+                    g.param(params, layer.bias),
+                    activation,
+                )
+            })
+            .collect();
+        x.linear_chain(&layers)
     }
 
     /// The forward pass without a tape, for rollouts and evaluation: the
     /// same arithmetic as [`Mlp::forward`], so the same bits, with no
-    /// recording and two buffers in all.
+    /// recording. Rows go through all the layers a block at a time, so the
+    /// hidden activations stay in cache (see `kernels::mlp_forward`).
     #[track_caller]
     pub fn infer<T: Float>(&self, params: &Params<T>, x: &Tensor<T>) -> Tensor<T> {
         assert_eq!(
@@ -242,18 +252,22 @@ impl Mlp {
             self.input_size()
         );
         let last = self.layers.len() - 1;
-        let mut current = Tensor::empty();
-        let mut next = Tensor::empty();
-        for (k, layer) in self.layers.iter().enumerate() {
-            let input = if k == 0 { x } else { &current };
-            let activation = if k < last {
-                self.activation
-            } else {
-                Activation::Identity
-            };
-            layer.infer_into(params, input, activation, &mut next);
-            std::mem::swap(&mut current, &mut next);
-        }
-        current
+        let layers: Vec<kernels::Layer<'_, T>> = self
+            .layers
+            .iter()
+            .enumerate()
+            .map(|(k, layer)| {
+                let (w, b) = layer.tensors(params);
+                let activation = if k < last {
+                    self.activation
+                } else {
+                    Activation::Identity
+                };
+                (w, b, activation)
+            })
+            .collect();
+        let mut out = Tensor::empty();
+        kernels::mlp_forward(x, &layers, &mut out);
+        out
     }
 }

@@ -16,6 +16,7 @@ impl<T: Float> Tape<T> {
             grad_live,
             has_grads,
             scratch,
+            partials,
         } = self;
         let values: &[Tensor<T>] = values;
         let live = ops.len();
@@ -62,11 +63,41 @@ impl<T: Float> Tape<T> {
                     });
                     sink.add(b, |db, acc| kernels::col_sums(dy, db.as_mut_slice(), acc));
                 }
-                Op::LinearAct(x, w, b, activation) => {
+                Op::LinearAct(x, w, b, activation) if x != w && x != b && w != b => {
                     // y = act(z) with z = x w + 1 b: dz = dy act'(z) (for tanh,
                     // dy (1 - y^2)), then as for Linear: dx = dz w^T,
-                    // dw = x^T dz, db = column sums of dz, which the pass that
-                    // computes dz also sums.
+                    // dw = x^T dz, db = column sums of dz. One row-blocked
+                    // pass computes dz, its column sums and dx (see
+                    // `kernels::linear_act_backward`); dw needs every row.
+                    let (vx, vw) = (&values[x], &values[w]);
+                    let want_db = sink.needs(b);
+                    let mut run = |dx: Option<(&mut Tensor<T>, bool)>| {
+                        kernels::linear_act_backward(
+                            activation,
+                            (y, dy, vw),
+                            scratch,
+                            want_db.then_some(&mut *partials),
+                            dx,
+                        );
+                    };
+                    if sink.needs(x) {
+                        sink.add(x, |dx, acc| run(Some((dx, acc))));
+                    } else {
+                        run(None);
+                    }
+                    let dz = &*scratch;
+                    let partials = &*partials;
+                    sink.add(b, |db, acc| {
+                        kernels::finish_col_sums(partials, db.as_mut_slice(), acc)
+                    });
+                    sink.add(w, |dw, acc| {
+                        kernels::matmul(dw, acc, vx.as_mat().transpose(), dz.as_mat())
+                    });
+                }
+                Op::LinearAct(x, w, b, activation) => {
+                    // The same rule when x, w and b are not three distinct
+                    // nodes, one contribution after the other: dz and its
+                    // column sums, then dx = dz w^T and dw = x^T dz.
                     let (vx, vw) = (&values[x], &values[w]);
                     let mut dz_done = false;
                     sink.add(b, |db, acc| {
@@ -229,6 +260,12 @@ struct GradSink<'a, T> {
 }
 
 impl<T: Float> GradSink<'_, T> {
+    /// Whether `input` gets a gradient, so that [`GradSink::add`] would call
+    /// its `write`.
+    fn needs(&self, input: usize) -> bool {
+        self.needs[input]
+    }
+
     /// The one accumulation helper: calls `write(dst, accumulate)` with the
     /// gradient buffer of `input`, shaped like its value, if `input` needs a
     /// gradient. `accumulate` is false for the first contribution, which

@@ -100,6 +100,8 @@ struct Tape<T> {
     has_grads: bool,
     /// A buffer for intermediate gradients inside one backward rule.
     scratch: Tensor<T>,
+    /// Running partial sums of a blocked column sum inside one backward rule.
+    partials: Tensor<T>,
 }
 
 /// A tape of operations for one forward and backward pass.
@@ -164,6 +166,7 @@ impl<T: Float> Graph<T> {
                 grad_live: Vec::new(),
                 has_grads: false,
                 scratch: Tensor::empty(),
+                partials: Tensor::empty(),
             }),
         }
     }
@@ -246,6 +249,32 @@ impl<T: Float> Graph<T> {
 }
 
 impl<T: Float> Tape<T> {
+    /// Appends `ops.len()` consecutive nodes (each op with whether it needs
+    /// a gradient) whose values are computed together: `compute` receives
+    /// the values of the nodes before the first and the new nodes' (reused)
+    /// buffers, and fills every one.
+    fn push_chain(
+        &mut self,
+        ops: &[(Op<T>, bool)],
+        compute: impl FnOnce(&[Tensor<T>], &mut [Tensor<T>]),
+    ) -> usize {
+        let first = self.ops.len();
+        while self.values.len() < first + ops.len() {
+            self.values.push(Tensor::empty());
+            self.grads.push(Tensor::empty());
+            self.grad_live.push(false);
+        }
+        let (before, rest) = self.values.split_at_mut(first);
+        compute(before, &mut rest[..ops.len()]);
+        for (k, &(op, needs_grad)) in ops.iter().enumerate() {
+            self.ops.push(op);
+            self.needs_grad.push(needs_grad);
+            // The buffer may hold a gradient from an earlier step.
+            self.grad_live[first + k] = false;
+        }
+        first
+    }
+
     /// Appends a node: `compute` receives the values of the nodes before it
     /// and the new node's (reused) buffer, and fills the buffer.
     fn push(

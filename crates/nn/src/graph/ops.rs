@@ -34,7 +34,18 @@ fn broadcast_shape(op: &str, a: (usize, usize), b: (usize, usize)) -> (usize, us
 fn check_linear_shapes<T: Float>(op: &str, x: Var<'_, T>, weight: Var<'_, T>, bias: Var<'_, T>) {
     x.same_graph(weight, op);
     x.same_graph(bias, op);
-    let (x_shape, w_shape, b_shape) = (x.shape(), weight.shape(), bias.shape());
+    check_shapes(op, x.shape(), weight.shape(), bias.shape());
+}
+
+/// The shape rules of an affine layer, or a panic naming the op and the
+/// shapes.
+#[track_caller]
+fn check_shapes(
+    op: &str,
+    x_shape: (usize, usize),
+    w_shape: (usize, usize),
+    b_shape: (usize, usize),
+) {
     assert_eq!(
         x_shape.1, w_shape.0,
         "{op}: input {x_shape:?} and weight {w_shape:?} do not chain (the input's columns must equal the weight's rows)"
@@ -207,6 +218,68 @@ impl<'g, T: Float> Var<'g, T> {
                 kernels::linear_act_forward(&values[x], &values[w], &values[b], activation, out);
             },
         )
+    }
+
+    /// A chain of layers on `self`, `layer_L(... layer_1(self))`, each
+    /// `(weight, bias, activation)` one node as [`Var::linear_act`] records it
+    /// (or [`Var::linear`] for `None`), computed row block by row block
+    /// through all the layers so that each block of a hidden layer is still
+    /// in cache when the next layer reads it (see `kernels::chain_forward`).
+    /// The same nodes, values and gradients as the layers one at a time.
+    #[track_caller]
+    pub(crate) fn linear_chain(self, layers: &[(Self, Self, Option<Activation>)]) -> Self {
+        let mut x_shape = self.shape();
+        let mut ops = Vec::with_capacity(layers.len());
+        let first = self.graph.tape.borrow().ops.len();
+        for (k, &(weight, bias, activation)) in layers.iter().enumerate() {
+            let name = if activation.is_some() {
+                "linear_act"
+            } else {
+                "linear"
+            };
+            self.same_graph(weight, name);
+            self.same_graph(bias, name);
+            let w_shape = weight.shape();
+            check_shapes(name, x_shape, w_shape, bias.shape());
+            x_shape = (x_shape.0, w_shape.1);
+            let x = if k == 0 { self.id } else { first + k - 1 };
+            let (w, b) = (weight.id, bias.id);
+            let needs_grad = {
+                let tape = self.graph.tape.borrow();
+                [w, b].iter().any(|&i| tape.needs_grad[i])
+                    || if k == 0 {
+                        tape.needs_grad[x]
+                    } else {
+                        ops.last().is_some_and(|&(_, needs)| needs)
+                    }
+            };
+            ops.push(match activation {
+                Some(act) => (Op::LinearAct(x, w, b, act), needs_grad),
+                None => (Op::Linear(x, w, b), needs_grad),
+            });
+        }
+        let x = self.id;
+        let id = self
+            .graph
+            .tape
+            .borrow_mut()
+            .push_chain(&ops, |values, outputs| {
+                let layers: Vec<kernels::Layer<'_, T>> = layers
+                    .iter()
+                    .map(|&(w, b, act)| {
+                        (
+                            &values[w.id],
+                            &values[b.id],
+                            act.unwrap_or(Activation::Identity),
+                        )
+                    })
+                    .collect();
+                kernels::chain_forward(&values[x], &layers, outputs);
+            });
+        Var {
+            graph: self.graph,
+            id: id + layers.len() - 1,
+        }
     }
 
     /// Elementwise `min(self, rhs)`, broadcasting. At a tie each operand
