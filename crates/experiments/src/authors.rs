@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::eval::MeanStd;
 use crate::pickle::{self, Value};
-use crate::torch_file::{TorchTensor, read_state_dict};
+use crate::torch_file::{TorchTensor, parse_state_dict};
 
 /// The authors trained 10 seeds of every method, numbered 0 to 9.
 pub const AUTHORS_SEEDS: [u64; 10] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
@@ -311,7 +311,7 @@ impl ImportedAgent {
             memory: method.memory(),
             ..env.clone()
         };
-        let tensors = read_state_dict(&path).map_err(|e| e.to_string())?;
+        let tensors = parse_state_dict(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
         let agent = agent_from_state_dict(&tensors, env.obs_dim())
             .map_err(|e| format!("{}: not the authors' actor-critic: {e}", path.display()))?;
         Ok(ImportedAgent {
@@ -363,11 +363,14 @@ pub struct StoredEpisode {
     pub discounted: f64,
     /// Its steps.
     pub steps: u32,
+    /// Where it started, if the record holds it (the first entry of
+    /// `states`, a NumPy array of four `f64`).
+    pub start: Option<[f64; 4]>,
 }
 
 /// Reads the episodes of one of the authors' `data_test_*.pickle` files
 /// (`{'test': [{'episode_reward', 'episode_reward_disc',
-/// 'episode_timestaps', ...}, ...]}`).
+/// 'episode_timestaps', 'states', ...}, ...]}`).
 ///
 /// # Errors
 /// The file cannot be read, or is not such a record.
@@ -400,37 +403,18 @@ pub fn read_stored_test(path: &Path) -> Result<Vec<StoredEpisode>, String> {
                     reward: number(episode, "episode_reward")?,
                     discounted: number(episode, "episode_reward_disc")?,
                     steps: number(episode, "episode_timestaps")? as u32,
+                    start: match episode.get("states") {
+                        Some(Value::List(states)) => states
+                            .first()
+                            .and_then(ndarray_f64)
+                            .and_then(|v| v.get(..4)?.try_into().ok()),
+                        _ => None,
+                    },
                 })
             };
             episode().map_err(|e| error(format!("episode {i}: {e}")))
         })
         .collect()
-}
-
-/// The start of each stored episode, where the record holds it (the first
-/// entry of `states`, a NumPy array of four `f64`).
-///
-/// # Errors
-/// As [`read_stored_test`].
-pub fn read_stored_starts(path: &Path) -> Result<Vec<Option<[f64; 4]>>, String> {
-    let error = |what: String| format!("{}: {what}", path.display());
-    let bytes = std::fs::read(path).map_err(|e| error(format!("cannot read it ({e})")))?;
-    let (value, _) = pickle::read(&bytes).map_err(|e| error(e.to_string()))?;
-    let Some(Value::List(episodes)) = value.get("test") else {
-        return Err(error(
-            "no list under `test`: not one of the authors' test records".into(),
-        ));
-    };
-    Ok(episodes
-        .iter()
-        .map(|episode| match episode.get("states") {
-            Some(Value::List(states)) => states.first().and_then(ndarray_f64).and_then(|v| {
-                let start: [f64; 4] = v.get(..4)?.try_into().ok()?;
-                Some(start)
-            }),
-            _ => None,
-        })
-        .collect())
 }
 
 /// The values of a pickled little-endian `float64` NumPy array
@@ -525,12 +509,11 @@ pub fn compare_with_stored(
             starts.len()
         ));
     }
-    let stored_starts = read_stored_starts(&path)?;
-    let same = stored_starts
+    let same = stored
         .iter()
         .zip(starts)
-        .filter(|(s, ours)| {
-            s.is_some_and(|s| {
+        .filter(|(episode, ours)| {
+            episode.start.is_some_and(|s| {
                 [ours.x, ours.y, ours.vx, ours.vy]
                     .iter()
                     .zip(s)

@@ -48,7 +48,7 @@ pub use attack::{
 };
 pub use authors::{
     AUTHORS_SEEDS, AuthorsMethod, IMPORTED_FORMAT, ImportedAgent, StoredComparison, StoredEpisode,
-    agent_from_state_dict, authors_res, compare_with_stored, read_stored_starts, read_stored_test,
+    agent_from_state_dict, authors_res, compare_with_stored, read_stored_test,
 };
 pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,

@@ -362,6 +362,7 @@ fn the_authors_test_records_read_their_returns() {
     assert_eq!(episodes[1].reward, -101.0);
     assert_eq!(episodes[1].discounted, -100.49666);
     assert_eq!(episodes[0].steps, 3);
+    assert_eq!(episodes[0].start, None);
     let other = dir.join("other.pickle");
     std::fs::write(&other, b"\x80\x02}.").unwrap();
     let err = read_stored_test(&other).unwrap_err();

@@ -295,10 +295,11 @@ mod tests {
         assert_eq!(format!("{:?}", read.policy), format!("{:?}", agent.policy));
         let x = Tensor::zeros(2, 4);
         assert_eq!(read.mean_action(&x), agent.mean_action(&x));
-        // Its policy read with its value network's store is refused, though
-        // the first layers' shapes agree.
+        // Its policy read with its value network's store is refused by the
+        // tags (an untagged id would reach the layer's shape check instead).
         let wrong = std::panic::catch_unwind(|| read.policy.infer(&read.v_params, &x));
-        assert!(wrong.is_err());
+        let message = *wrong.unwrap_err().downcast::<String>().unwrap();
+        assert!(message.contains("made for another store"), "{message}");
     }
 
     #[test]
