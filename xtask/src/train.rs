@@ -14,7 +14,8 @@ pub struct Train {
     /// The algorithm: `ppo` (trained on a known disturbance) or `rarl` (robust, against nature).
     #[arg(long, value_name = "ALGO")]
     algo: Option<String>,
-    /// The disturbance PPO trains on: a name or a TOML file [default: the config's, else none].
+    /// The field trained on: a name or a TOML file [default: the config's, else none]; for
+    /// `rarl`, the sea that nature pushes on top of.
     #[arg(long, value_name = "NAME_OR_TOML")]
     disturbance: Option<String>,
     /// Observe the past too: bare `--memory` is the paper's [s_n, s_{n-1}];
@@ -33,7 +34,7 @@ pub struct Train {
     /// Training iterations [default: the config's].
     #[arg(long)]
     iterations: Option<u32>,
-    /// The run directory [default: runs/ppo-<disturbance>-seed<seed>, runs/rarl[-memory]-seed<seed>;
+    /// The run directory [default: runs/ppo-<disturbance>-seed<seed>, runs/rarl[-<disturbance>][-memory]-seed<seed>;
     /// other memories than the paper's are named, e.g. runs/rarl-state_action-seed0].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -91,11 +92,6 @@ impl Train {
         if let Some(kind) = &self.memory {
             config.env.memory = parse_memory(kind)?;
         }
-        if self.disturbance.is_some() && config.algo == Algo::Rarl {
-            bail!(
-                "--disturbance does not fit --algo rarl: nature replaces the field in robust training (evaluate under a field with `cargo xtask eval`)"
-            );
-        }
         let mut label = "none".to_owned();
         if config.env.randomized_disturbance.is_some() {
             label = "randomized".to_owned();
@@ -122,7 +118,8 @@ impl Train {
             };
             let name = match config.algo {
                 Algo::Ppo => format!("ppo-{label}{memory}"),
-                Algo::Rarl => format!("rarl{memory}"),
+                Algo::Rarl if label == "none" => format!("rarl{memory}"),
+                Algo::Rarl => format!("rarl-{label}{memory}"),
             };
             PathBuf::from(format!("runs/{name}-seed{}", config.ppo.seed))
         });

@@ -207,7 +207,8 @@ fn train_then_eval_round_trip() {
     let dir = temp_dir("roundtrip");
     for (algo, extra) in [
         ("ppo", vec!["--disturbance", "swirl"]),
-        ("rarl", vec!["--memory"]),
+        // Robust training in a field: nature pushes on top of it.
+        ("rarl", vec!["--memory", "--disturbance", "current_h"]),
     ] {
         let config = tiny_config(&dir, algo);
         let out = dir.join(format!("run-{algo}"));
@@ -219,7 +220,7 @@ fn train_then_eval_round_trip() {
             out.to_str().unwrap(),
             "--quiet",
         ];
-        args.extend(extra);
+        args.extend(extra.iter().copied());
         let output = xtask(&args);
         assert!(output.status.success(), "{output:?}");
         for file in [
@@ -232,6 +233,9 @@ fn train_then_eval_round_trip() {
             assert!(out.join(file).exists(), "{algo}: no {file}");
         }
         assert_eq!(out.join("log_nature.csv").exists(), algo == "rarl");
+        let written = std::fs::read_to_string(out.join("config.toml")).unwrap();
+        let field = if algo == "rarl" { "current_h" } else { "swirl" };
+        assert!(written.contains(field), "{written}");
         let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
         assert!(summary.contains("| constant |"), "{summary}");
 
@@ -309,11 +313,7 @@ fn train_then_eval_round_trip() {
             "--quiet",
             "--resume",
         ];
-        if algo == "rarl" {
-            args.push("--memory");
-        } else {
-            args.extend(["--disturbance", "swirl"]);
-        }
+        args.extend(extra.iter().copied());
         let output = xtask(&args);
         assert!(output.status.success(), "{output:?}");
         // A new run into the same directory is refused.
@@ -408,9 +408,9 @@ fn bad_training_input_is_one_line_and_leaves_no_run() {
                 "--algo".into(),
                 "rarl".into(),
                 "--disturbance".into(),
-                "swirl".into(),
+                "tornado".into(),
             ],
-            "error: --disturbance does not fit --algo rarl",
+            "error: unknown disturbance `tornado`",
         ),
         (
             vec!["--config".into(), missing.display().to_string()],

@@ -240,6 +240,12 @@ impl BatchEnv {
     /// If `actions` does not hold `n_envs × 2` values, or one is not finite.
     pub fn step<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         check_finite_rows("actions", actions, self.n_envs());
+        self.evaluate_fields();
+        self.advance(actions);
+    }
+
+    /// The field of each environment at its position, into `dx`, `dy`.
+    fn evaluate_fields(&mut self) {
         if self.fields.is_empty() {
             self.config
                 .disturbance
@@ -248,6 +254,34 @@ impl BatchEnv {
             for (i, field) in self.fields.iter().enumerate() {
                 [self.dx[i], self.dy[i]] = field.at(self.x[i], self.y[i]);
             }
+        }
+    }
+
+    /// Whether the environments have a field of their own (a non-zero
+    /// config field, or domain randomisation's): whether an adversary's push
+    /// should add to it ([`BatchEnv::step_with_added_disturbance`]) rather
+    /// than stand alone.
+    pub fn has_field(&self) -> bool {
+        !self.fields.is_empty() || self.config.disturbance != Field::Zero
+    }
+
+    /// One step of every environment under the policy's actions, disturbed by
+    /// the field plus `pushes` (row-major `n_envs × 2` values added to the
+    /// field at each position): an adversary acting on top of the sea.
+    ///
+    /// # Panics
+    /// If either slice does not hold `n_envs × 2` values, or one is not finite.
+    pub fn step_with_added_disturbance<A: Copy + Into<f64>, D: Copy + Into<f64>>(
+        &mut self,
+        actions: &[A],
+        pushes: &[D],
+    ) {
+        check_finite_rows("actions", actions, self.n_envs());
+        check_finite_rows("pushes", pushes, self.n_envs());
+        self.evaluate_fields();
+        for (i, pair) in pushes.chunks_exact(2).enumerate() {
+            self.dx[i] += pair[0].into();
+            self.dy[i] += pair[1].into();
         }
         self.advance(actions);
     }

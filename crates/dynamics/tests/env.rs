@@ -375,6 +375,44 @@ fn batch_with_external_disturbance_ignores_the_field() {
     assert_eq!(after, expected);
 }
 
+#[test]
+fn batch_with_added_disturbance_pushes_on_top_of_the_field() {
+    // An adversary on top of the sea: the push adds to the field at the
+    // vehicle's position, in the field's own environments and under domain
+    // randomisation alike; without a field there is nothing to add to.
+    let swirl = paper("swirl");
+    let mut batch = BatchEnv::new(config(swirl.clone()), 2, 4).unwrap();
+    assert!(batch.has_field());
+    assert!(
+        !BatchEnv::new(config(Field::Zero), 2, 4)
+            .unwrap()
+            .has_field()
+    );
+    let push = unit_heading([3.0, -4.0], NATURE_LIMIT);
+    let actions = [1.0, 0.0, 0.0, 1.0];
+    let before = [batch.state(0), batch.state(1)];
+    batch.step_with_added_disturbance(&actions, &[push[0], push[1], 0.0, 0.0]);
+    let vehicle = dynamics::Vehicle::default();
+    let at = swirl.at(before[0].x, before[0].y);
+    let expected = vehicle.step(&before[0], [1.0, 0.0], [at[0] + push[0], at[1] + push[1]]);
+    assert_eq!(batch.state(0), expected);
+    // A zero push is the field's own step.
+    let alone = vehicle.step(&before[1], [0.0, 1.0], swirl.at(before[1].x, before[1].y));
+    assert_eq!(batch.state(1), alone);
+
+    let randomized = EnvConfig {
+        randomized_disturbance: Some(dynamics::FieldFamilies::default()),
+        ..config(Field::Zero)
+    };
+    let mut batch = BatchEnv::new(randomized, 1, 9).unwrap();
+    assert!(batch.has_field());
+    let before = batch.state(0);
+    let at = batch.field(0).at(before.x, before.y);
+    batch.step_with_added_disturbance(&[0.0, -1.0], &push);
+    let expected = vehicle.step(&before, [0.0, -1.0], [at[0] + push[0], at[1] + push[1]]);
+    assert_eq!(batch.state(0), expected);
+}
+
 // ---------------------------------------------------------------------------
 // Episode semantics.
 

@@ -167,6 +167,8 @@ pub enum Base {
 /// iterations = 300             # optional overrides of the base
 /// ent_coef = 0.01
 /// log_std_min = -1.6
+/// hidden_sizes = [128, 128]
+/// normalize_observations = true
 /// [variants.dr_state_action.randomized_disturbance]   # the families (defaults)
 /// [variants.robust_angle.nature]                      # rarl: nature's settings
 /// ```
@@ -200,6 +202,12 @@ pub struct Variant {
     /// A floor for the vehicle's log-std, if not the base's.
     #[serde(default)]
     pub log_std_min: Option<f64>,
+    /// The hidden layers of the vehicle's networks, if not the base's.
+    #[serde(default)]
+    pub hidden_sizes: Option<Vec<usize>>,
+    /// Whether the vehicle normalises its observations, if not as the base.
+    #[serde(default)]
+    pub normalize_observations: Option<bool>,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -525,6 +533,13 @@ impl Profile {
                 iterations: variant.iterations.unwrap_or(base.iterations),
                 ent_coef: variant.ent_coef.unwrap_or(base.ent_coef),
                 log_std_min: variant.log_std_min.or(base.log_std_min),
+                hidden_sizes: variant
+                    .hidden_sizes
+                    .clone()
+                    .unwrap_or_else(|| base.hidden_sizes.clone()),
+                normalize_observations: variant
+                    .normalize_observations
+                    .unwrap_or(base.normalize_observations),
                 ..base.clone()
             },
             nature: variant.nature.clone(),
@@ -1383,6 +1398,30 @@ mod tests {
             profile.title(&job("rarl_angle").method),
             "Robust, angle nature"
         );
+        // The network and the normaliser may be the variant's own, and a
+        // robust variant may train on domain randomisation's fields (nature
+        // pushing on top of them).
+        let own = Profile::parse(
+            &TINY
+                .replacen(
+                    "randomized_disturbance = {}\n",
+                    "randomized_disturbance = {}\nhidden_sizes = [16, 8]\nnormalize_observations = true\n",
+                    1,
+                )
+                .replacen("iterations = 3\n", "iterations = 3\nrandomized_disturbance = {}\n", 1),
+            "tiny",
+            Path::new("tests/data"),
+        )
+        .unwrap();
+        let dr = own.train_config(&job("dr_state_action"), None);
+        assert_eq!(dr.ppo.hidden_sizes, vec![16, 8]);
+        assert!(dr.ppo.normalize_observations);
+        assert_ne!(profile.ppo.hidden_sizes, vec![16, 8]);
+        assert!(!profile.ppo.normalize_observations);
+        let robust_dr = own.train_config(&job("rarl_angle"), None);
+        assert!(robust_dr.env.randomized_disturbance.is_some());
+        assert_eq!(robust_dr.ppo.hidden_sizes, profile.robust.hidden_sizes);
+        robust_dr.validate().unwrap();
         // A variant's name travels through job files as its name.
         let json = serde_json::to_string(&job("rarl_angle")).unwrap();
         assert!(json.contains("\"method\":\"rarl_angle\""), "{json}");

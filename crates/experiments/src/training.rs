@@ -53,8 +53,9 @@ pub struct TrainConfig {
     pub algo: Algo,
     /// Save a checkpoint every this many iterations (and always at the end).
     pub checkpoint_every: u32,
-    /// The environment: for PPO its `disturbance` is the field trained on;
-    /// for robust training nature replaces the field, and `memory` chooses
+    /// The environment: its `disturbance` (or `randomized_disturbance`) is
+    /// the field trained on; in robust training nature's push replaces a
+    /// zero field, as in the paper, and adds to any other. `memory` chooses
     /// the variant.
     pub env: EnvConfig,
     /// PPO's hyperparameters (for robust training, both players', unless
@@ -130,12 +131,6 @@ impl TrainConfig {
 
     /// Checks the whole config.
     pub fn validate(&self) -> Result<(), String> {
-        if self.algo == Algo::Rarl && self.env.disturbance != Field::Zero {
-            return Err("config: `env.disturbance` does not fit algo `rarl`: nature replaces the field in robust training".into());
-        }
-        if self.algo == Algo::Rarl && self.env.randomized_disturbance.is_some() {
-            return Err("config: `env.randomized_disturbance` does not fit algo `rarl`: nature replaces the field in robust training (domain randomisation is algo `ppo`)".into());
-        }
         if let Some(nature) = &self.nature {
             if self.algo != Algo::Rarl {
                 return Err(

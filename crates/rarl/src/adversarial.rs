@@ -24,7 +24,9 @@ pub enum Role {
 /// from its (fixed) stochastic policy with its own RNG, as the authors' code
 /// does. Nature's raw action `a` becomes the disturbance through its [`Push`]
 /// (the paper's: `unit_heading(a, NATURE_LIMIT)`, clipped to ±0.5 and scaled
-/// to length 0.5), which replaces the field in eq. (1). With persistence ρ the
+/// to length 0.5), which replaces the field in eq. (1), or adds to it where
+/// the environment has one (a field of its config, or domain
+/// randomisation's: nature on top of the sea). With persistence ρ the
 /// disturbance follows the pushes, `d_n = ρ d_{n−1} + (1 − ρ) push_n`, from
 /// the first push of each episode; `d_{n−1}` lives in the caller's buffer, so
 /// that it carries over from one rollout to the next.
@@ -151,17 +153,22 @@ impl VecEnv for AdversarialEnv<'_> {
             .opponent
             .sample_action(&self.opponent.input(&self.raw), self.opponent_rng)
             .to_row_major();
-        match self.role {
+        let vehicle_actions = match self.role {
             Role::Vehicle => {
                 self.disturb(&opponent_actions);
-                self.batch
-                    .step_with_disturbance(actions, &self.disturbances);
+                actions
             }
             Role::Nature => {
                 self.disturb(actions);
-                self.batch
-                    .step_with_disturbance(&opponent_actions, &self.disturbances);
+                &opponent_actions
             }
+        };
+        if self.batch.has_field() {
+            self.batch
+                .step_with_added_disturbance(vehicle_actions, &self.disturbances);
+        } else {
+            self.batch
+                .step_with_disturbance(vehicle_actions, &self.disturbances);
         }
     }
 

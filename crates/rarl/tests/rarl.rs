@@ -52,6 +52,26 @@ fn untimed(logs: [IterationLog; 2]) -> String {
     format!("{:?}", logs.map(strip))
 }
 
+/// One step of `batch` with nature learning (its actions `nature_actions`)
+/// and `vehicle` acting from a fixed RNG on `observation`; the vehicle's
+/// thrusts, replayed from the same draw.
+fn step_as_nature(
+    batch: &mut BatchEnv,
+    vehicle: &ActorCritic,
+    observation: &[f32],
+    nature_actions: &[f32],
+) -> Vec<[f64; 2]> {
+    let mut vehicle_rng = ChaCha8Rng::seed_from_u64(3);
+    let mut replay_rng = vehicle_rng.clone();
+    AdversarialEnv::new(batch, vehicle, &mut vehicle_rng, Role::Nature).step(nature_actions);
+    vehicle
+        .sample_action(&vehicle.input(observation), &mut replay_rng)
+        .to_row_major()
+        .chunks_exact(2)
+        .map(|a| unit_heading([f64::from(a[0]), f64::from(a[1])], 1.0))
+        .collect()
+}
+
 #[test]
 fn the_game_is_zero_sum() {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -86,28 +106,15 @@ fn nature_acts_as_a_disturbance_of_length_half_and_memory_observes_the_past() {
         assert_eq!(&observation[8 * i..8 * i + 4], &s0);
         assert_eq!(&observation[8 * i + 4..8 * i + 8], &s0);
     }
-    // Nature learns; the vehicle acts from its policy with this RNG.
-    let mut vehicle_rng = ChaCha8Rng::seed_from_u64(3);
-    let mut replay_rng = vehicle_rng.clone();
+    // Nature learns; the vehicle acts from its policy. Replay eq. (1) by hand.
     let nature_actions = [3.0f32, 4.0, -0.1, 0.0];
-    let mut env = AdversarialEnv::new(&mut batch, &vehicle, &mut vehicle_rng, Role::Nature);
-    env.step(&nature_actions);
-    // Replay the vehicle's draw and eq. (1) by hand.
-    let vehicle_actions = vehicle
-        .sample_action(&vehicle.input(&observation), &mut replay_rng)
-        .to_row_major();
+    let thrusts = step_as_nature(&mut batch, &vehicle, &observation, &nature_actions);
     let disturbances = nature_disturbances(&nature_actions);
     assert_eq!(&disturbances[..2], &unit_heading([3.0, 4.0], NATURE_LIMIT));
     assert!((disturbances[0].hypot(disturbances[1]) - 0.5).abs() < 1e-15);
     assert!((disturbances[2].hypot(disturbances[3]) - 0.5).abs() < 1e-15);
     for (i, start) in starts.iter().enumerate() {
-        let thrust = unit_heading(
-            [
-                f64::from(vehicle_actions[2 * i]),
-                f64::from(vehicle_actions[2 * i + 1]),
-            ],
-            1.0,
-        );
+        let thrust = thrusts[i];
         let expected: State = Vehicle::default().step(
             start,
             thrust,
@@ -126,6 +133,33 @@ fn nature_acts_as_a_disturbance_of_length_half_and_memory_observes_the_past() {
             &observation[8 * i + 4..8 * i + 8],
             &start.to_array().map(|v| v as f32)
         );
+    }
+}
+
+#[test]
+fn nature_pushes_on_top_of_the_field_where_there_is_one() {
+    // Robust domain randomisation: the sea's field plus nature's push.
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let vehicle = ActorCritic::new(4, ppo::ACT_DIM, &[8], -0.5, false, &mut rng);
+    let config = EnvConfig {
+        randomized_disturbance: Some(dynamics::FieldFamilies::default()),
+        ..EnvConfig::default()
+    };
+    let mut batch = BatchEnv::new(config, 2, 9).unwrap();
+    let starts = [batch.state(0), batch.state(1)];
+    let fields = [batch.field(0).clone(), batch.field(1).clone()];
+    let mut observation = vec![0.0f32; 8];
+    batch.observations_into(&mut observation);
+    let nature_actions = [3.0f32, 4.0, -0.1, 0.0];
+    let thrusts = step_as_nature(&mut batch, &vehicle, &observation, &nature_actions);
+    let pushes = nature_disturbances(&nature_actions);
+    for (i, start) in starts.iter().enumerate() {
+        let thrust = thrusts[i];
+        let [fx, fy] = fields[i].at(start.x, start.y);
+        assert!(fx != 0.0 || fy != 0.0, "env {i} drew a field");
+        let expected =
+            Vehicle::default().step(start, thrust, [fx + pushes[2 * i], fy + pushes[2 * i + 1]]);
+        assert_eq!(batch.state(i), expected, "env {i}");
     }
 }
 
