@@ -167,14 +167,21 @@ const MEMORIES: [Memory; 6] = [
     Memory::Estimates(3),
 ];
 
-#[test]
-fn reset_twice_with_one_seed_gives_identical_transitions() {
-    for (memory, randomized) in MEMORIES.iter().flat_map(|&m| [(m, false), (m, true)]) {
-        let config = EnvConfig {
+/// The environment under `field` with each of [`MEMORIES`], with and
+/// without domain randomisation.
+fn every_memory_under(field: Field) -> impl Iterator<Item = EnvConfig> {
+    MEMORIES.iter().flat_map(move |&memory| {
+        [false, true].map(|randomized| EnvConfig {
             memory,
             randomized_disturbance: randomized.then(FieldFamilies::default),
-            ..config(paper("swirl"))
-        };
+            ..config(field.clone())
+        })
+    })
+}
+
+#[test]
+fn reset_twice_with_one_seed_gives_identical_transitions() {
+    for config in every_memory_under(paper("swirl")) {
         let mut env = NavEnv::new(config.clone(), 999).unwrap();
         let first = env.reset_with_seed(123);
         let a = run_episode(&mut env, first);
@@ -271,12 +278,7 @@ fn batch_environments_replay_as_single_environments() {
     // Environment i of a batch is a NavEnv on env_rng(seed, i): same starts,
     // same steps, same automatic resets, with every memory, with and without
     // domain randomisation.
-    for (memory, randomized) in MEMORIES.iter().flat_map(|&m| [(m, false), (m, true)]) {
-        let config = EnvConfig {
-            memory,
-            randomized_disturbance: randomized.then(FieldFamilies::default),
-            ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
-        };
+    for config in every_memory_under(Field::Sum(vec![paper("current_v"), paper("swirl")])) {
         let (n_envs, seed) = (5, 31);
         let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
         let mut singles: Vec<NavEnv> = (0..n_envs)
@@ -295,12 +297,7 @@ fn a_batch_environment_reset_to_a_start_replays_nav_env_reset_to() {
     // environment i's stream: the same first observation, the same steps
     // under the same actions, bit for bit, and afterwards the same automatic
     // resets from the RNG; the environments not reset keep their episodes.
-    for (memory, randomized) in MEMORIES.iter().flat_map(|&m| [(m, false), (m, true)]) {
-        let config = EnvConfig {
-            memory,
-            randomized_disturbance: randomized.then(FieldFamilies::default),
-            ..config(paper("swirl"))
-        };
+    for config in every_memory_under(paper("swirl")) {
         let (n_envs, seed) = (4, 7);
         let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
         // A new batch has drawn each environment's first start (and field):
