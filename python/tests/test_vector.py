@@ -19,6 +19,7 @@ CASES = [
     ("constant", "estimate", {}),
     (["swirl", "current_v"], {"history": 2}, {}),
     (None, "estimate", {"randomized_disturbance": {}}),
+    (None, False, {"randomized_disturbance": {}, "probes": 3}),
     # Short episodes, so that many end by truncation too.
     ("swirl", False, {"max_episode_steps": 7, "goal_radius": 3.0}),
 ]

@@ -117,6 +117,9 @@ fn committed_results_are_what_the_code_makes() {
     let mut checked = Vec::new();
     for entry in std::fs::read_dir(root.join("configs")).unwrap() {
         let path = entry.unwrap().path();
+        if path.extension().is_none_or(|ext| ext != "toml") {
+            continue; // configs/fields/, the fields profiles name
+        }
         let text = std::fs::read_to_string(&path).unwrap();
         let Some(name) = text
             .lines()
@@ -137,6 +140,10 @@ fn committed_results_are_what_the_code_makes() {
     }
     assert!(checked.iter().any(|name| name == "quick"), "{checked:?}");
     assert!(checked.iter().any(|name| name == "ablation"), "{checked:?}");
+    assert!(
+        checked.iter().any(|name| name == "specialists"),
+        "{checked:?}"
+    );
 }
 
 #[test]

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
-use crate::env::{ConfigError, EnvConfig, env_rng};
+use crate::env::{ConfigError, EnvConfig, env_rng, write_probes};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 use disturbances::Field;
 
@@ -183,6 +183,7 @@ impl BatchEnv {
         );
         let memory = self.config.memory;
         let lags = memory.stored();
+        let past = memory.obs_dim();
         let [px, py, pvx, pvy] = &self.previous;
         for (i, row) in out.chunks_exact_mut(obs_dim).enumerate() {
             row[0] = T::from_f64(self.x[i]);
@@ -192,9 +193,18 @@ impl BatchEnv {
             memory.write_past(
                 [px[i], py[i], pvx[i], pvy[i]],
                 &self.history[i * lags..(i + 1) * lags],
-                &mut row[4..],
+                &mut row[4..past],
                 T::from_f64,
             );
+            if self.config.probes > 0 {
+                write_probes(
+                    self.field(i),
+                    self.x[i],
+                    self.y[i],
+                    &mut row[past..],
+                    T::from_f64,
+                );
+            }
         }
     }
 
@@ -349,6 +359,7 @@ impl BatchEnv {
             return;
         }
         let obs_dim = self.obs_dim();
+        let past = memory.obs_dim();
         for i in 0..self.x.len() {
             if self.terminated[i] || self.truncated[i] {
                 let row = &mut self.final_observations[i * obs_dim..(i + 1) * obs_dim];
@@ -357,9 +368,12 @@ impl BatchEnv {
                 memory.write_past(
                     [px[i], py[i], pvx[i], pvy[i]],
                     &self.history[i * lags..(i + 1) * lags],
-                    &mut row[4..],
+                    &mut row[4..past],
                     |v| v,
                 );
+                // The field of the episode that ended: drawn anew only below.
+                let field = self.fields.get(i).unwrap_or(&self.config.disturbance);
+                write_probes(field, self.x[i], self.y[i], &mut row[past..], |v| v);
                 self.episode_lengths[i] = self.steps[i];
                 self.episodes_finished[i] += 1;
                 self.reset_env(i);

@@ -26,6 +26,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// start_velocity_bound = 2.0
 /// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
 /// memory = false          # true (the paper's), "state_action", { history = k }
+/// probes = 0              # the field at k points towards the goal (see `probes`)
 ///
 /// # Domain randomisation: every episode draws its field from these families
 /// # instead (every key optional; see `FieldFamilies`).
@@ -60,6 +61,21 @@ pub struct EnvConfig {
     /// these families, from the environment's RNG right after its start.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub randomized_disturbance: Option<FieldFamilies>,
+    /// A sensing diagnostic, beyond the paper (0, the default, is off): the
+    /// observation ends with the field's `(d_x, d_y)` at this many points
+    /// evenly spaced on the segment from the vehicle to the goal, the first
+    /// at the vehicle (see [`crate::write_probes`]); up to [`MAX_PROBES`].
+    /// Information the paper's vehicle does not have: what a current
+    /// profiler looking ahead would measure.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub probes: usize,
+}
+
+/// The most probes an observation may hold.
+pub const MAX_PROBES: usize = 8;
+
+fn is_zero(value: &usize) -> bool {
+    *value == 0
 }
 
 impl Default for EnvConfig {
@@ -75,6 +91,7 @@ impl Default for EnvConfig {
             disturbance: Field::Zero,
             memory: Memory::None,
             randomized_disturbance: None,
+            probes: 0,
         }
     }
 }
@@ -156,9 +173,10 @@ impl EnvConfig {
     }
 
     /// The number of values in an observation: 4, 8 with the paper's memory,
-    /// `4 + 6k` with a history of `k` steps.
+    /// `4 + 6k` with a history of `k` steps (see [`Memory`]), and 2 more per
+    /// probe.
     pub fn obs_dim(&self) -> usize {
-        self.memory.obs_dim()
+        self.memory.obs_dim() + 2 * self.probes
     }
 
     /// Draws the field of a new episode under domain randomisation (`None`
@@ -232,6 +250,13 @@ impl EnvConfig {
         self.memory
             .validate()
             .map_err(|message| ConfigError::Memory { message })?;
+        if self.probes > MAX_PROBES {
+            return Err(ConfigError::Invalid {
+                parameter: "probes",
+                requirement: "in 0..=8",
+                value: self.probes.to_string(),
+            });
+        }
         if let Some(families) = &self.randomized_disturbance {
             families
                 .validate()
@@ -278,9 +303,24 @@ pub fn env_rng(seed: u64, index: u64) -> ChaCha8Rng {
 /// return of an episode is minus its length.
 pub const STEP_REWARD: f64 = -1.0;
 
+/// Writes the probes of an observation: with `k = out.len() / 2`, the
+/// field at the points `(1 − j/k) · (x, y)` for `j = 0, …, k − 1`, from the
+/// vehicle at `(x, y)` towards the goal at the origin, as `(d_x, d_y)` pairs.
+/// Nothing for an empty `out`.
+#[inline]
+pub fn write_probes<T>(field: &Field, x: f64, y: f64, out: &mut [T], from: impl Fn(f64) -> T) {
+    let k = out.len() / 2;
+    for (j, pair) in out.chunks_exact_mut(2).enumerate() {
+        let along = 1.0 - j as f64 / k as f64;
+        let [dx, dy] = field.at(along * x, along * y);
+        pair[0] = from(dx);
+        pair[1] = from(dy);
+    }
+}
+
 /// The most values an observation holds (a history of
-/// [`Memory::MAX_HISTORY`] steps).
-const MAX_OBS_DIM: usize = 4 + 6 * Memory::MAX_HISTORY;
+/// [`Memory::MAX_HISTORY`] steps and [`MAX_PROBES`] probes).
+const MAX_OBS_DIM: usize = 4 + 6 * Memory::MAX_HISTORY + 2 * MAX_PROBES;
 
 /// An observation: `s_n` (4 values), with the paper's memory `[s_n, s_{n−1}]`
 /// (8 values), or with a history (see [`Memory`]). It dereferences to a slice.
@@ -292,15 +332,19 @@ pub struct Observation {
 
 impl Observation {
     pub(crate) fn new(
-        memory: Memory,
+        config: &EnvConfig,
+        field: &Field,
         current: &State,
         previous: &State,
         history: &[f64],
     ) -> Observation {
         let mut values = [0.0; MAX_OBS_DIM];
         values[..4].copy_from_slice(&current.to_array());
-        let len = memory.obs_dim();
-        memory.write_past(previous.to_array(), history, &mut values[4..len], |v| v);
+        let memory = config.memory;
+        let past = memory.obs_dim();
+        memory.write_past(previous.to_array(), history, &mut values[4..past], |v| v);
+        let len = config.obs_dim();
+        write_probes(field, current.x, current.y, &mut values[past..len], |v| v);
         Observation { values, len }
     }
 
@@ -449,7 +493,8 @@ impl NavEnv {
     /// The current observation.
     pub fn observation(&self) -> Observation {
         Observation::new(
-            self.config.memory,
+            &self.config,
+            self.field(),
             &self.state,
             &self.previous,
             &self.history,

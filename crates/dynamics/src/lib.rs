@@ -66,8 +66,8 @@ mod vehicle;
 
 pub use batch::{BatchEnv, ObsScalar};
 pub use env::{
-    ConfigError, EnvConfig, MAX_START_POSITION, MAX_START_SPEED, NavEnv, Observation, STEP_REWARD,
-    Transition, env_rng,
+    ConfigError, EnvConfig, MAX_PROBES, MAX_START_POSITION, MAX_START_SPEED, NavEnv, Observation,
+    STEP_REWARD, Transition, env_rng, write_probes,
 };
 pub use families::{FieldFamilies, FieldFamily};
 pub use memory::Memory;

@@ -168,15 +168,60 @@ const MEMORIES: [Memory; 6] = [
 ];
 
 /// The environment under `field` with each of [`MEMORIES`], with and
-/// without domain randomisation.
+/// without domain randomisation, with and without probes.
 fn every_memory_under(field: Field) -> impl Iterator<Item = EnvConfig> {
     MEMORIES.iter().flat_map(move |&memory| {
-        [false, true].map(|randomized| EnvConfig {
+        let field = field.clone();
+        [(false, 0), (true, 0), (false, 3), (true, 3)].map(move |(randomized, probes)| EnvConfig {
             memory,
             randomized_disturbance: randomized.then(FieldFamilies::default),
+            probes,
             ..config(field.clone())
         })
     })
+}
+
+#[test]
+fn probes_measure_the_field_on_the_way_to_the_goal() {
+    // With k probes the observation ends with the field at (1 - j/k)·(x, y),
+    // j = 0..k: at the vehicle, then evenly towards the goal.
+    let field = Field::Sum(vec![paper("swirl"), paper("current_h")]);
+    let config = EnvConfig {
+        memory: Memory::Estimate,
+        probes: 4,
+        ..EnvConfig::with_disturbance(field.clone())
+    };
+    assert_eq!(config.obs_dim(), 6 + 8);
+    let mut env = NavEnv::new(config.clone(), 0).unwrap();
+    let obs = env.reset_to(State::from_array([6.0, -8.0, 0.5, 0.0]));
+    let expected: Vec<f64> = [1.0, 0.75, 0.5, 0.25]
+        .iter()
+        .flat_map(|along| field.at(along * 6.0, along * -8.0))
+        .collect();
+    assert_eq!(obs[6..].to_vec(), expected);
+    // They follow the vehicle, and the batch writes the same values.
+    let obs = env.step([0.3, -0.2]).observation;
+    let [x, y] = [obs[0], obs[1]];
+    assert_eq!(obs[6..8].to_vec(), field.at(x, y).to_vec());
+    assert_eq!(obs[12..].to_vec(), field.at(0.25 * x, 0.25 * y).to_vec());
+    let mut batch = BatchEnv::new(config, 1, 0).unwrap();
+    batch.reset_env_to(0, State::from_array([6.0, -8.0, 0.5, 0.0]));
+    let mut row = vec![0.0f64; batch.obs_dim()];
+    batch.observations_into(&mut row);
+    assert_eq!(row[6..].to_vec(), expected);
+}
+
+#[test]
+fn more_probes_than_allowed_are_refused_by_name() {
+    let config = EnvConfig {
+        probes: dynamics::MAX_PROBES + 1,
+        ..EnvConfig::default()
+    };
+    let err = NavEnv::new(config, 0).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "env config: `probes` must be in 0..=8, got 9"
+    );
 }
 
 #[test]

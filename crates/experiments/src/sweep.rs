@@ -208,6 +208,10 @@ pub struct Variant {
     /// Whether the vehicle normalises its observations, if not as the base.
     #[serde(default)]
     pub normalize_observations: Option<bool>,
+    /// The sensing diagnostic: the field at this many points towards the
+    /// goal in the observation (`[env] probes`; absent: none).
+    #[serde(default)]
+    pub probes: usize,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -526,6 +530,7 @@ impl Profile {
             env: EnvConfig {
                 memory: variant.memory,
                 randomized_disturbance: variant.randomized_disturbance.clone(),
+                probes: variant.probes,
                 ..self.env.clone()
             },
             ppo: PpoConfig {

@@ -296,6 +296,15 @@ fn the_committed_profiles_are_valid_and_paper_is_the_authors_protocol() {
     // 4 × 10 PPO jobs, 2 × 10 robust jobs, 4 baseline and 4 oracle jobs,
     // and the baseline's and the oracle's suite jobs.
     assert_eq!(jobs(&paper).len(), 40 + 20 + 8 + 2);
+    // The cluster script's array has one task per job, and each task takes
+    // its shard of as many.
+    let sbatch = std::fs::read_to_string(root.join("docs/paper.sbatch")).unwrap();
+    let n = jobs(&paper).len();
+    assert!(
+        sbatch.contains(&format!("--array=1-{n}\n"))
+            && sbatch.contains(&format!("--shard \"${{SLURM_ARRAY_TASK_ID}}/{n}\"")),
+        "docs/paper.sbatch does not run {n} tasks of 1/{n}:\n{sbatch}"
+    );
     // Both measure robustness on the committed suite, which is drawn from a
     // seed other than the validation starts'.
     for profile in [&quick, &paper] {

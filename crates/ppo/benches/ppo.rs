@@ -10,7 +10,10 @@
 //! The spinning-up update stops its policy steps early on the KL, so its time
 //! depends on how far training has gone; the bench also times the same update
 //! with the early stop disabled, all 80 policy and 80 value steps, the worst
-//! case. GFLOP/s counts the matrix products only: a forward pass is
+//! case, and with the policy steps stopped before the first (0 + 80), the
+//! other end; `bench/authors_equal_work.py` times the authors' code at the
+//! same two ends, so the two can be compared at equal work. Compat mode (the
+//! authors' bookkeeping) is timed as it trains. GFLOP/s counts the matrix products only: a forward pass is
 //! `2 n (in·h + h·h + h·out)` per network, a backward pass about twice that.
 //!
 //! `PPO_BENCH_REPEATS` sets the number of timed iterations (default 7). On a
@@ -22,7 +25,7 @@ use disturbances::Field;
 use dynamics::{BatchEnv, EnvConfig};
 use nn::Graph;
 use ppo::{
-    Batch, EpisodeTracker, Learner, PpoConfig, Rollout, Update, derive_seed, policy_loss,
+    Batch, Compat, EpisodeTracker, Learner, PpoConfig, Rollout, Update, derive_seed, policy_loss,
     seed_purpose, value_loss,
 };
 
@@ -189,6 +192,18 @@ fn main() {
     let su_steps: Vec<u32> = timed.iter().map(|i| i.policy_steps).collect();
     let su_kl = median(timed.iter().map(|i| i.approx_kl).collect());
 
+    // The authors' protocol as their code runs it (compat mode): the same
+    // preset with the clipped action stored beside the unclipped
+    // log-probability, which makes the KL stop fire early, as in their runs.
+    let authors_mode = PpoConfig {
+        compat: Compat::Authors,
+        ..spinning_up.clone()
+    };
+    let timed = Run::new(&env_config, authors_mode).time_iterations(repeats);
+    let compat_rollout = median(timed.iter().map(|i| i.rollout).collect());
+    let compat_update = median(timed.iter().map(|i| i.update).collect());
+    let compat_steps: Vec<u32> = timed.iter().map(|i| i.policy_steps).collect();
+
     // The same update on one trained learner's rollout with no early stop:
     // all pi_iters + v_iters steps.
     let no_stop = PpoConfig {
@@ -206,6 +221,24 @@ fn main() {
         let mut learner = trained.clone();
         let info = learner.learn(&rollout, &no_stop, run.iteration).unwrap();
         assert_eq!(info.update.policy_steps, pi_iters);
+    });
+    // The same with the policy steps stopped before the first (the check
+    // fires at once, as it does in most of the authors' epochs): the other
+    // end of the work an epoch can take.
+    let stop_at_once = PpoConfig {
+        update: Update::SpinningUp {
+            pi_iters,
+            v_iters,
+            target_kl: -1.0,
+        },
+        ..spinning_up.clone()
+    };
+    let value_only_update = median_seconds(worst_repeats, || {
+        let mut learner = trained.clone();
+        let info = learner
+            .learn(&rollout, &stop_at_once, run.iteration)
+            .unwrap();
+        assert_eq!(info.update.policy_steps, 0);
     });
     let batch = run.batch(&rollout);
     let (policy_step, value_step) =
@@ -264,9 +297,19 @@ fn main() {
         su_update,
     );
     row(
+        &format!("compat authors (1 x {})", spinning_up.n_steps),
+        compat_rollout,
+        compat_update,
+    );
+    row(
         &format!("spinning-up, all {pi_iters}+{v_iters} steps"),
         su_rollout,
         worst_update,
+    );
+    row(
+        &format!("spinning-up, 0+{v_iters} steps"),
+        su_rollout,
+        value_only_update,
     );
     row(
         &format!(
@@ -301,6 +344,9 @@ fn main() {
 
     println!(
         "\nspinning-up policy steps run per iteration (of {pi_iters}, KL stop at 1.5 x target): {su_steps:?}, median approx-KL at the stop {su_kl:.4}"
+    );
+    println!(
+        "compat authors policy steps run per iteration: {compat_steps:?} (compare the authors' code at equal work, the rows all {pi_iters}+{v_iters} and 0+{v_iters}, with bench/authors_equal_work.py)"
     );
     println!(
         "minibatch mode including learning: {mb_rate:.0} env steps/s (median of rollout + update), SB3 {SB3_STEPS_PER_SECOND:.0}: {:.2}x",
