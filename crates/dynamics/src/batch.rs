@@ -196,15 +196,13 @@ impl BatchEnv {
                 &mut row[4..past],
                 T::from_f64,
             );
-            if self.config.probes > 0 {
-                write_probes(
-                    self.field(i),
-                    self.x[i],
-                    self.y[i],
-                    &mut row[past..],
-                    T::from_f64,
-                );
-            }
+            write_probes(
+                self.field(i),
+                self.x[i],
+                self.y[i],
+                &mut row[past..],
+                T::from_f64,
+            );
         }
     }
 
