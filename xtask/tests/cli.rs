@@ -112,7 +112,7 @@ fn bad_input_is_one_clear_error_and_a_failure() {
 fn committed_results_are_what_the_code_makes() {
     // The tables and figures under results/<profile>/ are regenerated from
     // the committed job results and compared byte for byte, for every
-    // profile in configs/ whose results are committed.
+    // profile in configs/ whose results (tables and all) are committed.
     let root = workspace_root();
     let mut checked = Vec::new();
     for entry in std::fs::read_dir(root.join("configs")).unwrap() {
@@ -128,7 +128,9 @@ fn committed_results_are_what_the_code_makes() {
         else {
             continue; // a suite, not a profile
         };
-        if !root.join("results").join(name).exists() {
+        // A sweep still running (or sharded over sessions) has job results
+        // but no tables yet: only finished results are checked.
+        if !root.join("results").join(name).join("README.md").exists() {
             continue;
         }
         let output = xtask(&["table", "--check", "--config", path.to_str().unwrap()]);
