@@ -204,42 +204,30 @@ fn main() {
     let compat_update = median(timed.iter().map(|i| i.update).collect());
     let compat_steps: Vec<u32> = timed.iter().map(|i| i.policy_steps).collect();
 
-    // The same update on one trained learner's rollout with no early stop:
-    // all pi_iters + v_iters steps.
-    let no_stop = PpoConfig {
-        update: Update::SpinningUp {
-            pi_iters,
-            v_iters,
-            target_kl: 1e30,
-        },
-        ..spinning_up.clone()
-    };
+    // The same update on one trained learner's rollout with the KL stop
+    // pinned at either end of the work an epoch can take: never (all
+    // pi_iters + v_iters steps), and before the first policy step (as in most
+    // of the authors' epochs; only the value steps run).
     let (rollout, _) = run.collect();
     let trained = run.learner.clone();
     let worst_repeats = repeats.clamp(1, 3);
-    let worst_update = median_seconds(worst_repeats, || {
-        let mut learner = trained.clone();
-        let info = learner.learn(&rollout, &no_stop, run.iteration).unwrap();
-        assert_eq!(info.update.policy_steps, pi_iters);
-    });
-    // The same with the policy steps stopped before the first (the check
-    // fires at once, as it does in most of the authors' epochs): the other
-    // end of the work an epoch can take.
-    let stop_at_once = PpoConfig {
-        update: Update::SpinningUp {
-            pi_iters,
-            v_iters,
-            target_kl: -1.0,
-        },
-        ..spinning_up.clone()
+    let pinned_update = |target_kl: f64, policy_steps: u32| {
+        let pinned = PpoConfig {
+            update: Update::SpinningUp {
+                pi_iters,
+                v_iters,
+                target_kl,
+            },
+            ..spinning_up.clone()
+        };
+        median_seconds(worst_repeats, || {
+            let mut learner = trained.clone();
+            let info = learner.learn(&rollout, &pinned, run.iteration).unwrap();
+            assert_eq!(info.update.policy_steps, policy_steps);
+        })
     };
-    let value_only_update = median_seconds(worst_repeats, || {
-        let mut learner = trained.clone();
-        let info = learner
-            .learn(&rollout, &stop_at_once, run.iteration)
-            .unwrap();
-        assert_eq!(info.update.policy_steps, 0);
-    });
+    let worst_update = pinned_update(1e30, pi_iters);
+    let value_only_update = pinned_update(-1.0, 0);
     let batch = run.batch(&rollout);
     let (policy_step, value_step) =
         step_seconds(&trained, &batch, spinning_up.clip_coef, repeats.max(5));
