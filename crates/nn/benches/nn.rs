@@ -1,9 +1,11 @@
 //! Single-thread timings of the paper's networks on a batch of 10000 rows,
 //! next to faer's raw matrix products on the same shapes.
 //!
-//! Run with `cargo bench -p nn`. Each figure is the median of repeated runs.
-//! GFLOP/s counts the matrix products only (2 m n k per product), the usual
-//! convention, so the ratio to raw faer is the share of time spent in them.
+//! Run with `cargo bench -p nn`. Each figure is the median of repeated runs,
+//! ours and faer's alternating in rounds of a few runs; the ratio is the
+//! median over adjacent rounds of faer's time over ours. GFLOP/s counts the matrix products only
+//! (2 m n k per product), the usual convention, so the ratio to raw faer is
+//! the share of time spent in them.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -118,12 +120,51 @@ impl RawProducts {
     }
 }
 
-fn report(name: &str, ms: f64, flops: f64, raw_ms: f64) {
+/// Times `ours` and `raw` in alternating rounds of [`ROUND`] runs each,
+/// after a warm-up: the median of each in milliseconds, and the median over
+/// the rounds of `raw`'s median time over `ours`'s in the round before. On a
+/// shared machine whose speed drifts over seconds, the ratio of adjacent
+/// rounds is steadier than the ratio of two medians taken one after the
+/// other; rounds of several runs keep each side's buffers as warm in the
+/// cache as a run of repeats would.
+fn paired_ms(repeats: usize, mut ours: impl FnMut(), mut raw: impl FnMut()) -> (f64, f64, f64) {
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let round = |f: &mut dyn FnMut()| {
+        let mut times: Vec<f64> = (0..ROUND)
+            .map(|_| {
+                let start = Instant::now();
+                f();
+                start.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        (median(&mut times), times)
+    };
+    round(&mut ours);
+    round(&mut raw);
+    let (mut a, mut b, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..repeats.div_ceil(ROUND).max(3) {
+        let (m_ours, t_ours) = round(&mut ours);
+        let (m_raw, t_raw) = round(&mut raw);
+        a.extend(t_ours);
+        b.extend(t_raw);
+        ratios.push(m_raw / m_ours);
+    }
+    (median(&mut a), median(&mut b), median(&mut ratios))
+}
+
+/// Runs per side in one round of [`paired_ms`].
+const ROUND: usize = 5;
+
+/// One row: our median time and rate, faer's on the same products, and the
+/// paired ratio (faer's time over ours: 1 means no cost beyond the products).
+fn report(name: &str, (ms, raw_ms, ratio): (f64, f64, f64), flops: f64) {
     let gflops = flops / (ms * 1e-3) / 1e9;
     let raw_gflops = flops / (raw_ms * 1e-3) / 1e9;
     println!(
-        "{name:<34} {ms:>8.3} ms {gflops:>7.1} GFLOP/s | faer alone {raw_ms:>7.3} ms {raw_gflops:>7.1} GFLOP/s | ratio {:>5.2}",
-        gflops / raw_gflops
+        "{name:<34} {ms:>8.3} ms {gflops:>7.1} GFLOP/s | faer alone {raw_ms:>7.3} ms {raw_gflops:>7.1} GFLOP/s | ratio {ratio:>5.2}"
     );
 }
 
@@ -157,88 +198,92 @@ fn bench_inputs(inputs: usize, repeats: usize) {
 
     let mut raw_policy = RawProducts::new(&policy_sizes);
     let mut raw_value = RawProducts::new(&value_sizes);
-    let raw_forward_policy = median_ms(repeats, || raw_policy.forward());
-    let raw_forward_value = median_ms(repeats, || raw_value.forward());
-    let raw_update_policy = median_ms(repeats, || raw_policy.forward_backward());
-    let raw_update_value = median_ms(repeats, || raw_value.forward_backward());
-
-    let infer_policy = median_ms(repeats, || {
-        black_box(policy.infer(&policy_params, &observations));
-    });
-    let infer_value = median_ms(repeats, || {
-        black_box(value.infer(&value_params, &observations));
-    });
-    let infer_both = median_ms(repeats, || {
-        black_box(policy.infer(&policy_params, &observations));
-        black_box(value.infer(&value_params, &observations));
-    });
-    let mut g = Graph::<f32>::new();
-    let tape_both = median_ms(repeats, || {
-        g.reset();
-        let x = g.input(&observations);
-        black_box(policy.forward(&policy_params, x).shape());
-        black_box(value.forward(&value_params, x).shape());
-    });
-
-    let mut g = Graph::<f32>::new();
-    let policy_step = median_ms(repeats, || {
-        g.reset();
-        let mean = policy.forward(&policy_params, g.input(&observations));
-        let log_prob = gaussian_log_prob(mean, g.param(&policy_params, log_std), g.input(&actions));
-        let loss = -log_prob.mean();
-        policy_params.zero_grad();
-        g.backward(loss, &mut policy_params);
-        policy_adam.step(&mut policy_params);
-    });
-    let mut g = Graph::<f32>::new();
-    let value_step = median_ms(repeats, || {
-        g.reset();
-        let prediction = value.forward(&value_params, g.input(&observations));
-        let loss = (prediction - g.input(&returns)).square().mean();
-        value_params.zero_grad();
-        g.backward(loss, &mut value_params);
-        value_adam.step(&mut value_params);
-    });
-
     let (fp, fv) = (forward_flops(&policy_sizes), forward_flops(&value_sizes));
     println!(
         "\n{inputs} inputs -> {HIDDEN} -> {HIDDEN} -> {ACTIONS} (policy) / 1 (value), tanh, batch {BATCH}:"
     );
-    report(
-        "forward policy (no tape)",
-        infer_policy,
-        fp,
-        raw_forward_policy,
+
+    let timing = paired_ms(
+        repeats,
+        || {
+            black_box(policy.infer(&policy_params, &observations));
+        },
+        || raw_policy.forward(),
     );
-    report(
-        "forward value (no tape)",
-        infer_value,
-        fv,
-        raw_forward_value,
+    report("forward policy (no tape)", timing, fp);
+    let timing = paired_ms(
+        repeats,
+        || {
+            black_box(value.infer(&value_params, &observations));
+        },
+        || raw_value.forward(),
     );
-    report(
-        "forward both (no tape)",
-        infer_both,
-        fp + fv,
-        raw_forward_policy + raw_forward_value,
+    report("forward value (no tape)", timing, fv);
+    let timing = paired_ms(
+        repeats,
+        || {
+            black_box(policy.infer(&policy_params, &observations));
+            black_box(value.infer(&value_params, &observations));
+        },
+        || {
+            raw_policy.forward();
+            raw_value.forward();
+        },
     );
-    report(
-        "forward both (on the tape)",
-        tape_both,
-        fp + fv,
-        raw_forward_policy + raw_forward_value,
+    report("forward both (no tape)", timing, fp + fv);
+    let mut g = Graph::<f32>::new();
+    let timing = paired_ms(
+        repeats,
+        || {
+            g.reset();
+            let x = g.input(&observations);
+            black_box(policy.forward(&policy_params, x).shape());
+            black_box(value.forward(&value_params, x).shape());
+        },
+        || {
+            raw_policy.forward();
+            raw_value.forward();
+        },
+    );
+    report("forward both (on the tape)", timing, fp + fv);
+
+    let mut g = Graph::<f32>::new();
+    let timing = paired_ms(
+        repeats,
+        || {
+            g.reset();
+            let mean = policy.forward(&policy_params, g.input(&observations));
+            let log_prob =
+                gaussian_log_prob(mean, g.param(&policy_params, log_std), g.input(&actions));
+            let loss = -log_prob.mean();
+            policy_params.zero_grad();
+            g.backward(loss, &mut policy_params);
+            policy_adam.step(&mut policy_params);
+        },
+        || raw_policy.forward_backward(),
     );
     report(
         "policy step (log-prob, bwd, Adam)",
-        policy_step,
+        timing,
         update_flops(&policy_sizes),
-        raw_update_policy,
+    );
+    let mut g = Graph::<f32>::new();
+    let timing = paired_ms(
+        repeats,
+        || {
+            g.reset();
+            let prediction = value.forward(&value_params, g.input(&observations));
+            let loss = (prediction - g.input(&returns)).square().mean();
+            value_params.zero_grad();
+            g.backward(loss, &mut value_params);
+            value_adam.step(&mut value_params);
+        },
+        || raw_value.forward_backward(),
     );
     report(
         "value step (MSE, bwd, Adam)",
-        value_step,
+        timing,
         update_flops(&value_sizes),
-        raw_update_value,
     );
 }
 

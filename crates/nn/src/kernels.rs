@@ -137,7 +137,7 @@ pub(crate) fn linear_forward<T: Float>(
 /// Rows per block in the row-blocked layers: a block of a 64-wide layer
 /// (64 to 128 KiB of `f32`) stays in the L2 cache between the product that
 /// writes it and the pass that reads it. A multiple of 16, so that blocked
-/// column sums keep the chunks of [`sum`] (see [`linear_act_backward`]).
+/// column sums keep the chunks of [`sum`] (see [`chain_backward`]).
 pub(crate) const BLOCK_ROWS: usize = 256;
 
 /// The row blocks `(start, len)` covering `rows` rows in order: `BLOCK_ROWS`
@@ -406,88 +406,168 @@ pub(crate) fn activation_grad_and_col_sums<T: Float>(
     }
 }
 
-/// The backward pass of a hidden layer `y = act(x w + b)` but for its weight
-/// gradient, row block by row block: `dz = dy * act'(z)` (written from `y`,
-/// as in [`activation_grad_and_col_sums`]) into `dz`, the 16 running partial
-/// sums of each column of `dz` into `partials` (`16 x cols`, for
-/// [`finish_col_sums`]) when given, and `dx = dz w^T` (written, or added when
-/// its flag is set) while the block of `dz` is still in cache. The caller
-/// then computes `dw = x^T dz` over all rows at once.
+/// One layer of [`chain_backward`]: its output `y`, its weight `w`, and its
+/// activation (`None` for a plain linear layer, which only the last may be).
+pub(crate) type BackLayer<'a, T> = (&'a Tensor<T>, &'a Tensor<T>, Option<Activation>);
+
+/// The backward pass of a chain of layers `y_k = act_k(y_{k-1} w_k + b_k)`
+/// (`y_{-1}` the chain's input) but for the weight gradients, row block by
+/// row block through every layer from the last to the first, so that the
+/// gradient flowing between two layers never leaves the cache.
 ///
-/// The partial sums see the entries of each column in the order [`sum`]
+/// `dy` is the gradient of the last layer's output. For each layer `k` with
+/// an activation, `dz[k] = dy_k * act'(z_k)` is written in full (from `y_k`,
+/// as in [`activation_grad_and_col_sums`]) and the 16 running partial sums of
+/// each of its columns into `partials[k]` (`16 x cols`, for
+/// [`finish_col_sums`]); a last layer without one has `dz = dy`. The
+/// gradient of each inner layer's output, `dy_{k-1} = dz_k w_k^T`, lives one
+/// block at a time in `blocks`; the chain input's, `dz_0 w_0^T`, is written
+/// (or added when its flag is set) into `dx` when given. The caller then
+/// computes each `dw_k = y_{k-1}^T dz_k` over all rows at once.
+///
+/// Every entry is computed as the layers one at a time would: blocking a
+/// product by rows leaves its entries unchanged (see [`row_blocks`]), and
+/// the partial sums see the entries of each column in the order [`sum`]
 /// does: every block but the last has a multiple of 16 rows, so the chunks
 /// of 16 line up, and the last block's tail is the column's tail.
-pub(crate) fn linear_act_backward<T: Float>(
-    activation: Activation,
-    (y, dy, w): (&Tensor<T>, &Tensor<T>, &Tensor<T>),
-    dz: &mut Tensor<T>,
-    mut partials: Option<&mut Tensor<T>>,
+pub(crate) fn chain_backward<T: Float>(
+    layers: &[BackLayer<'_, T>],
+    dy: &Tensor<T>,
+    (dz, partials): (&mut [Tensor<T>], &mut [Tensor<T>]),
+    blocks: &mut [Vec<T>; 2],
     mut dx: Option<(&mut Tensor<T>, bool)>,
 ) {
-    let (rows, cols) = y.shape();
-    dz.reshape_for_overwrite(rows, cols);
-    if let Some(p) = partials.as_mut() {
-        p.reshape_for_overwrite(SUM_LANES, cols);
-        p.as_mut_slice().fill(T::ZERO);
+    let last = layers.len() - 1;
+    let rows = dy.rows();
+    for (k, &(y, _, activation)) in layers.iter().enumerate() {
+        debug_assert!(activation.is_some() || k == last, "an inner linear layer");
+        if activation.is_some() {
+            dz[k].reshape_for_overwrite(rows, y.cols());
+            partials[k].reshape_for_overwrite(SUM_LANES, y.cols());
+            partials[k].as_mut_slice().fill(T::ZERO);
+        }
+    }
+    let block_len = row_blocks(rows).map(|(_, len)| len).max().unwrap_or(0);
+    let width = layers.iter().map(|(_, w, _)| w.rows()).max().unwrap_or(0);
+    for buffer in blocks.iter_mut() {
+        buffer.resize(block_len * width, T::ZERO);
     }
     for (start, len) in row_blocks(rows) {
-        let partials = partials.as_deref_mut();
-        match activation {
-            // d tanh(z)/dz = 1 - y^2.
-            Activation::Tanh => simd_kernel(
-                len,
-                ActGradBlock {
-                    block: (y, dy, start, len),
-                    dz: &mut *dz,
-                    partials,
-                    derivative: |y: T, g: T| g * (T::ONE - y * y),
-                },
-            ),
-            // d max(z, 0)/dz = 1 where y > 0.
-            Activation::Relu => simd_kernel(
-                len,
-                ActGradBlock {
-                    block: (y, dy, start, len),
-                    dz: &mut *dz,
-                    partials,
-                    derivative: |y: T, g: T| if y > T::ZERO { g } else { T::ZERO },
-                },
-            ),
-            Activation::Identity => simd_kernel(
-                len,
-                ActGradBlock {
-                    block: (y, dy, start, len),
-                    dz: &mut *dz,
-                    partials,
-                    derivative: |_: T, g: T| g,
-                },
-            ),
-        }
-        if let Some((dx, accumulate)) = dx.as_mut() {
-            let beta = if *accumulate {
-                Accum::Add
-            } else {
-                Accum::Replace
+        // The gradient of layer k's output: rows start..start + len of `dy`
+        // for the last layer, else the block in `blocks[incoming]`.
+        let mut incoming = 0;
+        for k in (0..=last).rev() {
+            let (y, w, activation) = layers[k];
+            let cols = y.cols();
+            let (read, write) = {
+                let [a, b] = blocks;
+                if incoming == 0 { (&*a, b) } else { (&*b, a) }
             };
-            faer::linalg::matmul::matmul(
-                dx.as_mat_mut().subrows_mut(start, len),
-                beta,
-                dz.as_mat().subrows(start, len),
-                w.as_mat().transpose(),
-                T::ONE,
-                Par::Seq,
-            );
+            let (g, g_rows, g_start) = if k == last {
+                (dy.as_slice(), rows, start)
+            } else {
+                (&read[..len * cols], len, 0)
+            };
+            let dz_block = match activation {
+                None => MatRef::from_column_major_slice(g, g_rows, cols).subrows(g_start, len),
+                Some(activation) => {
+                    act_grad_block(
+                        activation,
+                        (y, start, len),
+                        (g, g_rows, g_start),
+                        &mut dz[k],
+                        &mut partials[k],
+                    );
+                    dz[k].as_mat().subrows(start, len)
+                }
+            };
+            if k > 0 {
+                let inputs = w.rows();
+                faer::linalg::matmul::matmul(
+                    MatMut::from_column_major_slice_mut(&mut write[..len * inputs], len, inputs),
+                    Accum::Replace,
+                    dz_block,
+                    w.as_mat().transpose(),
+                    T::ONE,
+                    Par::Seq,
+                );
+                incoming = 1 - incoming;
+            } else if let Some((dx, accumulate)) = dx.as_mut() {
+                let beta = if *accumulate {
+                    Accum::Add
+                } else {
+                    Accum::Replace
+                };
+                faer::linalg::matmul::matmul(
+                    dx.as_mat_mut().subrows_mut(start, len),
+                    beta,
+                    dz_block,
+                    w.as_mat().transpose(),
+                    T::ONE,
+                    Par::Seq,
+                );
+            }
         }
     }
 }
 
-/// Rows `start..start + len` of `dz = derivative(y, dy)`, column by column,
-/// each column's block then added to its running partial sums (the loop of
-/// [`sum_body`], carried across blocks).
+/// One row block of one layer of [`chain_backward`]: rows `start..start +
+/// len` of `dz = dy * act'(z)` from `y`, with `dy` given as a column-major
+/// slice of `g_rows` rows whose row `g_start` is the block's first, and the
+/// block added to the running partial sums of `dz`'s columns.
+#[inline(always)]
+fn act_grad_block<T: Float>(
+    activation: Activation,
+    y: (&Tensor<T>, usize, usize),
+    dy: (&[T], usize, usize),
+    dz: &mut Tensor<T>,
+    partials: &mut Tensor<T>,
+) {
+    let len = y.2;
+    match activation {
+        // d tanh(z)/dz = 1 - y^2.
+        Activation::Tanh => simd_kernel(
+            len,
+            ActGradBlock {
+                y,
+                dy,
+                dz,
+                partials,
+                derivative: |y: T, g: T| g * (T::ONE - y * y),
+            },
+        ),
+        // d max(z, 0)/dz = 1 where y > 0.
+        Activation::Relu => simd_kernel(
+            len,
+            ActGradBlock {
+                y,
+                dy,
+                dz,
+                partials,
+                derivative: |y: T, g: T| if y > T::ZERO { g } else { T::ZERO },
+            },
+        ),
+        Activation::Identity => simd_kernel(
+            len,
+            ActGradBlock {
+                y,
+                dy,
+                dz,
+                partials,
+                derivative: |_: T, g: T| g,
+            },
+        ),
+    }
+}
+
+/// The loop of [`act_grad_block`], column by column, each column's block
+/// then added to its running partial sums (the loop of [`sum_body`],
+/// carried across blocks).
 struct ActGradBlock<'a, T, F> {
-    block: (&'a Tensor<T>, &'a Tensor<T>, usize, usize),
+    y: (&'a Tensor<T>, usize, usize),
+    dy: (&'a [T], usize, usize),
     dz: &'a mut Tensor<T>,
-    partials: Option<&'a mut Tensor<T>>,
+    partials: &'a mut Tensor<T>,
     derivative: F,
 }
 
@@ -496,38 +576,37 @@ impl<T: Float, F: Fn(T, T) -> T + Copy> Kernel for ActGradBlock<'_, T, F> {
     #[inline(always)]
     fn run(self) {
         let ActGradBlock {
-            block: (y, dy, start, len),
+            y: (y, start, len),
+            dy: (dy, dy_rows, dy_start),
             dz,
-            mut partials,
+            partials,
             derivative,
         } = self;
         for j in 0..y.cols() {
-            let range = start..start + len;
-            let (y_col, dy_col) = (&y.col(j)[range.clone()], &dy.col(j)[range.clone()]);
-            let dz_col = &mut dz.col_mut(j)[range];
+            let y_col = &y.col(j)[start..start + len];
+            let dy_col = &dy[j * dy_rows + dy_start..][..len];
+            let dz_col = &mut dz.col_mut(j)[start..start + len];
             zip2_body(dz_col, y_col, dy_col, derivative);
-            if let Some(p) = partials.as_mut() {
-                let partial_col = p.col_mut(j);
-                let mut partial: [T; SUM_LANES] = (&*partial_col)
-                    .try_into()
-                    .expect("16 partial sums per column");
-                let chunks = dz_col.chunks_exact(SUM_LANES);
-                let remainder = chunks.remainder();
-                for chunk in chunks {
-                    for k in 0..SUM_LANES {
-                        partial[k] += chunk[k];
-                    }
+            let partial_col = partials.col_mut(j);
+            let mut partial: [T; SUM_LANES] = (&*partial_col)
+                .try_into()
+                .expect("16 partial sums per column");
+            let chunks = dz_col.chunks_exact(SUM_LANES);
+            let remainder = chunks.remainder();
+            for chunk in chunks {
+                for k in 0..SUM_LANES {
+                    partial[k] += chunk[k];
                 }
-                for (k, &v) in remainder.iter().enumerate() {
-                    partial[k] += v;
-                }
-                partial_col.copy_from_slice(&partial);
             }
+            for (k, &v) in remainder.iter().enumerate() {
+                partial[k] += v;
+            }
+            partial_col.copy_from_slice(&partial);
         }
     }
 }
 
-/// Finishes the column sums begun by [`linear_act_backward`]: each column's
+/// Finishes the column sums begun by [`chain_backward`]: each column's
 /// 16 partial sums combined pairwise as in [`sum`], written (or added when
 /// `accumulate`) into `out`.
 pub(crate) fn finish_col_sums<T: Float>(partials: &Tensor<T>, out: &mut [T], accumulate: bool) {
@@ -1032,6 +1111,59 @@ mod tests {
                         assert_same_bits(&chain[0], &expected, &format!("chain 1, {what}"));
                         assert_same_bits(&chain[1], &h2, &format!("chain 2, {what}"));
                         assert_same_bits(&chain[2], &y, &format!("chain 3, {what}"));
+
+                        // Its backward pass through all three layers at
+                        // once against one layer at a time.
+                        let dy3 = random::<T>(rows, outputs, &mut rng);
+                        let mut dy2 = Tensor::zeros(rows, 64);
+                        matmul(&mut dy2, false, dy3.as_mat(), w3.as_mat().transpose());
+                        let (mut dz2, mut dz1) = (Tensor::empty(), Tensor::empty());
+                        let (mut db2, mut db1) = (vec![T::ZERO; 64], vec![T::ZERO; 64]);
+                        let dz2_sums = Some((&mut db2[..], false));
+                        activation_grad_and_col_sums(activation, &h2, &dy2, &mut dz2, dz2_sums);
+                        let mut dy1 = Tensor::zeros(rows, 64);
+                        matmul(&mut dy1, false, dz2.as_mat(), w2.as_mat().transpose());
+                        let dz1_sums = Some((&mut db1[..], false));
+                        activation_grad_and_col_sums(
+                            activation, &expected, &dy1, &mut dz1, dz1_sums,
+                        );
+                        let mut dx_expected = Tensor::zeros(rows, k);
+                        matmul(
+                            &mut dx_expected,
+                            false,
+                            dz1.as_mat(),
+                            w.as_mat().transpose(),
+                        );
+
+                        let back = [
+                            (&chain[0], &w, Some(activation)),
+                            (&chain[1], &w2, Some(activation)),
+                            (&chain[2], &w3, None),
+                        ];
+                        let mut dz = [Tensor::empty(), Tensor::empty(), Tensor::empty()];
+                        let mut partials = dz.clone();
+                        let mut dx = Tensor::zeros(rows, k);
+                        chain_backward(
+                            &back,
+                            &dy3,
+                            (&mut dz, &mut partials),
+                            &mut [Vec::new(), Vec::new()],
+                            Some((&mut dx, false)),
+                        );
+                        assert_same_bits(&dz[1], &dz2, &format!("chain dz 2, {what}"));
+                        assert_same_bits(&dz[0], &dz1, &format!("chain dz 1, {what}"));
+                        assert_same_bits(&dx, &dx_expected, &format!("chain dx, {what}"));
+                        for (p, expected, layer) in
+                            [(&partials[1], &db2, 2), (&partials[0], &db1, 1)]
+                        {
+                            let mut db = vec![T::ZERO; 64];
+                            finish_col_sums(p, &mut db, false);
+                            assert_same_bits(
+                                &Tensor::from_col_major(1, 64, db),
+                                &Tensor::from_col_major(1, 64, expected.clone()),
+                                &format!("chain db {layer}, {what}"),
+                            );
+                        }
                     }
 
                     // The backward pass: dz, its column sums and dx.
@@ -1055,17 +1187,17 @@ mod tests {
                             w.as_mat().transpose(),
                         );
                         let (mut dz, mut partials, mut dx) =
-                            (Tensor::empty(), Tensor::empty(), dx_start.clone());
-                        linear_act_backward(
-                            activation,
-                            (&expected, &dy, &w),
-                            &mut dz,
-                            Some(&mut partials),
+                            ([Tensor::empty()], [Tensor::empty()], dx_start.clone());
+                        chain_backward(
+                            &[(&expected, &w, Some(activation))],
+                            &dy,
+                            (&mut dz, &mut partials),
+                            &mut [Vec::new(), Vec::new()],
                             Some((&mut dx, accumulate)),
                         );
                         let mut db = vec![T::from_f64(0.25); 64];
-                        finish_col_sums(&partials, &mut db, true);
-                        assert_same_bits(&dz, &dz_expected, &format!("dz, {what}"));
+                        finish_col_sums(&partials[0], &mut db, true);
+                        assert_same_bits(&dz[0], &dz_expected, &format!("dz, {what}"));
                         assert_same_bits(
                             &dx,
                             &dx_expected,

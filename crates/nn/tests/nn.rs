@@ -628,6 +628,88 @@ fn the_fused_layer_matches_its_parts_bit_for_bit() {
     }
 }
 
+/// `Mlp::forward` records a chain of layers, which `backward` differentiates
+/// in one row-blocked pass; the same layers recorded one at a time are
+/// differentiated node by node. Both must give the same bits, for every
+/// parameter and for an input that wants its gradient, over batches of one
+/// block and of several, and with a second use of the output's input after
+/// the chain (so that its gradient is accumulated, not written).
+#[test]
+fn a_chain_of_layers_differentiates_as_its_layers_one_at_a_time() {
+    let mut rng = ChaCha8Rng::seed_from_u64(15);
+    for (activation, outputs) in [
+        (Activation::Tanh, 1),
+        (Activation::Tanh, 2),
+        (Activation::Relu, 2),
+    ] {
+        let mut params = Params::<f32>::new();
+        let mlp = Mlp::new(
+            &mut params,
+            "net",
+            &[6, 64, 64, outputs],
+            activation,
+            &mut rng,
+        );
+        let ids: Vec<_> = params.ids().collect();
+        for rows in [7usize, 600, 1037] {
+            let x = Tensor::<f32>::randn(rows, 6, &mut rng);
+            let target = Tensor::<f32>::randn(rows, outputs, &mut rng);
+            let gradients = |chained: bool, params: &mut Params<f32>| {
+                params.zero_grad();
+                let g = Graph::new();
+                let xv = g.variable(&x);
+                let out = if chained {
+                    mlp.forward(params, xv)
+                } else {
+                    let mut h = xv;
+                    for (k, pair) in ids.chunks(2).enumerate() {
+                        let (w, b) = (g.param(params, pair[0]), g.param(params, pair[1]));
+                        h = if k + 1 < ids.len() / 2 {
+                            h.linear_act(w, b, activation)
+                        } else {
+                            h.linear(w, b)
+                        };
+                    }
+                    h
+                };
+                let loss = (out - g.input(&target)).square().mean() + xv.square().mean();
+                g.backward(loss, params);
+                let dx = g.grad(xv).expect("the input wants its gradient");
+                let grads: Vec<Tensor<f32>> =
+                    ids.iter().map(|&id| params.grad(id).clone()).collect();
+                (dx, grads)
+            };
+            let (dx_chain, chain) = gradients(true, &mut params);
+            let (dx_layers, layers) = gradients(false, &mut params);
+            let what = format!("{activation:?}, {outputs} outputs, {rows} rows");
+            assert_eq!(dx_chain.as_slice().len(), rows * 6);
+            assert!(
+                dx_chain
+                    .as_slice()
+                    .iter()
+                    .zip(dx_layers.as_slice())
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "input gradient differs: {what}"
+            );
+            for (id, (a, b)) in ids.iter().zip(chain.iter().zip(&layers)) {
+                assert!(
+                    a.as_slice().iter().any(|v| *v != 0.0),
+                    "{} has no gradient: {what}",
+                    params.name(*id)
+                );
+                assert!(
+                    a.as_slice()
+                        .iter()
+                        .zip(b.as_slice())
+                        .all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "gradient of {} differs: {what}",
+                    params.name(*id)
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn gradients_accumulate_across_backward_passes() {
     let mut params = Params::<f64>::new();

@@ -1,6 +1,6 @@
 //! Single-thread timings of whole PPO iterations (10000 environment steps
-//! each) on the swirl disturbance, in both update modes, next to the figures
-//! the reproduction is measured against.
+//! each) on the swirl disturbance, in both update modes, next to the ratios to
+//! the references it is measured against.
 //!
 //! Run with `cargo bench -p ppo`. Each figure is the median of repeated
 //! iterations, taken after a few warm-up iterations of real training (a fresh
@@ -18,6 +18,10 @@
 //!
 //! `PPO_BENCH_REPEATS` sets the number of timed iterations (default 7). On a
 //! shared machine run it while nothing else does: the figures are wall times.
+//! Ratios to the authors' code and to SB3 are printed only against figures
+//! timed in the same run, passed in as `REF_AUTHORS_ALL_S`,
+//! `REF_AUTHORS_NONE_S` and `REF_SB3_STEPS_PER_S`: `bench/compare.sh` times
+//! the references and runs this bench right after.
 
 use std::time::Instant;
 
@@ -32,13 +36,24 @@ use ppo::{
 /// Warm-up iterations of real training before anything is timed.
 const WARM_UP: usize = 3;
 
-/// Reference figures from the issue, on a 2-core machine like this one.
-const SB3_STEPS_PER_SECOND: f64 = 16_000.0;
-const AUTHORS_ROLLOUT_SECONDS: f64 = 2.2;
-const AUTHORS_UPDATE_SECONDS: f64 = 1.2;
-/// The issue's total, as measured (its parts, rounded, add up to 3.4).
-const AUTHORS_TOTAL_SECONDS: f64 = 3.3;
+/// The FLOP rate the update's floor is computed at: about this CPU's peak.
 const FLOOR_GFLOP_PER_SECOND: f64 = 150.0;
+
+/// The authors' protocol's average work at full length: policy steps per
+/// epoch before the KL stop, averaged over the 3 compat-mode seeds of the
+/// full-length swirl column (0.2, 11.7 and 0.3; `results/paper-swirl-authors/`,
+/// 2000 epochs each, and the README's table of that column).
+const AUTHORS_MEAN_POLICY_STEPS: f64 = 4.1;
+
+/// A same-run reference figure from the environment (`bench/compare.sh`
+/// times the references and passes them in), if given.
+fn reference(name: &str) -> Option<f64> {
+    let value = std::env::var(name).ok()?;
+    match value.parse::<f64>() {
+        Ok(v) if v > 0.0 => Some(v),
+        _ => panic!("{name} = {value:?} is not a positive number"),
+    }
+}
 
 fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
@@ -269,7 +284,6 @@ fn main() {
     let update_flops = f64::from(pi_iters) * policy_flops + f64::from(v_iters) * value_flops;
     let gflops = |flops: f64, seconds: f64| flops / seconds / 1e9;
 
-    let authors_total = AUTHORS_TOTAL_SECONDS;
     let floor = update_flops / (FLOOR_GFLOP_PER_SECOND * 1e9);
     println!("\nseconds per 10000-step iteration     rollout    update     total   env steps/s");
     let row = |name: &str, rollout: f64, update: f64| {
@@ -307,20 +321,6 @@ fn main() {
         mb_rollout,
         mb_update,
     );
-    println!("reference:");
-    println!(
-        "  {:<32} {AUTHORS_ROLLOUT_SECONDS:>9.3} {AUTHORS_UPDATE_SECONDS:>9.3} {AUTHORS_TOTAL_SECONDS:>9.3} {:>13.0}",
-        "authors' code (Spinning Up)",
-        10_000.0 / AUTHORS_TOTAL_SECONDS
-    );
-    println!(
-        "  {:<32} {:>9} {:>9} {:>9.3} {:>13.0}",
-        "SB3 PPO (10 envs, 10 x 1000)",
-        "",
-        "",
-        10_000.0 / SB3_STEPS_PER_SECOND,
-        SB3_STEPS_PER_SECOND
-    );
     println!(
         "  {:<32} {:>9} {:>9.3} {:>9} {:>13}",
         format!("floor, {FLOOR_GFLOP_PER_SECOND:.0} GFLOP/s"),
@@ -333,21 +333,54 @@ fn main() {
     println!(
         "\nspinning-up policy steps run per iteration (of {pi_iters}, KL stop at 1.5 x target): {su_steps:?}, median approx-KL at the stop {su_kl:.4}"
     );
+    println!("compat authors policy steps run per iteration: {compat_steps:?}");
     println!(
-        "compat authors policy steps run per iteration: {compat_steps:?} (compare the authors' code at equal work, the rows all {pi_iters}+{v_iters} and 0+{v_iters}, with bench/authors_equal_work.py)"
-    );
-    println!(
-        "minibatch mode including learning: {mb_rate:.0} env steps/s (median of rollout + update), SB3 {SB3_STEPS_PER_SECOND:.0}: {:.2}x",
-        mb_rate / SB3_STEPS_PER_SECOND
-    );
-    println!(
-        "spinning-up update, all steps: {:.1} GFLOP in {worst_update:.3} s = {:.1} GFLOP/s (floor {FLOOR_GFLOP_PER_SECOND:.0}); authors {:.1} s/iteration, ours {:.2}x faster (KL stop) / {:.2}x (all steps)",
+        "spinning-up update, all steps: {:.1} GFLOP in {worst_update:.3} s = {:.1} GFLOP/s (floor {FLOOR_GFLOP_PER_SECOND:.0})",
         update_flops / 1e9,
         gflops(update_flops, worst_update),
-        authors_total,
-        authors_total / (su_rollout + su_update),
-        authors_total / (su_rollout + worst_update),
     );
+
+    // Ratios against references timed in the same run, when given.
+    println!("\nagainst references timed in the same run (bench/compare.sh passes them in):");
+    let ours_all = su_rollout + worst_update;
+    let ours_none = su_rollout + value_only_update;
+    match (
+        reference("REF_AUTHORS_ALL_S"),
+        reference("REF_AUTHORS_NONE_S"),
+    ) {
+        (Some(all), Some(none)) => {
+            // An epoch's time is linear in its policy steps, on both sides.
+            let at = |ours: bool, steps: f64| {
+                let (a, b) = if ours {
+                    (ours_none, ours_all)
+                } else {
+                    (none, all)
+                };
+                a + (b - a) * steps / f64::from(pi_iters)
+            };
+            let steps = AUTHORS_MEAN_POLICY_STEPS;
+            println!(
+                "  authors' protocol per epoch: {:.2}x their code with every policy step ({ours_all:.3} s vs {all:.3} s), {:.2}x with none ({ours_none:.3} s vs {none:.3} s), {:.2}x at their protocol's average of {steps} policy steps ({:.3} s vs {:.3} s)",
+                all / ours_all,
+                none / ours_none,
+                at(false, steps) / at(true, steps),
+                at(true, steps),
+                at(false, steps),
+            );
+        }
+        _ => println!(
+            "  authors' code: not given (REF_AUTHORS_ALL_S and REF_AUTHORS_NONE_S, seconds per epoch from bench/authors_equal_work.py)"
+        ),
+    }
+    match reference("REF_SB3_STEPS_PER_S") {
+        Some(sb3) => println!(
+            "  minibatch mode including learning: {mb_rate:.0} env steps/s, {:.2}x SB3's {sb3:.0} (10 envs x 1000 steps, 10 epochs of minibatch 1000)",
+            mb_rate / sb3
+        ),
+        None => println!(
+            "  SB3: not given (REF_SB3_STEPS_PER_S, steady steps/s from ../shared/bench/bench_ppo.py --configs 10x1000_bs1000); ours {mb_rate:.0} env steps/s"
+        ),
+    }
 
     println!("\none step (loss, backward, Adam)        ms   GFLOP/s");
     let step_row = |name: &str, seconds: f64, flops: f64| {

@@ -15,9 +15,15 @@ impl<T: Float> Tape<T> {
             grads,
             grad_live,
             has_grads,
-            scratch,
+            chain_first,
+            dz,
             partials,
+            blocks,
         } = self;
+        if dz.is_empty() {
+            dz.push(Tensor::empty());
+            partials.push(Tensor::empty());
+        }
         let values: &[Tensor<T>] = values;
         let live = ops.len();
         grad_live[..live].fill(false);
@@ -30,6 +36,7 @@ impl<T: Float> Tape<T> {
             if !grad_live[i] || !needs_grad[i] {
                 continue;
             }
+            let chain = chain_at(ops, needs_grad, grad_live, chain_first[i], i);
             let (before, rest) = grads.split_at_mut(i);
             let dy = &rest[0];
             let y = &values[i];
@@ -39,6 +46,64 @@ impl<T: Float> Tape<T> {
                 needs: &needs_grad[..i],
                 values,
             };
+            if let Some(first) = chain {
+                // Layers y_k = act_k(y_{k-1} w_k + b_k), k = first..=i, y_{first-1}
+                // the chain's input x: dz_k = dy_k act'_k(z_k) (for tanh,
+                // dy_k (1 - y_k^2); dz = dy for a last layer without one),
+                // dy_{k-1} = dz_k w_k^T, and dw_k = y_{k-1}^T dz_k, db_k =
+                // column sums of dz_k. One row-blocked pass through every
+                // layer computes each dz_k, its column sums and dx (see
+                // `kernels::chain_backward`); each dw_k needs every row.
+                let layers: Vec<kernels::BackLayer<'_, T>> = (first..=i)
+                    .map(|n| match ops[n] {
+                        Op::LinearAct(_, w, _, act) => (&values[n], &values[w], Some(act)),
+                        Op::Linear(_, w, _) => (&values[n], &values[w], None),
+                        _ => unreachable!("chain_at admits layers only"),
+                    })
+                    .collect();
+                if dz.len() < layers.len() {
+                    dz.resize_with(layers.len(), Tensor::empty);
+                    partials.resize_with(layers.len(), Tensor::empty);
+                }
+                let x = layer_input(&ops[first]);
+                let mut run = |dx: Option<(&mut Tensor<T>, bool)>| {
+                    kernels::chain_backward(
+                        &layers,
+                        dy,
+                        (&mut dz[..], &mut partials[..]),
+                        blocks,
+                        dx,
+                    );
+                };
+                if sink.needs(x) {
+                    sink.add(x, |dx, acc| run(Some((dx, acc))));
+                } else {
+                    run(None);
+                }
+                for n in (first..=i).rev() {
+                    let (dz, partials) = (&dz[n - first], &partials[n - first]);
+                    match ops[n] {
+                        Op::LinearAct(x, w, b, _) => {
+                            let vx = &values[x];
+                            sink.add(b, |db, acc| {
+                                kernels::finish_col_sums(partials, db.as_mut_slice(), acc)
+                            });
+                            sink.add(w, |dw, acc| {
+                                kernels::matmul(dw, acc, vx.as_mat().transpose(), dz.as_mat())
+                            });
+                        }
+                        Op::Linear(x, w, b) => {
+                            let vx = &values[x];
+                            sink.add(w, |dw, acc| {
+                                kernels::matmul(dw, acc, vx.as_mat().transpose(), dy.as_mat())
+                            });
+                            sink.add(b, |db, acc| kernels::col_sums(dy, db.as_mut_slice(), acc));
+                        }
+                        _ => unreachable!("chain_at admits layers only"),
+                    }
+                }
+                continue;
+            }
             match ops[i] {
                 Op::Leaf => {}
                 Op::Param(id) => params.accumulate_grad(id.index(), dy),
@@ -63,41 +128,12 @@ impl<T: Float> Tape<T> {
                     });
                     sink.add(b, |db, acc| kernels::col_sums(dy, db.as_mut_slice(), acc));
                 }
-                Op::LinearAct(x, w, b, activation) if x != w && x != b && w != b => {
-                    // y = act(z) with z = x w + 1 b: dz = dy act'(z) (for tanh,
-                    // dy (1 - y^2)), then as for Linear: dx = dz w^T,
-                    // dw = x^T dz, db = column sums of dz. One row-blocked
-                    // pass computes dz, its column sums and dx (see
-                    // `kernels::linear_act_backward`); dw needs every row.
-                    let (vx, vw) = (&values[x], &values[w]);
-                    let want_db = sink.needs(b);
-                    let mut run = |dx: Option<(&mut Tensor<T>, bool)>| {
-                        kernels::linear_act_backward(
-                            activation,
-                            (y, dy, vw),
-                            scratch,
-                            want_db.then_some(&mut *partials),
-                            dx,
-                        );
-                    };
-                    if sink.needs(x) {
-                        sink.add(x, |dx, acc| run(Some((dx, acc))));
-                    } else {
-                        run(None);
-                    }
-                    let dz = &*scratch;
-                    let partials = &*partials;
-                    sink.add(b, |db, acc| {
-                        kernels::finish_col_sums(partials, db.as_mut_slice(), acc)
-                    });
-                    sink.add(w, |dw, acc| {
-                        kernels::matmul(dw, acc, vx.as_mat().transpose(), dz.as_mat())
-                    });
-                }
                 Op::LinearAct(x, w, b, activation) => {
-                    // The same rule when x, w and b are not three distinct
-                    // nodes, one contribution after the other: dz and its
-                    // column sums, then dx = dz w^T and dw = x^T dz.
+                    // The rule of a chain above, for a layer whose x, w and b
+                    // are not three distinct nodes, one contribution after
+                    // the other: dz and its column sums, then dx = dz w^T and
+                    // dw = x^T dz.
+                    let scratch = &mut dz[0];
                     let (vx, vw) = (&values[x], &values[w]);
                     let mut dz_done = false;
                     sink.add(b, |db, acc| {
@@ -234,6 +270,54 @@ impl<T: Float> Tape<T> {
                 }
             }
         }
+    }
+}
+
+/// The first node of the layers that [`Tape::backward`] differentiates
+/// together at node `last`, if `last` ends a layer: the chain's first node
+/// `first` ([`Tape::push_chain`]) when every layer but the last has an
+/// activation, every inner node needs a gradient and has none yet (each is
+/// read by the next layer only), and the chain's input and its weights and
+/// biases are distinct nodes, so that every contribution lands where and in
+/// the order that the layers one at a time would put it; else `last` itself
+/// if it is a layer with an activation and distinct inputs; else `None`.
+fn chain_at<T>(
+    ops: &[Op<T>],
+    needs_grad: &[bool],
+    grad_live: &[bool],
+    first: usize,
+    last: usize,
+) -> Option<usize> {
+    let single = match ops[last] {
+        Op::LinearAct(x, w, b, _) => (x != w && x != b && w != b).then_some(last),
+        _ => None,
+    };
+    if first == last {
+        return single;
+    }
+    let inner_ok = (first..last)
+        .all(|n| matches!(ops[n], Op::LinearAct(..)) && needs_grad[n] && !grad_live[n]);
+    let mut inputs = vec![layer_input(&ops[first])];
+    for op in &ops[first..=last] {
+        match *op {
+            Op::LinearAct(_, w, b, _) | Op::Linear(_, w, b) => inputs.extend([w, b]),
+            _ => return single,
+        }
+    }
+    inputs.sort_unstable();
+    let distinct = inputs.windows(2).all(|p| p[0] != p[1]) && inputs[inputs.len() - 1] < first;
+    if inner_ok && distinct {
+        Some(first)
+    } else {
+        single
+    }
+}
+
+/// The input `x` of a layer op.
+fn layer_input<T>(op: &Op<T>) -> usize {
+    match *op {
+        Op::LinearAct(x, ..) | Op::Linear(x, ..) => x,
+        _ => unreachable!("a layer op"),
     }
 }
 

@@ -98,10 +98,16 @@ struct Tape<T> {
     grad_live: Vec<bool>,
     /// Whether `backward` has run since the last reset.
     has_grads: bool,
-    /// A buffer for intermediate gradients inside one backward rule.
-    scratch: Tensor<T>,
-    /// Running partial sums of a blocked column sum inside one backward rule.
-    partials: Tensor<T>,
+    /// For each node, the first node of the chain of layers it ends (see
+    /// [`Tape::push_chain`]), or its own id if it ends none.
+    chain_first: Vec<usize>,
+    /// Buffers for the gradients `dz` of a chain's pre-activations inside
+    /// one backward rule, one per layer.
+    dz: Vec<Tensor<T>>,
+    /// Running partial sums of the blocked column sums of each `dz`.
+    partials: Vec<Tensor<T>>,
+    /// Two row blocks of the gradient flowing between a chain's layers.
+    blocks: [Vec<T>; 2],
 }
 
 /// A tape of operations for one forward and backward pass.
@@ -165,8 +171,10 @@ impl<T: Float> Graph<T> {
                 grads: Vec::new(),
                 grad_live: Vec::new(),
                 has_grads: false,
-                scratch: Tensor::empty(),
-                partials: Tensor::empty(),
+                chain_first: Vec::new(),
+                dz: Vec::new(),
+                partials: Vec::new(),
+                blocks: [Vec::new(), Vec::new()],
             }),
         }
     }
@@ -177,6 +185,7 @@ impl<T: Float> Graph<T> {
         let tape = self.tape.get_mut();
         tape.ops.clear();
         tape.needs_grad.clear();
+        tape.chain_first.clear();
         tape.has_grads = false;
     }
 
@@ -252,7 +261,9 @@ impl<T: Float> Tape<T> {
     /// Appends `ops.len()` consecutive nodes (each op with whether it needs
     /// a gradient) whose values are computed together: `compute` receives
     /// the values of the nodes before the first and the new nodes' (reused)
-    /// buffers, and fills every one.
+    /// buffers, and fills every one. The nodes are a chain of layers, each
+    /// the only reader of the one before, which `backward` may also
+    /// differentiate together (see `Tape::chain_at`).
     fn push_chain(
         &mut self,
         ops: &[(Op<T>, bool)],
@@ -269,6 +280,8 @@ impl<T: Float> Tape<T> {
         for (k, &(op, needs_grad)) in ops.iter().enumerate() {
             self.ops.push(op);
             self.needs_grad.push(needs_grad);
+            let last = k + 1 == ops.len();
+            self.chain_first.push(if last { first } else { first + k });
             // The buffer may hold a gradient from an earlier step.
             self.grad_live[first + k] = false;
         }
@@ -293,6 +306,7 @@ impl<T: Float> Tape<T> {
         compute(before, &mut rest[0]);
         self.ops.push(op);
         self.needs_grad.push(needs_grad);
+        self.chain_first.push(id);
         // The buffer may hold a gradient from an earlier step.
         self.grad_live[id] = false;
         id

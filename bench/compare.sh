@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# Our benchmarks next to their references, timed back to back in one run:
+# the authors' code at equal work and SB3's PPO (passed to `cargo bench -p
+# ppo`, which prints the ratios), PyTorch beside `cargo bench -p nn`, and the
+# vectorised NumPy environment beside `cargo bench -p experiments --bench env`.
+#
+#   bench/compare.sh VENV AUTHORS_SRC [OUT]
+#
+# VENV and AUTHORS_SRC are set up as in ../shared/bench/README.md (a venv with
+# numpy, scipy, gymnasium and stable-baselines3; the authors' repository,
+# jparras/robust_drl_navigation, unpacked). Everything runs on one thread,
+# one thing at a time; run it while nothing else does. The whole output also
+# goes to OUT (default bench/last-compare.txt), beginning with the CPU.
+set -euo pipefail
+venv=${1:?usage: bench/compare.sh VENV AUTHORS_SRC [OUT]}
+authors=${2:?usage: bench/compare.sh VENV AUTHORS_SRC [OUT]}
+out=${3:-bench/last-compare.txt}
+here=$(cd "$(dirname "$0")/.." && pwd)
+shared=$here/../shared/bench
+py=$venv/bin/python
+[ -x "$py" ] || { echo "no python at $py" >&2; exit 1; }
+[ -f "$authors/ppo.py" ] || { echo "no authors' ppo.py in $authors" >&2; exit 1; }
+[ -d "$shared" ] || { echo "no reference scripts in $shared" >&2; exit 1; }
+cd "$here"
+cargo bench -p ppo -p nn -p experiments --no-run >/dev/null 2>&1
+{
+  echo "# bench/compare.sh, $(date -u +%Y-%m-%dT%H:%MZ), $(git rev-parse --short HEAD)$(git diff --quiet || echo '+changes')"
+  echo "# CPU: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores, flags:$(grep -m1 -o -w -e avx2 -e avx512f /proc/cpuinfo | sort -u | tr '\n' ' ')"
+  echo
+  echo "## the authors' code at equal work (bench/authors_equal_work.py, 4 epochs each)"
+  authors_line=$("$py" bench/authors_equal_work.py "$authors" 4 2>&1 | grep '^AUTHORS')
+  echo "$authors_line"
+  all=$(sed -E 's/.*all 80\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
+  none=$(sed -E 's/.*0\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
+  echo
+  echo "## SB3 (../shared/bench/bench_ppo.py, 10x1000_bs1000)"
+  sb3_line=$(cd "$shared" && "$py" bench_ppo.py --iters 4 --threads 1 --configs 10x1000_bs1000 2>&1 | grep 'steady iter')
+  echo "$sb3_line"
+  sb3=$(sed -E 's/.*= +([0-9]+) steps\/s.*/\1/' <<<"$sb3_line")
+  echo
+  echo "## cargo bench -p ppo (REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none REF_SB3_STEPS_PER_S=$sb3)"
+  REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none REF_SB3_STEPS_PER_S=$sb3 \
+    cargo bench -q -p ppo --bench ppo 2>/dev/null
+  echo
+  echo "## PyTorch (../shared/bench/bench_torch_mlp.py 1)"
+  (cd "$shared" && "$py" bench_torch_mlp.py 1 2>&1 | tail -3)
+  echo
+  echo "## cargo bench -p nn"
+  cargo bench -q -p nn --bench nn 2>/dev/null
+  echo
+  echo "## NumPy environment (../shared/bench/bench_env_step.py --dist swirl)"
+  (cd "$shared" && "$py" bench_env_step.py --dist swirl 2>&1 | grep 'N=10000 ')
+  echo
+  echo "## cargo bench -p experiments --bench env"
+  cargo bench -q -p experiments --bench env 2>/dev/null
+} | tee "$out"
