@@ -561,7 +561,7 @@ fn act_grad_block<T: Float>(
 }
 
 /// The loop of [`act_grad_block`], column by column, each column's block
-/// then added to its running partial sums (the loop of [`sum_body`],
+/// then added to its running partial sums ([`add_to_partials`],
 /// carried across blocks).
 struct ActGradBlock<'a, T, F> {
     y: (&'a Tensor<T>, usize, usize),
@@ -591,16 +591,7 @@ impl<T: Float, F: Fn(T, T) -> T + Copy> Kernel for ActGradBlock<'_, T, F> {
             let mut partial: [T; SUM_LANES] = (&*partial_col)
                 .try_into()
                 .expect("16 partial sums per column");
-            let chunks = dz_col.chunks_exact(SUM_LANES);
-            let remainder = chunks.remainder();
-            for chunk in chunks {
-                for k in 0..SUM_LANES {
-                    partial[k] += chunk[k];
-                }
-            }
-            for (k, &v) in remainder.iter().enumerate() {
-                partial[k] += v;
-            }
+            add_to_partials(&mut partial, dz_col);
             partial_col.copy_from_slice(&partial);
         }
     }
@@ -861,6 +852,14 @@ const SUM_LANES: usize = 16;
 #[inline(always)]
 fn sum_body<T: Float>(x: &[T]) -> T {
     let mut partial = [T::ZERO; SUM_LANES];
+    add_to_partials(&mut partial, x);
+    combine_partials(&mut partial)
+}
+
+/// Adds `x` into [`sum`]'s running partial sums: entry `i` into partial
+/// `i % 16`, in order.
+#[inline(always)]
+fn add_to_partials<T: Float>(partial: &mut [T; SUM_LANES], x: &[T]) {
     let chunks = x.chunks_exact(SUM_LANES);
     let remainder = chunks.remainder();
     for chunk in chunks {
@@ -871,7 +870,6 @@ fn sum_body<T: Float>(x: &[T]) -> T {
     for (k, &v) in remainder.iter().enumerate() {
         partial[k] += v;
     }
-    combine_partials(&mut partial)
 }
 
 /// The pairwise combination of [`sum`]'s partial sums, in its fixed order.
