@@ -269,9 +269,17 @@ impl<T: Float> Tensor<T> {
                 self.shape()
             );
         }
-        Self::from_fn(indices.len(), self.cols, |i, j| {
-            self.data[indices[i] + j * self.rows]
-        })
+        let mut data = Vec::with_capacity(indices.len() * self.cols);
+        if self.rows > 0 {
+            for col in self.data.chunks_exact(self.rows) {
+                data.extend(indices.iter().map(|&i| col[i]));
+            }
+        }
+        Tensor {
+            rows: indices.len(),
+            cols: self.cols,
+            data,
+        }
     }
 
     /// The sum of all entries (in the fixed order the tape's `sum` uses).
