@@ -36,7 +36,9 @@ use ppo::{
 /// Warm-up iterations of real training before anything is timed.
 const WARM_UP: usize = 3;
 
-/// The FLOP rate the update's floor is computed at: about this CPU's peak.
+/// The FLOP rate the update's floor is computed at: about one core's peak on
+/// the AVX-512 machine this bench was first run on (an AVX2-only core peaks
+/// at about half of it, so its floor is about twice as long).
 const FLOOR_GFLOP_PER_SECOND: f64 = 150.0;
 
 /// The authors' protocol's average work at full length: policy steps per
