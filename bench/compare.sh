@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Our benchmarks next to their references, timed back to back in one run:
-# the authors' code at equal work and SB3's PPO (passed to `cargo bench -p
-# ppo`, which prints the ratios), PyTorch beside `cargo bench -p nn`, and the
-# vectorised NumPy environment beside `cargo bench -p experiments --bench env`.
+# the authors' code at equal work (passed to `cargo bench -p ppo`, which
+# prints the ratios), SB3's PPO in rounds alternating with our fast mode,
+# PyTorch beside `cargo bench -p nn`, and the vectorised NumPy environment
+# beside `cargo bench -p experiments --bench env`.
 #
 #   bench/compare.sh VENV AUTHORS_SRC [OUT]
 #
@@ -33,13 +34,21 @@ cargo bench -p ppo -p nn -p experiments --no-run >/dev/null 2>&1
   all=$(sed -E 's/.*all 80\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
   none=$(sed -E 's/.*0\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
   echo
-  echo "## SB3 (../shared/bench/bench_ppo.py, 10x1000_bs1000)"
-  sb3_line=$(cd "$shared" && "$py" bench_ppo.py --iters 4 --threads 1 --configs 10x1000_bs1000 2>&1 | grep 'steady iter')
-  echo "$sb3_line"
-  sb3=$(sed -E 's/.*= +([0-9]+) steps\/s.*/\1/' <<<"$sb3_line")
+  echo "## SB3 (../shared/bench/bench_ppo.py, 10x1000_bs1000) and our fast mode, 3 alternating rounds"
+  ratios=()
+  for round in 1 2 3; do
+    sb3_line=$(cd "$shared" && "$py" bench_ppo.py --iters 4 --threads 1 --configs 10x1000_bs1000 2>&1 | grep 'steady iter')
+    sb3=$(sed -E 's/.*= +([0-9]+) steps\/s.*/\1/' <<<"$sb3_line")
+    ours_line=$(PPO_BENCH_ONLY=minibatch cargo bench -q -p ppo --bench ppo 2>/dev/null | grep 'env steps/s')
+    ours=$(sed -E 's/.*: ([0-9]+) env steps\/s.*/\1/' <<<"$ours_line")
+    ratio=$(awk -v a="$ours" -v b="$sb3" 'BEGIN { printf "%.2f", a / b }')
+    ratios+=("$ratio")
+    echo "round $round: SB3 $sb3 steps/s, ours $ours env steps/s: ${ratio}x"
+  done
+  echo "minibatch mode including learning against SB3, median of the rounds: $(printf '%s\n' "${ratios[@]}" | sort -n | sed -n 2p)x"
   echo
-  echo "## cargo bench -p ppo (REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none REF_SB3_STEPS_PER_S=$sb3)"
-  REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none REF_SB3_STEPS_PER_S=$sb3 \
+  echo "## cargo bench -p ppo (REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none; SB3 above)"
+  REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none \
     cargo bench -q -p ppo --bench ppo 2>/dev/null
   echo
   echo "## PyTorch (../shared/bench/bench_torch_mlp.py 1)"

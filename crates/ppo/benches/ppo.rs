@@ -21,7 +21,9 @@
 //! Ratios to the authors' code and to SB3 are printed only against figures
 //! timed in the same run, passed in as `REF_AUTHORS_ALL_S`,
 //! `REF_AUTHORS_NONE_S` and `REF_SB3_STEPS_PER_S`: `bench/compare.sh` times
-//! the references and runs this bench right after.
+//! the references and runs this bench right after. `PPO_BENCH_ONLY=minibatch`
+//! times the fast minibatch mode alone, for that script's rounds
+//! alternating with SB3.
 
 use std::time::Instant;
 
@@ -183,12 +185,29 @@ fn step_seconds(learner: &Learner, batch: &Batch, clip_coef: f64, repeats: usize
     (policy, value)
 }
 
+/// The fast minibatch mode trained for `repeats` timed iterations after the
+/// warm-up: the run, its iterations, and its median environment steps per
+/// second including learning.
+fn time_fast(env_config: &EnvConfig, repeats: usize) -> (Run, Vec<Iteration>, f64) {
+    let fast = PpoConfig::fast();
+    let mut run = Run::new(env_config, fast.clone());
+    let timed = run.time_iterations(repeats);
+    let total = median(timed.iter().map(|i| i.rollout + i.update).collect());
+    (run, timed, fast.batch_size() as f64 / total)
+}
+
 fn main() {
     let repeats = std::env::var("PPO_BENCH_REPEATS")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(7);
     let env_config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+    if std::env::var("PPO_BENCH_ONLY").as_deref() == Ok("minibatch") {
+        // One round of bench/compare.sh's alternation with SB3.
+        let (_, _, rate) = time_fast(&env_config, repeats);
+        println!("minibatch mode including learning: {rate:.0} env steps/s");
+        return;
+    }
     let obs_dim = env_config.obs_dim();
     println!(
         "ppo benchmark: one thread, f32, swirl, {obs_dim} observations, median of {repeats} iterations after {WARM_UP} of warm-up"
@@ -259,12 +278,9 @@ fn main() {
     else {
         unreachable!("the fast preset updates in minibatch mode")
     };
-    let mut run = Run::new(&env_config, fast.clone());
-    let timed = run.time_iterations(repeats);
+    let (mut run, timed, mb_rate) = time_fast(&env_config, repeats);
     let mb_rollout = median(timed.iter().map(|i| i.rollout).collect());
     let mb_update = median(timed.iter().map(|i| i.update).collect());
-    let mb_total = median(timed.iter().map(|i| i.rollout + i.update).collect());
-    let mb_rate = fast.batch_size() as f64 / mb_total;
     let (rollout, _) = run.collect();
     let minibatch = run
         .batch(&rollout)
