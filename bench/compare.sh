@@ -3,7 +3,8 @@
 # the authors' code at equal work (passed to `cargo bench -p ppo`, which
 # prints the ratios), SB3's PPO in rounds alternating with our fast mode,
 # PyTorch beside `cargo bench -p nn`, and the vectorised NumPy environment
-# beside `cargo bench -p experiments --bench env`.
+# in rounds alternating with `cargo bench -p experiments --bench env`.
+# COMPARE_ONLY=env runs the environment's comparison alone.
 #
 #   bench/compare.sh VENV AUTHORS_SRC [OUT]
 #
@@ -24,10 +25,12 @@ py=$venv/bin/python
 [ -d "$shared" ] || { echo "no reference scripts in $shared" >&2; exit 1; }
 cd "$here"
 cargo bench -p ppo -p nn -p experiments --no-run >/dev/null 2>&1
+only=${COMPARE_ONLY:-all}
 {
   echo "# bench/compare.sh, $(date -u +%Y-%m-%dT%H:%MZ), $(git rev-parse --short HEAD)$(git diff --quiet || echo '+changes')"
   echo "# CPU: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores, flags:$(grep -m1 -o -w -e avx2 -e avx512f /proc/cpuinfo | sort -u | tr '\n' ' ')"
   echo
+  if [ "$only" != env ]; then
   echo "## the authors' code at equal work (bench/authors_equal_work.py, 4 epochs each)"
   authors_line=$("$py" bench/authors_equal_work.py "$authors" 4 2>&1 | grep '^AUTHORS')
   echo "$authors_line"
@@ -57,8 +60,22 @@ cargo bench -p ppo -p nn -p experiments --no-run >/dev/null 2>&1
   echo "## cargo bench -p nn"
   cargo bench -q -p nn --bench nn 2>/dev/null
   echo
-  echo "## NumPy environment (../shared/bench/bench_env_step.py --dist swirl)"
-  (cd "$shared" && "$py" bench_env_step.py --dist swirl 2>&1 | grep 'N=10000 ')
+  fi
+  echo "## NumPy environment (../shared/bench/bench_env_step.py --dist constant) and ours with the baseline, 3 alternating rounds"
+  swirl_ratios=()
+  constant_ratios=()
+  for round in 1 2 3; do
+    numpy_lines=$(cd "$shared" && "$py" bench_env_step.py --dist constant 2>&1 | grep 'N=10000 ')
+    ours_lines=$(cargo bench -q -p experiments --bench env -- swirl constant 2>/dev/null)
+    for field in swirl constant; do
+      numpy=$(grep "^\[$field\]" <<<"$numpy_lines" | sed -E 's/.*\(([0-9,]+) env-steps\/s.*/\1/' | tr -d ,)
+      ours=$(awk -v f="$field" '$1 == f { print $3 * 1e6 }' <<<"$ours_lines")
+      ratio=$(awk -v a="$ours" -v b="$numpy" 'BEGIN { printf "%.2f", a / b }')
+      echo "round $round, $field: NumPy $numpy env steps/s, ours $ours: ${ratio}x"
+      if [ "$field" = swirl ]; then swirl_ratios+=("$ratio"); else constant_ratios+=("$ratio"); fi
+    done
+  done
+  echo "environment with the baseline against NumPy, median of the rounds: swirl $(printf '%s\n' "${swirl_ratios[@]}" | sort -n | sed -n 2p)x, constant $(printf '%s\n' "${constant_ratios[@]}" | sort -n | sed -n 2p)x"
   echo
   echo "## cargo bench -p experiments --bench env"
   cargo bench -q -p experiments --bench env 2>/dev/null

@@ -674,10 +674,43 @@ impl PyBatchEnv {
 }
 
 /// The extension module.
+/// The paper's baseline action `(cos θ, sin θ)`, θ = atan2(−y, −x), at
+/// position `(x, y)`: `dynamics::baseline_action`, bit for bit.
+#[pyfunction]
+fn baseline_action(x: f64, y: f64) -> (f64, f64) {
+    let [c, s] = dynamics::baseline_action(x, y);
+    (c, s)
+}
+
+/// The baseline's actions for a batch of observations (`n × obs_dim`, the
+/// position first), `n × 2`: `dynamics::baseline_actions`, bit for bit.
+#[pyfunction]
+fn baseline_actions<'py>(
+    py: Python<'py>,
+    observations: PyArrayLike2<'py, f64, AllowTypeChange>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let observations = observations.as_array();
+    let (n, obs_dim) = observations.dim();
+    if obs_dim < 2 {
+        return Err(PyValueError::new_err(format!(
+            "baseline_actions: observations of shape ({n}, {obs_dim}) hold no position; expected (n, obs_dim ≥ 2)"
+        )));
+    }
+    let values: Vec<f64> = observations.iter().copied().collect();
+    let mut actions = vec![0.0; 2 * n];
+    py.detach(|| dynamics::baseline_actions(&values, obs_dim, &mut actions));
+    Ok(Array2::from_shape_vec((n, 2), actions)
+        .expect("n × 2 values")
+        .into_pyarray(py))
+}
+
 #[pymodule]
 mod _core {
     #[pymodule_export]
-    use super::{ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv};
+    use super::{
+        ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, baseline_action,
+        baseline_actions,
+    };
 
     use pyo3::prelude::*;
 

@@ -109,3 +109,25 @@ def test_the_swirl_row_is_not_the_zero_fields(paper_starts):
     env = UnderwaterNavEnv(disturbance="zero")
     mean, _ = mean_std([run_baseline(env, s)[3] for s in paper_starts])
     assert f"{mean:.3f}" != "-79.117"
+
+
+def test_the_batch_baseline_is_the_single_one_row_by_row_and_the_unit_vector_to_the_goal():
+    from underwater_nav import baseline_actions
+
+    rng = np.random.default_rng(3)
+    observations = rng.uniform(-30.0, 30.0, size=(257, 8))
+    actions = baseline_actions(observations)
+    assert actions.shape == (257, 2) and actions.dtype == np.float64
+    for row, action in zip(observations, actions):
+        assert tuple(action) == baseline_action(row)
+    r = np.hypot(observations[:, 0], observations[:, 1])
+    np.testing.assert_allclose(actions, -observations[:, :2] / r[:, None], rtol=0, atol=1e-15)
+    # float32 observations are widened, not refused.
+    assert baseline_actions(observations.astype(np.float32)).shape == (257, 2)
+
+
+def test_the_batch_baseline_refuses_observations_without_a_position():
+    from underwater_nav import baseline_actions
+
+    with pytest.raises(ValueError, match="baseline_actions"):
+        baseline_actions(np.zeros((3, 1)))

@@ -310,6 +310,7 @@ impl Field {
     ///
     /// # Panics
     /// If the four slices do not have the same length.
+    #[inline(always)]
     pub fn eval_batch(&self, x: &[f64], y: &[f64], dx: &mut [f64], dy: &mut [f64]) {
         let n = x.len();
         assert!(
@@ -324,6 +325,7 @@ impl Field {
     }
 
     /// Writes (or adds) the field at each `(x[i], y[i])` into `(dx[i], dy[i])`.
+    #[inline(always)]
     ///
     /// A single field overwrites and a sum adds its terms into zeros, exactly
     /// as [`Field::at`] does, so that even the sign of a zero agrees with it.
@@ -338,13 +340,10 @@ impl Field {
                 store.fill(dx, cx);
                 store.fill(dy, cy);
             }
-            Field::Swirl { b, x0, y0 } => {
-                for i in 0..x.len() {
-                    let [sx, sy] = swirl(b, x0, y0, x[i], y[i]);
-                    store.apply(&mut dx[i], sx);
-                    store.apply(&mut dy[i], sy);
-                }
-            }
+            Field::Swirl { b, x0, y0 } => match store {
+                Store::Overwrite => swirl_batch(b, x0, y0, x, y, dx, dy, |_, v| v),
+                Store::Add => swirl_batch(b, x0, y0, x, y, dx, dy, |old, v| old + v),
+            },
             Field::CurrentH { c, y0, w } => {
                 for (d, &yi) in dx.iter_mut().zip(y) {
                     store.apply(d, gaussian_current(c, yi - y0, w));
@@ -357,13 +356,25 @@ impl Field {
                 }
                 store.fill(dx, 0.0);
             }
-            Field::Sum(ref fields) => {
-                store.fill(dx, 0.0);
-                store.fill(dy, 0.0);
-                for field in fields {
-                    field.store_batch(x, y, dx, dy, Store::Add);
-                }
-            }
+            Field::Sum(ref fields) => Field::store_sum(fields, x, y, dx, dy, store),
+        }
+    }
+
+    /// [`Field::store_batch`] of a sum: its terms added into zeros. Apart, so
+    /// that `store_batch` is not recursive and inlines into its caller.
+    #[inline(never)]
+    fn store_sum(
+        fields: &[Field],
+        x: &[f64],
+        y: &[f64],
+        dx: &mut [f64],
+        dy: &mut [f64],
+        store: Store,
+    ) {
+        store.fill(dx, 0.0);
+        store.fill(dy, 0.0);
+        for field in fields {
+            field.store_batch(x, y, dx, dy, Store::Add);
         }
     }
 }
@@ -413,6 +424,48 @@ fn swirl(b: f64, x0: f64, y0: f64, x: f64, y: f64) -> [f64; 2] {
     }
     let r = r_squared.sqrt();
     [b * ey / r, -b * ex / r]
+}
+
+/// [`swirl`] at every `(x[i], y[i])`, stored into `(dx[i], dy[i])` as
+/// `store(old, value)`, bit for bit, in loops the compiler can vectorise: a
+/// first pass looks for points within about 1e-154 of the centre (where the
+/// common path would give NaN), and only if there is one do all points go
+/// through [`swirl`] one by one.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn swirl_batch(
+    b: f64,
+    x0: f64,
+    y0: f64,
+    x: &[f64],
+    y: &[f64],
+    dx: &mut [f64],
+    dy: &mut [f64],
+    store: impl Fn(f64, f64) -> f64,
+) {
+    let n = x.len();
+    let (y, dx, dy) = (&y[..n], &mut dx[..n], &mut dy[..n]);
+    let offset = |i: usize| (x[i] - x0, y[i] - y0);
+    let tiny = (0..n)
+        .map(|i| {
+            let (ex, ey) = offset(i);
+            usize::from(ex * ex + ey * ey < f64::MIN_POSITIVE)
+        })
+        .sum::<usize>();
+    if tiny > 0 {
+        for i in 0..n {
+            let [sx, sy] = swirl(b, x0, y0, x[i], y[i]);
+            dx[i] = store(dx[i], sx);
+            dy[i] = store(dy[i], sy);
+        }
+        return;
+    }
+    for i in 0..n {
+        let (ex, ey) = offset(i);
+        let r = (ex * ex + ey * ey).sqrt();
+        dx[i] = store(dx[i], b * ey / r);
+        dy[i] = store(dy[i], -b * ex / r);
+    }
 }
 
 /// Eqs. (4)/(5): `c · exp(−e² / w²)` for the offset `e` from the axis.

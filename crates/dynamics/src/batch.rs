@@ -6,8 +6,12 @@ use serde::{Deserialize, Serialize};
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
 use crate::env::{ConfigError, EnvConfig, env_rng, write_probes};
-use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
+use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_headings};
 use disturbances::Field;
+
+/// How many environments [`BatchEnv`] steps in one pass of its loops: their
+/// thrusts stay in cache between the passes.
+const BLOCK: usize = 256;
 
 /// A scalar an observation can be written as: `f32` for networks, `f64` for
 /// exact work.
@@ -181,6 +185,14 @@ impl BatchEnv {
             self.n_envs(),
             obs_dim
         );
+        if obs_dim == 4 {
+            // No memory and no probes: the state alone, in a loop that vectorises.
+            let states = self.x.iter().zip(&self.y).zip(self.vx.iter().zip(&self.vy));
+            for (row, ((&x, &y), (&vx, &vy))) in out.chunks_exact_mut(4).zip(states) {
+                row.copy_from_slice(&[x, y, vx, vy].map(T::from_f64));
+            }
+            return;
+        }
         let memory = self.config.memory;
         let lags = memory.stored();
         let past = memory.obs_dim();
@@ -248,11 +260,17 @@ impl BatchEnv {
     /// If `actions` does not hold `n_envs × 2` values, or one is not finite.
     pub fn step<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         check_finite_rows("actions", actions, self.n_envs());
-        self.evaluate_fields();
-        self.advance(actions);
+        widest(
+            #[inline(always)]
+            || {
+                self.evaluate_fields();
+                self.advance(actions);
+            },
+        );
     }
 
     /// The field of each environment at its position, into `dx`, `dy`.
+    #[inline(always)]
     fn evaluate_fields(&mut self) {
         if self.fields.is_empty() {
             self.config
@@ -286,12 +304,17 @@ impl BatchEnv {
     ) {
         check_finite_rows("actions", actions, self.n_envs());
         check_finite_rows("pushes", pushes, self.n_envs());
-        self.evaluate_fields();
-        for (i, pair) in pushes.chunks_exact(2).enumerate() {
-            self.dx[i] += pair[0].into();
-            self.dy[i] += pair[1].into();
-        }
-        self.advance(actions);
+        widest(
+            #[inline(always)]
+            || {
+                self.evaluate_fields();
+                for (i, pair) in pushes.chunks_exact(2).enumerate() {
+                    self.dx[i] += pair[0].into();
+                    self.dy[i] += pair[1].into();
+                }
+                self.advance(actions);
+            },
+        );
     }
 
     /// One step of every environment under the policy's actions, disturbed by
@@ -307,76 +330,120 @@ impl BatchEnv {
     ) {
         check_finite_rows("actions", actions, self.n_envs());
         check_finite_rows("disturbances", disturbances, self.n_envs());
-        for (i, pair) in disturbances.chunks_exact(2).enumerate() {
-            self.dx[i] = pair[0].into();
-            self.dy[i] = pair[1].into();
-        }
-        self.advance(actions);
+        widest(
+            #[inline(always)]
+            || {
+                for (i, pair) in disturbances.chunks_exact(2).enumerate() {
+                    self.dx[i] = pair[0].into();
+                    self.dy[i] = pair[1].into();
+                }
+                self.advance(actions);
+            },
+        );
     }
 
+    #[inline(always)]
     fn advance<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         let vehicle = self.vehicle;
         let goal_radius = self.config.goal_radius;
         let max_steps = self.config.max_episode_steps;
         let memory = self.config.memory;
         let lags = memory.stored();
-        let [px, py, pvx, pvy] = &mut self.previous;
-        let mut any_done = false;
-        for i in 0..self.x.len() {
-            let thrust = unit_heading(
-                [actions[2 * i].into(), actions[2 * i + 1].into()],
-                THRUST_LIMIT,
-            );
-            let state = State {
-                x: self.x[i],
-                y: self.y[i],
-                vx: self.vx[i],
-                vy: self.vy[i],
-            };
-            let next = vehicle.step(&state, thrust, [self.dx[i], self.dy[i]]);
-            if lags > 0 {
-                memory.push_past(
-                    &vehicle,
-                    &state,
-                    thrust,
-                    &next,
-                    &mut self.history[i * lags..(i + 1) * lags],
-                );
-            }
-            (px[i], py[i], pvx[i], pvy[i]) = (state.x, state.y, state.vx, state.vy);
-            (self.x[i], self.y[i], self.vx[i], self.vy[i]) = (next.x, next.y, next.vx, next.vy);
-            self.steps[i] += 1;
-            let terminated = next.distance_to_goal() <= goal_radius;
-            let truncated = !terminated && self.steps[i] >= max_steps;
-            self.terminated[i] = terminated;
-            self.truncated[i] = truncated;
-            any_done |= terminated | truncated;
-        }
         self.episode_lengths.fill(0);
-        if !any_done {
-            return;
-        }
-        let obs_dim = self.obs_dim();
-        let past = memory.obs_dim();
-        for i in 0..self.x.len() {
-            if self.terminated[i] || self.truncated[i] {
-                let row = &mut self.final_observations[i * obs_dim..(i + 1) * obs_dim];
-                row[..4].copy_from_slice(&[self.x[i], self.y[i], self.vx[i], self.vy[i]]);
-                let [px, py, pvx, pvy] = &self.previous;
-                memory.write_past(
-                    [px[i], py[i], pvx[i], pvy[i]],
-                    &self.history[i * lags..(i + 1) * lags],
-                    &mut row[4..past],
-                    |v| v,
-                );
-                // The field of the episode that ended: drawn anew only below.
-                let field = self.fields.get(i).unwrap_or(&self.config.disturbance);
-                write_probes(field, self.x[i], self.y[i], &mut row[past..], |v| v);
-                self.episode_lengths[i] = self.steps[i];
-                self.episodes_finished[i] += 1;
-                self.reset_env(i);
+        let mut thrust_x = [0.0; BLOCK];
+        let mut thrust_y = [0.0; BLOCK];
+        for start in (0..self.n_envs()).step_by(BLOCK) {
+            let end = (start + BLOCK).min(self.n_envs());
+            let len = end - start;
+            let (thrust_x, thrust_y) = (&mut thrust_x[..len], &mut thrust_y[..len]);
+            unit_headings(
+                &actions[2 * start..2 * end],
+                THRUST_LIMIT,
+                thrust_x,
+                thrust_y,
+            );
+            let [px, py, pvx, pvy] = &mut self.previous;
+            let (px, py, pvx, pvy) = (
+                &mut px[start..end],
+                &mut py[start..end],
+                &mut pvx[start..end],
+                &mut pvy[start..end],
+            );
+            let (x, y, vx, vy) = (
+                &mut self.x[start..end],
+                &mut self.y[start..end],
+                &mut self.vx[start..end],
+                &mut self.vy[start..end],
+            );
+            let (dx, dy) = (&self.dx[start..end], &self.dy[start..end]);
+            let steps = &mut self.steps[start..end];
+            let terminated = &mut self.terminated[start..end];
+            let truncated = &mut self.truncated[start..end];
+            // One pass the compiler can vectorise: the same operations, in the
+            // same order, as `Vehicle::step` and `State::distance_to_goal`.
+            let mut done = 0usize;
+            for i in 0..len {
+                let state = State {
+                    x: x[i],
+                    y: y[i],
+                    vx: vx[i],
+                    vy: vy[i],
+                };
+                let next = vehicle.step(&state, [thrust_x[i], thrust_y[i]], [dx[i], dy[i]]);
+                (px[i], py[i], pvx[i], pvy[i]) = (state.x, state.y, state.vx, state.vy);
+                (x[i], y[i], vx[i], vy[i]) = (next.x, next.y, next.vx, next.vy);
+                steps[i] += 1;
+                let reached = next.distance_to_goal() <= goal_radius;
+                let cut = !reached & (steps[i] >= max_steps);
+                terminated[i] = reached;
+                truncated[i] = cut;
+                done += usize::from(reached | cut);
+            }
+            if lags > 0 {
+                for i in 0..len {
+                    let state = State::from_array([px[i], py[i], pvx[i], pvy[i]]);
+                    let next = State::from_array([x[i], y[i], vx[i], vy[i]]);
+                    let env = start + i;
+                    memory.push_past(
+                        &vehicle,
+                        &state,
+                        [thrust_x[i], thrust_y[i]],
+                        &next,
+                        &mut self.history[env * lags..(env + 1) * lags],
+                    );
+                }
+            }
+            if done > 0 {
+                for env in start..end {
+                    if self.terminated[env] || self.truncated[env] {
+                        self.finish_episode(env);
+                    }
+                }
             }
         }
+    }
+
+    /// Records the episode environment `i` just ended (its final observation,
+    /// length and count) and starts the next.
+    fn finish_episode(&mut self, i: usize) {
+        let obs_dim = self.obs_dim();
+        let memory = self.config.memory;
+        let (lags, past) = (memory.stored(), memory.obs_dim());
+        let row = &mut self.final_observations[i * obs_dim..(i + 1) * obs_dim];
+        row[..4].copy_from_slice(&[self.x[i], self.y[i], self.vx[i], self.vy[i]]);
+        let [px, py, pvx, pvy] = &self.previous;
+        memory.write_past(
+            [px[i], py[i], pvx[i], pvy[i]],
+            &self.history[i * lags..(i + 1) * lags],
+            &mut row[4..past],
+            |v| v,
+        );
+        // The field of the episode that ended: drawn anew only below.
+        let field = self.fields.get(i).unwrap_or(&self.config.disturbance);
+        write_probes(field, self.x[i], self.y[i], &mut row[past..], |v| v);
+        self.episode_lengths[i] = self.steps[i];
+        self.episodes_finished[i] += 1;
+        self.reset_env(i);
     }
 
     /// Starts a new episode in every environment, each from its RNG, as if
@@ -429,6 +496,28 @@ impl BatchEnv {
     }
 }
 
+/// Runs `f` compiled for AVX2 where the CPU has it, so that the loops inlined
+/// into it run 4 `f64` wide rather than SSE2's 2. Either way they do the same
+/// IEEE operations in the same order (Rust never fuses a multiply and an add of
+/// its own accord), so they give the same bits.
+#[inline(always)]
+pub(crate) fn widest(f: impl FnOnce()) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, as just checked.
+        unsafe { avx2(f) };
+        return;
+    }
+    f();
+}
+
+/// `f()`, compiled with AVX2 (see [`widest`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn avx2(f: impl FnOnce()) {
+    f();
+}
+
 /// Panics, naming the row, unless `values` is `n_rows × 2` finite numbers.
 #[track_caller]
 fn check_finite_rows<T: Copy + Into<f64>>(what: &str, values: &[T], n_rows: usize) {
@@ -439,6 +528,14 @@ fn check_finite_rows<T: Copy + Into<f64>>(what: &str, values: &[T], n_rows: usiz
         values.len(),
         n_rows
     );
+    // A count without an early exit, which vectorises; the search only on failure.
+    let non_finite: usize = values
+        .iter()
+        .map(|&v| usize::from(!v.into().is_finite()))
+        .sum();
+    if non_finite == 0 {
+        return;
+    }
     if let Some(index) = values.iter().position(|&v| !v.into().is_finite()) {
         let row = index / 2;
         let (a, b) = (values[2 * row].into(), values[2 * row + 1].into());

@@ -9,6 +9,8 @@
 //!   limit) are told apart.
 //! - [`BatchEnv`] steps many environments at once with automatic reset, in a
 //!   layout that feeds a network directly.
+//! - [`baseline_action`] is the paper's baseline policy (eq. 10), and
+//!   [`baseline_actions`] the same for a batch of observations.
 //! - [`FieldFamilies`] draws fields from families wider than the paper's four
 //!   (swirls, currents, constant fields anywhere, of either sign, and sums of
 //!   two), from an RNG it is given: the source of held-out suites.
@@ -29,12 +31,11 @@
 //! let config = EnvConfig::with_disturbance(Field::named("current_v").unwrap());
 //! let mut env = NavEnv::new(config, 0).unwrap();
 //!
-//! // The paper's baseline: always accelerate towards the goal.
+//! // The paper's baseline: always accelerate towards the goal, θ = atan2(−y, −x).
 //! let mut observation = env.reset_to(State { x: 6.0, y: -3.0, vx: 0.0, vy: 1.0 });
 //! let mut episode_return = 0.0;
 //! loop {
-//!     let theta = (-observation[1]).atan2(-observation[0]);
-//!     let transition = env.step([theta.cos(), theta.sin()]);
+//!     let transition = env.step(dynamics::baseline_action(observation[0], observation[1]));
 //!     episode_return += transition.reward;
 //!     observation = transition.observation;
 //!     if transition.terminated {
@@ -58,12 +59,15 @@
 //! assert_eq!(next, State { x: 1.0, y: 0.0, vx: -0.1, vy: 0.0 });
 //! ```
 
+mod baseline;
 mod batch;
 mod env;
 mod families;
 mod memory;
+mod trig;
 mod vehicle;
 
+pub use baseline::{baseline_action, baseline_actions};
 pub use batch::{BatchEnv, ObsScalar};
 pub use env::{
     ConfigError, EnvConfig, MAX_PROBES, MAX_START_POSITION, MAX_START_SPEED, NavEnv, Observation,

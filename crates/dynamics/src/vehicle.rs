@@ -93,6 +93,43 @@ pub fn unit_heading(action: [f64; 2], limit: f64) -> [f64; 2] {
     [limit * ax / norm, limit * ay / norm]
 }
 
+/// [`unit_heading`] of every row of `actions` (row-major `n × 2`) into
+/// `(thrust_x[i], thrust_y[i])`, bit for bit, in a loop the compiler can
+/// vectorise: every row takes the common path, and the rare rows whose
+/// squared norm is tiny (which that path turns into NaN) are redone one by one.
+///
+/// # Panics
+/// If `actions` does not hold twice as many values as each output.
+#[inline(always)]
+pub(crate) fn unit_headings<A: Copy + Into<f64>>(
+    actions: &[A],
+    limit: f64,
+    thrust_x: &mut [f64],
+    thrust_y: &mut [f64],
+) {
+    let n = thrust_x.len();
+    let (actions, thrust_y) = (&actions[..2 * n], &mut thrust_y[..n]);
+    let mut any_tiny = false;
+    for i in 0..n {
+        let ax = actions[2 * i].into().clamp(-limit, limit);
+        let ay = actions[2 * i + 1].into().clamp(-limit, limit);
+        let norm_squared = ax * ax + ay * ay;
+        any_tiny |= norm_squared < f64::MIN_POSITIVE;
+        let norm = norm_squared.sqrt();
+        thrust_x[i] = limit * ax / norm;
+        thrust_y[i] = limit * ay / norm;
+    }
+    if any_tiny {
+        for i in 0..n {
+            let action = [actions[2 * i].into(), actions[2 * i + 1].into()];
+            let [ax, ay] = action.map(|a| a.clamp(-limit, limit));
+            if ax * ax + ay * ay < f64::MIN_POSITIVE {
+                [thrust_x[i], thrust_y[i]] = unit_heading(action, limit);
+            }
+        }
+    }
+}
+
 /// The vehicle model of eq. (1): explicit Euler with time step `dt` (Δ) and
 /// linear friction `friction` (k_f).
 ///

@@ -1,12 +1,13 @@
 //! Environment steps per second of the batched environment, single thread.
 //!
-//! `cargo bench -p experiments --bench env` prints, for each paper disturbance
-//! (and the zero field), the steps per second of `BatchEnv` at N = 10000:
-//! stepping alone under fixed actions; the whole loop of the paper's baseline
-//! policy as the authors compute it (write observations, θ = atan2(−y, −x),
-//! (cos θ, sin θ), step); and the same policy written as the unit vector
-//! (−x, −y)/r, which costs no trigonometry (it agrees with the first to a few
-//! ulps, not bit for bit, so evaluation keeps the authors' form).
+//! `cargo bench -p experiments --bench env [-- FIELD...]` prints, for each
+//! paper disturbance (and the zero field, or only those named), the steps per
+//! second of `BatchEnv` at N = 10000: stepping alone under fixed actions; the
+//! whole loop of the paper's baseline policy as the authors compute it (write
+//! observations, θ = atan2(−y, −x), (cos θ, sin θ), step), through
+//! `experiments::Baseline`; and the same policy written as the unit vector
+//! (−x, −y)/r with the C library's `hypot`, which skips the trigonometry
+//! (a few ulps from the first, so evaluation keeps the authors' form).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -43,8 +44,13 @@ fn main() {
         "{:<12} {:>12} {:>22} {:>24}",
         "disturbance", "step alone", "baseline, atan2 form", "baseline, vector form"
     );
+    // `cargo bench -p experiments --bench env -- swirl` times the swirl alone.
+    let only: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
     let names = PAPER_DISTURBANCES.iter().copied().chain(["zero"]);
-    for name in names {
+    for name in names.filter(|name| only.is_empty() || only.iter().any(|o| o == name)) {
         let config = EnvConfig::with_disturbance(Field::named(name).unwrap());
         let obs_dim = config.obs_dim();
 

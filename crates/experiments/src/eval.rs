@@ -20,7 +20,8 @@ pub trait Policy {
 }
 
 /// The paper's baseline (eq. 10): accelerate towards the goal,
-/// θ = atan2(−y, −x), whatever the velocity or the disturbance.
+/// θ = atan2(−y, −x), whatever the velocity or the disturbance
+/// ([`dynamics::baseline_action`]).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Baseline;
 
@@ -29,19 +30,13 @@ impl Baseline {
     /// the authors do (through the angle, not by normalising `(−x, −y)`).
     #[inline]
     pub fn action(x: f64, y: f64) -> [f64; 2] {
-        let theta = (-y).atan2(-x);
-        [theta.cos(), theta.sin()]
+        dynamics::baseline_action(x, y)
     }
 }
 
 impl Policy for Baseline {
     fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
-        for (obs, action) in observations
-            .chunks_exact(obs_dim)
-            .zip(actions.chunks_exact_mut(2))
-        {
-            action.copy_from_slice(&Baseline::action(obs[0], obs[1]));
-        }
+        dynamics::baseline_actions(observations, obs_dim, actions);
     }
 }
 

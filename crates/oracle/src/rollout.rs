@@ -13,8 +13,10 @@ pub fn heading_action(angle: f64) -> [f64; 2] {
 }
 
 /// The paper's baseline heading at position `(x, y)`: θ = atan2(−y, −x),
-/// towards the goal whatever the velocity or the field (the same formula as
-/// the `experiments` crate's `Baseline`).
+/// towards the goal whatever the velocity or the field. The formula of
+/// `dynamics::baseline_action`, with the C library's `atan2` (and, through
+/// [`heading_action`], its `cos` and `sin`), which can differ from that
+/// function's own trigonometry by an ulp.
 #[inline]
 pub fn baseline_angle(x: f64, y: f64) -> f64 {
     (-y).atan2(-x)
