@@ -69,7 +69,7 @@ only=${COMPARE_ONLY:-all}
     ours_lines=$(cargo bench -q -p experiments --bench env -- swirl constant 2>/dev/null)
     for field in swirl constant; do
       numpy=$(grep "^\[$field\]" <<<"$numpy_lines" | sed -E 's/.*\(([0-9,]+) env-steps\/s.*/\1/' | tr -d ,)
-      ours=$(awk -v f="$field" '$1 == f { print $3 * 1e6 }' <<<"$ours_lines")
+      ours=$(awk -v f="$field" '$1 == f { printf "%d", $3 * 1e6 }' <<<"$ours_lines")
       ratio=$(awk -v a="$ours" -v b="$numpy" 'BEGIN { printf "%.2f", a / b }')
       echo "round $round, $field: NumPy $numpy env steps/s, ours $ours: ${ratio}x"
       if [ "$field" = swirl ]; then swirl_ratios+=("$ratio"); else constant_ratios+=("$ratio"); fi
