@@ -22,11 +22,11 @@ pub struct SuiteCmd {
     /// The seed of the fields' draws.
     #[arg(long, default_value_t = 20261215)]
     seed: u64,
-    /// Fields drawn of each of the five families.
-    #[arg(long, default_value_t = 8)]
+    /// Fields drawn of each of the five families (at least 1).
+    #[arg(long, default_value_t = 8, value_parser = at_least_one())]
     per_family: usize,
-    /// Starts every field is scored on.
-    #[arg(long, default_value_t = 100)]
+    /// Starts every field is scored on (at least 1).
+    #[arg(long, default_value_t = 100, value_parser = at_least_one())]
     starts: usize,
     /// The seed of the starts (must differ from the profile's validation seed).
     #[arg(long, default_value_t = 20261216)]
@@ -37,6 +37,12 @@ pub struct SuiteCmd {
     /// Threads for the oracle [default: the number of cores].
     #[arg(long)]
     threads: Option<usize>,
+}
+
+/// A count flag's parser: a whole number of at least 1, refused by clap
+/// with the flag's name otherwise.
+fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..)
 }
 
 impl SuiteCmd {

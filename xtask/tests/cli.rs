@@ -835,3 +835,16 @@ fn a_stale_job_result_says_why() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_suite_of_no_fields_or_no_starts_is_refused_by_its_flag() {
+    let dir = temp_dir("emptysuite");
+    let out = dir.join("suite.toml");
+    for flag in ["--per-family", "--starts"] {
+        let output = xtask(&["suite", "--out", out.to_str().unwrap(), flag, "0"]);
+        assert!(!output.status.success(), "{output:?}");
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(stderr.contains(flag), "{flag}: {stderr}");
+        assert!(!out.exists(), "{flag}: a file was written");
+    }
+}
