@@ -345,7 +345,7 @@ impl BatchEnv {
     #[inline(always)]
     fn advance<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         let vehicle = self.vehicle;
-        let goal_radius = self.config.goal_radius;
+        let arrival = arrival_threshold(self.config.goal_radius);
         let max_steps = self.config.max_episode_steps;
         let memory = self.config.memory;
         let lags = memory.stored();
@@ -380,7 +380,8 @@ impl BatchEnv {
             let terminated = &mut self.terminated[start..end];
             let truncated = &mut self.truncated[start..end];
             // One pass the compiler can vectorise: the same operations, in the
-            // same order, as `Vehicle::step` and `State::distance_to_goal`.
+            // same order, as `Vehicle::step`, and the same arrivals as
+            // `State::distance_to_goal() <= goal_radius` without its root.
             let mut done = 0usize;
             for i in 0..len {
                 let state = State {
@@ -393,7 +394,7 @@ impl BatchEnv {
                 (px[i], py[i], pvx[i], pvy[i]) = (state.x, state.y, state.vx, state.vy);
                 (x[i], y[i], vx[i], vy[i]) = (next.x, next.y, next.vx, next.vy);
                 steps[i] += 1;
-                let reached = next.distance_to_goal() <= goal_radius;
+                let reached = next.x * next.x + next.y * next.y <= arrival;
                 let cut = !reached & (steps[i] >= max_steps);
                 terminated[i] = reached;
                 truncated[i] = cut;
@@ -496,6 +497,27 @@ impl BatchEnv {
     }
 }
 
+/// The largest squared distance `d²` with `√d² ≤ goal_radius`: since the
+/// square root is correctly rounded and so monotone, for every `d² ≥ 0`
+/// (and NaN) `d² ≤ threshold` holds exactly where `d².sqrt() ≤ goal_radius`
+/// does, which spares the arrival test its root.
+fn arrival_threshold(goal_radius: f64) -> f64 {
+    if goal_radius.is_nan() || goal_radius < 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if goal_radius == f64::INFINITY {
+        return f64::INFINITY;
+    }
+    let mut threshold = goal_radius * goal_radius;
+    while threshold.sqrt() > goal_radius {
+        threshold = threshold.next_down();
+    }
+    while threshold.next_up().sqrt() <= goal_radius {
+        threshold = threshold.next_up();
+    }
+    threshold
+}
+
 /// Runs `f` compiled for AVX2 where the CPU has it, so that the loops inlined
 /// into it run 4 `f64` wide rather than SSE2's 2. Either way they do the same
 /// IEEE operations in the same order (Rust never fuses a multiply and an add of
@@ -540,5 +562,29 @@ fn check_finite_rows<T: Copy + Into<f64>>(what: &str, values: &[T], n_rows: usiz
         let row = index / 2;
         let (a, b) = (values[2 * row].into(), values[2 * row + 1].into());
         panic!("BatchEnv::step: {what} of environment {row} are not finite: [{a}, {b}]");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::arrival_threshold;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn the_arrival_threshold_decides_as_the_root_does() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut radii = vec![1.0, 0.5, 2.0, 3.0, 0.1, 1e-3, 7.25, 1e4, 5e-324, 0.0];
+        radii.extend((0..200).map(|_| rng.random_range(0.01..100.0)));
+        for r in radii {
+            let threshold = arrival_threshold(r);
+            // The boundary itself and its neighbours, then random squares nearby.
+            let mut d2s = vec![threshold, threshold.next_up(), threshold.next_down(), r * r];
+            d2s.extend((0..2000).map(|_| r * r * rng.random_range(0.999_999..1.000_001)));
+            // Squared distances are never negative.
+            for d2 in d2s.into_iter().filter(|&d2| d2 >= 0.0) {
+                assert_eq!(d2 <= threshold, d2.sqrt() <= r, "radius {r:e}, d² {d2:e}");
+            }
+        }
+        assert_eq!(arrival_threshold(-1.0), f64::NEG_INFINITY);
     }
 }
