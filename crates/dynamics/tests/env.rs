@@ -275,11 +275,29 @@ fn one_seed_gives_one_sequence_of_starts_inside_the_box() {
 /// for bit: observations, flags, final observations, episode lengths and,
 /// after each automatic reset, the next episode's field. Returns the number
 /// of episodes that ended.
+/// The actions of the lockstep tests: towards the goal, swaying with time.
+fn swaying_action(t: u32, i: usize, obs: &[f64]) -> [f64; 2] {
+    [-obs[0] + (f64::from(t) * 0.1 + i as f64).sin(), -obs[1]]
+}
+
+/// Steps `batch` and `singles` in lockstep for `steps` steps under
+/// [`swaying_action`], asserting that they agree bit for bit.
 fn assert_lockstep(
     batch: &mut BatchEnv,
     singles: &mut [NavEnv],
     single_obs: &mut [Vec<f64>],
     steps: u32,
+) -> usize {
+    assert_lockstep_under(batch, singles, single_obs, steps, swaying_action)
+}
+
+/// [`assert_lockstep`] under `action(t, i, observation)`.
+fn assert_lockstep_under(
+    batch: &mut BatchEnv,
+    singles: &mut [NavEnv],
+    single_obs: &mut [Vec<f64>],
+    steps: u32,
+    action: fn(u32, usize, &[f64]) -> [f64; 2],
 ) -> usize {
     let (n_envs, obs_dim) = (batch.n_envs(), batch.obs_dim());
     let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
@@ -293,9 +311,7 @@ fn assert_lockstep(
                 &single_obs[i][..],
                 "t {t} env {i}"
             );
-            let obs = &single_obs[i];
-            actions[2 * i] = -obs[0] + (f64::from(t) * 0.1 + i as f64).sin();
-            actions[2 * i + 1] = -obs[1];
+            [actions[2 * i], actions[2 * i + 1]] = action(t, i, &single_obs[i]);
         }
         batch.step(&actions);
         for i in 0..n_envs {
@@ -333,6 +349,43 @@ fn batch_environments_replay_as_single_environments() {
             singles.iter_mut().map(|e| e.reset().to_vec()).collect();
         let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 400);
         assert!(ended >= 15, "only {ended} episodes ended");
+    }
+}
+
+#[test]
+fn a_batch_of_several_blocks_with_zero_actions_and_the_swirls_centre_replays_as_single_environments()
+ {
+    // More environments than one block of the vectorised step (256), some
+    // given zero or subnormal actions and some started at rest on the
+    // swirl's centre: the rare cases the step redoes one by one, under a
+    // field alone and under a sum (which adds its terms).
+    fn action(t: u32, i: usize, obs: &[f64]) -> [f64; 2] {
+        match (i + t as usize) % 9 {
+            0 => [0.0, -0.0],
+            1 => [5e-324, -1e-310],
+            _ => swaying_action(t, i, obs),
+        }
+    }
+    let centre = State::from_array([5.0, 1.0, 0.0, 0.0]);
+    assert_eq!(paper("swirl").at(centre.x, centre.y), [0.0, 0.0]);
+    for field in [
+        paper("swirl"),
+        Field::Sum(vec![paper("current_v"), paper("swirl")]),
+    ] {
+        let config = config(field);
+        let (n_envs, seed) = (300, 3);
+        let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
+        let mut singles: Vec<NavEnv> = (0..n_envs)
+            .map(|i| NavEnv::with_rng(config.clone(), env_rng(seed, i as u64)).unwrap())
+            .collect();
+        let mut single_obs: Vec<Vec<f64>> =
+            singles.iter_mut().map(|e| e.reset().to_vec()).collect();
+        for i in (0..n_envs).step_by(13) {
+            batch.reset_env_to(i, centre);
+            single_obs[i] = singles[i].reset_to(centre).to_vec();
+        }
+        let ended = assert_lockstep_under(&mut batch, &mut singles, &mut single_obs, 120, action);
+        assert!(ended >= 300, "only {ended} episodes ended");
     }
 }
 
