@@ -275,6 +275,21 @@ fn one_seed_gives_one_sequence_of_starts_inside_the_box() {
 /// for bit: observations, flags, final observations, episode lengths and,
 /// after each automatic reset, the next episode's field. Returns the number
 /// of episodes that ended.
+/// A batch of `n_envs` environments under `config` and, for each, the
+/// `NavEnv` on its stream, reset, with its first observation.
+fn batch_and_singles(
+    config: &EnvConfig,
+    n_envs: usize,
+    seed: u64,
+) -> (BatchEnv, Vec<NavEnv>, Vec<Vec<f64>>) {
+    let batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
+    let mut singles: Vec<NavEnv> = (0..n_envs)
+        .map(|i| NavEnv::with_rng(config.clone(), env_rng(seed, i as u64)).unwrap())
+        .collect();
+    let single_obs = singles.iter_mut().map(|e| e.reset().to_vec()).collect();
+    (batch, singles, single_obs)
+}
+
 /// The actions of the lockstep tests: towards the goal, swaying with time.
 fn swaying_action(t: u32, i: usize, obs: &[f64]) -> [f64; 2] {
     [-obs[0] + (f64::from(t) * 0.1 + i as f64).sin(), -obs[1]]
@@ -341,12 +356,7 @@ fn batch_environments_replay_as_single_environments() {
     // domain randomisation.
     for config in every_memory_under(Field::Sum(vec![paper("current_v"), paper("swirl")])) {
         let (n_envs, seed) = (5, 31);
-        let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
-        let mut singles: Vec<NavEnv> = (0..n_envs)
-            .map(|i| NavEnv::with_rng(config.clone(), env_rng(seed, i as u64)).unwrap())
-            .collect();
-        let mut single_obs: Vec<Vec<f64>> =
-            singles.iter_mut().map(|e| e.reset().to_vec()).collect();
+        let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
         let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 400);
         assert!(ended >= 15, "only {ended} episodes ended");
     }
@@ -374,12 +384,7 @@ fn a_batch_of_several_blocks_with_zero_actions_and_the_swirls_centre_replays_as_
     ] {
         let config = config(field);
         let (n_envs, seed) = (300, 3);
-        let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
-        let mut singles: Vec<NavEnv> = (0..n_envs)
-            .map(|i| NavEnv::with_rng(config.clone(), env_rng(seed, i as u64)).unwrap())
-            .collect();
-        let mut single_obs: Vec<Vec<f64>> =
-            singles.iter_mut().map(|e| e.reset().to_vec()).collect();
+        let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
         for i in (0..n_envs).step_by(13) {
             batch.reset_env_to(i, centre);
             single_obs[i] = singles[i].reset_to(centre).to_vec();
@@ -397,14 +402,9 @@ fn a_batch_environment_reset_to_a_start_replays_nav_env_reset_to() {
     // resets from the RNG; the environments not reset keep their episodes.
     for config in every_memory_under(paper("swirl")) {
         let (n_envs, seed) = (4, 7);
-        let mut batch = BatchEnv::new(config.clone(), n_envs, seed).unwrap();
         // A new batch has drawn each environment's first start (and field):
         // each single environment draws its own before the reset to a start.
-        let mut singles: Vec<NavEnv> = (0..n_envs)
-            .map(|i| NavEnv::with_rng(config.clone(), env_rng(seed, i as u64)).unwrap())
-            .collect();
-        let mut single_obs: Vec<Vec<f64>> =
-            singles.iter_mut().map(|e| e.reset().to_vec()).collect();
+        let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
         // Step a little first, so that a reset to a start also interrupts a
         // running episode.
         assert_lockstep(&mut batch, &mut singles, &mut single_obs, 5);
