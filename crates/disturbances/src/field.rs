@@ -325,10 +325,10 @@ impl Field {
     }
 
     /// Writes (or adds) the field at each `(x[i], y[i])` into `(dx[i], dy[i])`.
-    #[inline(always)]
     ///
     /// A single field overwrites and a sum adds its terms into zeros, exactly
     /// as [`Field::at`] does, so that even the sign of a zero agrees with it.
+    #[inline(always)]
     fn store_batch(&self, x: &[f64], y: &[f64], dx: &mut [f64], dy: &mut [f64], store: Store) {
         match *self {
             Field::Zero => {
