@@ -54,6 +54,12 @@ impl Eval {
         if let Some(suite) = &self.suite {
             return self.run_suite(&saved.agent, &saved.env, suite);
         }
+        if let Some(episodes) = &self.episodes {
+            let mut inputs = vec![self.checkpoint.as_path()];
+            inputs.extend(self.starts.as_deref());
+            experiments::check_not_an_input(episodes, "--episodes", &inputs)
+                .map_err(anyhow::Error::msg)?;
+        }
         let (starts, _) = crate::baseline::streamed_starts_or_paper(self.starts.as_deref())?;
         // Checked before the work, and written as the episodes end.
         let mut writer = self

@@ -59,7 +59,29 @@ fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
     }
 }
 
+/// Lets a write to a closed pipe end the process quietly, as it does any
+/// Unix tool (`cargo xtask baseline | head -3`), by restoring SIGPIPE's
+/// default action, which Rust's runtime sets to "ignore": ignored, the write
+/// fails and `println!` panics ("failed printing to stdout: Broken pipe").
+/// The process then ends as a kill ends it, which loses nothing: files are
+/// written atomically (at worst a `.<name>.<pid>.tmp` is left beside one)
+/// and before what is printed about them, and a run resumes after a kill.
+#[cfg(unix)]
+fn end_quietly_on_a_closed_pipe() {
+    // SAFETY: `signal` with `SIG_DFL` installs no handler; it runs first
+    // in `main`, before any thread of ours is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+/// Elsewhere, writes to a closed pipe are errors, as Rust's runtime makes
+/// them.
+#[cfg(not(unix))]
+fn end_quietly_on_a_closed_pipe() {}
+
 fn main() {
+    end_quietly_on_a_closed_pipe();
     let cli = Cli::parse();
     let result = match cli.task {
         Task::Baseline(task) => task.run(),

@@ -16,17 +16,18 @@ pub struct SuiteCmd {
     /// Where to write the suite.
     #[arg(long, value_name = "FILE.toml")]
     out: PathBuf,
-    /// The suite's name.
+    /// The suite's name: letters, digits, - or _.
     #[arg(long, default_value = "heldout")]
     name: String,
     /// The seed of the fields' draws.
     #[arg(long, default_value_t = 20261215)]
     seed: u64,
-    /// Fields drawn of each of the five families (at least 1).
-    #[arg(long, default_value_t = 8, value_parser = at_least_one())]
+    /// Fields drawn of each of the five families (1 to 10000).
+    #[arg(long, default_value_t = 8, value_parser = count_up_to(Suite::MAX_PER_FAMILY))]
     per_family: usize,
-    /// Starts every field is scored on (at least 1).
-    #[arg(long, default_value_t = 100, value_parser = at_least_one())]
+    /// Starts every field is scored on (1 to 1000000; at most 10000000
+    /// episodes, fields × starts, in all).
+    #[arg(long, default_value_t = 100, value_parser = count_up_to(Suite::MAX_STARTS))]
     starts: usize,
     /// The seed of the starts (must differ from the profile's validation seed).
     #[arg(long, default_value_t = 20261216)]
@@ -39,14 +40,15 @@ pub struct SuiteCmd {
     threads: Option<usize>,
 }
 
-/// A count flag's parser: a whole number of at least 1, refused by clap
-/// with the flag's name otherwise.
-fn at_least_one() -> clap::builder::RangedU64ValueParser<usize> {
-    clap::builder::RangedU64ValueParser::<usize>::new().range(1..)
+/// A count flag's parser: a whole number from 1 to `max`, refused by clap
+/// with the flag's name and the range otherwise.
+fn count_up_to(max: usize) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(1..=max as u64)
 }
 
 impl SuiteCmd {
     pub fn run(self) -> Result<()> {
+        Suite::check_name(&self.name).map_err(|e| anyhow::anyhow!("--name {e}"))?;
         let suite = Suite::generate(
             &self.name,
             SuiteGenerator {
@@ -58,7 +60,13 @@ impl SuiteCmd {
                 seed: self.starts_seed,
             },
         );
-        suite.validate().map_err(anyhow::Error::msg)?;
+        suite.validate().map_err(|e| {
+            anyhow::anyhow!(
+                "--per-family {} with --starts {}: {e}",
+                self.per_family,
+                self.starts
+            )
+        })?;
         check_writable(&self.out).map_err(anyhow::Error::msg)?;
         write_atomic(&self.out, suite.to_toml().as_bytes())
             .with_context(|| format!("writing {}", self.out.display()))?;

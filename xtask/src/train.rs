@@ -97,6 +97,11 @@ impl Train {
             label = "randomized".to_owned();
         }
         if let Some(argument) = &self.disturbance {
+            if config.env.randomized_disturbance.is_some() {
+                bail!(
+                    "--disturbance {argument}: the config randomises the disturbance (`[env.randomized_disturbance]`), so every episode draws its own field; leave out --disturbance, or the randomisation"
+                );
+            }
             let named = resolve_disturbance(argument).map_err(anyhow::Error::msg)?;
             label = named.label;
             config.env.disturbance = named.field;
@@ -109,7 +114,10 @@ impl Train {
         if let Some(iterations) = self.iterations {
             config.ppo.iterations = iterations;
         }
-        config.validate().map_err(anyhow::Error::msg)?;
+        config.validate().map_err(|e| match &self.config {
+            Some(path) => anyhow::anyhow!("config file {}: {e}", path.display()),
+            None => anyhow::Error::msg(e),
+        })?;
         let out = self.out.unwrap_or_else(|| {
             let memory = match config.env.memory {
                 Memory::None => String::new(),

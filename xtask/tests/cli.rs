@@ -1,29 +1,10 @@
 //! The command line, end to end: output, bad input, the results check.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn xtask(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(args)
-        .current_dir(workspace_root())
-        .output()
-        .expect("xtask runs")
-}
-
-fn workspace_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_owned()
-}
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("xtask-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{temp_dir, tiny_config, tiny_run, workspace_root, xtask};
 
 #[test]
 fn baseline_prints_the_reference_row() {
@@ -105,7 +86,76 @@ fn bad_input_is_one_clear_error_and_a_failure() {
         assert!(!output.status.success(), "{args:?} succeeded");
         let stderr = String::from_utf8(output.stderr).unwrap();
         assert!(stderr.contains(message), "{args:?}: {stderr}");
+        // The OS's words once, not twice through an error chain.
+        assert!(
+            stderr.matches("No such file or directory").count() <= 1,
+            "{args:?}: {stderr}"
+        );
     }
+}
+
+#[test]
+fn train_refuses_what_it_would_otherwise_ignore_or_misname() {
+    let dir = temp_dir("train-refuses");
+    let config = tiny_config(&dir, "ppo");
+    let text = std::fs::read_to_string(&config).unwrap();
+    let randomised = dir.join("dr.toml");
+    std::fs::write(
+        &randomised,
+        text.replace("[ppo]\n", "[env.randomized_disturbance]\n[ppo]\n"),
+    )
+    .unwrap();
+    let nan = dir.join("nan.toml");
+    std::fs::write(&nan, text.replace("[ppo]\n", "[ppo]\ngamma = nan\n")).unwrap();
+    let file = dir.join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let path = |p: &PathBuf| p.to_str().unwrap().to_owned();
+    let out = path(&dir.join("run"));
+    let cases: [(Vec<String>, String); 3] = [
+        // A field that domain randomisation would ignore.
+        (
+            vec![
+                "--config".into(),
+                path(&randomised),
+                "--disturbance".into(),
+                "swirl".into(),
+            ],
+            "the config randomises the disturbance".into(),
+        ),
+        // A validation error names the file.
+        (
+            vec!["--config".into(), path(&nan)],
+            format!(
+                "config file {}: ppo config: `gamma` must be in [0, 1], got NaN",
+                nan.display()
+            ),
+        ),
+        // A run directory that is a file.
+        (
+            vec![
+                "--config".into(),
+                path(&config),
+                "--out".into(),
+                path(&file),
+            ],
+            format!("{} is a file, not a folder", file.display()),
+        ),
+    ];
+    for (args, message) in cases {
+        let mut all = vec!["train".to_owned(), "--quiet".to_owned()];
+        all.extend(args);
+        if !all.contains(&"--out".to_owned()) {
+            all.extend(["--out".to_owned(), out.clone()]);
+        }
+        let all: Vec<&str> = all.iter().map(String::as_str).collect();
+        let output = xtask(&all);
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(
+            !output.status.success() && stderr.contains(&message),
+            "{all:?}: {stderr}"
+        );
+    }
+    assert!(!dir.join("run").join("checkpoint.json").exists());
 }
 
 #[test]
@@ -201,16 +251,6 @@ fn append(path: &std::path::Path, text: &str) {
     std::fs::write(path, contents).unwrap();
 }
 
-/// A tiny training config, written to `dir`.
-fn tiny_config(dir: &std::path::Path, algo: &str) -> PathBuf {
-    let path = dir.join(format!("{algo}.toml"));
-    let text = format!(
-        "algo = \"{algo}\"\ncheckpoint_every = 1\n[ppo]\niterations = 2\nn_envs = 4\nn_steps = 25\nhidden_sizes = [8]\n[ppo.update]\nmode = \"minibatch\"\nepochs = 1\nminibatches = 2\nmax_grad_norm = 0.5\ntarget_kl = 0.0\n"
-    );
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
 #[test]
 fn train_then_eval_round_trip() {
     let dir = temp_dir("roundtrip");
@@ -269,6 +309,44 @@ fn train_then_eval_round_trip() {
             std::fs::read_to_string(&episodes).unwrap().lines().count(),
             101
         );
+
+        // Episodes are never written over the command's inputs or the run.
+        let checkpoint = out.join("checkpoint.json");
+        let kept = std::fs::read(&checkpoint).unwrap();
+        let starts = dir.join("starts.csv");
+        std::fs::write(&starts, "x,y,vx,vy\n3.0,4.0,0.0,0.0\n").unwrap();
+        for (extra, target, expected) in [
+            (vec![], checkpoint.clone(), "an input of this command"),
+            (
+                vec![],
+                out.join("summary.md"),
+                "would overwrite a file of the run",
+            ),
+            (
+                vec!["--starts", starts.to_str().unwrap()],
+                starts.clone(),
+                "an input of this command",
+            ),
+        ] {
+            let mut args = vec![
+                "eval",
+                "--checkpoint",
+                out.to_str().unwrap(),
+                "--disturbance",
+                "swirl",
+                "--episodes",
+                target.to_str().unwrap(),
+            ];
+            args.extend(extra);
+            let output = xtask(&args);
+            let stderr = String::from_utf8(output.stderr).unwrap();
+            assert!(
+                !output.status.success() && stderr.contains(expected),
+                "{target:?}: {stderr}"
+            );
+        }
+        assert_eq!(std::fs::read(&checkpoint).unwrap(), kept);
+        assert!(std::fs::read_to_string(&starts).unwrap().starts_with("x,y"));
 
         // Over a whole suite, against the oracle: one line per field and a
         // summary.
@@ -491,19 +569,7 @@ fn a_bad_suite_file_names_its_line_and_parameter() {
     let suite = dir.join("suite.toml");
     std::fs::write(&suite, &text).unwrap();
     let line = text.lines().position(|l| l.contains("b = inf")).unwrap() + 1;
-    let config = tiny_config(&dir, "ppo");
-    let run = dir.join("run");
-    let output = xtask(&[
-        "train",
-        "--config",
-        config.to_str().unwrap(),
-        "--disturbance",
-        "constant",
-        "--out",
-        run.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(output.status.success(), "{output:?}");
+    let run = tiny_run(&dir);
     // A freshly drawn suite scores (one line per field of its five
     // families)...
     let drawn = dir.join("drawn.toml");

@@ -146,6 +146,66 @@ impl BatchEnv {
         self.x.len()
     }
 
+    /// Checks that a batch read from a file is whole and consistent: its
+    /// config valid, its vehicle the config's, every per-environment array
+    /// of `n_envs` entries (or rows), every episode within the time limit.
+    /// The error names the first part that is not. (A batch built by
+    /// [`BatchEnv::new`] always passes.)
+    pub fn check(&self) -> Result<(), String> {
+        self.config.validate().map_err(|e| e.to_string())?;
+        if self.vehicle != self.config.vehicle() {
+            return Err("the batch's vehicle differs from its config's".into());
+        }
+        let n = self.n_envs();
+        let obs_dim = self.config.obs_dim();
+        let fields = if self.config.randomized_disturbance.is_some() {
+            n
+        } else {
+            0
+        };
+        let sizes = [
+            ("rngs", self.rngs.len(), n),
+            ("y", self.y.len(), n),
+            ("vx", self.vx.len(), n),
+            ("vy", self.vy.len(), n),
+            ("previous x", self.previous[0].len(), n),
+            ("previous y", self.previous[1].len(), n),
+            ("previous vx", self.previous[2].len(), n),
+            ("previous vy", self.previous[3].len(), n),
+            (
+                "history",
+                self.history.len(),
+                n * self.config.memory.stored(),
+            ),
+            ("fields", self.fields.len(), fields),
+            ("steps", self.steps.len(), n),
+            ("dx", self.dx.len(), n),
+            ("dy", self.dy.len(), n),
+            ("terminated", self.terminated.len(), n),
+            ("truncated", self.truncated.len(), n),
+            (
+                "final_observations",
+                self.final_observations.len(),
+                n * obs_dim,
+            ),
+            ("episode_lengths", self.episode_lengths.len(), n),
+            ("episodes_finished", self.episodes_finished.len(), n),
+        ];
+        if let Some((name, len, expected)) = sizes.iter().find(|(_, len, want)| len != want) {
+            return Err(format!(
+                "the batch of {n} environments holds {len} values of `{name}`, not {expected}"
+            ));
+        }
+        let max_steps = self.config.max_episode_steps;
+        if let Some(i) = self.steps.iter().position(|&s| s > max_steps) {
+            return Err(format!(
+                "environment {i} is at step {} of an episode, past the limit of {max_steps}",
+                self.steps[i]
+            ));
+        }
+        Ok(())
+    }
+
     /// The number of values in one observation (4, or 8 with memory).
     pub fn obs_dim(&self) -> usize {
         self.config.obs_dim()

@@ -25,6 +25,12 @@ impl FolderLock {
     /// Locks `folder` (made if absent); `what` names its work in the error,
     /// e.g. "profile `quick`".
     pub fn acquire(folder: &Path, what: &str) -> Result<FolderLock, String> {
+        if folder.exists() && !folder.is_dir() {
+            return Err(format!(
+                "{} is a file, not a folder: choose another",
+                folder.display()
+            ));
+        }
         std::fs::create_dir_all(folder).map_err(|e| format!("{}: {e}", folder.display()))?;
         let path = folder.join(LOCK_FILE);
         let file = std::fs::File::options()
@@ -63,6 +69,55 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
     let probe = parent.join(format!(".write-probe.{}.tmp", std::process::id()));
     std::fs::write(&probe, b"").map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Refuses an output file that would overwrite one of the command's
+/// `inputs` (the same file, by whatever path), or a run's own file (its
+/// checkpoint, config, logs or summaries, in a folder holding a
+/// checkpoint), naming both. Checked before any work.
+pub fn check_not_an_input(output: &Path, flag: &str, inputs: &[&Path]) -> Result<(), String> {
+    let canonical = |path: &Path| std::fs::canonicalize(path).ok();
+    if let Some(out) = canonical(output) {
+        for input in inputs {
+            // A run folder stands for its checkpoint.
+            let input = if input.is_dir() {
+                input.join(crate::run_files::CHECKPOINT)
+            } else {
+                input.to_path_buf()
+            };
+            if canonical(&input).as_ref() == Some(&out) {
+                return Err(format!(
+                    "{flag} {} is {}, an input of this command: choose another file",
+                    output.display(),
+                    input.display()
+                ));
+            }
+        }
+    }
+    let parent = match output.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    };
+    let name = output
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let run_file = [
+        crate::run_files::CHECKPOINT,
+        crate::run_files::CONFIG,
+        crate::run_files::SUMMARY_JSON,
+        crate::run_files::SUMMARY_MD,
+    ]
+    .contains(&name.as_str())
+        || (name.starts_with("log_") && name.ends_with(".csv"));
+    if run_file && parent.join(crate::run_files::CHECKPOINT).exists() {
+        return Err(format!(
+            "{flag} {} would overwrite a file of the run in {}: choose another file",
+            output.display(),
+            parent.display()
+        ));
+    }
     Ok(())
 }
 

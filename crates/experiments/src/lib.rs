@@ -62,8 +62,8 @@ pub use figures::{
     figure1_svg, learning_curves_svg, strip_plot_svg,
 };
 pub use files::{
-    EpisodeWriter, FolderLock, LOCK_FILE, NamedField, check_writable, episodes_csv, file_name_for,
-    is_housekeeping, resolve_disturbance,
+    EpisodeWriter, FolderLock, LOCK_FILE, NamedField, check_not_an_input, check_writable,
+    episodes_csv, file_name_for, is_housekeeping, resolve_disturbance,
 };
 pub use pickle::{PickleError, Value as PickleValue};
 pub use ppo::write_atomic;

@@ -8,6 +8,12 @@
 //! on the object on the stack are not seen through it. Pickles of state
 //! dicts and of lists of records only fetch globals, strings and dtypes from
 //! the memo, which never change.
+//!
+//! Untrusted input is bounded: no value may nest deeper than [`MAX_DEPTH`]
+//! levels (deeper trees would overflow the stack when they are dropped,
+//! compared or printed), and copies out of the memo (`GET`, `PUT`, `DUP`)
+//! have a budget ([`copy_budget`]), so that a small file cannot expand
+//! itself exponentially by memoising a value and fetching it twice over.
 
 use std::fmt;
 
@@ -113,9 +119,91 @@ impl fmt::Display for PickleError {
 
 impl std::error::Error for PickleError {}
 
-/// One item of the machine's stack: a value, or a mark.
+/// The deepest nesting of values a pickle may build (lists, tuples, dicts,
+/// calls, builds and persistent ids inside one another; a scalar or an
+/// empty container is one level). Python's pickler stops at the
+/// interpreter's recursion limit (1000 by default), so what it writes stays
+/// within this; deeper trees would overflow the stack when dropped,
+/// compared or printed.
+pub const MAX_DEPTH: usize = 1000;
+
+/// How many bytes a pickle of `len` bytes may copy out of its memo and
+/// stack (`GET`, `PUT`, `DUP`), counting each value as the size of a
+/// [`Value`] plus the bytes of its strings: 64 times its length, and at
+/// least 64 MiB. A pickle that memoises a value and fetches it twice, over
+/// and over, doubles its size at each step; one that `torch.save` or
+/// `pickle.dump` writes copies each value once or a few times (once per
+/// tuple it is nested in: tuples are memoised whole).
+pub fn copy_budget(len: usize) -> usize {
+    len.saturating_mul(64).max(64 << 20)
+}
+
+/// The bytes a value takes besides its strings, in [`copy_budget`]'s count.
+const VALUE_BYTES: usize = std::mem::size_of::<Value>();
+
+/// How big a value is, kept beside it so that neither number is ever
+/// found by walking the value: its nesting depth (a scalar is 1) and its
+/// weight (about the bytes it takes: [`VALUE_BYTES`] a value, plus the
+/// bytes of its strings).
+#[derive(Debug, Clone, Copy)]
+struct Size {
+    depth: usize,
+    weight: usize,
+}
+
+impl Size {
+    /// No value at all (the size of no children).
+    const NONE: Size = Size {
+        depth: 0,
+        weight: 0,
+    };
+
+    /// The size of a value that holds no other (a scalar, a string, a
+    /// global or an empty container).
+    fn leaf(value: &Value) -> Size {
+        let bytes = match value {
+            Value::Str(s) => s.len(),
+            Value::Bytes(b) => b.len(),
+            Value::Global { module, name } => module.len() + name.len(),
+            _ => 0,
+        };
+        Size {
+            depth: 1,
+            weight: bytes.saturating_add(VALUE_BYTES),
+        }
+    }
+
+    /// The size of two groups of values side by side.
+    fn and(self, other: Size) -> Size {
+        Size {
+            depth: self.depth.max(other.depth),
+            weight: self.weight.saturating_add(other.weight),
+        }
+    }
+
+    /// The size of a container of values whose size together is `self`.
+    fn wrapped(self) -> Size {
+        Size {
+            depth: self.depth.saturating_add(1),
+            weight: self.weight.saturating_add(VALUE_BYTES),
+        }
+    }
+
+    /// `self`, or the error of nesting too deep.
+    fn checked(self) -> Result<Size, String> {
+        if self.depth > MAX_DEPTH {
+            Err(format!(
+                "nesting deeper than {MAX_DEPTH} levels of lists, tuples, dicts or calls"
+            ))
+        } else {
+            Ok(self)
+        }
+    }
+}
+
+/// One item of the machine's stack: a value with its size, or a mark.
 enum Item {
-    Value(Value),
+    Value(Value, Size),
     Mark,
 }
 
@@ -123,14 +211,17 @@ enum Item {
 /// number of bytes it took (files of `torch.save` hold several in a row).
 ///
 /// # Errors
-/// An opcode it does not know (naming it), data cut short, or a malformed
-/// stack.
+/// An opcode it does not know (naming it), data cut short, a malformed
+/// stack, values nested deeper than [`MAX_DEPTH`], or more copying out of
+/// the memo than [`copy_budget`] allows.
 pub fn read(data: &[u8]) -> Result<(Value, usize), PickleError> {
     Machine {
         data,
         pos: 0,
         stack: Vec::new(),
         memo: Vec::new(),
+        copied: 0,
+        budget: copy_budget(data.len()),
     }
     .run()
 }
@@ -139,7 +230,11 @@ struct Machine<'a> {
     data: &'a [u8],
     pos: usize,
     stack: Vec<Item>,
-    memo: Vec<Option<Value>>,
+    memo: Vec<Option<(Value, Size)>>,
+    /// The weight copied out of the memo and the stack so far.
+    copied: usize,
+    /// The most `copied` may reach.
+    budget: usize,
 }
 
 impl Machine<'_> {
@@ -285,68 +380,74 @@ impl Machine<'_> {
                 }
             }
             b'R' | 0x81 => {
-                let args = self.pop()?;
-                let callable = self.pop()?;
+                let (args, args_size) = self.pop_sized()?;
+                let (callable, callable_size) = self.pop_sized()?;
                 // An empty OrderedDict (a state dict) is a dict to fill.
-                let value = if callable.is_global("collections", "OrderedDict")
+                if callable.is_global("collections", "OrderedDict")
                     && args == Value::Tuple(Vec::new())
                 {
-                    Value::Dict(Vec::new())
+                    self.push(Value::Dict(Vec::new()));
                 } else {
-                    Value::Call {
+                    let value = Value::Call {
                         callable: Box::new(callable),
                         args: Box::new(args),
-                    }
-                };
-                self.push(value);
+                    };
+                    self.push_sized(value, callable_size.and(args_size).wrapped())?;
+                }
             }
             b'b' => {
-                let state = self.pop()?;
-                let object = self.pop()?;
-                self.push(Value::Build {
+                let (state, state_size) = self.pop_sized()?;
+                let (object, object_size) = self.pop_sized()?;
+                let value = Value::Build {
                     object: Box::new(object),
                     state: Box::new(state),
-                });
+                };
+                self.push_sized(value, object_size.and(state_size).wrapped())?;
             }
             b't' => {
-                let items = self.pop_mark()?;
-                self.push(Value::Tuple(items));
+                let (items, size) = self.pop_mark()?;
+                self.push_sized(Value::Tuple(items), size.wrapped())?;
             }
             0x85..=0x87 => {
                 let n = usize::from(op - 0x84);
                 if self.stack.len() < n {
                     return Err(format!("TUPLE{n} on a stack of {}", self.stack.len()));
                 }
-                let items = (0..n).map(|_| self.pop()).collect::<Result<Vec<_>, _>>()?;
-                self.push(Value::Tuple(items.into_iter().rev().collect()));
+                let mut items = Vec::with_capacity(n);
+                let mut size = Size::NONE;
+                for _ in 0..n {
+                    let (item, item_size) = self.pop_sized()?;
+                    items.push(item);
+                    size = size.and(item_size);
+                }
+                items.reverse();
+                self.push_sized(Value::Tuple(items), size.wrapped())?;
             }
             b'a' => {
-                let item = self.pop()?;
-                self.top_list()?.push(item);
+                let (item, size) = self.pop_sized()?;
+                self.append([item], size)?;
             }
             b'e' => {
-                let items = self.pop_mark()?;
-                self.top_list()?.extend(items);
+                let (items, size) = self.pop_mark()?;
+                self.append(items, size)?;
             }
             b's' => {
-                let value = self.pop()?;
-                let key = self.pop()?;
-                self.top_dict()?.push((key, value));
+                let (value, value_size) = self.pop_sized()?;
+                let (key, key_size) = self.pop_sized()?;
+                self.set_items([(key, value)], key_size.and(value_size))?;
             }
             b'u' => {
-                let items = self.pop_mark()?;
+                let (items, size) = self.pop_mark()?;
                 if items.len() % 2 != 0 {
                     return Err(format!("SETITEMS of {} values, not pairs", items.len()));
                 }
                 let mut items = items.into_iter();
-                let dict = self.top_dict()?;
-                while let (Some(k), Some(v)) = (items.next(), items.next()) {
-                    dict.push((k, v));
-                }
+                let pairs = std::iter::from_fn(|| Some((items.next()?, items.next()?)));
+                self.set_items(pairs, size)?;
             }
             b'Q' => {
-                let id = self.pop()?;
-                self.push(Value::Persistent(Box::new(id)));
+                let (id, size) = self.pop_sized()?;
+                self.push_sized(Value::Persistent(Box::new(id)), size.wrapped())?;
             }
             b'0' => {
                 self.pop()?;
@@ -355,8 +456,10 @@ impl Machine<'_> {
                 self.pop_mark()?;
             }
             b'2' => {
-                let top = self.peek()?.clone();
-                self.push(top);
+                let size = self.peek_sized()?.1;
+                self.charge(size)?;
+                let top = self.peek_sized()?.0.clone();
+                self.stack.push(Item::Value(top, size));
             }
             other => {
                 return Err(format!(
@@ -412,80 +515,135 @@ impl Machine<'_> {
         Ok(line)
     }
 
+    /// Pushes a value that holds no other.
     fn push(&mut self, value: Value) {
-        self.stack.push(Item::Value(value));
+        let size = Size::leaf(&value);
+        self.stack.push(Item::Value(value, size));
+    }
+
+    /// Pushes a value of `size`, unless it nests too deep.
+    fn push_sized(&mut self, value: Value, size: Size) -> Result<(), String> {
+        let size = size.checked()?;
+        self.stack.push(Item::Value(value, size));
+        Ok(())
     }
 
     fn pop(&mut self) -> Result<Value, String> {
+        self.pop_sized().map(|(value, _)| value)
+    }
+
+    fn pop_sized(&mut self) -> Result<(Value, Size), String> {
         match self.stack.pop() {
-            Some(Item::Value(v)) => Ok(v),
+            Some(Item::Value(v, size)) => Ok((v, size)),
             Some(Item::Mark) => Err("a value was needed, the stack holds a mark".into()),
             None => Err("a value was needed, the stack is empty".into()),
         }
     }
 
-    fn peek(&self) -> Result<&Value, String> {
+    fn peek_sized(&self) -> Result<(&Value, Size), String> {
         match self.stack.last() {
-            Some(Item::Value(v)) => Ok(v),
+            Some(Item::Value(v, size)) => Ok((v, *size)),
             _ => Err("a value was needed on top of the stack".into()),
         }
     }
 
-    fn pop_mark(&mut self) -> Result<Vec<Value>, String> {
+    /// The values above the last mark, and their size together; the mark
+    /// is removed.
+    fn pop_mark(&mut self) -> Result<(Vec<Value>, Size), String> {
         let mark = self
             .stack
             .iter()
             .rposition(|item| matches!(item, Item::Mark))
             .ok_or("no mark on the stack")?;
+        let mut size = Size::NONE;
         let items = self
             .stack
             .split_off(mark + 1)
             .into_iter()
             .map(|item| match item {
-                Item::Value(v) => v,
+                Item::Value(v, item_size) => {
+                    size = size.and(item_size);
+                    v
+                }
                 Item::Mark => unreachable!("the last mark is below"),
             })
             .collect();
         self.stack.pop();
-        Ok(items)
+        Ok((items, size))
     }
 
-    fn top_list(&mut self) -> Result<&mut Vec<Value>, String> {
-        match self.stack.last_mut() {
-            Some(Item::Value(Value::List(items))) => Ok(items),
-            Some(Item::Value(v)) => Err(format!("APPEND to {}, not a list", v.kind())),
-            _ => Err("APPEND with no list on the stack".into()),
-        }
+    /// Appends `items` (of `size` together) to the list on top of the
+    /// stack, unless the list would nest too deep.
+    fn append(&mut self, items: impl IntoIterator<Item = Value>, size: Size) -> Result<(), String> {
+        let (list, list_size) = match self.stack.last_mut() {
+            Some(Item::Value(Value::List(list), list_size)) => (list, list_size),
+            Some(Item::Value(v, _)) => return Err(format!("APPEND to {}, not a list", v.kind())),
+            _ => return Err("APPEND with no list on the stack".into()),
+        };
+        *list_size = list_size.and(size.wrapped()).checked()?;
+        list.extend(items);
+        Ok(())
     }
 
-    fn top_dict(&mut self) -> Result<&mut Vec<(Value, Value)>, String> {
-        match self.stack.last_mut() {
-            Some(Item::Value(Value::Dict(items))) => Ok(items),
-            Some(Item::Value(v)) => Err(format!("SETITEM on {}, not a dict", v.kind())),
-            _ => Err("SETITEM with no dict on the stack".into()),
+    /// Adds `pairs` (of `size` together) to the dict on top of the stack,
+    /// unless the dict would nest too deep.
+    fn set_items(
+        &mut self,
+        pairs: impl IntoIterator<Item = (Value, Value)>,
+        size: Size,
+    ) -> Result<(), String> {
+        let (dict, dict_size) = match self.stack.last_mut() {
+            Some(Item::Value(Value::Dict(dict), dict_size)) => (dict, dict_size),
+            Some(Item::Value(v, _)) => return Err(format!("SETITEM on {}, not a dict", v.kind())),
+            _ => return Err("SETITEM with no dict on the stack".into()),
+        };
+        *dict_size = dict_size.and(size.wrapped()).checked()?;
+        dict.extend(pairs);
+        Ok(())
+    }
+
+    /// Counts a copy of a value of `size` against the budget.
+    fn charge(&mut self, size: Size) -> Result<(), String> {
+        self.copied = self.copied.saturating_add(size.weight);
+        if self.copied > self.budget {
+            return Err(format!(
+                "the pickle copies more than {} MiB out of its memo (a value fetched over and over, as a pickle that expands itself does)",
+                self.budget >> 20
+            ));
         }
+        Ok(())
     }
 
     fn put(&mut self, index: usize) -> Result<(), String> {
-        if index > 1 << 24 {
-            return Err(format!("memo index {index} is implausibly large"));
+        // Python numbers memo entries from 0, one per PUT, so an index is
+        // below the number of bytes read.
+        if index > 1 << 24 || index > self.pos {
+            return Err(format!(
+                "memo index {index} is implausibly large (at byte {} of the pickle)",
+                self.pos
+            ));
         }
-        let value = self.peek()?.clone();
+        let size = self.peek_sized()?.1;
+        self.charge(size)?;
+        let value = self.peek_sized()?.0.clone();
         if self.memo.len() <= index {
             self.memo.resize(index + 1, None);
         }
-        self.memo[index] = Some(value);
+        self.memo[index] = Some((value, size));
         Ok(())
     }
 
     fn get(&mut self, index: usize) -> Result<(), String> {
-        let value = self
+        let missing = || format!("memo entry {index} was never stored");
+        let size = self
             .memo
             .get(index)
             .and_then(Option::as_ref)
-            .ok_or_else(|| format!("memo entry {index} was never stored"))?
-            .clone();
-        self.push(value);
+            .ok_or_else(missing)?
+            .1;
+        self.charge(size)?;
+        let value = self.memo[index].as_ref().ok_or_else(missing)?.0.clone();
+        self.stack.push(Item::Value(value, size));
         Ok(())
     }
 }
@@ -535,5 +693,114 @@ mod tests {
         assert!(err.what.contains("ends"), "{err}");
         assert!(read(b"").is_err());
         assert!(read(b"u.").unwrap_err().what.contains("mark"));
+    }
+
+    /// `depth` empty lists, each appended to the one below: a list nested
+    /// `depth` levels deep.
+    fn nested_lists(depth: usize) -> Vec<u8> {
+        let mut data = b"\x80\x02".to_vec();
+        data.extend(std::iter::repeat_n(b']', depth));
+        data.extend(std::iter::repeat_n(b'a', depth - 1));
+        data.push(b'.');
+        data
+    }
+
+    #[test]
+    fn nesting_is_read_up_to_the_bound_and_refused_beyond_it_at_its_byte() {
+        let (value, _) = read(&nested_lists(MAX_DEPTH)).unwrap();
+        let mut depth = 1;
+        let mut inner = &value;
+        while let Value::List(items) = inner
+            && let [item] = items.as_slice()
+        {
+            depth += 1;
+            inner = item;
+        }
+        assert_eq!(depth, MAX_DEPTH);
+        // The append that makes level MAX_DEPTH + 1 fails, and nothing
+        // deeper is ever built (so nothing overflows the stack).
+        for depth in [MAX_DEPTH + 1, 300_000] {
+            let err = read(&nested_lists(depth)).unwrap_err();
+            assert_eq!(err.offset, 2 + depth + MAX_DEPTH - 1, "{err}");
+            assert!(
+                err.to_string()
+                    .contains(&format!("nesting deeper than {MAX_DEPTH} levels")),
+                "{err}"
+            );
+        }
+    }
+
+    #[test]
+    fn every_way_of_nesting_counts() {
+        // (before, opened this many times, closed as often): each close
+        // nests the value on top one level deeper.
+        let n = 300_000;
+        let cases: [(&[u8], &[u8], &[u8]); 8] = [
+            (b"", b"(", b"t"),      // TUPLE
+            (b"N", b"", b"\x85"),   // TUPLE1
+            (b"N", b"", b"NN\x87"), // TUPLE3
+            (b"N", b"", b"Q"),      // persistent ids
+            (b"N", b"", b"NR"),     // REDUCE
+            (b"N", b"", b"Nb"),     // BUILD
+            (b"]", b"(]", b"e"),    // APPENDS
+            (b"}", b"(N}", b"u"),   // SETITEMS
+        ];
+        for (before, open, close) in cases {
+            let mut data = b"\x80\x02".to_vec();
+            data.extend_from_slice(before);
+            data.extend(std::iter::repeat_n(open, n).flatten());
+            let closes = data.len();
+            data.extend(std::iter::repeat_n(close, n).flatten());
+            data.push(b'.');
+            let err = read(&data).unwrap_err();
+            let what = String::from_utf8_lossy(close);
+            assert!(err.what.contains("nesting deeper"), "{what}: {err}");
+            // It fails at the close that makes level MAX_DEPTH + 1.
+            let nth = (err.offset - closes) / close.len();
+            assert!(nth < MAX_DEPTH + 1, "{what}: {err}");
+            assert!(nth + 2 >= MAX_DEPTH, "{what}: {err}");
+        }
+        // SETITEM: a dict under a key of the dict below.
+        let mut data = b"\x80\x02".to_vec();
+        data.extend(std::iter::repeat_n(b"N}", n).flatten());
+        data.extend(std::iter::repeat_n(b's', n));
+        data.push(b'.');
+        let err = read(&data).unwrap_err();
+        assert_eq!(err.offset, 2 + 2 * n + MAX_DEPTH - 1, "{err}");
+        assert!(err.what.contains("nesting deeper"), "{err}");
+    }
+
+    #[test]
+    fn a_pickle_that_doubles_itself_through_its_memo_is_refused() {
+        // L0 = [], L(k+1) = [Lk, Lk]: 2^64 lists from 11 bytes a level,
+        // refused at about 2^20.
+        let mut data = b"\x80\x02]q\x00".to_vec();
+        for _ in 0..64 {
+            data.extend_from_slice(b"](h\x00h\x00eq\x00");
+        }
+        data.push(b'.');
+        let err = read(&data).unwrap_err();
+        assert!(err.what.contains("copies more than 64 MiB"), "{err}");
+        // Ten levels are 2^10 lists: read.
+        let mut data = b"\x80\x02]q\x00".to_vec();
+        for _ in 0..10 {
+            data.extend_from_slice(b"](h\x00h\x00eq\x00");
+        }
+        data.push(b'.');
+        assert!(read(&data).is_ok());
+        // Python memoises each tuple whole: 50 tuples around 100 kB are
+        // 5 MB of copies, read.
+        let mut data = b"\x80\x04B".to_vec();
+        data.extend_from_slice(&100_000_u32.to_le_bytes());
+        data.extend(std::iter::repeat_n(b'x', 100_000));
+        data.push(0x94);
+        for _ in 0..50 {
+            data.extend_from_slice(b"\x85\x94");
+        }
+        data.push(b'.');
+        assert!(read(&data).is_ok());
+        // A memo index beyond anything the pickle could have stored.
+        let err = read(b"\x80\x02Nr\x00\x00\x00\x01.").unwrap_err();
+        assert!(err.what.contains("implausibly large"), "{err}");
     }
 }

@@ -54,14 +54,9 @@ impl fmt::Display for StartsError {
     }
 }
 
-impl std::error::Error for StartsError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            StartsError::Io { source, .. } => Some(source),
-            StartsError::Malformed { .. } => None,
-        }
-    }
-}
+/// The message already says what the OS said, so no source is chained
+/// (an error chain would print it twice).
+impl std::error::Error for StartsError {}
 
 /// The paper's 100 test starts, in the authors' order.
 pub fn paper_test_starts() -> Vec<State> {

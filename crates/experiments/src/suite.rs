@@ -24,6 +24,13 @@
 //!
 //! A field's `disturbance` is any field description (see the `disturbances`
 //! crate), validated as a disturbance file is, with the same errors.
+//!
+//! The suite's `name` is letters, digits, `-` and `_` (a field's may have
+//! `.` too). A suite holds at most [`Suite::MAX_STARTS`] starts and
+//! [`Suite::MAX_EPISODES`] episodes (fields × starts), and a generator draws
+//! at most [`Suite::MAX_PER_FAMILY`] fields of each family: far beyond any
+//! useful suite (the default one is 40 × 100), and small enough that scoring
+//! one never runs out of memory.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -90,6 +97,31 @@ pub struct Suite {
 }
 
 impl Suite {
+    /// The most fields a generator draws of each family.
+    pub const MAX_PER_FAMILY: usize = 10_000;
+    /// The most starts a suite scores its fields on.
+    pub const MAX_STARTS: usize = 1_000_000;
+    /// The most episodes (fields × starts) a suite may take to score.
+    pub const MAX_EPISODES: usize = 10_000_000;
+
+    /// Checks a suite's name: letters, digits, `-` or `_`, as a profile's
+    /// name is (it is written into the suite's file and its tables).
+    ///
+    /// # Errors
+    /// The name is empty or holds any other character: "must be letters,
+    /// ..., got `<name>`", the name with its special characters escaped,
+    /// for the caller to prefix with what it names (`` `name` ``, a flag).
+    pub fn check_name(name: &str) -> Result<(), String> {
+        if is_plain_name(name, &[]) {
+            Ok(())
+        } else {
+            Err(format!(
+                "must be letters, digits, - or _, got `{}`",
+                name.escape_default()
+            ))
+        }
+    }
+
     /// Draws a suite: `generator.per_family` fields of each family in
     /// [`FieldFamily::ALL`]'s order, named `<family>-<k>`.
     pub fn generate(name: &str, generator: SuiteGenerator, starts: SuiteStarts) -> Suite {
@@ -127,25 +159,48 @@ impl Suite {
         Ok(suite)
     }
 
-    /// Checks what parsing cannot: at least one field and one start, unique
+    /// Checks what parsing cannot: a plain name ([`Suite::check_name`]), at
+    /// least one field and one start, no more starts, fields per family or
+    /// episodes than the bounds ([`Suite::MAX_STARTS`],
+    /// [`Suite::MAX_PER_FAMILY`], [`Suite::MAX_EPISODES`]), unique field
     /// names that fit in a file name.
     pub fn validate(&self) -> Result<(), String> {
+        Suite::check_name(&self.name).map_err(|e| format!("`name` {e}"))?;
         if self.fields.is_empty() {
             return Err("`fields` must list at least one field".into());
         }
-        if self.starts.count == 0 {
-            return Err("`starts.count` must be at least 1".into());
+        if !(1..=Suite::MAX_STARTS).contains(&self.starts.count) {
+            return Err(format!(
+                "`starts.count` must be in 1..={}, got {}",
+                Suite::MAX_STARTS,
+                self.starts.count
+            ));
+        }
+        if let Some(generator) = &self.generator
+            && !(1..=Suite::MAX_PER_FAMILY).contains(&generator.per_family)
+        {
+            return Err(format!(
+                "`generator.per_family` must be in 1..={}, got {}",
+                Suite::MAX_PER_FAMILY,
+                generator.per_family
+            ));
+        }
+        let episodes = self.fields.len().saturating_mul(self.starts.count);
+        if episodes > Suite::MAX_EPISODES {
+            return Err(format!(
+                "{} fields × {} starts are {episodes} episodes, more than the {} a suite may hold",
+                self.fields.len(),
+                self.starts.count,
+                Suite::MAX_EPISODES
+            ));
         }
         for (i, field) in self.fields.iter().enumerate() {
             let name = &field.name;
-            if name.is_empty()
-                || !name
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
-            {
+            if !is_plain_name(name, &['.']) {
                 return Err(format!(
-                    "field {}: `name` must be letters, digits, -, _ or ., got `{name}`",
-                    i + 1
+                    "field {}: `name` must be letters, digits, -, _ or ., got `{}`",
+                    i + 1,
+                    name.escape_default()
                 ));
             }
             if self.fields[..i].iter().any(|f| f.name == *name) {
@@ -168,11 +223,13 @@ impl Suite {
     }
 
     /// The suite as a TOML file, one line per field, with a header saying how
-    /// to regenerate it.
+    /// to regenerate it. Strings are TOML-escaped, and escaped in the
+    /// header's comments too, so that the file reads back whatever the
+    /// names hold (a suite that [`Suite::validate`] accepts has plain ones).
     pub fn to_toml(&self) -> String {
         let mut text = format!(
             "# Held-out field suite `{}`: {} fields, scored on {} fresh starts.\n",
-            self.name,
+            self.name.escape_default(),
             self.fields.len(),
             self.starts.count
         );
@@ -180,14 +237,14 @@ impl Suite {
             let _ = write!(
                 text,
                 "# Drawn by `cargo xtask suite --name {} --seed {} --per-family {} --starts-seed {} --starts {}`\n# (crates/dynamics/src/families.rs: the families and their ranges); do not edit by hand.\n",
-                self.name,
+                self.name.escape_default(),
                 generator.seed,
                 generator.per_family,
                 self.starts.seed,
                 self.starts.count
             );
         }
-        let _ = writeln!(text, "name = {:?}", self.name);
+        let _ = writeln!(text, "name = {}", toml_string(&self.name));
         if let Some(generator) = &self.generator {
             let _ = write!(
                 text,
@@ -203,8 +260,8 @@ impl Suite {
         for field in &self.fields {
             let _ = write!(
                 text,
-                "\n[[fields]]\nname = {:?}\ndisturbance = {}\n",
-                field.name,
+                "\n[[fields]]\nname = {}\ndisturbance = {}\n",
+                toml_string(&field.name),
                 inline_field(&field.disturbance)
             );
         }
@@ -224,6 +281,21 @@ impl Suite {
         }
         format!("{hash:016x}")
     }
+}
+
+/// Whether `name` is not empty and only ASCII letters, digits, `-`, `_` and
+/// the characters of `extra`.
+fn is_plain_name(name: &str, extra: &[char]) -> bool {
+    !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_' || extra.contains(&c))
+}
+
+/// `s` as a TOML string, escaped as TOML escapes (not as Rust's `{:?}`
+/// does: `\u{1b}` is no TOML escape).
+fn toml_string(s: &str) -> String {
+    toml::Value::String(s.to_owned()).to_string()
 }
 
 /// A field as a TOML inline table.
@@ -345,6 +417,92 @@ mod tests {
         let empty = header.replacen("name = \"small\"\n", "name = \"small\"\nfields = []\n", 1);
         let err = Suite::parse(&empty, "s.toml").unwrap_err();
         assert!(err.contains("at least one field"), "{err}");
+    }
+
+    #[test]
+    fn names_must_be_plain_and_any_name_is_escaped_in_the_file() {
+        for good in ["heldout", "held-out_2", "X"] {
+            assert_eq!(Suite::check_name(good), Ok(()), "{good}");
+        }
+        for (bad, shown) in [
+            ("x\ninjected = 1", "x\\ninjected = 1"),
+            ("a\x1bb", "a\\u{1b}b"),
+            ("", ""),
+            ("a.b", "a.b"),
+            ("a b", "a b"),
+            ("../evil", "../evil"),
+        ] {
+            let err = Suite::check_name(bad).unwrap_err();
+            assert_eq!(
+                err,
+                format!("must be letters, digits, - or _, got `{shown}`"),
+                "{bad:?}"
+            );
+        }
+        // A suite with such names is refused...
+        let mut suite = small();
+        suite.name = "x\ninjected = 1".into();
+        assert_eq!(
+            suite.validate().unwrap_err(),
+            "`name` must be letters, digits, - or _, got `x\\ninjected = 1`"
+        );
+        let text = suite.to_toml();
+        let err = Suite::parse(&text, "s.toml").unwrap_err();
+        assert!(err.starts_with("s.toml: `name` must be"), "{err}");
+        // ...but its file is still TOML that reads back to the same
+        // names, comments included.
+        suite.fields[0].name = "a\x1bb\"c\\d\te'f".into();
+        let text = suite.to_toml();
+        let read: Suite = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert_eq!(read, suite, "{text}");
+        assert!(text.lines().all(|l| !l.contains('\x1b')), "{text}");
+    }
+
+    #[test]
+    fn counts_beyond_the_bounds_are_refused_naming_the_key() {
+        let good = small().to_toml();
+        let err = Suite::parse(
+            &good.replace("count = 5", "count = 1000000000000"),
+            "s.toml",
+        )
+        .unwrap_err();
+        assert_eq!(
+            err,
+            "s.toml: `starts.count` must be in 1..=1000000, got 1000000000000"
+        );
+        let err = Suite::parse(
+            &good.replace("per_family = 2", "per_family = 1000000000"),
+            "s.toml",
+        )
+        .unwrap_err();
+        assert_eq!(
+            err,
+            "s.toml: `generator.per_family` must be in 1..=10000, got 1000000000"
+        );
+        // Each within its bound, but too many episodes together.
+        let mut suite = Suite::generate(
+            "big",
+            SuiteGenerator {
+                seed: 1,
+                per_family: 4,
+            },
+            SuiteStarts {
+                count: Suite::MAX_EPISODES / 20,
+                seed: 2,
+            },
+        );
+        assert_eq!(suite.validate(), Ok(()));
+        suite.starts.count += 1;
+        assert_eq!(
+            suite.validate().unwrap_err(),
+            "20 fields × 500001 starts are 10000020 episodes, more than the 10000000 a suite may hold"
+        );
+        // The bounds themselves are accepted.
+        let mut suite = small();
+        suite.generator.as_mut().unwrap().per_family = Suite::MAX_PER_FAMILY;
+        suite.starts.count = Suite::MAX_STARTS;
+        suite.fields.truncate(1);
+        assert_eq!(suite.validate(), Ok(()));
     }
 
     #[test]

@@ -296,17 +296,7 @@ impl Profile {
     /// Checks everything a job will need, so that a bad profile fails before
     /// any job starts.
     pub fn validate(&self) -> Result<(), String> {
-        if self.name.is_empty()
-            || !self
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-        {
-            return Err(format!(
-                "`name` must be letters, digits, - or _, got `{}`",
-                self.name
-            ));
-        }
+        Suite::check_name(&self.name).map_err(|e| format!("`name` {e}"))?;
         if self.methods.is_empty() || self.disturbances.is_empty() {
             return Err("`methods` and `disturbances` must not be empty".into());
         }
@@ -318,8 +308,25 @@ impl Profile {
                 return Err(format!("method `{}` is listed twice", a.name()));
             }
         }
-        if self.validation.count == 0 {
-            return Err("`validation.count` must be at least 1".into());
+        for (i, seed) in self.seeds.iter().enumerate() {
+            if self.seeds[..i].contains(seed) {
+                return Err(format!(
+                    "seed {seed} is listed twice in `seeds` (each seed is one run)"
+                ));
+            }
+        }
+        if !(1..=MAX_VALIDATION_STARTS).contains(&self.validation.count) {
+            return Err(format!(
+                "`validation.count` must be in [1, {MAX_VALIDATION_STARTS}], got {}",
+                self.validation.count
+            ));
+        }
+        let test_starts = paper_test_starts().len();
+        if self.figure_starts > test_starts {
+            return Err(format!(
+                "`figure_starts` must be at most {test_starts} (the test starts), got {}",
+                self.figure_starts
+            ));
         }
         if self.env.disturbance != Field::Zero
             || self.env.memory.remembers()
@@ -330,6 +337,13 @@ impl Profile {
             );
         }
         let fields = self.fields()?;
+        for (i, (label, _)) in fields.iter().enumerate() {
+            if fields[..i].iter().any(|(other, _)| other == label) {
+                return Err(format!(
+                    "disturbance `{label}` is listed twice in `disturbances` (by name or by a file of that name)"
+                ));
+            }
+        }
         if self.methods.contains(&Method::Authors(AuthorsMethod::Ppo))
             && let Some((label, _)) = fields
                 .iter()
@@ -350,26 +364,34 @@ impl Profile {
             config.validate()?;
         }
         for method in &self.methods {
-            if let Method::Variant(name) = method {
-                let variant = self.variants.get(name).ok_or_else(|| {
-                    format!(
-                        "method `{name}` is neither built in (ppo, robust_memory, robust, baseline, oracle) nor defined under `[variants.{name}]`"
-                    )
-                })?;
-                if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
-                    return Err(format!(
-                        "variant name `{name}` must be letters, digits or _"
-                    ));
-                }
-                if variant.algo == Algo::Ppo && variant.randomized_disturbance.is_none() {
-                    return Err(format!(
-                        "`variants.{name}`: algo `ppo` needs `randomized_disturbance` (a variant is tested under every field, so it trains on none in particular)"
-                    ));
-                }
-                self.variant_config(variant, 0)
-                    .validate()
-                    .map_err(|e| format!("`variants.{name}`: {e}"))?;
+            if let Method::Variant(name) = method
+                && !self.variants.contains_key(name)
+            {
+                return Err(format!(
+                    "method `{name}` is neither built in (ppo, robust_memory, robust, baseline, oracle) nor defined under `[variants.{name}]`"
+                ));
             }
+        }
+        // Every variant defined is checked, used or not.
+        for (name, variant) in &self.variants {
+            if !matches!(Method::from_name(name), Method::Variant(_)) {
+                return Err(format!(
+                    "`[variants.{name}]`: `{name}` is a built-in method, which a variant cannot redefine; give the variant another name"
+                ));
+            }
+            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                return Err(format!(
+                    "variant name `{name}` must be letters, digits or _"
+                ));
+            }
+            if variant.algo == Algo::Ppo && variant.randomized_disturbance.is_none() {
+                return Err(format!(
+                    "`variants.{name}`: algo `ppo` needs `randomized_disturbance` (a variant is tested under every field, so it trains on none in particular)"
+                ));
+            }
+            self.variant_config(variant, 0)
+                .validate()
+                .map_err(|e| format!("`variants.{name}`: {e}"))?;
         }
         Oracle::new(self.env.clone(), self.oracle.clone()).map_err(|e| e.to_string())?;
         if let Some(robustness) = &self.robustness {
@@ -644,6 +666,10 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
     }
     jobs
 }
+
+/// The most validation starts a profile may ask for (each is an episode
+/// per agent and field).
+pub const MAX_VALIDATION_STARTS: usize = 1_000_000;
 
 /// A slice `k` of `n` (1-based, `k ≤ n`) of a job list: the jobs whose index
 /// is `k − 1` modulo `n`. The `n` shards cover every job exactly once.
@@ -1217,6 +1243,51 @@ fn read_curve(path: &Path) -> Result<Vec<Option<f64>>, String> {
         .collect()
 }
 
+/// Deletes a job's result and its run for `--fresh`, under the run's lock:
+/// a run that another process is training is refused, untouched. Errors
+/// name the path.
+fn clear_job(paths: &SweepPaths, job: &Job) -> Result<(), String> {
+    let result = paths.job_result(job);
+    let dir = paths.run_dir(job);
+    let lock = if dir.exists() {
+        Some(crate::files::FolderLock::acquire(
+            &dir,
+            &format!("run {} (to start it over with --fresh)", dir.display()),
+        )?)
+    } else {
+        None
+    };
+    match std::fs::remove_file(&result) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(format!("{}: {e}", result.display()));
+        }
+        _ => {}
+    }
+    if lock.is_some() {
+        // Everything but the lock, which is held until the run is empty.
+        for entry in std::fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))? {
+            let entry = entry.map_err(|e| format!("{}: {e}", dir.display()))?;
+            if entry.file_name() == crate::files::LOCK_FILE {
+                continue;
+            }
+            let path = entry.path();
+            let removed = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+            removed.map_err(|e| {
+                format!(
+                    "cannot start {} over: {}: {e}",
+                    dir.display(),
+                    path.display()
+                )
+            })?;
+        }
+    }
+    Ok(())
+}
+
 /// Runs `jobs` on `threads` threads (skipping those with a current result,
 /// unless `fresh`), with one progress bar over all their training iterations.
 /// Returns the ids of the jobs that failed, with their errors.
@@ -1231,8 +1302,7 @@ pub fn run_sweep(
     profile.validate()?;
     if fresh {
         for job in jobs {
-            let _ = std::fs::remove_file(paths.job_result(job));
-            let _ = std::fs::remove_dir_all(paths.run_dir(job));
+            clear_job(paths, job)?;
         }
     }
     let mut pending = Vec::new();
@@ -1262,7 +1332,8 @@ pub fn run_sweep(
     let next = AtomicUsize::new(0);
     let failures = Mutex::new(Vec::new());
     std::thread::scope(|scope| {
-        for _ in 0..threads.max(1) {
+        // No more workers than jobs.
+        for _ in 0..threads.clamp(1, pending.len().max(1)) {
             scope.spawn(|| {
                 loop {
                     let index = next.fetch_add(1, Ordering::Relaxed);
@@ -1376,6 +1447,50 @@ mod tests {
                 .unwrap_err()
                 .contains("`seeds` must not be empty")
         );
+        // A seed or field twice would be one run counted twice (and two
+        // threads writing one job's files).
+        for (from, to, expected) in [
+            (
+                "seeds = [0, 1]",
+                "seeds = [0, 1, 0]",
+                "seed 0 is listed twice",
+            ),
+            (
+                "\"swirl\", \"constant\"]",
+                "\"swirl\", \"constant\", \"swirl\"]",
+                "disturbance `swirl` is listed twice",
+            ),
+            (
+                "count = 5",
+                "count = 1000000000000",
+                "`validation.count` must be in [1, 1000000]",
+            ),
+            (
+                "figure_starts = 2",
+                "figure_starts = 1000",
+                "`figure_starts` must be at most 100",
+            ),
+            // A variant may not take a built-in method's name, nor go
+            // unchecked because no method uses it.
+            (
+                "[validation]",
+                "[variants.robust]\ntitle = \"x\"\nalgo = \"ppo\"\nbase = \"ppo\"\n[validation]",
+                "`robust` is a built-in method",
+            ),
+            (
+                "[validation]",
+                "[variants.unused]\ntitle = \"x\"\nalgo = \"ppo\"\nbase = \"ppo\"\n[validation]",
+                "`variants.unused`: algo `ppo` needs `randomized_disturbance`",
+            ),
+        ] {
+            let text = with(from, to);
+            assert_ne!(text, TINY, "{from} is not in the tiny profile");
+            let err = toml::from_str::<Profile>(&text)
+                .map_err(|e| e.to_string())
+                .and_then(|p| p.validate())
+                .unwrap_err();
+            assert!(err.contains(expected), "{to}: {err}");
+        }
     }
 
     #[test]

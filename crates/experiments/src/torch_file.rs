@@ -86,9 +86,15 @@ pub fn parse_state_dict(bytes: &[u8]) -> Result<Vec<(String, TorchTensor)>, Stri
     }
     match next("protocol version")? {
         Value::Int(PROTOCOL_VERSION) => {}
+        Value::Int(other) => {
+            return Err(format!(
+                "protocol version {other} is not {PROTOCOL_VERSION}"
+            ));
+        }
         other => {
             return Err(format!(
-                "protocol version {other:?} is not {PROTOCOL_VERSION}"
+                "its protocol version is {}, not the int {PROTOCOL_VERSION}",
+                other.kind()
             ));
         }
     }

@@ -420,11 +420,38 @@ pub fn run_training(
         remove_if_present(&config_path)?;
     }
     let mut training: Box<dyn Training> = if resumable {
+        // Everything is checked before anything in the run changes: a
+        // refused resume leaves the run as it was.
         let extends = check_continuable(dir, config)?;
         let mut training = load_training(config.algo, &checkpoint).map_err(|e| e.to_string())?;
         if extends {
-            // A finished run trains on: it is not finished any more.
+            // A finished run trains on (its files change below).
             training.extend(config.ppo.iterations);
+        }
+        if !training.matches(config) {
+            return Err(format!(
+                "cannot resume: {} was trained under another config",
+                checkpoint.display()
+            ));
+        }
+        let stored_iterations = TrainConfig::from_file(&config_path)?.ppo.iterations;
+        if training.iteration() > stored_iterations {
+            return Err(format!(
+                "cannot resume: {} is at iteration {}, past the {stored_iterations} iterations of the run's config.toml",
+                checkpoint.display(),
+                training.iteration()
+            ));
+        }
+        let logs = training
+            .players()
+            .iter()
+            .map(|player| {
+                let path = log_path(dir, player);
+                trimmed_log(&path, training.iteration()).map(|bytes| (path, bytes))
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        if extends {
+            // It is not finished any more.
             remove_if_present(&dir.join(run_files::SUMMARY_JSON))?;
             remove_if_present(&dir.join(run_files::SUMMARY_MD))?;
         }
@@ -433,14 +460,8 @@ pub fn run_training(
         let text = toml::to_string(config).map_err(|e| e.to_string())?;
         crate::write_atomic(&config_path, text.as_bytes())
             .map_err(|e| format!("{}: {e}", config_path.display()))?;
-        if !training.matches(config) {
-            return Err(format!(
-                "cannot resume: {} was trained under another config",
-                checkpoint.display()
-            ));
-        }
-        for player in training.players() {
-            truncate_log(&log_path(dir, player), training.iteration())?;
+        for (path, bytes) in logs {
+            crate::write_atomic(&path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
         }
         training
     } else {
@@ -693,7 +714,8 @@ pub fn logs_csv(logs: &[IterationLog]) -> String {
 
 /// Appends one row to a CSV log, writing the header if the file is new.
 fn append_log(path: &Path, log: &IterationLog) -> Result<(), String> {
-    let is_new = !path.exists();
+    // A new or empty log starts with its header.
+    let is_new = std::fs::metadata(path).map_or(true, |m| m.len() == 0);
     let file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -710,23 +732,58 @@ fn append_log(path: &Path, log: &IterationLog) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", path.display()))
 }
 
-/// Keeps the rows of a CSV log up to `iteration` (rows logged after the
-/// checkpoint belong to iterations that will be run again).
-fn truncate_log(path: &Path, iteration: u32) -> Result<(), String> {
-    if !path.exists() {
-        return Ok(());
-    }
-    let mut reader =
-        csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+/// The rows of a CSV log up to `iteration`, the checkpoint's, as the log
+/// should hold them to resume: rows logged after the checkpoint belong to
+/// iterations that will be run again, so they are dropped unread (a row torn
+/// by a kill mid-write among them). The rows kept must be iterations 1 to
+/// `iteration` in order, under the log's header: a log that lacks some, or
+/// is missing while the checkpoint has iterations, is refused, naming what
+/// is missing, rather than continued with gaps.
+fn trimmed_log(path: &Path, iteration: u32) -> Result<Vec<u8>, String> {
+    let refuse = |what: String| {
+        Err(format!(
+            "cannot resume: {}: {what}; the checkpoint is at iteration {iteration} (restore the log, or start the run over)",
+            path.display()
+        ))
+    };
     let mut writer = csv::Writer::from_writer(Vec::new());
-    for row in reader.deserialize::<IterationLog>() {
-        let row = row.map_err(|e| format!("{}: corrupt log ({e})", path.display()))?;
-        if row.iteration <= iteration {
+    if iteration > 0 {
+        if !path.exists() {
+            return refuse("the log is missing".into());
+        }
+        let mut reader =
+            csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let header = reader
+            .headers()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        if header.get(0) != Some("iteration") {
+            return refuse("its header line is missing or damaged (corrupt log)".into());
+        }
+        let mut rows = reader.deserialize::<IterationLog>();
+        for expected in 1..=iteration {
+            let row = match rows.next() {
+                None => {
+                    return refuse(format!(
+                        "it ends before iteration {expected} (rows {expected} to {iteration} are missing)"
+                    ));
+                }
+                Some(row) => row.map_err(|e| {
+                    format!(
+                        "cannot resume: {}: corrupt log, at or before the checkpoint's iteration {iteration} ({e})",
+                        path.display()
+                    )
+                })?,
+            };
+            if row.iteration != expected {
+                return refuse(format!(
+                    "row {expected} is iteration {} (expected {expected}): rows are missing or out of order",
+                    row.iteration
+                ));
+            }
             writer.serialize(row).map_err(|e| e.to_string())?;
         }
     }
-    let bytes = writer.into_inner().map_err(|e| e.to_string())?;
-    crate::write_atomic(path, &bytes).map_err(|e| format!("{}: {e}", path.display()))
+    writer.into_inner().map_err(|e| e.to_string())
 }
 
 /// The summary as a Markdown table.

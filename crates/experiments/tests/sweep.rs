@@ -213,15 +213,142 @@ fn a_run_killed_before_its_first_checkpoint_resumes_by_starting_over() {
     );
 }
 
-#[test]
-fn only_settings_that_change_results_make_a_sweep_redo_a_job() {
-    let root = temp_root("settings");
+/// The tiny profile, its paths under `root`, and its first PPO job.
+fn tiny_ppo_job(root: &Path) -> (Profile, SweepPaths, Job) {
     let profile = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
-    let paths = SweepPaths::new(&root, &profile);
+    let paths = SweepPaths::new(root, &profile);
     let job = jobs(&profile)
         .into_iter()
         .find(|j| j.method == Method::Ppo)
         .unwrap();
+    (profile, paths, job)
+}
+
+#[test]
+fn fresh_leaves_a_run_that_another_process_trains() {
+    let root = temp_root("fresh-locked");
+    let (profile, paths, job) = tiny_ppo_job(&root);
+    let one = std::slice::from_ref(&job);
+    assert!(
+        run_sweep(&paths, &profile, one, 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    let dir = paths.run_dir(&job);
+    let before = snapshot(&dir);
+    let result = std::fs::read(paths.job_result(&job)).unwrap();
+    // Another process (here: a lock held by the test) trains in the run.
+    let lock = experiments::FolderLock::acquire(&dir, "a test's run").unwrap();
+    let err = run_sweep(&paths, &profile, one, 1, true, true).unwrap_err();
+    assert!(err.contains("in use by another process"), "{err}");
+    assert_eq!(snapshot(&dir), before);
+    assert_eq!(std::fs::read(paths.job_result(&job)).unwrap(), result);
+    // Once it is free, --fresh starts the job over, to the same result.
+    drop(lock);
+    assert!(
+        run_sweep(&paths, &profile, one, 1, true, true)
+            .unwrap()
+            .is_empty()
+    );
+    assert_eq!(
+        read_job_result(&paths, &profile, &job).unwrap().unwrap(),
+        serde_json::from_slice(&result).unwrap()
+    );
+}
+
+/// Every file of a run directory with its bytes (the lock aside).
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|name| name != ".lock")
+        .map(|name| (name.clone(), std::fs::read(dir.join(&name)).unwrap()))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn a_refused_resume_leaves_the_run_as_it_was() {
+    let root = temp_root("refused-resume");
+    let config = tiny_run(2, false);
+    let dir = root.join("run");
+    run_training(&dir, &config, options(false), None).unwrap();
+    let other = TrainConfig {
+        ppo: ppo::PpoConfig {
+            seed: 9,
+            ..config.ppo.clone()
+        },
+        ..config.clone()
+    };
+    run_training(&root.join("other"), &other, options(false), None).unwrap();
+    let longer = tiny_run(4, false);
+
+    // Another run's checkpoint, under a config that extends the run.
+    let own = std::fs::read(dir.join(run_files::CHECKPOINT)).unwrap();
+    std::fs::copy(
+        root.join("other").join(run_files::CHECKPOINT),
+        dir.join(run_files::CHECKPOINT),
+    )
+    .unwrap();
+    let before = snapshot(&dir);
+    let err = run_training(&dir, &longer, options(true), None).unwrap_err();
+    assert!(err.contains("trained under another config"), "{err}");
+    assert_eq!(snapshot(&dir), before, "the refused resume changed the run");
+
+    // Its own checkpoint, but a log that lacks a row before it, or is
+    // empty, or gone: refused, naming the log, and nothing changes.
+    std::fs::write(dir.join(run_files::CHECKPOINT), own).unwrap();
+    let log = dir.join("log_vehicle.csv");
+    let full_log = std::fs::read_to_string(&log).unwrap();
+    let lines: Vec<&str> = full_log.lines().collect();
+    assert_eq!(lines.len(), 3, "{full_log}");
+    for (damaged, expected) in [
+        (
+            format!("{}\n{}\n", lines[0], lines[2]),
+            "row 1 is iteration 2",
+        ),
+        (format!("{}\n", lines[0]), "ends before iteration 1"),
+        (String::new(), "header line is missing"),
+        (format!("{}\n", lines[1]), "corrupt log"),
+    ] {
+        std::fs::write(&log, &damaged).unwrap();
+        let before = snapshot(&dir);
+        let err = run_training(&dir, &longer, options(true), None).unwrap_err();
+        assert!(
+            err.contains(expected) && err.contains("log_vehicle.csv"),
+            "{damaged:?}: {err}"
+        );
+        assert_eq!(snapshot(&dir), before, "{damaged:?}: the run changed");
+    }
+    std::fs::remove_file(&log).unwrap();
+    let err = run_training(&dir, &longer, options(true), None).unwrap_err();
+    assert!(err.contains("the log is missing"), "{err}");
+
+    // A row torn by a kill after the checkpoint is dropped with the other
+    // rows past it, and the run trains on to the same log as a straight run.
+    std::fs::write(&log, format!("{full_log}3,120,0,Na")).unwrap();
+    let resumed = run_training(&dir, &longer, options(true), None).unwrap();
+    let straight = run_training(&root.join("straight"), &longer, options(false), None).unwrap();
+    assert_eq!(resumed, straight);
+    // The same rows but for the timings (the last two columns).
+    let untimed = |path: &Path| -> Vec<String> {
+        std::fs::read_to_string(path)
+            .unwrap()
+            .lines()
+            .map(|line| line.rsplitn(3, ',').nth(2).unwrap().to_owned())
+            .collect()
+    };
+    let straight_log = untimed(&root.join("straight").join("log_vehicle.csv"));
+    assert_eq!(straight_log.len(), 1 + 4);
+    assert_eq!(untimed(&log), straight_log);
+}
+
+#[test]
+fn only_settings_that_change_results_make_a_sweep_redo_a_job() {
+    let root = temp_root("settings");
+    let (profile, paths, job) = tiny_ppo_job(&root);
     assert!(
         run_sweep(&paths, &profile, std::slice::from_ref(&job), 1, false, true)
             .unwrap()

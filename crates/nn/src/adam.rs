@@ -51,6 +51,52 @@ pub struct Adam<T> {
 }
 
 impl<T: Float> Adam<T> {
+    /// Checks that an optimizer read from a file is for `params`: sound
+    /// hyperparameters (a finite learning rate ≥ 0, decays in [0, 1), a
+    /// positive `eps`) and one pair of averages per tensor, of its shape.
+    /// The error names the first mismatch.
+    pub fn check(&self, params: &Params<T>) -> Result<(), String> {
+        let AdamConfig {
+            lr,
+            beta1,
+            beta2,
+            eps,
+        } = self.config;
+        if !(lr.is_finite() && lr >= 0.0) {
+            return Err(format!(
+                "Adam's learning rate must be finite and ≥ 0, got {lr}"
+            ));
+        }
+        if !((0.0..1.0).contains(&beta1) && (0.0..1.0).contains(&beta2)) {
+            return Err(format!(
+                "Adam's decays must be in [0, 1), got {beta1} and {beta2}"
+            ));
+        }
+        if !(eps.is_finite() && eps > 0.0) {
+            return Err(format!("Adam's eps must be finite and > 0, got {eps}"));
+        }
+        if self.exp_avg.len() != params.len() || self.exp_avg_sq.len() != params.len() {
+            return Err(format!(
+                "Adam holds averages of {} and {} tensors for a store of {}",
+                self.exp_avg.len(),
+                self.exp_avg_sq.len(),
+                params.len()
+            ));
+        }
+        for (id, (m, v)) in params.ids().zip(self.exp_avg.iter().zip(&self.exp_avg_sq)) {
+            let shape = params.value(id).shape();
+            if m.shape() != shape || v.shape() != shape {
+                return Err(format!(
+                    "Adam's averages of `{}` are {:?} and {:?}, not {shape:?}",
+                    params.name(id),
+                    m.shape(),
+                    v.shape()
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// An optimizer for the tensors of `params`, with zero averages.
     pub fn new(config: AdamConfig, params: &Params<T>) -> Self {
         let zeros: Vec<Tensor<T>> = params

@@ -213,6 +213,47 @@ impl Mlp {
         self.sizes[self.sizes.len() - 1]
     }
 
+    /// Checks that a network read from a file fits `params`, the store it
+    /// was read with: its widths chain from layer to layer, and each layer's
+    /// weight and bias are tensors of `params` of the layer's shapes. The
+    /// error names the first layer that does not. (A network built by
+    /// [`Mlp::new`] in `params` always passes.)
+    pub fn check<T: Float>(&self, params: &Params<T>) -> Result<(), String> {
+        if self.sizes.len() < 2 || self.layers.len() + 1 != self.sizes.len() {
+            return Err(format!(
+                "a network of widths {:?} has {} layers",
+                self.sizes,
+                self.layers.len()
+            ));
+        }
+        for (k, layer) in self.layers.iter().enumerate() {
+            let (inputs, outputs) = (self.sizes[k], self.sizes[k + 1]);
+            if (layer.in_features, layer.out_features) != (inputs, outputs) {
+                return Err(format!(
+                    "layer {k} is {} x {}, but the network's widths {:?} make it {inputs} x {outputs}",
+                    layer.in_features, layer.out_features, self.sizes
+                ));
+            }
+            for (what, id, shape) in [
+                ("weight", layer.weight, (inputs, outputs)),
+                ("bias", layer.bias, (1, outputs)),
+            ] {
+                if id.index() >= params.len() {
+                    return Err(format!(
+                        "layer {k}'s {what} is tensor {} of a store of {}",
+                        id.index(),
+                        params.len()
+                    ));
+                }
+                let found = params.value(id.retagged(params)).shape();
+                if found != shape {
+                    return Err(format!("layer {k}'s {what} is {found:?}, not {shape:?}"));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The forward pass on the tape: `x` is `(n, inputs)`, the result
     /// `(n, outputs)`. One node per layer, as [`Linear::forward_act`] and
     /// [`Linear::forward`] record them (after the parameters' nodes), whose

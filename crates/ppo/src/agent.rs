@@ -93,7 +93,7 @@ pub struct ActOutput {
 /// log-std is a free parameter vector, and, optionally, observation
 /// normalisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(from = "StoredActorCritic")]
+#[serde(try_from = "StoredActorCritic")]
 pub struct ActorCritic {
     /// Observation size (4, or 8 with memory).
     pub obs_dim: usize,
@@ -124,8 +124,12 @@ struct StoredActorCritic {
     obs_norm: Option<RunningMeanStd>,
 }
 
-impl From<StoredActorCritic> for ActorCritic {
-    fn from(stored: StoredActorCritic) -> ActorCritic {
+impl TryFrom<StoredActorCritic> for ActorCritic {
+    type Error = String;
+
+    /// Tags the ids again and checks that the networks fit their stores
+    /// and the observation ([`ActorCritic::check`]).
+    fn try_from(stored: StoredActorCritic) -> Result<ActorCritic, String> {
         let StoredActorCritic {
             obs_dim,
             mut policy,
@@ -137,7 +141,7 @@ impl From<StoredActorCritic> for ActorCritic {
         } = stored;
         policy.retag(&pi_params);
         value.retag(&v_params);
-        ActorCritic {
+        let agent = ActorCritic {
             obs_dim,
             policy,
             log_std: log_std.retagged(&pi_params),
@@ -145,7 +149,9 @@ impl From<StoredActorCritic> for ActorCritic {
             pi_params,
             v_params,
             obs_norm,
-        }
+        };
+        agent.check()?;
+        Ok(agent)
     }
 }
 
@@ -247,6 +253,58 @@ impl ActorCritic {
     /// `V(s)` for a batch of network inputs, `n × 1`.
     pub fn values(&self, input: &Tensor<f32>) -> Tensor<f32> {
         self.value.infer(&self.v_params, input)
+    }
+
+    /// Checks that an agent read from a file is whole: both networks fit
+    /// their stores ([`Mlp::check`]), take `obs_dim` inputs, the value
+    /// network gives one output, the log-std is a `1 × act_dim` tensor of
+    /// the policy's store, and the normaliser (if any) holds `obs_dim`
+    /// statistics with non-negative variances. The error names the part.
+    pub fn check(&self) -> Result<(), String> {
+        self.policy
+            .check(&self.pi_params)
+            .map_err(|e| format!("the policy network: {e}"))?;
+        self.value
+            .check(&self.v_params)
+            .map_err(|e| format!("the value network: {e}"))?;
+        let obs_dim = self.obs_dim;
+        if self.policy.input_size() != obs_dim || self.value.input_size() != obs_dim {
+            return Err(format!(
+                "the networks take {} and {} inputs, the agent observes {obs_dim}",
+                self.policy.input_size(),
+                self.value.input_size()
+            ));
+        }
+        if self.value.output_size() != 1 {
+            return Err(format!(
+                "the value network gives {} outputs, not 1",
+                self.value.output_size()
+            ));
+        }
+        let act_dim = self.policy.output_size();
+        let log_std = (self.log_std.index() < self.pi_params.len())
+            .then(|| self.pi_params.value(self.log_std).shape());
+        if log_std != Some((1, act_dim)) {
+            return Err(format!(
+                "the log-std is {log_std:?} in the policy's store, not (1, {act_dim})"
+            ));
+        }
+        if let Some(norm) = &self.obs_norm {
+            if norm.mean.len() != obs_dim || norm.var.len() != obs_dim {
+                return Err(format!(
+                    "the observation normaliser holds {} means and {} variances for {obs_dim} observations",
+                    norm.mean.len(),
+                    norm.var.len()
+                ));
+            }
+            if norm.var.iter().any(|v| v.is_nan() || *v < 0.0)
+                || norm.count.is_nan()
+                || norm.count <= 0.0
+            {
+                return Err("the observation normaliser holds a negative variance or count".into());
+            }
+        }
+        Ok(())
     }
 
     /// Whether every parameter (and normaliser statistic) is finite.

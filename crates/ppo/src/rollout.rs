@@ -69,6 +69,18 @@ impl EpisodeTracker {
             lengths: vec![0; n_envs],
         }
     }
+
+    /// Checks that a tracker read from a file is for `n_envs` environments.
+    pub fn check(&self, n_envs: usize) -> Result<(), String> {
+        if self.returns.len() != n_envs || self.lengths.len() != n_envs {
+            return Err(format!(
+                "the episode tracker holds {} returns and {} lengths for {n_envs} environments",
+                self.returns.len(),
+                self.lengths.len()
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// Runs `agent` in `env` for `n_steps` steps of every environment, sampling

@@ -51,6 +51,33 @@ pub struct Learner {
 }
 
 impl Learner {
+    /// Checks that a learner read from a file is whole and fits `config`:
+    /// its agent ([`ActorCritic::check`], already checked as it is read),
+    /// an observation normaliser exactly when the config normalises, and
+    /// each optimizer for its network's store ([`nn::Adam::check`]).
+    pub fn check(&self, config: &PpoConfig) -> Result<(), String> {
+        self.agent.check()?;
+        if self.agent.obs_norm.is_some() != config.normalize_observations {
+            return Err(format!(
+                "the agent {} an observation normaliser but the config's `normalize_observations` is {}",
+                if self.agent.obs_norm.is_some() {
+                    "has"
+                } else {
+                    "lacks"
+                },
+                config.normalize_observations
+            ));
+        }
+        self.optimizers
+            .pi
+            .check(&self.agent.pi_params)
+            .map_err(|e| format!("the policy's optimizer: {e}"))?;
+        self.optimizers
+            .v
+            .check(&self.agent.v_params)
+            .map_err(|e| format!("the value network's optimizer: {e}"))
+    }
+
     /// A fresh learner for observations of `obs_dim` values and actions of
     /// `act_dim` ([`crate::ACT_DIM`] for the vehicle). `seed` is the player's
     /// seed: initialisation and sampling use streams derived from it.
@@ -496,6 +523,20 @@ impl Trainer {
         }
         if trainer.env.n_envs() != trainer.config.n_envs {
             return Err(bad("the environment batch does not match `n_envs`".into()));
+        }
+        if trainer.env.config() != &trainer.env_config {
+            return Err(bad(
+                "the environment batch's config differs from the run's".into()
+            ));
+        }
+        trainer.env.check().map_err(bad)?;
+        trainer.tracker.check(trainer.config.n_envs).map_err(bad)?;
+        trainer.learner.check(&trainer.config).map_err(bad)?;
+        if trainer.iteration > trainer.config.iterations {
+            return Err(bad(format!(
+                "it is at iteration {}, past its config's {} iterations",
+                trainer.iteration, trainer.config.iterations
+            )));
         }
         if !trainer.learner.agent.is_finite() {
             return Err(bad("its parameters are not finite".into()));

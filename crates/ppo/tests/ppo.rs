@@ -169,6 +169,91 @@ fn bad_checkpoints_are_refused_with_a_reason() {
 }
 
 #[test]
+fn inconsistent_checkpoints_are_refused_naming_the_part_never_a_panic() {
+    let dir = temp_dir("inconsistent");
+    let mut trainer = Trainer::new(env(), small(0)).unwrap();
+    run(&mut trainer, 1);
+    let good = dir.join("good.json");
+    trainer.save(&good).unwrap();
+    let file: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&good).unwrap()).unwrap();
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &str); 9] = [
+        (
+            "adam",
+            |t| {
+                drop(
+                    t["learner"]["optimizers"]["pi"]["exp_avg"]
+                        .as_array_mut()
+                        .unwrap()
+                        .pop(),
+                )
+            },
+            "the policy's optimizer: Adam holds averages of",
+        ),
+        (
+            "lr",
+            |t| t["learner"]["optimizers"]["v"]["config"]["lr"] = (-1.0).into(),
+            "learning rate must be finite and ≥ 0",
+        ),
+        (
+            "tracker",
+            |t| drop(t["tracker"]["lengths"].as_array_mut().unwrap().pop()),
+            "the episode tracker holds",
+        ),
+        (
+            "rngs",
+            |t| drop(t["env"]["rngs"].as_array_mut().unwrap().pop()),
+            "values of `rngs`",
+        ),
+        (
+            "final observations",
+            |t| drop(t["env"]["final_observations"].as_array_mut().unwrap().pop()),
+            "values of `final_observations`",
+        ),
+        (
+            "layer",
+            |t| t["learner"]["agent"]["policy"]["layers"][0]["out_features"] = 9.into(),
+            "the policy network: layer 0 is",
+        ),
+        (
+            "value layers",
+            |t| {
+                drop(
+                    t["learner"]["agent"]["value"]["layers"]
+                        .as_array_mut()
+                        .unwrap()
+                        .pop(),
+                )
+            },
+            "the value network: a network of widths",
+        ),
+        (
+            "vehicle",
+            |t| t["env"]["vehicle"]["dt"] = 1e300.into(),
+            "the batch's vehicle differs from its config's",
+        ),
+        (
+            "iteration",
+            |t| t["iteration"] = 1000.into(),
+            "past its config's",
+        ),
+    ];
+    for (name, edit, expected) in cases {
+        let mut edited = file.clone();
+        edit(&mut edited["trainer"]);
+        edited.as_object_mut().unwrap().remove("checksum");
+        let path = dir.join(format!("{name}.json"));
+        std::fs::write(&path, serde_json::to_string(&edited).unwrap()).unwrap();
+        let err = Trainer::load(&path).unwrap_err();
+        assert!(
+            matches!(err, TrainError::BadCheckpoint { .. }) && err.to_string().contains(expected),
+            "{name}: {err}"
+        );
+    }
+}
+
+#[test]
 fn a_non_finite_parameter_stops_training_naming_the_iteration() {
     let mut trainer = Trainer::new(env(), small(0)).unwrap();
     run(&mut trainer, 1);

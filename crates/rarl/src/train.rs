@@ -281,6 +281,30 @@ impl RarlTrainer {
             if env.obs_dim() != obs_dim || env.n_envs() != trainer.config.n_envs {
                 return Err(bad("an environment batch does not match the config".into()));
             }
+            if env.config() != &trainer.env_config {
+                return Err(bad(
+                    "an environment batch's config differs from the run's".into()
+                ));
+            }
+            env.check().map_err(bad)?;
+        }
+        for tracker in [&trainer.vehicle_tracker, &trainer.nature_tracker] {
+            tracker.check(trainer.config.n_envs).map_err(bad)?;
+        }
+        let nature_config = nature_ppo(&trainer.config, trainer.nature_config.as_ref());
+        trainer
+            .vehicle
+            .check(&trainer.config)
+            .map_err(|e| bad(format!("the vehicle: {e}")))?;
+        trainer
+            .nature
+            .check(&nature_config)
+            .map_err(|e| bad(format!("nature: {e}")))?;
+        if trainer.iteration > trainer.config.iterations {
+            return Err(bad(format!(
+                "it is at iteration {}, past its config's {} iterations",
+                trainer.iteration, trainer.config.iterations
+            )));
         }
         Ok(trainer)
     }
