@@ -114,7 +114,7 @@ impl Reproduce {
                 eprintln!("job {job} failed: {err}");
             }
             bail!(
-                "{} of {} jobs failed; their last checkpoints are kept: run again to resume",
+                "{} of {} jobs failed (above). A job stopped by a kill or a divergence keeps its last checkpoint, and running again resumes it; one refused for its settings or its files fails again until they are fixed",
                 failures.len(),
                 selected.len()
             );

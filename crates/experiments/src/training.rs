@@ -400,6 +400,13 @@ pub fn run_training(
 ) -> Result<RunSummary, String> {
     config.validate()?;
     if options.resume && !dir.join(run_files::CONFIG).exists() {
+        if dir.join(run_files::CHECKPOINT).exists() {
+            return Err(format!(
+                "cannot resume: {} holds a checkpoint but no {}: restore it, or remove the folder to start the run over",
+                dir.display(),
+                run_files::CONFIG
+            ));
+        }
         return Err(format!(
             "cannot resume: {} holds no run (start it without --resume)",
             dir.display()

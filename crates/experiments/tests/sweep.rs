@@ -129,6 +129,24 @@ fn a_finished_training_run_is_refused_as_a_new_run() {
         err.contains("holds no run (start it without --resume)"),
         "{err}"
     );
+    // A checkpoint without its config: no circular advice.
+    let orphan = root.join("orphan");
+    std::fs::create_dir_all(&orphan).unwrap();
+    std::fs::write(orphan.join(run_files::CHECKPOINT), "{}").unwrap();
+    let err = run_training(
+        &orphan,
+        &config,
+        RunOptions {
+            resume: true,
+            quiet: true,
+        },
+        None,
+    )
+    .unwrap_err();
+    assert!(
+        err.contains("holds a checkpoint but no config.toml: restore it"),
+        "{err}"
+    );
 }
 
 /// A PPO run small enough for a test, checkpointed every iteration.

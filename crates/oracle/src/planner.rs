@@ -227,6 +227,14 @@ impl Oracle {
                 value: options.gamma.to_string(),
             });
         }
+        // Without iterations the planner is the baseline under another name.
+        if options.max_iterations == 0 {
+            return Err(OracleError::Invalid {
+                parameter: "max_iterations",
+                requirement: "at least 1",
+                value: "0".into(),
+            });
+        }
         Ok(Oracle { config, options })
     }
 
@@ -630,6 +638,15 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "oracle options: `gamma` must be in (0, 1], got 1.5"
+        );
+        let options = OracleOptions {
+            max_iterations: 0,
+            ..OracleOptions::default()
+        };
+        let err = Oracle::new(EnvConfig::default(), options).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "oracle options: `max_iterations` must be at least 1, got 0"
         );
     }
 }

@@ -124,13 +124,14 @@ impl NatureConfig {
         if !(self.ent_coef.is_finite() && self.ent_coef >= 0.0) {
             return invalid("ent_coef", "non-negative and finite", self.ent_coef);
         }
-        if !self.log_std_min.is_finite() {
-            return invalid("log_std_min", "finite", self.log_std_min);
+        // The vehicle's range: a std from 2e-9 to 148.
+        if !(-20.0..=5.0).contains(&self.log_std_min) {
+            return invalid("log_std_min", "in [-20, 5]", self.log_std_min);
         }
-        if !(self.log_std_max.is_finite() && self.log_std_max >= self.log_std_min) {
+        if !((-20.0..=5.0).contains(&self.log_std_max) && self.log_std_max >= self.log_std_min) {
             return invalid(
                 "log_std_max",
-                "finite and at least `log_std_min`",
+                "in [-20, 5] and at least `log_std_min`",
                 self.log_std_max,
             );
         }
@@ -230,6 +231,16 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("`log_std_max`")
+        );
+        // Within the vehicle's range: a std past 148 diverges.
+        let bad = NatureConfig {
+            log_std_min: 1000.0,
+            log_std_max: 1000.0,
+            ..NatureConfig::default()
+        };
+        assert_eq!(
+            bad.validate().unwrap_err().to_string(),
+            "nature config: `log_std_min` must be in [-20, 5], got 1000"
         );
     }
 
