@@ -40,16 +40,26 @@ pub struct Eval {
     /// Sample actions from the policy (the authors' protocol) instead of taking its mean.
     #[arg(long)]
     stochastic: bool,
-    /// The seed of the action noise with --stochastic.
-    #[arg(long, default_value_t = EVAL_NOISE_SEED)]
-    seed: u64,
+    /// With --stochastic: the seed of the action noise [default: the evaluations' own, 0x5EED_E7A1].
+    #[arg(long, requires = "stochastic", value_name = "SEED")]
+    seed: Option<u64>,
     /// Write every episode (start, length, arrival, returns) to this CSV file.
     #[arg(long, value_name = "FILE")]
     episodes: Option<PathBuf>,
 }
 
 impl Eval {
+    /// The seed of the action noise ([`EVAL_NOISE_SEED`] unless given).
+    fn noise_seed(&self) -> u64 {
+        self.seed.unwrap_or(EVAL_NOISE_SEED)
+    }
+
     pub fn run(self) -> Result<()> {
+        // clap drops `requires = "suite"` when --disturbance (which
+        // conflicts with --suite) is given.
+        if self.suite.is_none() && (self.no_oracle || self.threads.is_some()) {
+            anyhow::bail!("--no-oracle and --threads apply to --suite only");
+        }
         let saved = load_agent(&self.checkpoint).map_err(anyhow::Error::msg)?;
         if let Some(suite) = &self.suite {
             return self.run_suite(&saved.agent, &saved.env, suite);
@@ -72,7 +82,9 @@ impl Eval {
         let named = resolve_disturbance(disturbance).map_err(anyhow::Error::msg)?;
         let config = saved.env.under(named.field);
         let mode = if self.stochastic {
-            ActionMode::Stochastic(Box::new(rand_chacha::ChaCha8Rng::seed_from_u64(self.seed)))
+            ActionMode::Stochastic(Box::new(rand_chacha::ChaCha8Rng::seed_from_u64(
+                self.noise_seed(),
+            )))
         } else {
             ActionMode::Deterministic
         };
@@ -112,7 +124,7 @@ impl Eval {
         let threads = crate::threads(self.threads)?;
         let env = env.under(Field::Zero);
         let starts = suite.starts(&env);
-        let noise = self.stochastic.then_some(self.seed);
+        let noise = self.stochastic.then_some(self.noise_seed());
         let scores = suite_outcomes(Target::Agent(agent), &suite, &env, noise)
             .map_err(anyhow::Error::msg)?;
         let oracle = if self.no_oracle {

@@ -56,10 +56,34 @@ fn baseline_on_own_starts_and_field_files() {
 
 #[test]
 fn bad_input_is_one_clear_error_and_a_failure() {
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 7] = [
         (
             &["baseline", "--disturbance", "tornado"],
             "error: unknown disturbance `tornado`",
+        ),
+        // Flags that would be ignored are refused.
+        (
+            &[
+                "eval",
+                "--checkpoint",
+                "x",
+                "--disturbance",
+                "swirl",
+                "--no-oracle",
+            ],
+            "error: --no-oracle and --threads apply to --suite only",
+        ),
+        (
+            &[
+                "eval",
+                "--checkpoint",
+                "x",
+                "--disturbance",
+                "swirl",
+                "--seed",
+                "5",
+            ],
+            "--stochastic",
         ),
         (
             &["baseline", "--starts", "/nonexistent.csv"],
