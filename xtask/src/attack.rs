@@ -60,6 +60,13 @@ impl Attack {
             .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
         let (starts, starts_label) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
         if let Some(dir) = &self.out {
+            // An earlier report is another attack's result: never replaced.
+            if dir.join("attack.json").exists() {
+                bail!(
+                    "--out {} already holds an attack report (attack.json): choose another folder, or remove it first",
+                    dir.display()
+                );
+            }
             check_writable(&dir.join("attack.json")).map_err(anyhow::Error::msg)?;
         }
         let saved;

@@ -413,6 +413,24 @@ fn train_then_eval_round_trip() {
         for file in ["attack.json", "attacker.json", "log_attacker.csv"] {
             assert!(report.join(file).exists(), "{algo}: no {file}");
         }
+        // A second attack into the same folder is refused, before any work.
+        let first = std::fs::read(report.join("attack.json")).unwrap();
+        let output = xtask(&[
+            "attack",
+            "--checkpoint",
+            out.to_str().unwrap(),
+            "--iterations",
+            "2",
+            "--quiet",
+            "--out",
+            report.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(
+            !output.status.success() && stderr.contains("already holds an attack report"),
+            "{stderr}"
+        );
+        assert_eq!(std::fs::read(report.join("attack.json")).unwrap(), first);
 
         // Resuming a finished run trains nothing more and succeeds.
         let mut args = vec![
