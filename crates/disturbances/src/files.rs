@@ -66,10 +66,18 @@ pub fn resolve_disturbance(argument: &str) -> Result<NamedField, String> {
 /// The place is the key the message names where it can be found (see
 /// `narrow_span`), else the place the parser gives.
 pub fn toml_error(origin: &str, text: &str, err: &toml::de::Error) -> String {
-    let message = err.message().trim().replace('\n', " ");
-    let span = err
-        .span()
-        .map(|span| narrow_span(text, span.clone(), &message).unwrap_or(span));
+    let mut message = err.message().trim().replace('\n', " ");
+    let span = err.span().map(|span| {
+        narrow_span(text, span.clone(), &message)
+            .or_else(|| {
+                // A value of the wrong type, read from a field table's
+                // buffer: the message names no key, so find the value.
+                let (key, name) = wrong_type_key(text, span.clone(), &message)?;
+                message = format!("`{name}`: {message}");
+                Some(key)
+            })
+            .unwrap_or(span)
+    });
     match span {
         Some(span) => {
             let before = &text[..span.start.min(text.len())];
@@ -146,6 +154,65 @@ fn narrow_span(text: &str, span: Range<usize>, message: &str) -> Option<Range<us
         }
     }
     None
+}
+
+/// The key (its span and name) of the value that an "invalid type" error
+/// quotes, within `span`: for ``invalid type: string "1", expected f64``
+/// the key whose value is the string `"1"`, for a boolean, a sequence or a
+/// map the first key of that type of value. `None` where no key fits.
+fn wrong_type_key(text: &str, span: Range<usize>, message: &str) -> Option<(Range<usize>, String)> {
+    use toml::de::{DeTable, DeValue};
+
+    fn keys<'a>(table: &'a DeTable<'_>, found: &mut Vec<(Range<usize>, String, &'a DeValue<'a>)>) {
+        for (key, value) in table {
+            found.push((key.span(), key.get_ref().to_string(), value.get_ref()));
+            match value.get_ref() {
+                DeValue::Table(inner) => keys(inner, found),
+                DeValue::Array(items) => {
+                    for item in items {
+                        if let DeValue::Table(inner) = item.get_ref() {
+                            keys(inner, found);
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    let found_part = message
+        .strip_prefix("invalid type: ")?
+        .split(", expected")
+        .next()?;
+    // Only an error pointing at a whole table (the document, an inline
+    // table, a table's header) lacks its key; one at a value has its line.
+    let span = if span.is_empty() { 0..text.len() } else { span };
+    let pointed = text.get(span.clone())?;
+    let header = pointed.starts_with('[');
+    if !(span == (0..text.len()) || header || pointed.starts_with('{')) {
+        return None;
+    }
+    // A header's table runs to the next header.
+    let end = if header {
+        text[span.end..]
+            .find("\n[")
+            .map_or(text.len(), |i| span.end + i)
+    } else {
+        span.end
+    };
+    let document = DeTable::parse(text).ok()?;
+    let mut all = Vec::new();
+    keys(document.get_ref(), &mut all);
+    let fits = |value: &DeValue<'_>| match value {
+        DeValue::String(s) => found_part == format!("string {:?}", s.as_ref()),
+        DeValue::Boolean(b) => found_part == format!("boolean `{b}`"),
+        DeValue::Array(_) => found_part == "sequence",
+        DeValue::Table(_) => found_part == "map",
+        _ => false,
+    };
+    all.into_iter()
+        .find(|(key, _, value)| key.start >= span.start && key.end <= end && fits(value))
+        .map(|(key, name, _)| (key, name))
 }
 
 #[cfg(test)]
@@ -241,6 +308,20 @@ mod tests {
             (
                 "kind = \"swirl\"\nx0 = 0.0\ny0 = 0.0\nb = nan\n",
                 "line 4, column 1: swirl: parameter `b` must be finite, got NaN",
+            ),
+            // A value of the wrong type names its key and line, in a field
+            // table, in an inline table of a sum, as a boolean.
+            (
+                "kind = \"swirl\"\nb = \"1\"\nx0 = 0\ny0 = 0\n",
+                "line 2, column 1: `b`: invalid type: string \"1\", expected f64",
+            ),
+            (
+                "kind = \"sum\"\nfields = [ { kind = \"constant\", a = \"x\", alpha = 0 } ]\n",
+                "line 2, column 33: `a`: invalid type: string \"x\", expected f64",
+            ),
+            (
+                "kind = \"swirl\"\nx0 = 0\nb = true\ny0 = 0\n",
+                "line 3, column 1: `b`: invalid type: boolean `true`, expected f64",
             ),
         ];
         for (text, expected) in cases {
