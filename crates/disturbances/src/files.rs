@@ -78,6 +78,11 @@ pub fn toml_error(origin: &str, text: &str, err: &toml::de::Error) -> String {
             })
             .unwrap_or(span)
     });
+    if message == "duplicate key"
+        && let Some(key) = span.as_ref().and_then(|span| text.get(span.clone()))
+    {
+        message = format!("duplicate key `{}`", key.trim());
+    }
     match span {
         Some(span) => {
             let before = &text[..span.start.min(text.len())];
@@ -322,6 +327,10 @@ mod tests {
             (
                 "kind = \"swirl\"\nx0 = 0\nb = true\ny0 = 0\n",
                 "line 3, column 1: `b`: invalid type: boolean `true`, expected f64",
+            ),
+            (
+                "kind = \"swirl\"\nb = 1\nx0 = 0\ny0 = 0\nb = 2\n",
+                "line 5, column 1: duplicate key `b`",
             ),
         ];
         for (text, expected) in cases {
