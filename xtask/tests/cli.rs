@@ -395,16 +395,19 @@ fn train_then_eval_round_trip() {
 
         // Attacked, with the report written out.
         let report = dir.join(format!("attack-{algo}"));
-        let output = xtask(&[
-            "attack",
-            "--checkpoint",
-            out.to_str().unwrap(),
-            "--iterations",
-            "2",
-            "--quiet",
-            "--out",
-            report.to_str().unwrap(),
-        ]);
+        let attack = || {
+            xtask(&[
+                "attack",
+                "--checkpoint",
+                out.to_str().unwrap(),
+                "--iterations",
+                "2",
+                "--quiet",
+                "--out",
+                report.to_str().unwrap(),
+            ])
+        };
+        let output = attack();
         let stdout = String::from_utf8(output.stdout).unwrap();
         for attacker in ["| none |", "| random |", "| analytic |", "| trained |"] {
             assert!(stdout.contains(attacker), "{attacker} missing in {stdout}");
@@ -415,16 +418,7 @@ fn train_then_eval_round_trip() {
         }
         // A second attack into the same folder is refused, before any work.
         let first = std::fs::read(report.join("attack.json")).unwrap();
-        let output = xtask(&[
-            "attack",
-            "--checkpoint",
-            out.to_str().unwrap(),
-            "--iterations",
-            "2",
-            "--quiet",
-            "--out",
-            report.to_str().unwrap(),
-        ]);
+        let output = attack();
         let stderr = String::from_utf8(output.stderr).unwrap();
         assert!(
             !output.status.success() && stderr.contains("already holds an attack report"),

@@ -104,27 +104,9 @@ fn a_finished_training_run_is_refused_as_a_new_run() {
     let root = temp_root("refuse");
     let config = TrainConfig::default();
     std::fs::write(root.join("something"), "x").unwrap();
-    let err = run_training(
-        &root,
-        &config,
-        RunOptions {
-            resume: false,
-            quiet: true,
-        },
-        None,
-    )
-    .unwrap_err();
+    let err = run_training(&root, &config, options(false), None).unwrap_err();
     assert!(err.contains("is not empty"), "{err}");
-    let err = run_training(
-        &root.join("new"),
-        &config,
-        RunOptions {
-            resume: true,
-            quiet: true,
-        },
-        None,
-    )
-    .unwrap_err();
+    let err = run_training(&root.join("new"), &config, options(true), None).unwrap_err();
     assert!(
         err.contains("holds no run (start it without --resume)"),
         "{err}"
@@ -133,16 +115,7 @@ fn a_finished_training_run_is_refused_as_a_new_run() {
     let orphan = root.join("orphan");
     std::fs::create_dir_all(&orphan).unwrap();
     std::fs::write(orphan.join(run_files::CHECKPOINT), "{}").unwrap();
-    let err = run_training(
-        &orphan,
-        &config,
-        RunOptions {
-            resume: true,
-            quiet: true,
-        },
-        None,
-    )
-    .unwrap_err();
+    let err = run_training(&orphan, &config, options(true), None).unwrap_err();
     assert!(
         err.contains("holds a checkpoint but no config.toml: restore it"),
         "{err}"
