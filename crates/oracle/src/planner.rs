@@ -630,23 +630,25 @@ mod tests {
 
     #[test]
     fn invalid_options_are_refused() {
-        let options = OracleOptions {
-            gamma: 1.5,
-            ..OracleOptions::default()
-        };
-        let err = Oracle::new(EnvConfig::default(), options).unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "oracle options: `gamma` must be in (0, 1], got 1.5"
-        );
-        let options = OracleOptions {
-            max_iterations: 0,
-            ..OracleOptions::default()
-        };
-        let err = Oracle::new(EnvConfig::default(), options).unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "oracle options: `max_iterations` must be at least 1, got 0"
-        );
+        let cases = [
+            (
+                OracleOptions {
+                    gamma: 1.5,
+                    ..OracleOptions::default()
+                },
+                "oracle options: `gamma` must be in (0, 1], got 1.5",
+            ),
+            (
+                OracleOptions {
+                    max_iterations: 0,
+                    ..OracleOptions::default()
+                },
+                "oracle options: `max_iterations` must be at least 1, got 0",
+            ),
+        ];
+        for (options, expected) in cases {
+            let err = Oracle::new(EnvConfig::default(), options).unwrap_err();
+            assert_eq!(err.to_string(), expected);
+        }
     }
 }
