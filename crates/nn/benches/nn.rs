@@ -11,7 +11,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use faer::{Accum, Mat, Par};
-use nn::{Activation, Adam, AdamConfig, Graph, Mlp, Params, Tensor, gaussian_log_prob};
+use nn::{Activation, Adam, AdamConfig, Graph, Mlp, MseBuffers, Params, Tensor, gaussian_log_prob};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -281,7 +281,22 @@ fn bench_inputs(inputs: usize, repeats: usize) {
         || raw_value.forward_backward(),
     );
     report(
-        "value step (MSE, bwd, Adam)",
+        "value step on the tape (MSE, bwd, Adam)",
+        timing,
+        update_flops(&value_sizes),
+    );
+    let mut buffers = MseBuffers::new();
+    let timing = paired_ms(
+        repeats,
+        || {
+            value_params.zero_grad();
+            black_box(value.mse_backward(&mut value_params, &observations, &returns, &mut buffers));
+            value_adam.step(&mut value_params);
+        },
+        || raw_value.forward_backward(),
+    );
+    report(
+        "value step, fused (MSE, bwd, Adam)",
         timing,
         update_flops(&value_sizes),
     );

@@ -165,6 +165,36 @@ pub(crate) fn row_blocks(rows: usize) -> impl Iterator<Item = (usize, usize)> {
     })
 }
 
+/// The chunk of the inner dimension that faer's products sum at a time
+/// (`kc` in `private-gemm-x86`, whatever the cache sizes): a product summed
+/// over rows equals the sum of its chunks of this many rows, each added into
+/// the last, bit for bit (a test checks shapes up to 10000 rows).
+pub(crate) const DEPTH_CHUNK: usize = 512;
+
+/// The chunks `(start, len)` of `rows` rows in which faer sums a product's
+/// inner dimension: [`DEPTH_CHUNK`] each, the last one the rest (1 to
+/// `DEPTH_CHUNK` rows).
+pub(crate) fn depth_chunks(rows: usize) -> impl Iterator<Item = (usize, usize)> {
+    (0..rows)
+        .step_by(DEPTH_CHUNK)
+        .map(move |start| (start, DEPTH_CHUNK.min(rows - start)))
+}
+
+/// Whether an `m x n` product summed over `rows` rows (`x^T dz`) equals the
+/// sum of its [`depth_chunks`] bit for bit. It does when faer sends the whole
+/// product and every chunk to the same blocked kernel, which sums the inner
+/// dimension [`DEPTH_CHUNK`] at a time: not a matrix-vector product (`m` or
+/// `n` of 1, or a chunk of one row) and not a product small enough for its
+/// unblocked kernel (`m n depth` at most 16³, faer 0.24's
+/// `NANO_GEMM_THRESHOLD`). One chunk is the whole product, always exact.
+pub(crate) fn chunks_sum_exactly(m: usize, n: usize, rows: usize) -> bool {
+    if rows <= DEPTH_CHUNK {
+        return true;
+    }
+    let last = rows - (rows - 1) / DEPTH_CHUNK * DEPTH_CHUNK;
+    m >= 2 && n >= 2 && last >= 2 && m * n * last > 16 * 16 * 16
+}
+
 /// `out = act(x w + b)`, row block by row block: faer writes the block's
 /// product, then one pass adds the bias and applies the activation while the
 /// block is still in cache. The fused hidden layer.
@@ -362,7 +392,7 @@ pub(crate) fn chain_forward<T: Float>(
 /// One row block of a layer: rows `start..start + len` of `out` (column-major,
 /// `out_rows` rows, `w.cols()` columns) become `act(input w + b)`.
 #[allow(clippy::too_many_arguments)]
-fn layer_block<T: Float>(
+pub(crate) fn layer_block<T: Float>(
     out: &mut [T],
     out_rows: usize,
     start: usize,
@@ -475,7 +505,7 @@ pub(crate) fn chain_backward<T: Float>(
                         activation,
                         (y, start, len),
                         (g, g_rows, g_start),
-                        &mut dz[k],
+                        (&mut dz[k], start),
                         &mut partials[k],
                     );
                     dz[k].as_mat().subrows(start, len)
@@ -516,11 +546,11 @@ pub(crate) fn chain_backward<T: Float>(
 /// slice of `g_rows` rows whose row `g_start` is the block's first, and the
 /// block added to the running partial sums of `dz`'s columns.
 #[inline(always)]
-fn act_grad_block<T: Float>(
+pub(crate) fn act_grad_block<T: Float>(
     activation: Activation,
     y: (&Tensor<T>, usize, usize),
     dy: (&[T], usize, usize),
-    dz: &mut Tensor<T>,
+    dz: (&mut Tensor<T>, usize),
     partials: &mut Tensor<T>,
 ) {
     let len = y.2;
@@ -566,7 +596,7 @@ fn act_grad_block<T: Float>(
 struct ActGradBlock<'a, T, F> {
     y: (&'a Tensor<T>, usize, usize),
     dy: (&'a [T], usize, usize),
-    dz: &'a mut Tensor<T>,
+    dz: (&'a mut Tensor<T>, usize),
     partials: &'a mut Tensor<T>,
     derivative: F,
 }
@@ -578,14 +608,14 @@ impl<T: Float, F: Fn(T, T) -> T + Copy> Kernel for ActGradBlock<'_, T, F> {
         let ActGradBlock {
             y: (y, start, len),
             dy: (dy, dy_rows, dy_start),
-            dz,
+            dz: (dz, dz_start),
             partials,
             derivative,
         } = self;
         for j in 0..y.cols() {
             let y_col = &y.col(j)[start..start + len];
             let dy_col = &dy[j * dy_rows + dy_start..][..len];
-            let dz_col = &mut dz.col_mut(j)[start..start + len];
+            let dz_col = &mut dz.col_mut(j)[dz_start..dz_start + len];
             zip2_body(dz_col, y_col, dy_col, derivative);
             let partial_col = partials.col_mut(j);
             let mut partial: [T; SUM_LANES] = (&*partial_col)
@@ -847,7 +877,7 @@ pub(crate) fn sum<T: Float>(x: &[T]) -> T {
 }
 
 /// The number of running partial sums in [`sum`].
-const SUM_LANES: usize = 16;
+pub(crate) const SUM_LANES: usize = 16;
 
 #[inline(always)]
 fn sum_body<T: Float>(x: &[T]) -> T {
@@ -859,7 +889,7 @@ fn sum_body<T: Float>(x: &[T]) -> T {
 /// Adds `x` into [`sum`]'s running partial sums: entry `i` into partial
 /// `i % 16`, in order.
 #[inline(always)]
-fn add_to_partials<T: Float>(partial: &mut [T; SUM_LANES], x: &[T]) {
+pub(crate) fn add_to_partials<T: Float>(partial: &mut [T; SUM_LANES], x: &[T]) {
     let chunks = x.chunks_exact(SUM_LANES);
     let remainder = chunks.remainder();
     for chunk in chunks {
@@ -874,7 +904,7 @@ fn add_to_partials<T: Float>(partial: &mut [T; SUM_LANES], x: &[T]) {
 
 /// The pairwise combination of [`sum`]'s partial sums, in its fixed order.
 #[inline(always)]
-fn combine_partials<T: Float>(partial: &mut [T; SUM_LANES]) -> T {
+pub(crate) fn combine_partials<T: Float>(partial: &mut [T; SUM_LANES]) -> T {
     let mut width = SUM_LANES;
     while width > 1 {
         width /= 2;
@@ -1071,6 +1101,60 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The assumption behind the fused MSE step's weight gradients: where
+    /// [`chunks_sum_exactly`] says so, `x^T dz` over all rows equals the same
+    /// product over [`depth_chunks`], each added into the last, bit for bit.
+    /// (Where it says not, some shapes here differ: those are never chunked.)
+    fn weight_gradients_chunk_by_depth<T: Float>() {
+        let mut rng = ChaCha8Rng::seed_from_u64(16);
+        let mut checked = 0;
+        for rows in [2usize, 300, 512, 513, 530, 1000, 1024, 1040, 2053, 10_000] {
+            for k in [1usize, 2, 4, 6, 8, 64] {
+                for n in [1usize, 2, 8, 64] {
+                    if !chunks_sum_exactly(k, n, rows) {
+                        continue;
+                    }
+                    let x = random::<T>(rows, k, &mut rng);
+                    let dz = random::<T>(rows, n, &mut rng);
+                    let start = random::<T>(k, n, &mut rng);
+                    for accumulate in [false, true] {
+                        let mut full = start.clone();
+                        matmul(&mut full, accumulate, x.as_mat().transpose(), dz.as_mat());
+                        let mut chunked = start.clone();
+                        for (r, len) in depth_chunks(rows) {
+                            matmul(
+                                &mut chunked,
+                                accumulate || r > 0,
+                                x.as_mat().subrows(r, len).transpose(),
+                                dz.as_mat().subrows(r, len),
+                            );
+                        }
+                        assert_same_bits(
+                            &chunked,
+                            &full,
+                            &format!(
+                                "({rows}x{k})^T times {rows}x{n} {}, accumulate {accumulate}",
+                                T::NAME
+                            ),
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 200, "only {checked} shapes checked");
+    }
+
+    #[test]
+    fn weight_gradients_chunk_by_depth_f32() {
+        weight_gradients_chunk_by_depth::<f32>();
+    }
+
+    #[test]
+    fn weight_gradients_chunk_by_depth_f64() {
+        weight_gradients_chunk_by_depth::<f64>();
     }
 
     fn blocked_layers_match_unblocked<T: Float>() {

@@ -83,7 +83,10 @@ impl Linear {
     /// If they are not of the layer's shapes: `params` is another store
     /// than the one the layer was added to (or a value changed shape).
     #[track_caller]
-    fn tensors<'p, T: Float>(&self, params: &'p Params<T>) -> (&'p Tensor<T>, &'p Tensor<T>) {
+    pub(crate) fn tensors<'p, T: Float>(
+        &self,
+        params: &'p Params<T>,
+    ) -> (&'p Tensor<T>, &'p Tensor<T>) {
         let (w, b) = (params.value(self.weight), params.value(self.bias));
         assert!(
             w.shape() == (self.in_features, self.out_features)

@@ -52,6 +52,7 @@ mod float;
 mod graph;
 mod kernels;
 mod layers;
+mod mse;
 mod params;
 mod tensor;
 
@@ -60,5 +61,6 @@ pub use dist::{gaussian_entropy, gaussian_log_prob, gaussian_log_prob_values, sa
 pub use float::{Float, tanh_f32};
 pub use graph::{Graph, Var};
 pub use layers::{Activation, Linear, Mlp};
+pub use mse::MseBuffers;
 pub use params::{ParamId, Params};
 pub use tensor::Tensor;

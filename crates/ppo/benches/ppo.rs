@@ -29,10 +29,10 @@ use std::time::Instant;
 
 use disturbances::Field;
 use dynamics::{BatchEnv, EnvConfig};
-use nn::Graph;
+use nn::{Graph, MseBuffers};
 use ppo::{
     Batch, Compat, EpisodeTracker, Learner, PpoConfig, Rollout, Update, derive_seed, policy_loss,
-    seed_purpose, value_loss,
+    seed_purpose, value_backward,
 };
 
 /// Warm-up iterations of real training before anything is timed.
@@ -175,11 +175,10 @@ fn step_seconds(learner: &Learner, batch: &Batch, clip_coef: f64, repeats: usize
         g.backward(loss, &mut learner.agent.pi_params);
         learner.optimizers.pi.step(&mut learner.agent.pi_params);
     });
+    let mut buffers = MseBuffers::new();
     let value = median_seconds(repeats, || {
-        g.reset();
-        let loss = value_loss(&g, &learner.agent, batch);
         learner.agent.v_params.zero_grad();
-        g.backward(loss, &mut learner.agent.v_params);
+        value_backward(&mut learner.agent, batch, &mut buffers);
         learner.optimizers.v.step(&mut learner.agent.v_params);
     });
     (policy, value)

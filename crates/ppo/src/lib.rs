@@ -23,6 +23,7 @@ pub use train::{
     derive_seed, seed_purpose,
 };
 pub use update::{
-    Batch, NonFinite, Optimizers, PolicyInfo, UpdateInfo, policy_loss, update, value_loss,
+    Batch, NonFinite, Optimizers, PolicyInfo, UpdateInfo, policy_loss, update, value_backward,
+    value_loss,
 };
 pub use vec_env::VecEnv;

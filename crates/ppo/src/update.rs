@@ -1,6 +1,6 @@
 //! The PPO losses and the two update schemes.
 
-use nn::{Adam, Graph, Tensor, Var, gaussian_entropy, gaussian_log_prob};
+use nn::{Adam, Graph, MseBuffers, Tensor, Var, gaussian_entropy, gaussian_log_prob};
 use rand::Rng;
 use rand::seq::SliceRandom;
 
@@ -119,6 +119,21 @@ pub fn value_loss<'g>(g: &'g Graph<f32>, agent: &ActorCritic, batch: &Batch) -> 
     (values - g.input(&batch.returns)).square().mean()
 }
 
+/// The value loss of [`value_loss`] and its gradient, added into the value
+/// network's gradients without a tape ([`nn::Mlp::mse_backward`]: the same
+/// bits, a chunk of rows at a time). Returns the loss.
+pub fn value_backward(
+    agent: &mut ActorCritic,
+    batch: &Batch,
+    buffers: &mut MseBuffers<f32>,
+) -> f64 {
+    let loss =
+        agent
+            .value
+            .mse_backward(&mut agent.v_params, &batch.inputs, &batch.returns, buffers);
+    f64::from(loss)
+}
+
 /// The Adam optimisers of an agent's two networks.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Optimizers {
@@ -196,13 +211,11 @@ pub fn update<R: Rng + ?Sized>(
                 optimizers.pi.step(&mut agent.pi_params);
                 info.policy_steps += 1;
             }
+            let mut buffers = MseBuffers::new();
             for _ in 0..v_iters {
-                g.reset();
-                let loss = value_loss(&g, agent, batch);
-                info.value_loss = f64::from(loss.item());
-                check("value loss", info.value_loss)?;
                 agent.v_params.zero_grad();
-                g.backward(loss, &mut agent.v_params);
+                info.value_loss = value_backward(agent, batch, &mut buffers);
+                check("value loss", info.value_loss)?;
                 check("value gradient norm", f64::from(agent.v_params.grad_norm()))?;
                 optimizers.v.step(&mut agent.v_params);
             }
@@ -216,6 +229,7 @@ pub fn update<R: Rng + ?Sized>(
             let n = batch.len();
             let size = n / minibatches;
             let mut order: Vec<usize> = (0..n).collect();
+            let mut buffers = MseBuffers::new();
             'epochs: for _ in 0..epochs {
                 order.shuffle(rng);
                 for chunk in order.chunks_exact(size) {
@@ -230,12 +244,9 @@ pub fn update<R: Rng + ?Sized>(
                     optimizers.pi.step(&mut agent.pi_params);
                     info.policy_steps += 1;
 
-                    g.reset();
-                    let loss = value_loss(&g, agent, &minibatch);
-                    info.value_loss = f64::from(loss.item());
-                    check("value loss", info.value_loss)?;
                     agent.v_params.zero_grad();
-                    g.backward(loss, &mut agent.v_params);
+                    info.value_loss = value_backward(agent, &minibatch, &mut buffers);
+                    check("value loss", info.value_loss)?;
                     clip(&mut agent.v_params, max_grad_norm, "value gradient norm")?;
                     optimizers.v.step(&mut agent.v_params);
                 }
