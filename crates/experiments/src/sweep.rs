@@ -266,6 +266,9 @@ pub struct Profile {
     /// a file, the current directory if empty. Not part of the TOML.
     #[serde(skip)]
     pub base_dir: PathBuf,
+    /// The file the profile was read from, if it was. Not part of the TOML.
+    #[serde(skip)]
+    pub file: Option<PathBuf>,
 }
 
 impl Profile {
@@ -275,7 +278,32 @@ impl Profile {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read profile {}: {e}", path.display()))?;
         let base_dir = path.parent().map(Path::to_owned).unwrap_or_default();
-        Profile::parse(&text, &format!("profile {}", path.display()), &base_dir)
+        let mut profile = Profile::parse(&text, &format!("profile {}", path.display()), &base_dir)?;
+        profile.file = Some(path.to_owned());
+        Ok(profile)
+    }
+
+    /// The profile's file as the commands that made its results name it:
+    /// relative to the current directory where it lies inside it (so
+    /// `./configs/quick.toml` and an absolute path to it both read
+    /// `configs/quick.toml`), as given otherwise; `configs/<name>.toml` for
+    /// a profile not read from a file.
+    pub fn file_label(&self) -> String {
+        let Some(file) = &self.file else {
+            return format!("configs/{}.toml", self.name);
+        };
+        let relative = std::env::current_dir()
+            .ok()
+            .and_then(|cwd| {
+                let absolute = std::path::absolute(file).ok()?;
+                Some(absolute.strip_prefix(&cwd).ok()?.to_owned())
+            })
+            .unwrap_or_else(|| file.clone());
+        let tidy: PathBuf = relative
+            .components()
+            .filter(|c| !matches!(c, std::path::Component::CurDir))
+            .collect();
+        tidy.display().to_string()
     }
 
     /// Parses and validates the text of a profile; `origin` names it in

@@ -456,3 +456,30 @@ fn a_finished_run_trains_on_to_more_iterations_when_that_is_sound() {
         "{err}"
     );
 }
+
+#[test]
+fn results_name_the_profile_file_they_came_from() {
+    // Inside the current directory (a crate's, under `cargo test`): relative
+    // to it, however it was spelled.
+    let cwd = std::env::current_dir().unwrap();
+    for spelling in [
+        PathBuf::from("tests/data/tiny.toml"),
+        PathBuf::from("./tests/data/tiny.toml"),
+        cwd.join("tests/data/tiny.toml"),
+    ] {
+        let profile = Profile::from_file(&spelling).unwrap();
+        assert_eq!(profile.file_label(), "tests/data/tiny.toml", "{spelling:?}");
+    }
+    // Elsewhere, named `mine.toml` though the profile is `tiny`: that path,
+    // not configs/tiny.toml.
+    let root = temp_root("provenance");
+    let elsewhere = root.join("mine.toml");
+    std::fs::write(&elsewhere, TINY).unwrap();
+    std::fs::copy("tests/data/tiny_suite.toml", root.join("tiny_suite.toml")).unwrap();
+    let profile = Profile::from_file(&elsewhere).unwrap();
+    assert_eq!(profile.name, "tiny");
+    assert_eq!(profile.file_label(), elsewhere.display().to_string());
+    // Not read from a file: the committed profiles' place.
+    let parsed = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
+    assert_eq!(parsed.file_label(), "configs/tiny.toml");
+}
