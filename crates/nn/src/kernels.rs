@@ -291,6 +291,15 @@ impl<T: Float, F: Fn(T) -> T> Kernel for BiasAct<'_, T, F> {
             bias,
             act,
         } = self;
+        if rows == 1 && len == 1 {
+            // One row (a rollout's single observation): its entries lie side
+            // by side, so one loop over them vectorises, where a loop per
+            // column of one entry would not. The same operations per entry.
+            for (v, &bias_j) in zip(out.iter_mut(), bias) {
+                *v = act(*v + bias_j);
+            }
+            return;
+        }
         for (col, &bias_j) in zip(out.chunks_exact_mut(rows.max(1)), bias) {
             for v in &mut col[start..start + len] {
                 *v = act(*v + bias_j);
@@ -1145,6 +1154,30 @@ mod tests {
             }
         }
         assert!(checked > 200, "only {checked} shapes checked");
+    }
+
+    /// One row takes its own loop in `bias_act`: the same bits as each entry
+    /// computed on its own, outside any dispatch.
+    #[test]
+    fn a_single_row_gets_the_same_bias_and_activation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        for activation in [Activation::Tanh, Activation::Relu, Activation::Identity] {
+            for cols in [1usize, 2, 7, 64, 100] {
+                let x = random::<f32>(1, cols, &mut rng);
+                let b = random::<f32>(1, cols, &mut rng);
+                let mut out = x.clone();
+                bias_act(out.as_mut_slice(), 1, 0, 1, b.as_slice(), activation);
+                let expected = Tensor::from_fn(1, cols, |_, j| {
+                    let z = x[(0, j)] + b[(0, j)];
+                    match activation {
+                        Activation::Tanh => Float::tanh(z),
+                        Activation::Relu => relu(z),
+                        Activation::Identity => z,
+                    }
+                });
+                assert_same_bits(&out, &expected, &format!("{activation:?}, {cols} columns"));
+            }
+        }
     }
 
     #[test]
