@@ -107,6 +107,9 @@ pub struct Params<T> {
     values: Vec<Tensor<T>>,
     #[serde(skip)]
     grads: Vec<Tensor<T>>,
+    /// Each name's tag, computed once: every access checks an id's tag.
+    #[serde(skip)]
+    tags: Vec<u32>,
 }
 
 /// The serialised form of a parameter store.
@@ -133,6 +136,7 @@ impl<T: Float> TryFrom<ParamsData<T>> for Params<T> {
             .map(|v| Tensor::zeros(v.rows(), v.cols()))
             .collect();
         Ok(Params {
+            tags: raw.names.iter().map(|name| name_tag(name)).collect(),
             names: raw.names,
             values: raw.values,
             grads,
@@ -147,6 +151,7 @@ impl<T: Float> Params<T> {
             names: Vec::new(),
             values: Vec::new(),
             grads: Vec::new(),
+            tags: Vec::new(),
         }
     }
 
@@ -157,6 +162,7 @@ impl<T: Float> Params<T> {
         let name = name.into();
         let tag = name_tag(&name);
         self.names.push(name);
+        self.tags.push(tag);
         ParamId {
             index: self.values.len() - 1,
             tag,
@@ -334,7 +340,7 @@ impl<T: Float> Params<T> {
         );
         let name = &self.names[id.index];
         assert!(
-            id.tag == 0 || id.tag == name_tag(name),
+            id.tag == 0 || id.tag == self.tags[id.index],
             "parameter id {} was made for another store: this store's tensor {} is `{name}` (is the layer used with the store it was made in?)",
             id.index,
             id.index
