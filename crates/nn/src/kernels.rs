@@ -191,8 +191,13 @@ pub(crate) fn chunks_sum_exactly(m: usize, n: usize, rows: usize) -> bool {
     if rows <= DEPTH_CHUNK {
         return true;
     }
-    let last = rows - (rows - 1) / DEPTH_CHUNK * DEPTH_CHUNK;
+    let last = last_depth_chunk(rows);
     m >= 2 && n >= 2 && last >= 2 && m * n * last > 16 * 16 * 16
+}
+
+/// The length of the last of [`depth_chunks`] (0 for no rows).
+pub(crate) fn last_depth_chunk(rows: usize) -> usize {
+    rows - rows.saturating_sub(1) / DEPTH_CHUNK * DEPTH_CHUNK
 }
 
 /// `out = act(x w + b)`, row block by row block: faer writes the block's
@@ -1177,6 +1182,31 @@ mod tests {
                 });
                 assert_same_bits(&out, &expected, &format!("{activation:?}, {cols} columns"));
             }
+        }
+    }
+
+    #[test]
+    fn depth_chunks_cover_the_rows_in_order() {
+        for rows in (0..2000).chain([10_000, 10_001]) {
+            let chunks: Vec<_> = depth_chunks(rows).collect();
+            let mut next = 0;
+            for &(start, len) in &chunks {
+                assert!(start == next && (1..=DEPTH_CHUNK).contains(&len), "{rows}");
+                next += len;
+            }
+            assert_eq!(next, rows);
+            assert!(
+                chunks
+                    .iter()
+                    .rev()
+                    .skip(1)
+                    .all(|&(_, len)| len == DEPTH_CHUNK)
+            );
+            assert_eq!(
+                last_depth_chunk(rows),
+                chunks.last().map_or(0, |c| c.1),
+                "{rows}"
+            );
         }
     }
 

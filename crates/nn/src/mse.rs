@@ -22,7 +22,7 @@ use faer::MatRef;
 
 use crate::kernels::{
     self, DEPTH_CHUNK, SUM_LANES, act_grad_block, add_to_partials, chunks_sum_exactly,
-    combine_partials, depth_chunks, layer_block,
+    combine_partials, depth_chunks, last_depth_chunk, layer_block,
 };
 use crate::{Activation, Float, Graph, Mlp, Params, Tensor};
 
@@ -130,12 +130,11 @@ impl Mlp {
     /// at two rows or more). A last chunk under 16 rows takes the tape, whose
     /// row blocks are never that short.
     fn chunks_exactly(&self, rows: usize) -> bool {
-        let last_chunk = rows - rows.saturating_sub(1) / DEPTH_CHUNK * DEPTH_CHUNK;
         let hidden = &self.sizes[..self.sizes.len() - 1];
         rows > 0
             && self.output_size() == 1
             && hidden.len() >= 2
-            && (rows <= DEPTH_CHUNK || last_chunk >= 16)
+            && (rows <= DEPTH_CHUNK || last_depth_chunk(rows) >= 16)
             && hidden
                 .windows(2)
                 .all(|pair| chunks_sum_exactly(pair[0], pair[1], rows))
