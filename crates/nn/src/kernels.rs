@@ -975,7 +975,7 @@ fn add_assign_body<T: Float>(dst: &mut [T], src: &[T]) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -1031,11 +1031,13 @@ mod tests {
     /// hidden width, and the inner widths of the heads' input gradients.
     const INNER: [usize; 6] = [1, 2, 4, 6, 8, 64];
 
-    fn random<T: Float>(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Tensor<T> {
+    /// A tensor of uniform entries in [-2, 2) (other modules' tests use it too).
+    pub(crate) fn random<T: Float>(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Tensor<T> {
         Tensor::from_fn(rows, cols, |_, _| T::from_f64(rng.random_range(-2.0..2.0)))
     }
 
-    fn assert_same_bits<T: Float>(a: &Tensor<T>, b: &Tensor<T>, what: &str) {
+    /// Panics naming `what` and the first entry whose bits differ.
+    pub(crate) fn assert_same_bits<T: Float>(a: &Tensor<T>, b: &Tensor<T>, what: &str) {
         assert_eq!(a.shape(), b.shape(), "{what}: shapes");
         for (k, (x, y)) in zip(a.as_slice(), b.as_slice()).enumerate() {
             assert!(

@@ -283,19 +283,9 @@ impl Mlp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use crate::kernels::tests::{assert_same_bits, random};
+    use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
-
-    fn random<T: Float>(rows: usize, cols: usize, rng: &mut ChaCha8Rng) -> Tensor<T> {
-        Tensor::from_fn(rows, cols, |_, _| T::from_f64(rng.random_range(-2.0..2.0)))
-    }
-
-    fn same_bits<T: Float>(a: &[T], b: &[T]) -> bool {
-        a.len() == b.len()
-            && a.iter()
-                .zip(b)
-                .all(|(x, y)| x.to_f64().to_bits() == y.to_f64().to_bits())
-    }
 
     /// The fused step against the tape, bit for bit: the loss, and every
     /// gradient added onto gradients already there.
@@ -337,14 +327,13 @@ mod tests {
                     g.backward(loss, &mut on_tape);
                     let got = mlp.mse_backward(&mut params, &x, &target, &mut buffers);
                     let what = format!("{sizes:?} {activation:?} {rows} rows {}", T::NAME);
-                    assert!(
-                        same_bits(&[got], &[expected]),
-                        "{what}: loss {got} vs {expected}"
-                    );
+                    let (got, expected) = (Tensor::scalar(got), Tensor::scalar(expected));
+                    assert_same_bits(&got, &expected, &format!("{what}: loss"));
                     for &id in &ids {
-                        assert!(
-                            same_bits(params.grad(id).as_slice(), on_tape.grad(id).as_slice()),
-                            "{what}: gradient of {id:?} differs"
+                        assert_same_bits(
+                            params.grad(id),
+                            on_tape.grad(id),
+                            &format!("{what}: gradient of {id:?}"),
                         );
                     }
                 }
