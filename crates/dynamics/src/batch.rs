@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
 use crate::env::{ConfigError, EnvConfig, env_rng, write_probes};
+use crate::prior::{Prior, compensator_heading};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_headings};
 use disturbances::Field;
 
@@ -412,16 +413,38 @@ impl BatchEnv {
         self.episode_lengths.fill(0);
         let mut thrust_x = [0.0; BLOCK];
         let mut thrust_y = [0.0; BLOCK];
+        let mut corrected = [0.0f64; 2 * BLOCK];
         for start in (0..self.n_envs()).step_by(BLOCK) {
             let end = (start + BLOCK).min(self.n_envs());
             let len = end - start;
             let (thrust_x, thrust_y) = (&mut thrust_x[..len], &mut thrust_y[..len]);
-            unit_headings(
-                &actions[2 * start..2 * end],
-                THRUST_LIMIT,
-                thrust_x,
-                thrust_y,
-            );
+            match self.config.prior {
+                Prior::None => unit_headings(
+                    &actions[2 * start..2 * end],
+                    THRUST_LIMIT,
+                    thrust_x,
+                    thrust_y,
+                ),
+                Prior::Compensator => {
+                    // The controller's heading plus the policy's correction,
+                    // as `NavEnv` adds them; the estimate leads the history.
+                    let corrected = &mut corrected[..2 * len];
+                    for (i, pair) in corrected.chunks_exact_mut(2).enumerate() {
+                        let env = start + i;
+                        let state = State::from_array([
+                            self.x[env],
+                            self.y[env],
+                            self.vx[env],
+                            self.vy[env],
+                        ]);
+                        let estimate = [self.history[env * lags], self.history[env * lags + 1]];
+                        let [hx, hy] = compensator_heading(&state, estimate, vehicle.friction);
+                        pair[0] = hx + actions[2 * env].into();
+                        pair[1] = hy + actions[2 * env + 1].into();
+                    }
+                    unit_headings(corrected, THRUST_LIMIT, thrust_x, thrust_y);
+                }
+            }
             let [px, py, pvx, pvy] = &mut self.previous;
             let (px, py, pvx, pvy) = (
                 &mut px[start..end],

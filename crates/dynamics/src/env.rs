@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::families::FieldFamilies;
 use crate::memory::Memory;
+use crate::prior::{Prior, compensator_heading};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 
 /// Everything that defines the navigation task. The defaults are the authors'
@@ -27,6 +28,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
 /// memory = false          # true (the paper's), "state_action", { history = k }
 /// probes = 0              # the field at k points towards the goal (see `probes`)
+/// prior = "none"           # or "compensator": the action corrects a controller
 ///
 /// # Domain randomisation: every episode draws its field from these families
 /// # instead (every key optional; see `FieldFamilies`).
@@ -69,6 +71,13 @@ pub struct EnvConfig {
     /// profiler looking ahead would measure.
     #[serde(skip_serializing_if = "is_zero")]
     pub probes: usize,
+    /// What the environment adds to the policy's raw action before clipping
+    /// and normalising it: nothing (the paper's task), or the heading of the
+    /// compensating controller ([`crate::compensator_heading`]), which the
+    /// action then corrects (needs a memory holding the disturbance
+    /// estimate, whose latest value the controller steers by).
+    #[serde(skip_serializing_if = "Prior::is_none")]
+    pub prior: Prior,
 }
 
 /// The most probes an observation may hold.
@@ -92,6 +101,7 @@ impl Default for EnvConfig {
             memory: Memory::None,
             randomized_disturbance: None,
             probes: 0,
+            prior: Prior::None,
         }
     }
 }
@@ -255,6 +265,16 @@ impl EnvConfig {
                 parameter: "probes",
                 requirement: "in 0..=8",
                 value: self.probes.to_string(),
+            });
+        }
+        if self.prior == Prior::Compensator
+            && !matches!(self.memory, Memory::Estimate | Memory::Estimates(_))
+        {
+            return Err(ConfigError::Memory {
+                message: format!(
+                    "`prior = \"compensator\"` steers by the disturbance estimate: it needs `memory = \"estimate\"` or `{{ estimates = k }}`, got `{}`",
+                    self.memory
+                ),
             });
         }
         if let Some(families) = &self.randomized_disturbance {
@@ -553,6 +573,14 @@ impl NavEnv {
             action.iter().all(|a| a.is_finite()),
             "NavEnv::step: action {action:?} is not finite"
         );
+        let action = match self.config.prior {
+            Prior::None => action,
+            Prior::Compensator => {
+                let estimate = [self.history[0], self.history[1]];
+                let [hx, hy] = compensator_heading(&self.state, estimate, self.vehicle.friction);
+                [hx + action[0], hy + action[1]]
+            }
+        };
         let thrust = unit_heading(action, THRUST_LIMIT);
         let next = self.vehicle.step(&self.state, thrust, disturbance);
         self.config

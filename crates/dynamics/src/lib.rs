@@ -11,6 +11,9 @@
 //!   layout that feeds a network directly.
 //! - [`baseline_action`] is the paper's baseline policy (eq. 10), and
 //!   [`baseline_actions`] the same for a batch of observations.
+//! - [`compensator_heading`] is a controller that compensates the measured
+//!   disturbance; under [`Prior::Compensator`] the environment flies it and
+//!   the policy's action corrects it.
 //! - [`FieldFamilies`] draws fields from families wider than the paper's four
 //!   (swirls, currents, constant fields anywhere, of either sign, and sums of
 //!   two), from an RNG it is given: the source of held-out suites.
@@ -64,6 +67,7 @@ mod batch;
 mod env;
 mod families;
 mod memory;
+mod prior;
 mod trig;
 mod vehicle;
 
@@ -75,4 +79,5 @@ pub use env::{
 };
 pub use families::{FieldFamilies, FieldFamily};
 pub use memory::Memory;
+pub use prior::{Prior, compensator_heading, compensator_heading_with_gain};
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use disturbances::Field;
 use dynamics::{
     BatchEnv, ConfigError, EnvConfig, FieldFamilies, FieldFamily, Memory, NATURE_LIMIT, NavEnv,
-    State, Transition, Vehicle, env_rng, unit_heading,
+    Prior, State, Transition, Vehicle, compensator_heading, env_rng, unit_heading,
 };
 use proptest::prelude::*;
 
@@ -360,6 +360,90 @@ fn batch_environments_replay_as_single_environments() {
         let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 400);
         assert!(ended >= 15, "only {ended} episodes ended");
     }
+}
+
+#[test]
+fn batch_environments_replay_as_single_environments_under_the_compensator_prior() {
+    // The controller's heading is added to the action the same way in both,
+    // with either memory that holds the estimate, with and without domain
+    // randomisation, over more than one block of environments.
+    for memory in [Memory::Estimate, Memory::Estimates(3)] {
+        for randomized in [false, true] {
+            let config = EnvConfig {
+                memory,
+                randomized_disturbance: randomized.then(FieldFamilies::default),
+                prior: Prior::Compensator,
+                ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
+            };
+            let (n_envs, seed) = (300, 5);
+            let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
+            let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 120);
+            assert!(ended >= 300, "only {ended} episodes ended");
+        }
+    }
+}
+
+#[test]
+fn a_zero_action_under_the_compensator_prior_flies_the_compensator() {
+    // The prior adds the controller's heading to the action: a zero action
+    // flies exactly the controller, given the estimate the vehicle observes.
+    let field = Field::Sum(vec![paper("current_h"), paper("swirl")]);
+    let plain = EnvConfig {
+        memory: Memory::Estimate,
+        ..config(field)
+    };
+    let with_prior = EnvConfig {
+        prior: Prior::Compensator,
+        ..plain.clone()
+    };
+    let start = State::from_array([7.5, -6.0, 1.0, -0.5]);
+    let (mut a, mut b) = (
+        NavEnv::new(plain, 0).unwrap(),
+        NavEnv::new(with_prior, 0).unwrap(),
+    );
+    let mut obs = a.reset_to(start).to_vec();
+    b.reset_to(start);
+    for _ in 0..101 {
+        let state = State::from_array([obs[0], obs[1], obs[2], obs[3]]);
+        let heading = compensator_heading(&state, [obs[4], obs[5]], 0.5);
+        let (ta, tb) = (a.step(heading), b.step([0.0, 0.0]));
+        assert_eq!(a.state(), b.state());
+        assert_eq!(ta.observation.to_vec(), tb.observation.to_vec());
+        obs = ta.observation.to_vec();
+        if ta.done() {
+            assert!(ta.terminated, "the compensator reaches the goal from here");
+            return;
+        }
+    }
+    panic!("the episode did not end");
+}
+
+#[test]
+fn the_compensator_prior_without_an_estimate_is_refused() {
+    for memory in [Memory::None, Memory::State, Memory::History(2)] {
+        let config = EnvConfig {
+            memory,
+            prior: Prior::Compensator,
+            ..EnvConfig::default()
+        };
+        let err = NavEnv::new(config.clone(), 0)
+            .expect_err("refused")
+            .to_string();
+        assert!(
+            err.contains("prior = \"compensator\"") && err.contains("memory = \"estimate\""),
+            "{err}"
+        );
+        assert!(BatchEnv::new(config, 2, 0).is_err());
+    }
+    let parsed: EnvConfig =
+        toml::from_str("memory = \"estimate\"\nprior = \"compensator\"").unwrap();
+    assert_eq!(parsed.prior, Prior::Compensator);
+    // No prior is the default, and is not written: old configs read the same.
+    assert!(
+        !toml::to_string(&EnvConfig::default())
+            .unwrap()
+            .contains("prior")
+    );
 }
 
 #[test]

@@ -37,8 +37,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED};
 use crate::eval::{
-    Baseline, Disturber, Episode, Outcomes, PAPER_GAMMA, Policy, evaluate, evaluate_disturbed,
-    mean_of,
+    Baseline, Compensator, Disturber, Episode, Outcomes, PAPER_GAMMA, Policy, evaluate,
+    evaluate_disturbed, mean_of,
 };
 
 /// The attacker's action: one angle.
@@ -163,6 +163,9 @@ pub enum Target<'a> {
     Agent(&'a ActorCritic),
     /// The paper's baseline, θ = atan2(−y, −x).
     Baseline,
+    /// The compensating controller ([`Compensator`]), under an environment
+    /// whose memory holds the estimate it reads ([`Compensator::env`]).
+    Compensator(Compensator),
 }
 
 impl<'a> Target<'a> {
@@ -171,6 +174,7 @@ impl<'a> Target<'a> {
     pub(crate) fn policy(self, noise_seed: Option<u64>) -> Box<dyn Policy + 'a> {
         match self {
             Target::Baseline => Box::new(Baseline),
+            Target::Compensator(controller) => Box::new(controller),
             Target::Agent(agent) => {
                 let mode = match noise_seed {
                     Some(seed) => ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(seed))),

@@ -40,6 +40,58 @@ impl Policy for Baseline {
     }
 }
 
+/// The compensating controller ([`dynamics::compensator_heading`]): it
+/// steers by the last step's disturbance estimate as if the field were
+/// uniform. It reads the estimate from the observation, so it runs under a
+/// memory that holds one (`"estimate"` or `{ estimates = k }`, the latest
+/// estimate right after `s_n`; see [`Compensator::env`]) and no prior.
+#[derive(Debug, Clone, Copy)]
+pub struct Compensator {
+    /// The friction `k_f` of the vehicle it steers.
+    pub friction: f64,
+}
+
+impl Compensator {
+    /// The controller of the vehicle `env` describes.
+    pub fn new(env: &EnvConfig) -> Compensator {
+        Compensator {
+            friction: env.friction,
+        }
+    }
+
+    /// `env` with the memory the controller reads (`"estimate"`) and no
+    /// prior: how it is evaluated wherever the baseline is.
+    pub fn env(env: &EnvConfig) -> EnvConfig {
+        EnvConfig {
+            memory: dynamics::Memory::Estimate,
+            prior: dynamics::Prior::None,
+            probes: 0,
+            ..env.clone()
+        }
+    }
+}
+
+impl Policy for Compensator {
+    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+        assert!(
+            obs_dim >= 6,
+            "the compensator reads the disturbance estimate: observations of {obs_dim} values have none"
+        );
+        let friction = self.friction;
+        for (row, action) in observations
+            .chunks_exact(obs_dim)
+            .zip(actions.chunks_exact_mut(2))
+        {
+            let state = State::from_array([row[0], row[1], row[2], row[3]]);
+            action.copy_from_slice(&dynamics::compensator_heading(
+                &state,
+                [row[4], row[5]],
+                friction,
+            ));
+        }
+    }
+}
+
 /// One evaluated episode.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Episode {

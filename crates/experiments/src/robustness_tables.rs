@@ -181,6 +181,7 @@ impl<'a> RobustnessResults<'a> {
                     push(method.title().into(), "Authors' robust".into(), None)
                 }
                 Method::Baseline => push(method.title().into(), "Baseline".into(), None),
+                Method::Compensator => push(method.title().into(), "Compensator".into(), None),
                 Method::Oracle => {}
             }
         }

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent_policy::evaluate_agent_episodes;
 use crate::attack::{AttackConfig, AttackReport, Target, attack};
 use crate::authors::{AUTHORS_SEEDS, AuthorsMethod, ImportedAgent};
-use crate::eval::{Baseline, Outcomes, PAPER_GAMMA, evaluate};
+use crate::eval::{Baseline, Compensator, Outcomes, PAPER_GAMMA, evaluate};
 use crate::files::resolve_disturbance;
 use crate::robustness::{
     Robustness, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,
@@ -48,6 +48,10 @@ pub enum Method {
     Robust,
     /// The baseline θ = atan2(−y, −x).
     Baseline,
+    /// The compensating controller: it steers by the last step's
+    /// disturbance estimate as if the field were uniform
+    /// ([`dynamics::compensator_heading`]). Not learned, like the baseline.
+    Compensator,
     /// The planner that knows the field.
     Oracle,
     /// A learned method defined under `[variants.<name>]` of the profile:
@@ -62,11 +66,12 @@ pub enum Method {
 
 impl Method {
     /// The built-in methods, by name.
-    const BUILT_IN: [(&'static str, Method); 5] = [
+    const BUILT_IN: [(&'static str, Method); 6] = [
         ("ppo", Method::Ppo),
         ("robust_memory", Method::RobustMemory),
         ("robust", Method::Robust),
         ("baseline", Method::Baseline),
+        ("compensator", Method::Compensator),
         ("oracle", Method::Oracle),
     ];
 
@@ -77,6 +82,7 @@ impl Method {
             Method::RobustMemory => "robust_memory",
             Method::Robust => "robust",
             Method::Baseline => "baseline",
+            Method::Compensator => "compensator",
             Method::Oracle => "oracle",
             Method::Variant(name) => name,
             Method::Authors(m) => m.name(),
@@ -103,6 +109,7 @@ impl Method {
             Method::RobustMemory => "Robust PPO with memory",
             Method::Robust => "Robust PPO without memory",
             Method::Baseline => "Baseline",
+            Method::Compensator => "Compensating controller, d̂",
             Method::Oracle => "Oracle (knows the field)",
             Method::Variant(name) => name,
             Method::Authors(m) => m.title(),
@@ -111,7 +118,10 @@ impl Method {
 
     /// Whether it is learned (and so has seeds): trained here, or imported.
     pub fn learns(&self) -> bool {
-        !matches!(self, Method::Baseline | Method::Oracle)
+        !matches!(
+            self,
+            Method::Baseline | Method::Compensator | Method::Oracle
+        )
     }
 
     /// Whether its agents are imported, not trained here.
@@ -212,6 +222,11 @@ pub struct Variant {
     /// goal in the observation (`[env] probes`; absent: none).
     #[serde(default)]
     pub probes: usize,
+    /// What the environment adds to the vehicle's action (`[env] prior`;
+    /// absent: nothing): `"compensator"` makes the policy a correction of
+    /// the compensating controller (residual learning).
+    #[serde(default)]
+    pub prior: dynamics::Prior,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -465,7 +480,7 @@ impl Profile {
                     .as_ref()
                     .is_none_or(|seeds| seeds.contains(&seed))
             }
-            Method::Baseline => job.disturbance.is_none(),
+            Method::Baseline | Method::Compensator => job.disturbance.is_none(),
             Method::Oracle => false,
         };
         attacked.then(|| AttackConfig {
@@ -548,7 +563,7 @@ impl Profile {
             Method::RobustMemory => (Algo::Rarl, Memory::State, &self.robust),
             Method::Robust => (Algo::Rarl, Memory::None, &self.robust),
             Method::Variant(name) => return self.variant_config(&self.variants[name], seed),
-            Method::Baseline | Method::Oracle | Method::Authors(_) => {
+            Method::Baseline | Method::Compensator | Method::Oracle | Method::Authors(_) => {
                 unreachable!("only learned jobs train")
             }
         };
@@ -581,6 +596,7 @@ impl Profile {
                 memory: variant.memory,
                 randomized_disturbance: variant.randomized_disturbance.clone(),
                 probes: variant.probes,
+                prior: variant.prior,
                 ..self.env.clone()
             },
             ppo: PpoConfig {
@@ -682,7 +698,7 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
                     push(None, Some(seed));
                 }
             }
-            Method::Baseline | Method::Oracle => {
+            Method::Baseline | Method::Compensator | Method::Oracle => {
                 if profile.robustness.is_some() {
                     push(None, None);
                 }
@@ -1028,7 +1044,7 @@ pub fn run_job(
     let figure_count = profile.figure_starts.min(test.len());
     let field = job_field(profile, job)?;
     let result = match job.method {
-        Method::Baseline | Method::Oracle if field.is_none() => JobResult {
+        Method::Baseline | Method::Compensator | Method::Oracle if field.is_none() => JobResult {
             job: job.clone(),
             config: None,
             curve: Vec::new(),
@@ -1037,17 +1053,28 @@ pub fn run_job(
                 Method::Baseline => {
                     job_robustness(profile, job, Target::Baseline, &profile.env, progress)?
                 }
+                Method::Compensator => {
+                    let env = Compensator::env(&profile.env);
+                    let target = Target::Compensator(Compensator::new(&env));
+                    job_robustness(profile, job, target, &env, progress)?
+                }
                 _ => Some(oracle_robustness(profile)?),
             },
             imported: None,
         },
-        Method::Baseline | Method::Oracle => {
-            let field = field.expect("baseline and oracle jobs have a disturbance");
-            let config = profile.env.under(field);
+        Method::Baseline | Method::Compensator | Method::Oracle => {
+            let field = field.expect("baseline, compensator and oracle jobs have a disturbance");
+            let config = match job.method {
+                Method::Compensator => Compensator::env(&profile.env).under(field),
+                _ => profile.env.under(field),
+            };
             let outcomes = |starts: &[State]| -> Result<(Outcomes, Vec<Path2>), String> {
-                if job.method == Method::Baseline {
-                    let episodes = evaluate(&mut Baseline, starts, &config, PAPER_GAMMA)
-                        .map_err(|e| format!("baseline: {e}"))?;
+                if job.method != Method::Oracle {
+                    let episodes = match job.method {
+                        Method::Baseline => evaluate(&mut Baseline, starts, &config, PAPER_GAMMA),
+                        _ => evaluate(&mut Compensator::new(&config), starts, &config, PAPER_GAMMA),
+                    }
+                    .map_err(|e| format!("{}: {e}", job.method.name()))?;
                     Ok((
                         Outcomes::of(&episodes),
                         episodes.iter().map(|e| positions(&e.trajectory)).collect(),

@@ -217,9 +217,14 @@ impl Candidate {
 }
 
 impl Oracle {
-    /// A planner for `config`'s environment.
+    /// A planner for `config`'s environment. It plans thrusts, so an action
+    /// prior of the config (a controller a policy corrects) is dropped.
     pub fn new(config: EnvConfig, options: OracleOptions) -> Result<Oracle, OracleError> {
         config.validate()?;
+        let config = EnvConfig {
+            prior: dynamics::Prior::None,
+            ..config
+        };
         if !(options.gamma > 0.0 && options.gamma <= 1.0) {
             return Err(OracleError::Invalid {
                 parameter: "gamma",

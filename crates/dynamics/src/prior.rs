@@ -1,0 +1,197 @@
+//! An action prior: a controller that compensates the measured disturbance,
+//! whose heading the policy's action corrects (residual learning).
+//!
+//! [`compensator_heading`] is the controller: it treats the last step's
+//! disturbance estimate `d̂` (from eq. 1, see [`crate::Memory::Estimate`]) as a
+//! uniform field and steers the velocity towards the fastest velocity that
+//! points at the goal and can be held against `d̂`. Under [`Prior::Compensator`]
+//! the environment adds that heading to the policy's raw action before
+//! clipping and normalising it, so a policy that outputs zero flies the
+//! controller and a learned policy corrects it.
+
+use std::fmt;
+
+use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
+
+use crate::vehicle::{State, THRUST_LIMIT};
+
+/// What the environment adds to the policy's raw action (`prior` in an
+/// [`crate::EnvConfig`]; `"none"`, the default, adds nothing).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Prior {
+    /// The action is the heading (the paper's task).
+    #[default]
+    None,
+    /// The action corrects [`compensator_heading`]: the vehicle flies the
+    /// controller when the action is zero. Needs a memory that holds the
+    /// disturbance estimate (`"estimate"` or `{ estimates = k }`).
+    Compensator,
+}
+
+impl Prior {
+    /// Whether this is [`Prior::None`].
+    pub fn is_none(&self) -> bool {
+        *self == Prior::None
+    }
+
+    /// Its name in configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Prior::None => "none",
+            Prior::Compensator => "compensator",
+        }
+    }
+}
+
+impl fmt::Display for Prior {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Serialize for Prior {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Prior {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Prior, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        match name.as_str() {
+            "none" => Ok(Prior::None),
+            "compensator" => Ok(Prior::Compensator),
+            other => Err(de::Error::custom(format!(
+                "unknown prior `{other}`: expected \"none\" or \"compensator\""
+            ))),
+        }
+    }
+}
+
+/// The compensating controller's unit heading at `state`, given the
+/// disturbance estimate `estimate` `(d̂_x, d̂_y)` and the friction `k_f`:
+/// [`compensator_heading_with_gain`] with the gain `k_f`, which corrects a
+/// velocity error at the rate friction damps it.
+///
+/// The gain was chosen on a validation suite drawn from a seed of its own,
+/// never the held-out one (`cargo run --release -p experiments --example
+/// compensator_gain`): gains of 0.25-0.75 per second were within 0.15 steps
+/// of one another there (+1.18 to +1.32 steps behind the oracle), 2-3 per
+/// second 0.65-0.9 steps worse.
+///
+/// ```
+/// use dynamics::{State, compensator_heading};
+/// // At rest on the x axis with no disturbance: straight at the goal.
+/// let h = compensator_heading(&State { x: 5.0, y: 0.0, vx: 0.0, vy: 0.0 }, [0.0, 0.0], 0.5);
+/// assert!((h[0] + 1.0).abs() < 1e-15 && h[1].abs() < 1e-15);
+/// ```
+pub fn compensator_heading(state: &State, estimate: [f64; 2], friction: f64) -> [f64; 2] {
+    compensator_heading_with_gain(state, estimate, friction, friction)
+}
+
+/// The compensating controller with the velocity gain `gain` (per second).
+///
+/// With `g` the unit vector towards the goal, the target velocity is `w = s g`
+/// with `s` the largest speed for which a thrust of length 1 holds it against
+/// a uniform `d̂` (`|k_f s g − d̂| = 1`; 0 where none can). The thrust is
+/// `k_f w − d̂ + gain · (w − v)`, the steady thrust of `w` plus a correction
+/// of the velocity error, scaled to length 1 (no thrust at the goal itself).
+pub fn compensator_heading_with_gain(
+    state: &State,
+    estimate: [f64; 2],
+    friction: f64,
+    gain: f64,
+) -> [f64; 2] {
+    let [dx, dy] = estimate;
+    let distance = state.x.hypot(state.y);
+    if distance <= 0.0 {
+        return [0.0, 0.0];
+    }
+    let (gx, gy) = (-state.x / distance, -state.y / distance);
+    // s solves k_f² s² − 2 k_f s (g·d̂) + |d̂|² − 1 = 0: its larger root.
+    let along = gx * dx + gy * dy;
+    let discriminant = (along * along - (dx * dx + dy * dy) + THRUST_LIMIT * THRUST_LIMIT).max(0.0);
+    let speed = if friction > 0.0 {
+        ((along + discriminant.sqrt()) / friction).max(0.0)
+    } else {
+        // Without friction no thrust is needed to hold a speed: a large one.
+        f64::from(u8::MAX)
+    };
+    let (wx, wy) = (speed * gx, speed * gy);
+    let ux = friction * wx - dx + gain * (wx - state.vx);
+    let uy = friction * wy - dy + gain * (wy - state.vy);
+    let length = ux.hypot(uy);
+    if length > 0.0 && length.is_finite() {
+        [ux / length, uy / length]
+    } else {
+        [gx, gy]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::Vehicle;
+
+    #[test]
+    fn the_heading_has_length_one() {
+        for (state, d) in [
+            (State::from_array([3.0, -4.0, 1.0, 2.0]), [0.3, -0.2]),
+            (State::from_array([-8.0, 1.0, -2.0, 0.0]), [-0.9, 0.1]),
+            (State::from_array([0.5, 0.5, 0.0, 0.0]), [2.0, 2.0]),
+        ] {
+            let [hx, hy] = compensator_heading(&state, d, 0.5);
+            assert!((hx.hypot(hy) - 1.0).abs() < 1e-12, "{state:?} {d:?}");
+        }
+        // At the goal itself there is no direction: no thrust.
+        assert_eq!(
+            compensator_heading(&State::from_array([0.0, 0.0, 1.0, 1.0]), [0.1, 0.0], 0.5),
+            [0.0, 0.0]
+        );
+    }
+
+    #[test]
+    fn it_holds_the_line_to_the_goal_across_a_crosswind() {
+        // A uniform current of 0.6 across the line from (10, 0) to the goal:
+        // the baseline, heading at the goal, drifts far off the line; the
+        // compensator, given the exact disturbance, stays near it.
+        let vehicle = Vehicle::default();
+        let d = [0.0, 0.6];
+        let fly = |heading: &dyn Fn(&State) -> [f64; 2]| {
+            let mut state = State::from_array([10.0, 0.0, 0.0, 0.0]);
+            let mut worst: f64 = 0.0;
+            for step in 1..=101 {
+                state = vehicle.step(&state, heading(&state), d);
+                worst = worst.max(state.y.abs());
+                if state.distance_to_goal() <= 1.0 {
+                    return (step, worst);
+                }
+            }
+            (101, worst)
+        };
+        let (steps, off_line) = fly(&|s| compensator_heading(s, d, vehicle.friction));
+        let (baseline_steps, baseline_off_line) = fly(&|s| crate::baseline_action(s.x, s.y));
+        assert!(off_line < 0.5, "compensator {off_line} m off the line");
+        assert!(baseline_off_line > 2.0, "baseline {baseline_off_line} m");
+        assert!(steps < baseline_steps, "{steps} against {baseline_steps}");
+    }
+
+    #[test]
+    fn it_names_itself_and_refuses_unknown_priors() {
+        #[derive(Deserialize, Serialize)]
+        struct Holder {
+            prior: Prior,
+        }
+        let holder: Holder = toml::from_str("prior = \"compensator\"").unwrap();
+        assert_eq!(holder.prior, Prior::Compensator);
+        assert_eq!(
+            toml::to_string(&holder).unwrap().trim(),
+            "prior = \"compensator\""
+        );
+        let err = toml::from_str::<Holder>("prior = \"pid\"")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("unknown prior `pid`"), "{err}");
+    }
+}

@@ -1,0 +1,86 @@
+//! Chooses the compensating controller's velocity gain on a validation suite,
+//! never the held-out one: for each gain, the controller's mean steps behind
+//! the oracle over the suite, how many fields it is within 2 steps on, and
+//! its worst field.
+//!
+//! ```sh
+//! cargo xtask suite --out /tmp/validation.toml --name validation --seed 31337 --starts-seed 31338 --no-oracle
+//! cargo run --release -p experiments --example compensator_gain -- /tmp/validation.toml 0 0.25 0.5 0.75 1 1.5 2 3
+//! ```
+
+use dynamics::{EnvConfig, State, compensator_heading_with_gain};
+use experiments::{Compensator, PAPER_GAMMA, Policy, Suite, evaluate, oracle_suite};
+use oracle::OracleOptions;
+
+/// The controller with a gain of its own.
+struct WithGain {
+    friction: f64,
+    gain: f64,
+}
+
+impl Policy for WithGain {
+    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+        for (row, action) in observations
+            .chunks_exact(obs_dim)
+            .zip(actions.chunks_exact_mut(2))
+        {
+            let state = State::from_array([row[0], row[1], row[2], row[3]]);
+            action.copy_from_slice(&compensator_heading_with_gain(
+                &state,
+                [row[4], row[5]],
+                self.friction,
+                self.gain,
+            ));
+        }
+    }
+}
+
+fn mean_length(lengths: impl Iterator<Item = u32>) -> f64 {
+    let (sum, count) = lengths.fold((0.0, 0usize), |(s, n), l| (s + f64::from(l), n + 1));
+    sum / count as f64
+}
+
+fn main() -> Result<(), String> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (file, gains) = args
+        .split_first()
+        .ok_or("usage: compensator_gain SUITE.toml GAIN...")?;
+    let suite = Suite::from_file(file.as_ref())?;
+    let env = Compensator::env(&EnvConfig::default());
+    let starts = suite.starts(&env);
+    let oracle = oracle_suite(
+        &suite,
+        &EnvConfig::default(),
+        &OracleOptions::default(),
+        2,
+        None,
+    )?;
+    for gain in gains {
+        let gain: f64 = gain.parse().map_err(|e| format!("gain `{gain}`: {e}"))?;
+        let (mut total, mut within, mut worst) = (0.0, 0, (f64::MIN, String::new()));
+        for (field, oracle) in suite.fields.iter().zip(&oracle) {
+            let config = env.under(field.disturbance.clone());
+            let mut policy = WithGain {
+                friction: env.friction,
+                gain,
+            };
+            let episodes = evaluate(&mut policy, &starts, &config, PAPER_GAMMA)
+                .map_err(|e| format!("{}: {e}", field.name))?;
+            let behind = mean_length(episodes.iter().map(|e| e.length))
+                - mean_length(oracle.lengths.iter().copied());
+            total += behind;
+            within += usize::from(behind <= 2.0);
+            if behind > worst.0 {
+                worst = (behind, field.name.clone());
+            }
+        }
+        println!(
+            "gain {gain}: {:+.2} steps behind the oracle, within 2 steps on {within} of {} fields, worst {} ({:+.2})",
+            total / suite.fields.len() as f64,
+            suite.fields.len(),
+            worst.1,
+            worst.0
+        );
+    }
+    Ok(())
+}
