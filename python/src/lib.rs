@@ -704,12 +704,41 @@ fn baseline_actions<'py>(
         .into_pyarray(py))
 }
 
+/// The compensating controller's unit heading from an observation that holds
+/// the disturbance estimate right after the state (`memory = "estimate"` or
+/// `{ estimates = k }`): `dynamics::compensator_heading`, bit for bit.
+#[pyfunction]
+#[pyo3(signature = (observation, friction=0.5))]
+fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f64)> {
+    if observation.len() < 6 {
+        return Err(PyValueError::new_err(format!(
+            "compensator_action: an observation of {} values holds no disturbance estimate; expected [x, y, vx, vy, d̂x, d̂y, ...] (memory = \"estimate\")",
+            observation.len()
+        )));
+    }
+    if !observation[..6].iter().all(|v| v.is_finite()) || !friction.is_finite() {
+        return Err(PyValueError::new_err(format!(
+            "compensator_action: observation {:?} or friction {friction} is not finite",
+            &observation[..6]
+        )));
+    }
+    let state = dynamics::State::from_array([
+        observation[0],
+        observation[1],
+        observation[2],
+        observation[3],
+    ]);
+    let [hx, hy] =
+        dynamics::compensator_heading(&state, [observation[4], observation[5]], friction);
+    Ok((hx, hy))
+}
+
 #[pymodule]
 mod _core {
     #[pymodule_export]
     use super::{
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, baseline_action,
-        baseline_actions,
+        baseline_actions, compensator_action,
     };
 
     use pyo3::prelude::*;

@@ -21,12 +21,15 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 - :class:`ConfigError`, :class:`DisturbanceError`: what a refused config
   raises (both ``ValueError``), with the Rust error's message.
 - :func:`baseline_action`: the paper's baseline policy.
+- :func:`compensator_action`: the compensating controller (with
+  ``memory="estimate"``), the reference the held-out suite's learned agents
+  are measured against.
 """
 
 from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
-from .baseline import baseline_action, baseline_actions
+from .baseline import baseline_action, baseline_actions, compensator_action
 from .envs import UnderwaterNavEnv, make_config
 from .vector import UnderwaterNavVectorEnv
 
@@ -56,5 +59,6 @@ __all__ = [
     "UnderwaterNavVectorEnv",
     "baseline_action",
     "baseline_actions",
+    "compensator_action",
     "make_config",
 ]

@@ -1,4 +1,5 @@
-"""The paper's baseline policy: accelerate straight towards the goal."""
+"""The paper's baseline policy, accelerate straight towards the goal, and the
+compensating controller, which steers by the disturbance estimate."""
 
 from __future__ import annotations
 
@@ -24,3 +25,14 @@ def baseline_actions(observations: np.ndarray) -> np.ndarray:
     ``n × 2`` float64: :func:`baseline_action` of every row, bit for bit, in
     one call."""
     return _core.baseline_actions(np.asarray(observations))
+
+
+def compensator_action(observation, friction: float = 0.5) -> tuple[float, float]:
+    """The compensating controller's unit heading from an observation that
+    holds the last step's disturbance estimate right after the state
+    (``memory="estimate"`` or ``{"estimates": k}``): it treats the estimate
+    as a uniform field and steers towards the fastest velocity at the goal
+    that the thrust can hold against it. ``friction`` is the config's
+    ``k_f``. Bit for bit the Rust ``dynamics::compensator_heading``, what
+    ``prior="compensator"`` adds to the action."""
+    return _core.compensator_action([float(v) for v in observation[:6]], float(friction))

@@ -209,6 +209,10 @@ pub struct Variant {
     /// The vehicle's entropy bonus, if not the base's.
     #[serde(default)]
     pub ent_coef: Option<f64>,
+    /// The scale of the vehicle's policy output layer at initialisation, if
+    /// not the base's (0 for residual learning: see `PpoConfig`).
+    #[serde(default)]
+    pub policy_head_scale: Option<f64>,
     /// A floor for the vehicle's log-std, if not the base's.
     #[serde(default)]
     pub log_std_min: Option<f64>,
@@ -604,6 +608,7 @@ impl Profile {
                 iterations: variant.iterations.unwrap_or(base.iterations),
                 ent_coef: variant.ent_coef.unwrap_or(base.ent_coef),
                 log_std_min: variant.log_std_min.or(base.log_std_min),
+                policy_head_scale: variant.policy_head_scale.unwrap_or(base.policy_head_scale),
                 hidden_sizes: variant
                     .hidden_sizes
                     .clone()

@@ -190,6 +190,17 @@ impl ActorCritic {
         }
     }
 
+    /// Multiplies the policy network's output layer (weight and bias) by
+    /// `scale`: 0 makes the policy's mean zero for every observation.
+    pub fn scale_policy_head(&mut self, scale: f32) {
+        let head = self.policy.layers.last().expect("an MLP has a layer");
+        for id in [head.weight, head.bias] {
+            for value in self.pi_params.value_mut(id).as_mut_slice() {
+                *value *= scale;
+            }
+        }
+    }
+
     /// The number of values in one action (the policy network's output).
     pub fn act_dim(&self) -> usize {
         self.policy.output_size()
@@ -358,6 +369,39 @@ mod tests {
         let wrong = std::panic::catch_unwind(|| read.policy.infer(&read.v_params, &x));
         let message = *wrong.unwrap_err().downcast::<String>().unwrap();
         assert!(message.contains("made for another store"), "{message}");
+    }
+
+    #[test]
+    fn a_zero_policy_head_starts_the_mean_at_zero_and_leaves_the_rest() {
+        let fresh = || {
+            ActorCritic::new(
+                6,
+                2,
+                &[8, 8],
+                -0.5,
+                false,
+                &mut ChaCha8Rng::seed_from_u64(3),
+            )
+        };
+        let (plain, mut zeroed) = (fresh(), fresh());
+        zeroed.scale_policy_head(0.0);
+        let x = Tensor::from_fn(3, 6, |i, j| ((i * 6 + j) as f32 * 0.7).sin() * 5.0);
+        assert!(plain.mean_action(&x).as_slice().iter().any(|&a| a != 0.0));
+        assert!(zeroed.mean_action(&x).as_slice().iter().all(|&a| a == 0.0));
+        // Only the output layer changed: the value network, the log-std and
+        // the hidden layers are as drawn.
+        assert_eq!(zeroed.value, plain.value);
+        assert_eq!(zeroed.v_params, plain.v_params);
+        assert_eq!(
+            zeroed.pi_params.value(zeroed.log_std),
+            plain.pi_params.value(plain.log_std)
+        );
+        for layer in &plain.policy.layers[..2] {
+            assert_eq!(
+                zeroed.pi_params.value(layer.weight),
+                plain.pi_params.value(layer.weight)
+            );
+        }
     }
 
     #[test]

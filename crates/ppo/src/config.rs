@@ -114,6 +114,13 @@ pub struct PpoConfig {
     pub hidden_sizes: Vec<usize>,
     /// The initial state-independent log standard deviation of the policy.
     pub log_std_init: f64,
+    /// Scales the policy network's output layer after it is drawn (1, the
+    /// default, leaves PyTorch's initialisation as it is; 0 starts the
+    /// policy's mean at exactly zero for every observation, as residual
+    /// learning on an action prior wants: the untrained vehicle then flies
+    /// the prior). In [0, 1].
+    #[serde(skip_serializing_if = "is_one")]
+    pub policy_head_scale: f64,
     /// A floor for the policy's log-std, applied after every update (none:
     /// the std may shrink freely). Keeps a policy from collapsing by its own
     /// means, whatever its opponent does.
@@ -147,6 +154,10 @@ pub struct PpoConfig {
     pub compat: Compat,
 }
 
+fn is_one(value: &f64) -> bool {
+    *value == 1.0
+}
+
 impl Default for PpoConfig {
     fn default() -> PpoConfig {
         PpoConfig::fast()
@@ -169,6 +180,7 @@ impl PpoConfig {
             clip_coef: 0.2,
             hidden_sizes: vec![64, 64],
             log_std_init: -0.5,
+            policy_head_scale: 1.0,
             log_std_min: None,
             pi_lr: 3e-4,
             vf_lr: 1e-3,
@@ -302,6 +314,13 @@ impl PpoConfig {
                 "log_std_init",
                 "in [-20, 5] (a std from 2e-9 to 148)",
                 self.log_std_init.to_string(),
+            );
+        }
+        if !unit(self.policy_head_scale) {
+            return invalid(
+                "policy_head_scale",
+                "in [0, 1]",
+                self.policy_head_scale.to_string(),
             );
         }
         if let Some(floor) = self.log_std_min
@@ -519,6 +538,13 @@ mod tests {
                     ..PpoConfig::fast()
                 },
                 "ppo config: `log_std_init` must be in [-20, 5] (a std from 2e-9 to 148), got 100",
+            ),
+            (
+                PpoConfig {
+                    policy_head_scale: -0.5,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `policy_head_scale` must be in [0, 1], got -0.5",
             ),
             (
                 PpoConfig {

@@ -83,7 +83,7 @@ impl Learner {
     /// seed: initialisation and sampling use streams derived from it.
     pub fn new(obs_dim: usize, act_dim: usize, config: &PpoConfig, seed: u64) -> Learner {
         let mut init_rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, seed_purpose::INIT));
-        let agent = ActorCritic::new(
+        let mut agent = ActorCritic::new(
             obs_dim,
             act_dim,
             &config.hidden_sizes,
@@ -91,6 +91,9 @@ impl Learner {
             config.normalize_observations,
             &mut init_rng,
         );
+        if config.policy_head_scale != 1.0 {
+            agent.scale_policy_head(config.policy_head_scale as f32);
+        }
         let adam = |lr| AdamConfig {
             lr,
             ..AdamConfig::default()

@@ -1,0 +1,61 @@
+"""The compensating controller from Python, on the authors' 100 test starts:
+the scores the Rust evaluation committed for it (results/quick/jobs/
+compensator-*.json), to every digit shown, and the `prior="compensator"`
+environment flying it when the action is zero."""
+
+from __future__ import annotations
+
+import pytest
+
+from test_baseline import PAPER_GAMMA, mean_std
+from underwater_nav import UnderwaterNavEnv, compensator_action
+
+# results/quick/README.md, "Compensating controller, d̂", mean actions:
+# discounted return, mean ± population std, and the episodes that reach the goal.
+RUST_COMPENSATOR = {
+    "swirl": ("-65.657 ± 24.37", 94),
+    "current_v": ("-64.464 ± 24.62", 81),
+    "current_h": ("-64.026 ± 25.07", 81),
+    "constant": ("-57.321 ± 18.40", 100),
+}
+
+
+def run(env: UnderwaterNavEnv, start, act) -> tuple[int, bool, float, list]:
+    """One episode from `start` under `act(observation)`: length, reached,
+    discounted return and the observations."""
+    observation, _ = env.reset(options={"start": start})
+    length, discounted, seen = 0, 0.0, [observation]
+    while True:
+        observation, reward, terminated, truncated, _ = env.step(act(observation))
+        length += 1
+        discounted += PAPER_GAMMA ** (length - 1) * reward
+        seen.append(observation)
+        if terminated or truncated:
+            return length, bool(terminated), discounted, seen
+
+
+@pytest.mark.parametrize("disturbance", list(RUST_COMPENSATOR))
+def test_the_compensator_scores_what_the_rust_evaluation_committed(disturbance, paper_starts):
+    env = UnderwaterNavEnv(disturbance=disturbance, memory="estimate")
+    episodes = [run(env, start, compensator_action) for start in paper_starts]
+    mean, std = mean_std([e[2] for e in episodes])
+    row, reached = RUST_COMPENSATOR[disturbance]
+    assert f"{mean:.3f} ± {std:.2f}" == row
+    assert sum(1 for e in episodes if e[1]) == reached
+
+
+def test_a_zero_action_under_the_prior_flies_the_compensator(paper_starts):
+    plain = UnderwaterNavEnv(disturbance="swirl", memory="estimate")
+    prior = UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"prior": "compensator"})
+    for start in paper_starts[:20]:
+        flown = run(plain, start, compensator_action)
+        zero = run(prior, start, lambda _: (0.0, 0.0))
+        assert flown[:3] == zero[:3]
+        assert all((a == b).all() for a, b in zip(flown[3], zero[3]))
+
+
+def test_the_compensator_needs_the_estimate():
+    with pytest.raises(ValueError, match="no disturbance estimate"):
+        compensator_action([1.0, 2.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="memory"):
+        UnderwaterNavEnv(disturbance="swirl", config={"prior": "compensator"})
