@@ -1,4 +1,5 @@
-//! What memory variants, domain randomisation and nature's own settings cost:
+//! What memory variants, domain randomisation, the compensator prior and
+//! nature's own settings cost:
 //! whole training iterations (10000 environment steps per player, the fast
 //! preset, single thread), each against its plain counterpart.
 //!
@@ -11,7 +12,7 @@
 use std::time::Instant;
 
 use disturbances::Field;
-use dynamics::{EnvConfig, FieldFamilies, Memory};
+use dynamics::{EnvConfig, FieldFamilies, Memory, Prior};
 use ppo::{PpoConfig, TrainError, Trainer};
 use rarl::{NatureConfig, Parametrisation, RarlTrainer};
 
@@ -126,6 +127,32 @@ fn main() {
             Ok(())
         }
     };
+    // The compensating controller as a prior, against the estimate it
+    // steers by: what residual learning adds to a step and to an iteration.
+    let estimate = EnvConfig {
+        memory: Memory::Estimate,
+        ..swirl.clone()
+    };
+    let residual = EnvConfig {
+        prior: Prior::Compensator,
+        ..estimate.clone()
+    };
+    {
+        let mut plain = ppo(estimate.clone());
+        let mut variant = ppo(residual.clone());
+        let (base, ratio) = compare(turns, &mut || plain.iterate().map(drop), &mut || {
+            variant.iterate().map(drop)
+        });
+        println!(
+            "PPO, compensator prior    {:+5.1} %   (PPO with memory estimate: {base:.4} s)",
+            100.0 * (ratio - 1.0)
+        );
+        let (base, ratio) = compare(turns, &mut env_steps(estimate), &mut env_steps(residual));
+        println!(
+            "env. alone, prior         {:+5.1} %   (2 M steps with memory estimate: {base:.4} s)",
+            100.0 * (ratio - 1.0)
+        );
+    }
     for (label, memory) in [
         ("env. alone, state_action    ", Memory::History(1)),
         ("env. alone, history4        ", Memory::History(4)),
