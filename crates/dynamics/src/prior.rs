@@ -86,21 +86,27 @@ impl<'de> Deserialize<'de> for Prior {
 /// assert!((h[0] + 1.0).abs() < 1e-15 && h[1].abs() < 1e-15);
 /// ```
 pub fn compensator_heading(state: &State, estimate: [f64; 2], friction: f64) -> [f64; 2] {
-    compensator_heading_with_gain(state, estimate, friction, friction)
+    compensator_heading_with_gain(state, estimate, friction, friction, 0.0)
 }
 
-/// The compensating controller with the velocity gain `gain` (per second).
+/// The compensating controller with the velocity gain `gain` (per second)
+/// and a floor `min_speed` (m/s) under its target speed.
 ///
 /// With `g` the unit vector towards the goal, the target velocity is `w = s g`
 /// with `s` the largest speed for which a thrust of length 1 holds it against
-/// a uniform `d̂` (`|k_f s g − d̂| = 1`; 0 where none can). The thrust is
-/// `k_f w − d̂ + gain · (w − v)`, the steady thrust of `w` plus a correction
-/// of the velocity error, scaled to length 1 (no thrust at the goal itself).
+/// a uniform `d̂` (`|k_f s g − d̂| = 1`; 0 where none can), or `min_speed` if
+/// that is larger: where the field allows less, the thrust's scaling to
+/// length 1 then compensates only part of the drift rather than stalling
+/// against it. The thrust is `k_f w − d̂ + gain · (w − v)`, the steady thrust
+/// of `w` plus a correction of the velocity error, scaled to length 1 (no
+/// thrust at the goal itself). [`compensator_heading`] is `gain = k_f`,
+/// `min_speed = 0`.
 pub fn compensator_heading_with_gain(
     state: &State,
     estimate: [f64; 2],
     friction: f64,
     gain: f64,
+    min_speed: f64,
 ) -> [f64; 2] {
     let [dx, dy] = estimate;
     let distance = state.x.hypot(state.y);
@@ -112,7 +118,7 @@ pub fn compensator_heading_with_gain(
     let along = gx * dx + gy * dy;
     let discriminant = (along * along - (dx * dx + dy * dy) + THRUST_LIMIT * THRUST_LIMIT).max(0.0);
     let speed = if friction > 0.0 {
-        ((along + discriminant.sqrt()) / friction).max(0.0)
+        ((along + discriminant.sqrt()) / friction).max(min_speed)
     } else {
         // Without friction no thrust is needed to hold a speed: a large one.
         f64::from(u8::MAX)
@@ -174,6 +180,38 @@ mod tests {
         assert!(off_line < 0.5, "compensator {off_line} m off the line");
         assert!(baseline_off_line > 2.0, "baseline {baseline_off_line} m");
         assert!(steps < baseline_steps, "{steps} against {baseline_steps}");
+    }
+
+    #[test]
+    fn a_floor_under_the_target_speed_keeps_it_moving_across_a_current_as_strong_as_the_thrust() {
+        // Across a uniform current of 1, the thrust, nothing holds the line
+        // to the goal: the controller as it is stalls against the current,
+        // with a floor of 1 m/s it gives up part of the line and advances.
+        let vehicle = Vehicle::default();
+        let d = [0.0, 1.0];
+        let fly = |min_speed: f64| {
+            let mut state = State::from_array([10.0, 0.0, 0.0, 0.0]);
+            for _ in 0..50 {
+                let heading = compensator_heading_with_gain(
+                    &state,
+                    d,
+                    vehicle.friction,
+                    vehicle.friction,
+                    min_speed,
+                );
+                state = vehicle.step(&state, heading, d);
+            }
+            state
+        };
+        let (stalled, moving) = (fly(0.0), fly(1.0));
+        assert!(stalled.x > 9.5, "{stalled:?}");
+        assert!(moving.x < 8.0, "{moving:?}");
+        // No floor is the controller itself, bit for bit.
+        let state = State::from_array([3.0, -4.0, 1.0, 2.0]);
+        assert_eq!(
+            compensator_heading_with_gain(&state, [0.3, -0.2], 0.5, 0.5, 0.0),
+            compensator_heading(&state, [0.3, -0.2], 0.5)
+        );
     }
 
     #[test]

@@ -1,12 +1,16 @@
-//! Chooses the compensating controller's velocity gain on a validation suite,
-//! never the held-out one: for each gain, the controller's mean steps behind
-//! the oracle over the suite, how many fields it is within 2 steps on, and
-//! its worst field.
+//! Chooses the compensating controller's velocity gain (and a floor under its
+//! target speed) on a validation suite, never the held-out one: for each
+//! gain, the controller's mean steps behind the oracle over the suite, how
+//! many fields it is within 2 steps on, and its worst field.
 //!
 //! ```sh
 //! cargo xtask suite --out /tmp/validation.toml --name validation --seed 31337 --starts-seed 31338 --no-oracle
 //! cargo run --release -p experiments --example compensator_gain -- /tmp/validation.toml 0 0.25 0.5 0.75 1 1.5 2 3
+//! MIN_SPEED=1 cargo run --release -p experiments --example compensator_gain -- /tmp/validation.toml 0.5
 //! ```
+//!
+//! `MIN_SPEED` (m/s, default 0, the controller's) is the floor under the
+//! target speed ([`dynamics::compensator_heading_with_gain`]).
 
 use dynamics::{EnvConfig, State, compensator_heading_with_gain};
 use experiments::{Compensator, PAPER_GAMMA, Policy, Suite, evaluate, oracle_suite};
@@ -16,6 +20,7 @@ use oracle::OracleOptions;
 struct WithGain {
     friction: f64,
     gain: f64,
+    min_speed: f64,
 }
 
 impl Policy for WithGain {
@@ -30,6 +35,7 @@ impl Policy for WithGain {
                 [row[4], row[5]],
                 self.friction,
                 self.gain,
+                self.min_speed,
             ));
         }
     }
@@ -48,6 +54,12 @@ fn main() -> Result<(), String> {
     let suite = Suite::from_file(file.as_ref())?;
     let env = Compensator::env(&EnvConfig::default());
     let starts = suite.starts(&env);
+    let min_speed: f64 = match std::env::var("MIN_SPEED") {
+        Ok(text) => text
+            .parse()
+            .map_err(|e| format!("MIN_SPEED `{text}`: {e}"))?,
+        Err(_) => 0.0,
+    };
     let oracle = oracle_suite(
         &suite,
         &EnvConfig::default(),
@@ -63,6 +75,7 @@ fn main() -> Result<(), String> {
             let mut policy = WithGain {
                 friction: env.friction,
                 gain,
+                min_speed,
             };
             let episodes = evaluate(&mut policy, &starts, &config, PAPER_GAMMA)
                 .map_err(|e| format!("{}: {e}", field.name))?;
@@ -75,7 +88,7 @@ fn main() -> Result<(), String> {
             }
         }
         println!(
-            "gain {gain}: {:+.2} steps behind the oracle, within 2 steps on {within} of {} fields, worst {} ({:+.2})",
+            "gain {gain}, min speed {min_speed}: {:+.2} steps behind the oracle, within 2 steps on {within} of {} fields, worst {} ({:+.2})",
             total / suite.fields.len() as f64,
             suite.fields.len(),
             worst.1,
