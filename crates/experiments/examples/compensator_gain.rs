@@ -12,34 +12,9 @@
 //! `MIN_SPEED` (m/s, default 0, the controller's) is the floor under the
 //! target speed ([`dynamics::compensator_heading_with_gain`]).
 
-use dynamics::{EnvConfig, State, compensator_heading_with_gain};
-use experiments::{Compensator, PAPER_GAMMA, Policy, Suite, evaluate, oracle_suite};
+use dynamics::EnvConfig;
+use experiments::{Compensator, PAPER_GAMMA, Suite, evaluate, oracle_suite};
 use oracle::OracleOptions;
-
-/// The controller with a gain of its own.
-struct WithGain {
-    friction: f64,
-    gain: f64,
-    min_speed: f64,
-}
-
-impl Policy for WithGain {
-    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
-        for (row, action) in observations
-            .chunks_exact(obs_dim)
-            .zip(actions.chunks_exact_mut(2))
-        {
-            let state = State::from_array([row[0], row[1], row[2], row[3]]);
-            action.copy_from_slice(&compensator_heading_with_gain(
-                &state,
-                [row[4], row[5]],
-                self.friction,
-                self.gain,
-                self.min_speed,
-            ));
-        }
-    }
-}
 
 fn mean_length(lengths: impl Iterator<Item = u32>) -> f64 {
     let (sum, count) = lengths.fold((0.0, 0usize), |(s, n), l| (s + f64::from(l), n + 1));
@@ -72,10 +47,10 @@ fn main() -> Result<(), String> {
         let (mut total, mut within, mut worst) = (0.0, 0, (f64::MIN, String::new()));
         for (field, oracle) in suite.fields.iter().zip(&oracle) {
             let config = env.under(field.disturbance.clone());
-            let mut policy = WithGain {
-                friction: env.friction,
+            let mut policy = Compensator {
                 gain,
                 min_speed,
+                ..Compensator::new(&env)
             };
             let episodes = evaluate(&mut policy, &starts, &config, PAPER_GAMMA)
                 .map_err(|e| format!("{}: {e}", field.name))?;

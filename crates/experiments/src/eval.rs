@@ -49,13 +49,21 @@ impl Policy for Baseline {
 pub struct Compensator {
     /// The friction `k_f` of the vehicle it steers.
     pub friction: f64,
+    /// Its velocity gain per second (`k_f` in [`Compensator::new`]).
+    pub gain: f64,
+    /// The floor under its target speed in m/s (0 in [`Compensator::new`];
+    /// see [`dynamics::compensator_heading_with_gain`]).
+    pub min_speed: f64,
 }
 
 impl Compensator {
-    /// The controller of the vehicle `env` describes.
+    /// The controller of the vehicle `env` describes: that of
+    /// [`dynamics::compensator_heading`], bit for bit.
     pub fn new(env: &EnvConfig) -> Compensator {
         Compensator {
             friction: env.friction,
+            gain: env.friction,
+            min_speed: 0.0,
         }
     }
 
@@ -77,16 +85,17 @@ impl Policy for Compensator {
             obs_dim >= 6,
             "the compensator reads the disturbance estimate: observations of {obs_dim} values have none"
         );
-        let friction = self.friction;
         for (row, action) in observations
             .chunks_exact(obs_dim)
             .zip(actions.chunks_exact_mut(2))
         {
             let state = State::from_array([row[0], row[1], row[2], row[3]]);
-            action.copy_from_slice(&dynamics::compensator_heading(
+            action.copy_from_slice(&dynamics::compensator_heading_with_gain(
                 &state,
                 [row[4], row[5]],
-                friction,
+                self.friction,
+                self.gain,
+                self.min_speed,
             ));
         }
     }
