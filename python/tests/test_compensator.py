@@ -14,8 +14,8 @@ from underwater_nav import UnderwaterNavEnv, compensator_action
 # discounted return, mean ± population std, and the episodes that reach the goal.
 RUST_COMPENSATOR = {
     "swirl": ("-65.657 ± 24.37", 94),
-    "current_v": ("-64.464 ± 24.62", 81),
-    "current_h": ("-64.026 ± 25.07", 81),
+    "current_v": ("-63.045 ± 23.58", 84),
+    "current_h": ("-62.340 ± 23.58", 86),
     "constant": ("-57.321 ± 18.40", 100),
 }
 

@@ -32,7 +32,9 @@ def compensator_action(observation, friction: float = 0.5) -> tuple[float, float
     holds the last step's disturbance estimate right after the state
     (``memory="estimate"`` or ``{"estimates": k}``): it treats the estimate
     as a uniform field and steers towards the fastest velocity at the goal
-    that the thrust can hold against it. ``friction`` is the config's
+    that the thrust can hold against it, but no slower than half the
+    still-water speed (``1 / (2 friction)``), so that it advances across a
+    current as strong as the thrust. ``friction`` is the config's
     ``k_f``. Bit for bit the Rust ``dynamics::compensator_heading``, what
     ``prior="compensator"`` adds to the action."""
     return _core.compensator_action([float(v) for v in observation[:6]], float(friction))

@@ -79,5 +79,5 @@ pub use env::{
 };
 pub use families::{FieldFamilies, FieldFamily};
 pub use memory::Memory;
-pub use prior::{Prior, compensator_heading, compensator_heading_with_gain};
+pub use prior::{Prior, compensator_floor, compensator_heading, compensator_heading_with_gain};
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

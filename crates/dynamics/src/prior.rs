@@ -71,13 +71,17 @@ impl<'de> Deserialize<'de> for Prior {
 /// The compensating controller's unit heading at `state`, given the
 /// disturbance estimate `estimate` `(d̂_x, d̂_y)` and the friction `k_f`:
 /// [`compensator_heading_with_gain`] with the gain `k_f`, which corrects a
-/// velocity error at the rate friction damps it.
+/// velocity error at the rate friction damps it, and the floor
+/// [`compensator_floor`] under its target speed, half the speed the thrust
+/// holds in still water.
 ///
-/// The gain was chosen on a validation suite drawn from a seed of its own,
+/// Both were chosen on a validation suite drawn from a seed of its own,
 /// never the held-out one (`cargo run --release -p experiments --example
-/// compensator_gain`): gains of 0.25-0.75 per second were within 0.15 steps
-/// of one another there (+1.18 to +1.32 steps behind the oracle), 2-3 per
-/// second 0.65-0.9 steps worse.
+/// compensator_gain`, gains × floors): without a floor, gains of 0.25-0.75
+/// per second were within 0.15 steps of one another there (+1.18 to +1.32
+/// steps behind the oracle), 2-3 per second 0.65-0.9 steps worse; the floor
+/// took gain `k_f` from +1.21 to +0.97 (floors of 0.75-1.5 m/s: +0.94 to
+/// +1.02) and from 32 to 35 of 40 fields within 2 steps.
 ///
 /// ```
 /// use dynamics::{State, compensator_heading};
@@ -86,7 +90,23 @@ impl<'de> Deserialize<'de> for Prior {
 /// assert!((h[0] + 1.0).abs() < 1e-15 && h[1].abs() < 1e-15);
 /// ```
 pub fn compensator_heading(state: &State, estimate: [f64; 2], friction: f64) -> [f64; 2] {
-    compensator_heading_with_gain(state, estimate, friction, friction, 0.0)
+    compensator_heading_with_gain(
+        state,
+        estimate,
+        friction,
+        friction,
+        compensator_floor(friction),
+    )
+}
+
+/// The floor under the compensating controller's target speed (m/s) for
+/// the friction `k_f`: half the speed a thrust of length 1 holds in still
+/// water, `1 / (2 k_f)` (1 m/s for the paper's `k_f = 0.5`). Across a
+/// current as strong as the thrust, where no speed along the line to the
+/// goal can be held, the controller then gives up part of the line and
+/// advances instead of stalling.
+pub fn compensator_floor(friction: f64) -> f64 {
+    THRUST_LIMIT / (2.0 * friction)
 }
 
 /// The compensating controller with the velocity gain `gain` (per second)
@@ -100,7 +120,7 @@ pub fn compensator_heading(state: &State, estimate: [f64; 2], friction: f64) -> 
 /// against it. The thrust is `k_f w − d̂ + gain · (w − v)`, the steady thrust
 /// of `w` plus a correction of the velocity error, scaled to length 1 (no
 /// thrust at the goal itself). [`compensator_heading`] is `gain = k_f`,
-/// `min_speed = 0`.
+/// `min_speed =` [`compensator_floor`]`(k_f)`.
 pub fn compensator_heading_with_gain(
     state: &State,
     estimate: [f64; 2],
@@ -185,8 +205,9 @@ mod tests {
     #[test]
     fn a_floor_under_the_target_speed_keeps_it_moving_across_a_current_as_strong_as_the_thrust() {
         // Across a uniform current of 1, the thrust, nothing holds the line
-        // to the goal: the controller as it is stalls against the current,
-        // with a floor of 1 m/s it gives up part of the line and advances.
+        // to the goal: the controller without a floor stalls against the
+        // current, with its floor of 1 m/s it gives up part of the line and
+        // advances.
         let vehicle = Vehicle::default();
         let d = [0.0, 1.0];
         let fly = |min_speed: f64| {
@@ -203,14 +224,21 @@ mod tests {
             }
             state
         };
-        let (stalled, moving) = (fly(0.0), fly(1.0));
+        let (stalled, moving) = (fly(0.0), fly(compensator_floor(vehicle.friction)));
+        assert_eq!(compensator_floor(vehicle.friction), 1.0);
         assert!(stalled.x > 9.5, "{stalled:?}");
         assert!(moving.x < 8.0, "{moving:?}");
-        // No floor is the controller itself, bit for bit.
+        // The floor and the gain k_f are the controller itself, bit for bit.
         let state = State::from_array([3.0, -4.0, 1.0, 2.0]);
         assert_eq!(
-            compensator_heading_with_gain(&state, [0.3, -0.2], 0.5, 0.5, 0.0),
+            compensator_heading_with_gain(&state, [0.3, -0.2], 0.5, 0.5, 1.0),
             compensator_heading(&state, [0.3, -0.2], 0.5)
+        );
+        // Across the current the floor is what changes the heading.
+        let across = State::from_array([10.0, 0.0, 0.0, 0.0]);
+        assert_ne!(
+            compensator_heading_with_gain(&across, d, 0.5, 0.5, 0.0),
+            compensator_heading(&across, d, 0.5)
         );
     }
 

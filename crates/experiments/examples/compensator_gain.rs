@@ -6,11 +6,14 @@
 //! ```sh
 //! cargo xtask suite --out /tmp/validation.toml --name validation --seed 31337 --starts-seed 31338 --no-oracle
 //! cargo run --release -p experiments --example compensator_gain -- /tmp/validation.toml 0 0.25 0.5 0.75 1 1.5 2 3
-//! MIN_SPEED=1 cargo run --release -p experiments --example compensator_gain -- /tmp/validation.toml 0.5
+//! MIN_SPEED=0,0.75,1,1.25,1.5 cargo run --release -p experiments --example compensator_gain -- /tmp/validation.toml 0.25 0.5 0.75 1
 //! ```
 //!
-//! `MIN_SPEED` (m/s, default 0, the controller's) is the floor under the
-//! target speed ([`dynamics::compensator_heading_with_gain`]).
+//! `MIN_SPEED` (m/s; a comma-separated list scores each; default 0, no
+//! floor) is the floor under the target speed
+//! ([`dynamics::compensator_heading_with_gain`]). The controller's own
+//! choice, gain `k_f` = 0.5 with the floor [`dynamics::compensator_floor`]
+//! = 1 m/s, came from these runs.
 
 use dynamics::EnvConfig;
 use experiments::{Compensator, PAPER_GAMMA, Suite, evaluate, oracle_suite};
@@ -29,11 +32,16 @@ fn main() -> Result<(), String> {
     let suite = Suite::from_file(file.as_ref())?;
     let env = Compensator::env(&EnvConfig::default());
     let starts = suite.starts(&env);
-    let min_speed: f64 = match std::env::var("MIN_SPEED") {
+    let min_speeds: Vec<f64> = match std::env::var("MIN_SPEED") {
         Ok(text) => text
-            .parse()
-            .map_err(|e| format!("MIN_SPEED `{text}`: {e}"))?,
-        Err(_) => 0.0,
+            .split(',')
+            .map(|item| {
+                item.trim()
+                    .parse()
+                    .map_err(|e| format!("MIN_SPEED `{item}`: {e}"))
+            })
+            .collect::<Result<_, _>>()?,
+        Err(_) => vec![0.0],
     };
     let oracle = oracle_suite(
         &suite,
@@ -42,8 +50,14 @@ fn main() -> Result<(), String> {
         2,
         None,
     )?;
-    for gain in gains {
-        let gain: f64 = gain.parse().map_err(|e| format!("gain `{gain}`: {e}"))?;
+    let gains = gains
+        .iter()
+        .map(|gain| gain.parse().map_err(|e| format!("gain `{gain}`: {e}")))
+        .collect::<Result<Vec<f64>, _>>()?;
+    for (&min_speed, &gain) in min_speeds
+        .iter()
+        .flat_map(|m| gains.iter().map(move |g| (m, g)))
+    {
         let (mut total, mut within, mut worst) = (0.0, 0, (f64::MIN, String::new()));
         for (field, oracle) in suite.fields.iter().zip(&oracle) {
             let config = env.under(field.disturbance.clone());

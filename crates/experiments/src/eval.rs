@@ -51,8 +51,8 @@ pub struct Compensator {
     pub friction: f64,
     /// Its velocity gain per second (`k_f` in [`Compensator::new`]).
     pub gain: f64,
-    /// The floor under its target speed in m/s (0 in [`Compensator::new`];
-    /// see [`dynamics::compensator_heading_with_gain`]).
+    /// The floor under its target speed in m/s ([`dynamics::compensator_floor`]
+    /// in [`Compensator::new`]; see [`dynamics::compensator_heading_with_gain`]).
     pub min_speed: f64,
 }
 
@@ -63,7 +63,7 @@ impl Compensator {
         Compensator {
             friction: env.friction,
             gain: env.friction,
-            min_speed: 0.0,
+            min_speed: dynamics::compensator_floor(env.friction),
         }
     }
 
