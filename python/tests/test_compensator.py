@@ -59,3 +59,20 @@ def test_the_compensator_needs_the_estimate():
         compensator_action([1.0, 2.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="memory"):
         UnderwaterNavEnv(disturbance="swirl", config={"prior": "compensator"})
+
+
+def test_a_residual_scale_weighs_the_action_and_needs_a_prior(paper_starts):
+    # residual_scale = 0.25 flies the controller plus a quarter of the
+    # action: what an action a quarter as long flies at weight 1.
+    base = {"prior": "compensator"}
+    scaled = UnderwaterNavEnv(disturbance="current_v", memory="estimate", config={**base, "residual_scale": 0.25})
+    plain = UnderwaterNavEnv(disturbance="current_v", memory="estimate", config=base)
+    for start in paper_starts[:5]:
+        a = run(scaled, start, lambda _: (0.4, -0.8))
+        b = run(plain, start, lambda _: (0.1, -0.2))
+        assert a[:3] == b[:3]
+        assert all((x == y).all() for x, y in zip(a[3], b[3]))
+    with pytest.raises(ValueError, match="residual_scale.*without a prior"):
+        UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"residual_scale": 0.5})
+    with pytest.raises(ValueError, match=r"residual_scale.*\(0, 10\]"):
+        UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={**base, "residual_scale": 0.0})

@@ -409,6 +409,7 @@ impl BatchEnv {
         let arrival = arrival_threshold(self.config.goal_radius);
         let max_steps = self.config.max_episode_steps;
         let memory = self.config.memory;
+        let scale = self.config.residual_scale;
         let lags = memory.stored();
         self.episode_lengths.fill(0);
         let mut thrust_x = [0.0; BLOCK];
@@ -439,8 +440,8 @@ impl BatchEnv {
                         ]);
                         let estimate = [self.history[env * lags], self.history[env * lags + 1]];
                         let [hx, hy] = compensator_heading(&state, estimate, vehicle.friction);
-                        pair[0] = hx + actions[2 * env].into();
-                        pair[1] = hy + actions[2 * env + 1].into();
+                        pair[0] = hx + scale * actions[2 * env].into();
+                        pair[1] = hy + scale * actions[2 * env + 1].into();
                     }
                     unit_headings(corrected, THRUST_LIMIT, thrust_x, thrust_y);
                 }

@@ -29,6 +29,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// memory = false          # true (the paper's), "state_action", { history = k }
 /// probes = 0              # the field at k points towards the goal (see `probes`)
 /// prior = "none"           # or "compensator": the action corrects a controller
+/// residual_scale = 1.0     # with a prior: the action's weight in that correction
 ///
 /// # Domain randomisation: every episode draws its field from these families
 /// # instead (every key optional; see `FieldFamilies`).
@@ -78,6 +79,13 @@ pub struct EnvConfig {
     /// estimate, whose latest value the controller steers by).
     #[serde(skip_serializing_if = "Prior::is_none")]
     pub prior: Prior,
+    /// Under a prior, the weight of the policy's action in the correction:
+    /// the environment flies the prior's heading plus `residual_scale`
+    /// times the action (1, the default, adds it as it is; smaller values
+    /// keep the policy, and its exploration, nearer the prior). Must stay 1
+    /// without a prior.
+    #[serde(skip_serializing_if = "is_one")]
+    pub residual_scale: f64,
 }
 
 /// The most probes an observation may hold.
@@ -85,6 +93,10 @@ pub const MAX_PROBES: usize = 8;
 
 fn is_zero(value: &usize) -> bool {
     *value == 0
+}
+
+fn is_one(value: &f64) -> bool {
+    *value == 1.0
 }
 
 impl Default for EnvConfig {
@@ -102,6 +114,7 @@ impl Default for EnvConfig {
             randomized_disturbance: None,
             probes: 0,
             prior: Prior::None,
+            residual_scale: 1.0,
         }
     }
 }
@@ -277,6 +290,20 @@ impl EnvConfig {
                 ),
             });
         }
+        if !(self.residual_scale > 0.0 && self.residual_scale <= 10.0) {
+            return Err(ConfigError::Invalid {
+                parameter: "residual_scale",
+                requirement: "in (0, 10]",
+                value: self.residual_scale.to_string(),
+            });
+        }
+        if self.residual_scale != 1.0 && self.prior.is_none() {
+            return Err(ConfigError::Invalid {
+                parameter: "residual_scale",
+                requirement: "1 without a prior (it weighs the correction of `prior = \"compensator\"`)",
+                value: self.residual_scale.to_string(),
+            });
+        }
         if let Some(families) = &self.randomized_disturbance {
             families
                 .validate()
@@ -285,6 +312,17 @@ impl EnvConfig {
         self.disturbance
             .validate()
             .map_err(ConfigError::Disturbance)
+    }
+
+    /// This config with no action prior (and so the residual scale 1): the
+    /// environment flies the action as given, for a planner or controller
+    /// that chooses thrusts itself.
+    pub fn without_prior(self) -> EnvConfig {
+        EnvConfig {
+            prior: Prior::None,
+            residual_scale: 1.0,
+            ..self
+        }
     }
 
     /// Draws a start uniformly: `x, y` in `[−start_position_bound, +]`, then
@@ -578,7 +616,8 @@ impl NavEnv {
             Prior::Compensator => {
                 let estimate = [self.history[0], self.history[1]];
                 let [hx, hy] = compensator_heading(&self.state, estimate, self.vehicle.friction);
-                [hx + action[0], hy + action[1]]
+                let scale = self.config.residual_scale;
+                [hx + scale * action[0], hy + scale * action[1]]
             }
         };
         let thrust = unit_heading(action, THRUST_LIMIT);

@@ -367,12 +367,18 @@ fn batch_environments_replay_as_single_environments_under_the_compensator_prior(
     // The controller's heading is added to the action the same way in both,
     // with either memory that holds the estimate, with and without domain
     // randomisation, over more than one block of environments.
-    for memory in [Memory::Estimate, Memory::Estimates(3)] {
+    // With the action weighed by a residual scale too.
+    for (memory, residual_scale) in [
+        (Memory::Estimate, 1.0),
+        (Memory::Estimates(3), 1.0),
+        (Memory::Estimate, 0.3),
+    ] {
         for randomized in [false, true] {
             let config = EnvConfig {
                 memory,
                 randomized_disturbance: randomized.then(FieldFamilies::default),
                 prior: Prior::Compensator,
+                residual_scale,
                 ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
             };
             let (n_envs, seed) = (300, 5);
@@ -416,6 +422,70 @@ fn a_zero_action_under_the_compensator_prior_flies_the_compensator() {
         }
     }
     panic!("the episode did not end");
+}
+
+#[test]
+fn a_residual_scale_weighs_the_action_in_the_correction() {
+    // residual_scale = s flies the prior plus s times the action: what an
+    // action of s·a flies with the scale at 1.
+    let with_scale = |residual_scale: f64| EnvConfig {
+        memory: Memory::Estimate,
+        prior: Prior::Compensator,
+        residual_scale,
+        ..config(paper("current_v"))
+    };
+    let start = State::from_array([7.5, -6.0, 1.0, -0.5]);
+    let (mut scaled, mut plain) = (
+        NavEnv::new(with_scale(0.25), 0).unwrap(),
+        NavEnv::new(with_scale(1.0), 0).unwrap(),
+    );
+    scaled.reset_to(start);
+    plain.reset_to(start);
+    for step in 0..30 {
+        let action = [(f64::from(step) * 0.7).sin(), -0.8];
+        let (a, b) = (
+            scaled.step(action),
+            plain.step([0.25 * action[0], 0.25 * action[1]]),
+        );
+        assert_eq!(scaled.state(), plain.state());
+        assert_eq!(a.observation.to_vec(), b.observation.to_vec());
+        if a.done() {
+            break;
+        }
+    }
+    // The scale is written only when it is not 1, and must stay 1 without
+    // a prior; it must be positive and finite.
+    assert!(
+        toml::to_string(&with_scale(0.25))
+            .unwrap()
+            .contains("residual_scale = 0.25")
+    );
+    assert!(
+        !toml::to_string(&with_scale(1.0))
+            .unwrap()
+            .contains("residual_scale")
+    );
+    let no_prior = EnvConfig {
+        residual_scale: 0.5,
+        ..EnvConfig::default()
+    };
+    let err = NavEnv::new(no_prior.clone(), 0)
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        err.contains("residual_scale") && err.contains("without a prior"),
+        "{err}"
+    );
+    assert!(BatchEnv::new(no_prior, 2, 0).is_err());
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 11.0] {
+        let err = NavEnv::new(with_scale(bad), 0)
+            .expect_err("refused")
+            .to_string();
+        assert!(
+            err.contains("residual_scale") && err.contains("(0, 10]"),
+            "{bad}: {err}"
+        );
+    }
 }
 
 #[test]

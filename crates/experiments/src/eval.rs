@@ -72,10 +72,10 @@ impl Compensator {
     pub fn env(env: &EnvConfig) -> EnvConfig {
         EnvConfig {
             memory: dynamics::Memory::Estimate,
-            prior: dynamics::Prior::None,
             probes: 0,
             ..env.clone()
         }
+        .without_prior()
     }
 }
 

@@ -231,6 +231,10 @@ pub struct Variant {
     /// the compensating controller (residual learning).
     #[serde(default)]
     pub prior: dynamics::Prior,
+    /// Under a prior, the weight of the vehicle's action in its correction
+    /// (`[env] residual_scale`; absent: 1).
+    #[serde(default)]
+    pub residual_scale: Option<f64>,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -601,6 +605,7 @@ impl Profile {
                 randomized_disturbance: variant.randomized_disturbance.clone(),
                 probes: variant.probes,
                 prior: variant.prior,
+                residual_scale: variant.residual_scale.unwrap_or(1.0),
                 ..self.env.clone()
             },
             ppo: PpoConfig {

@@ -221,10 +221,7 @@ impl Oracle {
     /// prior of the config (a controller a policy corrects) is dropped.
     pub fn new(config: EnvConfig, options: OracleOptions) -> Result<Oracle, OracleError> {
         config.validate()?;
-        let config = EnvConfig {
-            prior: dynamics::Prior::None,
-            ..config
-        };
+        let config = config.without_prior();
         if !(options.gamma > 0.0 && options.gamma <= 1.0) {
             return Err(OracleError::Invalid {
                 parameter: "gamma",
