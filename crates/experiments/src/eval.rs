@@ -293,7 +293,12 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
     let mut observations = Vec::with_capacity(starts.len() * obs_dim);
     let mut actions = Vec::with_capacity(starts.len() * 2);
     let mut disturbances = Vec::with_capacity(starts.len() * 2);
+    // Every running episode has taken as many steps as the loop has: γ^(t−1)
+    // is one `powf` per step of the loop, as the authors' `gamma ** (t − 1)`.
+    let mut steps_taken: u32 = 0;
     while !running.is_empty() {
+        let discount = gamma.powf(f64::from(steps_taken));
+        steps_taken += 1;
         observations.clear();
         for &i in &running {
             observations.extend_from_slice(&envs[i].observation());
@@ -333,10 +338,9 @@ fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
             }
             let episode = &mut episodes[i];
             episode.length += 1;
+            debug_assert_eq!(episode.length, steps_taken);
             episode.undiscounted_return += transition.reward;
-            // γ^(t−1) through `powf`, as the authors' `gamma ** (t − 1)`.
-            episode.discounted_return +=
-                gamma.powf(f64::from(episode.length - 1)) * transition.reward;
+            episode.discounted_return += discount * transition.reward;
             if record {
                 episode.trajectory.push(envs[i].state());
                 episode.actions.push(action);

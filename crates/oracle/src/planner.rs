@@ -175,9 +175,43 @@ impl Plan {
 /// `Σ_{t=1}^{steps} −γ^(t−1)`: the discounted return of an episode of `steps`
 /// steps at −1 per step, summed in the order (and with the `powf`) of the
 /// evaluation protocol, so that the two agree bit for bit.
+///
+/// The partial sums are kept per thread for the last `gamma` (the tables
+/// ask for millions of these): each is the previous one minus `γ^(t−1)`,
+/// the same operations in the same order as summing afresh.
 pub fn discounted_return(steps: u32, gamma: f64) -> f64 {
+    /// Episodes longer than this are summed afresh rather than kept.
+    const KEPT: u32 = 1 << 16;
+    if steps > KEPT {
+        return summed_afresh(steps, gamma);
+    }
+    PARTIAL_SUMS.with(|cell| {
+        let mut cache = cell.borrow_mut();
+        let (bits, sums) = &mut *cache;
+        if *bits != gamma.to_bits() || sums.is_empty() {
+            *bits = gamma.to_bits();
+            sums.clear();
+            sums.push(0.0);
+        }
+        while sums.len() <= steps as usize {
+            let t = u32::try_from(sums.len()).expect("at most KEPT + 1 sums");
+            let next = sums[sums.len() - 1] - gamma.powf(f64::from(t - 1));
+            sums.push(next);
+        }
+        sums[steps as usize]
+    })
+}
+
+/// [`discounted_return`] summed afresh.
+fn summed_afresh(steps: u32, gamma: f64) -> f64 {
     // The protocol adds `γ^(t−1) · (−1)`: adding that is subtracting `γ^(t−1)`, bit for bit.
     (1..=steps).fold(0.0, |sum, t| sum - gamma.powf(f64::from(t - 1)))
+}
+
+thread_local! {
+    /// `γ`'s bits and the partial sums `Σ_{t=1}^{n} −γ^(t−1)`, `n = 0, 1, ...`.
+    static PARTIAL_SUMS: std::cell::RefCell<(u64, Vec<f64>)> =
+        const { std::cell::RefCell::new((0, Vec::new())) };
 }
 
 /// A minimum-time planner that knows the environment: its vehicle, its field,
@@ -617,6 +651,17 @@ mod tests {
         assert_eq!(discounted_return(3, 1.0), -3.0);
         let by_hand = -(1.0 + 0.9999 + 0.9999f64.powf(2.0));
         assert_eq!(discounted_return(3, 0.9999), by_hand);
+        // The kept partial sums are the sums afresh, bit for bit, in any
+        // order of lengths and across changes of γ.
+        for gamma in [0.9999, 0.99, 0.9999, 1.0] {
+            for steps in [101, 0, 7, 300, 1, 150, (1 << 16) + 1] {
+                assert_eq!(
+                    discounted_return(steps, gamma).to_bits(),
+                    summed_afresh(steps, gamma).to_bits(),
+                    "{steps} steps at {gamma}"
+                );
+            }
+        }
     }
 
     #[test]
