@@ -698,4 +698,29 @@ mod tests {
             assert_eq!(err.to_string(), expected);
         }
     }
+
+    #[test]
+    fn the_oracle_drops_an_action_prior_and_its_residual_scale() {
+        // It plans thrusts itself: an agent's config with a weighted prior
+        // gives the plans of the same config without one.
+        let plain = EnvConfig {
+            memory: dynamics::Memory::Estimate,
+            ..EnvConfig::with_disturbance(disturbances::Field::named("current_v").unwrap())
+        };
+        let with_prior = EnvConfig {
+            prior: dynamics::Prior::Compensator,
+            residual_scale: 0.5,
+            ..plain.clone()
+        };
+        let oracle = Oracle::new(with_prior, OracleOptions::default()).unwrap();
+        assert_eq!(oracle.config(), &plain);
+        let start = State {
+            x: 6.0,
+            y: -3.0,
+            vx: 0.0,
+            vy: 1.0,
+        };
+        let reference = Oracle::new(plain, OracleOptions::default()).unwrap();
+        assert_eq!(oracle.plan(start).steps, reference.plan(start).steps);
+    }
 }
