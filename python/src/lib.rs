@@ -112,7 +112,8 @@ fn resolve_field(value: &Bound<'_, PyAny>) -> PyResult<(String, Field)> {
 /// `"none"`, `"state"`, `"state_action"`, `"estimate"` or `{"history": k}`.
 /// `config` holds the other keys (`dt`, `friction`, `goal_radius`,
 /// `max_episode_steps`, `start_position_bound`, `start_velocity_bound`,
-/// `randomized_disturbance`, `probes`, `prior`, `residual_scale`).
+/// `randomized_disturbance`, `probes`, `prior`, `residual_scale`,
+/// `observe_memory`).
 #[pyclass(module = "underwater_nav._core", name = "EnvConfig", frozen)]
 pub struct PyEnvConfig {
     config: EnvConfig,

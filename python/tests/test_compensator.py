@@ -76,3 +76,19 @@ def test_a_residual_scale_weighs_the_action_and_needs_a_prior(paper_starts):
         UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"residual_scale": 0.5})
     with pytest.raises(ValueError, match=r"residual_scale.*\(0, 10\]"):
         UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={**base, "residual_scale": 0.0})
+
+
+def test_a_memory_kept_from_the_observation_still_steers_the_prior(paper_starts):
+    # observe_memory = False: the same flight as with the estimate observed,
+    # the observation s_n alone.
+    base = {"prior": "compensator"}
+    blind = UnderwaterNavEnv(disturbance="current_h", memory="estimate", config={**base, "observe_memory": False})
+    seeing = UnderwaterNavEnv(disturbance="current_h", memory="estimate", config=base)
+    assert blind.observation_space.shape == (4,) and seeing.observation_space.shape == (6,)
+    for start in paper_starts[:5]:
+        a = run(blind, start, lambda _: (0.3, -0.1))
+        b = run(seeing, start, lambda _: (0.3, -0.1))
+        assert a[:3] == b[:3]
+        assert all((x == y[:4]).all() for x, y in zip(a[3], b[3]))
+    with pytest.raises(ValueError, match="observe_memory.*without a prior"):
+        UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"observe_memory": False})

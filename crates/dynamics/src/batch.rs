@@ -254,8 +254,8 @@ impl BatchEnv {
             }
             return;
         }
-        let memory = self.config.memory;
-        let lags = memory.stored();
+        let lags = self.config.memory.stored();
+        let memory = self.config.observed_memory();
         let past = memory.obs_dim();
         let [px, py, pvx, pvy] = &self.previous;
         for (i, row) in out.chunks_exact_mut(obs_dim).enumerate() {
@@ -512,8 +512,9 @@ impl BatchEnv {
     /// length and count) and starts the next.
     fn finish_episode(&mut self, i: usize) {
         let obs_dim = self.obs_dim();
-        let memory = self.config.memory;
-        let (lags, past) = (memory.stored(), memory.obs_dim());
+        let lags = self.config.memory.stored();
+        let memory = self.config.observed_memory();
+        let past = memory.obs_dim();
         let row = &mut self.final_observations[i * obs_dim..(i + 1) * obs_dim];
         row[..4].copy_from_slice(&[self.x[i], self.y[i], self.vx[i], self.vy[i]]);
         let [px, py, pvx, pvy] = &self.previous;

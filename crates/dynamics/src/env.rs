@@ -30,6 +30,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// probes = 0              # the field at k points towards the goal (see `probes`)
 /// prior = "none"           # or "compensator": the action corrects a controller
 /// residual_scale = 1.0     # with a prior: the action's weight in that correction
+/// observe_memory = true    # false (with a prior): the memory feeds the prior only
 ///
 /// # Domain randomisation: every episode draws its field from these families
 /// # instead (every key optional; see `FieldFamilies`).
@@ -86,6 +87,13 @@ pub struct EnvConfig {
     /// without a prior.
     #[serde(skip_serializing_if = "is_one")]
     pub residual_scale: f64,
+    /// Whether the observation holds the memory (true, the default). With
+    /// false, the environment still keeps the memory, but only for the
+    /// prior, which steers by its estimate: the policy observes `s_n` (and
+    /// any probes) alone. The memoryless counterpart of a residual policy.
+    /// Needs a prior.
+    #[serde(skip_serializing_if = "is_true")]
+    pub observe_memory: bool,
 }
 
 /// The most probes an observation may hold.
@@ -97,6 +105,10 @@ fn is_zero(value: &usize) -> bool {
 
 fn is_one(value: &f64) -> bool {
     *value == 1.0
+}
+
+fn is_true(value: &bool) -> bool {
+    *value
 }
 
 impl Default for EnvConfig {
@@ -115,6 +127,7 @@ impl Default for EnvConfig {
             probes: 0,
             prior: Prior::None,
             residual_scale: 1.0,
+            observe_memory: true,
         }
     }
 }
@@ -199,7 +212,18 @@ impl EnvConfig {
     /// `4 + 6k` with a history of `k` steps (see [`Memory`]), and 2 more per
     /// probe.
     pub fn obs_dim(&self) -> usize {
-        self.memory.obs_dim() + 2 * self.probes
+        self.observed_memory().obs_dim() + 2 * self.probes
+    }
+
+    /// The memory as the observation holds it: [`EnvConfig::memory`], or
+    /// none where `observe_memory` is false (the environment then keeps it
+    /// for the prior alone).
+    pub fn observed_memory(&self) -> Memory {
+        if self.observe_memory {
+            self.memory
+        } else {
+            Memory::None
+        }
     }
 
     /// Draws the field of a new episode under domain randomisation (`None`
@@ -304,6 +328,13 @@ impl EnvConfig {
                 value: self.residual_scale.to_string(),
             });
         }
+        if !self.observe_memory && self.prior.is_none() {
+            return Err(ConfigError::Invalid {
+                parameter: "observe_memory",
+                requirement: "true without a prior (a memory kept from the observation serves only the prior's estimate)",
+                value: self.observe_memory.to_string(),
+            });
+        }
         if let Some(families) = &self.randomized_disturbance {
             families
                 .validate()
@@ -314,13 +345,15 @@ impl EnvConfig {
             .map_err(ConfigError::Disturbance)
     }
 
-    /// This config with no action prior (and so the residual scale 1): the
-    /// environment flies the action as given, for a planner or controller
-    /// that chooses thrusts itself.
+    /// This config with no action prior (and so the residual scale 1, and
+    /// the memory observed): the environment flies the action as given, for
+    /// a planner or controller that chooses thrusts itself (and may read
+    /// the estimate from the observation).
     pub fn without_prior(self) -> EnvConfig {
         EnvConfig {
             prior: Prior::None,
             residual_scale: 1.0,
+            observe_memory: true,
             ..self
         }
     }
@@ -398,7 +431,7 @@ impl Observation {
     ) -> Observation {
         let mut values = [0.0; MAX_OBS_DIM];
         values[..4].copy_from_slice(&current.to_array());
-        let memory = config.memory;
+        let memory = config.observed_memory();
         let past = memory.obs_dim();
         memory.write_past(previous.to_array(), history, &mut values[4..past], |v| v);
         let len = config.obs_dim();

@@ -367,11 +367,13 @@ fn batch_environments_replay_as_single_environments_under_the_compensator_prior(
     // The controller's heading is added to the action the same way in both,
     // with either memory that holds the estimate, with and without domain
     // randomisation, over more than one block of environments.
-    // With the action weighed by a residual scale too.
-    for (memory, residual_scale) in [
-        (Memory::Estimate, 1.0),
-        (Memory::Estimates(3), 1.0),
-        (Memory::Estimate, 0.3),
+    // With the action weighed by a residual scale too, and with the memory
+    // kept from the observation.
+    for (memory, residual_scale, observe_memory) in [
+        (Memory::Estimate, 1.0, true),
+        (Memory::Estimates(3), 1.0, true),
+        (Memory::Estimate, 0.3, true),
+        (Memory::Estimates(2), 1.0, false),
     ] {
         for randomized in [false, true] {
             let config = EnvConfig {
@@ -379,6 +381,7 @@ fn batch_environments_replay_as_single_environments_under_the_compensator_prior(
                 randomized_disturbance: randomized.then(FieldFamilies::default),
                 prior: Prior::Compensator,
                 residual_scale,
+                observe_memory,
                 ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
             };
             let (n_envs, seed) = (300, 5);
@@ -486,6 +489,74 @@ fn a_residual_scale_weighs_the_action_in_the_correction() {
             "{bad}: {err}"
         );
     }
+}
+
+#[test]
+fn a_memory_kept_from_the_observation_still_steers_the_prior() {
+    // `observe_memory = false`: the same flight as with the memory observed
+    // (the prior steers by the same estimate), the observation `s_n` alone.
+    let observing = EnvConfig {
+        memory: Memory::Estimates(2),
+        prior: Prior::Compensator,
+        ..config(Field::Sum(vec![paper("current_h"), paper("swirl")]))
+    };
+    let blind = EnvConfig {
+        observe_memory: false,
+        ..observing.clone()
+    };
+    assert_eq!((observing.obs_dim(), blind.obs_dim()), (8, 4));
+    let start = State::from_array([7.5, -6.0, 1.0, -0.5]);
+    let (mut a, mut b) = (
+        NavEnv::new(observing.clone(), 0).unwrap(),
+        NavEnv::new(blind.clone(), 0).unwrap(),
+    );
+    let (oa, ob) = (a.reset_to(start).to_vec(), b.reset_to(start).to_vec());
+    assert_eq!((oa.len(), &oa[..4]), (8, &ob[..]));
+    let mut steps = 0;
+    for step in 0..101 {
+        let action = [0.3 * (f64::from(step) * 0.4).cos(), -0.2];
+        let (ta, tb) = (a.step(action), b.step(action));
+        assert_eq!(a.state(), b.state());
+        assert_eq!(tb.observation.len(), 4);
+        assert_eq!(&ta.observation[..4], &tb.observation[..]);
+        assert_eq!(ta.terminated, tb.terminated);
+        // The estimate is not 0 (a field is there), so its loss shows.
+        if step > 0 {
+            assert!(ta.observation[4..].iter().any(|&v| v != 0.0));
+        }
+        steps += 1;
+        if ta.done() {
+            break;
+        }
+    }
+    assert!(steps > 10, "{steps} steps");
+    // Written only when false; refused without a prior; dropped with it.
+    assert!(
+        toml::to_string(&blind)
+            .unwrap()
+            .contains("observe_memory = false")
+    );
+    assert!(
+        !toml::to_string(&observing)
+            .unwrap()
+            .contains("observe_memory")
+    );
+    let no_prior = EnvConfig {
+        memory: Memory::Estimate,
+        observe_memory: false,
+        ..EnvConfig::default()
+    };
+    let err = NavEnv::new(no_prior.clone(), 0)
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        err.contains("observe_memory") && err.contains("without a prior"),
+        "{err}"
+    );
+    assert!(BatchEnv::new(no_prior, 2, 0).is_err());
+    let planned = blind.without_prior();
+    assert!(planned.observe_memory && planned.prior.is_none());
+    assert_eq!(planned.obs_dim(), 8);
 }
 
 #[test]

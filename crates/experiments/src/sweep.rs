@@ -235,6 +235,11 @@ pub struct Variant {
     /// (`[env] residual_scale`; absent: 1).
     #[serde(default)]
     pub residual_scale: Option<f64>,
+    /// Under a prior, whether the vehicle observes the memory that the
+    /// prior steers by (`[env] observe_memory`; absent: true). False is the
+    /// memoryless counterpart of a residual policy.
+    #[serde(default)]
+    pub observe_memory: Option<bool>,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -606,6 +611,7 @@ impl Profile {
                 probes: variant.probes,
                 prior: variant.prior,
                 residual_scale: variant.residual_scale.unwrap_or(1.0),
+                observe_memory: variant.observe_memory.unwrap_or(true),
                 ..self.env.clone()
             },
             ppo: PpoConfig {
