@@ -46,6 +46,11 @@ def profile_jobs():
     return jobs
 
 
+def learned(job):
+    """Whether a job trains (the baseline's and the oracle's take seconds)."""
+    return not job.startswith(("baseline", "oracle"))
+
+
 def logs(runs, job):
     """Each player's logged iterations as (seconds, policy_steps) lists."""
     players = []
@@ -116,9 +121,10 @@ def main():
         measured = sum(t for player in players for t, _ in player)
         print(f"  {job}: measured {measured / 60:.1f} min, model {cost(job, players) / 60:.1f} min")
 
+    jobs = profile_jobs()
     train = {}
     evaluation = []
-    for job in profile_jobs():
+    for job in jobs:
         players = logs(args.runs, job)
         if players and all(len(p) == ITERATIONS for p in players):
             train[job] = cost(job, players)
@@ -139,13 +145,12 @@ def main():
         print(f"  {m}: {len(ts)} jobs, modelled training {min(ts) / 60:.1f}-"
               f"{max(ts) / 60:.1f} min, mean {statistics.fmean(ts) / 60:.1f}")
 
-    jobs = profile_jobs()
     total = 0.0
     for k in range(10):
         shard = jobs[k::10]
         durations = []
         for job in shard:
-            if job.startswith(("baseline", "oracle")):
+            if not learned(job):
                 durations.append(0.0)
             elif job in train:
                 durations.append(train[job] + evaluate)
@@ -154,7 +159,7 @@ def main():
         span = schedule(durations)
         measured = sum(1 for j in shard if j in train)
         print(f"shard {k + 1:2d}: {span / 60:5.1f} min ({measured} of "
-              f"{sum(1 for j in shard if not j.startswith(('baseline', 'oracle')))} "
+              f"{sum(1 for j in shard if learned(j))} "
               "learned jobs from their own logs)")
         total += span
     print(f"projected sweep on 2 threads, quiet machine: {total / 3600:.2f} h "
