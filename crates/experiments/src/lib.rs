@@ -77,8 +77,9 @@ pub use starts::{
 };
 pub use suite::{Suite, SuiteField, SuiteGenerator, SuiteStarts};
 pub use sweep::{
-    ImportedFrom, Job, JobEvaluation, JobResult, JobRobustness, JobStatus, Method, Profile,
-    SweepPaths, ValidationStarts, job_status, jobs, read_job_result, run_job, run_sweep, shard,
+    Evaluated, EvaluatedField, ImportedFrom, Job, JobEvaluation, JobResult, JobRobustness,
+    JobStatus, Method, Profile, SweepPaths, ValidationStarts, job_status, jobs, read_job_result,
+    run_job, run_sweep, shard,
 };
 pub use tables::{
     Actions, HonestCell, PAPER_TABLE_1, PaperCell, SeedOutcome, SweepResults, TableRow,

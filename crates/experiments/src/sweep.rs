@@ -780,6 +780,86 @@ pub struct JobResult {
     /// evaluated in (another makes the result stale).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imported: Option<ImportedFrom>,
+    /// What its scores were made under beyond its training config and its
+    /// robustness settings (another makes the result stale). Results
+    /// written before this was recorded lack it, and are checked without it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evaluated: Option<Evaluated>,
+}
+
+/// What a job's scores were made under, beyond its training config and its
+/// robustness settings: the environment of a job that does not train, the
+/// fields' parameters and the validation starts, the oracle's options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Evaluated {
+    /// The environment the vehicle acted in (or the oracle planned in),
+    /// each evaluation's field in place of its disturbance.
+    pub env: EnvConfig,
+    /// Each evaluation's field, in their order (none for a job that scores
+    /// only the held-out suite, whose fingerprint covers its fields).
+    pub fields: Vec<EvaluatedField>,
+    /// The validation starts (for a job with evaluations).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation: Option<ValidationStarts>,
+    /// The oracle's options (the oracle's jobs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub oracle: Option<OracleOptions>,
+}
+
+/// One evaluated field, as [`Evaluated`] records it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluatedField {
+    /// The disturbance's label in the profile.
+    pub label: String,
+    /// Its parameters.
+    pub field: Field,
+}
+
+impl Evaluated {
+    /// What `job` is scored under in `profile`: what [`run_job`] records,
+    /// and what a stored result must match.
+    pub fn of(profile: &Profile, job: &Job) -> Result<Evaluated, String> {
+        let field = job_field(profile, job)?;
+        let env = match &job.method {
+            Method::Baseline | Method::Oracle => profile.env.clone(),
+            Method::Compensator => Compensator::env(&profile.env),
+            Method::Authors(method) => profile.authors_env(*method),
+            Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
+                profile.train_config(job, field.as_ref()).env
+            }
+        };
+        let fields: Vec<EvaluatedField> = match (&job.disturbance, field) {
+            (Some(label), Some(field)) => vec![EvaluatedField {
+                label: label.clone(),
+                field,
+            }],
+            // A learned agent without a field of its own is evaluated on
+            // every field of the profile.
+            _ if job.method.learns() => profile
+                .fields()?
+                .into_iter()
+                .map(|(label, field)| EvaluatedField { label, field })
+                .collect(),
+            _ => Vec::new(),
+        };
+        Ok(Evaluated {
+            env,
+            validation: (!fields.is_empty()).then(|| profile.validation.clone()),
+            fields,
+            oracle: (job.method == Method::Oracle).then(|| profile.oracle.clone()),
+        })
+    }
+
+    /// Where `self` (a stored result's) differs from `expected` (the
+    /// profile's), as dotted paths with both values.
+    pub fn differences(&self, expected: &Evaluated) -> Vec<String> {
+        let as_json = |e: &Evaluated| serde_json::to_value(e).expect("settings serialise");
+        let mut out = Vec::new();
+        crate::training::json_differences("", &as_json(self), &as_json(expected), &mut out);
+        out
+    }
 }
 
 /// The provenance of an imported job's agent.
@@ -950,6 +1030,11 @@ pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<Jo
     let settings = |r: &JobRobustness| (r.suite_fingerprint.clone(), r.attack_config.clone());
     let expected_robustness = robustness_settings(profile, job)?;
     let figure_count = profile.figure_starts.min(paper_test_starts().len());
+    let evaluation_differences = match &result.evaluated {
+        Some(stored) => stored.differences(&Evaluated::of(profile, job)?),
+        None => Vec::new(),
+    };
+    let validation_count = profile.validation.count;
     let stale = if result.job != *job {
         Some(format!("it is the result of job {}", result.job))
     } else if let (Some(stored), Some(expected)) = (&result.config, &expected_config)
@@ -972,6 +1057,21 @@ pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<Jo
             "it was scored on another held-out suite or attack than the profile's `[robustness]`"
                 .to_owned(),
         )
+    } else if !evaluation_differences.is_empty() {
+        Some(format!(
+            "it was scored under other settings than the profile's: {} (the result's against the profile's)",
+            evaluation_differences.join(", ")
+        ))
+    } else if let Some(e) = result
+        .evaluations
+        .iter()
+        .find(|e| e.validation_deterministic.lengths.len() != validation_count)
+    {
+        // What a result that does not record its settings still shows.
+        Some(format!(
+            "it was evaluated on {} validation starts, the profile's `[validation]` has {validation_count}",
+            e.validation_deterministic.lengths.len()
+        ))
     } else {
         result
             .evaluations
@@ -1059,6 +1159,7 @@ pub fn run_job(
     let validation = profile.validation_starts();
     let figure_count = profile.figure_starts.min(test.len());
     let field = job_field(profile, job)?;
+    let evaluated = Some(Evaluated::of(profile, job)?);
     let result = match job.method {
         Method::Baseline | Method::Compensator | Method::Oracle if field.is_none() => JobResult {
             job: job.clone(),
@@ -1077,6 +1178,7 @@ pub fn run_job(
                 _ => Some(oracle_robustness(profile)?),
             },
             imported: None,
+            evaluated,
         },
         Method::Baseline | Method::Compensator | Method::Oracle => {
             let field = field.expect("baseline, compensator and oracle jobs have a disturbance");
@@ -1125,6 +1227,7 @@ pub fn run_job(
                 }],
                 robustness: None,
                 imported: None,
+                evaluated,
             }
         }
         Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
@@ -1186,6 +1289,7 @@ pub fn run_job(
                 config: Some(config),
                 evaluations,
                 imported: None,
+                evaluated,
             }
         }
         Method::Authors(method) => {
@@ -1210,6 +1314,7 @@ pub fn run_job(
                     source_checksum: imported.source_checksum.clone(),
                     env,
                 }),
+                evaluated,
             }
         }
     };

@@ -149,7 +149,7 @@ impl TrainConfig {
 
 /// Appends to `out` the dotted paths at which `a` and `b` differ, with both
 /// values: `ppo.iterations (300 against 200)`.
-fn json_differences(
+pub(crate) fn json_differences(
     prefix: &str,
     a: &serde_json::Value,
     b: &serde_json::Value,

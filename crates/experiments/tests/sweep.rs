@@ -4,8 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use experiments::{
-    Job, Method, Profile, RunOptions, SweepPaths, TrainConfig, jobs, read_job_result,
-    render_results, run_files, run_sweep, run_training, shard,
+    Evaluated, Job, JobStatus, Method, Profile, RunOptions, SweepPaths, TrainConfig, job_status,
+    jobs, read_job_result, render_results, run_files, run_sweep, run_training, shard,
 };
 use ppo::Trainer;
 
@@ -396,6 +396,104 @@ fn only_settings_that_change_results_make_a_sweep_redo_a_job() {
     std::fs::write(&path, edited).unwrap();
     let err = read_job_result(&paths, &figure, &job).unwrap_err();
     assert!(err.contains("lengths") || err.contains("steps"), "{err}");
+}
+
+/// The stale reason of `job`'s result under `profile` (panics if current).
+fn stale_reason(paths: &SweepPaths, profile: &Profile, job: &Job) -> String {
+    match job_status(paths, profile, job).unwrap() {
+        JobStatus::Stale(reason) => reason,
+        other => panic!("{job}: {other:?}, not stale"),
+    }
+}
+
+#[test]
+fn evaluation_settings_make_a_result_stale_by_name() {
+    let root = temp_root("evaluated");
+    let (profile, paths, ppo) = tiny_ppo_job(&root);
+    let baseline = jobs(&profile)
+        .into_iter()
+        .find(|j| j.method == Method::Baseline && j.disturbance.is_some())
+        .unwrap();
+    let both = [ppo.clone(), baseline.clone()];
+    assert!(
+        run_sweep(&paths, &profile, &both, 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    for job in &both {
+        let result = read_job_result(&paths, &profile, job).unwrap().unwrap();
+        assert_eq!(
+            result.evaluated,
+            Some(Evaluated::of(&profile, job).unwrap()),
+            "{job}"
+        );
+    }
+    let variant = |from: &str, to: &str| {
+        assert!(TINY.contains(from), "{from}");
+        Profile::parse(&TINY.replacen(from, to, 1), "tiny", Path::new("tests/data")).unwrap()
+    };
+    // Another friction: the baseline, which records no training config,
+    // is stale by the key.
+    let friction = Profile::parse(
+        &format!("{TINY}\n[env]\nfriction = 0.75\n"),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap();
+    let reason = stale_reason(&paths, &friction, &baseline);
+    assert!(
+        reason.contains("env.friction (0.5 against 0.75)"),
+        "{reason}"
+    );
+    // Other validation starts: both are stale, naming the key.
+    let seed = variant("seed = 3", "seed = 4");
+    for job in &both {
+        let reason = stale_reason(&paths, &seed, job);
+        assert!(
+            reason.contains("validation.seed (3 against 4)"),
+            "{job}: {reason}"
+        );
+    }
+    // Other oracle options touch neither.
+    let oracle = variant("max_iterations = 20", "max_iterations = 21");
+    for job in &both {
+        assert!(
+            read_job_result(&paths, &oracle, job).unwrap().is_some(),
+            "{job}"
+        );
+    }
+    // Re-running under the new seed re-evaluates the finished run without
+    // retraining it: the same curve and test outcomes, other validation ones.
+    let first = read_job_result(&paths, &profile, &ppo).unwrap().unwrap();
+    assert!(
+        run_sweep(&paths, &seed, &both, 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    let redone = read_job_result(&paths, &seed, &ppo).unwrap().unwrap();
+    assert_eq!(redone.curve, first.curve);
+    assert_eq!(
+        redone.evaluations[0].test_deterministic,
+        first.evaluations[0].test_deterministic
+    );
+    assert_ne!(
+        redone.evaluations[0].validation_deterministic,
+        first.evaluations[0].validation_deterministic
+    );
+    // A result written before the settings were recorded is taken as it
+    // is, but other validation counts still make it stale, not corrupt.
+    let path = paths.job_result(&baseline);
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    json.as_object_mut().unwrap().remove("evaluated").unwrap();
+    std::fs::write(&path, json.to_string()).unwrap();
+    assert!(read_job_result(&paths, &seed, &baseline).unwrap().is_some());
+    let count = variant("count = 5", "count = 6");
+    let reason = stale_reason(&paths, &count, &baseline);
+    assert!(
+        reason.contains("evaluated on 5 validation starts") && reason.contains("has 6"),
+        "{reason}"
+    );
 }
 
 #[test]
