@@ -241,7 +241,7 @@ fn table_check_fails_on_a_stale_table() {
 
 /// A folder holding a copy of the quick profile (and its suite) and its
 /// committed results.
-fn quick_copy(name: &str) -> PathBuf {
+fn quick_copy(name: &str) -> common::TempDir {
     let dir = temp_dir(name);
     let root = workspace_root();
     std::fs::create_dir_all(dir.join("configs")).unwrap();

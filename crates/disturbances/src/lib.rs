@@ -49,6 +49,9 @@ mod field;
 #[cfg(feature = "toml")]
 mod files;
 mod serde_repr;
+#[cfg(test)]
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
 
 pub use field::{
     Field, FieldError, MAX_BREADTH, MAX_COORDINATE, MAX_STRENGTH, MIN_BREADTH, PAPER_DISTURBANCES,

@@ -486,6 +486,7 @@ impl Outcomes {
 mod tests {
     use super::*;
     use crate::starts::paper_test_starts;
+    use crate::temp_dir::TempDir;
     use disturbances::Field;
 
     /// The baseline until step `at` of its second episode, then NaN there.
@@ -548,8 +549,7 @@ mod tests {
         let config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
         let whole = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA).unwrap();
         // The same starts from a file read chunk by chunk, holding 10 at most.
-        let dir = std::env::temp_dir().join(format!("eval-chunks-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = TempDir::new("eval-chunks");
         let path = dir.join("starts.csv");
         let mut csv = String::from("x,y,vx,vy\n");
         for s in &starts {

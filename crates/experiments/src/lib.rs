@@ -38,6 +38,9 @@ mod starts;
 mod suite;
 mod sweep;
 mod tables;
+#[cfg(test)]
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
 mod torch_file;
 mod training;
 

@@ -2,7 +2,11 @@
 //! `torch.save` format and the authors' test records, written here by a
 //! small writer of the same opcodes, read back as our agents.
 
-use std::path::{Path, PathBuf};
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
+use temp_dir::TempDir;
+
+use std::path::Path;
 
 use experiments::{
     AUTHORS_SEEDS, AuthorsMethod, ImportedAgent, Method, Profile, SweepPaths,
@@ -10,11 +14,10 @@ use experiments::{
     render_results, run_sweep,
 };
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("authors-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty folder of this test process, named `name`: removed when
+/// the test passes.
+fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("authors-{name}"))
 }
 
 /// Pickle opcodes, as CPython's protocol 2 writes them.

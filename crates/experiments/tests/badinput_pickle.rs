@@ -2,7 +2,9 @@
 //! the pickles of a legacy `torch.save` file and in a stored test record,
 //! is one clear error naming the file and the byte, never a stack overflow.
 
-use std::path::PathBuf;
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
+use temp_dir::TempDir;
 
 use dynamics::EnvConfig;
 use experiments::{
@@ -16,11 +18,10 @@ const MAX_DEPTH: usize = 1000;
 /// stack could drop recursively.
 const DEPTH: usize = 300_000;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("badinput-pickle-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty folder of this test process, named `name`: removed when
+/// the test passes.
+fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("badinput-pickle-{name}"))
 }
 
 /// A protocol 2 pickle of a list nested `depth` levels deep: `depth`

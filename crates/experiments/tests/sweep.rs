@@ -1,6 +1,10 @@
 //! The sweep end to end on a tiny profile: resuming after an interruption
 //! gives the same tables as an uninterrupted run, whatever the threads.
 
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
+use temp_dir::TempDir;
+
 use std::path::{Path, PathBuf};
 
 use experiments::{
@@ -11,11 +15,10 @@ use ppo::Trainer;
 
 const TINY: &str = include_str!("data/tiny.toml");
 
-fn temp_root(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sweep-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty folder of this test process, named `name`: removed when
+/// the test passes.
+fn temp_root(name: &str) -> TempDir {
+    TempDir::new(&format!("sweep-test-{name}"))
 }
 
 fn tables(root: &Path, profile: &Profile) -> Vec<(&'static str, String)> {

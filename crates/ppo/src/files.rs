@@ -170,11 +170,11 @@ fn remove_stale_temporaries(parent: &Path, file_name: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::temp_dir::TempDir;
 
     #[test]
     fn atomic_write_replaces_whole_files_and_leaves_no_temporaries() {
-        let dir = std::env::temp_dir().join(format!("ppo-atomic-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let dir = TempDir::new("ppo-atomic");
         let path = dir.join("nested/table.md");
         write_atomic(&path, b"first").unwrap();
         write_atomic(&path, b"second").unwrap();
@@ -189,9 +189,7 @@ mod tests {
 
     #[test]
     fn a_killed_writers_temporary_is_cleaned_up() {
-        let dir = std::env::temp_dir().join(format!("ppo-stale-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = TempDir::new("ppo-stale");
         let path = dir.join("checkpoint.json");
         // A temporary of a writer killed long ago, and one of a writer busy now.
         let stale = dir.join(".checkpoint.json.4242.tmp");

@@ -9,6 +9,9 @@ mod config;
 mod files;
 mod gae;
 mod rollout;
+#[cfg(test)]
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
 mod train;
 mod update;
 mod vec_env;

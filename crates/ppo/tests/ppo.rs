@@ -1,7 +1,9 @@
 //! PPO end to end: determinism, exact resume, refusal of bad checkpoints, the
 //! divergence guard, and a short run that learns.
 
-use std::path::PathBuf;
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
+use temp_dir::TempDir;
 
 use disturbances::Field;
 use dynamics::{EnvConfig, NavEnv};
@@ -30,11 +32,10 @@ fn env() -> EnvConfig {
     EnvConfig::with_disturbance(Field::named("swirl").unwrap())
 }
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ppo-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty folder of this test process, named `name`: removed when
+/// the test passes.
+fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("ppo-test-{name}"))
 }
 
 /// The log without its timings, which are the only part allowed to differ.
@@ -395,7 +396,7 @@ fn a_log_std_that_runs_away_stops_training_with_an_error_not_a_panic() {
         err.contains("training diverged at iteration 1") && err.contains("log-std"),
         "{err}"
     );
-    let dir = std::env::temp_dir().join(format!("ppo-logstd-{}", std::process::id()));
+    let dir = temp_dir("logstd");
     let path = dir.join("checkpoint.json");
     trainer.save(&path).unwrap();
     let err = Trainer::load(&path).unwrap_err().to_string();

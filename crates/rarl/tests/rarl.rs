@@ -1,7 +1,9 @@
 //! Robust training end to end: the two-player environment, determinism,
 //! exact resume, and refusal of other checkpoints.
 
-use std::path::PathBuf;
+#[path = "../../test_support/temp_dir.rs"]
+mod temp_dir;
+use temp_dir::TempDir;
 
 use dynamics::{BatchEnv, EnvConfig, Memory, NATURE_LIMIT, State, Vehicle, unit_heading};
 use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer, Update, VecEnv};
@@ -36,11 +38,10 @@ fn memory() -> EnvConfig {
     }
 }
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("rarl-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty folder of this test process, named `name`: removed when
+/// the test passes.
+fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("rarl-test-{name}"))
 }
 
 fn untimed(logs: [IterationLog; 2]) -> String {

@@ -1,5 +1,9 @@
 //! What the command-line tests share: running the binary, and folders.
 
+#[path = "../../../crates/test_support/temp_dir.rs"]
+mod temp_dir;
+pub use temp_dir::TempDir;
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -20,12 +24,10 @@ pub fn workspace_root() -> PathBuf {
         .to_owned()
 }
 
-/// A fresh, empty folder of this test process, named `name`.
-pub fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("xtask-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh, empty folder of this test process, named `name`: removed when
+/// the test passes.
+pub fn temp_dir(name: &str) -> TempDir {
+    TempDir::new(&format!("xtask-test-{name}"))
 }
 
 /// A tiny training config, written to `dir`.
