@@ -220,6 +220,7 @@ fn committed_results_are_what_the_code_makes() {
         checked.iter().any(|name| name == "specialists"),
         "{checked:?}"
     );
+    assert!(checked.iter().any(|name| name == "paper"), "{checked:?}");
 }
 
 #[test]
