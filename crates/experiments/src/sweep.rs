@@ -1159,7 +1159,7 @@ pub fn run_job(
     let validation = profile.validation_starts();
     let figure_count = profile.figure_starts.min(test.len());
     let field = job_field(profile, job)?;
-    let evaluated = Some(Evaluated::of(profile, job)?);
+    let evaluated = Evaluated::of(profile, job)?;
     let result = match job.method {
         Method::Baseline | Method::Compensator | Method::Oracle if field.is_none() => JobResult {
             job: job.clone(),
@@ -1178,7 +1178,7 @@ pub fn run_job(
                 _ => Some(oracle_robustness(profile)?),
             },
             imported: None,
-            evaluated,
+            evaluated: Some(evaluated),
         },
         Method::Baseline | Method::Compensator | Method::Oracle => {
             let field = field.expect("baseline, compensator and oracle jobs have a disturbance");
@@ -1227,7 +1227,7 @@ pub fn run_job(
                 }],
                 robustness: None,
                 imported: None,
-                evaluated,
+                evaluated: Some(evaluated),
             }
         }
         Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
@@ -1275,7 +1275,7 @@ pub fn run_job(
                 ));
             }
             let agent = training.vehicle();
-            let evaluations = evaluate_learned(profile, job, agent, &config.env, field.as_ref())?;
+            let evaluations = evaluate_learned(profile, job, agent, &evaluated)?;
             JobResult {
                 job: job.clone(),
                 curve: read_curve(&log_path(&dir, "vehicle"))?,
@@ -1289,7 +1289,7 @@ pub fn run_job(
                 config: Some(config),
                 evaluations,
                 imported: None,
-                evaluated,
+                evaluated: Some(evaluated),
             }
         }
         Method::Authors(method) => {
@@ -1307,14 +1307,14 @@ pub fn run_job(
                 job: job.clone(),
                 config: None,
                 curve: Vec::new(),
-                evaluations: evaluate_learned(profile, job, agent, &env, field.as_ref())?,
+                evaluations: evaluate_learned(profile, job, agent, &evaluated)?,
                 robustness: job_robustness(profile, job, Target::Agent(agent), &env, progress)?,
                 imported: Some(ImportedFrom {
                     source: imported.source.clone(),
                     source_checksum: imported.source_checksum.clone(),
                     env,
                 }),
-                evaluated,
+                evaluated: Some(evaluated),
             }
         }
     };
@@ -1324,30 +1324,25 @@ pub fn run_job(
     Ok(result)
 }
 
-/// Evaluates a learned job's `agent` (acting in `env`, whose field is
-/// replaced) on the test and validation starts, with mean and sampled
-/// actions: under its own `field`, or under every field of the profile.
+/// Evaluates a learned job's `agent` on the test and validation starts,
+/// with mean and sampled actions, in the environment and under each of the
+/// fields that `evaluated` ([`Evaluated::of`]) records: its own field, or
+/// every field of the profile.
 fn evaluate_learned(
     profile: &Profile,
     job: &Job,
     agent: &ppo::ActorCritic,
-    env: &EnvConfig,
-    field: Option<&Field>,
+    evaluated: &Evaluated,
 ) -> Result<Vec<JobEvaluation>, String> {
     let test = paper_test_starts();
     let validation = profile.validation_starts();
     let figure_count = profile.figure_starts.min(test.len());
-    let evaluated: Vec<(String, Field)> = match field {
-        Some(f) => vec![(
-            job.disturbance.clone().expect("has a disturbance"),
-            f.clone(),
-        )],
-        None => profile.fields()?,
-    };
     evaluated
-        .into_iter()
-        .map(|(label, field)| {
-            let env = env.under(field);
+        .fields
+        .iter()
+        .map(|EvaluatedField { label, field }| {
+            let label = label.clone();
+            let env = evaluated.env.under(field.clone());
             let context = format!("{}, evaluated on {label}", job.id());
             let run = |starts: &[State], stochastic: bool| {
                 evaluate_agent_episodes(agent, starts, &env, stochastic)
