@@ -14,6 +14,9 @@ use disturbances::Field;
 /// thrusts stay in cache between the passes.
 const BLOCK: usize = 256;
 
+/// The block of [`BatchEnv::advance`] for at most this many environments.
+const SMALL_BLOCK: usize = 8;
+
 /// A scalar an observation can be written as: `f32` for networks, `f64` for
 /// exact work.
 pub trait ObsScalar: Copy {
@@ -405,6 +408,19 @@ impl BatchEnv {
 
     #[inline(always)]
     fn advance<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
+        // A few environments (the paper's one) in blocks of their own size:
+        // zeroing the scratch of a 256-wide block cost more than the step.
+        // Every environment's arithmetic is the same whatever the block.
+        if self.n_envs() <= SMALL_BLOCK {
+            self.advance_in_blocks::<SMALL_BLOCK, A>(actions);
+        } else {
+            self.advance_in_blocks::<BLOCK, A>(actions);
+        }
+    }
+
+    /// [`BatchEnv::advance`] in blocks of `B` environments.
+    #[inline(always)]
+    fn advance_in_blocks<const B: usize, A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         let vehicle = self.vehicle;
         let arrival = arrival_threshold(self.config.goal_radius);
         let max_steps = self.config.max_episode_steps;
@@ -412,11 +428,11 @@ impl BatchEnv {
         let scale = self.config.residual_scale;
         let lags = memory.stored();
         self.episode_lengths.fill(0);
-        let mut thrust_x = [0.0; BLOCK];
-        let mut thrust_y = [0.0; BLOCK];
-        let mut corrected = [0.0f64; 2 * BLOCK];
-        for start in (0..self.n_envs()).step_by(BLOCK) {
-            let end = (start + BLOCK).min(self.n_envs());
+        let mut thrust_x = [0.0; B];
+        let mut thrust_y = [0.0; B];
+        let mut corrected = [[0.0f64; 2]; B];
+        for start in (0..self.n_envs()).step_by(B) {
+            let end = (start + B).min(self.n_envs());
             let len = end - start;
             let (thrust_x, thrust_y) = (&mut thrust_x[..len], &mut thrust_y[..len]);
             match self.config.prior {
@@ -429,7 +445,7 @@ impl BatchEnv {
                 Prior::Compensator => {
                     // The controller's heading plus the policy's correction,
                     // as `NavEnv` adds them; the estimate leads the history.
-                    let corrected = &mut corrected[..2 * len];
+                    let corrected = &mut corrected.as_flattened_mut()[..2 * len];
                     for (i, pair) in corrected.chunks_exact_mut(2).enumerate() {
                         let env = start + i;
                         let state = State::from_array([

@@ -62,6 +62,8 @@ pub trait Float:
     fn min(self, other: Self) -> Self;
     /// The absolute value.
     fn abs(self) -> Self;
+    /// `self * a + b` rounded once (the standard library's `mul_add`).
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 impl Float for f32 {
@@ -105,6 +107,10 @@ impl Float for f32 {
     fn abs(self) -> Self {
         f32::abs(self)
     }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f32::mul_add(self, a, b)
+    }
 }
 
 impl Float for f64 {
@@ -147,6 +153,10 @@ impl Float for f64 {
     #[inline(always)]
     fn abs(self) -> Self {
         f64::abs(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f64::mul_add(self, a, b)
     }
 }
 

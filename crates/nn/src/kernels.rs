@@ -108,6 +108,16 @@ unsafe fn with_avx512<K: Kernel>(kernel: K) -> K::Output {
 
 /// `dst = lhs * rhs`, or `dst += lhs * rhs` when `accumulate`, through faer
 /// on one thread. The caller has checked the shapes.
+///
+/// A `dst` of fewer than [`NARROW`] rows and at least `2 NARROW` columns (a
+/// first layer's weight gradient `x^T dz`, 4 to 8 inputs by 64) is computed
+/// as its transpose, `dst^T = rhs^T lhs^T`, into a scratch copy: faer's
+/// kernels run down `dst`'s columns 24 rows at a time at AVX2 width, so 4
+/// rows would leave most lanes idle (11.3 µs for `4 x 64` over 512 rows,
+/// 7.1 µs transposed, on the AVX2 machine). faer sums every entry as the
+/// same chain of fused multiply-adds along the inner dimension either way,
+/// so the bits are the same (a test compares them over shapes, layouts and
+/// inner dimensions up to 10000, accumulating and not).
 pub(crate) fn matmul<T: Float>(
     dst: &mut Tensor<T>,
     accumulate: bool,
@@ -121,8 +131,28 @@ pub(crate) fn matmul<T: Float>(
     } else {
         Accum::Replace
     };
+    let (m, n) = (dst.rows(), dst.cols());
+    if m < NARROW && n >= 2 * NARROW {
+        let mut t = faer::Mat::<T>::zeros(n, m);
+        if accumulate {
+            t.copy_from(dst.as_mat().transpose());
+        }
+        faer::linalg::matmul::matmul(
+            t.as_mut(),
+            beta,
+            rhs.transpose(),
+            lhs.transpose(),
+            T::ONE,
+            Par::Seq,
+        );
+        dst.as_mat_mut().copy_from(t.transpose());
+        return;
+    }
     faer::linalg::matmul::matmul(dst.as_mat_mut(), beta, lhs, rhs, T::ONE, Par::Seq);
 }
+
+/// The rows below which [`matmul`] computes a product as its transpose.
+pub(crate) const NARROW: usize = 8;
 
 /// `out = x w + b`, with the row vector `b` added to every row.
 pub(crate) fn linear_forward<T: Float>(
@@ -313,6 +343,9 @@ impl<T: Float, F: Fn(T) -> T> Kernel for BiasAct<'_, T, F> {
     }
 }
 
+/// The hidden values of [`mlp_forward`]'s buffers kept on the stack.
+const SMALL_FORWARD: usize = 64;
+
 /// One layer of [`mlp_forward`]: weight, bias, activation.
 pub(crate) type Layer<'a, T> = (&'a Tensor<T>, &'a Tensor<T>, Activation);
 
@@ -331,15 +364,25 @@ pub(crate) fn mlp_forward<T: Float>(x: &Tensor<T>, layers: &[Layer<'_, T>], out:
         .max()
         .unwrap_or(0);
     let block = row_blocks(rows).map(|(_, len)| len).max().unwrap_or(0);
-    let (mut even, mut odd) = (vec![T::ZERO; block * width], vec![T::ZERO; block * width]);
+    // One observation through layers of up to 64 (a rollout step): the two
+    // buffers on the stack, as two heap allocations cost as much as a layer.
+    let mut stack = [[T::ZERO; SMALL_FORWARD]; 2];
+    let mut heap = Vec::new();
+    let (even, odd): (&mut [T], &mut [T]) = if block * width <= SMALL_FORWARD {
+        let [even, odd] = &mut stack;
+        (even, odd)
+    } else {
+        heap.resize(2 * block * width, T::ZERO);
+        heap.split_at_mut(block * width)
+    };
     for (start, len) in row_blocks(rows) {
         for (k, &(w, b, activation)) in layers.iter().enumerate() {
             // Layer k writes one buffer and reads the other, which holds
             // layer k - 1's output.
             let (written, read) = if k % 2 == 0 {
-                (&mut even, &odd)
+                (&mut *even, &*odd)
             } else {
-                (&mut odd, &even)
+                (&mut *odd, &*even)
             };
             let input = if k == 0 {
                 x.as_mat().subrows(start, len)
@@ -416,14 +459,25 @@ pub(crate) fn layer_block<T: Float>(
     b: &Tensor<T>,
     activation: Activation,
 ) {
-    faer::linalg::matmul::matmul(
-        MatMut::from_column_major_slice_mut(out, out_rows, w.cols()).subrows_mut(start, len),
-        Accum::Replace,
-        input,
-        w.as_mat(),
-        T::ONE,
-        Par::Seq,
-    );
+    // One contiguous row (a rollout step's observation): faer's arithmetic
+    // without its overhead, where `row_times` covers the shape.
+    let one_row = out_rows == 1 && len == 1 && (input.ncols() <= 1 || input.col_stride() == 1);
+    // SAFETY: a 1-row view with unit column stride holds `ncols` contiguous
+    // values from its pointer (or none).
+    let done = one_row && {
+        let x = unsafe { std::slice::from_raw_parts(input.as_ptr(), input.ncols()) };
+        crate::row_product::row_times(out, x, w)
+    };
+    if !done {
+        faer::linalg::matmul::matmul(
+            MatMut::from_column_major_slice_mut(out, out_rows, w.cols()).subrows_mut(start, len),
+            Accum::Replace,
+            input,
+            w.as_mat(),
+            T::ONE,
+            Par::Seq,
+        );
+    }
     bias_act(out, out_rows, start, len, b.as_slice(), activation);
 }
 
@@ -1117,6 +1171,70 @@ pub(crate) mod tests {
                 }
             }
         }
+    }
+
+    /// [`matmul`] computes a product of fewer than [`NARROW`] rows as its
+    /// transpose; its bits are faer's own product's, whatever the layouts,
+    /// the inner dimension (one or several of faer's depth chunks) and the
+    /// accumulation.
+    fn narrow_products_have_the_bits_of_faer<T: Float>() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        for m in 1..NARROW {
+            for n in [2 * NARROW, 17, 64, 100] {
+                for k in [1usize, 2, 7, 64, 511, 512, 513, 1000, 10_000] {
+                    if k == 10_000 && n != 64 {
+                        continue;
+                    }
+                    let lhs = random::<T>(m, k, &mut rng);
+                    let lhs_t = random::<T>(k, m, &mut rng);
+                    let rhs = random::<T>(k, n, &mut rng);
+                    let rhs_t = random::<T>(n, k, &mut rng);
+                    let start = random::<T>(m, n, &mut rng);
+                    for (a, a_label) in [(lhs.as_mat(), "a"), (lhs_t.as_mat().transpose(), "a^T")] {
+                        for (b, b_label) in
+                            [(rhs.as_mat(), "b"), (rhs_t.as_mat().transpose(), "b^T")]
+                        {
+                            for accumulate in [false, true] {
+                                let mut ours = start.clone();
+                                matmul(&mut ours, accumulate, a, b);
+                                let mut faers = start.clone();
+                                let beta = if accumulate {
+                                    Accum::Add
+                                } else {
+                                    Accum::Replace
+                                };
+                                faer::linalg::matmul::matmul(
+                                    faers.as_mat_mut(),
+                                    beta,
+                                    a,
+                                    b,
+                                    T::ONE,
+                                    Par::Seq,
+                                );
+                                assert_same_bits(
+                                    &ours,
+                                    &faers,
+                                    &format!(
+                                        "{} {a_label} ({m}x{k}) times {b_label} ({k}x{n}), accumulate {accumulate}",
+                                        T::NAME
+                                    ),
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn narrow_products_have_the_bits_of_faer_f32() {
+        narrow_products_have_the_bits_of_faer::<f32>();
+    }
+
+    #[test]
+    fn narrow_products_have_the_bits_of_faer_f64() {
+        narrow_products_have_the_bits_of_faer::<f64>();
     }
 
     /// The assumption behind the fused MSE step's weight gradients: where

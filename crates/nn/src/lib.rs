@@ -54,6 +54,7 @@ mod kernels;
 mod layers;
 mod mse;
 mod params;
+mod row_product;
 mod tensor;
 
 pub use adam::{Adam, AdamConfig};
