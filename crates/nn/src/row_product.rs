@@ -10,8 +10,11 @@
 //! generic code costs more than the arithmetic on these sizes (about 350 ns
 //! for `64 x 64` on the AVX2 machine, 280 ns for `4 x 64` and 300 ns for a
 //! 64-input output head). Here the same arithmetic runs without that
-//! overhead (about 230, 160 and 40 ns): the same bits, which a test checks
-//! against faer over shapes and random values with zeros of both signs.
+//! overhead (a first version of this code: about 230, 160 and 40 ns; a
+//! 10000-step rollout of one environment 28.0 ms before, 13.7 ms with this,
+//! `Mlp::infer`'s stack buffers and `BatchEnv`'s small blocks): the same
+//! bits, which a test checks against faer over shapes and random values
+//! with zeros of both signs.
 //! Shapes it does not cover (an `f64` product with several outputs, or more
 //! than 8 inputs that are not a multiple of 32) are left to faer.
 
