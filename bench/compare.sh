@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Our benchmarks next to their references, timed back to back in one run:
-# the authors' code at equal work (passed to `cargo bench -p ppo`, which
-# prints the ratios), SB3's PPO in rounds alternating with our fast mode,
+# the authors' code at equal work in rounds alternating with ours (their
+# medians also passed to `cargo bench -p ppo`, which prints the ratios),
+# SB3's PPO in rounds alternating with our fast mode,
 # PyTorch beside `cargo bench -p nn`, and the vectorised NumPy environment
 # in rounds alternating with `cargo bench -p experiments --bench env`.
-# COMPARE_ONLY=env runs the environment's comparison alone.
+# COMPARE_ONLY=env runs the environment's comparison alone, COMPARE_ONLY=authors
+# the rounds against the authors' code alone; AUTHORS_EPOCHS (default 4) sets
+# how many epochs of their code each round times at each end.
 #
 #   bench/compare.sh VENV AUTHORS_SRC [OUT]
 #
@@ -31,12 +34,28 @@ only=${COMPARE_ONLY:-all}
   echo "# CPU: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores, flags:$(grep -m1 -o -w -e avx2 -e avx512f /proc/cpuinfo | sort -u | tr '\n' ' ')"
   echo
   if [ "$only" != env ]; then
-  echo "## the authors' code at equal work (bench/authors_equal_work.py, 4 epochs each)"
-  authors_line=$("$py" bench/authors_equal_work.py "$authors" 4 2>&1 | grep '^AUTHORS')
-  echo "$authors_line"
-  all=$(sed -E 's/.*all 80\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
-  none=$(sed -E 's/.*0\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
+  echo "## the authors' code at equal work (bench/authors_equal_work.py, ${AUTHORS_EPOCHS:-4} epochs each) and ours (PPO_BENCH_ONLY=authors), 3 alternating rounds"
+  ratios_all=(); ratios_none=(); ratios_mean=(); authors_all=(); authors_none=()
+  for round in 1 2 3; do
+    authors_line=$("$py" bench/authors_equal_work.py "$authors" ${AUTHORS_EPOCHS:-4} 2>&1 | grep '^AUTHORS')
+    all=$(sed -E 's/.*all 80\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
+    none=$(sed -E 's/.*0\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
+    ours_line=$(PPO_BENCH_ONLY=authors PPO_BENCH_REPEATS=3 cargo bench -q -p ppo --bench ppo 2>/dev/null | grep '^authors')
+    read -r ours_all ours_none steps < <(sed -E 's/.*all 80\+80 steps ([0-9.]+) s, 0\+80 steps ([0-9.]+) s, their average work ([0-9.]+) of 80.*/\1 \2 \3/' <<<"$ours_line")
+    # An epoch's time is linear in its policy steps, on both sides.
+    read -r r_all r_none r_mean < <(awk -v a="$all" -v n="$none" -v oa="$ours_all" -v on="$ours_none" -v s="$steps" \
+      'BEGIN { printf "%.2f %.2f %.2f\n", a / oa, n / on, (n + (a - n) * s / 80) / (on + (oa - on) * s / 80) }')
+    ratios_all+=("$r_all"); ratios_none+=("$r_none"); ratios_mean+=("$r_mean")
+    authors_all+=("$all"); authors_none+=("$none")
+    echo "round $round: the authors' code $all s (80+80 steps), $none s (0+80); ours $ours_all s, $ours_none s: ${r_all}x every policy step, ${r_none}x none, ${r_mean}x at their average of $steps"
+  done
+  middle() { printf '%s\n' "$@" | sort -n | sed -n 2p; }
+  echo "authors' protocol per epoch against their code, medians of the rounds: every policy step $(middle "${ratios_all[@]}")x, none $(middle "${ratios_none[@]}")x, at their average work $(middle "${ratios_mean[@]}")x"
+  all=$(middle "${authors_all[@]}")
+  none=$(middle "${authors_none[@]}")
   echo
+  fi
+  if [ "$only" = all ]; then
   echo "## SB3 (../shared/bench/bench_ppo.py, 10x1000_bs1000) and our fast mode, 3 alternating rounds"
   ratios=()
   for round in 1 2 3; do
@@ -61,6 +80,7 @@ only=${COMPARE_ONLY:-all}
   cargo bench -q -p nn --bench nn 2>/dev/null
   echo
   fi
+  if [ "$only" != authors ]; then
   echo "## NumPy environment (../shared/bench/bench_env_step.py --dist constant) and ours with the baseline, 3 alternating rounds"
   swirl_ratios=()
   constant_ratios=()
@@ -79,4 +99,5 @@ only=${COMPARE_ONLY:-all}
   echo
   echo "## cargo bench -p experiments --bench env"
   cargo bench -q -p experiments --bench env 2>/dev/null
+  fi
 } | tee "$out"

@@ -23,7 +23,8 @@
 //! `REF_AUTHORS_NONE_S` and `REF_SB3_STEPS_PER_S`: `bench/compare.sh` times
 //! the references and runs this bench right after. `PPO_BENCH_ONLY=minibatch`
 //! times the fast minibatch mode alone, for that script's rounds
-//! alternating with SB3.
+//! alternating with SB3, and `PPO_BENCH_ONLY=authors` the authors' protocol
+//! at both pinned ends alone, for its rounds alternating with their code.
 
 use std::time::Instant;
 
@@ -184,35 +185,29 @@ fn step_seconds(learner: &Learner, batch: &Batch, clip_coef: f64, repeats: usize
     (policy, value)
 }
 
-/// The fast minibatch mode trained for `repeats` timed iterations after the
-/// warm-up: the run, its iterations, and its median environment steps per
-/// second including learning.
-fn time_fast(env_config: &EnvConfig, repeats: usize) -> (Run, Vec<Iteration>, f64) {
-    let fast = PpoConfig::fast();
-    let mut run = Run::new(env_config, fast.clone());
-    let timed = run.time_iterations(repeats);
-    let total = median(timed.iter().map(|i| i.rollout + i.update).collect());
-    (run, timed, fast.batch_size() as f64 / total)
+/// The authors' protocol (the spinning-up preset, one environment) timed as it
+/// trains, then with the KL stop pinned at either end of the work an epoch
+/// can take, on one trained learner's rollout.
+struct AuthorsProtocol {
+    /// The run, after its timed iterations.
+    run: Run,
+    /// A rollout of the trained learner.
+    rollout: Rollout,
+    /// The trained learner.
+    trained: Learner,
+    /// Median seconds of a rollout and of an update, as it trains.
+    su_rollout: f64,
+    su_update: f64,
+    /// Policy steps run in each timed iteration, and the median approx-KL.
+    su_steps: Vec<u32>,
+    su_kl: f64,
+    /// Median seconds of an update with every policy step (never stopped),
+    /// and with none (stopped before the first).
+    worst_update: f64,
+    value_only_update: f64,
 }
 
-fn main() {
-    let repeats = std::env::var("PPO_BENCH_REPEATS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(7);
-    let env_config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
-    if std::env::var("PPO_BENCH_ONLY").as_deref() == Ok("minibatch") {
-        // One round of bench/compare.sh's alternation with SB3.
-        let (_, _, rate) = time_fast(&env_config, repeats);
-        println!("minibatch mode including learning: {rate:.0} env steps/s");
-        return;
-    }
-    let obs_dim = env_config.obs_dim();
-    println!(
-        "ppo benchmark: one thread, f32, swirl, {obs_dim} observations, median of {repeats} iterations after {WARM_UP} of warm-up"
-    );
-
-    // The authors' protocol.
+fn time_authors_protocol(env_config: &EnvConfig, repeats: usize) -> AuthorsProtocol {
     let spinning_up = PpoConfig::spinning_up();
     let Update::SpinningUp {
         pi_iters, v_iters, ..
@@ -220,24 +215,12 @@ fn main() {
     else {
         unreachable!("the spinning-up preset updates in spinning-up mode")
     };
-    let mut run = Run::new(&env_config, spinning_up.clone());
+    let mut run = Run::new(env_config, spinning_up.clone());
     let timed = run.time_iterations(repeats);
     let su_rollout = median(timed.iter().map(|i| i.rollout).collect());
     let su_update = median(timed.iter().map(|i| i.update).collect());
     let su_steps: Vec<u32> = timed.iter().map(|i| i.policy_steps).collect();
     let su_kl = median(timed.iter().map(|i| i.approx_kl).collect());
-
-    // The authors' protocol as their code runs it (compat mode): the same
-    // preset with the clipped action stored beside the unclipped
-    // log-probability, which makes the KL stop fire early, as in their runs.
-    let authors_mode = PpoConfig {
-        compat: Compat::Authors,
-        ..spinning_up.clone()
-    };
-    let timed = Run::new(&env_config, authors_mode).time_iterations(repeats);
-    let compat_rollout = median(timed.iter().map(|i| i.rollout).collect());
-    let compat_update = median(timed.iter().map(|i| i.update).collect());
-    let compat_steps: Vec<u32> = timed.iter().map(|i| i.policy_steps).collect();
 
     // The same update on one trained learner's rollout with the KL stop
     // pinned at either end of the work an epoch can take: never (all
@@ -263,9 +246,86 @@ fn main() {
     };
     let worst_update = pinned_update(1e30, pi_iters);
     let value_only_update = pinned_update(-1.0, 0);
-    let batch = run.batch(&rollout);
-    let (policy_step, value_step) =
-        step_seconds(&trained, &batch, spinning_up.clip_coef, repeats.max(5));
+    AuthorsProtocol {
+        run,
+        rollout,
+        trained,
+        su_rollout,
+        su_update,
+        su_steps,
+        su_kl,
+        worst_update,
+        value_only_update,
+    }
+}
+
+/// The fast minibatch mode trained for `repeats` timed iterations after the
+/// warm-up: the run, its iterations, and its median environment steps per
+/// second including learning.
+fn time_fast(env_config: &EnvConfig, repeats: usize) -> (Run, Vec<Iteration>, f64) {
+    let fast = PpoConfig::fast();
+    let mut run = Run::new(env_config, fast.clone());
+    let timed = run.time_iterations(repeats);
+    let total = median(timed.iter().map(|i| i.rollout + i.update).collect());
+    (run, timed, fast.batch_size() as f64 / total)
+}
+
+fn main() {
+    let repeats = std::env::var("PPO_BENCH_REPEATS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(7);
+    let env_config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+    if std::env::var("PPO_BENCH_ONLY").as_deref() == Ok("minibatch") {
+        // One round of bench/compare.sh's alternation with SB3.
+        let (_, _, rate) = time_fast(&env_config, repeats);
+        println!("minibatch mode including learning: {rate:.0} env steps/s");
+        return;
+    }
+    if std::env::var("PPO_BENCH_ONLY").as_deref() == Ok("authors") {
+        // One round of bench/compare.sh's alternation with the authors' code.
+        let timed = time_authors_protocol(&env_config, repeats);
+        println!(
+            "authors' protocol per epoch, ours: all 80+80 steps {:.3} s, 0+80 steps {:.3} s, their average work {AUTHORS_MEAN_POLICY_STEPS} of 80 policy steps",
+            timed.su_rollout + timed.worst_update,
+            timed.su_rollout + timed.value_only_update
+        );
+        return;
+    }
+    let obs_dim = env_config.obs_dim();
+    println!(
+        "ppo benchmark: one thread, f32, swirl, {obs_dim} observations, median of {repeats} iterations after {WARM_UP} of warm-up"
+    );
+
+    // The authors' protocol.
+    let spinning_up = PpoConfig::spinning_up();
+    let Update::SpinningUp {
+        pi_iters, v_iters, ..
+    } = spinning_up.update
+    else {
+        unreachable!("the spinning-up preset updates in spinning-up mode")
+    };
+    let authors = time_authors_protocol(&env_config, repeats);
+
+    // The authors' protocol as their code runs it (compat mode): the same
+    // preset with the clipped action stored beside the unclipped
+    // log-probability, which makes the KL stop fire early, as in their runs.
+    let authors_mode = PpoConfig {
+        compat: Compat::Authors,
+        ..spinning_up.clone()
+    };
+    let timed = Run::new(&env_config, authors_mode).time_iterations(repeats);
+    let compat_rollout = median(timed.iter().map(|i| i.rollout).collect());
+    let compat_update = median(timed.iter().map(|i| i.update).collect());
+    let compat_steps: Vec<u32> = timed.iter().map(|i| i.policy_steps).collect();
+
+    let batch = authors.run.batch(&authors.rollout);
+    let (policy_step, value_step) = step_seconds(
+        &authors.trained,
+        &batch,
+        spinning_up.clip_coef,
+        repeats.max(5),
+    );
 
     // The CleanRL/SB3-style minibatch mode.
     let fast = PpoConfig::fast();
@@ -312,8 +372,8 @@ fn main() {
     };
     row(
         &format!("spinning-up, KL stop (1 x {})", spinning_up.n_steps),
-        su_rollout,
-        su_update,
+        authors.su_rollout,
+        authors.su_update,
     );
     row(
         &format!("compat authors (1 x {})", spinning_up.n_steps),
@@ -322,13 +382,13 @@ fn main() {
     );
     row(
         &format!("spinning-up, all {pi_iters}+{v_iters} steps"),
-        su_rollout,
-        worst_update,
+        authors.su_rollout,
+        authors.worst_update,
     );
     row(
         &format!("spinning-up, 0+{v_iters} steps"),
-        su_rollout,
-        value_only_update,
+        authors.su_rollout,
+        authors.value_only_update,
     );
     row(
         &format!(
@@ -348,19 +408,21 @@ fn main() {
     );
 
     println!(
-        "\nspinning-up policy steps run per iteration (of {pi_iters}, KL stop at 1.5 x target): {su_steps:?}, median approx-KL at the stop {su_kl:.4}"
+        "\nspinning-up policy steps run per iteration (of {pi_iters}, KL stop at 1.5 x target): {:?}, median approx-KL at the stop {:.4}",
+        authors.su_steps, authors.su_kl
     );
     println!("compat authors policy steps run per iteration: {compat_steps:?}");
     println!(
-        "spinning-up update, all steps: {:.1} GFLOP in {worst_update:.3} s = {:.1} GFLOP/s (floor {FLOOR_GFLOP_PER_SECOND:.0})",
+        "spinning-up update, all steps: {:.1} GFLOP in {:.3} s = {:.1} GFLOP/s (floor {FLOOR_GFLOP_PER_SECOND:.0})",
         update_flops / 1e9,
-        gflops(update_flops, worst_update),
+        authors.worst_update,
+        gflops(update_flops, authors.worst_update),
     );
 
     // Ratios against references timed in the same run, when given.
     println!("\nagainst references timed in the same run (bench/compare.sh passes them in):");
-    let ours_all = su_rollout + worst_update;
-    let ours_none = su_rollout + value_only_update;
+    let ours_all = authors.su_rollout + authors.worst_update;
+    let ours_none = authors.su_rollout + authors.value_only_update;
     match (
         reference("REF_AUTHORS_ALL_S"),
         reference("REF_AUTHORS_NONE_S"),
@@ -422,7 +484,7 @@ fn main() {
     );
     println!(
         "rollout: {:.1} us per env step (spinning-up, 1 env), {:.2} us per env step (minibatch, {} envs)",
-        su_rollout / spinning_up.batch_size() as f64 * 1e6,
+        authors.su_rollout / spinning_up.batch_size() as f64 * 1e6,
         mb_rollout / fast.batch_size() as f64 * 1e6,
         fast.n_envs
     );
