@@ -207,14 +207,20 @@ struct AuthorsProtocol {
     value_only_update: f64,
 }
 
-fn time_authors_protocol(env_config: &EnvConfig, repeats: usize) -> AuthorsProtocol {
-    let spinning_up = PpoConfig::spinning_up();
+/// The policy and value steps per iteration of a spinning-up config.
+fn spinning_up_steps(config: &PpoConfig) -> (u32, u32) {
     let Update::SpinningUp {
         pi_iters, v_iters, ..
-    } = spinning_up.update
+    } = config.update
     else {
         unreachable!("the spinning-up preset updates in spinning-up mode")
     };
+    (pi_iters, v_iters)
+}
+
+fn time_authors_protocol(env_config: &EnvConfig, repeats: usize) -> AuthorsProtocol {
+    let spinning_up = PpoConfig::spinning_up();
+    let (pi_iters, v_iters) = spinning_up_steps(&spinning_up);
     let mut run = Run::new(env_config, spinning_up.clone());
     let timed = run.time_iterations(repeats);
     let su_rollout = median(timed.iter().map(|i| i.rollout).collect());
@@ -299,12 +305,7 @@ fn main() {
 
     // The authors' protocol.
     let spinning_up = PpoConfig::spinning_up();
-    let Update::SpinningUp {
-        pi_iters, v_iters, ..
-    } = spinning_up.update
-    else {
-        unreachable!("the spinning-up preset updates in spinning-up mode")
-    };
+    let (pi_iters, v_iters) = spinning_up_steps(&spinning_up);
     let authors = time_authors_protocol(&env_config, repeats);
 
     // The authors' protocol as their code runs it (compat mode): the same
