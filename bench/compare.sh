@@ -29,6 +29,8 @@ py=$venv/bin/python
 cd "$here"
 cargo bench -p ppo -p nn -p experiments --no-run >/dev/null 2>&1
 only=${COMPARE_ONLY:-all}
+# The median of three rounds.
+middle() { printf '%s\n' "$@" | sort -n | sed -n 2p; }
 {
   echo "# bench/compare.sh, $(date -u +%Y-%m-%dT%H:%MZ), $(git rev-parse --short HEAD)$(git diff --quiet || echo '+changes')"
   echo "# CPU: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(nproc) cores, flags:$(grep -m1 -o -w -e avx2 -e avx512f /proc/cpuinfo | sort -u | tr '\n' ' ')"
@@ -41,15 +43,14 @@ only=${COMPARE_ONLY:-all}
     all=$(sed -E 's/.*all 80\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
     none=$(sed -E 's/.*0\+80 steps ([0-9.]+).*/\1/' <<<"$authors_line")
     ours_line=$(PPO_BENCH_ONLY=authors PPO_BENCH_REPEATS=3 cargo bench -q -p ppo --bench ppo 2>/dev/null | grep '^authors')
-    read -r ours_all ours_none steps < <(sed -E 's/.*all 80\+80 steps ([0-9.]+) s, 0\+80 steps ([0-9.]+) s, their average work ([0-9.]+) of 80.*/\1 \2 \3/' <<<"$ours_line")
+    read -r ours_all ours_none steps of < <(sed -E 's/.*all 80\+80 steps ([0-9.]+) s, 0\+80 steps ([0-9.]+) s, their average work ([0-9.]+) of ([0-9]+) .*/\1 \2 \3 \4/' <<<"$ours_line")
     # An epoch's time is linear in its policy steps, on both sides.
-    read -r r_all r_none r_mean < <(awk -v a="$all" -v n="$none" -v oa="$ours_all" -v on="$ours_none" -v s="$steps" \
-      'BEGIN { printf "%.2f %.2f %.2f\n", a / oa, n / on, (n + (a - n) * s / 80) / (on + (oa - on) * s / 80) }')
+    read -r r_all r_none r_mean < <(awk -v a="$all" -v n="$none" -v oa="$ours_all" -v on="$ours_none" -v s="$steps" -v of="$of" \
+      'BEGIN { printf "%.2f %.2f %.2f\n", a / oa, n / on, (n + (a - n) * s / of) / (on + (oa - on) * s / of) }')
     ratios_all+=("$r_all"); ratios_none+=("$r_none"); ratios_mean+=("$r_mean")
     authors_all+=("$all"); authors_none+=("$none")
     echo "round $round: the authors' code $all s (80+80 steps), $none s (0+80); ours $ours_all s, $ours_none s: ${r_all}x every policy step, ${r_none}x none, ${r_mean}x at their average of $steps"
   done
-  middle() { printf '%s\n' "$@" | sort -n | sed -n 2p; }
   echo "authors' protocol per epoch against their code, medians of the rounds: every policy step $(middle "${ratios_all[@]}")x, none $(middle "${ratios_none[@]}")x, at their average work $(middle "${ratios_mean[@]}")x"
   all=$(middle "${authors_all[@]}")
   none=$(middle "${authors_none[@]}")
@@ -67,7 +68,7 @@ only=${COMPARE_ONLY:-all}
     ratios+=("$ratio")
     echo "round $round: SB3 $sb3 steps/s, ours $ours env steps/s: ${ratio}x"
   done
-  echo "minibatch mode including learning against SB3, median of the rounds: $(printf '%s\n' "${ratios[@]}" | sort -n | sed -n 2p)x"
+  echo "minibatch mode including learning against SB3, median of the rounds: $(middle "${ratios[@]}")x"
   echo
   echo "## cargo bench -p ppo (REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none; SB3 above)"
   REF_AUTHORS_ALL_S=$all REF_AUTHORS_NONE_S=$none \
@@ -95,7 +96,7 @@ only=${COMPARE_ONLY:-all}
       if [ "$field" = swirl ]; then swirl_ratios+=("$ratio"); else constant_ratios+=("$ratio"); fi
     done
   done
-  echo "environment with the baseline against NumPy, median of the rounds: swirl $(printf '%s\n' "${swirl_ratios[@]}" | sort -n | sed -n 2p)x, constant $(printf '%s\n' "${constant_ratios[@]}" | sort -n | sed -n 2p)x"
+  echo "environment with the baseline against NumPy, median of the rounds: swirl $(middle "${swirl_ratios[@]}")x, constant $(middle "${constant_ratios[@]}")x"
   echo
   echo "## cargo bench -p experiments --bench env"
   cargo bench -q -p experiments --bench env 2>/dev/null

@@ -291,8 +291,9 @@ fn main() {
     if std::env::var("PPO_BENCH_ONLY").as_deref() == Ok("authors") {
         // One round of bench/compare.sh's alternation with the authors' code.
         let timed = time_authors_protocol(&env_config, repeats);
+        let (pi_iters, v_iters) = spinning_up_steps(&PpoConfig::spinning_up());
         println!(
-            "authors' protocol per epoch, ours: all 80+80 steps {:.3} s, 0+80 steps {:.3} s, their average work {AUTHORS_MEAN_POLICY_STEPS} of 80 policy steps",
+            "authors' protocol per epoch, ours: all {pi_iters}+{v_iters} steps {:.3} s, 0+{v_iters} steps {:.3} s, their average work {AUTHORS_MEAN_POLICY_STEPS} of {pi_iters} policy steps",
             timed.su_rollout + timed.worst_update,
             timed.su_rollout + timed.value_only_update
         );
