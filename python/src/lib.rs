@@ -705,22 +705,28 @@ fn baseline_actions<'py>(
         .into_pyarray(py))
 }
 
-/// The compensating controller's unit heading from an observation that holds
-/// the disturbance estimate right after the state (`memory = "estimate"` or
-/// `{ estimates = k }`): `dynamics::compensator_heading`, bit for bit.
-#[pyfunction]
-#[pyo3(signature = (observation, friction=0.5))]
-fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f64)> {
+/// The state and the disturbance estimate of an observation that holds the
+/// estimate right after the state, for the controller `name`.
+fn state_and_estimate(
+    name: &str,
+    observation: &[f64],
+    parameters: &[(&str, f64)],
+) -> PyResult<(dynamics::State, [f64; 2])> {
     if observation.len() < 6 {
         return Err(PyValueError::new_err(format!(
-            "compensator_action: an observation of {} values holds no disturbance estimate; expected [x, y, vx, vy, d̂x, d̂y, ...] (memory = \"estimate\")",
+            "{name}: an observation of {} values holds no disturbance estimate; expected [x, y, vx, vy, d̂x, d̂y, ...] (memory = \"estimate\")",
             observation.len()
         )));
     }
-    if !observation[..6].iter().all(|v| v.is_finite()) || !friction.is_finite() {
+    if !observation[..6].iter().all(|v| v.is_finite()) {
         return Err(PyValueError::new_err(format!(
-            "compensator_action: observation {:?} or friction {friction} is not finite",
+            "{name}: observation {:?} is not finite",
             &observation[..6]
+        )));
+    }
+    if let Some((key, value)) = parameters.iter().find(|(_, value)| !value.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "{name}: {key} {value} is not finite"
         )));
     }
     let state = dynamics::State::from_array([
@@ -729,8 +735,60 @@ fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f6
         observation[2],
         observation[3],
     ]);
-    let [hx, hy] =
-        dynamics::compensator_heading(&state, [observation[4], observation[5]], friction);
+    Ok((state, [observation[4], observation[5]]))
+}
+
+/// The compensating controller's unit heading from an observation that holds
+/// the disturbance estimate right after the state (`memory = "estimate"` or
+/// `{ estimates = k }`): `dynamics::compensator_heading`, bit for bit.
+#[pyfunction]
+#[pyo3(signature = (observation, friction=0.5))]
+fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f64)> {
+    let (state, estimate) = state_and_estimate(
+        "compensator_action",
+        &observation,
+        &[("friction", friction)],
+    )?;
+    let [hx, hy] = dynamics::compensator_heading(&state, estimate, friction);
+    Ok((hx, hy))
+}
+
+/// The intercepting controller's unit heading from an observation that holds
+/// the disturbance estimate right after the state, for the vehicle and goal
+/// given (the defaults are the paper's): `dynamics::intercept_heading`
+/// planning `dynamics::intercept_horizon(max_episode_steps)` steps ahead,
+/// bit for bit.
+#[pyfunction]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+fn intercept_action(
+    observation: Vec<f64>,
+    friction: f64,
+    dt: f64,
+    goal_radius: f64,
+    max_episode_steps: u32,
+) -> PyResult<(f64, f64)> {
+    let (state, estimate) = state_and_estimate(
+        "intercept_action",
+        &observation,
+        &[
+            ("friction", friction),
+            ("dt", dt),
+            ("goal_radius", goal_radius),
+        ],
+    )?;
+    if !(dt > 0.0 && goal_radius > 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "intercept_action: dt ({dt}) and goal_radius ({goal_radius}) must be positive"
+        )));
+    }
+    let vehicle = dynamics::Vehicle { dt, friction };
+    let [hx, hy] = dynamics::intercept_heading(
+        &state,
+        estimate,
+        &vehicle,
+        goal_radius,
+        dynamics::intercept_horizon(max_episode_steps),
+    );
     Ok((hx, hy))
 }
 
@@ -739,7 +797,7 @@ mod _core {
     #[pymodule_export]
     use super::{
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, baseline_action,
-        baseline_actions, compensator_action,
+        baseline_actions, compensator_action, intercept_action,
     };
 
     use pyo3::prelude::*;

@@ -24,12 +24,16 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 - :func:`compensator_action`: the compensating controller (with
   ``memory="estimate"``), the reference the held-out suite's learned agents
   are measured against.
+- :func:`intercept_action`: the intercepting controller (with
+  ``memory="estimate"``), which replans the quickest constant heading as if
+  the estimate were a uniform field: the nearest the oracle of anything
+  that does not know the field.
 """
 
 from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
-from .baseline import baseline_action, baseline_actions, compensator_action
+from .baseline import baseline_action, baseline_actions, compensator_action, intercept_action
 from .envs import UnderwaterNavEnv, make_config
 from .vector import UnderwaterNavVectorEnv
 
@@ -60,5 +64,6 @@ __all__ = [
     "baseline_action",
     "baseline_actions",
     "compensator_action",
+    "intercept_action",
     "make_config",
 ]

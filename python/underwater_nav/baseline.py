@@ -1,5 +1,6 @@
 """The paper's baseline policy, accelerate straight towards the goal, and the
-compensating controller, which steers by the disturbance estimate."""
+compensating and intercepting controllers, which steer by the disturbance
+estimate."""
 
 from __future__ import annotations
 
@@ -38,3 +39,28 @@ def compensator_action(observation, friction: float = 0.5) -> tuple[float, float
     ``k_f``. Bit for bit the Rust ``dynamics::compensator_heading``, what
     ``prior="compensator"`` adds to the action."""
     return _core.compensator_action([float(v) for v in observation[:6]], float(friction))
+
+
+def intercept_action(
+    observation,
+    friction: float = 0.5,
+    dt: float = 0.1,
+    goal_radius: float = 1.0,
+    max_episode_steps: int = 101,
+) -> tuple[float, float]:
+    """The intercepting controller's unit heading from an observation that
+    holds the last step's disturbance estimate right after the state
+    (``memory="estimate"`` or ``{"estimates": k}``): it treats the estimate
+    as a uniform field, finds the earliest step at which a constant heading
+    brings the vehicle within ``goal_radius`` of the goal (planning twice
+    ``max_episode_steps`` ahead) and heads that way; called every step, it
+    replans every step. The defaults are the paper's vehicle and goal. Bit
+    for bit the Rust ``dynamics::intercept_heading``, what
+    ``prior="intercept"`` adds to the action."""
+    return _core.intercept_action(
+        [float(v) for v in observation[:6]],
+        float(friction),
+        float(dt),
+        float(goal_radius),
+        int(max_episode_steps),
+    )

@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
 use crate::env::{ConfigError, EnvConfig, env_rng, write_probes};
-use crate::prior::{Prior, compensator_heading};
+use crate::prior::Prior;
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_headings};
 use disturbances::Field;
 
@@ -426,6 +426,7 @@ impl BatchEnv {
         let max_steps = self.config.max_episode_steps;
         let memory = self.config.memory;
         let scale = self.config.residual_scale;
+        let (prior, goal_radius) = (self.config.prior, self.config.goal_radius);
         let lags = memory.stored();
         self.episode_lengths.fill(0);
         let mut thrust_x = [0.0; B];
@@ -442,7 +443,7 @@ impl BatchEnv {
                     thrust_x,
                     thrust_y,
                 ),
-                Prior::Compensator => {
+                Prior::Compensator | Prior::Intercept => {
                     // The controller's heading plus the policy's correction,
                     // as `NavEnv` adds them; the estimate leads the history.
                     let corrected = &mut corrected.as_flattened_mut()[..2 * len];
@@ -455,7 +456,9 @@ impl BatchEnv {
                             self.vy[env],
                         ]);
                         let estimate = [self.history[env * lags], self.history[env * lags + 1]];
-                        let [hx, hy] = compensator_heading(&state, estimate, vehicle.friction);
+                        let [hx, hy] = prior
+                            .heading(&state, estimate, &vehicle, goal_radius, max_steps)
+                            .expect("a prior has a heading");
                         pair[0] = hx + scale * actions[2 * env].into();
                         pair[1] = hy + scale * actions[2 * env + 1].into();
                     }

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::families::FieldFamilies;
 use crate::memory::Memory;
-use crate::prior::{Prior, compensator_heading};
+use crate::prior::Prior;
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 
 /// Everything that defines the navigation task. The defaults are the authors'
@@ -28,7 +28,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
 /// memory = false          # true (the paper's), "state_action", { history = k }
 /// probes = 0              # the field at k points towards the goal (see `probes`)
-/// prior = "none"           # or "compensator": the action corrects a controller
+/// prior = "none"           # "compensator" or "intercept": the action corrects a controller
 /// residual_scale = 1.0     # with a prior: the action's weight in that correction
 /// observe_memory = true    # false (with a prior): the memory feeds the prior only
 ///
@@ -75,9 +75,10 @@ pub struct EnvConfig {
     pub probes: usize,
     /// What the environment adds to the policy's raw action before clipping
     /// and normalising it: nothing (the paper's task), or the heading of the
-    /// compensating controller ([`crate::compensator_heading`]), which the
-    /// action then corrects (needs a memory holding the disturbance
-    /// estimate, whose latest value the controller steers by).
+    /// compensating controller ([`crate::compensator_heading`]) or of the
+    /// intercepting one ([`crate::intercept_heading`]), which the action
+    /// then corrects (needs a memory holding the disturbance estimate, whose
+    /// latest value the controller steers by).
     #[serde(skip_serializing_if = "Prior::is_none")]
     pub prior: Prior,
     /// Under a prior, the weight of the policy's action in the correction:
@@ -304,13 +305,12 @@ impl EnvConfig {
                 value: self.probes.to_string(),
             });
         }
-        if self.prior == Prior::Compensator
-            && !matches!(self.memory, Memory::Estimate | Memory::Estimates(_))
+        if !self.prior.is_none() && !matches!(self.memory, Memory::Estimate | Memory::Estimates(_))
         {
             return Err(ConfigError::Memory {
                 message: format!(
-                    "`prior = \"compensator\"` steers by the disturbance estimate: it needs `memory = \"estimate\"` or `{{ estimates = k }}`, got `{}`",
-                    self.memory
+                    "`prior = \"{}\"` steers by the disturbance estimate: it needs `memory = \"estimate\"` or `{{ estimates = k }}`, got `{}`",
+                    self.prior, self.memory
                 ),
             });
         }
@@ -324,7 +324,7 @@ impl EnvConfig {
         if self.residual_scale != 1.0 && self.prior.is_none() {
             return Err(ConfigError::Invalid {
                 parameter: "residual_scale",
-                requirement: "1 without a prior (it weighs the correction of `prior = \"compensator\"`)",
+                requirement: "1 without a prior (it weighs the correction of a `prior`)",
                 value: self.residual_scale.to_string(),
             });
         }
@@ -644,11 +644,20 @@ impl NavEnv {
             action.iter().all(|a| a.is_finite()),
             "NavEnv::step: action {action:?} is not finite"
         );
-        let action = match self.config.prior {
-            Prior::None => action,
-            Prior::Compensator => {
-                let estimate = [self.history[0], self.history[1]];
-                let [hx, hy] = compensator_heading(&self.state, estimate, self.vehicle.friction);
+        // The estimate leads the history when there is one, as a prior needs.
+        let estimate = [
+            self.history.first().copied().unwrap_or(0.0),
+            self.history.get(1).copied().unwrap_or(0.0),
+        ];
+        let action = match self.config.prior.heading(
+            &self.state,
+            estimate,
+            &self.vehicle,
+            self.config.goal_radius,
+            self.config.max_episode_steps,
+        ) {
+            None => action,
+            Some([hx, hy]) => {
                 let scale = self.config.residual_scale;
                 [hx + scale * action[0], hy + scale * action[1]]
             }

@@ -14,6 +14,9 @@
 //! - [`compensator_heading`] is a controller that compensates the measured
 //!   disturbance; under [`Prior::Compensator`] the environment flies it and
 //!   the policy's action corrects it.
+//! - [`intercept_heading`] is a controller that replans, every step, the
+//!   earliest arrival a constant heading can make if the field were uniform
+//!   and equal to the measured disturbance.
 //! - [`FieldFamilies`] draws fields from families wider than the paper's four
 //!   (swirls, currents, constant fields anywhere, of either sign, and sums of
 //!   two), from an RNG it is given: the source of held-out suites.
@@ -66,6 +69,7 @@ mod baseline;
 mod batch;
 mod env;
 mod families;
+mod intercept;
 mod memory;
 mod prior;
 mod trig;
@@ -78,6 +82,7 @@ pub use env::{
     STEP_REWARD, Transition, env_rng, write_probes,
 };
 pub use families::{FieldFamilies, FieldFamily};
+pub use intercept::{intercept_heading, intercept_horizon};
 pub use memory::Memory;
 pub use prior::{Prior, compensator_floor, compensator_heading, compensator_heading_with_gain};
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

@@ -1,19 +1,22 @@
-//! An action prior: a controller that compensates the measured disturbance,
+//! An action prior: a controller that steers by the measured disturbance,
 //! whose heading the policy's action corrects (residual learning).
 //!
-//! [`compensator_heading`] is the controller: it treats the last step's
+//! [`compensator_heading`] is one such controller, and
+//! [`crate::intercept_heading`] the other ([`Prior::Intercept`]); the
+//! compensator treats the last step's
 //! disturbance estimate `d̂` (from eq. 1, see [`crate::Memory::Estimate`]) as a
 //! uniform field and steers the velocity towards the fastest velocity that
 //! points at the goal and can be held against `d̂`. Under [`Prior::Compensator`]
-//! the environment adds that heading to the policy's raw action before
-//! clipping and normalising it, so a policy that outputs zero flies the
+//! (or [`Prior::Intercept`]) the environment adds that heading to the
+//! policy's raw action before clipping and normalising it, so a policy that outputs zero flies the
 //! controller and a learned policy corrects it.
 
 use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
-use crate::vehicle::{State, THRUST_LIMIT};
+use crate::intercept::{intercept_heading, intercept_horizon};
+use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
 
 /// What the environment adds to the policy's raw action (`prior` in an
 /// [`crate::EnvConfig`]; `"none"`, the default, adds nothing).
@@ -26,6 +29,9 @@ pub enum Prior {
     /// controller when the action is zero. Needs a memory that holds the
     /// disturbance estimate (`"estimate"` or `{ estimates = k }`).
     Compensator,
+    /// The action corrects [`crate::intercept_heading`] (planning
+    /// [`crate::intercept_horizon`] steps ahead), under the same memory.
+    Intercept,
 }
 
 impl Prior {
@@ -39,6 +45,33 @@ impl Prior {
         match self {
             Prior::None => "none",
             Prior::Compensator => "compensator",
+            Prior::Intercept => "intercept",
+        }
+    }
+
+    /// The prior's heading at `state` for the vehicle `vehicle`, given the
+    /// disturbance estimate `estimate`, the goal's radius and the episode's
+    /// step limit; `None` for [`Prior::None`]. [`crate::NavEnv`] and
+    /// [`crate::BatchEnv`] both add the action to this.
+    #[inline]
+    pub(crate) fn heading(
+        self,
+        state: &State,
+        estimate: [f64; 2],
+        vehicle: &Vehicle,
+        goal_radius: f64,
+        max_episode_steps: u32,
+    ) -> Option<[f64; 2]> {
+        match self {
+            Prior::None => None,
+            Prior::Compensator => Some(compensator_heading(state, estimate, vehicle.friction)),
+            Prior::Intercept => Some(intercept_heading(
+                state,
+                estimate,
+                vehicle,
+                goal_radius,
+                intercept_horizon(max_episode_steps),
+            )),
         }
     }
 }
@@ -61,8 +94,9 @@ impl<'de> Deserialize<'de> for Prior {
         match name.as_str() {
             "none" => Ok(Prior::None),
             "compensator" => Ok(Prior::Compensator),
+            "intercept" => Ok(Prior::Intercept),
             other => Err(de::Error::custom(format!(
-                "unknown prior `{other}`: expected \"none\" or \"compensator\""
+                "unknown prior `{other}`: expected \"none\", \"compensator\" or \"intercept\""
             ))),
         }
     }

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 use disturbances::Field;
 use dynamics::{
     BatchEnv, ConfigError, EnvConfig, FieldFamilies, FieldFamily, Memory, NATURE_LIMIT, NavEnv,
-    Prior, State, Transition, Vehicle, compensator_heading, env_rng, unit_heading,
+    Prior, State, Transition, Vehicle, compensator_heading, env_rng, intercept_heading,
+    unit_heading,
 };
 use proptest::prelude::*;
 
@@ -363,7 +364,7 @@ fn batch_environments_replay_as_single_environments() {
 }
 
 #[test]
-fn batch_environments_replay_as_single_environments_under_the_compensator_prior() {
+fn batch_environments_replay_as_single_environments_under_either_prior() {
     // The controller's heading is added to the action the same way in both,
     // with either memory that holds the estimate, with and without domain
     // randomisation, over more than one block of environments.
@@ -375,11 +376,16 @@ fn batch_environments_replay_as_single_environments_under_the_compensator_prior(
         (Memory::Estimate, 0.3, true),
         (Memory::Estimates(2), 1.0, false),
     ] {
-        for randomized in [false, true] {
+        for (randomized, prior) in [
+            (false, Prior::Compensator),
+            (true, Prior::Compensator),
+            (false, Prior::Intercept),
+            (true, Prior::Intercept),
+        ] {
             let config = EnvConfig {
                 memory,
                 randomized_disturbance: randomized.then(FieldFamilies::default),
-                prior: Prior::Compensator,
+                prior,
                 residual_scale,
                 observe_memory,
                 ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
@@ -394,15 +400,29 @@ fn batch_environments_replay_as_single_environments_under_the_compensator_prior(
 
 #[test]
 fn a_zero_action_under_the_compensator_prior_flies_the_compensator() {
-    // The prior adds the controller's heading to the action: a zero action
-    // flies exactly the controller, given the estimate the vehicle observes.
+    zero_action_flies(Prior::Compensator, &|state, estimate| {
+        compensator_heading(state, estimate, 0.5)
+    });
+}
+
+#[test]
+fn a_zero_action_under_the_intercept_prior_flies_the_intercepting_controller() {
+    // Planning twice the episode's 101 steps ahead.
+    zero_action_flies(Prior::Intercept, &|state, estimate| {
+        intercept_heading(state, estimate, &Vehicle::default(), 1.0, 202)
+    });
+}
+
+/// The prior adds the controller's heading to the action: a zero action
+/// flies exactly the controller, given the estimate the vehicle observes.
+fn zero_action_flies(prior: Prior, controller: &dyn Fn(&State, [f64; 2]) -> [f64; 2]) {
     let field = Field::Sum(vec![paper("current_h"), paper("swirl")]);
     let plain = EnvConfig {
         memory: Memory::Estimate,
         ..config(field)
     };
     let with_prior = EnvConfig {
-        prior: Prior::Compensator,
+        prior,
         ..plain.clone()
     };
     let start = State::from_array([7.5, -6.0, 1.0, -0.5]);
@@ -414,13 +434,13 @@ fn a_zero_action_under_the_compensator_prior_flies_the_compensator() {
     b.reset_to(start);
     for _ in 0..101 {
         let state = State::from_array([obs[0], obs[1], obs[2], obs[3]]);
-        let heading = compensator_heading(&state, [obs[4], obs[5]], 0.5);
+        let heading = controller(&state, [obs[4], obs[5]]);
         let (ta, tb) = (a.step(heading), b.step([0.0, 0.0]));
         assert_eq!(a.state(), b.state());
         assert_eq!(ta.observation.to_vec(), tb.observation.to_vec());
         obs = ta.observation.to_vec();
         if ta.done() {
-            assert!(ta.terminated, "the compensator reaches the goal from here");
+            assert!(ta.terminated, "{prior} reaches the goal from here");
             return;
         }
     }
@@ -560,25 +580,35 @@ fn a_memory_kept_from_the_observation_still_steers_the_prior() {
 }
 
 #[test]
-fn the_compensator_prior_without_an_estimate_is_refused() {
-    for memory in [Memory::None, Memory::State, Memory::History(2)] {
-        let config = EnvConfig {
-            memory,
-            prior: Prior::Compensator,
-            ..EnvConfig::default()
-        };
-        let err = NavEnv::new(config.clone(), 0)
-            .expect_err("refused")
-            .to_string();
-        assert!(
-            err.contains("prior = \"compensator\"") && err.contains("memory = \"estimate\""),
-            "{err}"
-        );
-        assert!(BatchEnv::new(config, 2, 0).is_err());
+fn a_prior_without_an_estimate_is_refused() {
+    for prior in [Prior::Compensator, Prior::Intercept] {
+        for memory in [Memory::None, Memory::State, Memory::History(2)] {
+            let config = EnvConfig {
+                memory,
+                prior,
+                ..EnvConfig::default()
+            };
+            let err = NavEnv::new(config.clone(), 0)
+                .expect_err("refused")
+                .to_string();
+            assert!(
+                err.contains(&format!("prior = \"{prior}\""))
+                    && err.contains("memory = \"estimate\""),
+                "{err}"
+            );
+            assert!(BatchEnv::new(config, 2, 0).is_err());
+        }
+        let parsed: EnvConfig =
+            toml::from_str(&format!("memory = \"estimate\"\nprior = \"{prior}\"")).unwrap();
+        assert_eq!(parsed.prior, prior);
     }
-    let parsed: EnvConfig =
-        toml::from_str("memory = \"estimate\"\nprior = \"compensator\"").unwrap();
-    assert_eq!(parsed.prior, Prior::Compensator);
+    let err = toml::from_str::<EnvConfig>("memory = \"estimate\"\nprior = \"planner\"")
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        err.contains("unknown prior `planner`") && err.contains("\"intercept\""),
+        "{err}"
+    );
     // No prior is the default, and is not written: old configs read the same.
     assert!(
         !toml::to_string(&EnvConfig::default())

@@ -1,7 +1,9 @@
 //! Chooses the compensating controller's velocity gain (and a floor under its
 //! target speed) on a validation suite, never the held-out one: for each
 //! gain, the controller's mean steps behind the oracle over the suite, how
-//! many fields it is within 2 steps on, and its worst field.
+//! many fields it is within 2 steps on, and its worst field; then the same
+//! for the intercepting controller ([`dynamics::intercept_heading`]), which
+//! has nothing to tune.
 //!
 //! ```sh
 //! cargo xtask suite --out /tmp/validation.toml --name validation --seed 31337 --starts-seed 31338 --no-oracle
@@ -16,7 +18,7 @@
 //! = 1 m/s, came from these runs.
 
 use dynamics::EnvConfig;
-use experiments::{Compensator, PAPER_GAMMA, Suite, evaluate, oracle_suite};
+use experiments::{Compensator, Intercept, PAPER_GAMMA, Policy, Suite, evaluate, oracle_suite};
 use oracle::OracleOptions;
 
 fn mean_length(lengths: impl Iterator<Item = u32>) -> f64 {
@@ -54,19 +56,13 @@ fn main() -> Result<(), String> {
         .iter()
         .map(|gain| gain.parse().map_err(|e| format!("gain `{gain}`: {e}")))
         .collect::<Result<Vec<f64>, _>>()?;
-    for (&min_speed, &gain) in min_speeds
-        .iter()
-        .flat_map(|m| gains.iter().map(move |g| (m, g)))
-    {
+    // A policy's mean steps behind the oracle over the suite, the fields it
+    // is within 2 steps on, and its worst field.
+    let score = |make: &dyn Fn(&EnvConfig) -> Box<dyn Policy>| -> Result<String, String> {
         let (mut total, mut within, mut worst) = (0.0, 0, (f64::MIN, String::new()));
         for (field, oracle) in suite.fields.iter().zip(&oracle) {
             let config = env.under(field.disturbance.clone());
-            let mut policy = Compensator {
-                gain,
-                min_speed,
-                ..Compensator::new(&env)
-            };
-            let episodes = evaluate(&mut policy, &starts, &config, PAPER_GAMMA)
+            let episodes = evaluate(make(&config).as_mut(), &starts, &config, PAPER_GAMMA)
                 .map_err(|e| format!("{}: {e}", field.name))?;
             let behind = mean_length(episodes.iter().map(|e| e.length))
                 - mean_length(oracle.lengths.iter().copied());
@@ -76,13 +72,28 @@ fn main() -> Result<(), String> {
                 worst = (behind, field.name.clone());
             }
         }
-        println!(
-            "gain {gain}, min speed {min_speed}: {:+.2} steps behind the oracle, within 2 steps on {within} of {} fields, worst {} ({:+.2})",
+        Ok(format!(
+            "{:+.2} steps behind the oracle, within 2 steps on {within} of {} fields, worst {} ({:+.2})",
             total / suite.fields.len() as f64,
             suite.fields.len(),
             worst.1,
             worst.0
-        );
+        ))
+    };
+    for (&min_speed, &gain) in min_speeds
+        .iter()
+        .flat_map(|m| gains.iter().map(move |g| (m, g)))
+    {
+        let line = score(&|config| {
+            Box::new(Compensator {
+                gain,
+                min_speed,
+                ..Compensator::new(config)
+            })
+        })?;
+        println!("gain {gain}, min speed {min_speed}: {line}");
     }
+    let line = score(&|config| Box::new(Intercept::new(config)))?;
+    println!("intercepting controller (dynamics::intercept_heading): {line}");
     Ok(())
 }

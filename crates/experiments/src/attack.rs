@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED};
 use crate::eval::{
-    Baseline, Compensator, Disturber, Episode, Outcomes, PAPER_GAMMA, Policy, evaluate,
+    Baseline, Compensator, Disturber, Episode, Intercept, Outcomes, PAPER_GAMMA, Policy, evaluate,
     evaluate_disturbed, mean_of,
 };
 
@@ -166,6 +166,9 @@ pub enum Target<'a> {
     /// The compensating controller ([`Compensator`]), under an environment
     /// whose memory holds the estimate it reads ([`Compensator::env`]).
     Compensator(Compensator),
+    /// The intercepting controller ([`Intercept`]), under the compensator's
+    /// environment.
+    Intercept(Intercept),
 }
 
 impl<'a> Target<'a> {
@@ -175,6 +178,7 @@ impl<'a> Target<'a> {
         match self {
             Target::Baseline => Box::new(Baseline),
             Target::Compensator(controller) => Box::new(controller),
+            Target::Intercept(controller) => Box::new(controller),
             Target::Agent(agent) => {
                 let mode = match noise_seed {
                     Some(seed) => ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(seed))),

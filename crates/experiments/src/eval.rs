@@ -81,23 +81,91 @@ impl Compensator {
 
 impl Policy for Compensator {
     fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
-        assert!(
-            obs_dim >= 6,
-            "the compensator reads the disturbance estimate: observations of {obs_dim} values have none"
+        steer_by_estimate(
+            "the compensator",
+            observations,
+            obs_dim,
+            actions,
+            |state, d| {
+                dynamics::compensator_heading_with_gain(
+                    state,
+                    d,
+                    self.friction,
+                    self.gain,
+                    self.min_speed,
+                )
+            },
         );
-        for (row, action) in observations
-            .chunks_exact(obs_dim)
-            .zip(actions.chunks_exact_mut(2))
-        {
-            let state = State::from_array([row[0], row[1], row[2], row[3]]);
-            action.copy_from_slice(&dynamics::compensator_heading_with_gain(
-                &state,
-                [row[4], row[5]],
-                self.friction,
-                self.gain,
-                self.min_speed,
-            ));
+    }
+}
+
+/// Writes `heading(s_n, d̂)` for each row of `observations` (the state, then
+/// the disturbance estimate) into `actions`: a controller on the estimate,
+/// called `name` where the observations hold none.
+fn steer_by_estimate(
+    name: &str,
+    observations: &[f64],
+    obs_dim: usize,
+    actions: &mut [f64],
+    heading: impl Fn(&State, [f64; 2]) -> [f64; 2],
+) {
+    assert!(
+        obs_dim >= 6,
+        "{name} reads the disturbance estimate: observations of {obs_dim} values have none"
+    );
+    for (row, action) in observations
+        .chunks_exact(obs_dim)
+        .zip(actions.chunks_exact_mut(2))
+    {
+        let state = State::from_array([row[0], row[1], row[2], row[3]]);
+        action.copy_from_slice(&heading(&state, [row[4], row[5]]));
+    }
+}
+
+/// The intercepting controller ([`dynamics::intercept_heading`]): every step
+/// it plans the earliest arrival a constant heading can make if the field
+/// were uniform and equal to the last step's disturbance estimate, and
+/// steers along that plan. It reads the estimate as the [`Compensator`]
+/// does, under the same environment ([`Compensator::env`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Intercept {
+    /// The vehicle it steers.
+    pub vehicle: dynamics::Vehicle,
+    /// The goal's radius.
+    pub goal_radius: f64,
+    /// How many steps ahead it plans ([`dynamics::intercept_horizon`] in
+    /// [`Intercept::new`]: twice the episode's limit, as under the prior).
+    pub horizon: u32,
+}
+
+impl Intercept {
+    /// The controller of the vehicle and goal `env` describes.
+    pub fn new(env: &EnvConfig) -> Intercept {
+        Intercept {
+            vehicle: dynamics::Vehicle {
+                dt: env.dt,
+                friction: env.friction,
+            },
+            goal_radius: env.goal_radius,
+            horizon: dynamics::intercept_horizon(env.max_episode_steps),
         }
+    }
+}
+
+impl Policy for Intercept {
+    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+        let Intercept {
+            vehicle,
+            goal_radius,
+            horizon,
+        } = *self;
+        steer_by_estimate(
+            "the intercepting controller",
+            observations,
+            obs_dim,
+            actions,
+            |state, d| dynamics::intercept_heading(state, d, &vehicle, goal_radius, horizon),
+        );
     }
 }
 

@@ -72,7 +72,7 @@ pub fn score_suite(
 ) -> Result<Vec<SuiteOutcomes>, String> {
     let deterministic = suite_outcomes(target, suite, env, None)?;
     let stochastic = match target {
-        Target::Baseline | Target::Compensator(_) => deterministic.clone(),
+        Target::Baseline | Target::Compensator(_) | Target::Intercept(_) => deterministic.clone(),
         Target::Agent(_) => suite_outcomes(target, suite, env, Some(EVAL_NOISE_SEED))?,
     };
     Ok(suite

@@ -182,6 +182,7 @@ impl<'a> RobustnessResults<'a> {
                 }
                 Method::Baseline => push(method.title().into(), "Baseline".into(), None),
                 Method::Compensator => push(method.title().into(), "Compensator".into(), None),
+                Method::Intercept => push(method.title().into(), "Intercept".into(), None),
                 Method::Oracle => {}
             }
         }

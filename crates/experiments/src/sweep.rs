@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent_policy::evaluate_agent_episodes;
 use crate::attack::{AttackConfig, AttackReport, Target, attack};
 use crate::authors::{AUTHORS_SEEDS, AuthorsMethod, ImportedAgent};
-use crate::eval::{Baseline, Compensator, Outcomes, PAPER_GAMMA, evaluate};
+use crate::eval::{Baseline, Compensator, Intercept, Outcomes, PAPER_GAMMA, evaluate};
 use crate::files::resolve_disturbance;
 use crate::robustness::{
     Robustness, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,
@@ -52,6 +52,11 @@ pub enum Method {
     /// disturbance estimate as if the field were uniform
     /// ([`dynamics::compensator_heading`]). Not learned, like the baseline.
     Compensator,
+    /// The intercepting controller: every step it plans the earliest arrival
+    /// of a constant heading as if the field were uniform and equal to the
+    /// last step's disturbance estimate ([`dynamics::intercept_heading`]).
+    /// Not learned, like the baseline.
+    Intercept,
     /// The planner that knows the field.
     Oracle,
     /// A learned method defined under `[variants.<name>]` of the profile:
@@ -66,12 +71,13 @@ pub enum Method {
 
 impl Method {
     /// The built-in methods, by name.
-    const BUILT_IN: [(&'static str, Method); 6] = [
+    const BUILT_IN: [(&'static str, Method); 7] = [
         ("ppo", Method::Ppo),
         ("robust_memory", Method::RobustMemory),
         ("robust", Method::Robust),
         ("baseline", Method::Baseline),
         ("compensator", Method::Compensator),
+        ("intercept", Method::Intercept),
         ("oracle", Method::Oracle),
     ];
 
@@ -83,6 +89,7 @@ impl Method {
             Method::Robust => "robust",
             Method::Baseline => "baseline",
             Method::Compensator => "compensator",
+            Method::Intercept => "intercept",
             Method::Oracle => "oracle",
             Method::Variant(name) => name,
             Method::Authors(m) => m.name(),
@@ -110,6 +117,7 @@ impl Method {
             Method::Robust => "Robust PPO without memory",
             Method::Baseline => "Baseline",
             Method::Compensator => "Compensating controller, d̂",
+            Method::Intercept => "Intercepting controller, d̂",
             Method::Oracle => "Oracle (knows the field)",
             Method::Variant(name) => name,
             Method::Authors(m) => m.title(),
@@ -120,7 +128,7 @@ impl Method {
     pub fn learns(&self) -> bool {
         !matches!(
             self,
-            Method::Baseline | Method::Compensator | Method::Oracle
+            Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle
         )
     }
 
@@ -493,7 +501,7 @@ impl Profile {
                     .as_ref()
                     .is_none_or(|seeds| seeds.contains(&seed))
             }
-            Method::Baseline | Method::Compensator => job.disturbance.is_none(),
+            Method::Baseline | Method::Compensator | Method::Intercept => job.disturbance.is_none(),
             Method::Oracle => false,
         };
         attacked.then(|| AttackConfig {
@@ -576,7 +584,11 @@ impl Profile {
             Method::RobustMemory => (Algo::Rarl, Memory::State, &self.robust),
             Method::Robust => (Algo::Rarl, Memory::None, &self.robust),
             Method::Variant(name) => return self.variant_config(&self.variants[name], seed),
-            Method::Baseline | Method::Compensator | Method::Oracle | Method::Authors(_) => {
+            Method::Baseline
+            | Method::Compensator
+            | Method::Intercept
+            | Method::Oracle
+            | Method::Authors(_) => {
                 unreachable!("only learned jobs train")
             }
         };
@@ -714,7 +726,7 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
                     push(None, Some(seed));
                 }
             }
-            Method::Baseline | Method::Compensator | Method::Oracle => {
+            Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle => {
                 if profile.robustness.is_some() {
                     push(None, None);
                 }
@@ -824,7 +836,7 @@ impl Evaluated {
         let field = job_field(profile, job)?;
         let env = match &job.method {
             Method::Baseline | Method::Oracle => profile.env.clone(),
-            Method::Compensator => Compensator::env(&profile.env),
+            Method::Compensator | Method::Intercept => Compensator::env(&profile.env),
             Method::Authors(method) => profile.authors_env(*method),
             Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
                 profile.train_config(job, field.as_ref()).env
@@ -1161,35 +1173,49 @@ pub fn run_job(
     let field = job_field(profile, job)?;
     let evaluated = Evaluated::of(profile, job)?;
     let result = match job.method {
-        Method::Baseline | Method::Compensator | Method::Oracle if field.is_none() => JobResult {
-            job: job.clone(),
-            config: None,
-            curve: Vec::new(),
-            evaluations: Vec::new(),
-            robustness: match job.method {
-                Method::Baseline => {
-                    job_robustness(profile, job, Target::Baseline, &profile.env, progress)?
-                }
-                Method::Compensator => {
-                    let env = Compensator::env(&profile.env);
-                    let target = Target::Compensator(Compensator::new(&env));
-                    job_robustness(profile, job, target, &env, progress)?
-                }
-                _ => Some(oracle_robustness(profile)?),
-            },
-            imported: None,
-            evaluated: Some(evaluated),
-        },
-        Method::Baseline | Method::Compensator | Method::Oracle => {
+        Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle
+            if field.is_none() =>
+        {
+            JobResult {
+                job: job.clone(),
+                config: None,
+                curve: Vec::new(),
+                evaluations: Vec::new(),
+                robustness: match job.method {
+                    Method::Baseline => {
+                        job_robustness(profile, job, Target::Baseline, &profile.env, progress)?
+                    }
+                    Method::Compensator => {
+                        let env = Compensator::env(&profile.env);
+                        let target = Target::Compensator(Compensator::new(&env));
+                        job_robustness(profile, job, target, &env, progress)?
+                    }
+                    Method::Intercept => {
+                        let env = Compensator::env(&profile.env);
+                        let target = Target::Intercept(Intercept::new(&env));
+                        job_robustness(profile, job, target, &env, progress)?
+                    }
+                    _ => Some(oracle_robustness(profile)?),
+                },
+                imported: None,
+                evaluated: Some(evaluated),
+            }
+        }
+        Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle => {
             let field = field.expect("baseline, compensator and oracle jobs have a disturbance");
             let config = match job.method {
-                Method::Compensator => Compensator::env(&profile.env).under(field),
+                Method::Compensator | Method::Intercept => {
+                    Compensator::env(&profile.env).under(field)
+                }
                 _ => profile.env.under(field),
             };
             let outcomes = |starts: &[State]| -> Result<(Outcomes, Vec<Path2>), String> {
                 if job.method != Method::Oracle {
                     let episodes = match job.method {
                         Method::Baseline => evaluate(&mut Baseline, starts, &config, PAPER_GAMMA),
+                        Method::Intercept => {
+                            evaluate(&mut Intercept::new(&config), starts, &config, PAPER_GAMMA)
+                        }
                         _ => evaluate(&mut Compensator::new(&config), starts, &config, PAPER_GAMMA),
                     }
                     .map_err(|e| format!("{}: {e}", job.method.name()))?;

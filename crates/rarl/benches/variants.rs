@@ -1,4 +1,4 @@
-//! What memory variants, domain randomisation, the compensator prior and
+//! What memory variants, domain randomisation, the controller priors and
 //! nature's own settings cost:
 //! whole training iterations (10000 environment steps per player, the fast
 //! preset, single thread), each against its plain counterpart.
@@ -127,29 +127,36 @@ fn main() {
             Ok(())
         }
     };
-    // The compensating controller as a prior, against the estimate it
-    // steers by: what residual learning adds to a step and to an iteration.
+    // Each controller as a prior, against the estimate it steers by: what
+    // residual learning adds to a step and to an iteration.
     let estimate = EnvConfig {
         memory: Memory::Estimate,
         ..swirl.clone()
     };
-    let residual = EnvConfig {
-        prior: Prior::Compensator,
-        ..estimate.clone()
-    };
-    {
+    for (name, prior) in [
+        ("compensator", Prior::Compensator),
+        ("intercept  ", Prior::Intercept),
+    ] {
+        let residual = EnvConfig {
+            prior,
+            ..estimate.clone()
+        };
         let mut plain = ppo(estimate.clone());
         let mut variant = ppo(residual.clone());
         let (base, ratio) = compare(turns, &mut || plain.iterate().map(drop), &mut || {
             variant.iterate().map(drop)
         });
         println!(
-            "PPO, compensator prior    {:+5.1} %   (PPO with memory estimate: {base:.4} s)",
+            "PPO, {name} prior    {:+5.1} %   (PPO with memory estimate: {base:.4} s)",
             100.0 * (ratio - 1.0)
         );
-        let (base, ratio) = compare(turns, &mut env_steps(estimate), &mut env_steps(residual));
+        let (base, ratio) = compare(
+            turns,
+            &mut env_steps(estimate.clone()),
+            &mut env_steps(residual),
+        );
         println!(
-            "env. alone, prior         {:+5.1} %   (2 M steps with memory estimate: {base:.4} s)",
+            "env. alone, {name} prior {:+5.1} %   (2 M steps with memory estimate: {base:.4} s)",
             100.0 * (ratio - 1.0)
         );
     }

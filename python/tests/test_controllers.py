@@ -1,23 +1,35 @@
-"""The compensating controller from Python, on the authors' 100 test starts:
-the scores the Rust evaluation committed for it (results/quick/jobs/
-compensator-*.json), to every digit shown, and the `prior="compensator"`
-environment flying it when the action is zero."""
+"""The compensating and intercepting controllers from Python, on the
+authors' 100 test starts: the scores the Rust evaluation committed for them
+(results/quick/jobs/compensator-*.json and intercept-*.json), to every digit
+shown, and the `prior="compensator"` and `prior="intercept"` environments
+flying them when the action is zero."""
 
 from __future__ import annotations
 
 import pytest
 
 from test_baseline import PAPER_GAMMA, mean_std
-from underwater_nav import UnderwaterNavEnv, compensator_action
+from underwater_nav import UnderwaterNavEnv, compensator_action, intercept_action
 
-# results/quick/README.md, "Compensating controller, d̂", mean actions:
-# discounted return, mean ± population std, and the episodes that reach the goal.
-RUST_COMPENSATOR = {
-    "swirl": ("-65.657 ± 24.37", 94),
-    "current_v": ("-63.045 ± 23.58", 84),
-    "current_h": ("-62.340 ± 23.58", 86),
-    "constant": ("-57.321 ± 18.40", 100),
+# results/quick/README.md, "Compensating controller, d̂" and "Intercepting
+# controller, d̂", mean actions: discounted return, mean ± population std, and
+# the episodes that reach the goal.
+RUST_SCORES = {
+    "compensator": {
+        "swirl": ("-65.657 ± 24.37", 94),
+        "current_v": ("-63.045 ± 23.58", 84),
+        "current_h": ("-62.340 ± 23.58", 86),
+        "constant": ("-57.321 ± 18.40", 100),
+    },
+    "intercept": {
+        "swirl": ("-65.547 ± 24.44", 91),
+        "current_v": ("-63.184 ± 23.96", 85),
+        "current_h": ("-62.130 ± 23.89", 85),
+        "constant": ("-57.301 ± 18.42", 100),
+    },
 }
+# Each controller's action function, by the name of its prior.
+ACTIONS = {"compensator": compensator_action, "intercept": intercept_action}
 
 
 def run(env: UnderwaterNavEnv, start, act) -> tuple[int, bool, float, list]:
@@ -34,31 +46,44 @@ def run(env: UnderwaterNavEnv, start, act) -> tuple[int, bool, float, list]:
             return length, bool(terminated), discounted, seen
 
 
-@pytest.mark.parametrize("disturbance", list(RUST_COMPENSATOR))
-def test_the_compensator_scores_what_the_rust_evaluation_committed(disturbance, paper_starts):
+@pytest.mark.parametrize(
+    "controller, disturbance",
+    [(c, d) for c, scores in RUST_SCORES.items() for d in scores],
+)
+def test_the_controller_scores_what_the_rust_evaluation_committed(controller, disturbance, paper_starts):
     env = UnderwaterNavEnv(disturbance=disturbance, memory="estimate")
-    episodes = [run(env, start, compensator_action) for start in paper_starts]
+    episodes = [run(env, start, ACTIONS[controller]) for start in paper_starts]
     mean, std = mean_std([e[2] for e in episodes])
-    row, reached = RUST_COMPENSATOR[disturbance]
+    row, reached = RUST_SCORES[controller][disturbance]
     assert f"{mean:.3f} ± {std:.2f}" == row
     assert sum(1 for e in episodes if e[1]) == reached
 
 
-def test_a_zero_action_under_the_prior_flies_the_compensator(paper_starts):
+@pytest.mark.parametrize("controller", list(ACTIONS))
+def test_a_zero_action_under_the_prior_flies_the_controller(controller, paper_starts):
     plain = UnderwaterNavEnv(disturbance="swirl", memory="estimate")
-    prior = UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"prior": "compensator"})
+    prior = UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"prior": controller})
     for start in paper_starts[:20]:
-        flown = run(plain, start, compensator_action)
+        flown = run(plain, start, ACTIONS[controller])
         zero = run(prior, start, lambda _: (0.0, 0.0))
         assert flown[:3] == zero[:3]
         assert all((a == b).all() for a, b in zip(flown[3], zero[3]))
 
 
-def test_the_compensator_needs_the_estimate():
+@pytest.mark.parametrize("controller", list(ACTIONS))
+def test_the_controller_needs_the_estimate(controller):
     with pytest.raises(ValueError, match="no disturbance estimate"):
-        compensator_action([1.0, 2.0, 0.0, 0.0])
+        ACTIONS[controller]([1.0, 2.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="memory"):
-        UnderwaterNavEnv(disturbance="swirl", config={"prior": "compensator"})
+        UnderwaterNavEnv(disturbance="swirl", config={"prior": controller})
+
+
+def test_the_intercepting_controller_refuses_a_vehicle_it_cannot_plan_for():
+    estimate_observation = [1.0, 2.0, 0.0, 0.0, 0.1, 0.1]
+    with pytest.raises(ValueError, match="goal_radius .* must be positive"):
+        intercept_action(estimate_observation, goal_radius=0.0)
+    with pytest.raises(ValueError, match="dt NaN is not finite"):
+        intercept_action(estimate_observation, dt=float("nan"))
 
 
 def test_a_residual_scale_weighs_the_action_and_needs_a_prior(paper_starts):

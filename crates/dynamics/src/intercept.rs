@@ -1,0 +1,232 @@
+//! The intercepting controller: every step it plans the earliest arrival a
+//! constant heading can make if the field were uniform and equal to the last
+//! step's disturbance estimate `d̂`, and steers along that plan.
+//!
+//! Under a uniform field `d` and a constant thrust `u` (`|u| = 1`), eq. (1)
+//! ([`Vehicle::step`]) is linear: after `n` steps from `(p_0, v_0)`,
+//!
+//! ```text
+//! v_n = α_n v_0 + β_n (u + d),   α_0 = 1, β_0 = 0, α_n = q α_{n−1}, β_n = q β_{n−1} + Δ,
+//! p_n = p_0 + A_n v_0 + B_n (u + d),   A_n = A_{n−1} + Δ α_{n−1}, B_n = B_{n−1} + Δ β_{n−1},
+//! ```
+//!
+//! with `q = 1 − k_f Δ`. With `c_n = p_0 + A_n v_0 + B_n d`, the positions a
+//! unit heading can reach at step `n` form the disc of radius `B_n` around
+//! `c_n`, so the goal's disc (radius `r`) can be reached at step `n` exactly
+//! when `|c_n| ≤ r + B_n`, and `u = −c_n / |c_n|` brings the vehicle nearest
+//! the goal then. [`intercept_heading`] takes the first such `n` within its
+//! horizon (where none is, the `n` whose disc comes nearest the goal) and
+//! returns that `u`. Replanned every step under a field that really is
+//! uniform and known, it arrives no later than its first plan says: the plan
+//! it is following stays feasible one step on (a test checks this).
+//!
+//! Where the compensator ([`crate::compensator_heading`]) holds a velocity
+//! along the straight line to the goal, this controller uses the drift: it
+//! aims at where the vehicle will be carried, so across a current as strong
+//! as its thrust it still arrives by the quickest constant heading.
+
+use crate::vehicle::{State, Vehicle};
+
+/// How many steps ahead the intercepting controller plans in an episode of
+/// at most `max_episode_steps` steps: twice that, so that where the goal
+/// cannot be reached in time a plan beyond the limit still points the
+/// vehicle the quickest way in.
+pub fn intercept_horizon(max_episode_steps: u32) -> u32 {
+    max_episode_steps.saturating_mul(2)
+}
+
+/// The intercepting controller's unit heading at `state`, for the vehicle
+/// `vehicle`, given the disturbance estimate `estimate` `(d̂_x, d̂_y)`, the goal's
+/// radius `goal_radius`, looking at most `horizon` steps ahead (see the
+/// module's documentation). At the goal's centre, and for a horizon of 0, it
+/// heads at the goal (no thrust exactly at the centre).
+///
+/// ```
+/// use dynamics::{State, Vehicle, intercept_heading};
+/// // At rest on the x axis with no disturbance: straight at the goal.
+/// let h = intercept_heading(&State { x: 5.0, y: 0.0, vx: 0.0, vy: 0.0 }, [0.0, 0.0], &Vehicle::default(), 1.0, 200);
+/// assert!((h[0] + 1.0).abs() < 1e-15 && h[1].abs() < 1e-15);
+/// ```
+pub fn intercept_heading(
+    state: &State,
+    estimate: [f64; 2],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+) -> [f64; 2] {
+    let (aim_x, aim_y) = match plan(state, estimate, vehicle, goal_radius, horizon) {
+        Some(plan) => plan.centre,
+        None => (state.x, state.y),
+    };
+    // Head from the drifting centre towards the goal.
+    let length = aim_x.hypot(aim_y);
+    if length > 0.0 && length.is_finite() {
+        [-aim_x / length, -aim_y / length]
+    } else {
+        [0.0, 0.0]
+    }
+}
+
+/// The plan [`intercept_heading`] steers by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Plan {
+    /// The step it arrives at (or comes nearest the goal at).
+    step: u32,
+    /// `c_n`: where the vehicle drifts to by then with no thrust of its own.
+    centre: (f64, f64),
+    /// `|c_n| − B_n`: how far from the goal the nearest reachable point is.
+    gap: f64,
+}
+
+/// The earliest step within `horizon` at which a constant heading reaches
+/// the goal's disc under the uniform field `estimate`, else the step whose
+/// reachable disc comes nearest it; `None` for a horizon of 0.
+fn plan(
+    state: &State,
+    estimate: [f64; 2],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+) -> Option<Plan> {
+    let mut best: Option<Plan> = None;
+    for (step, [a, b]) in (1..=horizon).zip(coefficients(vehicle)) {
+        // B_1 = 0: the first step moves with the old velocity alone.
+        if b <= 0.0 {
+            continue;
+        }
+        let centre = (
+            state.x + a * state.vx + b * estimate[0],
+            state.y + a * state.vy + b * estimate[1],
+        );
+        let gap = centre.0.hypot(centre.1) - b;
+        if best.is_none_or(|best| gap < best.gap) {
+            best = Some(Plan { step, centre, gap });
+        }
+        if gap <= goal_radius {
+            break;
+        }
+    }
+    best
+}
+
+/// `[A_n, B_n]` for `n = 1, 2, ...`: the weights of `v_0` and of `u + d` in
+/// the position after `n` steps under a constant `u + d`.
+fn coefficients(vehicle: &Vehicle) -> impl Iterator<Item = [f64; 2]> {
+    let q = 1.0 - vehicle.friction * vehicle.dt;
+    let dt = vehicle.dt;
+    // (α, β, A, B) after n steps, starting from n = 0.
+    std::iter::successors(Some((1.0, 0.0, 0.0, 0.0)), move |&(alpha, beta, a, b)| {
+        Some((q * alpha, q * beta + dt, a + dt * alpha, b + dt * beta))
+    })
+    .skip(1)
+    .map(|(_, _, a, b)| [a, b])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_closed_form_is_the_simulated_position() {
+        // p_n = p_0 + A_n v_0 + B_n (u + d), against eq. (1) stepped n times.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..50 {
+            let mut state = State::from_array(std::array::from_fn(|_| rng.random_range(-5.0..5.0)));
+            let start = state;
+            let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+            let u = [angle.cos(), angle.sin()];
+            let d = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+            for [a, b] in coefficients(&vehicle).take(150) {
+                state = vehicle.step(&state, u, d);
+                let x = start.x + a * start.vx + b * (u[0] + d[0]);
+                let y = start.y + a * start.vy + b * (u[1] + d[1]);
+                assert!(
+                    (x - state.x).abs() < 1e-9 && (y - state.y).abs() < 1e-9,
+                    "{start:?} {u:?} {d:?}: ({x}, {y}) against {state:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_heading_has_length_one() {
+        let vehicle = Vehicle::default();
+        for (state, d) in [
+            (State::from_array([3.0, -4.0, 1.0, 2.0]), [0.3, -0.2]),
+            (State::from_array([-8.0, 1.0, -2.0, 0.0]), [-0.9, 0.1]),
+            (State::from_array([0.5, 0.5, 0.0, 0.0]), [2.0, 2.0]),
+        ] {
+            let [hx, hy] = intercept_heading(&state, d, &vehicle, 1.0, 200);
+            assert!((hx.hypot(hy) - 1.0).abs() < 1e-12, "{state:?} {d:?}");
+        }
+        assert_eq!(
+            intercept_heading(
+                &State::from_array([0.0, 0.0, 0.0, 0.0]),
+                [0.0, 0.0],
+                &vehicle,
+                1.0,
+                0
+            ),
+            [0.0, 0.0]
+        );
+    }
+
+    /// Flies the controller under the uniform field `d`, known exactly, from
+    /// `start`; returns the step it reaches the goal at, if it does.
+    fn fly(start: State, d: [f64; 2], heading: impl Fn(&State) -> [f64; 2]) -> Option<u32> {
+        let vehicle = Vehicle::default();
+        let mut state = start;
+        for step in 1..=300 {
+            state = vehicle.step(&state, heading(&state), d);
+            if state.distance_to_goal() <= 1.0 {
+                return Some(step);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn under_a_known_uniform_field_it_arrives_no_later_than_planned() {
+        // Replanning keeps the plan it follows feasible, so the first plan's
+        // step is an upper bound on the arrival; and no slower than the
+        // compensator, which holds the straight line to the goal.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut faster = 0;
+        for _ in 0..200 {
+            let start = State::from_array([
+                rng.random_range(-10.0..10.0),
+                rng.random_range(-10.0..10.0),
+                rng.random_range(-2.0..2.0),
+                rng.random_range(-2.0..2.0),
+            ]);
+            let d = [rng.random_range(-0.9..0.9), rng.random_range(-0.9..0.9)];
+            let first = plan(&start, d, &vehicle, 1.0, 300).expect("a horizon of 300 plans");
+            if first.gap > 1.0 {
+                continue;
+            }
+            let arrived = fly(start, d, |s| intercept_heading(s, d, &vehicle, 1.0, 300))
+                .unwrap_or_else(|| panic!("{start:?} {d:?}: planned for step {}", first.step));
+            assert!(
+                arrived <= first.step,
+                "{start:?} {d:?}: {arrived} > {}",
+                first.step
+            );
+            let compensator = fly(start, d, |s| {
+                crate::compensator_heading(s, d, vehicle.friction)
+            });
+            assert!(
+                compensator.is_none_or(|c| arrived <= c),
+                "{start:?} {d:?}: {arrived} after the compensator's {compensator:?}"
+            );
+            faster += usize::from(compensator.is_none_or(|c| arrived < c));
+        }
+        assert!(
+            faster > 50,
+            "faster than the compensator from only {faster} starts"
+        );
+    }
+}
