@@ -1485,8 +1485,50 @@ fn clear_job(paths: &SweepPaths, job: &Job) -> Result<(), String> {
     Ok(())
 }
 
+/// The training iterations of `job` (per player) and those of its attack:
+/// what its progress bar counts.
+fn job_iterations(profile: &Profile, job: &Job) -> (u32, u32) {
+    let training = if job.method.learns() && !job.method.is_imported() {
+        profile.train_config(job, None).ppo.iterations
+    } else {
+        0
+    };
+    (
+        training,
+        profile.attack_config(job).map_or(0, |a| a.iterations),
+    )
+}
+
+/// What the oracle's planning of the held-out suite costs, in training
+/// iterations of one player: on the 2-core machine about 17 s, an attack's
+/// worth. A rough figure, used only to order the jobs.
+const ORACLE_SUITE_COST: u64 = 100;
+
+/// Puts the jobs likely to take longest first (a stable sort on a rough
+/// cost: training iterations times players, plus the attack's, plus the
+/// oracle's suite), so that the threads run out of work together rather
+/// than one finishing a long job alone. Each job's result depends on its
+/// own config and seed only, never on when it runs.
+fn start_longest_first(profile: &Profile, pending: &mut [Job]) {
+    pending.sort_by_cached_key(|job| {
+        let (training, attack) = job_iterations(profile, job);
+        let players = if training > 0 && profile.train_config(job, None).algo == Algo::Rarl {
+            2
+        } else {
+            1
+        };
+        let oracle_suite = if job.method == Method::Oracle && job.disturbance.is_none() {
+            ORACLE_SUITE_COST
+        } else {
+            0
+        };
+        std::cmp::Reverse(players * u64::from(training) + u64::from(attack) + oracle_suite)
+    });
+}
+
 /// Runs `jobs` on `threads` threads (skipping those with a current result,
-/// unless `fresh`), with one progress bar over all their training iterations.
+/// unless `fresh`), the longest first ([`start_longest_first`]), with one
+/// progress bar over all their training iterations.
 /// Returns the ids of the jobs that failed, with their errors.
 pub fn run_sweep(
     paths: &SweepPaths,
@@ -1508,15 +1550,11 @@ pub fn run_sweep(
             pending.push(job.clone());
         }
     }
+    start_longest_first(profile, &mut pending);
     let total_iterations: u64 = pending
         .iter()
         .map(|job| {
-            let training = if job.method.learns() && !job.method.is_imported() {
-                profile.train_config(job, None).ppo.iterations
-            } else {
-                0
-            };
-            let attack = profile.attack_config(job).map_or(0, |a| a.iterations);
+            let (training, attack) = job_iterations(profile, job);
             u64::from(training) + u64::from(attack)
         })
         .sum();
@@ -1584,6 +1622,47 @@ mod tests {
                 "oracle-constant",
             ]
         );
+    }
+
+    #[test]
+    fn the_longest_jobs_start_first() {
+        // In the quick profile: robust training (two players of 300
+        // iterations, and an attack) first, then PPO (200 and an attack),
+        // then the jobs that score the held-out suite, then the paper's
+        // fields; the profile's order within each.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let profile = Profile::from_file(&root.join("configs/quick.toml")).unwrap();
+        let all = jobs(&profile);
+        let mut pending = all.clone();
+        start_longest_first(&profile, &mut pending);
+        let position = |id: &str| pending.iter().position(|job| job.id() == id).unwrap();
+        let robust: Vec<&Job> = all
+            .iter()
+            .filter(|job| {
+                matches!(
+                    job.method,
+                    Method::RobustMemory | Method::Robust | Method::Variant(_)
+                )
+            })
+            .collect();
+        assert_eq!(robust.len(), 15);
+        assert!(robust.iter().zip(&pending).all(|(a, b)| *a == b));
+        let ppo: Vec<&Job> = all.iter().filter(|job| job.method == Method::Ppo).collect();
+        assert!(ppo.iter().zip(&pending[15..]).all(|(a, b)| *a == b));
+        let suite = [
+            "baseline-suite",
+            "compensator-suite",
+            "intercept-suite",
+            "oracle-suite",
+        ];
+        assert_eq!(suite.map(position), [35, 36, 37, 38]);
+        assert_eq!(position("baseline-swirl"), 39);
+        assert_eq!(position("oracle-constant"), all.len() - 1);
+        let mut sorted: Vec<String> = pending.iter().map(Job::id).collect();
+        let mut expected: Vec<String> = all.iter().map(Job::id).collect();
+        sorted.sort();
+        expected.sort();
+        assert_eq!(sorted, expected);
     }
 
     #[test]
