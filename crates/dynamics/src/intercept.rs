@@ -81,6 +81,12 @@ struct Plan {
 /// The earliest step within `horizon` at which a constant heading reaches
 /// the goal's disc under the uniform field `estimate`, else the step whose
 /// reachable disc comes nearest it; `None` for a horizon of 0.
+///
+/// A test on squares (no root) first rules out the steps whose disc is
+/// clearly short of the goal's, by a relative margin of 10⁻⁹ that rounding
+/// cannot cross; the exact test decides the others. So the step found, and
+/// with it the heading, is the one a single pass of exact tests finds
+/// ([`plan_by_exact_tests`] in the tests), at a fraction of its cost.
 fn plan(
     state: &State,
     estimate: [f64; 2],
@@ -88,22 +94,45 @@ fn plan(
     goal_radius: f64,
     horizon: u32,
 ) -> Option<Plan> {
-    let mut best: Option<Plan> = None;
+    let centre = |a: f64, b: f64| {
+        (
+            state.x + a * state.vx + b * estimate[0],
+            state.y + a * state.vy + b * estimate[1],
+        )
+    };
     for (step, [a, b]) in (1..=horizon).zip(coefficients(vehicle)) {
         // B_1 = 0: the first step moves with the old velocity alone.
         if b <= 0.0 {
             continue;
         }
-        let centre = (
-            state.x + a * state.vx + b * estimate[0],
-            state.y + a * state.vy + b * estimate[1],
-        );
-        let gap = centre.0.hypot(centre.1) - b;
-        if best.is_none_or(|best| gap < best.gap) {
-            best = Some(Plan { step, centre, gap });
+        let (cx, cy) = centre(a, b);
+        let reach = goal_radius + b;
+        if cx * cx + cy * cy > reach * reach * (1.0 + 1e-9) {
+            continue;
         }
+        let gap = cx.hypot(cy) - b;
         if gap <= goal_radius {
-            break;
+            return Some(Plan {
+                step,
+                centre: (cx, cy),
+                gap,
+            });
+        }
+    }
+    // No step arrives: the one whose disc comes nearest the goal.
+    let mut best: Option<Plan> = None;
+    for (step, [a, b]) in (1..=horizon).zip(coefficients(vehicle)) {
+        if b <= 0.0 {
+            continue;
+        }
+        let (cx, cy) = centre(a, b);
+        let gap = cx.hypot(cy) - b;
+        if best.is_none_or(|best| gap < best.gap) {
+            best = Some(Plan {
+                step,
+                centre: (cx, cy),
+                gap,
+            });
         }
     }
     best
@@ -111,15 +140,44 @@ fn plan(
 
 /// `[A_n, B_n]` for `n = 1, 2, ...`: the weights of `v_0` and of `u + d` in
 /// the position after `n` steps under a constant `u + d`.
-fn coefficients(vehicle: &Vehicle) -> impl Iterator<Item = [f64; 2]> {
-    let q = 1.0 - vehicle.friction * vehicle.dt;
-    let dt = vehicle.dt;
-    // (α, β, A, B) after n steps, starting from n = 0.
-    std::iter::successors(Some((1.0, 0.0, 0.0, 0.0)), move |&(alpha, beta, a, b)| {
-        Some((q * alpha, q * beta + dt, a + dt * alpha, b + dt * beta))
-    })
-    .skip(1)
-    .map(|(_, _, a, b)| [a, b])
+fn coefficients(vehicle: &Vehicle) -> Coefficients {
+    Coefficients {
+        q: 1.0 - vehicle.friction * vehicle.dt,
+        dt: vehicle.dt,
+        alpha: 1.0,
+        beta: 0.0,
+        a: 0.0,
+        b: 0.0,
+    }
+}
+
+/// The recurrences of [`coefficients`]: `(α, β, A, B)` after the steps so far.
+struct Coefficients {
+    q: f64,
+    dt: f64,
+    alpha: f64,
+    beta: f64,
+    a: f64,
+    b: f64,
+}
+
+impl Iterator for Coefficients {
+    type Item = [f64; 2];
+
+    #[inline]
+    fn next(&mut self) -> Option<[f64; 2]> {
+        let Coefficients {
+            q,
+            dt,
+            alpha,
+            beta,
+            a,
+            b,
+        } = *self;
+        (self.alpha, self.beta) = (q * alpha, q * beta + dt);
+        (self.a, self.b) = (a + dt * alpha, b + dt * beta);
+        Some([self.a, self.b])
+    }
 }
 
 #[cfg(test)]
@@ -149,6 +207,68 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The plan as a single pass of exact tests: the definition
+    /// [`plan`] must agree with.
+    fn plan_by_exact_tests(
+        state: &State,
+        estimate: [f64; 2],
+        vehicle: &Vehicle,
+        goal_radius: f64,
+        horizon: u32,
+    ) -> Option<Plan> {
+        let mut best: Option<Plan> = None;
+        for (step, [a, b]) in (1..=horizon).zip(coefficients(vehicle)) {
+            if b <= 0.0 {
+                continue;
+            }
+            let centre = (
+                state.x + a * state.vx + b * estimate[0],
+                state.y + a * state.vy + b * estimate[1],
+            );
+            let gap = centre.0.hypot(centre.1) - b;
+            if best.is_none_or(|best| gap < best.gap) {
+                best = Some(Plan { step, centre, gap });
+            }
+            if gap <= goal_radius {
+                break;
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn the_plan_is_that_of_exact_tests_bit_for_bit() {
+        // Starts anywhere in and beyond the arena, estimates up to twice the
+        // thrust (many with no arrival in the horizon), short horizons and
+        // small goals too.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut arrivals = 0;
+        for case in 0..200_000 {
+            let state = State::from_array([
+                rng.random_range(-15.0..15.0),
+                rng.random_range(-15.0..15.0),
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-3.0..3.0),
+            ]);
+            let d = [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)];
+            let (radius, horizon) = match case % 4 {
+                0 => (1.0, 202),
+                1 => (1.0, 30),
+                2 => (0.05, 202),
+                _ => (rng.random_range(0.1..3.0), rng.random_range(0..300)),
+            };
+            let fast = plan(&state, d, &vehicle, radius, horizon);
+            let exact = plan_by_exact_tests(&state, d, &vehicle, radius, horizon);
+            assert_eq!(fast, exact, "{state:?} {d:?} {radius} {horizon}");
+            arrivals += usize::from(fast.is_some_and(|p| p.gap <= radius));
+        }
+        assert!(
+            (40_000..160_000).contains(&arrivals),
+            "{arrivals} of 200000 plans arrive: the cases test one side only"
+        );
     }
 
     #[test]
