@@ -644,23 +644,25 @@ impl NavEnv {
             action.iter().all(|a| a.is_finite()),
             "NavEnv::step: action {action:?} is not finite"
         );
-        // The estimate leads the history when there is one, as a prior needs.
-        let estimate = [
-            self.history.first().copied().unwrap_or(0.0),
-            self.history.get(1).copied().unwrap_or(0.0),
-        ];
-        let action = match self.config.prior.heading(
-            &self.state,
-            estimate,
-            &self.vehicle,
-            self.config.goal_radius,
-            self.config.max_episode_steps,
-        ) {
-            None => action,
-            Some([hx, hy]) => {
-                let scale = self.config.residual_scale;
-                [hx + scale * action[0], hy + scale * action[1]]
-            }
+        let action = if self.config.prior.is_none() {
+            action
+        } else {
+            // The estimate leads the history (a prior needs a memory that
+            // holds one, which the config checks).
+            let estimate = [self.history[0], self.history[1]];
+            let [hx, hy] = self
+                .config
+                .prior
+                .heading(
+                    &self.state,
+                    estimate,
+                    &self.vehicle,
+                    self.config.goal_radius,
+                    self.config.max_episode_steps,
+                )
+                .expect("a prior has a heading");
+            let scale = self.config.residual_scale;
+            [hx + scale * action[0], hy + scale * action[1]]
         };
         let thrust = unit_heading(action, THRUST_LIMIT);
         let next = self.vehicle.step(&self.state, thrust, disturbance);

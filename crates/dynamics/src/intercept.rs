@@ -186,13 +186,21 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// A state with its position and velocity components uniform in
+    /// `[-position, position]` and `[-speed, speed]`.
+    fn random_state(rng: &mut ChaCha8Rng, position: f64, speed: f64) -> State {
+        let [x, y] = [(); 2].map(|()| rng.random_range(-position..position));
+        let [vx, vy] = [(); 2].map(|()| rng.random_range(-speed..speed));
+        State { x, y, vx, vy }
+    }
+
     #[test]
     fn the_closed_form_is_the_simulated_position() {
         // p_n = p_0 + A_n v_0 + B_n (u + d), against eq. (1) stepped n times.
         let vehicle = Vehicle::default();
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         for _ in 0..50 {
-            let mut state = State::from_array(std::array::from_fn(|_| rng.random_range(-5.0..5.0)));
+            let mut state = random_state(&mut rng, 5.0, 5.0);
             let start = state;
             let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
             let u = [angle.cos(), angle.sin()];
@@ -247,12 +255,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut arrivals = 0;
         for case in 0..200_000 {
-            let state = State::from_array([
-                rng.random_range(-15.0..15.0),
-                rng.random_range(-15.0..15.0),
-                rng.random_range(-3.0..3.0),
-                rng.random_range(-3.0..3.0),
-            ]);
+            let state = random_state(&mut rng, 15.0, 3.0);
             let d = [rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)];
             let (radius, horizon) = match case % 4 {
                 0 => (1.0, 202),
@@ -317,12 +320,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let mut faster = 0;
         for _ in 0..200 {
-            let start = State::from_array([
-                rng.random_range(-10.0..10.0),
-                rng.random_range(-10.0..10.0),
-                rng.random_range(-2.0..2.0),
-                rng.random_range(-2.0..2.0),
-            ]);
+            let start = random_state(&mut rng, 10.0, 2.0);
             let d = [rng.random_range(-0.9..0.9), rng.random_range(-0.9..0.9)];
             let first = plan(&start, d, &vehicle, 1.0, 300).expect("a horizon of 300 plans");
             if first.gap > 1.0 {

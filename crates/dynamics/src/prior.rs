@@ -1,14 +1,14 @@
 //! An action prior: a controller that steers by the measured disturbance,
 //! whose heading the policy's action corrects (residual learning).
 //!
-//! [`compensator_heading`] is one such controller, and
-//! [`crate::intercept_heading`] the other ([`Prior::Intercept`]); the
-//! compensator treats the last step's
-//! disturbance estimate `d̂` (from eq. 1, see [`crate::Memory::Estimate`]) as a
-//! uniform field and steers the velocity towards the fastest velocity that
-//! points at the goal and can be held against `d̂`. Under [`Prior::Compensator`]
-//! (or [`Prior::Intercept`]) the environment adds that heading to the
-//! policy's raw action before clipping and normalising it, so a policy that outputs zero flies the
+//! Both controllers treat the last step's disturbance estimate `d̂` (from
+//! eq. 1, see [`crate::Memory::Estimate`]) as a uniform field.
+//! [`compensator_heading`] (here) steers the velocity towards the fastest
+//! velocity that points at the goal and can be held against `d̂`;
+//! [`crate::intercept_heading`] heads for the earliest arrival a constant
+//! heading can make. Under [`Prior::Compensator`] or [`Prior::Intercept`]
+//! the environment adds that heading to the policy's raw action before
+//! clipping and normalising it, so a policy that outputs zero flies the
 //! controller and a learned policy corrects it.
 
 use std::fmt;
