@@ -94,18 +94,7 @@ fn plan(
     goal_radius: f64,
     horizon: u32,
 ) -> Option<Plan> {
-    let centre = |a: f64, b: f64| {
-        (
-            state.x + a * state.vx + b * estimate[0],
-            state.y + a * state.vy + b * estimate[1],
-        )
-    };
-    for (step, [a, b]) in (1..=horizon).zip(coefficients(vehicle)) {
-        // B_1 = 0: the first step moves with the old velocity alone.
-        if b <= 0.0 {
-            continue;
-        }
-        let (cx, cy) = centre(a, b);
+    for (step, (cx, cy), b) in discs(state, estimate, vehicle, horizon) {
         let reach = goal_radius + b;
         if cx * cx + cy * cy > reach * reach * (1.0 + 1e-9) {
             continue;
@@ -121,21 +110,33 @@ fn plan(
     }
     // No step arrives: the one whose disc comes nearest the goal.
     let mut best: Option<Plan> = None;
-    for (step, [a, b]) in (1..=horizon).zip(coefficients(vehicle)) {
-        if b <= 0.0 {
-            continue;
-        }
-        let (cx, cy) = centre(a, b);
-        let gap = cx.hypot(cy) - b;
+    for (step, centre, b) in discs(state, estimate, vehicle, horizon) {
+        let gap = centre.0.hypot(centre.1) - b;
         if best.is_none_or(|best| gap < best.gap) {
-            best = Some(Plan {
-                step,
-                centre: (cx, cy),
-                gap,
-            });
+            best = Some(Plan { step, centre, gap });
         }
     }
     best
+}
+
+/// The discs a constant heading can reach, step by step within `horizon`
+/// under the uniform field `estimate`: `(n, c_n, B_n)`, from the first step
+/// the heading moves the vehicle (`B_1 = 0`: the first step moves with the
+/// old velocity alone).
+fn discs(
+    state: &State,
+    estimate: [f64; 2],
+    vehicle: &Vehicle,
+    horizon: u32,
+) -> impl Iterator<Item = (u32, (f64, f64), f64)> {
+    let (x, y, vx, vy) = (state.x, state.y, state.vx, state.vy);
+    (1..=horizon)
+        .zip(coefficients(vehicle))
+        .filter(|&(_, [_, b])| b > 0.0)
+        .map(move |(step, [a, b])| {
+            let centre = (x + a * vx + b * estimate[0], y + a * vy + b * estimate[1]);
+            (step, centre, b)
+        })
 }
 
 /// `[A_n, B_n]` for `n = 1, 2, ...`: the weights of `v_0` and of `u + d` in
@@ -227,14 +228,7 @@ mod tests {
         horizon: u32,
     ) -> Option<Plan> {
         let mut best: Option<Plan> = None;
-        for (step, [a, b]) in (1..=horizon).zip(coefficients(vehicle)) {
-            if b <= 0.0 {
-                continue;
-            }
-            let centre = (
-                state.x + a * state.vx + b * estimate[0],
-                state.y + a * state.vy + b * estimate[1],
-            );
+        for (step, centre, b) in discs(state, estimate, vehicle, horizon) {
             let gap = centre.0.hypot(centre.1) - b;
             if best.is_none_or(|best| gap < best.gap) {
                 best = Some(Plan { step, centre, gap });
