@@ -705,28 +705,70 @@ fn baseline_actions<'py>(
         .into_pyarray(py))
 }
 
-/// The state and the disturbance estimate of an observation that holds the
-/// estimate right after the state, for the controller `name`.
-fn state_and_estimate(
+/// What a controller reads after the state: the estimate (`memory =
+/// "estimate"`), or three steps of history (`memory = { history = 3 }`).
+#[derive(Clone, Copy)]
+enum Reads {
+    Estimate,
+    History,
+}
+
+impl Reads {
+    /// How many values of the observation it reads, the state's included.
+    fn len(self) -> usize {
+        match self {
+            Reads::Estimate => 6,
+            Reads::History => 22,
+        }
+    }
+
+    /// What the observation lacks when it is shorter, as the error says it.
+    fn missing(self) -> &'static str {
+        match self {
+            Reads::Estimate => {
+                "no disturbance estimate; expected [x, y, vx, vy, d̂x, d̂y, ...] (memory = \"estimate\")"
+            }
+            Reads::History => {
+                "no three steps of history; expected [x, y, vx, vy, x₁, y₁, vx₁, vy₁, ux₁, uy₁, x₂, ...] (memory = { history = 3 })"
+            }
+        }
+    }
+}
+
+/// The state of an observation and the values after it that the controller
+/// `name` reads, its parameters checked (finite; `dt` and `goal_radius`,
+/// where given, positive).
+fn state_and_past<'a>(
     name: &str,
-    observation: &[f64],
+    observation: &'a [f64],
+    reads: Reads,
     parameters: &[(&str, f64)],
-) -> PyResult<(dynamics::State, [f64; 2])> {
-    if observation.len() < 6 {
+) -> PyResult<(dynamics::State, &'a [f64])> {
+    let len = reads.len();
+    if observation.len() < len {
         return Err(PyValueError::new_err(format!(
-            "{name}: an observation of {} values holds no disturbance estimate; expected [x, y, vx, vy, d̂x, d̂y, ...] (memory = \"estimate\")",
-            observation.len()
+            "{name}: an observation of {} values holds {}",
+            observation.len(),
+            reads.missing()
         )));
     }
-    if !observation[..6].iter().all(|v| v.is_finite()) {
+    if !observation[..len].iter().all(|v| v.is_finite()) {
         return Err(PyValueError::new_err(format!(
             "{name}: observation {:?} is not finite",
-            &observation[..6]
+            &observation[..len]
         )));
     }
     if let Some((key, value)) = parameters.iter().find(|(_, value)| !value.is_finite()) {
         return Err(PyValueError::new_err(format!(
             "{name}: {key} {value} is not finite"
+        )));
+    }
+    if let Some((key, value)) = parameters
+        .iter()
+        .find(|(key, value)| matches!(*key, "dt" | "goal_radius") && *value <= 0.0)
+    {
+        return Err(PyValueError::new_err(format!(
+            "{name}: {key} ({value}) must be positive"
         )));
     }
     let state = dynamics::State::from_array([
@@ -735,7 +777,24 @@ fn state_and_estimate(
         observation[2],
         observation[3],
     ]);
-    Ok((state, [observation[4], observation[5]]))
+    Ok((state, &observation[4..len]))
+}
+
+/// [`state_and_past`] for a controller that plans for the vehicle and goal
+/// given as `[friction, dt, goal_radius]`, and that vehicle.
+fn planned<'a>(
+    name: &str,
+    observation: &'a [f64],
+    reads: Reads,
+    [friction, dt, goal_radius]: [f64; 3],
+) -> PyResult<(dynamics::State, &'a [f64], dynamics::Vehicle)> {
+    let parameters = [
+        ("friction", friction),
+        ("dt", dt),
+        ("goal_radius", goal_radius),
+    ];
+    let (state, past) = state_and_past(name, observation, reads, &parameters)?;
+    Ok((state, past, dynamics::Vehicle { dt, friction }))
 }
 
 /// The compensating controller's unit heading from an observation that holds
@@ -744,12 +803,13 @@ fn state_and_estimate(
 #[pyfunction]
 #[pyo3(signature = (observation, friction=0.5))]
 fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f64)> {
-    let (state, estimate) = state_and_estimate(
+    let (state, past) = state_and_past(
         "compensator_action",
         &observation,
+        Reads::Estimate,
         &[("friction", friction)],
     )?;
-    let [hx, hy] = dynamics::compensator_heading(&state, estimate, friction);
+    let [hx, hy] = dynamics::compensator_heading(&state, [past[0], past[1]], friction);
     Ok((hx, hy))
 }
 
@@ -767,24 +827,45 @@ fn intercept_action(
     goal_radius: f64,
     max_episode_steps: u32,
 ) -> PyResult<(f64, f64)> {
-    let (state, estimate) = state_and_estimate(
+    let (state, past, vehicle) = planned(
         "intercept_action",
         &observation,
-        &[
-            ("friction", friction),
-            ("dt", dt),
-            ("goal_radius", goal_radius),
-        ],
+        Reads::Estimate,
+        [friction, dt, goal_radius],
     )?;
-    if !(dt > 0.0 && goal_radius > 0.0) {
-        return Err(PyValueError::new_err(format!(
-            "intercept_action: dt ({dt}) and goal_radius ({goal_radius}) must be positive"
-        )));
-    }
-    let vehicle = dynamics::Vehicle { dt, friction };
     let [hx, hy] = dynamics::intercept_heading(
         &state,
-        estimate,
+        [past[0], past[1]],
+        &vehicle,
+        goal_radius,
+        dynamics::intercept_horizon(max_episode_steps),
+    );
+    Ok((hx, hy))
+}
+
+/// The intercepting controller along the path's unit heading from an
+/// observation that holds three steps of history or more right after the
+/// state (`memory = { history = k }`, `k ≥ 3`), for the vehicle and goal
+/// given: `dynamics::intercept_heading_along_path` on the disturbances it
+/// measures from them (`dynamics::measurements`), bit for bit.
+#[pyfunction]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+fn intercept_path_action(
+    observation: Vec<f64>,
+    friction: f64,
+    dt: f64,
+    goal_radius: f64,
+    max_episode_steps: u32,
+) -> PyResult<(f64, f64)> {
+    let (state, past, vehicle) = planned(
+        "intercept_path_action",
+        &observation,
+        Reads::History,
+        [friction, dt, goal_radius],
+    )?;
+    let [hx, hy] = dynamics::intercept_heading_along_path(
+        &state,
+        dynamics::measurements(&state, past, &vehicle),
         &vehicle,
         goal_radius,
         dynamics::intercept_horizon(max_episode_steps),
@@ -797,7 +878,7 @@ mod _core {
     #[pymodule_export]
     use super::{
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, baseline_action,
-        baseline_actions, compensator_action, intercept_action,
+        baseline_actions, compensator_action, intercept_action, intercept_path_action,
     };
 
     use pyo3::prelude::*;

@@ -1,19 +1,21 @@
 """The compensating and intercepting controllers from Python, on the
 authors' 100 test starts: the scores the Rust evaluation committed for them
-(results/quick/jobs/compensator-*.json and intercept-*.json), to every digit
-shown, and the `prior="compensator"` and `prior="intercept"` environments
-flying them when the action is zero."""
+(results/ablation/jobs/compensator-*.json, intercept-*.json and
+intercept_path-*.json), to every digit shown, and the
+`prior="compensator"`, `prior="intercept"` and `prior="intercept_path"`
+environments flying them when the action is zero."""
 
 from __future__ import annotations
 
 import pytest
 
 from test_baseline import PAPER_GAMMA, mean_std
-from underwater_nav import UnderwaterNavEnv, compensator_action, intercept_action
+from underwater_nav import UnderwaterNavEnv, compensator_action, intercept_action, intercept_path_action
 
-# results/quick/README.md, "Compensating controller, d̂" and "Intercepting
-# controller, d̂", mean actions: discounted return, mean ± population std, and
-# the episodes that reach the goal.
+# results/ablation/README.md, "Compensating controller, d̂", "Intercepting
+# controller, d̂" and "Intercepting controller, d̂ along the path", mean
+# actions: discounted return, mean ± population std, and the episodes that
+# reach the goal.
 RUST_SCORES = {
     "compensator": {
         "swirl": ("-65.657 ± 24.37", 94),
@@ -27,9 +29,21 @@ RUST_SCORES = {
         "current_h": ("-62.130 ± 23.89", 85),
         "constant": ("-57.301 ± 18.42", 100),
     },
+    "intercept_path": {
+        "swirl": ("-65.230 ± 24.19", 95),
+        "current_v": ("-62.569 ± 23.41", 87),
+        "current_h": ("-62.141 ± 23.75", 85),
+        "constant": ("-57.301 ± 18.42", 100),
+    },
 }
 # Each controller's action function, by the name of its prior.
-ACTIONS = {"compensator": compensator_action, "intercept": intercept_action}
+ACTIONS = {
+    "compensator": compensator_action,
+    "intercept": intercept_action,
+    "intercept_path": intercept_path_action,
+}
+# The memory each reads: the estimate, or three steps of history.
+MEMORY = {"compensator": "estimate", "intercept": "estimate", "intercept_path": {"history": 3}}
 
 
 def run(env: UnderwaterNavEnv, start, act) -> tuple[int, bool, float, list]:
@@ -51,7 +65,7 @@ def run(env: UnderwaterNavEnv, start, act) -> tuple[int, bool, float, list]:
     [(c, d) for c, scores in RUST_SCORES.items() for d in scores],
 )
 def test_the_controller_scores_what_the_rust_evaluation_committed(controller, disturbance, paper_starts):
-    env = UnderwaterNavEnv(disturbance=disturbance, memory="estimate")
+    env = UnderwaterNavEnv(disturbance=disturbance, memory=MEMORY[controller])
     episodes = [run(env, start, ACTIONS[controller]) for start in paper_starts]
     mean, std = mean_std([e[2] for e in episodes])
     row, reached = RUST_SCORES[controller][disturbance]
@@ -61,8 +75,9 @@ def test_the_controller_scores_what_the_rust_evaluation_committed(controller, di
 
 @pytest.mark.parametrize("controller", list(ACTIONS))
 def test_a_zero_action_under_the_prior_flies_the_controller(controller, paper_starts):
-    plain = UnderwaterNavEnv(disturbance="swirl", memory="estimate")
-    prior = UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"prior": controller})
+    memory = MEMORY[controller]
+    plain = UnderwaterNavEnv(disturbance="swirl", memory=memory)
+    prior = UnderwaterNavEnv(disturbance="swirl", memory=memory, config={"prior": controller})
     for start in paper_starts[:20]:
         flown = run(plain, start, ACTIONS[controller])
         zero = run(prior, start, lambda _: (0.0, 0.0))
@@ -72,7 +87,8 @@ def test_a_zero_action_under_the_prior_flies_the_controller(controller, paper_st
 
 @pytest.mark.parametrize("controller", list(ACTIONS))
 def test_the_controller_needs_the_estimate(controller):
-    with pytest.raises(ValueError, match="no disturbance estimate"):
+    missing = "no three steps of history" if controller == "intercept_path" else "no disturbance estimate"
+    with pytest.raises(ValueError, match=missing):
         ACTIONS[controller]([1.0, 2.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="memory"):
         UnderwaterNavEnv(disturbance="swirl", config={"prior": controller})

@@ -26,14 +26,23 @@ repository (the ``dynamics`` and ``disturbances`` crates).
   are measured against.
 - :func:`intercept_action`: the intercepting controller (with
   ``memory="estimate"``), which replans the quickest constant heading as if
-  the estimate were a uniform field: the nearest the oracle of anything
-  that does not know the field.
+  the estimate were a uniform field.
+- :func:`intercept_path_action`: the same controller on a field fitted to
+  the last three measured disturbances along the path (with
+  ``memory={"history": 3}``): the nearest the oracle of anything that does
+  not know the field.
 """
 
 from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
-from .baseline import baseline_action, baseline_actions, compensator_action, intercept_action
+from .baseline import (
+    baseline_action,
+    baseline_actions,
+    compensator_action,
+    intercept_action,
+    intercept_path_action,
+)
 from .envs import UnderwaterNavEnv, make_config
 from .vector import UnderwaterNavVectorEnv
 
@@ -65,5 +74,6 @@ __all__ = [
     "baseline_actions",
     "compensator_action",
     "intercept_action",
+    "intercept_path_action",
     "make_config",
 ]

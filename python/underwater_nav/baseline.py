@@ -57,10 +57,32 @@ def intercept_action(
     replans every step. The defaults are the paper's vehicle and goal. Bit
     for bit the Rust ``dynamics::intercept_heading``, what
     ``prior="intercept"`` adds to the action."""
-    return _core.intercept_action(
-        [float(v) for v in observation[:6]],
-        float(friction),
-        float(dt),
-        float(goal_radius),
-        int(max_episode_steps),
-    )
+    return _plan(_core.intercept_action, observation[:6], friction, dt, goal_radius, max_episode_steps)
+
+
+def intercept_path_action(
+    observation,
+    friction: float = 0.5,
+    dt: float = 0.1,
+    goal_radius: float = 1.0,
+    max_episode_steps: int = 101,
+) -> tuple[float, float]:
+    """The intercepting controller along the path: its unit heading from an
+    observation that holds three steps of history or more right after the
+    state (``memory={"history": k}``, ``k >= 3``). From them it measures the
+    last three steps' disturbances and where they were felt, fits the
+    field's change along the path where the last two steps changed at the
+    same rate (a field does, a push that changes every step does not), plans
+    as :func:`intercept_action` does, and replans once under the mean of the
+    fitted field along that plan. Without a fit it is
+    :func:`intercept_action` on the newest measurement. The defaults are
+    the paper's vehicle and goal. Bit for bit the Rust
+    ``dynamics::intercept_heading_along_path``, what
+    ``prior="intercept_path"`` adds to the action."""
+    return _plan(_core.intercept_path_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
+
+
+def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> tuple[float, float]:
+    """Calls a planning controller of the Rust core with its arguments as the
+    types it takes."""
+    return controller([float(v) for v in values], float(friction), float(dt), float(goal_radius), int(max_episode_steps))

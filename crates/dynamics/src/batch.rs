@@ -443,9 +443,9 @@ impl BatchEnv {
                     thrust_x,
                     thrust_y,
                 ),
-                Prior::Compensator | Prior::Intercept => {
+                Prior::Compensator | Prior::Intercept | Prior::InterceptPath => {
                     // The controller's heading plus the policy's correction,
-                    // as `NavEnv` adds them; the estimate leads the history.
+                    // as `NavEnv` adds them, from the memory's values.
                     let corrected = &mut corrected.as_flattened_mut()[..2 * len];
                     for (i, pair) in corrected.chunks_exact_mut(2).enumerate() {
                         let env = start + i;
@@ -455,9 +455,9 @@ impl BatchEnv {
                             self.vx[env],
                             self.vy[env],
                         ]);
-                        let estimate = [self.history[env * lags], self.history[env * lags + 1]];
+                        let past = &self.history[env * lags..(env + 1) * lags];
                         let [hx, hy] = prior
-                            .heading(&state, estimate, &vehicle, goal_radius, max_steps)
+                            .heading(&state, past, &vehicle, goal_radius, max_steps)
                             .expect("a prior has a heading");
                         pair[0] = hx + scale * actions[2 * env].into();
                         pair[1] = hy + scale * actions[2 * env + 1].into();

@@ -28,7 +28,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
 /// memory = false          # true (the paper's), "state_action", { history = k }
 /// probes = 0              # the field at k points towards the goal (see `probes`)
-/// prior = "none"           # "compensator" or "intercept": the action corrects a controller
+/// prior = "none"           # "compensator", "intercept" or "intercept_path": the action corrects a controller
 /// residual_scale = 1.0     # with a prior: the action's weight in that correction
 /// observe_memory = true    # false (with a prior): the memory feeds the prior only
 ///
@@ -305,11 +305,10 @@ impl EnvConfig {
                 value: self.probes.to_string(),
             });
         }
-        if !self.prior.is_none() && !matches!(self.memory, Memory::Estimate | Memory::Estimates(_))
-        {
+        if let Err(requirement) = self.prior.check_memory(self.memory) {
             return Err(ConfigError::Memory {
                 message: format!(
-                    "`prior = \"{}\"` steers by the disturbance estimate: it needs `memory = \"estimate\"` or `{{ estimates = k }}`, got `{}`",
+                    "`prior = \"{}\"` {requirement}, got `{}`",
                     self.prior, self.memory
                 ),
             });
@@ -647,15 +646,13 @@ impl NavEnv {
         let action = if self.config.prior.is_none() {
             action
         } else {
-            // The estimate leads the history (a prior needs a memory that
-            // holds one, which the config checks).
-            let estimate = [self.history[0], self.history[1]];
+            // The config checks that the memory holds what the prior reads.
             let [hx, hy] = self
                 .config
                 .prior
                 .heading(
                     &self.state,
-                    estimate,
+                    &self.history,
                     &self.vehicle,
                     self.config.goal_radius,
                     self.config.max_episode_steps,

@@ -82,7 +82,9 @@ pub use env::{
     STEP_REWARD, Transition, env_rng, write_probes,
 };
 pub use families::{FieldFamilies, FieldFamily};
-pub use intercept::{intercept_heading, intercept_horizon};
-pub use memory::Memory;
+pub use intercept::{
+    PATH_SLOPE_TOLERANCE, intercept_heading, intercept_heading_along_path, intercept_horizon,
+};
+pub use memory::{Measurement, Memory, measurements};
 pub use prior::{Prior, compensator_floor, compensator_heading, compensator_heading_with_gain};
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

@@ -127,10 +127,7 @@ impl Memory {
             Memory::Estimate | Memory::Estimates(_) => {
                 let len = past.len();
                 past.copy_within(0..len - 2, 2);
-                past[0] =
-                    (next.vx - state.vx) / vehicle.dt + vehicle.friction * state.vx - thrust[0];
-                past[1] =
-                    (next.vy - state.vy) / vehicle.dt + vehicle.friction * state.vy - thrust[1];
+                [past[0], past[1]] = disturbance_felt(vehicle, state, thrust, next);
             }
             Memory::None | Memory::State => {}
         }
@@ -195,6 +192,71 @@ impl Memory {
             }
         }
     }
+}
+
+/// The disturbance the step of `vehicle` from `state` under `thrust` to
+/// `next` felt, solved from eq. (1): `(v_{n+1} − v_n) / Δ + k_f v_n − u_n`.
+/// Every estimate an observation holds is computed here.
+#[inline]
+fn disturbance_felt(vehicle: &Vehicle, state: &State, thrust: [f64; 2], next: &State) -> [f64; 2] {
+    [
+        (next.vx - state.vx) / vehicle.dt + vehicle.friction * state.vx - thrust[0],
+        (next.vy - state.vy) / vehicle.dt + vehicle.friction * state.vy - thrust[1],
+    ]
+}
+
+/// A disturbance the vehicle measured, and where it was felt.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// The position the step started from, `(x, y)`.
+    pub position: [f64; 2],
+    /// The disturbance that step felt, `(d_x, d_y)`, as [`Memory::Estimate`]
+    /// computes it from eq. (1).
+    pub disturbance: [f64; 2],
+}
+
+/// The disturbances of the last three steps and where they were felt,
+/// newest first, read from the values a [`Memory::History`] holds after
+/// `s_n` (`past = [s_{n−1}, u_{n−1}, s_{n−2}, u_{n−2}, …]`, the tail of an
+/// observation) with `state = s_n`, for `vehicle`. A step of the history
+/// that has not happened (before the start of the episode, where the thrust
+/// is zero, which no executed thrust is) measures nothing, and neither does
+/// a history shorter than the step.
+///
+/// ```
+/// use dynamics::{Memory, NavEnv, EnvConfig, State, measurements};
+/// let config = EnvConfig { memory: Memory::History(3), ..EnvConfig::default() };
+/// let mut env = NavEnv::new(config.clone(), 0).unwrap();
+/// env.reset_to(State { x: 5.0, y: 1.0, vx: 0.0, vy: 0.0 });
+/// env.step([-1.0, 0.0]);
+/// let obs = env.step([-1.0, 0.0]).observation;
+/// let [newest, older, none] = measurements(&env.state(), &obs.as_slice()[4..], &config.vehicle());
+/// // The second step felt the swirl at the position the first step reached.
+/// let newest = newest.unwrap();
+/// let field = config.disturbance.at(newest.position[0], newest.position[1]);
+/// assert!((newest.disturbance[0] - field[0]).abs() < 1e-12);
+/// assert_eq!(older.unwrap().position, [5.0, 1.0]);
+/// // Two steps in, the third step of the history is before the start.
+/// assert_eq!(none, None);
+/// ```
+pub fn measurements(state: &State, past: &[f64], vehicle: &Vehicle) -> [Option<Measurement>; 3] {
+    let lag = |k: usize| {
+        past.get(6 * k..6 * k + 6)
+            .map(|v| (State::from_array([v[0], v[1], v[2], v[3]]), [v[4], v[5]]))
+    };
+    let measured = |before: Option<(State, [f64; 2])>, after: Option<State>| {
+        let ((before, thrust), after) = (before?, after?);
+        (thrust != [0.0, 0.0]).then(|| Measurement {
+            position: [before.x, before.y],
+            disturbance: disturbance_felt(vehicle, &before, thrust, &after),
+        })
+    };
+    let (newest, middle, oldest) = (lag(0), lag(1), lag(2));
+    [
+        measured(newest, Some(*state)),
+        measured(middle, newest.map(|(s, _)| s)),
+        measured(oldest, middle.map(|(s, _)| s)),
+    ]
 }
 
 impl fmt::Display for Memory {

@@ -15,7 +15,8 @@ use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
-use crate::intercept::{intercept_heading, intercept_horizon};
+use crate::intercept::{intercept_heading, intercept_heading_along_path, intercept_horizon};
+use crate::memory::{Memory, measurements};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
 
 /// What the environment adds to the policy's raw action (`prior` in an
@@ -32,6 +33,11 @@ pub enum Prior {
     /// The action corrects [`crate::intercept_heading`] (planning
     /// [`crate::intercept_horizon`] steps ahead), under the same memory.
     Intercept,
+    /// The action corrects [`crate::intercept_heading_along_path`] (the same
+    /// horizon), which fits the field's change along the path to the last
+    /// three measured disturbances. Needs a memory of the last `k ≥ 3`
+    /// states and thrusts (`{ history = k }`), from which it measures them.
+    InterceptPath,
 }
 
 impl Prior {
@@ -46,32 +52,66 @@ impl Prior {
             Prior::None => "none",
             Prior::Compensator => "compensator",
             Prior::Intercept => "intercept",
+            Prior::InterceptPath => "intercept_path",
         }
     }
 
     /// The prior's heading at `state` for the vehicle `vehicle`, given the
-    /// disturbance estimate `estimate`, the goal's radius and the episode's
-    /// step limit; `None` for [`Prior::None`]. [`crate::NavEnv`] and
-    /// [`crate::BatchEnv`] both add the action to this.
+    /// values the memory holds after `s_n` (`past`: the estimate first under
+    /// an estimate memory, the states and thrusts under a history), the
+    /// goal's radius and the episode's step limit; `None` for
+    /// [`Prior::None`]. [`crate::NavEnv`] and [`crate::BatchEnv`] both add
+    /// the action to this.
     #[inline]
     pub(crate) fn heading(
         self,
         state: &State,
-        estimate: [f64; 2],
+        past: &[f64],
         vehicle: &Vehicle,
         goal_radius: f64,
         max_episode_steps: u32,
     ) -> Option<[f64; 2]> {
+        let horizon = intercept_horizon(max_episode_steps);
         match self {
             Prior::None => None,
-            Prior::Compensator => Some(compensator_heading(state, estimate, vehicle.friction)),
+            Prior::Compensator => Some(compensator_heading(
+                state,
+                [past[0], past[1]],
+                vehicle.friction,
+            )),
             Prior::Intercept => Some(intercept_heading(
                 state,
-                estimate,
+                [past[0], past[1]],
                 vehicle,
                 goal_radius,
-                intercept_horizon(max_episode_steps),
+                horizon,
             )),
+            Prior::InterceptPath => Some(intercept_heading_along_path(
+                state,
+                measurements(state, past, vehicle),
+                vehicle,
+                goal_radius,
+                horizon,
+            )),
+        }
+    }
+
+    /// Whether `memory` holds what the prior steers by: an estimate for the
+    /// compensator and the intercepting controller, three steps of history for
+    /// [`Prior::InterceptPath`]; the requirement in words otherwise.
+    pub(crate) fn check_memory(self, memory: Memory) -> Result<(), &'static str> {
+        match (self, memory) {
+            (Prior::None, _)
+            | (Prior::Compensator | Prior::Intercept, Memory::Estimate | Memory::Estimates(_)) => {
+                Ok(())
+            }
+            (Prior::InterceptPath, Memory::History(k)) if k >= 3 => Ok(()),
+            (Prior::Compensator | Prior::Intercept, _) => Err(
+                "steers by the disturbance estimate: it needs `memory = \"estimate\"` or `{ estimates = k }`",
+            ),
+            (Prior::InterceptPath, _) => Err(
+                "measures the last three steps' disturbances: it needs `memory = { history = k }` with k ≥ 3",
+            ),
         }
     }
 }
@@ -95,8 +135,9 @@ impl<'de> Deserialize<'de> for Prior {
             "none" => Ok(Prior::None),
             "compensator" => Ok(Prior::Compensator),
             "intercept" => Ok(Prior::Intercept),
+            "intercept_path" => Ok(Prior::InterceptPath),
             other => Err(de::Error::custom(format!(
-                "unknown prior `{other}`: expected \"none\", \"compensator\" or \"intercept\""
+                "unknown prior `{other}`: expected \"none\", \"compensator\", \"intercept\" or \"intercept_path\""
             ))),
         }
     }

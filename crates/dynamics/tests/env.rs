@@ -8,7 +8,7 @@ use disturbances::Field;
 use dynamics::{
     BatchEnv, ConfigError, EnvConfig, FieldFamilies, FieldFamily, Memory, NATURE_LIMIT, NavEnv,
     Prior, State, Transition, Vehicle, compensator_heading, env_rng, intercept_heading,
-    unit_heading,
+    intercept_heading_along_path, measurements, unit_heading,
 };
 use proptest::prelude::*;
 
@@ -381,7 +381,15 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
             (true, Prior::Compensator),
             (false, Prior::Intercept),
             (true, Prior::Intercept),
+            (false, Prior::InterceptPath),
+            (true, Prior::InterceptPath),
         ] {
+            // The path prior measures from a history of as many steps.
+            let memory = match (prior, memory) {
+                (Prior::InterceptPath, Memory::Estimate) => Memory::History(3),
+                (Prior::InterceptPath, Memory::Estimates(k)) => Memory::History(k.max(3)),
+                _ => memory,
+            };
             let config = EnvConfig {
                 memory,
                 randomized_disturbance: randomized.then(FieldFamilies::default),
@@ -400,25 +408,48 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
 
 #[test]
 fn a_zero_action_under_the_compensator_prior_flies_the_compensator() {
-    zero_action_flies(Prior::Compensator, &|state, estimate| {
-        compensator_heading(state, estimate, 0.5)
+    zero_action_flies(Prior::Compensator, Memory::Estimate, &|obs| {
+        compensator_heading(&state_of(obs), [obs[4], obs[5]], 0.5)
     });
 }
 
 #[test]
 fn a_zero_action_under_the_intercept_prior_flies_the_intercepting_controller() {
     // Planning twice the episode's 101 steps ahead.
-    zero_action_flies(Prior::Intercept, &|state, estimate| {
-        intercept_heading(state, estimate, &Vehicle::default(), 1.0, 202)
+    zero_action_flies(Prior::Intercept, Memory::Estimate, &|obs| {
+        intercept_heading(
+            &state_of(obs),
+            [obs[4], obs[5]],
+            &Vehicle::default(),
+            1.0,
+            202,
+        )
     });
 }
 
+#[test]
+fn a_zero_action_under_the_path_prior_flies_the_controller_on_the_measured_path() {
+    // Measured from a history of three steps or more, as the observation
+    // holds it.
+    for memory in [Memory::History(3), Memory::History(5)] {
+        zero_action_flies(Prior::InterceptPath, memory, &|obs| {
+            let (state, vehicle) = (state_of(obs), Vehicle::default());
+            let measured = measurements(&state, &obs[4..], &vehicle);
+            intercept_heading_along_path(&state, measured, &vehicle, 1.0, 202)
+        });
+    }
+}
+
+fn state_of(obs: &[f64]) -> State {
+    State::from_array([obs[0], obs[1], obs[2], obs[3]])
+}
+
 /// The prior adds the controller's heading to the action: a zero action
-/// flies exactly the controller, given the estimate the vehicle observes.
-fn zero_action_flies(prior: Prior, controller: &dyn Fn(&State, [f64; 2]) -> [f64; 2]) {
+/// flies exactly the controller, given the observation under `memory`.
+fn zero_action_flies(prior: Prior, memory: Memory, controller: &dyn Fn(&[f64]) -> [f64; 2]) {
     let field = Field::Sum(vec![paper("current_h"), paper("swirl")]);
     let plain = EnvConfig {
-        memory: Memory::Estimate,
+        memory,
         ..config(field)
     };
     let with_prior = EnvConfig {
@@ -433,8 +464,7 @@ fn zero_action_flies(prior: Prior, controller: &dyn Fn(&State, [f64; 2]) -> [f64
     let mut obs = a.reset_to(start).to_vec();
     b.reset_to(start);
     for _ in 0..101 {
-        let state = State::from_array([obs[0], obs[1], obs[2], obs[3]]);
-        let heading = controller(&state, [obs[4], obs[5]]);
+        let heading = controller(&obs);
         let (ta, tb) = (a.step(heading), b.step([0.0, 0.0]));
         assert_eq!(a.state(), b.state());
         assert_eq!(ta.observation.to_vec(), tb.observation.to_vec());
@@ -581,8 +611,23 @@ fn a_memory_kept_from_the_observation_still_steers_the_prior() {
 
 #[test]
 fn a_prior_without_an_estimate_is_refused() {
-    for prior in [Prior::Compensator, Prior::Intercept] {
-        for memory in [Memory::None, Memory::State, Memory::History(2)] {
+    for prior in [Prior::Compensator, Prior::Intercept, Prior::InterceptPath] {
+        let refused: &[Memory] = match prior {
+            Prior::InterceptPath => &[
+                Memory::None,
+                Memory::State,
+                Memory::History(1),
+                Memory::History(2),
+                Memory::Estimate,
+                Memory::Estimates(2),
+            ],
+            _ => &[Memory::None, Memory::State, Memory::History(2)],
+        };
+        let (needs, accepted) = match prior {
+            Prior::InterceptPath => ("memory = { history = k }` with k ≥ 3", "{ history = 3 }"),
+            _ => ("memory = \"estimate\"", "\"estimate\""),
+        };
+        for &memory in refused {
             let config = EnvConfig {
                 memory,
                 prior,
@@ -592,14 +637,13 @@ fn a_prior_without_an_estimate_is_refused() {
                 .expect_err("refused")
                 .to_string();
             assert!(
-                err.contains(&format!("prior = \"{prior}\""))
-                    && err.contains("memory = \"estimate\""),
+                err.contains(&format!("prior = \"{prior}\"")) && err.contains(needs),
                 "{err}"
             );
             assert!(BatchEnv::new(config, 2, 0).is_err());
         }
         let parsed: EnvConfig =
-            toml::from_str(&format!("memory = \"estimate\"\nprior = \"{prior}\"")).unwrap();
+            toml::from_str(&format!("memory = {accepted}\nprior = \"{prior}\"")).unwrap();
         assert_eq!(parsed.prior, prior);
     }
     let err = toml::from_str::<EnvConfig>("memory = \"estimate\"\nprior = \"planner\"")

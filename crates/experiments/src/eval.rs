@@ -126,7 +126,12 @@ fn steer_by_estimate(
 /// it plans the earliest arrival a constant heading can make if the field
 /// were uniform and equal to the last step's disturbance estimate, and
 /// steers along that plan. It reads the estimate as the [`Compensator`]
-/// does, under the same environment ([`Compensator::env`]).
+/// does, under the same environment ([`Intercept::env`]).
+///
+/// [`Intercept::along_path`] is the same controller under a field fitted to
+/// the change of the last three measured disturbances along the path
+/// ([`dynamics::intercept_heading_along_path`]); it measures them from a
+/// history of three steps in the observation.
 #[derive(Debug, Clone, Copy)]
 pub struct Intercept {
     /// The vehicle it steers.
@@ -136,6 +141,9 @@ pub struct Intercept {
     /// How many steps ahead it plans ([`dynamics::intercept_horizon`] in
     /// [`Intercept::new`]: twice the episode's limit, as under the prior).
     pub horizon: u32,
+    /// Whether it fits the field's change along the path (reading a history
+    /// of three steps), rather than taking the last estimate as uniform.
+    pub along_path: bool,
 }
 
 impl Intercept {
@@ -148,6 +156,32 @@ impl Intercept {
             },
             goal_radius: env.goal_radius,
             horizon: dynamics::intercept_horizon(env.max_episode_steps),
+            along_path: false,
+        }
+    }
+
+    /// The controller that fits the field along the path, for the vehicle
+    /// and goal `env` describes.
+    pub fn along_path(env: &EnvConfig) -> Intercept {
+        Intercept {
+            along_path: true,
+            ..Intercept::new(env)
+        }
+    }
+
+    /// `env` with the memory the controller reads and no prior: that of
+    /// [`Compensator::env`], or for [`Intercept::along_path`] a history of
+    /// three steps (`{ history = 3 }`).
+    pub fn env(&self, env: &EnvConfig) -> EnvConfig {
+        if self.along_path {
+            EnvConfig {
+                memory: dynamics::Memory::History(3),
+                probes: 0,
+                ..env.clone()
+            }
+            .without_prior()
+        } else {
+            Compensator::env(env)
         }
     }
 }
@@ -158,14 +192,35 @@ impl Policy for Intercept {
             vehicle,
             goal_radius,
             horizon,
+            along_path,
         } = *self;
-        steer_by_estimate(
-            "the intercepting controller",
-            observations,
-            obs_dim,
-            actions,
-            |state, d| dynamics::intercept_heading(state, d, &vehicle, goal_radius, horizon),
+        if !along_path {
+            return steer_by_estimate(
+                "the intercepting controller",
+                observations,
+                obs_dim,
+                actions,
+                |state, d| dynamics::intercept_heading(state, d, &vehicle, goal_radius, horizon),
+            );
+        }
+        assert!(
+            obs_dim >= 22,
+            "the intercepting controller along the path reads three steps of history: observations of {obs_dim} values have none"
         );
+        for (row, action) in observations
+            .chunks_exact(obs_dim)
+            .zip(actions.chunks_exact_mut(2))
+        {
+            let state = State::from_array([row[0], row[1], row[2], row[3]]);
+            let measured = dynamics::measurements(&state, &row[4..22], &vehicle);
+            action.copy_from_slice(&dynamics::intercept_heading_along_path(
+                &state,
+                measured,
+                &vehicle,
+                goal_radius,
+                horizon,
+            ));
+        }
     }
 }
 

@@ -183,6 +183,9 @@ impl<'a> RobustnessResults<'a> {
                 Method::Baseline => push(method.title().into(), "Baseline".into(), None),
                 Method::Compensator => push(method.title().into(), "Compensator".into(), None),
                 Method::Intercept => push(method.title().into(), "Intercept".into(), None),
+                Method::InterceptPath => {
+                    push(method.title().into(), "Intercept, path".into(), None)
+                }
                 Method::Oracle => {}
             }
         }

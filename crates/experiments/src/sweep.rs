@@ -57,6 +57,10 @@ pub enum Method {
     /// last step's disturbance estimate ([`dynamics::intercept_heading`]).
     /// Not learned, like the baseline.
     Intercept,
+    /// The intercepting controller under a field fitted to the change of the
+    /// last two measured disturbances along the path
+    /// ([`dynamics::intercept_heading_along_path`]). Not learned.
+    InterceptPath,
     /// The planner that knows the field.
     Oracle,
     /// A learned method defined under `[variants.<name>]` of the profile:
@@ -71,13 +75,14 @@ pub enum Method {
 
 impl Method {
     /// The built-in methods, by name.
-    const BUILT_IN: [(&'static str, Method); 7] = [
+    const BUILT_IN: [(&'static str, Method); 8] = [
         ("ppo", Method::Ppo),
         ("robust_memory", Method::RobustMemory),
         ("robust", Method::Robust),
         ("baseline", Method::Baseline),
         ("compensator", Method::Compensator),
         ("intercept", Method::Intercept),
+        ("intercept_path", Method::InterceptPath),
         ("oracle", Method::Oracle),
     ];
 
@@ -90,6 +95,7 @@ impl Method {
             Method::Baseline => "baseline",
             Method::Compensator => "compensator",
             Method::Intercept => "intercept",
+            Method::InterceptPath => "intercept_path",
             Method::Oracle => "oracle",
             Method::Variant(name) => name,
             Method::Authors(m) => m.name(),
@@ -118,6 +124,7 @@ impl Method {
             Method::Baseline => "Baseline",
             Method::Compensator => "Compensating controller, d̂",
             Method::Intercept => "Intercepting controller, d̂",
+            Method::InterceptPath => "Intercepting controller, d̂ along the path",
             Method::Oracle => "Oracle (knows the field)",
             Method::Variant(name) => name,
             Method::Authors(m) => m.title(),
@@ -128,7 +135,11 @@ impl Method {
     pub fn learns(&self) -> bool {
         !matches!(
             self,
-            Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle
+            Method::Baseline
+                | Method::Compensator
+                | Method::Intercept
+                | Method::InterceptPath
+                | Method::Oracle
         )
     }
 
@@ -501,7 +512,9 @@ impl Profile {
                     .as_ref()
                     .is_none_or(|seeds| seeds.contains(&seed))
             }
-            Method::Baseline | Method::Compensator | Method::Intercept => job.disturbance.is_none(),
+            Method::Baseline | Method::Compensator | Method::Intercept | Method::InterceptPath => {
+                job.disturbance.is_none()
+            }
             Method::Oracle => false,
         };
         attacked.then(|| AttackConfig {
@@ -587,6 +600,7 @@ impl Profile {
             Method::Baseline
             | Method::Compensator
             | Method::Intercept
+            | Method::InterceptPath
             | Method::Oracle
             | Method::Authors(_) => {
                 unreachable!("only learned jobs train")
@@ -726,7 +740,11 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
                     push(None, Some(seed));
                 }
             }
-            Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle => {
+            Method::Baseline
+            | Method::Compensator
+            | Method::Intercept
+            | Method::InterceptPath
+            | Method::Oracle => {
                 if profile.robustness.is_some() {
                     push(None, None);
                 }
@@ -829,6 +847,16 @@ pub struct EvaluatedField {
     pub field: Field,
 }
 
+/// The intercepting controller a method names ([`Method::Intercept`] or
+/// [`Method::InterceptPath`]), for the vehicle and goal of `env`.
+fn intercept_of(method: &Method, env: &EnvConfig) -> Intercept {
+    if *method == Method::InterceptPath {
+        Intercept::along_path(env)
+    } else {
+        Intercept::new(env)
+    }
+}
+
 impl Evaluated {
     /// What `job` is scored under in `profile`: what [`run_job`] records,
     /// and what a stored result must match.
@@ -836,7 +864,10 @@ impl Evaluated {
         let field = job_field(profile, job)?;
         let env = match &job.method {
             Method::Baseline | Method::Oracle => profile.env.clone(),
-            Method::Compensator | Method::Intercept => Compensator::env(&profile.env),
+            Method::Compensator => Compensator::env(&profile.env),
+            Method::Intercept | Method::InterceptPath => {
+                intercept_of(&job.method, &profile.env).env(&profile.env)
+            }
             Method::Authors(method) => profile.authors_env(*method),
             Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
                 profile.train_config(job, field.as_ref()).env
@@ -1173,7 +1204,11 @@ pub fn run_job(
     let field = job_field(profile, job)?;
     let evaluated = Evaluated::of(profile, job)?;
     let result = match job.method {
-        Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle
+        Method::Baseline
+        | Method::Compensator
+        | Method::Intercept
+        | Method::InterceptPath
+        | Method::Oracle
             if field.is_none() =>
         {
             JobResult {
@@ -1190,10 +1225,10 @@ pub fn run_job(
                         let target = Target::Compensator(Compensator::new(&env));
                         job_robustness(profile, job, target, &env, progress)?
                     }
-                    Method::Intercept => {
-                        let env = Compensator::env(&profile.env);
-                        let target = Target::Intercept(Intercept::new(&env));
-                        job_robustness(profile, job, target, &env, progress)?
+                    Method::Intercept | Method::InterceptPath => {
+                        let controller = intercept_of(&job.method, &profile.env);
+                        let env = controller.env(&profile.env);
+                        job_robustness(profile, job, Target::Intercept(controller), &env, progress)?
                     }
                     _ => Some(oracle_robustness(profile)?),
                 },
@@ -1201,11 +1236,18 @@ pub fn run_job(
                 evaluated: Some(evaluated),
             }
         }
-        Method::Baseline | Method::Compensator | Method::Intercept | Method::Oracle => {
+        Method::Baseline
+        | Method::Compensator
+        | Method::Intercept
+        | Method::InterceptPath
+        | Method::Oracle => {
             let field = field.expect("baseline, compensator and oracle jobs have a disturbance");
             let config = match job.method {
-                Method::Compensator | Method::Intercept => {
-                    Compensator::env(&profile.env).under(field)
+                Method::Compensator => Compensator::env(&profile.env).under(field),
+                Method::Intercept | Method::InterceptPath => {
+                    intercept_of(&job.method, &profile.env)
+                        .env(&profile.env)
+                        .under(field)
                 }
                 _ => profile.env.under(field),
             };
@@ -1213,9 +1255,12 @@ pub fn run_job(
                 if job.method != Method::Oracle {
                     let episodes = match job.method {
                         Method::Baseline => evaluate(&mut Baseline, starts, &config, PAPER_GAMMA),
-                        Method::Intercept => {
-                            evaluate(&mut Intercept::new(&config), starts, &config, PAPER_GAMMA)
-                        }
+                        Method::Intercept | Method::InterceptPath => evaluate(
+                            &mut intercept_of(&job.method, &config),
+                            starts,
+                            &config,
+                            PAPER_GAMMA,
+                        ),
                         _ => evaluate(&mut Compensator::new(&config), starts, &config, PAPER_GAMMA),
                     }
                     .map_err(|e| format!("{}: {e}", job.method.name()))?;
@@ -1651,8 +1696,8 @@ mod tests {
         assert!(ppo.iter().zip(&pending[15..]).all(|(a, b)| *a == b));
         let suite = [
             "baseline-suite",
-            "compensator-suite",
             "intercept-suite",
+            "intercept_path-suite",
             "oracle-suite",
         ];
         assert_eq!(suite.map(position), [35, 36, 37, 38]);

@@ -127,36 +127,38 @@ fn main() {
             Ok(())
         }
     };
-    // Each controller as a prior, against the estimate it steers by: what
-    // residual learning adds to a step and to an iteration.
-    let estimate = EnvConfig {
-        memory: Memory::Estimate,
-        ..swirl.clone()
-    };
-    for (name, prior) in [
-        ("compensator", Prior::Compensator),
-        ("intercept  ", Prior::Intercept),
+    // Each controller as a prior, against the memory it steers by (the
+    // estimate, or three steps of history): what residual learning adds to a
+    // step and to an iteration.
+    for (name, prior, memory) in [
+        ("compensator", Prior::Compensator, Memory::Estimate),
+        ("intercept  ", Prior::Intercept, Memory::Estimate),
+        ("path       ", Prior::InterceptPath, Memory::History(3)),
     ] {
+        let remembering = EnvConfig {
+            memory,
+            ..swirl.clone()
+        };
         let residual = EnvConfig {
             prior,
-            ..estimate.clone()
+            ..remembering.clone()
         };
-        let mut plain = ppo(estimate.clone());
+        let mut plain = ppo(remembering.clone());
         let mut variant = ppo(residual.clone());
         let (base, ratio) = compare(turns, &mut || plain.iterate().map(drop), &mut || {
             variant.iterate().map(drop)
         });
         println!(
-            "PPO, {name} prior    {:+5.1} %   (PPO with memory estimate: {base:.4} s)",
+            "PPO, {name} prior    {:+5.1} %   (PPO with memory {memory}: {base:.4} s)",
             100.0 * (ratio - 1.0)
         );
         let (base, ratio) = compare(
             turns,
-            &mut env_steps(estimate.clone()),
+            &mut env_steps(remembering.clone()),
             &mut env_steps(residual),
         );
         println!(
-            "env. alone, {name} prior {:+5.1} %   (2 M steps with memory estimate: {base:.4} s)",
+            "env. alone, {name} prior {:+5.1} %   (2 M steps with memory {memory}: {base:.4} s)",
             100.0 * (ratio - 1.0)
         );
     }
