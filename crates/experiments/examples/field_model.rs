@@ -20,8 +20,8 @@
 //! in place of the field: the mean discounted return from the suite's
 //! starts. A fit that reads the pushes as a field extrapolates them.
 //!
-//! The oracle's mean lengths are kept beside the suite (`<suite>.oracle`) and
-//! read from there on later runs.
+//! The oracle's mean lengths are kept in the temporary directory
+//! (`field_model-<suite name>.oracle`) and read from there on later runs.
 
 use dynamics::{EnvConfig, State, Vehicle};
 use experiments::{Intercept, PAPER_GAMMA, Policy, Suite, evaluate, oracle_suite};
@@ -336,7 +336,7 @@ fn main() -> Result<(), String> {
     // The alternatives measure as the library's controller along the path.
     let env = Intercept::along_path(&base).env(&base);
     let starts = suite.starts(&env);
-    let cache = format!("{}.oracle", args[0]);
+    let cache = std::env::temp_dir().join(format!("field_model-{}.oracle", suite.name));
     let oracle: Vec<f64> = match std::fs::read_to_string(&cache) {
         Ok(text) => text.lines().map(|l| l.parse().unwrap()).collect(),
         Err(_) => {
