@@ -144,6 +144,53 @@ pub fn intercept_heading_along_path(
     aim(plan(state, felt, vehicle, goal_radius, horizon), state)
 }
 
+/// The earliest-arriving of `headings` constant unit headings (evenly
+/// spaced from `(1, 0)`), each flown from `state` under the field `field`
+/// (a known or identified one) with eq. (1) for at most `horizon` steps:
+/// `(heading, Some(arrival step))`, or where none arrives the one that
+/// comes nearest the goal, `(heading, None)`. Ties go to the first heading.
+/// The intercepting controller's kind of plan, flown rather than solved,
+/// so any field will do (the `known_field` and `swirl_identification`
+/// examples replan it every step).
+///
+/// ```
+/// use dynamics::{State, Vehicle, earliest_constant_heading};
+/// // At rest on the x axis with no disturbance: straight at the goal, in 4 m.
+/// let state = State { x: 5.0, y: 0.0, vx: 0.0, vy: 0.0 };
+/// let (u, arrival) = earliest_constant_heading(&state, |_, _| [0.0, 0.0], &Vehicle::default(), 1.0, 4, 200);
+/// assert!((u[0] + 1.0).abs() < 1e-12 && arrival.is_some());
+/// ```
+pub fn earliest_constant_heading(
+    state: &State,
+    field: impl Fn(f64, f64) -> [f64; 2],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    headings: usize,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    let mut best: ([f64; 2], Option<u32>, f64) = ([0.0, 0.0], None, f64::INFINITY);
+    for i in 0..headings {
+        let angle = std::f64::consts::TAU * i as f64 / headings as f64;
+        let u = [angle.cos(), angle.sin()];
+        let mut flown = *state;
+        for step in 1..=horizon {
+            if best.1.is_some_and(|arrival| step >= arrival) {
+                break;
+            }
+            flown = vehicle.step(&flown, u, field(flown.x, flown.y));
+            let distance = flown.distance_to_goal();
+            if distance <= goal_radius {
+                best = (u, Some(step), distance);
+                break;
+            }
+            if best.1.is_none() && distance < best.2 {
+                best = (u, None, distance);
+            }
+        }
+    }
+    (best.0, best.1)
+}
+
 /// How far apart the slopes of the last two steps may be, relative to the
 /// larger, for [`intercept_heading_along_path`] to trust its fit (chosen on
 /// the validation suite, see there).
@@ -634,5 +681,41 @@ mod tests {
             along < uniform && sooner > 2 * later,
             "{along} steps against {uniform}; sooner from {sooner} starts, later from {later}"
         );
+    }
+
+    #[test]
+    fn the_best_of_many_constant_headings_arrives_when_the_exact_plan_does() {
+        // Under a uniform field the intercepting controller's plan is the
+        // earliest arrival over every constant heading: flown headings never
+        // beat it, and enough of them come within a step of it.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let mut compared = 0;
+        for _ in 0..100 {
+            let state = random_state(&mut rng, 10.0, 2.0);
+            let d = [rng.random_range(-0.9..0.9), rng.random_range(-0.9..0.9)];
+            if vehicle.step(&state, [1.0, 0.0], d).distance_to_goal() <= 1.0 {
+                // Arrives on the first step whatever the heading (the plan
+                // starts at the second, the first step's thrust moving the
+                // vehicle only after it).
+                continue;
+            }
+            let exact = plan(&state, d, &vehicle, 1.0, 202).expect("a plan");
+            let (_, coarse) = earliest_constant_heading(&state, |_, _| d, &vehicle, 1.0, 32, 202);
+            let (_, fine) = earliest_constant_heading(&state, |_, _| d, &vehicle, 1.0, 720, 202);
+            if exact.gap > 1.0 {
+                assert_eq!(fine, None, "{state:?} {d:?}");
+                continue;
+            }
+            let (coarse, fine) = (coarse.unwrap_or(u32::MAX), fine.expect("arrives"));
+            assert!(fine >= exact.step && coarse >= fine, "{state:?} {d:?}");
+            assert!(
+                fine <= exact.step + 1,
+                "{state:?} {d:?}: {fine} against {}",
+                exact.step
+            );
+            compared += 1;
+        }
+        assert!(compared > 50, "only {compared} starts arrive");
     }
 }

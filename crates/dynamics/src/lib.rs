@@ -83,7 +83,8 @@ pub use env::{
 };
 pub use families::{FieldFamilies, FieldFamily};
 pub use intercept::{
-    PATH_SLOPE_TOLERANCE, intercept_heading, intercept_heading_along_path, intercept_horizon,
+    PATH_SLOPE_TOLERANCE, earliest_constant_heading, intercept_heading,
+    intercept_heading_along_path, intercept_horizon,
 };
 pub use memory::{Measurement, Memory, measurements};
 pub use prior::{Prior, compensator_floor, compensator_heading, compensator_heading_with_gain};

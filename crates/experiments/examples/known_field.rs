@@ -2,7 +2,8 @@
 //! the field could come with the intercepting controller's kind of plan.
 //! Every step it flies `K` constant headings (default 32, evenly spaced)
 //! under the true field for up to twice the episode's limit and takes the
-//! one that arrives first (where none does, the one that comes nearest).
+//! one that arrives first (where none does, the one that comes nearest):
+//! [`dynamics::earliest_constant_heading`].
 //! Its gap to the oracle bounds what identifying the field would buy a
 //! controller that plans constant headings; the rest is what only a plan
 //! that turns (the oracle's) finds.
@@ -17,7 +18,7 @@ use experiments::{PAPER_GAMMA, Policy, Suite, evaluate, oracle_suite};
 use oracle::OracleOptions;
 
 /// The earliest-arriving constant heading among `headings`, flown under
-/// `field`.
+/// `field` ([`dynamics::earliest_constant_heading`]).
 struct KnownField {
     field: disturbances::Field,
     vehicle: Vehicle,
@@ -28,29 +29,16 @@ struct KnownField {
 
 impl KnownField {
     fn heading(&self, start: &State) -> [f64; 2] {
-        // (arrival step, or u32::MAX; nearest distance; heading)
-        let mut best = (u32::MAX, f64::INFINITY, [0.0, 0.0]);
-        for i in 0..self.headings {
-            let angle = std::f64::consts::TAU * i as f64 / self.headings as f64;
-            let u = [angle.cos(), angle.sin()];
-            let mut state = *start;
-            for step in 1..=self.horizon {
-                state = self
-                    .vehicle
-                    .step(&state, u, self.field.at(state.x, state.y));
-                let distance = state.distance_to_goal();
-                if distance <= self.goal_radius {
-                    if step < best.0 {
-                        best = (step, distance, u);
-                    }
-                    break;
-                }
-                if best.0 == u32::MAX && distance < best.1 {
-                    best = (u32::MAX, distance, u);
-                }
-            }
-        }
-        best.2
+        let field = |x, y| self.field.at(x, y);
+        dynamics::earliest_constant_heading(
+            start,
+            field,
+            &self.vehicle,
+            self.goal_radius,
+            self.headings,
+            self.horizon,
+        )
+        .0
     }
 }
 

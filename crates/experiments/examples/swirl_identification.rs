@@ -1,0 +1,169 @@
+//! An experiment, not yet a method: a controller that identifies a swirl
+//! from the measured path and plans under it. A swirl's disturbance is
+//! perpendicular to the line from its centre, so the normals to two
+//! measured disturbances cross at the centre, and the magnitude gives `b`.
+//! Every step it fits a swirl to the newest measurement and the one `LAG`
+//! steps before (default 2, within the path controller's three steps of
+//! history), checks it against the last `LAG + 1` measurements (each within
+//! `TOL`, default 2 %, of its magnitude), and where it fits flies the
+//! earliest of 32 constant headings under it (as the `known_field` example
+//! does under the true field); elsewhere it is the path controller
+//! ([`dynamics::intercept_heading_along_path`]).
+//!
+//! ```sh
+//! cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
+//! FAMILY=swirl TOL=0.05 LAG=4 cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
+//! ```
+//!
+//! It prints the mean steps behind the oracle, the fields within 2 steps,
+//! and per field the gap and (in brackets) the mean number of steps an
+//! episode flew under an identified swirl.
+
+use disturbances::Field;
+use dynamics::{EnvConfig, Measurement, State, Vehicle};
+use experiments::{Intercept, PAPER_GAMMA, Policy, Suite, evaluate, oracle_suite};
+use oracle::OracleOptions;
+
+/// The controller of one episode: its measurements so far, newest last.
+struct Id {
+    vehicle: Vehicle,
+    history: Vec<([f64; 2], [f64; 2])>,
+    path: Intercept,
+    tolerance: f64,
+    lag: usize,
+    hits: usize,
+}
+
+/// The swirl through two measurements (position, disturbance), if their
+/// normals cross: `d = b (e_y, −e_x) / r` with `e = p − c`, so `c` lies on
+/// `p + s (−d_y, d_x)`.
+fn swirl_through(a: ([f64; 2], [f64; 2]), b: ([f64; 2], [f64; 2])) -> Option<Field> {
+    let (pa, da) = a;
+    let (pb, db) = b;
+    let na = [-da[1], da[0]];
+    let nb = [-db[1], db[0]];
+    // pa + s na = pb + t nb
+    let det = na[0] * (-nb[1]) - na[1] * (-nb[0]);
+    if det.abs() < 1e-9 {
+        return None;
+    }
+    let rx = pb[0] - pa[0];
+    let ry = pb[1] - pa[1];
+    let s = (rx * (-nb[1]) - ry * (-nb[0])) / det;
+    let c = [pa[0] + s * na[0], pa[1] + s * na[1]];
+    let ex = pa[0] - c[0];
+    let ey = pa[1] - c[1];
+    let r = ex.hypot(ey);
+    if r < 1e-9 {
+        return None;
+    }
+    let bval = (da[0] * ey - da[1] * ex) / r;
+    Some(Field::Swirl {
+        b: bval,
+        x0: c[0],
+        y0: c[1],
+    })
+}
+
+impl Id {
+    /// The earliest-arriving of 32 constant headings flown under `field`.
+    fn plan_under(&self, field: &Field, start: &State) -> [f64; 2] {
+        let at = |x, y| field.at(x, y);
+        dynamics::earliest_constant_heading(start, at, &self.vehicle, 1.0, 32, 202).0
+    }
+}
+
+impl Policy for Id {
+    fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+        let s = State::from_array([
+            observations[0],
+            observations[1],
+            observations[2],
+            observations[3],
+        ]);
+        let measured: [Option<Measurement>; 3] =
+            dynamics::measurements(&s, &observations[4..22], &self.vehicle);
+        if let Some(m) = measured[0] {
+            self.history.push((m.position, m.disturbance));
+        }
+        let h = &self.history;
+        let mut heading = None;
+        if h.len() > self.lag {
+            let newest = h[h.len() - 1];
+            let older = h[h.len() - 1 - self.lag];
+            if let Some(field) = swirl_through(newest, older) {
+                let fits = h.iter().rev().take(self.lag + 1).all(|(p, d)| {
+                    let f = field.at(p[0], p[1]);
+                    (f[0] - d[0]).hypot(f[1] - d[1]) <= self.tolerance * d[0].hypot(d[1]).max(1e-3)
+                });
+                if fits {
+                    heading = Some(self.plan_under(&field, &s));
+                    self.hits += 1;
+                }
+            }
+        }
+        let heading = heading.unwrap_or_else(|| {
+            let mut a = [0.0; 2];
+            self.path.act(observations, obs_dim, &mut a);
+            a
+        });
+        actions.copy_from_slice(&heading);
+    }
+}
+
+fn main() {
+    let file = std::env::args().nth(1).unwrap();
+    let suite = Suite::from_file(file.as_ref()).unwrap();
+    let base = EnvConfig::default();
+    let path = Intercept::along_path(&base);
+    let env = path.env(&base);
+    let starts = suite.starts(&env);
+    let oracle: Vec<f64> = oracle_suite(&suite, &base, &OracleOptions::default(), 2, None)
+        .unwrap()
+        .iter()
+        .map(|o| o.lengths.iter().map(|&l| f64::from(l)).sum::<f64>() / o.lengths.len() as f64)
+        .collect();
+    let tolerance: f64 = std::env::var("TOL")
+        .map(|v| v.parse().unwrap())
+        .unwrap_or(0.02);
+    let lag: usize = std::env::var("LAG")
+        .map(|v| v.parse().unwrap())
+        .unwrap_or(2);
+    let (mut total, mut within, mut n) = (0.0, 0, 0);
+    let mut per = String::new();
+    for (field, o) in suite.fields.iter().zip(&oracle) {
+        if std::env::var("FAMILY").is_ok_and(|f| f != field.family()) {
+            continue;
+        }
+        let config = env.under(field.disturbance.clone());
+        let mut lengths = 0.0;
+        let mut hits = 0;
+        for start in &starts {
+            let mut c = Id {
+                vehicle: config.vehicle(),
+                history: Vec::new(),
+                path,
+                tolerance,
+                lag,
+                hits: 0,
+            };
+            let e = evaluate(&mut c, std::slice::from_ref(start), &config, PAPER_GAMMA).unwrap();
+            lengths += e[0].length as f64;
+            hits += c.hits;
+        }
+        let gap = lengths / starts.len() as f64 - o;
+        per.push_str(&format!(
+            " {}:{:.2}({})",
+            field.name,
+            gap,
+            hits / starts.len()
+        ));
+        total += gap;
+        within += usize::from(gap <= 2.0);
+        n += 1;
+    }
+    println!(
+        "tol {tolerance} lag {lag}: {:+.2} within {within}/{n}\n {per}",
+        total / n as f64
+    );
+}
