@@ -843,6 +843,33 @@ fn intercept_action(
     Ok((hx, hy))
 }
 
+/// A `dynamics` controller on the last three measured disturbances: state,
+/// measurements, vehicle, goal radius, horizon.
+type MeasuringController = fn(
+    &dynamics::State,
+    [Option<dynamics::Measurement>; 3],
+    &dynamics::Vehicle,
+    f64,
+    u32,
+) -> [f64; 2];
+
+/// A controller on the last three measured disturbances (`plan`, a
+/// `dynamics` controller), from an observation that holds three steps of
+/// history, for the vehicle and goal given.
+fn on_measurements(
+    name: &str,
+    observation: &[f64],
+    vehicle_and_goal: [f64; 3],
+    max_episode_steps: u32,
+    plan: MeasuringController,
+) -> PyResult<(f64, f64)> {
+    let (state, past, vehicle) = planned(name, observation, Reads::History, vehicle_and_goal)?;
+    let measured = dynamics::measurements(&state, past, &vehicle);
+    let horizon = dynamics::intercept_horizon(max_episode_steps);
+    let [hx, hy] = plan(&state, measured, &vehicle, vehicle_and_goal[2], horizon);
+    Ok((hx, hy))
+}
+
 /// The intercepting controller along the path's unit heading from an
 /// observation that holds three steps of history or more right after the
 /// state (`memory = { history = k }`, `k ≥ 3`), for the vehicle and goal
@@ -857,20 +884,37 @@ fn intercept_path_action(
     goal_radius: f64,
     max_episode_steps: u32,
 ) -> PyResult<(f64, f64)> {
-    let (state, past, vehicle) = planned(
+    on_measurements(
         "intercept_path_action",
         &observation,
-        Reads::History,
         [friction, dt, goal_radius],
-    )?;
-    let [hx, hy] = dynamics::intercept_heading_along_path(
-        &state,
-        dynamics::measurements(&state, past, &vehicle),
-        &vehicle,
-        goal_radius,
-        dynamics::intercept_horizon(max_episode_steps),
-    );
-    Ok((hx, hy))
+        max_episode_steps,
+        dynamics::intercept_heading_along_path,
+    )
+}
+
+/// The unit heading of the intercepting controller that identifies swirls,
+/// from an observation that holds three steps of history or more right
+/// after the state (`memory = { history = k }`, `k ≥ 3`), for the vehicle
+/// and goal given: `dynamics::intercept_heading_identified` on the
+/// disturbances it measures from them (`dynamics::measurements`), bit for
+/// bit.
+#[pyfunction]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+fn intercept_swirl_action(
+    observation: Vec<f64>,
+    friction: f64,
+    dt: f64,
+    goal_radius: f64,
+    max_episode_steps: u32,
+) -> PyResult<(f64, f64)> {
+    on_measurements(
+        "intercept_swirl_action",
+        &observation,
+        [friction, dt, goal_radius],
+        max_episode_steps,
+        dynamics::intercept_heading_identified,
+    )
 }
 
 #[pymodule]
@@ -879,6 +923,7 @@ mod _core {
     use super::{
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, baseline_action,
         baseline_actions, compensator_action, intercept_action, intercept_path_action,
+        intercept_swirl_action,
     };
 
     use pyo3::prelude::*;

@@ -1,7 +1,8 @@
 """The compensating and intercepting controllers from Python, on the
 authors' 100 test starts: the scores the Rust evaluation committed for them
-(results/ablation/jobs/compensator-*.json, intercept-*.json and
-intercept_path-*.json), to every digit shown, and the
+(results/ablation/jobs/compensator-*.json, intercept-*.json,
+intercept_path-*.json and intercept_swirl-*.json), to every digit shown, and
+the
 `prior="compensator"`, `prior="intercept"` and `prior="intercept_path"`
 environments flying them when the action is zero."""
 
@@ -10,7 +11,13 @@ from __future__ import annotations
 import pytest
 
 from test_baseline import PAPER_GAMMA, mean_std
-from underwater_nav import UnderwaterNavEnv, compensator_action, intercept_action, intercept_path_action
+from underwater_nav import (
+    UnderwaterNavEnv,
+    compensator_action,
+    intercept_action,
+    intercept_path_action,
+    intercept_swirl_action,
+)
 
 # results/ablation/README.md, "Compensating controller, d̂", "Intercepting
 # controller, d̂" and "Intercepting controller, d̂ along the path", mean
@@ -35,15 +42,30 @@ RUST_SCORES = {
         "current_h": ("-62.141 ± 23.75", 85),
         "constant": ("-57.301 ± 18.42", 100),
     },
+    "intercept_swirl": {
+        "swirl": ("-64.516 ± 23.66", 95),
+        "current_v": ("-62.589 ± 23.42", 87),
+        "current_h": ("-62.151 ± 23.76", 85),
+        "constant": ("-57.301 ± 18.42", 100),
+    },
 }
 # Each controller's action function, by the name of its prior.
 ACTIONS = {
     "compensator": compensator_action,
     "intercept": intercept_action,
     "intercept_path": intercept_path_action,
+    "intercept_swirl": intercept_swirl_action,
 }
+# The controllers an environment can fly as its prior (the swirl-identifying
+# one is too slow to be one).
+PRIORS = ["compensator", "intercept", "intercept_path"]
 # The memory each reads: the estimate, or three steps of history.
-MEMORY = {"compensator": "estimate", "intercept": "estimate", "intercept_path": {"history": 3}}
+MEMORY = {
+    "compensator": "estimate",
+    "intercept": "estimate",
+    "intercept_path": {"history": 3},
+    "intercept_swirl": {"history": 3},
+}
 
 
 def run(env: UnderwaterNavEnv, start, act) -> tuple[int, bool, float, list]:
@@ -73,7 +95,7 @@ def test_the_controller_scores_what_the_rust_evaluation_committed(controller, di
     assert sum(1 for e in episodes if e[1]) == reached
 
 
-@pytest.mark.parametrize("controller", list(ACTIONS))
+@pytest.mark.parametrize("controller", PRIORS)
 def test_a_zero_action_under_the_prior_flies_the_controller(controller, paper_starts):
     memory = MEMORY[controller]
     plain = UnderwaterNavEnv(disturbance="swirl", memory=memory)
@@ -87,11 +109,15 @@ def test_a_zero_action_under_the_prior_flies_the_controller(controller, paper_st
 
 @pytest.mark.parametrize("controller", list(ACTIONS))
 def test_the_controller_needs_the_estimate(controller):
-    missing = "no three steps of history" if controller == "intercept_path" else "no disturbance estimate"
+    missing = "no three steps of history" if MEMORY[controller] != "estimate" else "no disturbance estimate"
     with pytest.raises(ValueError, match=missing):
         ACTIONS[controller]([1.0, 2.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match="memory"):
-        UnderwaterNavEnv(disturbance="swirl", config={"prior": controller})
+    if controller in PRIORS:
+        with pytest.raises(ValueError, match="memory"):
+            UnderwaterNavEnv(disturbance="swirl", config={"prior": controller})
+    else:
+        with pytest.raises(ValueError, match=f"unknown prior `{controller}`"):
+            UnderwaterNavEnv(disturbance="swirl", memory=MEMORY[controller], config={"prior": controller})
 
 
 def test_the_intercepting_controller_refuses_a_vehicle_it_cannot_plan_for():

@@ -29,8 +29,10 @@ repository (the ``dynamics`` and ``disturbances`` crates).
   the estimate were a uniform field.
 - :func:`intercept_path_action`: the same controller on a field fitted to
   the last three measured disturbances along the path (with
-  ``memory={"history": 3}``): the nearest the oracle of anything that does
-  not know the field.
+  ``memory={"history": 3}``).
+- :func:`intercept_swirl_action`: the same, planning under a swirl
+  identified from those measurements where one fits: the nearest the
+  oracle of anything that does not know the field.
 """
 
 from gymnasium.envs.registration import register, registry
@@ -42,6 +44,7 @@ from .baseline import (
     compensator_action,
     intercept_action,
     intercept_path_action,
+    intercept_swirl_action,
 )
 from .envs import UnderwaterNavEnv, make_config
 from .vector import UnderwaterNavVectorEnv
@@ -75,5 +78,6 @@ __all__ = [
     "compensator_action",
     "intercept_action",
     "intercept_path_action",
+    "intercept_swirl_action",
     "make_config",
 ]

@@ -82,6 +82,24 @@ def intercept_path_action(
     return _plan(_core.intercept_path_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
 
 
+
+def intercept_swirl_action(
+    observation,
+    friction: float = 0.5,
+    dt: float = 0.1,
+    goal_radius: float = 1.0,
+    max_episode_steps: int = 101,
+) -> tuple[float, float]:
+    """The intercepting controller that identifies swirls, from the same
+    observation as :func:`intercept_path_action`: where one swirl reproduces
+    the last three measured disturbances (the normals to two of them cross
+    at its centre), the earliest of 32 constant headings flown under it;
+    elsewhere :func:`intercept_path_action`. Bit for bit the Rust
+    ``dynamics::intercept_heading_identified`` (method ``intercept_swirl``;
+    too slow to be a prior)."""
+    return _plan(_core.intercept_swirl_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
+
+
 def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> tuple[float, float]:
     """Calls a planning controller of the Rust core with its arguments as the
     types it takes."""

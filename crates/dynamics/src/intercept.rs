@@ -384,7 +384,7 @@ impl Iterator for Coefficients {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -626,7 +626,7 @@ mod tests {
     /// three disturbances the vehicle felt and where (exactly, as the
     /// estimate from eq. 1 gives them up to rounding); the step it arrives
     /// at, or 300.
-    fn fly_measuring(
+    pub(crate) fn fly_measuring(
         start: State,
         field: &disturbances::Field,
         controller: impl Fn(&State, [Option<Measurement>; 3]) -> [f64; 2],

@@ -16,7 +16,10 @@
 //!   the policy's action corrects it.
 //! - [`intercept_heading`] is a controller that replans, every step, the
 //!   earliest arrival a constant heading can make if the field were uniform
-//!   and equal to the measured disturbance.
+//!   and equal to the measured disturbance; [`intercept_heading_along_path`]
+//!   plans the same under the field's change fitted along the path, and
+//!   [`intercept_heading_identified`] under a swirl identified from the
+//!   measurements, where one fits.
 //! - [`FieldFamilies`] draws fields from families wider than the paper's four
 //!   (swirls, currents, constant fields anywhere, of either sign, and sums of
 //!   two), from an RNG it is given: the source of held-out suites.
@@ -69,6 +72,7 @@ mod baseline;
 mod batch;
 mod env;
 mod families;
+mod identify;
 mod intercept;
 mod memory;
 mod prior;
@@ -82,6 +86,10 @@ pub use env::{
     STEP_REWARD, Transition, env_rng, write_probes,
 };
 pub use families::{FieldFamilies, FieldFamily};
+pub use identify::{
+    IDENTIFIED_HEADINGS, SWIRL_FIT_TOLERANCE, identified_swirl, intercept_heading_identified,
+    swirl_through,
+};
 pub use intercept::{
     PATH_SLOPE_TOLERANCE, earliest_constant_heading, intercept_heading,
     intercept_heading_along_path, intercept_horizon,

@@ -1,5 +1,7 @@
-//! An experiment, not yet a method: a controller that identifies a swirl
-//! from the measured path and plans under it. A swirl's disturbance is
+//! Chooses the settings of the controller that identifies a swirl from the
+//! measured path and plans under it
+//! ([`dynamics::intercept_heading_identified`], the method
+//! `intercept_swirl`, is the default `LAG = 2`, `TOL = 0.02`). A swirl's disturbance is
 //! perpendicular to the line from its centre, so the normals to two
 //! measured disturbances cross at the centre, and the magnitude gives `b`.
 //! Every step it fits a swirl to the newest measurement and the one `LAG`
@@ -34,37 +36,6 @@ struct Id {
     hits: usize,
 }
 
-/// The swirl through two measurements (position, disturbance), if their
-/// normals cross: `d = b (e_y, −e_x) / r` with `e = p − c`, so `c` lies on
-/// `p + s (−d_y, d_x)`.
-fn swirl_through(a: ([f64; 2], [f64; 2]), b: ([f64; 2], [f64; 2])) -> Option<Field> {
-    let (pa, da) = a;
-    let (pb, db) = b;
-    let na = [-da[1], da[0]];
-    let nb = [-db[1], db[0]];
-    // pa + s na = pb + t nb
-    let det = na[0] * (-nb[1]) - na[1] * (-nb[0]);
-    if det.abs() < 1e-9 {
-        return None;
-    }
-    let rx = pb[0] - pa[0];
-    let ry = pb[1] - pa[1];
-    let s = (rx * (-nb[1]) - ry * (-nb[0])) / det;
-    let c = [pa[0] + s * na[0], pa[1] + s * na[1]];
-    let ex = pa[0] - c[0];
-    let ey = pa[1] - c[1];
-    let r = ex.hypot(ey);
-    if r < 1e-9 {
-        return None;
-    }
-    let bval = (da[0] * ey - da[1] * ex) / r;
-    Some(Field::Swirl {
-        b: bval,
-        x0: c[0],
-        y0: c[1],
-    })
-}
-
 impl Id {
     /// The earliest-arriving of 32 constant headings flown under `field`.
     fn plan_under(&self, field: &Field, start: &State) -> [f64; 2] {
@@ -91,7 +62,11 @@ impl Policy for Id {
         if h.len() > self.lag {
             let newest = h[h.len() - 1];
             let older = h[h.len() - 1 - self.lag];
-            if let Some(field) = swirl_through(newest, older) {
+            let measured = |(position, disturbance)| Measurement {
+                position,
+                disturbance,
+            };
+            if let Some(field) = dynamics::swirl_through(measured(newest), measured(older)) {
                 let fits = h.iter().rev().take(self.lag + 1).all(|(p, d)| {
                     let f = field.at(p[0], p[1]);
                     (f[0] - d[0]).hypot(f[1] - d[1]) <= self.tolerance * d[0].hypot(d[1]).max(1e-3)

@@ -130,8 +130,10 @@ fn steer_by_estimate(
 ///
 /// [`Intercept::along_path`] is the same controller under a field fitted to
 /// the change of the last three measured disturbances along the path
-/// ([`dynamics::intercept_heading_along_path`]); it measures them from a
-/// history of three steps in the observation.
+/// ([`dynamics::intercept_heading_along_path`]), and
+/// [`Intercept::identifying`] the one that plans under a swirl identified
+/// from them where one fits ([`dynamics::intercept_heading_identified`]);
+/// both measure them from a history of three steps in the observation.
 #[derive(Debug, Clone, Copy)]
 pub struct Intercept {
     /// The vehicle it steers.
@@ -141,9 +143,20 @@ pub struct Intercept {
     /// How many steps ahead it plans ([`dynamics::intercept_horizon`] in
     /// [`Intercept::new`]: twice the episode's limit, as under the prior).
     pub horizon: u32,
-    /// Whether it fits the field's change along the path (reading a history
-    /// of three steps), rather than taking the last estimate as uniform.
-    pub along_path: bool,
+    /// The field it plans under.
+    pub model: FieldModel,
+}
+
+/// The field an [`Intercept`] plans under.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FieldModel {
+    /// The last estimate, as a uniform field.
+    Uniform,
+    /// The field's change fitted along the path.
+    AlongPath,
+    /// A swirl identified from the measurements, where one fits; else along
+    /// the path.
+    IdentifiedSwirl,
 }
 
 impl Intercept {
@@ -156,7 +169,7 @@ impl Intercept {
             },
             goal_radius: env.goal_radius,
             horizon: dynamics::intercept_horizon(env.max_episode_steps),
-            along_path: false,
+            model: FieldModel::Uniform,
         }
     }
 
@@ -164,24 +177,33 @@ impl Intercept {
     /// and goal `env` describes.
     pub fn along_path(env: &EnvConfig) -> Intercept {
         Intercept {
-            along_path: true,
+            model: FieldModel::AlongPath,
+            ..Intercept::new(env)
+        }
+    }
+
+    /// The controller that identifies swirls, for the vehicle and goal `env`
+    /// describes.
+    pub fn identifying(env: &EnvConfig) -> Intercept {
+        Intercept {
+            model: FieldModel::IdentifiedSwirl,
             ..Intercept::new(env)
         }
     }
 
     /// `env` with the memory the controller reads and no prior: that of
-    /// [`Compensator::env`], or for [`Intercept::along_path`] a history of
-    /// three steps (`{ history = 3 }`).
+    /// [`Compensator::env`], or a history of three steps (`{ history = 3
+    /// }`) for the controllers that measure the path.
     pub fn env(&self, env: &EnvConfig) -> EnvConfig {
-        if self.along_path {
+        if self.model == FieldModel::Uniform {
+            Compensator::env(env)
+        } else {
             EnvConfig {
                 memory: dynamics::Memory::History(3),
                 probes: 0,
                 ..env.clone()
             }
             .without_prior()
-        } else {
-            Compensator::env(env)
         }
     }
 }
@@ -192,20 +214,26 @@ impl Policy for Intercept {
             vehicle,
             goal_radius,
             horizon,
-            along_path,
+            model,
         } = *self;
-        if !along_path {
-            return steer_by_estimate(
-                "the intercepting controller",
-                observations,
-                obs_dim,
-                actions,
-                |state, d| dynamics::intercept_heading(state, d, &vehicle, goal_radius, horizon),
-            );
-        }
+        let plan = match model {
+            FieldModel::Uniform => {
+                return steer_by_estimate(
+                    "the intercepting controller",
+                    observations,
+                    obs_dim,
+                    actions,
+                    |state, d| {
+                        dynamics::intercept_heading(state, d, &vehicle, goal_radius, horizon)
+                    },
+                );
+            }
+            FieldModel::AlongPath => dynamics::intercept_heading_along_path,
+            FieldModel::IdentifiedSwirl => dynamics::intercept_heading_identified,
+        };
         assert!(
             obs_dim >= 22,
-            "the intercepting controller along the path reads three steps of history: observations of {obs_dim} values have none"
+            "the intercepting controller measuring the path reads three steps of history: observations of {obs_dim} values have none"
         );
         for (row, action) in observations
             .chunks_exact(obs_dim)
@@ -213,13 +241,7 @@ impl Policy for Intercept {
         {
             let state = State::from_array([row[0], row[1], row[2], row[3]]);
             let measured = dynamics::measurements(&state, &row[4..22], &vehicle);
-            action.copy_from_slice(&dynamics::intercept_heading_along_path(
-                &state,
-                measured,
-                &vehicle,
-                goal_radius,
-                horizon,
-            ));
+            action.copy_from_slice(&plan(&state, measured, &vehicle, goal_radius, horizon));
         }
     }
 }

@@ -57,8 +57,9 @@ pub use baseline::{
     BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
 };
 pub use eval::{
-    Baseline, Compensator, Disturber, EVAL_CHUNK, Episode, EvalSummary, Intercept, MeanStd,
-    Outcomes, PAPER_GAMMA, Policy, RolloutError, evaluate, evaluate_disturbed, evaluate_streaming,
+    Baseline, Compensator, Disturber, EVAL_CHUNK, Episode, EvalSummary, FieldModel, Intercept,
+    MeanStd, Outcomes, PAPER_GAMMA, Policy, RolloutError, evaluate, evaluate_disturbed,
+    evaluate_streaming,
 };
 pub use figures::{
     Curve, CurvePanel, Figure1Panel, MethodTrajectories, StripColumn, StripPanel, band,

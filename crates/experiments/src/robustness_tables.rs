@@ -186,6 +186,9 @@ impl<'a> RobustnessResults<'a> {
                 Method::InterceptPath => {
                     push(method.title().into(), "Intercept, path".into(), None)
                 }
+                Method::InterceptSwirl => {
+                    push(method.title().into(), "Intercept, swirl".into(), None)
+                }
                 Method::Oracle => {}
             }
         }

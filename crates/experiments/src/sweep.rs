@@ -61,6 +61,10 @@ pub enum Method {
     /// last two measured disturbances along the path
     /// ([`dynamics::intercept_heading_along_path`]). Not learned.
     InterceptPath,
+    /// The intercepting controller that plans under a swirl identified from
+    /// the last three measurements where one fits, else along the path
+    /// ([`dynamics::intercept_heading_identified`]). Not learned.
+    InterceptSwirl,
     /// The planner that knows the field.
     Oracle,
     /// A learned method defined under `[variants.<name>]` of the profile:
@@ -75,7 +79,7 @@ pub enum Method {
 
 impl Method {
     /// The built-in methods, by name.
-    const BUILT_IN: [(&'static str, Method); 8] = [
+    const BUILT_IN: [(&'static str, Method); 9] = [
         ("ppo", Method::Ppo),
         ("robust_memory", Method::RobustMemory),
         ("robust", Method::Robust),
@@ -83,6 +87,7 @@ impl Method {
         ("compensator", Method::Compensator),
         ("intercept", Method::Intercept),
         ("intercept_path", Method::InterceptPath),
+        ("intercept_swirl", Method::InterceptSwirl),
         ("oracle", Method::Oracle),
     ];
 
@@ -96,6 +101,7 @@ impl Method {
             Method::Compensator => "compensator",
             Method::Intercept => "intercept",
             Method::InterceptPath => "intercept_path",
+            Method::InterceptSwirl => "intercept_swirl",
             Method::Oracle => "oracle",
             Method::Variant(name) => name,
             Method::Authors(m) => m.name(),
@@ -125,6 +131,7 @@ impl Method {
             Method::Compensator => "Compensating controller, d̂",
             Method::Intercept => "Intercepting controller, d̂",
             Method::InterceptPath => "Intercepting controller, d̂ along the path",
+            Method::InterceptSwirl => "Intercepting controller, swirl identified",
             Method::Oracle => "Oracle (knows the field)",
             Method::Variant(name) => name,
             Method::Authors(m) => m.title(),
@@ -139,6 +146,7 @@ impl Method {
                 | Method::Compensator
                 | Method::Intercept
                 | Method::InterceptPath
+                | Method::InterceptSwirl
                 | Method::Oracle
         )
     }
@@ -512,9 +520,11 @@ impl Profile {
                     .as_ref()
                     .is_none_or(|seeds| seeds.contains(&seed))
             }
-            Method::Baseline | Method::Compensator | Method::Intercept | Method::InterceptPath => {
-                job.disturbance.is_none()
-            }
+            Method::Baseline
+            | Method::Compensator
+            | Method::Intercept
+            | Method::InterceptPath
+            | Method::InterceptSwirl => job.disturbance.is_none(),
             Method::Oracle => false,
         };
         attacked.then(|| AttackConfig {
@@ -601,6 +611,7 @@ impl Profile {
             | Method::Compensator
             | Method::Intercept
             | Method::InterceptPath
+            | Method::InterceptSwirl
             | Method::Oracle
             | Method::Authors(_) => {
                 unreachable!("only learned jobs train")
@@ -744,6 +755,7 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
             | Method::Compensator
             | Method::Intercept
             | Method::InterceptPath
+            | Method::InterceptSwirl
             | Method::Oracle => {
                 if profile.robustness.is_some() {
                     push(None, None);
@@ -847,13 +859,14 @@ pub struct EvaluatedField {
     pub field: Field,
 }
 
-/// The intercepting controller a method names ([`Method::Intercept`] or
-/// [`Method::InterceptPath`]), for the vehicle and goal of `env`.
+/// The intercepting controller a method names ([`Method::Intercept`],
+/// [`Method::InterceptPath`] or [`Method::InterceptSwirl`]), for the vehicle
+/// and goal of `env`.
 fn intercept_of(method: &Method, env: &EnvConfig) -> Intercept {
-    if *method == Method::InterceptPath {
-        Intercept::along_path(env)
-    } else {
-        Intercept::new(env)
+    match method {
+        Method::InterceptPath => Intercept::along_path(env),
+        Method::InterceptSwirl => Intercept::identifying(env),
+        _ => Intercept::new(env),
     }
 }
 
@@ -865,7 +878,7 @@ impl Evaluated {
         let env = match &job.method {
             Method::Baseline | Method::Oracle => profile.env.clone(),
             Method::Compensator => Compensator::env(&profile.env),
-            Method::Intercept | Method::InterceptPath => {
+            Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
                 intercept_of(&job.method, &profile.env).env(&profile.env)
             }
             Method::Authors(method) => profile.authors_env(*method),
@@ -1208,6 +1221,7 @@ pub fn run_job(
         | Method::Compensator
         | Method::Intercept
         | Method::InterceptPath
+        | Method::InterceptSwirl
         | Method::Oracle
             if field.is_none() =>
         {
@@ -1225,7 +1239,7 @@ pub fn run_job(
                         let target = Target::Compensator(Compensator::new(&env));
                         job_robustness(profile, job, target, &env, progress)?
                     }
-                    Method::Intercept | Method::InterceptPath => {
+                    Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
                         let controller = intercept_of(&job.method, &profile.env);
                         let env = controller.env(&profile.env);
                         job_robustness(profile, job, Target::Intercept(controller), &env, progress)?
@@ -1240,11 +1254,12 @@ pub fn run_job(
         | Method::Compensator
         | Method::Intercept
         | Method::InterceptPath
+        | Method::InterceptSwirl
         | Method::Oracle => {
             let field = field.expect("baseline, compensator and oracle jobs have a disturbance");
             let config = match job.method {
                 Method::Compensator => Compensator::env(&profile.env).under(field),
-                Method::Intercept | Method::InterceptPath => {
+                Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
                     intercept_of(&job.method, &profile.env)
                         .env(&profile.env)
                         .under(field)
@@ -1255,12 +1270,14 @@ pub fn run_job(
                 if job.method != Method::Oracle {
                     let episodes = match job.method {
                         Method::Baseline => evaluate(&mut Baseline, starts, &config, PAPER_GAMMA),
-                        Method::Intercept | Method::InterceptPath => evaluate(
-                            &mut intercept_of(&job.method, &config),
-                            starts,
-                            &config,
-                            PAPER_GAMMA,
-                        ),
+                        Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
+                            evaluate(
+                                &mut intercept_of(&job.method, &config),
+                                starts,
+                                &config,
+                                PAPER_GAMMA,
+                            )
+                        }
                         _ => evaluate(&mut Compensator::new(&config), starts, &config, PAPER_GAMMA),
                     }
                     .map_err(|e| format!("{}: {e}", job.method.name()))?;

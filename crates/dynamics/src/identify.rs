@@ -1,0 +1,235 @@
+//! Identifying a swirl from the measured path, and the controller that plans
+//! under the swirl it identifies.
+//!
+//! A swirl's disturbance (eq. 3) is perpendicular to the line from its
+//! centre, `d = b (e_y, −e_x) / r` with `e = p − c`, so the centre lies on
+//! the normal to a measured disturbance through the place it was felt, and
+//! the normals of two measurements cross at it; `b` follows from either.
+//! [`swirl_through`] fits that swirl, [`identified_swirl`] keeps it only
+//! where it reproduces all three of the last measurements, and
+//! [`intercept_heading_identified`] flies the earliest of
+//! [`IDENTIFIED_HEADINGS`] constant headings under it
+//! ([`crate::earliest_constant_heading`]), or is the intercepting controller
+//! along the path ([`crate::intercept_heading_along_path`]) where no swirl
+//! fits. It knows one family: currents and constant fields never fit a
+//! swirl (the test of all three measurements) and are flown as the path
+//! controller flies them; a sum is flown as a swirl where three
+//! measurements happen to agree with one to within the tolerance (far from
+//! its other term, or by chance: a swirl and a constant field can fit a
+//! small swirl next to the path).
+
+use disturbances::Field;
+
+use crate::intercept::{earliest_constant_heading, intercept_heading_along_path};
+use crate::memory::Measurement;
+use crate::vehicle::{State, Vehicle};
+
+/// How near each of the last three measurements a fitted swirl must come,
+/// relative to the measurement's magnitude, for [`identified_swirl`] to keep
+/// it (chosen on the validation suite with the `swirl_identification`
+/// example; 5 % scored the same).
+pub const SWIRL_FIT_TOLERANCE: f64 = 0.02;
+
+/// How many constant headings [`intercept_heading_identified`] flies under
+/// an identified swirl.
+pub const IDENTIFIED_HEADINGS: usize = 32;
+
+/// The swirl whose disturbance is `a.disturbance` at `a.position` and
+/// `b.disturbance` at `b.position`, if the normals of the two cross (they
+/// are not parallel) away from `a`'s position.
+///
+/// ```
+/// use disturbances::Field;
+/// use dynamics::{Measurement, swirl_through};
+/// let swirl = Field::Swirl { b: 0.8, x0: -2.0, y0: 3.0 };
+/// let at = |x: f64, y: f64| Measurement { position: [x, y], disturbance: swirl.at(x, y) };
+/// let Some(Field::Swirl { b, x0, y0 }) = swirl_through(at(1.0, 1.0), at(1.2, 0.7)) else { panic!() };
+/// assert!((b - 0.8).abs() < 1e-12 && (x0 + 2.0).abs() < 1e-12 && (y0 - 3.0).abs() < 1e-12);
+/// ```
+pub fn swirl_through(a: Measurement, b: Measurement) -> Option<Field> {
+    let ([pax, pay], [dax, day]) = (a.position, a.disturbance);
+    let ([pbx, pby], [dbx, dby]) = (b.position, b.disturbance);
+    // p_a + s (−d_ay, d_ax) = p_b + t (−d_by, d_bx), solved for s.
+    let det = dax * dby - day * dbx;
+    let scale = dax.hypot(day) * dbx.hypot(dby);
+    if !(det.abs() > 1e-9 * scale && scale > 0.0) {
+        return None;
+    }
+    let (rx, ry) = (pbx - pax, pby - pay);
+    let s = (rx * dbx + ry * dby) / det;
+    let (cx, cy) = (pax - s * day, pay + s * dax);
+    let (ex, ey) = (pax - cx, pay - cy);
+    let r = ex.hypot(ey);
+    let strength = (dax * ey - day * ex) / r;
+    (r > 0.0 && strength.is_finite() && cx.is_finite() && cy.is_finite()).then_some(Field::Swirl {
+        b: strength,
+        x0: cx,
+        y0: cy,
+    })
+}
+
+/// The swirl through the newest and the oldest of the last three
+/// measurements (newest first), if it reproduces all three to within
+/// [`SWIRL_FIT_TOLERANCE`] of their magnitudes; `None` where one is
+/// missing or no swirl fits.
+pub fn identified_swirl(measurements: [Option<Measurement>; 3]) -> Option<Field> {
+    let [Some(newest), Some(middle), Some(oldest)] = measurements else {
+        return None;
+    };
+    let swirl = swirl_through(newest, oldest)?;
+    [newest, middle, oldest]
+        .iter()
+        .all(|m| {
+            let [fx, fy] = swirl.at(m.position[0], m.position[1]);
+            let [dx, dy] = m.disturbance;
+            (fx - dx).hypot(fy - dy) <= SWIRL_FIT_TOLERANCE * dx.hypot(dy).max(1e-3)
+        })
+        .then_some(swirl)
+}
+
+/// The intercepting controller that identifies swirls: the unit heading at
+/// `state` given the last three measurements, newest first. Where a swirl
+/// fits them ([`identified_swirl`]), the earliest-arriving of
+/// [`IDENTIFIED_HEADINGS`] constant headings flown under it for at most
+/// `horizon` steps; elsewhere [`intercept_heading_along_path`], bit for
+/// bit. Where it plans under a swirl it flies up to 32 headings for up to
+/// `horizon` steps each, every call: a controller to evaluate, not a prior
+/// to train under.
+pub fn intercept_heading_identified(
+    state: &State,
+    measurements: [Option<Measurement>; 3],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+) -> [f64; 2] {
+    match identified_swirl(measurements) {
+        Some(swirl) => {
+            let field = |x, y| swirl.at(x, y);
+            earliest_constant_heading(
+                state,
+                field,
+                vehicle,
+                goal_radius,
+                IDENTIFIED_HEADINGS,
+                horizon,
+            )
+            .0
+        }
+        None => intercept_heading_along_path(state, measurements, vehicle, goal_radius, horizon),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A controller on the last three measurements.
+    type Controller<'a> = dyn Fn(&State, [Option<Measurement>; 3]) -> [f64; 2] + 'a;
+
+    fn measured(field: &Field, x: f64, y: f64) -> Measurement {
+        Measurement {
+            position: [x, y],
+            disturbance: field.at(x, y),
+        }
+    }
+
+    #[test]
+    fn three_measurements_of_a_swirl_identify_it() {
+        // Any swirl, measured at three points a step apart along a straight
+        // path: the fit is the swirl, to rounding.
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        for _ in 0..1000 {
+            let b = rng.random_range(-1.0..1.0);
+            let (x0, y0) = (rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
+            let swirl = Field::Swirl { b, x0, y0 };
+            let (x, y) = (rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
+            if (x - x0).hypot(y - y0) < 0.5 || b.abs() < 0.05 {
+                continue;
+            }
+            let (vx, vy) = (rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0));
+            let at = |k: f64| measured(&swirl, x - 0.1 * k * vx, y - 0.1 * k * vy);
+            let Some(Field::Swirl {
+                b: fb,
+                x0: fx,
+                y0: fy,
+            }) = identified_swirl([Some(at(0.0)), Some(at(1.0)), Some(at(2.0))])
+            else {
+                // Only where the path runs along the radius are the normals
+                // parallel.
+                let along =
+                    ((x - x0) * vy - (y - y0) * vx).abs() / (vx.hypot(vy) * (x - x0).hypot(y - y0));
+                assert!(
+                    along < 1e-3,
+                    "{swirl:?} from ({x}, {y}) along ({vx}, {vy}) not identified"
+                );
+                continue;
+            };
+            assert!(
+                (fb - b).abs() < 1e-6 && (fx - x0).abs() < 1e-4 && (fy - y0).abs() < 1e-4,
+                "{swirl:?}: fitted ({fb}, {fx}, {fy})"
+            );
+        }
+    }
+
+    #[test]
+    fn other_fields_are_not_taken_for_a_swirl() {
+        // Currents and constant fields: the three measurements along a path
+        // never fit one swirl, and the controller is the path controller's,
+        // bit for bit.
+        let vehicle = Vehicle::default();
+        let fields = [
+            Field::CurrentV {
+                c: 0.8,
+                x0: 1.0,
+                w: 2.0,
+            },
+            Field::CurrentH {
+                c: -0.6,
+                y0: -2.0,
+                w: 3.0,
+            },
+            Field::Constant { a: 0.7, alpha: 1.0 },
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        for field in &fields {
+            for _ in 0..200 {
+                let (x, y) = (rng.random_range(-8.0..8.0), rng.random_range(-8.0..8.0));
+                let (vx, vy) = (rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0));
+                let at = |k: f64| measured(field, x - 0.1 * k * vx, y - 0.1 * k * vy);
+                let three = [Some(at(0.0)), Some(at(1.0)), Some(at(2.0))];
+                assert_eq!(identified_swirl(three), None, "{field:?} at ({x}, {y})");
+                let state = State { x, y, vx, vy };
+                assert_eq!(
+                    intercept_heading_identified(&state, three, &vehicle, 1.0, 202),
+                    intercept_heading_along_path(&state, three, &vehicle, 1.0, 202)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn behind_a_strong_swirl_it_goes_round_where_the_path_controller_stalls() {
+        // The held-out suite's swirl-8 (b = 0.956 at (-5.057, 4.638)) from a
+        // start west of its centre: the path controller heads into the
+        // swirl's near side and does not arrive in 101 steps; the swirl,
+        // identified, takes the vehicle round the far side, and it arrives
+        // (in 74 steps; the oracle in 52).
+        let swirl = Field::Swirl {
+            b: 0.956,
+            x0: -5.057,
+            y0: 4.638,
+        };
+        let vehicle = Vehicle::default();
+        let start = State::from_array([-7.74, 4.58, 1.74, -1.55]);
+        let fly = |controller: &Controller<'_>| {
+            let arrival = crate::intercept::tests::fly_measuring(start, &swirl, controller);
+            (arrival <= 101).then_some(arrival)
+        };
+        let path = fly(&|s, m| intercept_heading_along_path(s, m, &vehicle, 1.0, 202));
+        let identified = fly(&|s, m| intercept_heading_identified(s, m, &vehicle, 1.0, 202));
+        assert_eq!(path, None);
+        assert!(identified.is_some(), "{identified:?}");
+    }
+}
