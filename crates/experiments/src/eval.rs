@@ -131,7 +131,7 @@ fn steer_by_estimate(
 /// [`Intercept::along_path`] is the same controller under a field fitted to
 /// the change of the last three measured disturbances along the path
 /// ([`dynamics::intercept_heading_along_path`]), and
-/// [`Intercept::identifying`] the one that plans under a swirl identified
+/// [`FieldModel::IdentifiedSwirl`] the one that plans under a swirl identified
 /// from them where one fits ([`dynamics::intercept_heading_identified`]);
 /// both measure them from a history of three steps in the observation.
 #[derive(Debug, Clone, Copy)]
@@ -148,7 +148,7 @@ pub struct Intercept {
 }
 
 /// The field an [`Intercept`] plans under.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum FieldModel {
     /// The last estimate, as a uniform field.
     Uniform,
@@ -173,22 +173,19 @@ impl Intercept {
         }
     }
 
-    /// The controller that fits the field along the path, for the vehicle
-    /// and goal `env` describes.
-    pub fn along_path(env: &EnvConfig) -> Intercept {
+    /// The controller planning under `model`, for the vehicle and goal `env`
+    /// describes.
+    pub fn with_model(env: &EnvConfig, model: FieldModel) -> Intercept {
         Intercept {
-            model: FieldModel::AlongPath,
+            model,
             ..Intercept::new(env)
         }
     }
 
-    /// The controller that identifies swirls, for the vehicle and goal `env`
-    /// describes.
-    pub fn identifying(env: &EnvConfig) -> Intercept {
-        Intercept {
-            model: FieldModel::IdentifiedSwirl,
-            ..Intercept::new(env)
-        }
+    /// The controller that fits the field along the path, for the vehicle
+    /// and goal `env` describes.
+    pub fn along_path(env: &EnvConfig) -> Intercept {
+        Intercept::with_model(env, FieldModel::AlongPath)
     }
 
     /// `env` with the memory the controller reads and no prior: that of

@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::attack::{ATTACKERS, AttackConfig};
 use crate::authors::AuthorsMethod;
 use crate::eval::Outcomes;
-use crate::eval::{MeanStd, mean_of};
+use crate::eval::{FieldModel, MeanStd, mean_of};
 use crate::figures::{StripColumn, StripPanel, strip_plot_svg};
 use crate::robustness::{SuiteGaps, SuiteOutcomes};
 use crate::suite::Suite;
@@ -182,12 +182,13 @@ impl<'a> RobustnessResults<'a> {
                 }
                 Method::Baseline => push(method.title().into(), "Baseline".into(), None),
                 Method::Compensator => push(method.title().into(), "Compensator".into(), None),
-                Method::Intercept => push(method.title().into(), "Intercept".into(), None),
-                Method::InterceptPath => {
-                    push(method.title().into(), "Intercept, path".into(), None)
-                }
-                Method::InterceptSwirl => {
-                    push(method.title().into(), "Intercept, swirl".into(), None)
+                Method::Intercept(model) => {
+                    let short = match model {
+                        FieldModel::Uniform => "Intercept",
+                        FieldModel::AlongPath => "Intercept, path",
+                        FieldModel::IdentifiedSwirl => "Intercept, swirl",
+                    };
+                    push(method.title().into(), short.into(), None)
                 }
                 Method::Oracle => {}
             }

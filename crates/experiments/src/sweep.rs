@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent_policy::evaluate_agent_episodes;
 use crate::attack::{AttackConfig, AttackReport, Target, attack};
 use crate::authors::{AUTHORS_SEEDS, AuthorsMethod, ImportedAgent};
-use crate::eval::{Baseline, Compensator, Intercept, Outcomes, PAPER_GAMMA, evaluate};
+use crate::eval::{Baseline, Compensator, FieldModel, Intercept, Outcomes, PAPER_GAMMA, evaluate};
 use crate::files::resolve_disturbance;
 use crate::robustness::{
     Robustness, SuiteOutcomes, disjoint_suite_starts, oracle_suite, score_suite,
@@ -52,19 +52,16 @@ pub enum Method {
     /// disturbance estimate as if the field were uniform
     /// ([`dynamics::compensator_heading`]). Not learned, like the baseline.
     Compensator,
-    /// The intercepting controller: every step it plans the earliest arrival
-    /// of a constant heading as if the field were uniform and equal to the
-    /// last step's disturbance estimate ([`dynamics::intercept_heading`]).
-    /// Not learned, like the baseline.
-    Intercept,
-    /// The intercepting controller under a field fitted to the change of the
-    /// last two measured disturbances along the path
-    /// ([`dynamics::intercept_heading_along_path`]). Not learned.
-    InterceptPath,
-    /// The intercepting controller that plans under a swirl identified from
-    /// the last three measurements where one fits, else along the path
-    /// ([`dynamics::intercept_heading_identified`]). Not learned.
-    InterceptSwirl,
+    /// An intercepting controller: every step it plans the earliest arrival
+    /// of a constant heading under the field its [`FieldModel`] says: the
+    /// last step's disturbance estimate as a uniform field (`intercept`,
+    /// [`dynamics::intercept_heading`]), the field's change fitted to the
+    /// last three measurements along the path (`intercept_path`,
+    /// [`dynamics::intercept_heading_along_path`]), or a swirl identified
+    /// from them where one fits (`intercept_swirl`,
+    /// [`dynamics::intercept_heading_identified`]). Not learned, like the
+    /// baseline.
+    Intercept(FieldModel),
     /// The planner that knows the field.
     Oracle,
     /// A learned method defined under `[variants.<name>]` of the profile:
@@ -85,9 +82,12 @@ impl Method {
         ("robust", Method::Robust),
         ("baseline", Method::Baseline),
         ("compensator", Method::Compensator),
-        ("intercept", Method::Intercept),
-        ("intercept_path", Method::InterceptPath),
-        ("intercept_swirl", Method::InterceptSwirl),
+        ("intercept", Method::Intercept(FieldModel::Uniform)),
+        ("intercept_path", Method::Intercept(FieldModel::AlongPath)),
+        (
+            "intercept_swirl",
+            Method::Intercept(FieldModel::IdentifiedSwirl),
+        ),
         ("oracle", Method::Oracle),
     ];
 
@@ -99,9 +99,9 @@ impl Method {
             Method::Robust => "robust",
             Method::Baseline => "baseline",
             Method::Compensator => "compensator",
-            Method::Intercept => "intercept",
-            Method::InterceptPath => "intercept_path",
-            Method::InterceptSwirl => "intercept_swirl",
+            Method::Intercept(FieldModel::Uniform) => "intercept",
+            Method::Intercept(FieldModel::AlongPath) => "intercept_path",
+            Method::Intercept(FieldModel::IdentifiedSwirl) => "intercept_swirl",
             Method::Oracle => "oracle",
             Method::Variant(name) => name,
             Method::Authors(m) => m.name(),
@@ -129,9 +129,11 @@ impl Method {
             Method::Robust => "Robust PPO without memory",
             Method::Baseline => "Baseline",
             Method::Compensator => "Compensating controller, d̂",
-            Method::Intercept => "Intercepting controller, d̂",
-            Method::InterceptPath => "Intercepting controller, d̂ along the path",
-            Method::InterceptSwirl => "Intercepting controller, swirl identified",
+            Method::Intercept(FieldModel::Uniform) => "Intercepting controller, d̂",
+            Method::Intercept(FieldModel::AlongPath) => "Intercepting controller, d̂ along the path",
+            Method::Intercept(FieldModel::IdentifiedSwirl) => {
+                "Intercepting controller, swirl identified"
+            }
             Method::Oracle => "Oracle (knows the field)",
             Method::Variant(name) => name,
             Method::Authors(m) => m.title(),
@@ -142,12 +144,7 @@ impl Method {
     pub fn learns(&self) -> bool {
         !matches!(
             self,
-            Method::Baseline
-                | Method::Compensator
-                | Method::Intercept
-                | Method::InterceptPath
-                | Method::InterceptSwirl
-                | Method::Oracle
+            Method::Baseline | Method::Compensator | Method::Intercept(_) | Method::Oracle
         )
     }
 
@@ -520,11 +517,9 @@ impl Profile {
                     .as_ref()
                     .is_none_or(|seeds| seeds.contains(&seed))
             }
-            Method::Baseline
-            | Method::Compensator
-            | Method::Intercept
-            | Method::InterceptPath
-            | Method::InterceptSwirl => job.disturbance.is_none(),
+            Method::Baseline | Method::Compensator | Method::Intercept(_) => {
+                job.disturbance.is_none()
+            }
             Method::Oracle => false,
         };
         attacked.then(|| AttackConfig {
@@ -609,9 +604,7 @@ impl Profile {
             Method::Variant(name) => return self.variant_config(&self.variants[name], seed),
             Method::Baseline
             | Method::Compensator
-            | Method::Intercept
-            | Method::InterceptPath
-            | Method::InterceptSwirl
+            | Method::Intercept(_)
             | Method::Oracle
             | Method::Authors(_) => {
                 unreachable!("only learned jobs train")
@@ -751,12 +744,7 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
                     push(None, Some(seed));
                 }
             }
-            Method::Baseline
-            | Method::Compensator
-            | Method::Intercept
-            | Method::InterceptPath
-            | Method::InterceptSwirl
-            | Method::Oracle => {
+            Method::Baseline | Method::Compensator | Method::Intercept(_) | Method::Oracle => {
                 if profile.robustness.is_some() {
                     push(None, None);
                 }
@@ -859,17 +847,6 @@ pub struct EvaluatedField {
     pub field: Field,
 }
 
-/// The intercepting controller a method names ([`Method::Intercept`],
-/// [`Method::InterceptPath`] or [`Method::InterceptSwirl`]), for the vehicle
-/// and goal of `env`.
-fn intercept_of(method: &Method, env: &EnvConfig) -> Intercept {
-    match method {
-        Method::InterceptPath => Intercept::along_path(env),
-        Method::InterceptSwirl => Intercept::identifying(env),
-        _ => Intercept::new(env),
-    }
-}
-
 impl Evaluated {
     /// What `job` is scored under in `profile`: what [`run_job`] records,
     /// and what a stored result must match.
@@ -878,8 +855,8 @@ impl Evaluated {
         let env = match &job.method {
             Method::Baseline | Method::Oracle => profile.env.clone(),
             Method::Compensator => Compensator::env(&profile.env),
-            Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
-                intercept_of(&job.method, &profile.env).env(&profile.env)
+            Method::Intercept(model) => {
+                Intercept::with_model(&profile.env, *model).env(&profile.env)
             }
             Method::Authors(method) => profile.authors_env(*method),
             Method::Ppo | Method::RobustMemory | Method::Robust | Method::Variant(_) => {
@@ -1217,12 +1194,7 @@ pub fn run_job(
     let field = job_field(profile, job)?;
     let evaluated = Evaluated::of(profile, job)?;
     let result = match job.method {
-        Method::Baseline
-        | Method::Compensator
-        | Method::Intercept
-        | Method::InterceptPath
-        | Method::InterceptSwirl
-        | Method::Oracle
+        Method::Baseline | Method::Compensator | Method::Intercept(_) | Method::Oracle
             if field.is_none() =>
         {
             JobResult {
@@ -1239,8 +1211,8 @@ pub fn run_job(
                         let target = Target::Compensator(Compensator::new(&env));
                         job_robustness(profile, job, target, &env, progress)?
                     }
-                    Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
-                        let controller = intercept_of(&job.method, &profile.env);
+                    Method::Intercept(model) => {
+                        let controller = Intercept::with_model(&profile.env, model);
                         let env = controller.env(&profile.env);
                         job_robustness(profile, job, Target::Intercept(controller), &env, progress)?
                     }
@@ -1250,34 +1222,25 @@ pub fn run_job(
                 evaluated: Some(evaluated),
             }
         }
-        Method::Baseline
-        | Method::Compensator
-        | Method::Intercept
-        | Method::InterceptPath
-        | Method::InterceptSwirl
-        | Method::Oracle => {
+        Method::Baseline | Method::Compensator | Method::Intercept(_) | Method::Oracle => {
             let field = field.expect("baseline, compensator and oracle jobs have a disturbance");
             let config = match job.method {
                 Method::Compensator => Compensator::env(&profile.env).under(field),
-                Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
-                    intercept_of(&job.method, &profile.env)
-                        .env(&profile.env)
-                        .under(field)
-                }
+                Method::Intercept(model) => Intercept::with_model(&profile.env, model)
+                    .env(&profile.env)
+                    .under(field),
                 _ => profile.env.under(field),
             };
             let outcomes = |starts: &[State]| -> Result<(Outcomes, Vec<Path2>), String> {
                 if job.method != Method::Oracle {
                     let episodes = match job.method {
                         Method::Baseline => evaluate(&mut Baseline, starts, &config, PAPER_GAMMA),
-                        Method::Intercept | Method::InterceptPath | Method::InterceptSwirl => {
-                            evaluate(
-                                &mut intercept_of(&job.method, &config),
-                                starts,
-                                &config,
-                                PAPER_GAMMA,
-                            )
-                        }
+                        Method::Intercept(model) => evaluate(
+                            &mut Intercept::with_model(&config, model),
+                            starts,
+                            &config,
+                            PAPER_GAMMA,
+                        ),
                         _ => evaluate(&mut Compensator::new(&config), starts, &config, PAPER_GAMMA),
                     }
                     .map_err(|e| format!("{}: {e}", job.method.name()))?;
