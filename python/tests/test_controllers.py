@@ -3,8 +3,9 @@ authors' 100 test starts: the scores the Rust evaluation committed for them
 (results/ablation/jobs/compensator-*.json, intercept-*.json,
 intercept_path-*.json and intercept_swirl-*.json), to every digit shown, and
 the
-`prior="compensator"`, `prior="intercept"` and `prior="intercept_path"`
-environments flying them when the action is zero."""
+`prior="compensator"`, `prior="intercept"`, `prior="intercept_path"` and
+`prior="intercept_swirl"` environments flying them when the action is
+zero."""
 
 from __future__ import annotations
 
@@ -43,9 +44,9 @@ RUST_SCORES = {
         "constant": ("-57.301 ± 18.42", 100),
     },
     "intercept_swirl": {
-        "swirl": ("-64.516 ± 23.66", 95),
-        "current_v": ("-62.589 ± 23.42", 87),
-        "current_h": ("-62.151 ± 23.76", 85),
+        "swirl": ("-64.278 ± 23.51", 95),
+        "current_v": ("-62.579 ± 23.42", 87),
+        "current_h": ("-62.141 ± 23.75", 85),
         "constant": ("-57.301 ± 18.42", 100),
     },
 }
@@ -56,9 +57,8 @@ ACTIONS = {
     "intercept_path": intercept_path_action,
     "intercept_swirl": intercept_swirl_action,
 }
-# The controllers an environment can fly as its prior (the swirl-identifying
-# one is too slow to be one).
-PRIORS = ["compensator", "intercept", "intercept_path"]
+# The controllers an environment can fly as its prior: all of them.
+PRIORS = list(ACTIONS)
 # The memory each reads: the estimate, or three steps of history.
 MEMORY = {
     "compensator": "estimate",
@@ -112,12 +112,13 @@ def test_the_controller_needs_the_estimate(controller):
     missing = "no three steps of history" if MEMORY[controller] != "estimate" else "no disturbance estimate"
     with pytest.raises(ValueError, match=missing):
         ACTIONS[controller]([1.0, 2.0, 0.0, 0.0])
-    if controller in PRIORS:
-        with pytest.raises(ValueError, match="memory"):
-            UnderwaterNavEnv(disturbance="swirl", config={"prior": controller})
-    else:
-        with pytest.raises(ValueError, match=f"unknown prior `{controller}`"):
-            UnderwaterNavEnv(disturbance="swirl", memory=MEMORY[controller], config={"prior": controller})
+    with pytest.raises(ValueError, match="memory"):
+        UnderwaterNavEnv(disturbance="swirl", config={"prior": controller})
+
+
+def test_an_unknown_prior_is_refused_by_name():
+    with pytest.raises(ValueError, match="unknown prior `pid`"):
+        UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"prior": "pid"})
 
 
 def test_the_intercepting_controller_refuses_a_vehicle_it_cannot_plan_for():

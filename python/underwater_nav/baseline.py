@@ -93,10 +93,12 @@ def intercept_swirl_action(
     """The intercepting controller that identifies swirls, from the same
     observation as :func:`intercept_path_action`: where one swirl reproduces
     the last three measured disturbances (the normals to two of them cross
-    at its centre), the earliest of 32 constant headings flown under it;
-    elsewhere :func:`intercept_path_action`. Bit for bit the Rust
-    ``dynamics::intercept_heading_identified`` (method ``intercept_swirl``;
-    too slow to be a prior)."""
+    at its centre), the earliest constant heading flown under it that a
+    refined search finds (8 headings from the one at the goal, the best
+    refined 3 times); elsewhere :func:`intercept_path_action`. Bit for bit
+    the Rust ``dynamics::intercept_heading_identified`` (method
+    ``intercept_swirl``), which ``prior="intercept_swirl"`` adds to the
+    action."""
     return _plan(_core.intercept_swirl_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
 
 

@@ -443,7 +443,10 @@ impl BatchEnv {
                     thrust_x,
                     thrust_y,
                 ),
-                Prior::Compensator | Prior::Intercept | Prior::InterceptPath => {
+                Prior::Compensator
+                | Prior::Intercept
+                | Prior::InterceptPath
+                | Prior::InterceptSwirl => {
                     // The controller's heading plus the policy's correction,
                     // as `NavEnv` adds them, from the memory's values.
                     let corrected = &mut corrected.as_flattened_mut()[..2 * len];

@@ -28,7 +28,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
 /// memory = false          # true (the paper's), "state_action", { history = k }
 /// probes = 0              # the field at k points towards the goal (see `probes`)
-/// prior = "none"           # "compensator", "intercept" or "intercept_path": the action corrects a controller
+/// prior = "none"           # "compensator", "intercept", "intercept_path" or "intercept_swirl": the action corrects a controller
 /// residual_scale = 1.0     # with a prior: the action's weight in that correction
 /// observe_memory = true    # false (with a prior): the memory feeds the prior only
 ///

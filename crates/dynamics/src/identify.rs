@@ -7,9 +7,9 @@
 //! the normals of two measurements cross at it; `b` follows from either.
 //! [`swirl_through`] fits that swirl, [`identified_swirl`] keeps it only
 //! where it reproduces all three of the last measurements, and
-//! [`intercept_heading_identified`] flies the earliest of
-//! [`IDENTIFIED_HEADINGS`] constant headings under it
-//! ([`crate::earliest_constant_heading`]), or is the intercepting controller
+//! [`intercept_heading_identified`] flies the earliest constant heading
+//! under it that a refined search finds
+//! ([`crate::earliest_refined_heading`]), or is the intercepting controller
 //! along the path ([`crate::intercept_heading_along_path`]) where no swirl
 //! fits. It knows one family: currents and constant fields never fit a
 //! swirl (the test of all three measurements) and are flown as the path
@@ -20,7 +20,7 @@
 
 use disturbances::Field;
 
-use crate::intercept::{earliest_constant_heading, intercept_heading_along_path};
+use crate::intercept::{earliest_refined_heading, intercept_heading_along_path};
 use crate::memory::Measurement;
 use crate::vehicle::{State, Vehicle};
 
@@ -30,9 +30,18 @@ use crate::vehicle::{State, Vehicle};
 /// example; 5 % scored the same).
 pub const SWIRL_FIT_TOLERANCE: f64 = 0.02;
 
-/// How many constant headings [`intercept_heading_identified`] flies under
-/// an identified swirl.
-pub const IDENTIFIED_HEADINGS: usize = 32;
+/// How many evenly spaced constant headings, from the one at the goal,
+/// [`intercept_heading_identified`] flies under an identified swirl before
+/// refining the best ([`crate::earliest_refined_heading`]).
+pub const IDENTIFIED_HEADINGS: usize = 8;
+
+/// How many times [`intercept_heading_identified`] halves the spacing
+/// around the best heading: 3, for 14 flights at the resolution of 64
+/// evenly spaced headings. Under the true field, on the validation suite
+/// (`K=8 REFINE=3 cargo run --release -p experiments --example known_field
+/// -- configs/validation.toml`), this search comes +0.28 steps behind the
+/// oracle, 32 evenly spaced headings +0.35.
+pub const IDENTIFIED_REFINEMENTS: u32 = 3;
 
 /// The swirl whose disturbance is `a.disturbance` at `a.position` and
 /// `b.disturbance` at `b.position`, if the normals of the two cross (they
@@ -89,12 +98,15 @@ pub fn identified_swirl(measurements: [Option<Measurement>; 3]) -> Option<Field>
 
 /// The intercepting controller that identifies swirls: the unit heading at
 /// `state` given the last three measurements, newest first. Where a swirl
-/// fits them ([`identified_swirl`]), the earliest-arriving of
-/// [`IDENTIFIED_HEADINGS`] constant headings flown under it for at most
-/// `horizon` steps; elsewhere [`intercept_heading_along_path`], bit for
-/// bit. Where it plans under a swirl it flies up to 32 headings for up to
-/// `horizon` steps each, every call: a controller to evaluate, not a prior
-/// to train under.
+/// fits them ([`identified_swirl`]), the earliest-arriving constant heading
+/// under it that [`crate::earliest_refined_heading`] finds
+/// ([`IDENTIFIED_HEADINGS`] headings refined [`IDENTIFIED_REFINEMENTS`]
+/// times, flown for at most `horizon` steps); elsewhere
+/// [`intercept_heading_along_path`], bit for bit. Where it plans under a
+/// swirl it makes 14 flights of up to `horizon` steps each, every call: as
+/// a prior ([`crate::Prior::InterceptSwirl`]) it made robust training's
+/// rollouts about 6 times as long as the path prior's (`cargo bench -p
+/// rarl --bench variants` has the worst case, a swirl every step).
 pub fn intercept_heading_identified(
     state: &State,
     measurements: [Option<Measurement>; 3],
@@ -105,12 +117,13 @@ pub fn intercept_heading_identified(
     match identified_swirl(measurements) {
         Some(swirl) => {
             let field = |x, y| swirl.at(x, y);
-            earliest_constant_heading(
+            earliest_refined_heading(
                 state,
                 field,
                 vehicle,
                 goal_radius,
                 IDENTIFIED_HEADINGS,
+                IDENTIFIED_REFINEMENTS,
                 horizon,
             )
             .0

@@ -168,27 +168,167 @@ pub fn earliest_constant_heading(
     headings: usize,
     horizon: u32,
 ) -> ([f64; 2], Option<u32>) {
-    let mut best: ([f64; 2], Option<u32>, f64) = ([0.0, 0.0], None, f64::INFINITY);
-    for i in 0..headings {
-        let angle = std::f64::consts::TAU * i as f64 / headings as f64;
-        let u = [angle.cos(), angle.sin()];
-        let mut flown = *state;
-        for step in 1..=horizon {
-            if best.1.is_some_and(|arrival| step >= arrival) {
+    let mut search = HeadingSearch::new(state, &field, vehicle, goal_radius, horizon);
+    let angles: Vec<f64> = (0..headings)
+        .map(|i| std::f64::consts::TAU * i as f64 / headings as f64)
+        .collect();
+    search.fly(&angles);
+    (search.best.heading, search.best.arrival)
+}
+
+/// [`earliest_constant_heading`] at a fraction of the flights: `coarse`
+/// headings evenly spaced from the one straight at the goal, then
+/// `refinements` times the two headings half the last spacing either side
+/// of the best so far (`coarse + 2 refinements` flights, each cut off at
+/// the best arrival so far), for the resolution of `coarse · 2^refinements`
+/// evenly spaced headings where the arrival changes smoothly with the
+/// heading. Ties go to the heading listed first.
+///
+/// ```
+/// use dynamics::{State, Vehicle, earliest_refined_heading};
+/// // Across a uniform current: the refined search finds an arrival.
+/// let state = State { x: 6.0, y: 3.0, vx: 0.0, vy: 0.0 };
+/// let (_, arrival) = earliest_refined_heading(&state, |_, _| [0.0, 0.6], &Vehicle::default(), 1.0, 8, 3, 200);
+/// assert!(arrival.is_some());
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn earliest_refined_heading(
+    state: &State,
+    field: impl Fn(f64, f64) -> [f64; 2],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    coarse: usize,
+    refinements: u32,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    let mut search = HeadingSearch::new(state, &field, vehicle, goal_radius, horizon);
+    let towards = (-state.y).atan2(-state.x);
+    let mut spacing = std::f64::consts::TAU / coarse.max(1) as f64;
+    let angles: Vec<f64> = (0..coarse).map(|i| towards + spacing * i as f64).collect();
+    search.fly(&angles);
+    for _ in 0..refinements {
+        spacing *= 0.5;
+        let centre = search.best.angle;
+        search.fly(&[centre - spacing, centre + spacing]);
+    }
+    (search.best.heading, search.best.arrival)
+}
+
+/// The best constant heading found so far.
+#[derive(Debug, Clone, Copy)]
+struct Flown {
+    /// Its angle from `(1, 0)`.
+    angle: f64,
+    /// Its unit vector.
+    heading: [f64; 2],
+    /// The step it arrives at, if it does within the horizon.
+    arrival: Option<u32>,
+    /// Where it does not, the nearest it comes to the goal.
+    nearest: f64,
+}
+
+/// How many headings [`HeadingSearch::fly`] flies side by side: their
+/// steps do not depend on one another, so the processor overlaps them.
+const LANES: usize = 8;
+
+/// Constant headings flown from one state under one field, keeping the
+/// earliest arrival (where none arrives, the nearest approach).
+struct HeadingSearch<'a, F> {
+    state: &'a State,
+    field: &'a F,
+    vehicle: &'a Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+    best: Flown,
+}
+
+impl<'a, F: Fn(f64, f64) -> [f64; 2]> HeadingSearch<'a, F> {
+    fn new(
+        state: &'a State,
+        field: &'a F,
+        vehicle: &'a Vehicle,
+        goal_radius: f64,
+        horizon: u32,
+    ) -> Self {
+        let best = Flown {
+            angle: 0.0,
+            heading: [0.0, 0.0],
+            arrival: None,
+            nearest: f64::INFINITY,
+        };
+        HeadingSearch {
+            state,
+            field,
+            vehicle,
+            goal_radius,
+            horizon,
+            best,
+        }
+    }
+
+    /// Flies the headings at `angles`, in that order, as if one after the
+    /// other, each cut off at the best arrival so far, keeping one where it
+    /// arrives strictly sooner (or, while none arrives, comes strictly
+    /// nearer). Up to [`LANES`] of them are flown side by side, one step of
+    /// each in turn, stopping all at the earliest arrival among them: the
+    /// same choice, since a heading cut off there could at best tie with
+    /// one listed before it or lose to it.
+    fn fly(&mut self, angles: &[f64]) {
+        for chunk in angles.chunks(LANES) {
+            self.fly_side_by_side(chunk);
+        }
+    }
+
+    /// [`HeadingSearch::fly`] for at most [`LANES`] headings.
+    fn fly_side_by_side(&mut self, angles: &[f64]) {
+        let n = angles.len();
+        let mut heading = [[0.0; 2]; LANES];
+        for (u, &angle) in heading.iter_mut().zip(angles) {
+            *u = [angle.cos(), angle.sin()];
+        }
+        let mut flown = [*self.state; LANES];
+        let mut flying = [false; LANES];
+        flying[..n].fill(true);
+        let mut arrival = [None; LANES];
+        let mut nearest = [f64::INFINITY; LANES];
+        let mut earliest = self.best.arrival;
+        for step in 1..=self.horizon {
+            if earliest.is_some_and(|arrival| step >= arrival) {
                 break;
             }
-            flown = vehicle.step(&flown, u, field(flown.x, flown.y));
-            let distance = flown.distance_to_goal();
-            if distance <= goal_radius {
-                best = (u, Some(step), distance);
-                break;
+            for i in 0..n {
+                if !flying[i] {
+                    continue;
+                }
+                let at = flown[i];
+                flown[i] = self.vehicle.step(&at, heading[i], (self.field)(at.x, at.y));
+                let distance = flown[i].distance_to_goal();
+                if distance <= self.goal_radius {
+                    arrival[i] = Some(step);
+                    nearest[i] = distance;
+                    flying[i] = false;
+                    earliest = Some(step);
+                } else if distance < nearest[i] {
+                    nearest[i] = distance;
+                }
             }
-            if best.1.is_none() && distance < best.2 {
-                best = (u, None, distance);
+        }
+        for i in 0..n {
+            let keep = match (arrival[i], self.best.arrival) {
+                (Some(step), best) => best.is_none_or(|best| step < best),
+                (None, None) => nearest[i] < self.best.nearest,
+                (None, Some(_)) => false,
+            };
+            if keep {
+                self.best = Flown {
+                    angle: angles[i],
+                    heading: heading[i],
+                    arrival: arrival[i],
+                    nearest: nearest[i],
+                };
             }
         }
     }
-    (best.0, best.1)
 }
 
 /// How far apart the slopes of the last two steps may be, relative to the
@@ -717,5 +857,99 @@ pub(crate) mod tests {
             compared += 1;
         }
         assert!(compared > 50, "only {compared} starts arrive");
+    }
+
+    /// The search flown one heading after the other, as written first: the
+    /// reference [`HeadingSearch::fly`] must agree with.
+    fn one_after_the_other(
+        state: &State,
+        field: &dyn Fn(f64, f64) -> [f64; 2],
+        angles: &[f64],
+        best: &mut ([f64; 2], Option<u32>, f64, f64),
+    ) {
+        let vehicle = Vehicle::default();
+        for &angle in angles {
+            let u = [angle.cos(), angle.sin()];
+            let mut flown = *state;
+            for step in 1..=202 {
+                if best.1.is_some_and(|arrival| step >= arrival) {
+                    break;
+                }
+                flown = vehicle.step(&flown, u, field(flown.x, flown.y));
+                let distance = flown.distance_to_goal();
+                if distance <= 1.0 {
+                    *best = (u, Some(step), distance, angle);
+                    break;
+                }
+                if best.1.is_none() && distance < best.2 {
+                    *best = (u, None, distance, angle);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn headings_flown_side_by_side_choose_what_one_after_the_other_would() {
+        // Swirls, sums and uniform fields, from anywhere, with horizons that
+        // some headings do not arrive within: the same heading and arrival,
+        // bit for bit, evenly spaced and refined.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let (mut arrived, mut missed) = (0, 0);
+        for case in 0..300 {
+            let swirl = disturbances::Field::Swirl {
+                b: rng.random_range(-1.2..1.2),
+                x0: rng.random_range(-10.0..10.0),
+                y0: rng.random_range(-10.0..10.0),
+            };
+            let drift = [rng.random_range(-0.6..0.6), rng.random_range(-0.6..0.6)];
+            let field = move |x: f64, y: f64| {
+                let [sx, sy] = swirl.at(x, y);
+                if case % 3 == 0 {
+                    [sx + drift[0], sy + drift[1]]
+                } else if case % 3 == 1 {
+                    [sx, sy]
+                } else {
+                    drift
+                }
+            };
+            let state = random_state(&mut rng, 14.0, 2.0);
+            let empty = ([0.0, 0.0], None, f64::INFINITY, 0.0);
+            for headings in [5, 8, 32] {
+                let mut reference = empty;
+                let angles: Vec<f64> = (0..headings)
+                    .map(|i| std::f64::consts::TAU * i as f64 / headings as f64)
+                    .collect();
+                one_after_the_other(&state, &field, &angles, &mut reference);
+                let got = earliest_constant_heading(&state, &field, &vehicle, 1.0, headings, 202);
+                assert_eq!(got, (reference.0, reference.1), "case {case}, {headings}");
+                if reference.1.is_some() {
+                    arrived += 1
+                } else {
+                    missed += 1
+                }
+            }
+            let mut reference = empty;
+            let towards = (-state.y).atan2(-state.x);
+            let mut spacing = std::f64::consts::TAU / 8.0;
+            let coarse: Vec<f64> = (0..8).map(|i| towards + spacing * i as f64).collect();
+            one_after_the_other(&state, &field, &coarse, &mut reference);
+            for _ in 0..3 {
+                spacing *= 0.5;
+                let centre = reference.3;
+                one_after_the_other(
+                    &state,
+                    &field,
+                    &[centre - spacing, centre + spacing],
+                    &mut reference,
+                );
+            }
+            let got = earliest_refined_heading(&state, &field, &vehicle, 1.0, 8, 3, 202);
+            assert_eq!(got, (reference.0, reference.1), "case {case}, refined");
+        }
+        assert!(
+            arrived > 300 && missed > 20,
+            "{arrived} arrived, {missed} did not"
+        );
     }
 }

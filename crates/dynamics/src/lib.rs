@@ -87,11 +87,11 @@ pub use env::{
 };
 pub use families::{FieldFamilies, FieldFamily};
 pub use identify::{
-    IDENTIFIED_HEADINGS, SWIRL_FIT_TOLERANCE, identified_swirl, intercept_heading_identified,
-    swirl_through,
+    IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS, SWIRL_FIT_TOLERANCE, identified_swirl,
+    intercept_heading_identified, swirl_through,
 };
 pub use intercept::{
-    PATH_SLOPE_TOLERANCE, earliest_constant_heading, intercept_heading,
+    PATH_SLOPE_TOLERANCE, earliest_constant_heading, earliest_refined_heading, intercept_heading,
     intercept_heading_along_path, intercept_horizon,
 };
 pub use memory::{Measurement, Memory, measurements};

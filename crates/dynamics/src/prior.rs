@@ -15,6 +15,7 @@ use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
+use crate::identify::intercept_heading_identified;
 use crate::intercept::{intercept_heading, intercept_heading_along_path, intercept_horizon};
 use crate::memory::{Memory, measurements};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
@@ -38,6 +39,11 @@ pub enum Prior {
     /// three measured disturbances. Needs a memory of the last `k ≥ 3`
     /// states and thrusts (`{ history = k }`), from which it measures them.
     InterceptPath,
+    /// The action corrects [`crate::intercept_heading_identified`] (the
+    /// same horizon): under a swirl identified from the last three measured
+    /// disturbances, the earliest constant heading a refined search finds;
+    /// elsewhere [`Prior::InterceptPath`]'s heading. The same memory.
+    InterceptSwirl,
 }
 
 impl Prior {
@@ -53,6 +59,7 @@ impl Prior {
             Prior::Compensator => "compensator",
             Prior::Intercept => "intercept",
             Prior::InterceptPath => "intercept_path",
+            Prior::InterceptSwirl => "intercept_swirl",
         }
     }
 
@@ -93,23 +100,30 @@ impl Prior {
                 goal_radius,
                 horizon,
             )),
+            Prior::InterceptSwirl => Some(intercept_heading_identified(
+                state,
+                measurements(state, past, vehicle),
+                vehicle,
+                goal_radius,
+                horizon,
+            )),
         }
     }
 
     /// Whether `memory` holds what the prior steers by: an estimate for the
     /// compensator and the intercepting controller, three steps of history for
-    /// [`Prior::InterceptPath`]; the requirement in words otherwise.
+    /// [`Prior::InterceptPath`] and [`Prior::InterceptSwirl`]; the requirement in words otherwise.
     pub(crate) fn check_memory(self, memory: Memory) -> Result<(), &'static str> {
         match (self, memory) {
             (Prior::None, _)
             | (Prior::Compensator | Prior::Intercept, Memory::Estimate | Memory::Estimates(_)) => {
                 Ok(())
             }
-            (Prior::InterceptPath, Memory::History(k)) if k >= 3 => Ok(()),
+            (Prior::InterceptPath | Prior::InterceptSwirl, Memory::History(k)) if k >= 3 => Ok(()),
             (Prior::Compensator | Prior::Intercept, _) => Err(
                 "steers by the disturbance estimate: it needs `memory = \"estimate\"` or `{ estimates = k }`",
             ),
-            (Prior::InterceptPath, _) => Err(
+            (Prior::InterceptPath | Prior::InterceptSwirl, _) => Err(
                 "measures the last three steps' disturbances: it needs `memory = { history = k }` with k ≥ 3",
             ),
         }
@@ -136,8 +150,9 @@ impl<'de> Deserialize<'de> for Prior {
             "compensator" => Ok(Prior::Compensator),
             "intercept" => Ok(Prior::Intercept),
             "intercept_path" => Ok(Prior::InterceptPath),
+            "intercept_swirl" => Ok(Prior::InterceptSwirl),
             other => Err(de::Error::custom(format!(
-                "unknown prior `{other}`: expected \"none\", \"compensator\", \"intercept\" or \"intercept_path\""
+                "unknown prior `{other}`: expected \"none\", \"compensator\", \"intercept\", \"intercept_path\" or \"intercept_swirl\""
             ))),
         }
     }

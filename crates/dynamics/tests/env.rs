@@ -7,8 +7,9 @@ use std::path::PathBuf;
 use disturbances::Field;
 use dynamics::{
     BatchEnv, ConfigError, EnvConfig, FieldFamilies, FieldFamily, Memory, NATURE_LIMIT, NavEnv,
-    Prior, State, Transition, Vehicle, compensator_heading, env_rng, intercept_heading,
-    intercept_heading_along_path, measurements, unit_heading,
+    Prior, State, Transition, Vehicle, compensator_heading, env_rng, identified_swirl,
+    intercept_heading, intercept_heading_along_path, intercept_heading_identified, measurements,
+    unit_heading,
 };
 use proptest::prelude::*;
 
@@ -383,11 +384,15 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
             (true, Prior::Intercept),
             (false, Prior::InterceptPath),
             (true, Prior::InterceptPath),
+            (false, Prior::InterceptSwirl),
+            (true, Prior::InterceptSwirl),
         ] {
-            // The path prior measures from a history of as many steps.
-            let memory = match (prior, memory) {
-                (Prior::InterceptPath, Memory::Estimate) => Memory::History(3),
-                (Prior::InterceptPath, Memory::Estimates(k)) => Memory::History(k.max(3)),
+            // The path and swirl priors measure from a history of as many
+            // steps.
+            let measures = matches!(prior, Prior::InterceptPath | Prior::InterceptSwirl);
+            let memory = match memory {
+                Memory::Estimate if measures => Memory::History(3),
+                Memory::Estimates(k) if measures => Memory::History(k.max(3)),
                 _ => memory,
             };
             let config = EnvConfig {
@@ -440,6 +445,32 @@ fn a_zero_action_under_the_path_prior_flies_the_controller_on_the_measured_path(
     }
 }
 
+#[test]
+fn a_zero_action_under_the_swirl_prior_flies_the_swirl_identifying_controller() {
+    // The same measurements, under a sum (where no swirl fits) and under
+    // the paper's swirl (where one does, from the third step on).
+    let identified = std::cell::Cell::new(0);
+    for field in [
+        Field::Sum(vec![paper("current_h"), paper("swirl")]),
+        paper("swirl"),
+    ] {
+        for memory in [Memory::History(3), Memory::History(4)] {
+            zero_action_flies_in(field.clone(), Prior::InterceptSwirl, memory, &|obs| {
+                let (state, vehicle) = (state_of(obs), Vehicle::default());
+                let measured = measurements(&state, &obs[4..], &vehicle);
+                let swirl = identified_swirl(measured);
+                identified.set(identified.get() + usize::from(swirl.is_some()));
+                intercept_heading_identified(&state, measured, &vehicle, 1.0, 202)
+            });
+        }
+    }
+    assert!(
+        identified.get() > 10,
+        "{} steps under a swirl",
+        identified.get()
+    );
+}
+
 fn state_of(obs: &[f64]) -> State {
     State::from_array([obs[0], obs[1], obs[2], obs[3]])
 }
@@ -448,6 +479,16 @@ fn state_of(obs: &[f64]) -> State {
 /// flies exactly the controller, given the observation under `memory`.
 fn zero_action_flies(prior: Prior, memory: Memory, controller: &dyn Fn(&[f64]) -> [f64; 2]) {
     let field = Field::Sum(vec![paper("current_h"), paper("swirl")]);
+    zero_action_flies_in(field, prior, memory, controller);
+}
+
+/// [`zero_action_flies`] under `field`.
+fn zero_action_flies_in(
+    field: Field,
+    prior: Prior,
+    memory: Memory,
+    controller: &dyn Fn(&[f64]) -> [f64; 2],
+) {
     let plain = EnvConfig {
         memory,
         ..config(field)
@@ -611,9 +652,14 @@ fn a_memory_kept_from_the_observation_still_steers_the_prior() {
 
 #[test]
 fn a_prior_without_an_estimate_is_refused() {
-    for prior in [Prior::Compensator, Prior::Intercept, Prior::InterceptPath] {
+    for prior in [
+        Prior::Compensator,
+        Prior::Intercept,
+        Prior::InterceptPath,
+        Prior::InterceptSwirl,
+    ] {
         let refused: &[Memory] = match prior {
-            Prior::InterceptPath => &[
+            Prior::InterceptPath | Prior::InterceptSwirl => &[
                 Memory::None,
                 Memory::State,
                 Memory::History(1),
@@ -624,7 +670,9 @@ fn a_prior_without_an_estimate_is_refused() {
             _ => &[Memory::None, Memory::State, Memory::History(2)],
         };
         let (needs, accepted) = match prior {
-            Prior::InterceptPath => ("memory = { history = k }` with k ≥ 3", "{ history = 3 }"),
+            Prior::InterceptPath | Prior::InterceptSwirl => {
+                ("memory = { history = k }` with k ≥ 3", "{ history = 3 }")
+            }
             _ => ("memory = \"estimate\"", "\"estimate\""),
         };
         for &memory in refused {

@@ -3,13 +3,16 @@
 //! Every step it flies `K` constant headings (default 32, evenly spaced)
 //! under the true field for up to twice the episode's limit and takes the
 //! one that arrives first (where none does, the one that comes nearest):
-//! [`dynamics::earliest_constant_heading`].
+//! [`dynamics::earliest_constant_heading`]; with `REFINE=n`, `K` headings
+//! from the one at the goal refined `n` times instead
+//! ([`dynamics::earliest_refined_heading`]).
 //! Its gap to the oracle bounds what identifying the field would buy a
 //! controller that plans constant headings; the rest is what only a plan
 //! that turns (the oracle's) finds.
 //!
 //! ```sh
 //! cargo run --release -p experiments --example known_field -- configs/validation.toml
+//! K=8 REFINE=3 cargo run --release -p experiments --example known_field -- configs/validation.toml
 //! K=64 FAMILY=swirl cargo run --release -p experiments --example known_field -- configs/validation.toml
 //! ```
 
@@ -23,6 +26,7 @@ struct KnownField {
     field: disturbances::Field,
     vehicle: Vehicle,
     headings: usize,
+    refinements: Option<u32>,
     horizon: u32,
     goal_radius: f64,
 }
@@ -30,14 +34,25 @@ struct KnownField {
 impl KnownField {
     fn heading(&self, start: &State) -> [f64; 2] {
         let field = |x, y| self.field.at(x, y);
-        dynamics::earliest_constant_heading(
-            start,
-            field,
-            &self.vehicle,
-            self.goal_radius,
-            self.headings,
-            self.horizon,
-        )
+        match self.refinements {
+            None => dynamics::earliest_constant_heading(
+                start,
+                field,
+                &self.vehicle,
+                self.goal_radius,
+                self.headings,
+                self.horizon,
+            ),
+            Some(refinements) => dynamics::earliest_refined_heading(
+                start,
+                field,
+                &self.vehicle,
+                self.goal_radius,
+                self.headings,
+                refinements,
+                self.horizon,
+            ),
+        }
         .0
     }
 }
@@ -65,6 +80,10 @@ fn main() -> Result<(), String> {
         Ok(k) => k.parse().map_err(|e| format!("K `{k}`: {e}"))?,
         Err(_) => 32,
     };
+    let refinements = match std::env::var("REFINE") {
+        Ok(r) => Some(r.parse().map_err(|e| format!("REFINE `{r}`: {e}"))?),
+        Err(_) => None,
+    };
     let family = std::env::var("FAMILY").ok();
     let oracle = oracle_suite(&suite, &base, &OracleOptions::default(), 2, None)?;
     let (mut total, mut within, mut fields) = (0.0, 0, 0);
@@ -77,6 +96,7 @@ fn main() -> Result<(), String> {
             field: field.disturbance.clone(),
             vehicle: config.vehicle(),
             headings,
+            refinements,
             horizon: dynamics::intercept_horizon(config.max_episode_steps),
             goal_radius: config.goal_radius,
         };

@@ -8,8 +8,8 @@
 //! steps before (default 2, within the path controller's three steps of
 //! history), checks it against the last `LAG + 1` measurements (each within
 //! `TOL`, default 2 %, of its magnitude), and where it fits flies the
-//! earliest of 32 constant headings under it (as the `known_field` example
-//! does under the true field); elsewhere it is the path controller
+//! controller's plan under it (the refined search of constant headings that
+//! the `known_field` example scores under the true field); elsewhere it is the path controller
 //! ([`dynamics::intercept_heading_along_path`]).
 //!
 //! ```sh
@@ -37,10 +37,16 @@ struct Id {
 }
 
 impl Id {
-    /// The earliest-arriving of 32 constant headings flown under `field`.
+    /// The controller's plan under `field`
+    /// ([`dynamics::earliest_refined_heading`], its settings).
     fn plan_under(&self, field: &Field, start: &State) -> [f64; 2] {
         let at = |x, y| field.at(x, y);
-        dynamics::earliest_constant_heading(start, at, &self.vehicle, 1.0, 32, 202).0
+        let (coarse, refinements) = (
+            dynamics::IDENTIFIED_HEADINGS,
+            dynamics::IDENTIFIED_REFINEMENTS,
+        );
+        dynamics::earliest_refined_heading(start, at, &self.vehicle, 1.0, coarse, refinements, 202)
+            .0
     }
 }
 

@@ -134,6 +134,7 @@ fn main() {
         ("compensator", Prior::Compensator, Memory::Estimate),
         ("intercept  ", Prior::Intercept, Memory::Estimate),
         ("path       ", Prior::InterceptPath, Memory::History(3)),
+        ("swirl      ", Prior::InterceptSwirl, Memory::History(3)),
     ] {
         let remembering = EnvConfig {
             memory,
