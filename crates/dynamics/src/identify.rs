@@ -105,8 +105,8 @@ pub fn identified_swirl(measurements: [Option<Measurement>; 3]) -> Option<Field>
 /// [`intercept_heading_along_path`], bit for bit. Where it plans under a
 /// swirl it makes 14 flights of up to `horizon` steps each, every call: as
 /// a prior ([`crate::Prior::InterceptSwirl`]) it made robust training's
-/// rollouts about 6 times as long as the path prior's (`cargo bench -p
-/// rarl --bench variants` has the worst case, a swirl every step).
+/// rollouts 2-3 times as long as the path prior's (`cargo bench -p rarl
+/// --bench variants` has the worst case, a swirl every step).
 pub fn intercept_heading_identified(
     state: &State,
     measurements: [Option<Measurement>; 3],
