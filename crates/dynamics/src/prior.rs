@@ -93,20 +93,15 @@ impl Prior {
                 goal_radius,
                 horizon,
             )),
-            Prior::InterceptPath => Some(intercept_heading_along_path(
-                state,
-                measurements(state, past, vehicle),
-                vehicle,
-                goal_radius,
-                horizon,
-            )),
-            Prior::InterceptSwirl => Some(intercept_heading_identified(
-                state,
-                measurements(state, past, vehicle),
-                vehicle,
-                goal_radius,
-                horizon,
-            )),
+            Prior::InterceptPath | Prior::InterceptSwirl => {
+                let controller = if self == Prior::InterceptPath {
+                    intercept_heading_along_path
+                } else {
+                    intercept_heading_identified
+                };
+                let measured = measurements(state, past, vehicle);
+                Some(controller(state, measured, vehicle, goal_radius, horizon))
+            }
         }
     }
 
