@@ -608,7 +608,7 @@ impl BatchEnv {
 /// square root is correctly rounded and so monotone, for every `d² ≥ 0`
 /// (and NaN) `d² ≤ threshold` holds exactly where `d².sqrt() ≤ goal_radius`
 /// does, which spares the arrival test its root.
-fn arrival_threshold(goal_radius: f64) -> f64 {
+pub(crate) fn arrival_threshold(goal_radius: f64) -> f64 {
     if goal_radius.is_nan() || goal_radius < 0.0 {
         return f64::NEG_INFINITY;
     }

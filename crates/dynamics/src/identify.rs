@@ -20,8 +20,9 @@
 
 use disturbances::Field;
 
-use crate::intercept::{earliest_refined_heading, intercept_heading_along_path};
+use crate::intercept::intercept_heading_along_path;
 use crate::memory::Measurement;
+use crate::search::earliest_refined_heading_under;
 use crate::vehicle::{State, Vehicle};
 
 /// How near each of the last three measurements a fitted swirl must come,
@@ -116,10 +117,9 @@ pub fn intercept_heading_identified(
 ) -> [f64; 2] {
     match identified_swirl(measurements) {
         Some(swirl) => {
-            let field = |x, y| swirl.at(x, y);
-            earliest_refined_heading(
+            earliest_refined_heading_under(
                 state,
-                field,
+                &swirl,
                 vehicle,
                 goal_radius,
                 IDENTIFIED_HEADINGS,

@@ -76,6 +76,7 @@ mod identify;
 mod intercept;
 mod memory;
 mod prior;
+mod search;
 mod trig;
 mod vehicle;
 
@@ -91,9 +92,11 @@ pub use identify::{
     intercept_heading_identified, swirl_through,
 };
 pub use intercept::{
-    PATH_SLOPE_TOLERANCE, earliest_constant_heading, earliest_refined_heading, intercept_heading,
-    intercept_heading_along_path, intercept_horizon,
+    PATH_SLOPE_TOLERANCE, intercept_heading, intercept_heading_along_path, intercept_horizon,
 };
 pub use memory::{Measurement, Memory, measurements};
 pub use prior::{Prior, compensator_floor, compensator_heading, compensator_heading_with_gain};
+pub use search::{
+    earliest_constant_heading, earliest_refined_heading, earliest_refined_heading_under,
+};
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

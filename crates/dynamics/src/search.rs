@@ -1,0 +1,715 @@
+//! Plans found by flying: constant headings flown from a state under a
+//! known (or identified) field with eq. (1), keeping the earliest arrival.
+//!
+//! [`earliest_constant_heading`] flies evenly spaced headings,
+//! [`earliest_refined_heading`] a few refined around the best, and
+//! [`earliest_refined_heading_under`] the same under a [`Field`], which the
+//! swirl-identifying controller plans with every step. Whatever the order
+//! the headings are flown in here, the choice is that of flying them one
+//! after the other, each cut off at the best arrival so far (a test holds
+//! the search to that reference, bit for bit):
+//!
+//! - up to [`LANES`] headings are flown side by side, one step of each in
+//!   turn, in lanes the compiler vectorises (AVX-512 where the CPU has it:
+//!   the same IEEE operations as [`Vehicle::step`], in the same order);
+//! - the arrival test and the nearest approach use the squared distance,
+//!   whose root is taken once per flight (the root is monotone);
+//! - under a [`Field`], whose magnitude is bounded
+//!   ([`Field::peak_magnitude`]), a heading that can provably neither arrive
+//!   nor come nearer the goal than it has before its flight would end is
+//!   stopped: its speed towards the goal cannot grow faster than thrust and
+//!   field together accelerate it against friction.
+
+use disturbances::Field;
+
+use crate::batch::arrival_threshold;
+use crate::vehicle::{State, Vehicle};
+
+/// The earliest-arriving of `headings` constant unit headings (evenly
+/// spaced from `(1, 0)`), each flown from `state` under the field `field`
+/// (a known or identified one) with eq. (1) for at most `horizon` steps:
+/// `(heading, Some(arrival step))`, or where none arrives the one that
+/// comes nearest the goal, `(heading, None)`. Ties go to the first heading.
+/// The intercepting controller's kind of plan, flown rather than solved,
+/// so any field will do (the `known_field` and `swirl_identification`
+/// examples replan it every step).
+///
+/// ```
+/// use dynamics::{State, Vehicle, earliest_constant_heading};
+/// // At rest on the x axis with no disturbance: straight at the goal, in 4 m.
+/// let state = State { x: 5.0, y: 0.0, vx: 0.0, vy: 0.0 };
+/// let (u, arrival) = earliest_constant_heading(&state, |_, _| [0.0, 0.0], &Vehicle::default(), 1.0, 4, 200);
+/// assert!((u[0] + 1.0).abs() < 1e-12 && arrival.is_some());
+/// ```
+pub fn earliest_constant_heading(
+    state: &State,
+    field: impl Fn(f64, f64) -> [f64; 2],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    headings: usize,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    let field = PointField(field);
+    search(
+        state,
+        &field,
+        vehicle,
+        goal_radius,
+        Angles::Even(headings),
+        horizon,
+    )
+}
+
+/// [`earliest_constant_heading`] at a fraction of the flights: `coarse`
+/// headings evenly spaced from the one straight at the goal, then
+/// `refinements` times the two headings half the last spacing either side
+/// of the best so far (`coarse + 2 refinements` flights, each cut off at
+/// the best arrival so far), for the resolution of `coarse · 2^refinements`
+/// evenly spaced headings where the arrival changes smoothly with the
+/// heading. Ties go to the heading listed first.
+///
+/// ```
+/// use dynamics::{State, Vehicle, earliest_refined_heading};
+/// // Across a uniform current: the refined search finds an arrival.
+/// let state = State { x: 6.0, y: 3.0, vx: 0.0, vy: 0.0 };
+/// let (_, arrival) = earliest_refined_heading(&state, |_, _| [0.0, 0.6], &Vehicle::default(), 1.0, 8, 3, 200);
+/// assert!(arrival.is_some());
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn earliest_refined_heading(
+    state: &State,
+    field: impl Fn(f64, f64) -> [f64; 2],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    coarse: usize,
+    refinements: u32,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    let field = PointField(field);
+    let angles = Angles::Refined(coarse, refinements);
+    search(state, &field, vehicle, goal_radius, angles, horizon)
+}
+
+/// [`earliest_refined_heading`] under `field`, the same choice bit for
+/// bit, faster: the field is evaluated in vectorised lanes, and a heading
+/// that can no longer change the choice is stopped early (see the module's
+/// documentation). The plan of [`crate::intercept_heading_identified`].
+///
+/// ```
+/// use disturbances::Field;
+/// use dynamics::{State, Vehicle, earliest_refined_heading, earliest_refined_heading_under};
+/// let swirl = Field::Swirl { b: 0.6, x0: 2.0, y0: 1.0 };
+/// let state = State { x: 6.0, y: 3.0, vx: 0.0, vy: 0.0 };
+/// let vehicle = Vehicle::default();
+/// let under = earliest_refined_heading_under(&state, &swirl, &vehicle, 1.0, 8, 3, 200);
+/// let flown = earliest_refined_heading(&state, |x, y| swirl.at(x, y), &vehicle, 1.0, 8, 3, 200);
+/// assert_eq!(under, flown);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn earliest_refined_heading_under(
+    state: &State,
+    field: &Field,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    coarse: usize,
+    refinements: u32,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    let angles = Angles::Refined(coarse, refinements);
+    search(state, field, vehicle, goal_radius, angles, horizon)
+}
+
+/// Which headings a search flies.
+#[derive(Clone, Copy)]
+enum Angles {
+    /// This many, evenly spaced from `(1, 0)` ([`earliest_constant_heading`]).
+    Even(usize),
+    /// This many evenly spaced from the one at the goal, refined this many
+    /// times ([`earliest_refined_heading`]).
+    Refined(usize, u32),
+}
+
+/// The search `angles` describes, compiled for the widest vectors the CPU
+/// has: AVX-512 (one register for [`LANES`] lanes), else AVX2, else
+/// SSE2. The same IEEE operations in the same order whichever, so the
+/// same bits (Rust never fuses a multiply and an add of its own accord).
+fn search<L: LaneField>(
+    state: &State,
+    field: &L,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    angles: Angles,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, as just checked.
+            return unsafe { search_avx512(state, field, vehicle, goal_radius, angles, horizon) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, as just checked.
+            return unsafe { search_avx2(state, field, vehicle, goal_radius, angles, horizon) };
+        }
+    }
+    search_inline(state, field, vehicle, goal_radius, angles, horizon)
+}
+
+/// [`search`] compiled with AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn search_avx512<L: LaneField>(
+    state: &State,
+    field: &L,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    angles: Angles,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    search_inline(state, field, vehicle, goal_radius, angles, horizon)
+}
+
+/// [`search`] compiled with AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn search_avx2<L: LaneField>(
+    state: &State,
+    field: &L,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    angles: Angles,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    search_inline(state, field, vehicle, goal_radius, angles, horizon)
+}
+
+/// [`search`]'s body, inlined into each of its compilations.
+#[inline(always)]
+fn search_inline<L: LaneField>(
+    state: &State,
+    field: &L,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    angles: Angles,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    let mut search = HeadingSearch::new(state, field, vehicle, goal_radius, horizon);
+    match angles {
+        Angles::Even(headings) => {
+            let angles: Vec<f64> = (0..headings)
+                .map(|i| std::f64::consts::TAU * i as f64 / headings as f64)
+                .collect();
+            search.fly(&angles);
+        }
+        Angles::Refined(coarse, refinements) => {
+            let towards = (-state.y).atan2(-state.x);
+            let mut spacing = std::f64::consts::TAU / coarse.max(1) as f64;
+            let angles: Vec<f64> = (0..coarse).map(|i| towards + spacing * i as f64).collect();
+            search.fly(&angles);
+            for _ in 0..refinements {
+                spacing *= 0.5;
+                let centre = search.best.angle;
+                search.fly(&[centre - spacing, centre + spacing]);
+            }
+        }
+    }
+    (search.best.heading, search.best.arrival)
+}
+
+/// A field evaluated at several positions at once.
+trait LaneField {
+    /// The disturbance at `(x[i], y[i])` into `(dx[i], dy[i])`, bit for bit
+    /// as at one position.
+    fn at_lanes<const N: usize>(
+        &self,
+        x: &[f64; N],
+        y: &[f64; N],
+        dx: &mut [f64; N],
+        dy: &mut [f64; N],
+    );
+
+    /// An upper bound on the field's magnitude anywhere, where one is known.
+    fn peak(&self) -> Option<f64>;
+}
+
+/// A field known only as a function of position.
+struct PointField<F>(F);
+
+impl<F: Fn(f64, f64) -> [f64; 2]> LaneField for PointField<F> {
+    #[inline(always)]
+    fn at_lanes<const N: usize>(
+        &self,
+        x: &[f64; N],
+        y: &[f64; N],
+        dx: &mut [f64; N],
+        dy: &mut [f64; N],
+    ) {
+        for i in 0..N {
+            [dx[i], dy[i]] = (self.0)(x[i], y[i]);
+        }
+    }
+
+    fn peak(&self) -> Option<f64> {
+        None
+    }
+}
+
+impl LaneField for Field {
+    #[inline(always)]
+    fn at_lanes<const N: usize>(
+        &self,
+        x: &[f64; N],
+        y: &[f64; N],
+        dx: &mut [f64; N],
+        dy: &mut [f64; N],
+    ) {
+        self.eval_batch(x, y, dx, dy);
+    }
+
+    fn peak(&self) -> Option<f64> {
+        Some(self.peak_magnitude()).filter(|peak| peak.is_finite())
+    }
+}
+
+/// The best constant heading found so far.
+#[derive(Debug, Clone, Copy)]
+struct Flown {
+    /// Its angle from `(1, 0)`.
+    angle: f64,
+    /// Its unit vector.
+    heading: [f64; 2],
+    /// The step it arrives at, if it does within the horizon.
+    arrival: Option<u32>,
+    /// Where it does not, the nearest it comes to the goal.
+    nearest: f64,
+}
+
+/// How many headings [`HeadingSearch::fly`] flies side by side: one
+/// AVX-512 register of `f64`s.
+const LANES: usize = 8;
+
+/// How many steps apart [`HeadingSearch::fly`] looks for headings to stop.
+const STOP_CHECK_EVERY: u32 = 8;
+
+/// Constant headings flown from one state under one field, keeping the
+/// earliest arrival (where none arrives, the nearest approach).
+struct HeadingSearch<'a, L> {
+    state: &'a State,
+    field: &'a L,
+    vehicle: &'a Vehicle,
+    goal_radius: f64,
+    /// The largest squared distance within `goal_radius` (see
+    /// [`arrival_threshold`]).
+    threshold: f64,
+    horizon: u32,
+    /// The bound that stops hopeless headings, where the field has one.
+    bound: Option<SpeedBound>,
+    best: Flown,
+}
+
+impl<'a, L: LaneField> HeadingSearch<'a, L> {
+    #[inline(always)]
+    fn new(
+        state: &'a State,
+        field: &'a L,
+        vehicle: &'a Vehicle,
+        goal_radius: f64,
+        horizon: u32,
+    ) -> Self {
+        let best = Flown {
+            angle: 0.0,
+            heading: [0.0, 0.0],
+            arrival: None,
+            nearest: f64::INFINITY,
+        };
+        HeadingSearch {
+            state,
+            field,
+            vehicle,
+            goal_radius,
+            threshold: arrival_threshold(goal_radius),
+            horizon,
+            bound: field.peak().and_then(|peak| SpeedBound::new(vehicle, peak)),
+            best,
+        }
+    }
+
+    /// Flies the headings at `angles`, in that order, as if one after the
+    /// other, each cut off at the best arrival so far, keeping one where it
+    /// arrives strictly sooner (or, while none arrives, comes strictly
+    /// nearer). Up to [`LANES`] of them are flown side by side, one step of
+    /// each in turn, stopping all at the earliest arrival among them: the
+    /// same choice, since a heading cut off there could at best tie with
+    /// one listed before it or lose to it.
+    #[inline(always)]
+    fn fly(&mut self, angles: &[f64]) {
+        for chunk in angles.chunks(LANES) {
+            match chunk.len() {
+                0..=2 => self.fly_side_by_side::<2>(chunk),
+                3..=4 => self.fly_side_by_side::<4>(chunk),
+                _ => self.fly_side_by_side::<LANES>(chunk),
+            }
+        }
+    }
+
+    /// [`HeadingSearch::fly`] for at most `N` headings, in `N` lanes.
+    #[inline(always)]
+    fn fly_side_by_side<const N: usize>(&mut self, angles: &[f64]) {
+        let n = angles.len();
+        let Vehicle { dt, friction } = *self.vehicle;
+        let (mut ux, mut uy) = ([0.0; N], [0.0; N]);
+        for (i, &angle) in angles.iter().enumerate() {
+            (ux[i], uy[i]) = (angle.cos(), angle.sin());
+        }
+        let s = *self.state;
+        let (mut x, mut y, mut vx, mut vy) = ([s.x; N], [s.y; N], [s.vx; N], [s.vy; N]);
+        let (mut dx, mut dy) = ([0.0; N], [0.0; N]);
+        let mut flying = [false; N];
+        flying[..n].fill(true);
+        // The step each arrives at (0: none yet) and its nearest squared
+        // distance so far.
+        let mut arrival = [0u32; N];
+        let mut nearest = [f64::INFINITY; N];
+        let mut earliest = self.best.arrival;
+        for step in 1..=self.horizon {
+            if earliest.is_some_and(|arrival| step >= arrival) || !flying.contains(&true) {
+                break;
+            }
+            self.field.at_lanes(&x, &y, &mut dx, &mut dy);
+            let mut arrived = false;
+            for i in 0..N {
+                // Vehicle::step, in its order of operations.
+                let (px, py, pvx, pvy) = (x[i], y[i], vx[i], vy[i]);
+                x[i] = px + pvx * dt;
+                y[i] = py + pvy * dt;
+                vx[i] = (ux[i] + dx[i] - friction * pvx) * dt + pvx;
+                vy[i] = (uy[i] + dy[i] - friction * pvy) * dt + pvy;
+                let squared = x[i] * x[i] + y[i] * y[i];
+                let arrives = flying[i] & (squared <= self.threshold);
+                if flying[i] & (squared < nearest[i]) {
+                    nearest[i] = squared;
+                }
+                if arrives {
+                    arrival[i] = step;
+                }
+                flying[i] &= !arrives;
+                arrived |= arrives;
+            }
+            if arrived {
+                earliest = Some(step);
+            }
+            if let Some(bound) = self.bound
+                && step % STOP_CHECK_EVERY == 0
+            {
+                // The last step a heading still flying could fly to.
+                let last = earliest.map_or(self.horizon, |arrival| arrival - 1);
+                let remaining = last.min(self.horizon).saturating_sub(step);
+                let fall = bound.fall(remaining);
+                for i in 0..N {
+                    let floor = bound.nearest_ahead([x[i], y[i]], [vx[i], vy[i]], fall, dt);
+                    if floor > nearest[i].sqrt().max(self.goal_radius) {
+                        flying[i] = false;
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            let arrival = (arrival[i] > 0).then_some(arrival[i]);
+            let nearest = nearest[i].sqrt();
+            let keep = match (arrival, self.best.arrival) {
+                (Some(step), best) => best.is_none_or(|best| step < best),
+                (None, None) => nearest < self.best.nearest,
+                (None, Some(_)) => false,
+            };
+            if keep {
+                self.best = Flown {
+                    angle: angles[i],
+                    heading: [ux[i], uy[i]],
+                    arrival,
+                    nearest,
+                };
+            }
+        }
+    }
+}
+
+/// A lower bound on how near the goal a flight can come in its remaining
+/// steps, under a field of magnitude at most `peak`.
+///
+/// With `e` the unit vector from the goal to the vehicle at `p`, its
+/// distance `m` steps on is at least its position along `e` then, `|p| +
+/// Δ Σ_{j<m} w_j`, with `w_j` the velocity along `e` (positions move with
+/// the old velocity). Eq. (1) gives `w_{j+1} = a w_j + Δ (u + d)·e`, at
+/// least `a w_j − Δ (1 + peak)`, with `a = 1 − k_f Δ`; so `w_j ≥ −W +
+/// (w_0 + W) aʲ` with `W = (1 + peak) / k_f`, and the sum of those lower
+/// bounds over the first `m` steps is smallest at `m = 1` (`w_0`) or at the
+/// last step (`−W m + (w_0 + W)(1 − aᵐ)/(1 − a)`). A margin far above the
+/// rounding of a flight keeps the bound safe.
+#[derive(Debug, Clone, Copy)]
+struct SpeedBound {
+    /// `a = 1 − k_f Δ`.
+    a: f64,
+    /// `W`, the terminal speed towards the goal, slightly enlarged.
+    terminal: f64,
+}
+
+impl SpeedBound {
+    /// The bound for `vehicle` under a field of magnitude at most `peak`;
+    /// `None` where friction does not damp the velocity (`0 < k_f Δ < 1`).
+    fn new(vehicle: &Vehicle, peak: f64) -> Option<SpeedBound> {
+        let a = 1.0 - vehicle.friction * vehicle.dt;
+        let terminal = (1.0 + peak) / vehicle.friction * (1.0 + 1e-9);
+        (a > 0.0 && a < 1.0 && vehicle.dt > 0.0 && terminal.is_finite())
+            .then_some(SpeedBound { a, terminal })
+    }
+
+    /// `(1 − aᵐ)/(1 − a)` and `m` for `m` remaining steps.
+    #[inline(always)]
+    fn fall(&self, remaining: u32) -> [f64; 2] {
+        let m = f64::from(remaining);
+        [
+            (1.0 - self.a.powi(remaining.min(i32::MAX as u32) as i32)) / (1.0 - self.a),
+            m,
+        ]
+    }
+
+    /// The least distance to the goal a flight at `p` with velocity `v` can
+    /// come to within the steps `fall` describes, less a safety margin
+    /// (where there are none left, or the vehicle is at the goal's centre,
+    /// −∞).
+    #[inline(always)]
+    fn nearest_ahead(
+        &self,
+        [x, y]: [f64; 2],
+        [vx, vy]: [f64; 2],
+        [fall, m]: [f64; 2],
+        dt: f64,
+    ) -> f64 {
+        let distance = (x * x + y * y).sqrt();
+        if m == 0.0 || distance == 0.0 {
+            return f64::NEG_INFINITY;
+        }
+        let along = (vx * x + vy * y) / distance;
+        let last = -self.terminal * m + (along + self.terminal) * fall;
+        let floor = distance + dt * along.min(last);
+        floor - 1e-6 * (1.0 + distance + dt * last.abs())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::intercept::tests::random_state;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The search flown one heading after the other, as written first: the
+    /// reference [`HeadingSearch::fly`] must agree with.
+    fn one_after_the_other(
+        state: &State,
+        field: &dyn Fn(f64, f64) -> [f64; 2],
+        angles: &[f64],
+        best: &mut ([f64; 2], Option<u32>, f64, f64),
+    ) {
+        one_after_the_other_for(state, field, angles, best, 202);
+    }
+
+    /// [`one_after_the_other`] over `horizon` steps.
+    fn one_after_the_other_for(
+        state: &State,
+        field: &dyn Fn(f64, f64) -> [f64; 2],
+        angles: &[f64],
+        best: &mut ([f64; 2], Option<u32>, f64, f64),
+        horizon: u32,
+    ) {
+        let vehicle = Vehicle::default();
+        for &angle in angles {
+            let u = [angle.cos(), angle.sin()];
+            let mut flown = *state;
+            for step in 1..=horizon {
+                if best.1.is_some_and(|arrival| step >= arrival) {
+                    break;
+                }
+                flown = vehicle.step(&flown, u, field(flown.x, flown.y));
+                let distance = flown.distance_to_goal();
+                if distance <= 1.0 {
+                    *best = (u, Some(step), distance, angle);
+                    break;
+                }
+                if best.1.is_none() && distance < best.2 {
+                    *best = (u, None, distance, angle);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn headings_flown_side_by_side_choose_what_one_after_the_other_would() {
+        // Swirls, sums and uniform fields, from anywhere, with horizons that
+        // some headings do not arrive within: the same heading and arrival,
+        // bit for bit, evenly spaced and refined.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let (mut arrived, mut missed) = (0, 0);
+        for case in 0..300 {
+            let swirl = disturbances::Field::Swirl {
+                b: rng.random_range(-1.2..1.2),
+                x0: rng.random_range(-10.0..10.0),
+                y0: rng.random_range(-10.0..10.0),
+            };
+            let drift = [rng.random_range(-0.6..0.6), rng.random_range(-0.6..0.6)];
+            let field = move |x: f64, y: f64| {
+                let [sx, sy] = swirl.at(x, y);
+                if case % 3 == 0 {
+                    [sx + drift[0], sy + drift[1]]
+                } else if case % 3 == 1 {
+                    [sx, sy]
+                } else {
+                    drift
+                }
+            };
+            let state = random_state(&mut rng, 14.0, 2.0);
+            let empty = ([0.0, 0.0], None, f64::INFINITY, 0.0);
+            for headings in [5, 8, 32] {
+                let mut reference = empty;
+                let angles: Vec<f64> = (0..headings)
+                    .map(|i| std::f64::consts::TAU * i as f64 / headings as f64)
+                    .collect();
+                one_after_the_other(&state, &field, &angles, &mut reference);
+                let got = earliest_constant_heading(&state, &field, &vehicle, 1.0, headings, 202);
+                assert_eq!(got, (reference.0, reference.1), "case {case}, {headings}");
+                if reference.1.is_some() {
+                    arrived += 1
+                } else {
+                    missed += 1
+                }
+            }
+            let mut reference = empty;
+            let towards = (-state.y).atan2(-state.x);
+            let mut spacing = std::f64::consts::TAU / 8.0;
+            let coarse: Vec<f64> = (0..8).map(|i| towards + spacing * i as f64).collect();
+            one_after_the_other(&state, &field, &coarse, &mut reference);
+            for _ in 0..3 {
+                spacing *= 0.5;
+                let centre = reference.3;
+                one_after_the_other(
+                    &state,
+                    &field,
+                    &[centre - spacing, centre + spacing],
+                    &mut reference,
+                );
+            }
+            let got = earliest_refined_heading(&state, &field, &vehicle, 1.0, 8, 3, 202);
+            assert_eq!(got, (reference.0, reference.1), "case {case}, refined");
+        }
+        assert!(
+            arrived > 300 && missed > 20,
+            "{arrived} arrived, {missed} did not"
+        );
+    }
+
+    #[test]
+    fn under_a_field_the_search_chooses_what_one_after_the_other_would() {
+        // Swirls (strong ones, which many headings never arrive under and
+        // fly away from), sums with a constant field or a current, and
+        // currents: the lanes and the stopped headings make the same choice
+        // as flying every heading to its end, bit for bit.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(37);
+        let (mut arrived, mut missed) = (0, 0);
+        for case in 0..400 {
+            let swirl = Field::Swirl {
+                b: rng.random_range(-1.3..1.3),
+                x0: rng.random_range(-10.0..10.0),
+                y0: rng.random_range(-10.0..10.0),
+            };
+            let field = match case % 4 {
+                0 | 1 => swirl,
+                2 => Field::Sum(vec![
+                    swirl,
+                    Field::Constant {
+                        a: rng.random_range(0.0..0.6),
+                        alpha: rng.random_range(0.0..6.3),
+                    },
+                ]),
+                _ => Field::CurrentV {
+                    c: rng.random_range(-1.5..1.5),
+                    x0: rng.random_range(-8.0..8.0),
+                    w: rng.random_range(0.5..4.0),
+                },
+            };
+            let state = random_state(&mut rng, 14.0, 2.5);
+            let horizon = [202, 60][case % 2];
+            let mut reference = ([0.0, 0.0], None, f64::INFINITY, 0.0);
+            let towards = (-state.y).atan2(-state.x);
+            let mut spacing = std::f64::consts::TAU / 8.0;
+            let coarse: Vec<f64> = (0..8).map(|i| towards + spacing * i as f64).collect();
+            let at = |x, y| field.at(x, y);
+            one_after_the_other_for(&state, &at, &coarse, &mut reference, horizon);
+            for _ in 0..3 {
+                spacing *= 0.5;
+                let centre = reference.3;
+                let pair = [centre - spacing, centre + spacing];
+                one_after_the_other_for(&state, &at, &pair, &mut reference, horizon);
+            }
+            let got = earliest_refined_heading_under(&state, &field, &vehicle, 1.0, 8, 3, horizon);
+            assert_eq!(got, (reference.0, reference.1), "case {case}: {field:?}");
+            if reference.1.is_some() {
+                arrived += 1
+            } else {
+                missed += 1
+            }
+        }
+        assert!(
+            arrived > 100 && missed > 50,
+            "{arrived} arrived, {missed} did not"
+        );
+    }
+
+    #[test]
+    fn no_flight_comes_nearer_than_the_bound_says() {
+        // The bound that stops headings, against flights under swirls at
+        // full thrust in random directions that change every step: the
+        // distance m steps on is never below the bound for m steps.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(41);
+        let mut tight = 0;
+        for _ in 0..300 {
+            let b: f64 = rng.random_range(-1.3..1.3);
+            let swirl = Field::Swirl {
+                b,
+                x0: rng.random_range(-5.0..5.0),
+                y0: rng.random_range(-5.0..5.0),
+            };
+            let bound = SpeedBound::new(&vehicle, swirl.peak_magnitude()).unwrap();
+            let start = random_state(&mut rng, 14.0, 3.0);
+            let towards: bool = rng.random();
+            let mut flown = start;
+            for m in 1..=120u32 {
+                let u = if towards {
+                    let d = flown.distance_to_goal().max(1e-12);
+                    [-flown.x / d, -flown.y / d]
+                } else {
+                    let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                    [angle.cos(), angle.sin()]
+                };
+                flown = vehicle.step(&flown, u, swirl.at(flown.x, flown.y));
+                let floor = bound.nearest_ahead(
+                    [start.x, start.y],
+                    [start.vx, start.vy],
+                    bound.fall(m),
+                    vehicle.dt,
+                );
+                let distance = flown.distance_to_goal();
+                assert!(
+                    floor <= distance,
+                    "{swirl:?} from {start:?}, {m} steps: {distance} under the bound {floor}"
+                );
+                if towards && distance - floor < 0.5 {
+                    tight += 1;
+                }
+            }
+        }
+        assert!(tight > 100, "the bound is never near a flight ({tight})");
+    }
+}
