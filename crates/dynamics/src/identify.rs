@@ -9,7 +9,7 @@
 //! where it reproduces all three of the last measurements, and
 //! [`intercept_heading_identified`] flies the earliest constant heading
 //! under it that a refined search finds
-//! ([`crate::earliest_refined_heading`]), or is the intercepting controller
+//! ([`crate::earliest_refined_heading_under`]), or is the intercepting controller
 //! along the path ([`crate::intercept_heading_along_path`]) where no swirl
 //! fits. It knows one family: currents and constant fields never fit a
 //! swirl (the test of all three measurements) and are flown as the path
@@ -33,7 +33,7 @@ pub const SWIRL_FIT_TOLERANCE: f64 = 0.02;
 
 /// How many evenly spaced constant headings, from the one at the goal,
 /// [`intercept_heading_identified`] flies under an identified swirl before
-/// refining the best ([`crate::earliest_refined_heading`]).
+/// refining the best ([`crate::earliest_refined_heading_under`]).
 pub const IDENTIFIED_HEADINGS: usize = 8;
 
 /// How many times [`intercept_heading_identified`] halves the spacing
@@ -100,14 +100,14 @@ pub fn identified_swirl(measurements: [Option<Measurement>; 3]) -> Option<Field>
 /// The intercepting controller that identifies swirls: the unit heading at
 /// `state` given the last three measurements, newest first. Where a swirl
 /// fits them ([`identified_swirl`]), the earliest-arriving constant heading
-/// under it that [`crate::earliest_refined_heading`] finds
+/// under it that [`crate::earliest_refined_heading_under`] finds
 /// ([`IDENTIFIED_HEADINGS`] headings refined [`IDENTIFIED_REFINEMENTS`]
 /// times, flown for at most `horizon` steps); elsewhere
 /// [`intercept_heading_along_path`], bit for bit. Where it plans under a
-/// swirl it makes 14 flights of up to `horizon` steps each, every call: as
-/// a prior ([`crate::Prior::InterceptSwirl`]) it made robust training's
-/// rollouts 2-3 times as long as the path prior's (`cargo bench -p rarl
-/// --bench variants` has the worst case, a swirl every step).
+/// swirl it makes up to 14 flights of up to `horizon` steps each, every
+/// call (`cargo bench -p dynamics --bench plan` times them; `cargo bench
+/// -p rarl --bench variants` has the prior's worst case, a swirl every
+/// step).
 pub fn intercept_heading_identified(
     state: &State,
     measurements: [Option<Measurement>; 3],

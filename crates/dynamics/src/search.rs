@@ -401,16 +401,14 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
             if let Some(bound) = self.bound
                 && step % STOP_CHECK_EVERY == 0
             {
-                // The last step a heading still flying could fly to.
-                let last = earliest.map_or(self.horizon, |arrival| arrival - 1);
-                let remaining = last.min(self.horizon).saturating_sub(step);
-                let fall = bound.fall(remaining);
-                for i in 0..N {
-                    let floor = bound.nearest_ahead([x[i], y[i]], [vx[i], vy[i]], fall, dt);
-                    if floor > nearest[i].sqrt().max(self.goal_radius) {
-                        flying[i] = false;
-                    }
-                }
+                self.stop_hopeless(
+                    &bound,
+                    step,
+                    earliest,
+                    [&x, &y, &vx, &vy, &ux, &uy],
+                    &nearest,
+                    &mut flying,
+                );
             }
         }
         for i in 0..n {
@@ -433,34 +431,96 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
     }
 }
 
-/// A lower bound on how near the goal a flight can come in its remaining
-/// steps, under a field of magnitude at most `peak`.
+impl<L: LaneField> HeadingSearch<'_, L> {
+    /// Stops the headings still flying that can no longer change the
+    /// choice: those that cannot arrive in the steps left to them (up to
+    /// the earliest arrival so far, else the horizon) and, while nothing
+    /// has arrived, cannot come nearer the goal than they already have or
+    /// than another heading has (whose nearest approach, kept or not, is
+    /// at least the best's: a heading stopped for that comes out no nearer
+    /// than the best, and the first to come nearest is the same). `lanes`
+    /// holds the positions, velocities and headings; `nearest` the squared
+    /// nearest approaches.
+    #[inline(always)]
+    fn stop_hopeless<const N: usize>(
+        &self,
+        bound: &SpeedBound,
+        step: u32,
+        earliest: Option<u32>,
+        [x, y, vx, vy, ux, uy]: [&[f64; N]; 6],
+        nearest: &[f64; N],
+        flying: &mut [bool; N],
+    ) {
+        let last = earliest.map_or(self.horizon, |arrival| arrival - 1);
+        let remaining = last.min(self.horizon).saturating_sub(step);
+        let fall = bound.fall(remaining);
+        let mut nearest_root = [0.0; N];
+        for i in 0..N {
+            nearest_root[i] = nearest[i].sqrt();
+        }
+        for i in 0..N {
+            if !flying[i] {
+                continue;
+            }
+            let floor = bound.nearest_ahead([x[i], y[i]], [vx[i], vy[i]], [ux[i], uy[i]], fall);
+            if floor <= self.goal_radius {
+                continue;
+            }
+            let mut rival = self.best.nearest.min(nearest_root[i]);
+            for (j, &other) in nearest_root.iter().enumerate() {
+                if j != i {
+                    rival = rival.min(other);
+                }
+            }
+            if earliest.is_some() || floor > rival {
+                flying[i] = false;
+            }
+        }
+    }
+}
+
+/// A lower bound on how near the goal a flight of a constant heading can
+/// come in its remaining steps, under a field of magnitude at most `peak`.
 ///
 /// With `e` the unit vector from the goal to the vehicle at `p`, its
-/// distance `m` steps on is at least its position along `e` then, `|p| +
-/// Δ Σ_{j<m} w_j`, with `w_j` the velocity along `e` (positions move with
-/// the old velocity). Eq. (1) gives `w_{j+1} = a w_j + Δ (u + d)·e`, at
-/// least `a w_j − Δ (1 + peak)`, with `a = 1 − k_f Δ`; so `w_j ≥ −W +
-/// (w_0 + W) aʲ` with `W = (1 + peak) / k_f`, and the sum of those lower
-/// bounds over the first `m` steps is smallest at `m = 1` (`w_0`) or at the
-/// last step (`−W m + (w_0 + W)(1 − aᵐ)/(1 − a)`). A margin far above the
-/// rounding of a flight keeps the bound safe.
+/// distance `k` steps on is at least its position along `e` then, `|p| +
+/// Δ Σ_{j<k} w_j`, with `w_j` the velocity along `e` (positions move with
+/// the old velocity). Eq. (1) gives `w_{j+1} = a w_j + Δ (u + d_j)·e`, at
+/// least `a w_j − Δ k_f W` with `a = 1 − k_f Δ` and `W = (peak − u·e) /
+/// k_f` (the heading `u` is constant, the field's part along `e` at least
+/// `−peak`); so `w_j ≥ −W + (w_0 + W) aʲ`. Where `W ≥ 0` those bounds fall
+/// with `j` (or are all negative), and their sum over the first `k ≤ m`
+/// steps is smallest at `k = 1` (`w_0`) or `k = m` (`−W m + (w_0 + W)(1 −
+/// aᵐ)/(1 − a)`); where `W < 0` each is at least `min(0, (w_0 + W) aʲ)`,
+/// whose sum is at least `min(0, w_0 + W)(1 − aᵐ)/(1 − a)`. A margin far
+/// above the rounding of a flight keeps the bound safe.
 #[derive(Debug, Clone, Copy)]
 struct SpeedBound {
     /// `a = 1 − k_f Δ`.
     a: f64,
-    /// `W`, the terminal speed towards the goal, slightly enlarged.
-    terminal: f64,
+    /// `Δ`.
+    dt: f64,
+    /// `k_f`.
+    friction: f64,
+    /// The field's largest magnitude, slightly enlarged.
+    peak: f64,
 }
 
 impl SpeedBound {
     /// The bound for `vehicle` under a field of magnitude at most `peak`;
-    /// `None` where friction does not damp the velocity (`0 < k_f Δ < 1`).
+    /// `None` unless friction damps the velocity (`0 < k_f Δ < 1`).
     fn new(vehicle: &Vehicle, peak: f64) -> Option<SpeedBound> {
-        let a = 1.0 - vehicle.friction * vehicle.dt;
-        let terminal = (1.0 + peak) / vehicle.friction * (1.0 + 1e-9);
-        (a > 0.0 && a < 1.0 && vehicle.dt > 0.0 && terminal.is_finite())
-            .then_some(SpeedBound { a, terminal })
+        let Vehicle { dt, friction } = *vehicle;
+        let a = 1.0 - friction * dt;
+        let peak = peak * (1.0 + 1e-9) + 1e-12;
+        (a > 0.0 && a < 1.0 && dt > 0.0 && friction > 0.0 && peak.is_finite()).then_some(
+            SpeedBound {
+                a,
+                dt,
+                friction,
+                peak,
+            },
+        )
     }
 
     /// `(1 − aᵐ)/(1 − a)` and `m` for `m` remaining steps.
@@ -473,26 +533,33 @@ impl SpeedBound {
         ]
     }
 
-    /// The least distance to the goal a flight at `p` with velocity `v` can
-    /// come to within the steps `fall` describes, less a safety margin
-    /// (where there are none left, or the vehicle is at the goal's centre,
-    /// −∞).
+    /// The least distance to the goal that a flight at `p` with velocity
+    /// `v` and the constant unit heading `u` can come to within the steps
+    /// `fall` describes, less a safety margin (where there are none left,
+    /// or the vehicle is at the goal's centre, −∞).
     #[inline(always)]
     fn nearest_ahead(
         &self,
         [x, y]: [f64; 2],
         [vx, vy]: [f64; 2],
+        [ux, uy]: [f64; 2],
         [fall, m]: [f64; 2],
-        dt: f64,
     ) -> f64 {
         let distance = (x * x + y * y).sqrt();
-        if m == 0.0 || distance == 0.0 {
+        if m == 0.0 || distance.is_nan() || distance == 0.0 {
             return f64::NEG_INFINITY;
         }
         let along = (vx * x + vy * y) / distance;
-        let last = -self.terminal * m + (along + self.terminal) * fall;
-        let floor = distance + dt * along.min(last);
-        floor - 1e-6 * (1.0 + distance + dt * last.abs())
+        let pushed = (ux * x + uy * y) / distance;
+        // The heading's part along e, rounded towards the goal.
+        let pull = (self.peak - pushed + 1e-9) / self.friction;
+        let sum = if pull >= 0.0 {
+            along.min(-pull * m + (along + pull) * fall)
+        } else {
+            (along + pull).min(0.0) * fall
+        };
+        let floor = distance + self.dt * sum;
+        floor - 1e-6 * (1.0 + distance + self.dt * sum.abs())
     }
 }
 
@@ -668,48 +735,60 @@ mod tests {
 
     #[test]
     fn no_flight_comes_nearer_than_the_bound_says() {
-        // The bound that stops headings, against flights under swirls at
-        // full thrust in random directions that change every step: the
-        // distance m steps on is never below the bound for m steps.
+        // The bound that stops headings, against flights of constant
+        // headings (random ones, and the one at the goal from the start)
+        // under swirls, sums and currents: the distance m steps on is never
+        // below the bound for m steps, and often near it.
         let vehicle = Vehicle::default();
         let mut rng = ChaCha8Rng::seed_from_u64(41);
-        let mut tight = 0;
-        for _ in 0..300 {
-            let b: f64 = rng.random_range(-1.3..1.3);
+        let (mut tight, mut exact) = (0, 0);
+        for case in 0..600 {
             let swirl = Field::Swirl {
-                b,
+                b: rng.random_range(-1.3..1.3),
                 x0: rng.random_range(-5.0..5.0),
                 y0: rng.random_range(-5.0..5.0),
             };
-            let bound = SpeedBound::new(&vehicle, swirl.peak_magnitude()).unwrap();
+            let field = match case % 3 {
+                0 => swirl,
+                1 => Field::Sum(vec![
+                    swirl,
+                    Field::Constant {
+                        a: rng.random_range(0.0..0.8),
+                        alpha: rng.random_range(0.0..6.3),
+                    },
+                ]),
+                _ => Field::CurrentH {
+                    c: rng.random_range(-1.5..1.5),
+                    y0: rng.random_range(-8.0..8.0),
+                    w: rng.random_range(0.5..4.0),
+                },
+            };
+            let bound = SpeedBound::new(&vehicle, field.peak_magnitude()).unwrap();
             let start = random_state(&mut rng, 14.0, 3.0);
-            let towards: bool = rng.random();
+            let u = if case % 2 == 0 {
+                let d = start.distance_to_goal();
+                [-start.x / d, -start.y / d]
+            } else {
+                let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                [angle.cos(), angle.sin()]
+            };
             let mut flown = start;
-            for m in 1..=120u32 {
-                let u = if towards {
-                    let d = flown.distance_to_goal().max(1e-12);
-                    [-flown.x / d, -flown.y / d]
-                } else {
-                    let angle: f64 = rng.random_range(0.0..std::f64::consts::TAU);
-                    [angle.cos(), angle.sin()]
-                };
-                flown = vehicle.step(&flown, u, swirl.at(flown.x, flown.y));
-                let floor = bound.nearest_ahead(
-                    [start.x, start.y],
-                    [start.vx, start.vy],
-                    bound.fall(m),
-                    vehicle.dt,
-                );
+            for m in 1..=150u32 {
+                flown = vehicle.step(&flown, u, field.at(flown.x, flown.y));
+                let floor =
+                    bound.nearest_ahead([start.x, start.y], [start.vx, start.vy], u, bound.fall(m));
                 let distance = flown.distance_to_goal();
                 assert!(
                     floor <= distance,
-                    "{swirl:?} from {start:?}, {m} steps: {distance} under the bound {floor}"
+                    "{field:?} from {start:?} heading {u:?}, {m} steps: {distance} under the bound {floor}"
                 );
-                if towards && distance - floor < 0.5 {
-                    tight += 1;
-                }
+                tight += usize::from(distance - floor < 0.5);
+                exact += usize::from(distance - floor < 0.01);
             }
         }
-        assert!(tight > 100, "the bound is never near a flight ({tight})");
+        assert!(
+            tight > 2000 && exact > 20,
+            "the bound is rarely near a flight ({tight} within 0.5, {exact} within 0.01)"
+        );
     }
 }
