@@ -1677,7 +1677,7 @@ mod tests {
         let suite = [
             "baseline-suite",
             "intercept-suite",
-            "intercept_path-suite",
+            "intercept_swirl-suite",
             "oracle-suite",
         ];
         assert_eq!(suite.map(position), [35, 36, 37, 38]);
