@@ -610,6 +610,55 @@ mod tests {
         }
     }
 
+    /// The refined search of 8 headings refined 3 times, one after the
+    /// other (the reference of [`earliest_refined_heading`]).
+    fn refined_one_after_the_other(
+        state: &State,
+        field: &dyn Fn(f64, f64) -> [f64; 2],
+        horizon: u32,
+    ) -> ([f64; 2], Option<u32>) {
+        let mut reference = ([0.0, 0.0], None, f64::INFINITY, 0.0);
+        let towards = (-state.y).atan2(-state.x);
+        let mut spacing = std::f64::consts::TAU / 8.0;
+        let coarse: Vec<f64> = (0..8).map(|i| towards + spacing * i as f64).collect();
+        one_after_the_other_for(state, field, &coarse, &mut reference, horizon);
+        for _ in 0..3 {
+            spacing *= 0.5;
+            let centre = reference.3;
+            let pair = [centre - spacing, centre + spacing];
+            one_after_the_other_for(state, field, &pair, &mut reference, horizon);
+        }
+        (reference.0, reference.1)
+    }
+
+    /// A swirl of strength up to 1.3 centred within `centres` of the goal
+    /// (`kind` 0), the same plus a constant field of up to `constant`
+    /// (1), or a vertical (2) or horizontal (3) current of up to 1.5.
+    fn random_field(rng: &mut ChaCha8Rng, kind: usize, centres: f64, constant: f64) -> Field {
+        let swirl = Field::Swirl {
+            b: rng.random_range(-1.3..1.3),
+            x0: rng.random_range(-centres..centres),
+            y0: rng.random_range(-centres..centres),
+        };
+        let (c, axis, w) = (
+            rng.random_range(-1.5..1.5),
+            rng.random_range(-8.0..8.0),
+            rng.random_range(0.5..4.0),
+        );
+        match kind {
+            0 => swirl,
+            1 => Field::Sum(vec![
+                swirl,
+                Field::Constant {
+                    a: rng.random_range(0.0..constant),
+                    alpha: rng.random_range(0.0..6.3),
+                },
+            ]),
+            2 => Field::CurrentV { c, x0: axis, w },
+            _ => Field::CurrentH { c, y0: axis, w },
+        }
+    }
+
     #[test]
     fn headings_flown_side_by_side_choose_what_one_after_the_other_would() {
         // Swirls, sums and uniform fields, from anywhere, with horizons that
@@ -651,23 +700,9 @@ mod tests {
                     missed += 1
                 }
             }
-            let mut reference = empty;
-            let towards = (-state.y).atan2(-state.x);
-            let mut spacing = std::f64::consts::TAU / 8.0;
-            let coarse: Vec<f64> = (0..8).map(|i| towards + spacing * i as f64).collect();
-            one_after_the_other(&state, &field, &coarse, &mut reference);
-            for _ in 0..3 {
-                spacing *= 0.5;
-                let centre = reference.3;
-                one_after_the_other(
-                    &state,
-                    &field,
-                    &[centre - spacing, centre + spacing],
-                    &mut reference,
-                );
-            }
+            let reference = refined_one_after_the_other(&state, &field, 202);
             let got = earliest_refined_heading(&state, &field, &vehicle, 1.0, 8, 3, 202);
-            assert_eq!(got, (reference.0, reference.1), "case {case}, refined");
+            assert_eq!(got, reference, "case {case}, refined");
         }
         assert!(
             arrived > 300 && missed > 20,
@@ -685,42 +720,12 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(37);
         let (mut arrived, mut missed) = (0, 0);
         for case in 0..400 {
-            let swirl = Field::Swirl {
-                b: rng.random_range(-1.3..1.3),
-                x0: rng.random_range(-10.0..10.0),
-                y0: rng.random_range(-10.0..10.0),
-            };
-            let field = match case % 4 {
-                0 | 1 => swirl,
-                2 => Field::Sum(vec![
-                    swirl,
-                    Field::Constant {
-                        a: rng.random_range(0.0..0.6),
-                        alpha: rng.random_range(0.0..6.3),
-                    },
-                ]),
-                _ => Field::CurrentV {
-                    c: rng.random_range(-1.5..1.5),
-                    x0: rng.random_range(-8.0..8.0),
-                    w: rng.random_range(0.5..4.0),
-                },
-            };
+            let field = random_field(&mut rng, [0, 0, 1, 2][case % 4], 10.0, 0.6);
             let state = random_state(&mut rng, 14.0, 2.5);
             let horizon = [202, 60][case % 2];
-            let mut reference = ([0.0, 0.0], None, f64::INFINITY, 0.0);
-            let towards = (-state.y).atan2(-state.x);
-            let mut spacing = std::f64::consts::TAU / 8.0;
-            let coarse: Vec<f64> = (0..8).map(|i| towards + spacing * i as f64).collect();
-            let at = |x, y| field.at(x, y);
-            one_after_the_other_for(&state, &at, &coarse, &mut reference, horizon);
-            for _ in 0..3 {
-                spacing *= 0.5;
-                let centre = reference.3;
-                let pair = [centre - spacing, centre + spacing];
-                one_after_the_other_for(&state, &at, &pair, &mut reference, horizon);
-            }
+            let reference = refined_one_after_the_other(&state, &|x, y| field.at(x, y), horizon);
             let got = earliest_refined_heading_under(&state, &field, &vehicle, 1.0, 8, 3, horizon);
-            assert_eq!(got, (reference.0, reference.1), "case {case}: {field:?}");
+            assert_eq!(got, reference, "case {case}: {field:?}");
             if reference.1.is_some() {
                 arrived += 1
             } else {
@@ -743,26 +748,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(41);
         let (mut tight, mut exact) = (0, 0);
         for case in 0..600 {
-            let swirl = Field::Swirl {
-                b: rng.random_range(-1.3..1.3),
-                x0: rng.random_range(-5.0..5.0),
-                y0: rng.random_range(-5.0..5.0),
-            };
-            let field = match case % 3 {
-                0 => swirl,
-                1 => Field::Sum(vec![
-                    swirl,
-                    Field::Constant {
-                        a: rng.random_range(0.0..0.8),
-                        alpha: rng.random_range(0.0..6.3),
-                    },
-                ]),
-                _ => Field::CurrentH {
-                    c: rng.random_range(-1.5..1.5),
-                    y0: rng.random_range(-8.0..8.0),
-                    w: rng.random_range(0.5..4.0),
-                },
-            };
+            let field = random_field(&mut rng, [0, 1, 3][case % 3], 5.0, 0.8);
             let bound = SpeedBound::new(&vehicle, field.peak_magnitude()).unwrap();
             let start = random_state(&mut rng, 14.0, 3.0);
             let u = if case % 2 == 0 {
