@@ -570,18 +570,9 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// The search flown one heading after the other, as written first: the
-    /// reference [`HeadingSearch::fly`] must agree with.
-    fn one_after_the_other(
-        state: &State,
-        field: &dyn Fn(f64, f64) -> [f64; 2],
-        angles: &[f64],
-        best: &mut ([f64; 2], Option<u32>, f64, f64),
-    ) {
-        one_after_the_other_for(state, field, angles, best, 202);
-    }
-
-    /// [`one_after_the_other`] over `horizon` steps.
+    /// The search flown one heading after the other for at most `horizon`
+    /// steps, as written first: the reference [`HeadingSearch::fly`] must
+    /// agree with.
     fn one_after_the_other_for(
         state: &State,
         field: &dyn Fn(f64, f64) -> [f64; 2],
@@ -691,7 +682,7 @@ mod tests {
                 let angles: Vec<f64> = (0..headings)
                     .map(|i| std::f64::consts::TAU * i as f64 / headings as f64)
                     .collect();
-                one_after_the_other(&state, &field, &angles, &mut reference);
+                one_after_the_other_for(&state, &field, &angles, &mut reference, 202);
                 let got = earliest_constant_heading(&state, &field, &vehicle, 1.0, headings, 202);
                 assert_eq!(got, (reference.0, reference.1), "case {case}, {headings}");
                 if reference.1.is_some() {
