@@ -1,7 +1,7 @@
 //! The paper's baseline policy (eq. 10): accelerate straight towards the goal,
 //! θ = atan2(−y, −x), whatever the velocity or the disturbance.
 
-use crate::batch::widest;
+use crate::batch::widest_arithmetic;
 use crate::trig::{atan2, sin_cos};
 
 /// The baseline's action `(cos θ, sin θ)`, θ = atan2(−y, −x), at position
@@ -40,7 +40,7 @@ pub fn baseline_actions(observations: &[f64], obs_dim: usize, actions: &mut [f64
         actions.len()
     );
     const BLOCK: usize = 64;
-    widest(
+    widest_arithmetic(
         #[inline(always)]
         || {
             // Scratch for one block, made once: the positions gathered so that

@@ -432,6 +432,7 @@ impl BatchEnv {
         let mut thrust_x = [0.0; B];
         let mut thrust_y = [0.0; B];
         let mut corrected = [[0.0f64; 2]; B];
+        let mut ended = [0usize; B];
         for start in (0..self.n_envs()).step_by(B) {
             let end = (start + B).min(self.n_envs());
             let len = end - start;
@@ -521,10 +522,20 @@ impl BatchEnv {
                 }
             }
             if done > 0 {
-                for env in start..end {
-                    if self.terminated[env] || self.truncated[env] {
-                        self.finish_episode(env);
-                    }
+                // The ended environments, gathered without a branch; their
+                // RNGs (10000 of them are megabytes, mostly out of cache)
+                // fetched all at once before any is drawn from, so that
+                // their memory latencies overlap.
+                let mut count = 0;
+                for i in 0..len {
+                    ended[count] = start + i;
+                    count += usize::from(terminated[i] | truncated[i]);
+                }
+                for &env in &ended[..count] {
+                    prefetch(&self.rngs[env]);
+                }
+                for &env in &ended[..count] {
+                    self.finish_episode(env);
                 }
             }
         }
@@ -625,6 +636,24 @@ pub(crate) fn arrival_threshold(goal_radius: f64) -> f64 {
     threshold
 }
 
+/// Asks the CPU to bring every cache line of `value` into cache, without
+/// waiting for it (a hint: it changes no value, only when memory is read).
+#[inline(always)]
+fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let start = (value as *const T).cast::<i8>();
+        for offset in (0..std::mem::size_of::<T>()).step_by(64) {
+            // SAFETY: a prefetch never faults and reads nothing the program
+            // sees; the address is within `value`.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.wrapping_add(offset)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
+}
+
 /// Runs `f` compiled for AVX2 where the CPU has it, so that the loops inlined
 /// into it run 4 `f64` wide rather than SSE2's 2. Either way they do the same
 /// IEEE operations in the same order (Rust never fuses a multiply and an add of
@@ -637,6 +666,30 @@ pub(crate) fn widest(f: impl FnOnce()) {
         unsafe { avx2(f) };
         return;
     }
+    f();
+}
+
+/// Runs `f` compiled for AVX-512 where the CPU has it, else as [`widest`]:
+/// for loops of long polynomial arithmetic (the trigonometry of
+/// [`crate::baseline_actions`]), which run about twice as fast 8 `f64` wide.
+/// The step's loops do not: on an AVX-512 Xeon they ran about 15 % slower
+/// at that width than at AVX2's (2026-12-23), so [`widest`] stops at AVX2.
+/// The same bits either way, as for [`widest`].
+#[inline(always)]
+pub(crate) fn widest_arithmetic(f: impl FnOnce()) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, as just checked.
+        unsafe { avx512(f) };
+        return;
+    }
+    widest(f);
+}
+
+/// `f()`, compiled with AVX-512F (see [`widest_arithmetic`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn avx512(f: impl FnOnce()) {
     f();
 }
 
