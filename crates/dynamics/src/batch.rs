@@ -450,21 +450,22 @@ impl BatchEnv {
                 | Prior::InterceptSwirl => {
                     // The controller's heading plus the policy's correction,
                     // as `NavEnv` adds them, from the memory's values.
-                    let corrected = &mut corrected.as_flattened_mut()[..2 * len];
-                    for (i, pair) in corrected.chunks_exact_mut(2).enumerate() {
-                        let env = start + i;
+                    let inputs = (start..end).map(|env| {
                         let state = State::from_array([
                             self.x[env],
                             self.y[env],
                             self.vx[env],
                             self.vy[env],
                         ]);
-                        let past = &self.history[env * lags..(env + 1) * lags];
-                        let [hx, hy] = prior
-                            .heading(&state, past, &vehicle, goal_radius, max_steps)
-                            .expect("a prior has a heading");
-                        pair[0] = hx + scale * actions[2 * env].into();
-                        pair[1] = hy + scale * actions[2 * env + 1].into();
+                        (state, &self.history[env * lags..(env + 1) * lags])
+                    });
+                    let headings = &mut corrected[..len];
+                    prior.headings(inputs, &vehicle, goal_radius, max_steps, headings);
+                    let corrected = &mut corrected.as_flattened_mut()[..2 * len];
+                    for (i, pair) in corrected.chunks_exact_mut(2).enumerate() {
+                        let env = start + i;
+                        pair[0] += scale * actions[2 * env].into();
+                        pair[1] += scale * actions[2 * env + 1].into();
                     }
                     unit_headings(corrected, THRUST_LIMIT, thrust_x, thrust_y);
                 }

@@ -22,7 +22,9 @@ use disturbances::Field;
 
 use crate::intercept::intercept_heading_along_path;
 use crate::memory::Measurement;
-use crate::search::earliest_refined_heading_under;
+use crate::search::{
+    SwirlCase, earliest_refined_heading_under, earliest_refined_headings_under_swirls,
+};
 use crate::vehicle::{State, Vehicle};
 
 /// How near each of the last three measurements a fitted swirl must come,
@@ -129,6 +131,50 @@ pub fn intercept_heading_identified(
             .0
         }
         None => intercept_heading_along_path(state, measurements, vehicle, goal_radius, horizon),
+    }
+}
+
+/// [`intercept_heading_identified`] of many states at once (each with its
+/// last three measurements, newest first), into `headings`: the same
+/// headings bit for bit, the plans of the states that identify a swirl
+/// made together ([`crate::search::earliest_refined_headings_under_swirls`]),
+/// which fills the vector lanes that one plan's refinements leave idle.
+pub(crate) fn intercept_headings_identified(
+    inputs: impl Iterator<Item = (State, [Option<Measurement>; 3])>,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+    headings: &mut [[f64; 2]],
+) {
+    let mut cases: Vec<SwirlCase> = Vec::new();
+    let mut planned = Vec::new();
+    for (i, (state, measured)) in inputs.enumerate() {
+        match identified_swirl(measured) {
+            Some(Field::Swirl { b, x0, y0 }) => {
+                cases.push((state, [b, x0, y0]));
+                planned.push(i);
+            }
+            _ => {
+                headings[i] =
+                    intercept_heading_along_path(&state, measured, vehicle, goal_radius, horizon);
+            }
+        }
+    }
+    if cases.is_empty() {
+        return;
+    }
+    let mut plans = Vec::with_capacity(cases.len());
+    earliest_refined_headings_under_swirls(
+        &cases,
+        vehicle,
+        goal_radius,
+        IDENTIFIED_HEADINGS,
+        IDENTIFIED_REFINEMENTS,
+        horizon,
+        &mut plans,
+    );
+    for (&i, (heading, _)) in planned.iter().zip(plans) {
+        headings[i] = heading;
     }
 }
 

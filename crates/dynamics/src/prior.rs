@@ -15,7 +15,7 @@ use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
-use crate::identify::intercept_heading_identified;
+use crate::identify::{intercept_heading_identified, intercept_headings_identified};
 use crate::intercept::{intercept_heading, intercept_heading_along_path, intercept_horizon};
 use crate::memory::{Memory, measurements};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
@@ -102,6 +102,32 @@ impl Prior {
                 let measured = measurements(state, past, vehicle);
                 Some(controller(state, measured, vehicle, goal_radius, horizon))
             }
+        }
+    }
+
+    /// [`Prior::heading`] (not [`Prior::None`]) of many states at once:
+    /// `inputs` gives each state with its memory's values, `headings`
+    /// receives the headings in order, bit for bit those of
+    /// [`Prior::heading`]. Under [`Prior::InterceptSwirl`] the plans are made
+    /// together ([`crate::identify::intercept_headings_identified`]).
+    pub(crate) fn headings<'p>(
+        self,
+        inputs: impl Iterator<Item = (State, &'p [f64])>,
+        vehicle: &Vehicle,
+        goal_radius: f64,
+        max_episode_steps: u32,
+        headings: &mut [[f64; 2]],
+    ) {
+        if self == Prior::InterceptSwirl {
+            let measured = inputs.map(|(state, past)| (state, measurements(&state, past, vehicle)));
+            let horizon = intercept_horizon(max_episode_steps);
+            intercept_headings_identified(measured, vehicle, goal_radius, horizon, headings);
+            return;
+        }
+        for ((state, past), heading) in inputs.zip(headings) {
+            *heading = self
+                .heading(&state, past, vehicle, goal_radius, max_episode_steps)
+                .expect("a prior has a heading");
         }
     }
 

@@ -19,8 +19,15 @@
 //!   nor come nearer the goal than it has before its flight would end is
 //!   stopped: its speed towards the goal cannot grow faster than thrust and
 //!   field together accelerate it against friction.
+//!
+//! [`many`] makes the plans of many states under swirls at once (a
+//! `BatchEnv` step), their flights sharing the lanes, with the same choices.
+
+mod many;
 
 use disturbances::Field;
+
+pub(crate) use many::{SwirlCase, earliest_refined_headings_under_swirls};
 
 use crate::batch::arrival_threshold;
 use crate::vehicle::{State, Vehicle};
@@ -202,10 +209,8 @@ fn search_inline<L: LaneField>(
             search.fly(&angles);
         }
         Angles::Refined(coarse, refinements) => {
-            let towards = (-state.y).atan2(-state.x);
+            search.fly(&coarse_angles(state, coarse));
             let mut spacing = std::f64::consts::TAU / coarse.max(1) as f64;
-            let angles: Vec<f64> = (0..coarse).map(|i| towards + spacing * i as f64).collect();
-            search.fly(&angles);
             for _ in 0..refinements {
                 spacing *= 0.5;
                 let centre = search.best.angle;
@@ -214,6 +219,15 @@ fn search_inline<L: LaneField>(
         }
     }
     (search.best.heading, search.best.arrival)
+}
+
+/// The first headings of a refined search from `state`: `coarse` evenly
+/// spaced, from the one straight at the goal.
+#[inline(always)]
+fn coarse_angles(state: &State, coarse: usize) -> Vec<f64> {
+    let towards = (-state.y).atan2(-state.x);
+    let spacing = std::f64::consts::TAU / coarse.max(1) as f64;
+    (0..coarse).map(|i| towards + spacing * i as f64).collect()
 }
 
 /// A field evaluated at several positions at once.
@@ -268,6 +282,59 @@ impl LaneField for Field {
 
     fn peak(&self) -> Option<f64> {
         Some(self.peak_magnitude()).filter(|peak| peak.is_finite())
+    }
+}
+
+/// `N` flights, borrowed for one step of each: positions and velocities
+/// (`state`: x, y, v_x, v_y), headings and the field at the positions
+/// (`push`: u_x, u_y, d_x, d_y), whether each flies, the steps it has flown,
+/// its nearest squared distance to the goal and its arrival step (0: none).
+struct Flights<'a, const N: usize> {
+    state: [&'a mut [f64; N]; 4],
+    push: [&'a [f64; N]; 4],
+    flying: &'a mut [bool; N],
+    steps: &'a mut [u32; N],
+    nearest: &'a mut [f64; N],
+    arrival: &'a mut [u32; N],
+}
+
+impl<const N: usize> Flights<'_, N> {
+    /// One step of eq. (1) for every lane, with the same IEEE operations in
+    /// the same order as [`Vehicle::step`] (`dt`, `friction` its `Δ` and
+    /// `k_f`); for the flying ones, the step counted, the nearest approach
+    /// kept and an arrival (squared distance within `threshold`) recorded,
+    /// which ends the flight. Whether one arrived.
+    #[inline(always)]
+    fn step(self, dt: f64, friction: f64, threshold: f64) -> bool {
+        let Flights {
+            state: [x, y, vx, vy],
+            push: [ux, uy, dx, dy],
+            flying,
+            steps,
+            nearest,
+            arrival,
+        } = self;
+        let mut arrived = false;
+        for i in 0..N {
+            let (px, py, pvx, pvy) = (x[i], y[i], vx[i], vy[i]);
+            x[i] = px + pvx * dt;
+            y[i] = py + pvy * dt;
+            vx[i] = (ux[i] + dx[i] - friction * pvx) * dt + pvx;
+            vy[i] = (uy[i] + dy[i] - friction * pvy) * dt + pvy;
+            let squared = x[i] * x[i] + y[i] * y[i];
+            let on = flying[i];
+            steps[i] += u32::from(on);
+            if on & (squared < nearest[i]) {
+                nearest[i] = squared;
+            }
+            let arrives = on & (squared <= threshold);
+            if arrives {
+                arrival[i] = steps[i];
+            }
+            flying[i] = on & !arrives;
+            arrived |= arrives;
+        }
+        arrived
     }
 }
 
@@ -370,32 +437,23 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
         // distance so far.
         let mut arrival = [0u32; N];
         let mut nearest = [f64::INFINITY; N];
+        // Steps flown (each flying lane's is `step`).
+        let mut steps = [0u32; N];
         let mut earliest = self.best.arrival;
         for step in 1..=self.horizon {
             if earliest.is_some_and(|arrival| step >= arrival) || !flying.contains(&true) {
                 break;
             }
             self.field.at_lanes(&x, &y, &mut dx, &mut dy);
-            let mut arrived = false;
-            for i in 0..N {
-                // Vehicle::step, in its order of operations.
-                let (px, py, pvx, pvy) = (x[i], y[i], vx[i], vy[i]);
-                x[i] = px + pvx * dt;
-                y[i] = py + pvy * dt;
-                vx[i] = (ux[i] + dx[i] - friction * pvx) * dt + pvx;
-                vy[i] = (uy[i] + dy[i] - friction * pvy) * dt + pvy;
-                let squared = x[i] * x[i] + y[i] * y[i];
-                let arrives = flying[i] & (squared <= self.threshold);
-                if flying[i] & (squared < nearest[i]) {
-                    nearest[i] = squared;
-                }
-                if arrives {
-                    arrival[i] = step;
-                }
-                flying[i] &= !arrives;
-                arrived |= arrives;
-            }
-            if arrived {
+            let flight = Flights {
+                state: [&mut x, &mut y, &mut vx, &mut vy],
+                push: [&ux, &uy, &dx, &dy],
+                flying: &mut flying,
+                steps: &mut steps,
+                nearest: &mut nearest,
+                arrival: &mut arrival,
+            };
+            if flight.step(dt, friction, self.threshold) {
                 earliest = Some(step);
             }
             if let Some(bound) = self.bound
@@ -412,21 +470,30 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
             }
         }
         for i in 0..n {
-            let arrival = (arrival[i] > 0).then_some(arrival[i]);
-            let nearest = nearest[i].sqrt();
-            let keep = match (arrival, self.best.arrival) {
-                (Some(step), best) => best.is_none_or(|best| step < best),
-                (None, None) => nearest < self.best.nearest,
-                (None, Some(_)) => false,
+            self.keep(angles[i], [ux[i], uy[i]], arrival[i], nearest[i]);
+        }
+    }
+
+    /// Keeps the heading at `angle` (unit vector `heading`) as the best if
+    /// it arrives strictly sooner, or while none arrives comes strictly
+    /// nearer: `arrival` is its arrival step (0 for none), `nearest` its
+    /// nearest squared distance.
+    #[inline(always)]
+    fn keep(&mut self, angle: f64, heading: [f64; 2], arrival: u32, nearest: f64) {
+        let arrival = (arrival > 0).then_some(arrival);
+        let nearest = nearest.sqrt();
+        let keep = match (arrival, self.best.arrival) {
+            (Some(step), best) => best.is_none_or(|best| step < best),
+            (None, None) => nearest < self.best.nearest,
+            (None, Some(_)) => false,
+        };
+        if keep {
+            self.best = Flown {
+                angle,
+                heading,
+                arrival,
+                nearest,
             };
-            if keep {
-                self.best = Flown {
-                    angle: angles[i],
-                    heading: [ux[i], uy[i]],
-                    arrival,
-                    nearest,
-                };
-            }
         }
     }
 }
@@ -462,20 +529,44 @@ impl<L: LaneField> HeadingSearch<'_, L> {
             if !flying[i] {
                 continue;
             }
-            let floor = bound.nearest_ahead([x[i], y[i]], [vx[i], vy[i]], [ux[i], uy[i]], fall);
-            if floor <= self.goal_radius {
-                continue;
-            }
             let mut rival = self.best.nearest.min(nearest_root[i]);
             for (j, &other) in nearest_root.iter().enumerate() {
                 if j != i {
                     rival = rival.min(other);
                 }
             }
-            if earliest.is_some() || floor > rival {
+            let lane = [x[i], y[i], vx[i], vy[i], ux[i], uy[i]];
+            if self.hopeless(bound, fall, lane, rival, earliest.is_some()) {
                 flying[i] = false;
             }
         }
+    }
+
+    /// Whether the heading `[ux, uy]` flying at `[x, y]` with velocity `[vx,
+    /// vy]` (`lane`), with the steps left to it that `fall` describes, can
+    /// no longer change the choice: it cannot come within the goal in those
+    /// steps, and either something has arrived (`arrived`: it could only
+    /// arrive later) or it cannot come nearer than `rival`, the least of
+    /// the best's nearest approach, its own and its rivals' (see
+    /// [`HeadingSearch::stop_hopeless`]).
+    #[inline(always)]
+    fn hopeless(
+        &self,
+        bound: &SpeedBound,
+        fall: [f64; 2],
+        [x, y, vx, vy, ux, uy]: [f64; 6],
+        rival: f64,
+        arrived: bool,
+    ) -> bool {
+        let floor = bound.nearest_ahead([x, y], [vx, vy], [ux, uy], fall);
+        self.hopeless_beyond(floor, rival, arrived)
+    }
+
+    /// [`HeadingSearch::hopeless`] of a heading that cannot come nearer
+    /// the goal than `floor` in the steps left to it.
+    #[inline(always)]
+    fn hopeless_beyond(&self, floor: f64, rival: f64, arrived: bool) -> bool {
+        floor > self.goal_radius && (arrived || floor > rival)
     }
 }
 
@@ -536,7 +627,8 @@ impl SpeedBound {
     /// The least distance to the goal that a flight at `p` with velocity
     /// `v` and the constant unit heading `u` can come to within the steps
     /// `fall` describes, less a safety margin (where there are none left,
-    /// or the vehicle is at the goal's centre, −∞).
+    /// or the vehicle is at the goal's centre, −∞). Without branches, so
+    /// that a loop over lanes vectorises.
     #[inline(always)]
     fn nearest_ahead(
         &self,
@@ -546,20 +638,17 @@ impl SpeedBound {
         [fall, m]: [f64; 2],
     ) -> f64 {
         let distance = (x * x + y * y).sqrt();
-        if m == 0.0 || distance.is_nan() || distance == 0.0 {
-            return f64::NEG_INFINITY;
-        }
         let along = (vx * x + vy * y) / distance;
         let pushed = (ux * x + uy * y) / distance;
         // The heading's part along e, rounded towards the goal.
         let pull = (self.peak - pushed + 1e-9) / self.friction;
-        let sum = if pull >= 0.0 {
-            along.min(-pull * m + (along + pull) * fall)
-        } else {
-            (along + pull).min(0.0) * fall
-        };
+        let falling = along.min(-pull * m + (along + pull) * fall);
+        let rising = (along + pull).min(0.0) * fall;
+        let sum = if pull >= 0.0 { falling } else { rising };
         let floor = distance + self.dt * sum;
-        floor - 1e-6 * (1.0 + distance + self.dt * sum.abs())
+        let floor = floor - 1e-6 * (1.0 + distance + self.dt * sum.abs());
+        let none = m == 0.0 || distance.is_nan() || distance == 0.0;
+        if none { f64::NEG_INFINITY } else { floor }
     }
 }
 
