@@ -13,9 +13,9 @@
 //! flight keeps its own step count, so it is cut off, checked and stopped
 //! exactly as in its search alone; where that stopping rule compares a
 //! heading with the others of its round, it sees their nearest approach so
-//! far, which can only be larger than in the search alone and so stops no
-//! heading that could change the choice (see `super::HeadingSearch::
-//! stop_hopeless`). Per search, the choice is that of
+//! far, never below the one they end with, and so stops no heading that
+//! could change the choice (see `super::HeadingSearch::stop_hopeless`).
+//! Per search, the choice is that of
 //! [`super::earliest_refined_heading_under`], bit for bit (a test holds
 //! them to it).
 
@@ -148,7 +148,7 @@ fn many_inline(
     waiting.reverse();
     // `SpeedBound::fall` for every number of steps left (it depends on the
     // vehicle alone), computed once.
-    let falls: Vec<[f64; 2]> = match searches.first().and_then(|s| s.search.bound) {
+    let falls: Vec<[f64; 2]> = match searches.iter().find_map(|s| s.search.bound) {
         Some(bound) => (0..=plan.horizon).map(|m| bound.fall(m)).collect(),
         None => Vec::new(),
     };
@@ -279,16 +279,16 @@ struct Pool {
     /// The nearest squared distance so far, and the arrival step (0: none).
     nearest: [f64; LANES],
     arrival: [u32; LANES],
-    /// Whether the lane flies; and where not, whether it holds a flight
-    /// whose end is still to be recorded.
+    /// Whether the lane's flight goes on, and the flight it holds (until
+    /// its end is recorded, [`Pool::end_flights`]).
     busy: [bool; LANES],
     flight: [Option<Flight>; LANES],
     /// The last step each lane's flight may fly, as its round stood when
     /// these steps began (see [`Pool::fly_a_while`]).
     last: [u32; LANES],
-    /// The arrival test's squared threshold, the horizon, `Δ`, `k_f`.
+    /// The arrival test's squared threshold, `Δ` and `k_f` (the same for
+    /// every search of a batch).
     threshold: f64,
-    horizon: u32,
     dt: f64,
     friction: f64,
 }
@@ -313,7 +313,6 @@ impl Pool {
             flight: [None; LANES],
             last: [0; LANES],
             threshold: 0.0,
-            horizon: 0,
             dt: 0.0,
             friction: 0.0,
         }
@@ -346,7 +345,7 @@ impl Pool {
             self.flight[lane] = Some(flight);
             self.last[lane] = s.round.last_for(flight.heading);
             let Vehicle { dt, friction } = *s.search.vehicle;
-            (self.threshold, self.horizon) = (s.search.threshold, s.search.horizon);
+            self.threshold = s.search.threshold;
             (self.dt, self.friction) = (dt, friction);
         }
     }
