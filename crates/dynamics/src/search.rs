@@ -535,37 +535,22 @@ impl<L: LaneField> HeadingSearch<'_, L> {
                     rival = rival.min(other);
                 }
             }
-            let lane = [x[i], y[i], vx[i], vy[i], ux[i], uy[i]];
-            if self.hopeless(bound, fall, lane, rival, earliest.is_some()) {
+            let floor = bound.nearest_ahead([x[i], y[i]], [vx[i], vy[i]], [ux[i], uy[i]], fall);
+            if self.hopeless(floor, rival, earliest.is_some()) {
                 flying[i] = false;
             }
         }
     }
 
-    /// Whether the heading `[ux, uy]` flying at `[x, y]` with velocity `[vx,
-    /// vy]` (`lane`), with the steps left to it that `fall` describes, can
-    /// no longer change the choice: it cannot come within the goal in those
-    /// steps, and either something has arrived (`arrived`: it could only
-    /// arrive later) or it cannot come nearer than `rival`, the least of
-    /// the best's nearest approach, its own and its rivals' (see
+    /// Whether a heading that cannot come nearer the goal than `floor` in
+    /// the steps left to it ([`SpeedBound::nearest_ahead`]) can no longer
+    /// change the choice: it cannot come within the goal, and either
+    /// something has arrived (`arrived`: it could only arrive later) or it
+    /// cannot come nearer than `rival`, the least of the best's nearest
+    /// approach, its own and its rivals' (see
     /// [`HeadingSearch::stop_hopeless`]).
     #[inline(always)]
-    fn hopeless(
-        &self,
-        bound: &SpeedBound,
-        fall: [f64; 2],
-        [x, y, vx, vy, ux, uy]: [f64; 6],
-        rival: f64,
-        arrived: bool,
-    ) -> bool {
-        let floor = bound.nearest_ahead([x, y], [vx, vy], [ux, uy], fall);
-        self.hopeless_beyond(floor, rival, arrived)
-    }
-
-    /// [`HeadingSearch::hopeless`] of a heading that cannot come nearer
-    /// the goal than `floor` in the steps left to it.
-    #[inline(always)]
-    fn hopeless_beyond(&self, floor: f64, rival: f64, arrived: bool) -> bool {
+    fn hopeless(&self, floor: f64, rival: f64, arrived: bool) -> bool {
         floor > self.goal_radius && (arrived || floor > rival)
     }
 }
@@ -627,8 +612,8 @@ impl SpeedBound {
     /// The least distance to the goal that a flight at `p` with velocity
     /// `v` and the constant unit heading `u` can come to within the steps
     /// `fall` describes, less a safety margin (where there are none left,
-    /// or the vehicle is at the goal's centre, −∞). Without branches, so
-    /// that a loop over lanes vectorises.
+    /// or the vehicle is at the goal's centre, −∞). Computed in full before
+    /// that case is told apart, without an early return.
     #[inline(always)]
     fn nearest_ahead(
         &self,

@@ -295,14 +295,16 @@ struct Pool {
 
 impl Pool {
     fn new() -> Pool {
+        // A lane that has not flown yet steps a null swirl from (1, 1), away
+        // from its centre (where every lane would take the slow path of
+        // `swirls_at`).
         Pool {
-            x: [0.0; LANES],
-            y: [0.0; LANES],
+            x: [1.0; LANES],
+            y: [1.0; LANES],
             vx: [0.0; LANES],
             vy: [0.0; LANES],
             ux: [0.0; LANES],
             uy: [0.0; LANES],
-            // An idle lane flies a harmless swirl from (1, 1).
             b: [0.0; LANES],
             x0: [0.0; LANES],
             y0: [0.0; LANES],
@@ -326,9 +328,6 @@ impl Pool {
                 continue;
             }
             let Some(flight) = waiting.pop() else {
-                if self.x[lane] == 0.0 && self.y[lane] == 0.0 {
-                    (self.x[lane], self.y[lane]) = (1.0, 1.0);
-                }
                 continue;
             };
             let s = &mut searches[flight.search];
@@ -469,9 +468,11 @@ impl Pool {
                 floor[i] = bound.nearest_ahead(p, v, u, fall[i]);
             }
             for lane in 0..LANES {
-                if check[lane] {
-                    let s = &searches[self.flight[lane].map_or(0, |f| f.search)].search;
-                    flies[lane] = !s.hopeless_beyond(floor[lane], rival[lane], arrived[lane]);
+                if let Some(flight) = self.flight[lane]
+                    && check[lane]
+                {
+                    let s = &searches[flight.search].search;
+                    flies[lane] = !s.hopeless(floor[lane], rival[lane], arrived[lane]);
                 }
             }
         }
@@ -486,7 +487,7 @@ impl Pool {
             self.busy[lane] = false;
             self.flight[lane] = None;
             let s = &mut searches[flight.search];
-            s.round.arrival[flight.heading] = self.arrival[lane];
+            // (An arrival is already recorded, above.)
             s.round.nearest[flight.heading] = self.nearest[lane];
             s.round.lane[flight.heading] = LANES;
             s.round.ended += 1;
