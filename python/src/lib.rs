@@ -917,13 +917,33 @@ fn intercept_swirl_action(
     )
 }
 
+/// [`intercept_swirl_action`] with plans that turn as well:
+/// `dynamics::intercept_heading_identified_turning`, bit for bit.
+#[pyfunction]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+fn intercept_swirl_turning_action(
+    observation: Vec<f64>,
+    friction: f64,
+    dt: f64,
+    goal_radius: f64,
+    max_episode_steps: u32,
+) -> PyResult<(f64, f64)> {
+    on_measurements(
+        "intercept_swirl_turning_action",
+        &observation,
+        [friction, dt, goal_radius],
+        max_episode_steps,
+        dynamics::intercept_heading_identified_turning,
+    )
+}
+
 #[pymodule]
 mod _core {
     #[pymodule_export]
     use super::{
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, baseline_action,
         baseline_actions, compensator_action, intercept_action, intercept_path_action,
-        intercept_swirl_action,
+        intercept_swirl_action, intercept_swirl_turning_action,
     };
 
     use pyo3::prelude::*;

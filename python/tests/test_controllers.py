@@ -1,11 +1,11 @@
 """The compensating and intercepting controllers from Python, on the
 authors' 100 test starts: the scores the Rust evaluation committed for them
 (results/ablation/jobs/compensator-*.json, intercept-*.json,
-intercept_path-*.json and intercept_swirl-*.json), to every digit shown, and
-the
-`prior="compensator"`, `prior="intercept"`, `prior="intercept_path"` and
-`prior="intercept_swirl"` environments flying them when the action is
-zero."""
+intercept_path-*.json, intercept_swirl-*.json and
+intercept_swirl_turning-*.json), to every digit shown, and the
+`prior="compensator"`, `prior="intercept"`, `prior="intercept_path"`,
+`prior="intercept_swirl"` and `prior="intercept_swirl_turning"`
+environments flying them when the action is zero."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from underwater_nav import (
     intercept_action,
     intercept_path_action,
     intercept_swirl_action,
+    intercept_swirl_turning_action,
 )
 
 # results/ablation/README.md, "Compensating controller, d̂", "Intercepting
@@ -49,6 +50,12 @@ RUST_SCORES = {
         "current_h": ("-62.141 ± 23.75", 85),
         "constant": ("-57.301 ± 18.42", 100),
     },
+    "intercept_swirl_turning": {
+        "swirl": ("-63.812 ± 23.18", 96),
+        "current_v": ("-62.579 ± 23.42", 87),
+        "current_h": ("-62.141 ± 23.75", 85),
+        "constant": ("-57.301 ± 18.42", 100),
+    },
 }
 # Each controller's action function, by the name of its prior.
 ACTIONS = {
@@ -56,6 +63,7 @@ ACTIONS = {
     "intercept": intercept_action,
     "intercept_path": intercept_path_action,
     "intercept_swirl": intercept_swirl_action,
+    "intercept_swirl_turning": intercept_swirl_turning_action,
 }
 # The controllers an environment can fly as its prior: all of them.
 PRIORS = list(ACTIONS)
@@ -65,6 +73,7 @@ MEMORY = {
     "intercept": "estimate",
     "intercept_path": {"history": 3},
     "intercept_swirl": {"history": 3},
+    "intercept_swirl_turning": {"history": 3},
 }
 
 

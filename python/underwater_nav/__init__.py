@@ -33,6 +33,9 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 - :func:`intercept_swirl_action`: the same, planning under a swirl
   identified from those measurements where one fits: the nearest the
   oracle of anything that does not know the field.
+- :func:`intercept_swirl_turning_action`: the same with plans under the
+  swirl that turn as well (steering at a constant angle to the goal's
+  bearing where that arrives sooner).
 """
 
 from gymnasium.envs.registration import register, registry
@@ -45,6 +48,7 @@ from .baseline import (
     intercept_action,
     intercept_path_action,
     intercept_swirl_action,
+    intercept_swirl_turning_action,
 )
 from .envs import UnderwaterNavEnv, make_config
 from .vector import UnderwaterNavVectorEnv
@@ -79,5 +83,6 @@ __all__ = [
     "intercept_action",
     "intercept_path_action",
     "intercept_swirl_action",
+    "intercept_swirl_turning_action",
     "make_config",
 ]

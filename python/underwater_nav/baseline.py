@@ -102,6 +102,23 @@ def intercept_swirl_action(
     return _plan(_core.intercept_swirl_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
 
 
+def intercept_swirl_turning_action(
+    observation,
+    friction: float = 0.5,
+    dt: float = 0.1,
+    goal_radius: float = 1.0,
+    max_episode_steps: int = 101,
+) -> tuple[float, float]:
+    """:func:`intercept_swirl_action` with plans that turn as well: under an
+    identified swirl the same refined search is also flown steering at a
+    constant angle to the goal's bearing, kept where it arrives sooner than
+    any constant heading (or, neither arriving, comes nearer). Bit for bit
+    the Rust ``dynamics::intercept_heading_identified_turning`` (method
+    ``intercept_swirl_turning``), which ``prior="intercept_swirl_turning"``
+    adds to the action."""
+    return _plan(_core.intercept_swirl_turning_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
+
+
 def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> tuple[float, float]:
     """Calls a planning controller of the Rust core with its arguments as the
     types it takes."""

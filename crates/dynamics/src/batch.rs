@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
-use crate::env::{ConfigError, EnvConfig, env_rng, write_probes};
+use crate::env::{ConfigError, EnvConfig, env_rng, residual, write_probes};
 use crate::prior::Prior;
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_headings};
 use disturbances::Field;
@@ -425,7 +425,7 @@ impl BatchEnv {
         let arrival = arrival_threshold(self.config.goal_radius);
         let max_steps = self.config.max_episode_steps;
         let memory = self.config.memory;
-        let scale = self.config.residual_scale;
+        let (scale, clip) = (self.config.residual_scale, self.config.clip_residual);
         let (prior, goal_radius) = (self.config.prior, self.config.goal_radius);
         let lags = memory.stored();
         self.episode_lengths.fill(0);
@@ -447,7 +447,8 @@ impl BatchEnv {
                 Prior::Compensator
                 | Prior::Intercept
                 | Prior::InterceptPath
-                | Prior::InterceptSwirl => {
+                | Prior::InterceptSwirl
+                | Prior::InterceptSwirlTurning => {
                     // The controller's heading plus the policy's correction,
                     // as `NavEnv` adds them, from the memory's values.
                     let inputs = (start..end).map(|env| {
@@ -464,8 +465,10 @@ impl BatchEnv {
                     let corrected = &mut corrected.as_flattened_mut()[..2 * len];
                     for (i, pair) in corrected.chunks_exact_mut(2).enumerate() {
                         let env = start + i;
-                        pair[0] += scale * actions[2 * env].into();
-                        pair[1] += scale * actions[2 * env + 1].into();
+                        let action = [actions[2 * env].into(), actions[2 * env + 1].into()];
+                        let [ax, ay] = residual(action, clip);
+                        pair[0] += scale * ax;
+                        pair[1] += scale * ay;
                     }
                     unit_headings(corrected, THRUST_LIMIT, thrust_x, thrust_y);
                 }

@@ -28,8 +28,9 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// disturbance = "swirl"   # or a table, or a list (see the disturbances crate)
 /// memory = false          # true (the paper's), "state_action", { history = k }
 /// probes = 0              # the field at k points towards the goal (see `probes`)
-/// prior = "none"           # "compensator", "intercept", "intercept_path" or "intercept_swirl": the action corrects a controller
+/// prior = "none"           # "compensator", "intercept", "intercept_path", "intercept_swirl" or "intercept_swirl_turning": the action corrects a controller
 /// residual_scale = 1.0     # with a prior: the action's weight in that correction
+/// clip_residual = false    # with a prior: clip the action to [-1, 1] per component before weighing it
 /// observe_memory = true    # false (with a prior): the memory feeds the prior only
 ///
 /// # Domain randomisation: every episode draws its field from these families
@@ -88,6 +89,14 @@ pub struct EnvConfig {
     /// without a prior.
     #[serde(skip_serializing_if = "is_one")]
     pub residual_scale: f64,
+    /// Under a prior, whether the action is clipped to `[−1, 1]` per
+    /// component before it is weighed (false, the default: it is weighed as
+    /// it is). Without the clip `residual_scale` does not bound the
+    /// correction, since the policy's mean can grow to make up for it; with
+    /// it, the correction is at most `residual_scale · √2` long. Needs a
+    /// prior.
+    #[serde(skip_serializing_if = "is_false")]
+    pub clip_residual: bool,
     /// Whether the observation holds the memory (true, the default). With
     /// false, the environment still keeps the memory, but only for the
     /// prior, which steers by its estimate: the policy observes `s_n` (and
@@ -95,6 +104,18 @@ pub struct EnvConfig {
     /// Needs a prior.
     #[serde(skip_serializing_if = "is_true")]
     pub observe_memory: bool,
+}
+
+/// The correction a policy's `action` makes under a prior before it is
+/// weighed: the action, clipped to `[−1, 1]` per component with `clip`
+/// ([`EnvConfig::clip_residual`]).
+#[inline(always)]
+pub(crate) fn residual(action: [f64; 2], clip: bool) -> [f64; 2] {
+    if clip {
+        [action[0].clamp(-1.0, 1.0), action[1].clamp(-1.0, 1.0)]
+    } else {
+        action
+    }
 }
 
 /// The most probes an observation may hold.
@@ -110,6 +131,10 @@ fn is_one(value: &f64) -> bool {
 
 fn is_true(value: &bool) -> bool {
     *value
+}
+
+fn is_false(value: &bool) -> bool {
+    !*value
 }
 
 impl Default for EnvConfig {
@@ -128,6 +153,7 @@ impl Default for EnvConfig {
             probes: 0,
             prior: Prior::None,
             residual_scale: 1.0,
+            clip_residual: false,
             observe_memory: true,
         }
     }
@@ -327,6 +353,13 @@ impl EnvConfig {
                 value: self.residual_scale.to_string(),
             });
         }
+        if self.clip_residual && self.prior.is_none() {
+            return Err(ConfigError::Invalid {
+                parameter: "clip_residual",
+                requirement: "false without a prior (it clips the correction of a `prior`)",
+                value: self.clip_residual.to_string(),
+            });
+        }
         if !self.observe_memory && self.prior.is_none() {
             return Err(ConfigError::Invalid {
                 parameter: "observe_memory",
@@ -352,6 +385,7 @@ impl EnvConfig {
         EnvConfig {
             prior: Prior::None,
             residual_scale: 1.0,
+            clip_residual: false,
             observe_memory: true,
             ..self
         }
@@ -659,7 +693,8 @@ impl NavEnv {
                 )
                 .expect("a prior has a heading");
             let scale = self.config.residual_scale;
-            [hx + scale * action[0], hy + scale * action[1]]
+            let [ax, ay] = residual(action, self.config.clip_residual);
+            [hx + scale * ax, hy + scale * ay]
         };
         let thrust = unit_heading(action, THRUST_LIMIT);
         let next = self.vehicle.step(&self.state, thrust, disturbance);

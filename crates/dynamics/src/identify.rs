@@ -24,6 +24,7 @@ use crate::intercept::intercept_heading_along_path;
 use crate::memory::Measurement;
 use crate::search::{
     SwirlCase, earliest_refined_heading_under, earliest_refined_headings_under_swirls,
+    earliest_refined_turning_under,
 };
 use crate::vehicle::{State, Vehicle};
 
@@ -117,21 +118,55 @@ pub fn intercept_heading_identified(
     goal_radius: f64,
     horizon: u32,
 ) -> [f64; 2] {
-    match identified_swirl(measurements) {
-        Some(swirl) => {
-            earliest_refined_heading_under(
-                state,
-                &swirl,
-                vehicle,
-                goal_radius,
-                IDENTIFIED_HEADINGS,
-                IDENTIFIED_REFINEMENTS,
-                horizon,
-            )
-            .0
-        }
-        None => intercept_heading_along_path(state, measurements, vehicle, goal_radius, horizon),
-    }
+    identified_plan(state, measurements, vehicle, goal_radius, horizon, false)
+}
+
+/// [`intercept_heading_identified`] with plans that turn as well: under an
+/// identified swirl, the earliest of the refined constant heading and the
+/// refined steering at a constant angle to the goal's bearing
+/// ([`crate::earliest_refined_turning_under`], up to 28 flights);
+/// elsewhere [`intercept_heading_along_path`], bit for bit. Nearer the
+/// oracle under swirls than [`intercept_heading_identified`], at about
+/// twice its cost there.
+pub fn intercept_heading_identified_turning(
+    state: &State,
+    measurements: [Option<Measurement>; 3],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+) -> [f64; 2] {
+    identified_plan(state, measurements, vehicle, goal_radius, horizon, true)
+}
+
+/// The heading of [`intercept_heading_identified`], or with `turning` of
+/// [`intercept_heading_identified_turning`].
+fn identified_plan(
+    state: &State,
+    measurements: [Option<Measurement>; 3],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+    turning: bool,
+) -> [f64; 2] {
+    let Some(swirl) = identified_swirl(measurements) else {
+        return intercept_heading_along_path(state, measurements, vehicle, goal_radius, horizon);
+    };
+    let plan = if turning {
+        earliest_refined_turning_under
+    } else {
+        earliest_refined_heading_under
+    };
+    let (coarse, refinements) = (IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS);
+    plan(
+        state,
+        &swirl,
+        vehicle,
+        goal_radius,
+        coarse,
+        refinements,
+        horizon,
+    )
+    .0
 }
 
 /// [`intercept_heading_identified`] of many states at once (each with its

@@ -89,7 +89,7 @@ pub use env::{
 pub use families::{FieldFamilies, FieldFamily};
 pub use identify::{
     IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS, SWIRL_FIT_TOLERANCE, identified_swirl,
-    intercept_heading_identified, swirl_through,
+    intercept_heading_identified, intercept_heading_identified_turning, swirl_through,
 };
 pub use intercept::{
     PATH_SLOPE_TOLERANCE, intercept_heading, intercept_heading_along_path, intercept_horizon,
@@ -98,5 +98,6 @@ pub use memory::{Measurement, Memory, measurements};
 pub use prior::{Prior, compensator_floor, compensator_heading, compensator_heading_with_gain};
 pub use search::{
     earliest_constant_heading, earliest_refined_heading, earliest_refined_heading_under,
+    earliest_refined_turning_under,
 };
 pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};

@@ -15,7 +15,10 @@ use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
-use crate::identify::{intercept_heading_identified, intercept_headings_identified};
+use crate::identify::{
+    intercept_heading_identified, intercept_heading_identified_turning,
+    intercept_headings_identified,
+};
 use crate::intercept::{intercept_heading, intercept_heading_along_path, intercept_horizon};
 use crate::memory::{Memory, measurements};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
@@ -44,6 +47,11 @@ pub enum Prior {
     /// disturbances, the earliest constant heading a refined search finds;
     /// elsewhere [`Prior::InterceptPath`]'s heading. The same memory.
     InterceptSwirl,
+    /// The action corrects [`crate::intercept_heading_identified_turning`]:
+    /// [`Prior::InterceptSwirl`] with plans that turn as well (under an
+    /// identified swirl, steering at a constant angle to the goal's bearing
+    /// where that arrives sooner). The same memory.
+    InterceptSwirlTurning,
 }
 
 impl Prior {
@@ -60,6 +68,7 @@ impl Prior {
             Prior::Intercept => "intercept",
             Prior::InterceptPath => "intercept_path",
             Prior::InterceptSwirl => "intercept_swirl",
+            Prior::InterceptSwirlTurning => "intercept_swirl_turning",
         }
     }
 
@@ -93,11 +102,11 @@ impl Prior {
                 goal_radius,
                 horizon,
             )),
-            Prior::InterceptPath | Prior::InterceptSwirl => {
-                let controller = if self == Prior::InterceptPath {
-                    intercept_heading_along_path
-                } else {
-                    intercept_heading_identified
+            Prior::InterceptPath | Prior::InterceptSwirl | Prior::InterceptSwirlTurning => {
+                let controller = match self {
+                    Prior::InterceptPath => intercept_heading_along_path,
+                    Prior::InterceptSwirl => intercept_heading_identified,
+                    _ => intercept_heading_identified_turning,
                 };
                 let measured = measurements(state, past, vehicle);
                 Some(controller(state, measured, vehicle, goal_radius, horizon))
@@ -133,20 +142,26 @@ impl Prior {
 
     /// Whether `memory` holds what the prior steers by: an estimate for the
     /// compensator and the intercepting controller, three steps of history for
-    /// [`Prior::InterceptPath`] and [`Prior::InterceptSwirl`]; the requirement in words otherwise.
+    /// [`Prior::InterceptPath`], [`Prior::InterceptSwirl`] and
+    /// [`Prior::InterceptSwirlTurning`]; the requirement in words otherwise.
     pub(crate) fn check_memory(self, memory: Memory) -> Result<(), &'static str> {
         match (self, memory) {
             (Prior::None, _)
             | (Prior::Compensator | Prior::Intercept, Memory::Estimate | Memory::Estimates(_)) => {
                 Ok(())
             }
-            (Prior::InterceptPath | Prior::InterceptSwirl, Memory::History(k)) if k >= 3 => Ok(()),
+            (
+                Prior::InterceptPath | Prior::InterceptSwirl | Prior::InterceptSwirlTurning,
+                Memory::History(k),
+            ) if k >= 3 => Ok(()),
             (Prior::Compensator | Prior::Intercept, _) => Err(
                 "steers by the disturbance estimate: it needs `memory = \"estimate\"` or `{ estimates = k }`",
             ),
-            (Prior::InterceptPath | Prior::InterceptSwirl, _) => Err(
-                "measures the last three steps' disturbances: it needs `memory = { history = k }` with k ≥ 3",
-            ),
+            (Prior::InterceptPath | Prior::InterceptSwirl | Prior::InterceptSwirlTurning, _) => {
+                Err(
+                    "measures the last three steps' disturbances: it needs `memory = { history = k }` with k ≥ 3",
+                )
+            }
         }
     }
 }
@@ -172,8 +187,9 @@ impl<'de> Deserialize<'de> for Prior {
             "intercept" => Ok(Prior::Intercept),
             "intercept_path" => Ok(Prior::InterceptPath),
             "intercept_swirl" => Ok(Prior::InterceptSwirl),
+            "intercept_swirl_turning" => Ok(Prior::InterceptSwirlTurning),
             other => Err(de::Error::custom(format!(
-                "unknown prior `{other}`: expected \"none\", \"compensator\", \"intercept\", \"intercept_path\" or \"intercept_swirl\""
+                "unknown prior `{other}`: expected \"none\", \"compensator\", \"intercept\", \"intercept_path\", \"intercept_swirl\" or \"intercept_swirl_turning\""
             ))),
         }
     }

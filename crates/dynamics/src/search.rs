@@ -126,6 +126,53 @@ pub fn earliest_refined_heading_under(
     search(state, field, vehicle, goal_radius, angles, horizon)
 }
 
+/// [`earliest_refined_heading_under`] with plans that turn as well: the
+/// same refined search is flown a second time with steering at a constant
+/// angle `φ` to the goal's bearing (every step the heading is the unit
+/// vector at the goal rotated by `φ`, so the vehicle turns as it passes
+/// the goal by), `coarse` angles evenly spaced from `φ = 0` and refined
+/// `refinements` times as the headings are. The steering is kept where it
+/// arrives strictly sooner than the constant heading, or where neither
+/// arrives and it comes strictly nearer; the first step's heading is
+/// returned with the arrival of the plan kept. Twice the flights of the
+/// constant search alone, and under swirls nearer the oracle (see the
+/// README's robustness section); under a uniform field the constant
+/// heading is already the quickest, and is kept.
+///
+/// ```
+/// use disturbances::Field;
+/// use dynamics::{State, Vehicle, earliest_refined_heading_under, earliest_refined_turning_under};
+/// let swirl = Field::Swirl { b: 0.9, x0: -5.0, y0: 4.6 };
+/// let state = State { x: -7.3, y: 2.4, vx: 0.4, vy: -1.1 };
+/// let vehicle = Vehicle::default();
+/// let constant = earliest_refined_heading_under(&state, &swirl, &vehicle, 1.0, 8, 3, 202);
+/// let turning = earliest_refined_turning_under(&state, &swirl, &vehicle, 1.0, 8, 3, 202);
+/// // Never a later arrival than the constant heading's.
+/// assert!(turning.1.is_some());
+/// assert!(constant.1.is_none_or(|c| turning.1.unwrap() <= c));
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn earliest_refined_turning_under(
+    state: &State,
+    field: &Field,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    coarse: usize,
+    refinements: u32,
+    horizon: u32,
+) -> ([f64; 2], Option<u32>) {
+    let angles = Angles::Refined(coarse, refinements);
+    let constant = search_flown(state, field, vehicle, goal_radius, angles, horizon, false);
+    let turning = search_flown(state, field, vehicle, goal_radius, angles, horizon, true);
+    let turns = match (turning.arrival, constant.arrival) {
+        (Some(turning), constant) => constant.is_none_or(|constant| turning < constant),
+        (None, None) => turning.nearest < constant.nearest,
+        (None, Some(_)) => false,
+    };
+    let kept = if turns { turning } else { constant };
+    (kept.heading, kept.arrival)
+}
+
 /// Which headings a search flies.
 #[derive(Clone, Copy)]
 enum Angles {
@@ -148,18 +195,38 @@ fn search<L: LaneField>(
     angles: Angles,
     horizon: u32,
 ) -> ([f64; 2], Option<u32>) {
+    let best = search_flown(state, field, vehicle, goal_radius, angles, horizon, false);
+    (best.heading, best.arrival)
+}
+
+/// [`search`]'s best plan, of constant headings or (`bearing`) of
+/// steering at constant angles to the goal's bearing (see
+/// [`earliest_refined_turning_under`]).
+fn search_flown<L: LaneField>(
+    state: &State,
+    field: &L,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    angles: Angles,
+    horizon: u32,
+    bearing: bool,
+) -> Flown {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F, as just checked.
-            return unsafe { search_avx512(state, field, vehicle, goal_radius, angles, horizon) };
+            return unsafe {
+                search_avx512(state, field, vehicle, goal_radius, angles, horizon, bearing)
+            };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, as just checked.
-            return unsafe { search_avx2(state, field, vehicle, goal_radius, angles, horizon) };
+            return unsafe {
+                search_avx2(state, field, vehicle, goal_radius, angles, horizon, bearing)
+            };
         }
     }
-    search_inline(state, field, vehicle, goal_radius, angles, horizon)
+    search_inline(state, field, vehicle, goal_radius, angles, horizon, bearing)
 }
 
 /// [`search`] compiled with AVX-512F.
@@ -172,8 +239,9 @@ fn search_avx512<L: LaneField>(
     goal_radius: f64,
     angles: Angles,
     horizon: u32,
-) -> ([f64; 2], Option<u32>) {
-    search_inline(state, field, vehicle, goal_radius, angles, horizon)
+    bearing: bool,
+) -> Flown {
+    search_inline(state, field, vehicle, goal_radius, angles, horizon, bearing)
 }
 
 /// [`search`] compiled with AVX2.
@@ -186,8 +254,9 @@ fn search_avx2<L: LaneField>(
     goal_radius: f64,
     angles: Angles,
     horizon: u32,
-) -> ([f64; 2], Option<u32>) {
-    search_inline(state, field, vehicle, goal_radius, angles, horizon)
+    bearing: bool,
+) -> Flown {
+    search_inline(state, field, vehicle, goal_radius, angles, horizon, bearing)
 }
 
 /// [`search`]'s body, inlined into each of its compilations.
@@ -199,26 +268,33 @@ fn search_inline<L: LaneField>(
     goal_radius: f64,
     angles: Angles,
     horizon: u32,
-) -> ([f64; 2], Option<u32>) {
+    bearing: bool,
+) -> Flown {
     let mut search = HeadingSearch::new(state, field, vehicle, goal_radius, horizon);
     match angles {
         Angles::Even(headings) => {
             let angles: Vec<f64> = (0..headings)
                 .map(|i| std::f64::consts::TAU * i as f64 / headings as f64)
                 .collect();
-            search.fly(&angles);
+            search.fly_steered(bearing, &angles);
         }
         Angles::Refined(coarse, refinements) => {
-            search.fly(&coarse_angles(state, coarse));
+            let coarse_angles = if bearing {
+                let spacing = std::f64::consts::TAU / coarse.max(1) as f64;
+                (0..coarse).map(|i| spacing * i as f64).collect()
+            } else {
+                coarse_angles(state, coarse)
+            };
+            search.fly_steered(bearing, &coarse_angles);
             let mut spacing = std::f64::consts::TAU / coarse.max(1) as f64;
             for _ in 0..refinements {
                 spacing *= 0.5;
                 let centre = search.best.angle;
-                search.fly(&[centre - spacing, centre + spacing]);
+                search.fly_steered(bearing, &[centre - spacing, centre + spacing]);
             }
         }
     }
-    (search.best.heading, search.best.arrival)
+    search.best
 }
 
 /// The first headings of a refined search from `state`: `coarse` evenly
@@ -228,6 +304,25 @@ fn coarse_angles(state: &State, coarse: usize) -> Vec<f64> {
     let towards = (-state.y).atan2(-state.x);
     let spacing = std::f64::consts::TAU / coarse.max(1) as f64;
     (0..coarse).map(|i| towards + spacing * i as f64).collect()
+}
+
+/// The headings of steering at angles to the goal's bearing, from the
+/// positions `(x[i], y[i])`: the unit vector at the goal, `−p/|p|`,
+/// rotated by `(cos φ, sin φ)` = `rotation`, into `heading`. (At the
+/// goal's centre it is not a number, and a flight there has arrived.)
+#[inline(always)]
+fn bearing_headings<const N: usize>(
+    x: &[f64; N],
+    y: &[f64; N],
+    [cos, sin]: [&[f64; N]; 2],
+    [ux, uy]: [&mut [f64; N]; 2],
+) {
+    for i in 0..N {
+        let distance = (x[i] * x[i] + y[i] * y[i]).sqrt();
+        let (gx, gy) = (-x[i] / distance, -y[i] / distance);
+        ux[i] = gx * cos[i] - gy * sin[i];
+        uy[i] = gx * sin[i] + gy * cos[i];
+    }
 }
 
 /// A field evaluated at several positions at once.
@@ -408,27 +503,55 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
     /// each in turn, stopping all at the earliest arrival among them: the
     /// same choice, since a heading cut off there could at best tie with
     /// one listed before it or lose to it.
+    ///
+    /// With `BEARING`, each angle is steering at that angle to the goal's
+    /// bearing instead (see [`earliest_refined_turning_under`]): the
+    /// heading is recomputed every step, and the bound that stops hopeless
+    /// flights allows any heading.
     #[inline(always)]
-    fn fly(&mut self, angles: &[f64]) {
+    fn fly<const BEARING: bool>(&mut self, angles: &[f64]) {
         for chunk in angles.chunks(LANES) {
             match chunk.len() {
-                0..=2 => self.fly_side_by_side::<2>(chunk),
-                3..=4 => self.fly_side_by_side::<4>(chunk),
-                _ => self.fly_side_by_side::<LANES>(chunk),
+                0..=2 => self.fly_side_by_side::<2, BEARING>(chunk),
+                3..=4 => self.fly_side_by_side::<4, BEARING>(chunk),
+                _ => self.fly_side_by_side::<LANES, BEARING>(chunk),
             }
+        }
+    }
+
+    /// [`HeadingSearch::fly`] of constant headings, or with `bearing` of
+    /// steering at angles to the goal's bearing.
+    #[inline(always)]
+    fn fly_steered(&mut self, bearing: bool, angles: &[f64]) {
+        if bearing {
+            self.fly::<true>(angles)
+        } else {
+            self.fly::<false>(angles)
         }
     }
 
     /// [`HeadingSearch::fly`] for at most `N` headings, in `N` lanes.
     #[inline(always)]
-    fn fly_side_by_side<const N: usize>(&mut self, angles: &[f64]) {
+    fn fly_side_by_side<const N: usize, const BEARING: bool>(&mut self, angles: &[f64]) {
         let n = angles.len();
         let Vehicle { dt, friction } = *self.vehicle;
         let (mut ux, mut uy) = ([0.0; N], [0.0; N]);
         for (i, &angle) in angles.iter().enumerate() {
             (ux[i], uy[i]) = (angle.cos(), angle.sin());
         }
+        // Steering: the rotation `(cos φ, sin φ)` of each lane, and the
+        // first step's heading (that of the plan).
+        let (rotation_x, rotation_y) = (ux, uy);
         let s = *self.state;
+        if BEARING {
+            bearing_headings(
+                &[s.x; N],
+                &[s.y; N],
+                [&rotation_x, &rotation_y],
+                [&mut ux, &mut uy],
+            );
+        }
+        let first = (ux, uy);
         let (mut x, mut y, mut vx, mut vy) = ([s.x; N], [s.y; N], [s.vx; N], [s.vy; N]);
         let (mut dx, mut dy) = ([0.0; N], [0.0; N]);
         let mut flying = [false; N];
@@ -443,6 +566,9 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
         for step in 1..=self.horizon {
             if earliest.is_some_and(|arrival| step >= arrival) || !flying.contains(&true) {
                 break;
+            }
+            if BEARING && step > 1 {
+                bearing_headings(&x, &y, [&rotation_x, &rotation_y], [&mut ux, &mut uy]);
             }
             self.field.at_lanes(&x, &y, &mut dx, &mut dy);
             let flight = Flights {
@@ -459,7 +585,7 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
             if let Some(bound) = self.bound
                 && step % STOP_CHECK_EVERY == 0
             {
-                self.stop_hopeless(
+                self.stop_hopeless::<N, BEARING>(
                     &bound,
                     step,
                     earliest,
@@ -469,6 +595,7 @@ impl<'a, L: LaneField> HeadingSearch<'a, L> {
                 );
             }
         }
+        let (ux, uy) = first;
         for i in 0..n {
             self.keep(angles[i], [ux[i], uy[i]], arrival[i], nearest[i]);
         }
@@ -507,9 +634,10 @@ impl<L: LaneField> HeadingSearch<'_, L> {
     /// at least the best's: a heading stopped for that comes out no nearer
     /// than the best, and the first to come nearest is the same). `lanes`
     /// holds the positions, velocities and headings; `nearest` the squared
-    /// nearest approaches.
+    /// nearest approaches. With `ANY_HEADING` (steered flights, whose
+    /// heading changes) the bound allows any heading.
     #[inline(always)]
-    fn stop_hopeless<const N: usize>(
+    fn stop_hopeless<const N: usize, const ANY_HEADING: bool>(
         &self,
         bound: &SpeedBound,
         step: u32,
@@ -535,7 +663,11 @@ impl<L: LaneField> HeadingSearch<'_, L> {
                     rival = rival.min(other);
                 }
             }
-            let floor = bound.nearest_ahead([x[i], y[i]], [vx[i], vy[i]], [ux[i], uy[i]], fall);
+            let floor = if ANY_HEADING {
+                bound.nearest_ahead_any_heading([x[i], y[i]], [vx[i], vy[i]], fall)
+            } else {
+                bound.nearest_ahead([x[i], y[i]], [vx[i], vy[i]], [ux[i], uy[i]], fall)
+            };
             if self.hopeless(floor, rival, earliest.is_some()) {
                 flying[i] = false;
             }
@@ -623,8 +755,30 @@ impl SpeedBound {
         [fall, m]: [f64; 2],
     ) -> f64 {
         let distance = (x * x + y * y).sqrt();
-        let along = (vx * x + vy * y) / distance;
         let pushed = (ux * x + uy * y) / distance;
+        self.nearest_ahead_pushed([x, y], [vx, vy], pushed, [fall, m])
+    }
+
+    /// [`SpeedBound::nearest_ahead`] for a flight whose heading may change
+    /// from step to step: the heading taken as straight at the goal, the
+    /// most it can pull towards it (`u·e = −1`).
+    #[inline(always)]
+    fn nearest_ahead_any_heading(&self, p: [f64; 2], v: [f64; 2], fall: [f64; 2]) -> f64 {
+        self.nearest_ahead_pushed(p, v, -1.0, fall)
+    }
+
+    /// [`SpeedBound::nearest_ahead`] given `pushed`, the heading's part
+    /// `u·e` along the unit vector from the goal to the vehicle.
+    #[inline(always)]
+    fn nearest_ahead_pushed(
+        &self,
+        [x, y]: [f64; 2],
+        [vx, vy]: [f64; 2],
+        pushed: f64,
+        [fall, m]: [f64; 2],
+    ) -> f64 {
+        let distance = (x * x + y * y).sqrt();
+        let along = (vx * x + vy * y) / distance;
         // The heading's part along e, rounded towards the goal.
         let pull = (self.peak - pushed + 1e-9) / self.friction;
         let falling = along.min(-pull * m + (along + pull) * fall);
@@ -654,15 +808,41 @@ mod tests {
         best: &mut ([f64; 2], Option<u32>, f64, f64),
         horizon: u32,
     ) {
+        steered_one_after_the_other_for(state, field, angles, best, horizon, false);
+    }
+
+    /// [`one_after_the_other_for`] of constant headings or (`bearing`) of
+    /// steering at the angles to the goal's bearing, whose heading is
+    /// worked out afresh every step; the best's heading is its first.
+    fn steered_one_after_the_other_for(
+        state: &State,
+        field: &dyn Fn(f64, f64) -> [f64; 2],
+        angles: &[f64],
+        best: &mut ([f64; 2], Option<u32>, f64, f64),
+        horizon: u32,
+        bearing: bool,
+    ) {
         let vehicle = Vehicle::default();
+        let steer = |angle: f64, at: &State| {
+            let (cos, sin) = (angle.cos(), angle.sin());
+            if bearing {
+                let distance = (at.x * at.x + at.y * at.y).sqrt();
+                let (gx, gy) = (-at.x / distance, -at.y / distance);
+                [gx * cos - gy * sin, gx * sin + gy * cos]
+            } else {
+                [cos, sin]
+            }
+        };
         for &angle in angles {
-            let u = [angle.cos(), angle.sin()];
+            let first = steer(angle, state);
             let mut flown = *state;
             for step in 1..=horizon {
                 if best.1.is_some_and(|arrival| step >= arrival) {
                     break;
                 }
+                let u = steer(angle, &flown);
                 flown = vehicle.step(&flown, u, field(flown.x, flown.y));
+                let u = first;
                 let distance = flown.distance_to_goal();
                 if distance <= 1.0 {
                     *best = (u, Some(step), distance, angle);
@@ -682,18 +862,36 @@ mod tests {
         field: &dyn Fn(f64, f64) -> [f64; 2],
         horizon: u32,
     ) -> ([f64; 2], Option<u32>) {
+        let reference = steered_refined_one_after_the_other(state, field, horizon, false);
+        (reference.0, reference.1)
+    }
+
+    /// [`refined_one_after_the_other`] of constant headings or of steering
+    /// at angles to the goal's bearing (from 0): heading, arrival, nearest
+    /// distance and angle of the best.
+    fn steered_refined_one_after_the_other(
+        state: &State,
+        field: &dyn Fn(f64, f64) -> [f64; 2],
+        horizon: u32,
+        bearing: bool,
+    ) -> ([f64; 2], Option<u32>, f64, f64) {
         let mut reference = ([0.0, 0.0], None, f64::INFINITY, 0.0);
-        let towards = (-state.y).atan2(-state.x);
+        let towards = if bearing {
+            0.0
+        } else {
+            (-state.y).atan2(-state.x)
+        };
         let mut spacing = std::f64::consts::TAU / 8.0;
         let coarse: Vec<f64> = (0..8).map(|i| towards + spacing * i as f64).collect();
-        one_after_the_other_for(state, field, &coarse, &mut reference, horizon);
+        let fly = steered_one_after_the_other_for;
+        fly(state, field, &coarse, &mut reference, horizon, bearing);
         for _ in 0..3 {
             spacing *= 0.5;
             let centre = reference.3;
             let pair = [centre - spacing, centre + spacing];
-            one_after_the_other_for(state, field, &pair, &mut reference, horizon);
+            fly(state, field, &pair, &mut reference, horizon, bearing);
         }
-        (reference.0, reference.1)
+        reference
     }
 
     /// A swirl of strength up to 1.3 centred within `centres` of the goal
@@ -800,6 +998,88 @@ mod tests {
         assert!(
             arrived > 100 && missed > 50,
             "{arrived} arrived, {missed} did not"
+        );
+    }
+
+    #[test]
+    fn turning_plans_choose_what_flying_them_one_after_the_other_would() {
+        // Both refined searches, constant and steered at angles to the
+        // goal's bearing, flown one heading after the other: the turning
+        // search keeps the steering only where it arrives strictly sooner
+        // (or, neither arriving, comes strictly nearer), bit for bit, under
+        // swirls, sums and currents; and the steering does win some.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(43);
+        let (mut turned, mut kept, mut missed) = (0, 0, 0);
+        for case in 0..400 {
+            let field = random_field(&mut rng, [0, 0, 1, 2][case % 4], 10.0, 0.6);
+            let state = random_state(&mut rng, 14.0, 2.5);
+            let horizon = [202, 60][case % 2];
+            let at = |x, y| field.at(x, y);
+            let constant = steered_refined_one_after_the_other(&state, &at, horizon, false);
+            let steered = steered_refined_one_after_the_other(&state, &at, horizon, true);
+            let turns = match (steered.1, constant.1) {
+                (Some(s), c) => c.is_none_or(|c| s < c),
+                (None, None) => steered.2 < constant.2,
+                (None, Some(_)) => false,
+            };
+            let reference = if turns { steered } else { constant };
+            let got = earliest_refined_turning_under(&state, &field, &vehicle, 1.0, 8, 3, horizon);
+            assert_eq!(got, (reference.0, reference.1), "case {case}: {field:?}");
+            turned += usize::from(turns);
+            kept += usize::from(!turns);
+            missed += usize::from(reference.1.is_none());
+        }
+        assert!(
+            turned > 40 && kept > 100 && missed > 20,
+            "turned {turned}, kept {kept}, missed {missed}"
+        );
+    }
+
+    #[test]
+    fn no_turning_flight_comes_nearer_than_the_bound_says() {
+        // The bound for any heading, against flights that steer at a random
+        // angle to the goal's bearing (or straight at the goal).
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(47);
+        let mut tight = 0;
+        for case in 0..300 {
+            let field = random_field(&mut rng, [0, 1, 3][case % 3], 5.0, 0.8);
+            let bound = SpeedBound::new(&vehicle, field.peak_magnitude()).unwrap();
+            let start = random_state(&mut rng, 14.0, 3.0);
+            let angle: f64 = if case % 2 == 0 {
+                0.0
+            } else {
+                rng.random_range(-1.5..1.5)
+            };
+            let mut flown = start;
+            for m in 1..=150u32 {
+                let distance = flown.distance_to_goal();
+                if distance < 1e-9 {
+                    break;
+                }
+                let (gx, gy) = (-flown.x / distance, -flown.y / distance);
+                let u = [
+                    gx * angle.cos() - gy * angle.sin(),
+                    gx * angle.sin() + gy * angle.cos(),
+                ];
+                flown = vehicle.step(&flown, u, field.at(flown.x, flown.y));
+                let floor = bound.nearest_ahead_any_heading(
+                    [start.x, start.y],
+                    [start.vx, start.vy],
+                    bound.fall(m),
+                );
+                let distance = flown.distance_to_goal();
+                assert!(
+                    floor <= distance,
+                    "{field:?} from {start:?} at {angle}, {m} steps: {distance} under the bound {floor}"
+                );
+                tight += usize::from(distance - floor < 0.5);
+            }
+        }
+        assert!(
+            tight > 500,
+            "the bound is rarely near a flight ({tight} within 0.5)"
         );
     }
 

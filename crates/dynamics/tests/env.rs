@@ -8,8 +8,8 @@ use disturbances::Field;
 use dynamics::{
     BatchEnv, ConfigError, EnvConfig, FieldFamilies, FieldFamily, Memory, NATURE_LIMIT, NavEnv,
     Prior, State, Transition, Vehicle, compensator_heading, env_rng, identified_swirl,
-    intercept_heading, intercept_heading_along_path, intercept_heading_identified, measurements,
-    unit_heading,
+    intercept_heading, intercept_heading_along_path, intercept_heading_identified,
+    intercept_heading_identified_turning, measurements, unit_heading,
 };
 use proptest::prelude::*;
 
@@ -371,11 +371,13 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
     // randomisation, over more than one block of environments.
     // With the action weighed by a residual scale too, and with the memory
     // kept from the observation.
-    for (memory, residual_scale, observe_memory) in [
-        (Memory::Estimate, 1.0, true),
-        (Memory::Estimates(3), 1.0, true),
-        (Memory::Estimate, 0.3, true),
-        (Memory::Estimates(2), 1.0, false),
+    // And with the action clipped before it is weighed.
+    for (memory, residual_scale, observe_memory, clip_residual) in [
+        (Memory::Estimate, 1.0, true, false),
+        (Memory::Estimates(3), 1.0, true, false),
+        (Memory::Estimate, 0.3, true, false),
+        (Memory::Estimate, 0.3, true, true),
+        (Memory::Estimates(2), 1.0, false, false),
     ] {
         for (randomized, prior) in [
             (false, Prior::Compensator),
@@ -386,10 +388,15 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
             (true, Prior::InterceptPath),
             (false, Prior::InterceptSwirl),
             (true, Prior::InterceptSwirl),
+            (false, Prior::InterceptSwirlTurning),
+            (true, Prior::InterceptSwirlTurning),
         ] {
             // The path and swirl priors measure from a history of as many
             // steps.
-            let measures = matches!(prior, Prior::InterceptPath | Prior::InterceptSwirl);
+            let measures = matches!(
+                prior,
+                Prior::InterceptPath | Prior::InterceptSwirl | Prior::InterceptSwirlTurning
+            );
             let memory = match memory {
                 Memory::Estimate if measures => Memory::History(3),
                 Memory::Estimates(k) if measures => Memory::History(k.max(3)),
@@ -400,6 +407,7 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
                 randomized_disturbance: randomized.then(FieldFamilies::default),
                 prior,
                 residual_scale,
+                clip_residual,
                 observe_memory,
                 ..config(Field::Sum(vec![paper("current_v"), paper("swirl")]))
             };
@@ -446,7 +454,7 @@ fn a_zero_action_under_the_path_prior_flies_the_controller_on_the_measured_path(
 }
 
 #[test]
-fn a_zero_action_under_the_swirl_prior_flies_the_swirl_identifying_controller() {
+fn a_zero_action_under_the_swirl_priors_flies_the_swirl_identifying_controllers() {
     // The same measurements, under a sum (where no swirl fits) and under
     // the paper's swirl (where one does, from the third step on).
     let identified = std::cell::Cell::new(0);
@@ -455,13 +463,31 @@ fn a_zero_action_under_the_swirl_prior_flies_the_swirl_identifying_controller() 
         paper("swirl"),
     ] {
         for memory in [Memory::History(3), Memory::History(4)] {
-            zero_action_flies_in(field.clone(), Prior::InterceptSwirl, memory, &|obs| {
-                let (state, vehicle) = (state_of(obs), Vehicle::default());
-                let measured = measurements(&state, &obs[4..], &vehicle);
-                let swirl = identified_swirl(measured);
-                identified.set(identified.get() + usize::from(swirl.is_some()));
-                intercept_heading_identified(&state, measured, &vehicle, 1.0, 202)
-            });
+            for (prior, controller) in [
+                (
+                    Prior::InterceptSwirl,
+                    intercept_heading_identified
+                        as fn(
+                            &State,
+                            [Option<dynamics::Measurement>; 3],
+                            &Vehicle,
+                            f64,
+                            u32,
+                        ) -> [f64; 2],
+                ),
+                (
+                    Prior::InterceptSwirlTurning,
+                    intercept_heading_identified_turning,
+                ),
+            ] {
+                zero_action_flies_in(field.clone(), prior, memory, &|obs| {
+                    let (state, vehicle) = (state_of(obs), Vehicle::default());
+                    let measured = measurements(&state, &obs[4..], &vehicle);
+                    let swirl = identified_swirl(measured);
+                    identified.set(identified.get() + usize::from(swirl.is_some()));
+                    controller(&state, measured, &vehicle, 1.0, 202)
+                });
+            }
         }
     }
     assert!(
@@ -583,6 +609,67 @@ fn a_residual_scale_weighs_the_action_in_the_correction() {
 }
 
 #[test]
+fn a_clipped_residual_is_clipped_before_it_is_weighed() {
+    // clip_residual = true flies the prior plus the scale times the action
+    // clipped to [-1, 1] per component: what the clipped action flies
+    // unclipped; the large actions a policy's mean can reach then correct
+    // by at most the scale times √2, where unclipped they would not.
+    let with_clip = |clip_residual: bool| EnvConfig {
+        memory: Memory::Estimate,
+        prior: Prior::Compensator,
+        residual_scale: 0.125,
+        clip_residual,
+        ..config(paper("current_v"))
+    };
+    let start = State::from_array([7.5, -6.0, 1.0, -0.5]);
+    let (mut clipped, mut plain) = (
+        NavEnv::new(with_clip(true), 0).unwrap(),
+        NavEnv::new(with_clip(false), 0).unwrap(),
+    );
+    let mut unclipped = NavEnv::new(with_clip(false), 0).unwrap();
+    clipped.reset_to(start);
+    plain.reset_to(start);
+    unclipped.reset_to(start);
+    let mut apart = false;
+    for step in 0..30 {
+        let action = [8.0 * (f64::from(step) * 0.7).sin(), -6.0];
+        let a = clipped.step(action);
+        let b = plain.step([action[0].clamp(-1.0, 1.0), -1.0]);
+        unclipped.step(action);
+        assert_eq!(clipped.state(), plain.state());
+        assert_eq!(a.observation.to_vec(), b.observation.to_vec());
+        apart |= unclipped.state() != clipped.state();
+        if a.done() {
+            break;
+        }
+    }
+    assert!(apart, "the clip changed nothing");
+    // Written only when set, and refused without a prior.
+    assert!(
+        toml::to_string(&with_clip(true))
+            .unwrap()
+            .contains("clip_residual = true")
+    );
+    assert!(
+        !toml::to_string(&with_clip(false))
+            .unwrap()
+            .contains("clip_residual")
+    );
+    let no_prior = EnvConfig {
+        clip_residual: true,
+        ..EnvConfig::default()
+    };
+    let err = NavEnv::new(no_prior.clone(), 0)
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        err.contains("clip_residual") && err.contains("without a prior"),
+        "{err}"
+    );
+    assert!(BatchEnv::new(no_prior, 2, 0).is_err());
+}
+
+#[test]
 fn a_memory_kept_from_the_observation_still_steers_the_prior() {
     // `observe_memory = false`: the same flight as with the memory observed
     // (the prior steers by the same estimate), the observation `s_n` alone.
@@ -657,9 +744,10 @@ fn a_prior_without_an_estimate_is_refused() {
         Prior::Intercept,
         Prior::InterceptPath,
         Prior::InterceptSwirl,
+        Prior::InterceptSwirlTurning,
     ] {
         let refused: &[Memory] = match prior {
-            Prior::InterceptPath | Prior::InterceptSwirl => &[
+            Prior::InterceptPath | Prior::InterceptSwirl | Prior::InterceptSwirlTurning => &[
                 Memory::None,
                 Memory::State,
                 Memory::History(1),
@@ -670,7 +758,7 @@ fn a_prior_without_an_estimate_is_refused() {
             _ => &[Memory::None, Memory::State, Memory::History(2)],
         };
         let (needs, accepted) = match prior {
-            Prior::InterceptPath | Prior::InterceptSwirl => {
+            Prior::InterceptPath | Prior::InterceptSwirl | Prior::InterceptSwirlTurning => {
                 ("memory = { history = k }` with k ≥ 3", "{ history = 3 }")
             }
             _ => ("memory = \"estimate\"", "\"estimate\""),

@@ -15,7 +15,13 @@
 //! ```sh
 //! cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
 //! FAMILY=swirl TOL=0.05 LAG=4 cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
+//! TURN=1 cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
 //! ```
+//!
+//! With `TURN` set, the plan under the swirl also flies steering at
+//! constant angles to the goal's bearing
+//! ([`dynamics::earliest_refined_turning_under`], the method
+//! `intercept_swirl_turning`).
 //!
 //! It prints the mean steps behind the oracle, the fields within 2 steps,
 //! and per field the gap and (in brackets) the mean number of steps an
@@ -34,19 +40,34 @@ struct Id {
     tolerance: f64,
     lag: usize,
     hits: usize,
+    turning: bool,
 }
 
 impl Id {
     /// The controller's plan under `field`
-    /// ([`dynamics::earliest_refined_heading`], its settings).
+    /// ([`dynamics::earliest_refined_heading`], its settings; with `TURN`
+    /// set, [`dynamics::earliest_refined_turning_under`], plans that turn
+    /// as well).
     fn plan_under(&self, field: &Field, start: &State) -> [f64; 2] {
         let at = |x, y| field.at(x, y);
         let (coarse, refinements) = (
             dynamics::IDENTIFIED_HEADINGS,
             dynamics::IDENTIFIED_REFINEMENTS,
         );
-        dynamics::earliest_refined_heading(start, at, &self.vehicle, 1.0, coarse, refinements, 202)
-            .0
+        let vehicle = &self.vehicle;
+        if self.turning {
+            return dynamics::earliest_refined_turning_under(
+                start,
+                field,
+                vehicle,
+                1.0,
+                coarse,
+                refinements,
+                202,
+            )
+            .0;
+        }
+        dynamics::earliest_refined_heading(start, at, vehicle, 1.0, coarse, refinements, 202).0
     }
 }
 
@@ -127,6 +148,7 @@ fn main() {
                 tolerance,
                 lag,
                 hits: 0,
+                turning: std::env::var("TURN").is_ok(),
             };
             let e = evaluate(&mut c, std::slice::from_ref(start), &config, PAPER_GAMMA).unwrap();
             lengths += e[0].length as f64;

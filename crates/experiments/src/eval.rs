@@ -157,6 +157,9 @@ pub enum FieldModel {
     /// A swirl identified from the measurements, where one fits; else along
     /// the path.
     IdentifiedSwirl,
+    /// [`FieldModel::IdentifiedSwirl`], planning under the swirl with plans
+    /// that turn as well ([`dynamics::intercept_heading_identified_turning`]).
+    IdentifiedSwirlTurning,
 }
 
 impl Intercept {
@@ -227,6 +230,7 @@ impl Policy for Intercept {
             }
             FieldModel::AlongPath => dynamics::intercept_heading_along_path,
             FieldModel::IdentifiedSwirl => dynamics::intercept_heading_identified,
+            FieldModel::IdentifiedSwirlTurning => dynamics::intercept_heading_identified_turning,
         };
         assert!(
             obs_dim >= 22,

@@ -187,6 +187,7 @@ impl<'a> RobustnessResults<'a> {
                         FieldModel::Uniform => "Intercept",
                         FieldModel::AlongPath => "Intercept, path",
                         FieldModel::IdentifiedSwirl => "Intercept, swirl",
+                        FieldModel::IdentifiedSwirlTurning => "Intercept, swirl, turning",
                     };
                     push(method.title().into(), short.into(), None)
                 }

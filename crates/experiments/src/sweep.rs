@@ -59,8 +59,10 @@ pub enum Method {
     /// last three measurements along the path (`intercept_path`,
     /// [`dynamics::intercept_heading_along_path`]), or a swirl identified
     /// from them where one fits (`intercept_swirl`,
-    /// [`dynamics::intercept_heading_identified`]). Not learned, like the
-    /// baseline.
+    /// [`dynamics::intercept_heading_identified`]; with plans that also
+    /// turn, `intercept_swirl_turning`,
+    /// [`dynamics::intercept_heading_identified_turning`]). Not learned,
+    /// like the baseline.
     Intercept(FieldModel),
     /// The planner that knows the field.
     Oracle,
@@ -76,7 +78,7 @@ pub enum Method {
 
 impl Method {
     /// The built-in methods, by name.
-    const BUILT_IN: [(&'static str, Method); 9] = [
+    const BUILT_IN: [(&'static str, Method); 10] = [
         ("ppo", Method::Ppo),
         ("robust_memory", Method::RobustMemory),
         ("robust", Method::Robust),
@@ -87,6 +89,10 @@ impl Method {
         (
             "intercept_swirl",
             Method::Intercept(FieldModel::IdentifiedSwirl),
+        ),
+        (
+            "intercept_swirl_turning",
+            Method::Intercept(FieldModel::IdentifiedSwirlTurning),
         ),
         ("oracle", Method::Oracle),
     ];
@@ -102,6 +108,7 @@ impl Method {
             Method::Intercept(FieldModel::Uniform) => "intercept",
             Method::Intercept(FieldModel::AlongPath) => "intercept_path",
             Method::Intercept(FieldModel::IdentifiedSwirl) => "intercept_swirl",
+            Method::Intercept(FieldModel::IdentifiedSwirlTurning) => "intercept_swirl_turning",
             Method::Oracle => "oracle",
             Method::Variant(name) => name,
             Method::Authors(m) => m.name(),
@@ -133,6 +140,9 @@ impl Method {
             Method::Intercept(FieldModel::AlongPath) => "Intercepting controller, d̂ along the path",
             Method::Intercept(FieldModel::IdentifiedSwirl) => {
                 "Intercepting controller, swirl identified"
+            }
+            Method::Intercept(FieldModel::IdentifiedSwirlTurning) => {
+                "Intercepting controller, swirl identified, turning plans"
             }
             Method::Oracle => "Oracle (knows the field)",
             Method::Variant(name) => name,
@@ -259,6 +269,11 @@ pub struct Variant {
     /// (`[env] residual_scale`; absent: 1).
     #[serde(default)]
     pub residual_scale: Option<f64>,
+    /// Under a prior, whether the vehicle's action is clipped to `[−1, 1]`
+    /// per component before it is weighed (`[env] clip_residual`; absent:
+    /// false), so that `residual_scale` bounds the correction.
+    #[serde(default)]
+    pub clip_residual: bool,
     /// Under a prior, whether the vehicle observes the memory that the
     /// prior steers by (`[env] observe_memory`; absent: true). False is the
     /// memoryless counterpart of a residual policy.
@@ -641,6 +656,7 @@ impl Profile {
                 probes: variant.probes,
                 prior: variant.prior,
                 residual_scale: variant.residual_scale.unwrap_or(1.0),
+                clip_residual: variant.clip_residual,
                 observe_memory: variant.observe_memory.unwrap_or(true),
                 ..self.env.clone()
             },
@@ -1677,7 +1693,7 @@ mod tests {
         let suite = [
             "baseline-suite",
             "intercept-suite",
-            "intercept_swirl-suite",
+            "intercept_swirl_turning-suite",
             "oracle-suite",
         ];
         assert_eq!(suite.map(position), [35, 36, 37, 38]);

@@ -135,6 +135,11 @@ fn main() {
         ("intercept  ", Prior::Intercept, Memory::Estimate),
         ("path       ", Prior::InterceptPath, Memory::History(3)),
         ("swirl      ", Prior::InterceptSwirl, Memory::History(3)),
+        (
+            "swirl turn ",
+            Prior::InterceptSwirlTurning,
+            Memory::History(3),
+        ),
     ] {
         let remembering = EnvConfig {
             memory,

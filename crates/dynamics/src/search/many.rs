@@ -113,14 +113,16 @@ fn many_inline(
         for ((state, _), field) in cases.iter().zip(fields) {
             let angles = super::Angles::Refined(plan.coarse, plan.refinements);
             let (vehicle, goal_radius) = (plan.vehicle, plan.goal_radius);
-            plans.push(super::search_inline(
+            let best = super::search_inline(
                 state,
                 field,
                 vehicle,
                 goal_radius,
                 angles,
                 plan.horizon,
-            ));
+                false,
+            );
+            plans.push((best.heading, best.arrival));
         }
         return;
     }
