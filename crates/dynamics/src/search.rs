@@ -20,8 +20,13 @@
 //!   stopped: its speed towards the goal cannot grow faster than thrust and
 //!   field together accelerate it against friction.
 //!
+//! [`earliest_refined_turning_under`] also flies plans that turn: steering
+//! at a constant angle to the goal's bearing, the heading worked out afresh
+//! every step (the plan of [`crate::intercept_heading_identified_turning`]).
+//!
 //! [`many`] makes the plans of many states under swirls at once (a
-//! `BatchEnv` step), their flights sharing the lanes, with the same choices.
+//! `BatchEnv` step), their flights sharing the lanes, with the same choices
+//! (constant headings only).
 
 mod many;
 
