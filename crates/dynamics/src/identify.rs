@@ -24,7 +24,7 @@ use crate::intercept::intercept_heading_along_path;
 use crate::memory::Measurement;
 use crate::search::{
     SwirlCase, earliest_refined_heading_under, earliest_refined_headings_under_swirls,
-    earliest_refined_turning_under,
+    earliest_refined_turning_under, turning_under_swirls,
 };
 use crate::vehicle::{State, Vehicle};
 
@@ -174,12 +174,16 @@ fn identified_plan(
 /// headings bit for bit, the plans of the states that identify a swirl
 /// made together ([`crate::search::earliest_refined_headings_under_swirls`]),
 /// which fills the vector lanes that one plan's refinements leave idle.
+/// With `turning`, those of [`intercept_heading_identified_turning`]: the
+/// constant searches made together, the steering searches one state at a
+/// time.
 pub(crate) fn intercept_headings_identified(
     inputs: impl Iterator<Item = (State, [Option<Measurement>; 3])>,
     vehicle: &Vehicle,
     goal_radius: f64,
     horizon: u32,
     headings: &mut [[f64; 2]],
+    turning: bool,
 ) {
     let mut cases: Vec<SwirlCase> = Vec::new();
     let mut planned = Vec::new();
@@ -208,8 +212,16 @@ pub(crate) fn intercept_headings_identified(
         horizon,
         &mut plans,
     );
-    for (&i, (heading, _)) in planned.iter().zip(plans) {
-        headings[i] = heading;
+    if turning {
+        let refined = [IDENTIFIED_HEADINGS as u32, IDENTIFIED_REFINEMENTS];
+        let kept = turning_under_swirls(&cases, &plans, vehicle, goal_radius, refined, horizon);
+        for (&i, heading) in planned.iter().zip(kept) {
+            headings[i] = heading;
+        }
+        return;
+    }
+    for (&i, plan) in planned.iter().zip(plans) {
+        headings[i] = plan.heading;
     }
 }
 

@@ -117,7 +117,8 @@ impl Prior {
     /// [`Prior::heading`] (not [`Prior::None`]) of many states at once:
     /// `inputs` gives each state with its memory's values, `headings`
     /// receives the headings in order, bit for bit those of
-    /// [`Prior::heading`]. Under [`Prior::InterceptSwirl`] the plans are made
+    /// [`Prior::heading`]. Under [`Prior::InterceptSwirl`] (and the constant
+    /// half of [`Prior::InterceptSwirlTurning`]'s) the plans are made
     /// together ([`crate::identify::intercept_headings_identified`]).
     pub(crate) fn headings<'p>(
         self,
@@ -127,10 +128,18 @@ impl Prior {
         max_episode_steps: u32,
         headings: &mut [[f64; 2]],
     ) {
-        if self == Prior::InterceptSwirl {
+        if matches!(self, Prior::InterceptSwirl | Prior::InterceptSwirlTurning) {
             let measured = inputs.map(|(state, past)| (state, measurements(&state, past, vehicle)));
             let horizon = intercept_horizon(max_episode_steps);
-            intercept_headings_identified(measured, vehicle, goal_radius, horizon, headings);
+            let turning = self == Prior::InterceptSwirlTurning;
+            intercept_headings_identified(
+                measured,
+                vehicle,
+                goal_radius,
+                horizon,
+                headings,
+                turning,
+            );
             return;
         }
         for ((state, past), heading) in inputs.zip(headings) {

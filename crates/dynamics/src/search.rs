@@ -168,14 +168,71 @@ pub fn earliest_refined_turning_under(
 ) -> ([f64; 2], Option<u32>) {
     let angles = Angles::Refined(coarse, refinements);
     let constant = search_flown(state, field, vehicle, goal_radius, angles, horizon, false);
+    let kept = turning_kept(
+        state,
+        field,
+        vehicle,
+        goal_radius,
+        angles,
+        horizon,
+        constant,
+    );
+    (kept.heading, kept.arrival)
+}
+
+/// The plan [`earliest_refined_turning_under`] keeps, given `constant`,
+/// the constant search's best: the refined search of steering flown, and
+/// kept where it arrives strictly sooner (or, neither arriving, comes
+/// strictly nearer). `angles` are the constant search's.
+#[allow(clippy::too_many_arguments)]
+fn turning_kept(
+    state: &State,
+    field: &Field,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    angles: Angles,
+    horizon: u32,
+    constant: Flown,
+) -> Flown {
     let turning = search_flown(state, field, vehicle, goal_radius, angles, horizon, true);
     let turns = match (turning.arrival, constant.arrival) {
         (Some(turning), constant) => constant.is_none_or(|constant| turning < constant),
         (None, None) => turning.nearest < constant.nearest,
         (None, Some(_)) => false,
     };
-    let kept = if turns { turning } else { constant };
-    (kept.heading, kept.arrival)
+    if turns { turning } else { constant }
+}
+
+/// [`earliest_refined_turning_under`] of each case under its swirl, given
+/// `constant`, each case's refined constant search as
+/// [`earliest_refined_headings_under_swirls`] makes it (`coarse` headings
+/// refined `refinements` times): the heading of the plan kept, bit for bit
+/// that of the search alone.
+pub(crate) fn turning_under_swirls(
+    cases: &[SwirlCase],
+    constant: &[Flown],
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    [coarse, refinements]: [u32; 2],
+    horizon: u32,
+) -> impl Iterator<Item = [f64; 2]> {
+    cases
+        .iter()
+        .zip(constant)
+        .map(move |(&(state, [b, x0, y0]), &constant)| {
+            let field = Field::Swirl { b, x0, y0 };
+            let angles = Angles::Refined(coarse as usize, refinements);
+            turning_kept(
+                &state,
+                &field,
+                vehicle,
+                goal_radius,
+                angles,
+                horizon,
+                constant,
+            )
+            .heading
+        })
 }
 
 /// Which headings a search flies.
@@ -438,15 +495,15 @@ impl<const N: usize> Flights<'_, N> {
     }
 }
 
-/// The best constant heading found so far.
-#[derive(Debug, Clone, Copy)]
-struct Flown {
-    /// Its angle from `(1, 0)`.
+/// The best constant heading (or steering) found so far.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Flown {
+    /// Its angle from `(1, 0)` (from the goal's bearing, for steering).
     angle: f64,
-    /// Its unit vector.
-    heading: [f64; 2],
+    /// Its unit vector (the first step's, for steering).
+    pub(crate) heading: [f64; 2],
     /// The step it arrives at, if it does within the horizon.
-    arrival: Option<u32>,
+    pub(crate) arrival: Option<u32>,
     /// Where it does not, the nearest it comes to the goal.
     nearest: f64,
 }

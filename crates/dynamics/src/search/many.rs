@@ -21,7 +21,7 @@
 
 use disturbances::Field;
 
-use super::{Flights, HeadingSearch, LANES, STOP_CHECK_EVERY};
+use super::{Flights, Flown, HeadingSearch, LANES, STOP_CHECK_EVERY};
 use crate::vehicle::{State, Vehicle};
 
 /// A start and the swirl `(b, x0, y0)` its plan is made under.
@@ -37,7 +37,7 @@ pub(crate) fn earliest_refined_headings_under_swirls(
     coarse: usize,
     refinements: u32,
     horizon: u32,
-    plans: &mut Vec<([f64; 2], Option<u32>)>,
+    plans: &mut Vec<Flown>,
 ) {
     let fields: Vec<Field> = cases
         .iter()
@@ -76,36 +76,21 @@ struct Plan<'a> {
 /// [`earliest_refined_headings_under_swirls`] compiled with AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn many_avx512(
-    cases: &[SwirlCase],
-    fields: &[Field],
-    plan: &Plan<'_>,
-    plans: &mut Vec<([f64; 2], Option<u32>)>,
-) {
+fn many_avx512(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &mut Vec<Flown>) {
     many_inline(cases, fields, plan, plans);
 }
 
 /// [`earliest_refined_headings_under_swirls`] compiled with AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn many_avx2(
-    cases: &[SwirlCase],
-    fields: &[Field],
-    plan: &Plan<'_>,
-    plans: &mut Vec<([f64; 2], Option<u32>)>,
-) {
+fn many_avx2(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &mut Vec<Flown>) {
     many_inline(cases, fields, plan, plans);
 }
 
 /// The body of [`earliest_refined_headings_under_swirls`], inlined into
 /// each of its compilations.
 #[inline(always)]
-fn many_inline(
-    cases: &[SwirlCase],
-    fields: &[Field],
-    plan: &Plan<'_>,
-    plans: &mut Vec<([f64; 2], Option<u32>)>,
-) {
+fn many_inline(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &mut Vec<Flown>) {
     if plan.coarse == 0 || plan.coarse > LANES || plan.horizon == 0 {
         // Nothing to fly, more than a round holds, or no step to fly it:
         // the search alone.
@@ -122,7 +107,7 @@ fn many_inline(
                 plan.horizon,
                 false,
             );
-            plans.push((best.heading, best.arrival));
+            plans.push(best);
         }
         return;
     }
@@ -165,7 +150,7 @@ fn many_inline(
     }
     plans.clear();
     for s in &searches {
-        plans.push((s.search.best.heading, s.search.best.arrival));
+        plans.push(s.search.best);
     }
 }
 
@@ -567,7 +552,10 @@ fn swirls_at<const N: usize>(
 mod tests {
     use super::*;
     use crate::intercept::tests::random_state;
-    use crate::search::earliest_refined_heading_under;
+    use crate::search::{
+        earliest_refined_heading_under, earliest_refined_turning_under, search_flown,
+        turning_under_swirls,
+    };
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -576,7 +564,9 @@ mod tests {
         // Batches of every size up to three rounds of groups and a part,
         // swirls strong and weak, some starts at a swirl's very centre and
         // some within the goal's reach; horizons that many do not arrive
-        // within: each plan the same as its search alone, bit for bit.
+        // within: each plan the same as its search alone, bit for bit, and
+        // the turning plans made from them the same as the turning search
+        // alone.
         let vehicle = Vehicle::default();
         let mut rng = ChaCha8Rng::seed_from_u64(43);
         let (mut arrived, mut missed) = (0, 0);
@@ -598,15 +588,25 @@ mod tests {
                 &cases, &vehicle, 1.0, 8, 3, horizon, &mut plans,
             );
             assert_eq!(plans.len(), cases.len());
+            let turning: Vec<[f64; 2]> =
+                turning_under_swirls(&cases, &plans, &vehicle, 1.0, [8, 3], horizon).collect();
             for (k, (&(state, [b, x0, y0]), &plan)) in cases.iter().zip(&plans).enumerate() {
                 let swirl = Field::Swirl { b, x0, y0 };
-                let alone =
-                    earliest_refined_heading_under(&state, &swirl, &vehicle, 1.0, 8, 3, horizon);
+                let angles = super::super::Angles::Refined(8, 3);
+                // The whole best, its nearest approach too (the turning
+                // plan's choice reads it).
+                let alone = search_flown(&state, &swirl, &vehicle, 1.0, angles, horizon, false);
                 assert_eq!(
                     plan, alone,
                     "batch {batch}, case {k}: {swirl:?} from {state:?}"
                 );
-                if plan.1.is_some() {
+                let flown =
+                    earliest_refined_heading_under(&state, &swirl, &vehicle, 1.0, 8, 3, horizon);
+                assert_eq!((plan.heading, plan.arrival), flown);
+                let turns =
+                    earliest_refined_turning_under(&state, &swirl, &vehicle, 1.0, 8, 3, horizon);
+                assert_eq!(turning[k], turns.0, "batch {batch}, case {k}: turning");
+                if plan.arrival.is_some() {
                     arrived += 1
                 } else {
                     missed += 1
