@@ -126,8 +126,8 @@ pub fn intercept_heading_identified(
 /// refined steering at a constant angle to the goal's bearing
 /// ([`crate::earliest_refined_turning_under`], up to 28 flights);
 /// elsewhere [`intercept_heading_along_path`], bit for bit. Nearer the
-/// oracle under swirls than [`intercept_heading_identified`], at about
-/// twice its cost there.
+/// oracle under swirls than [`intercept_heading_identified`], at twice
+/// its flights there.
 pub fn intercept_heading_identified_turning(
     state: &State,
     measurements: [Option<Measurement>; 3],
@@ -213,7 +213,7 @@ pub(crate) fn intercept_headings_identified(
         &mut plans,
     );
     if turning {
-        let refined = [IDENTIFIED_HEADINGS as u32, IDENTIFIED_REFINEMENTS];
+        let refined = (IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS);
         let kept = turning_under_swirls(&cases, &plans, vehicle, goal_radius, refined, horizon);
         for (&i, heading) in planned.iter().zip(kept) {
             headings[i] = heading;

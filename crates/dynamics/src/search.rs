@@ -213,7 +213,7 @@ pub(crate) fn turning_under_swirls(
     constant: &[Flown],
     vehicle: &Vehicle,
     goal_radius: f64,
-    [coarse, refinements]: [u32; 2],
+    (coarse, refinements): (usize, u32),
     horizon: u32,
 ) -> impl Iterator<Item = [f64; 2]> {
     cases
@@ -221,7 +221,7 @@ pub(crate) fn turning_under_swirls(
         .zip(constant)
         .map(move |(&(state, [b, x0, y0]), &constant)| {
             let field = Field::Swirl { b, x0, y0 };
-            let angles = Angles::Refined(coarse as usize, refinements);
+            let angles = Angles::Refined(coarse, refinements);
             turning_kept(
                 &state,
                 &field,

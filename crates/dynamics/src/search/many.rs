@@ -589,7 +589,7 @@ mod tests {
             );
             assert_eq!(plans.len(), cases.len());
             let turning: Vec<[f64; 2]> =
-                turning_under_swirls(&cases, &plans, &vehicle, 1.0, [8, 3], horizon).collect();
+                turning_under_swirls(&cases, &plans, &vehicle, 1.0, (8, 3), horizon).collect();
             for (k, (&(state, [b, x0, y0]), &plan)) in cases.iter().zip(&plans).enumerate() {
                 let swirl = Field::Swirl { b, x0, y0 };
                 let angles = super::super::Angles::Refined(8, 3);
