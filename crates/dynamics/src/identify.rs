@@ -24,7 +24,7 @@ use crate::intercept::intercept_heading_along_path;
 use crate::memory::Measurement;
 use crate::search::{
     SwirlCase, earliest_refined_heading_under, earliest_refined_headings_under_swirls,
-    earliest_refined_turning_under, turning_under_swirls,
+    earliest_refined_turning_under, turning_kept,
 };
 use crate::vehicle::{State, Vehicle};
 
@@ -175,8 +175,7 @@ fn identified_plan(
 /// made together ([`crate::search::earliest_refined_headings_under_swirls`]),
 /// which fills the vector lanes that one plan's refinements leave idle.
 /// With `turning`, those of [`intercept_heading_identified_turning`]: the
-/// constant searches made together, the steering searches one state at a
-/// time.
+/// constant searches made together, then the steering searches together.
 pub(crate) fn intercept_headings_identified(
     inputs: impl Iterator<Item = (State, [Option<Measurement>; 3])>,
     vehicle: &Vehicle,
@@ -202,23 +201,25 @@ pub(crate) fn intercept_headings_identified(
     if cases.is_empty() {
         return;
     }
-    let mut plans = Vec::with_capacity(cases.len());
-    earliest_refined_headings_under_swirls(
-        &cases,
-        vehicle,
-        goal_radius,
-        IDENTIFIED_HEADINGS,
-        IDENTIFIED_REFINEMENTS,
-        horizon,
-        &mut plans,
-    );
-    if turning {
+    let search = |bearing| {
+        let mut plans = Vec::with_capacity(cases.len());
         let refined = (IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS);
-        let kept = turning_under_swirls(&cases, &plans, vehicle, goal_radius, refined, horizon);
-        for (&i, heading) in planned.iter().zip(kept) {
-            headings[i] = heading;
+        earliest_refined_headings_under_swirls(
+            &cases,
+            vehicle,
+            goal_radius,
+            refined,
+            horizon,
+            bearing,
+            &mut plans,
+        );
+        plans
+    };
+    let mut plans = search(false);
+    if turning {
+        for (plan, turn) in plans.iter_mut().zip(search(true)) {
+            *plan = turning_kept(*plan, turn);
         }
-        return;
     }
     for (&i, plan) in planned.iter().zip(plans) {
         headings[i] = plan.heading;

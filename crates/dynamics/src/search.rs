@@ -26,7 +26,7 @@
 //!
 //! [`many`] makes the plans of many states under swirls at once (a
 //! `BatchEnv` step), their flights sharing the lanes, with the same choices
-//! (constant headings only).
+//! (one kind of plan at a time: constant headings or steering).
 
 mod many;
 
@@ -168,71 +168,22 @@ pub fn earliest_refined_turning_under(
 ) -> ([f64; 2], Option<u32>) {
     let angles = Angles::Refined(coarse, refinements);
     let constant = search_flown(state, field, vehicle, goal_radius, angles, horizon, false);
-    let kept = turning_kept(
-        state,
-        field,
-        vehicle,
-        goal_radius,
-        angles,
-        horizon,
-        constant,
-    );
+    let turning = search_flown(state, field, vehicle, goal_radius, angles, horizon, true);
+    let kept = turning_kept(constant, turning);
     (kept.heading, kept.arrival)
 }
 
-/// The plan [`earliest_refined_turning_under`] keeps, given `constant`,
-/// the constant search's best: the refined search of steering flown, and
-/// kept where it arrives strictly sooner (or, neither arriving, comes
-/// strictly nearer). `angles` are the constant search's.
-#[allow(clippy::too_many_arguments)]
-fn turning_kept(
-    state: &State,
-    field: &Field,
-    vehicle: &Vehicle,
-    goal_radius: f64,
-    angles: Angles,
-    horizon: u32,
-    constant: Flown,
-) -> Flown {
-    let turning = search_flown(state, field, vehicle, goal_radius, angles, horizon, true);
+/// The plan [`earliest_refined_turning_under`] keeps of `constant`, the
+/// best of its search of constant headings, and `turning`, the best of its
+/// search of steering: the steering where it arrives strictly sooner (or,
+/// neither arriving, comes strictly nearer).
+pub(crate) fn turning_kept(constant: Flown, turning: Flown) -> Flown {
     let turns = match (turning.arrival, constant.arrival) {
         (Some(turning), constant) => constant.is_none_or(|constant| turning < constant),
         (None, None) => turning.nearest < constant.nearest,
         (None, Some(_)) => false,
     };
     if turns { turning } else { constant }
-}
-
-/// [`earliest_refined_turning_under`] of each case under its swirl, given
-/// `constant`, each case's refined constant search as
-/// [`earliest_refined_headings_under_swirls`] makes it (`coarse` headings
-/// refined `refinements` times): the heading of the plan kept, bit for bit
-/// that of the search alone.
-pub(crate) fn turning_under_swirls(
-    cases: &[SwirlCase],
-    constant: &[Flown],
-    vehicle: &Vehicle,
-    goal_radius: f64,
-    (coarse, refinements): (usize, u32),
-    horizon: u32,
-) -> impl Iterator<Item = [f64; 2]> {
-    cases
-        .iter()
-        .zip(constant)
-        .map(move |(&(state, [b, x0, y0]), &constant)| {
-            let field = Field::Swirl { b, x0, y0 };
-            let angles = Angles::Refined(coarse, refinements);
-            turning_kept(
-                &state,
-                &field,
-                vehicle,
-                goal_radius,
-                angles,
-                horizon,
-                constant,
-            )
-            .heading
-        })
 }
 
 /// Which headings a search flies.
@@ -341,13 +292,7 @@ fn search_inline<L: LaneField>(
             search.fly_steered(bearing, &angles);
         }
         Angles::Refined(coarse, refinements) => {
-            let coarse_angles = if bearing {
-                let spacing = std::f64::consts::TAU / coarse.max(1) as f64;
-                (0..coarse).map(|i| spacing * i as f64).collect()
-            } else {
-                coarse_angles(state, coarse)
-            };
-            search.fly_steered(bearing, &coarse_angles);
+            search.fly_steered(bearing, &coarse_angles(state, coarse, bearing));
             let mut spacing = std::f64::consts::TAU / coarse.max(1) as f64;
             for _ in 0..refinements {
                 spacing *= 0.5;
@@ -359,11 +304,16 @@ fn search_inline<L: LaneField>(
     search.best
 }
 
-/// The first headings of a refined search from `state`: `coarse` evenly
-/// spaced, from the one straight at the goal.
+/// The first angles of a refined search from `state`: `coarse` evenly
+/// spaced, from the heading straight at the goal, or (`bearing`, angles to
+/// the goal's bearing) from 0.
 #[inline(always)]
-fn coarse_angles(state: &State, coarse: usize) -> Vec<f64> {
-    let towards = (-state.y).atan2(-state.x);
+fn coarse_angles(state: &State, coarse: usize, bearing: bool) -> Vec<f64> {
+    let towards = if bearing {
+        0.0
+    } else {
+        (-state.y).atan2(-state.x)
+    };
     let spacing = std::f64::consts::TAU / coarse.max(1) as f64;
     (0..coarse).map(|i| towards + spacing * i as f64).collect()
 }

@@ -27,16 +27,19 @@ use crate::vehicle::{State, Vehicle};
 /// A start and the swirl `(b, x0, y0)` its plan is made under.
 pub(crate) type SwirlCase = (State, [f64; 3]);
 
-/// [`super::earliest_refined_heading_under`] of every case (`coarse`
-/// headings refined `refinements` times, flights of at most `horizon`
-/// steps), into `plans` (cleared first), in the order of `cases`.
+/// The best of [`super::earliest_refined_heading_under`]'s search from
+/// every case (`coarse` headings refined `refinements` times, flights of
+/// at most `horizon` steps), or with `bearing` of its second search, of
+/// steering at angles to the goal's bearing (see
+/// [`super::earliest_refined_turning_under`]), into `plans` (cleared
+/// first), in the order of `cases`.
 pub(crate) fn earliest_refined_headings_under_swirls(
     cases: &[SwirlCase],
     vehicle: &Vehicle,
     goal_radius: f64,
-    coarse: usize,
-    refinements: u32,
+    (coarse, refinements): (usize, u32),
     horizon: u32,
+    bearing: bool,
     plans: &mut Vec<Flown>,
 ) {
     let fields: Vec<Field> = cases
@@ -49,6 +52,7 @@ pub(crate) fn earliest_refined_headings_under_swirls(
         coarse,
         refinements,
         horizon,
+        bearing,
     };
     #[cfg(target_arch = "x86_64")]
     {
@@ -71,6 +75,8 @@ struct Plan<'a> {
     coarse: usize,
     refinements: u32,
     horizon: u32,
+    /// Whether the searches steer at angles to the goal's bearing.
+    bearing: bool,
 }
 
 /// [`earliest_refined_headings_under_swirls`] compiled with AVX-512F.
@@ -91,6 +97,21 @@ fn many_avx2(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &mut
 /// each of its compilations.
 #[inline(always)]
 fn many_inline(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &mut Vec<Flown>) {
+    if plan.bearing {
+        many_flown::<true>(cases, fields, plan, plans)
+    } else {
+        many_flown::<false>(cases, fields, plan, plans)
+    }
+}
+
+/// [`many_inline`] of constant headings or (`BEARING`) of steering.
+#[inline(always)]
+fn many_flown<const BEARING: bool>(
+    cases: &[SwirlCase],
+    fields: &[Field],
+    plan: &Plan<'_>,
+    plans: &mut Vec<Flown>,
+) {
     if plan.coarse == 0 || plan.coarse > LANES || plan.horizon == 0 {
         // Nothing to fly, more than a round holds, or no step to fly it:
         // the search alone.
@@ -105,7 +126,7 @@ fn many_inline(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &m
                 goal_radius,
                 angles,
                 plan.horizon,
-                false,
+                BEARING,
             );
             plans.push(best);
         }
@@ -117,8 +138,8 @@ fn many_inline(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &m
     let mut waiting = Vec::with_capacity(plan.coarse * cases.len());
     for (k, ((state, swirl), field)) in cases.iter().zip(fields).enumerate() {
         let search = HeadingSearch::new(state, field, plan.vehicle, plan.goal_radius, plan.horizon);
-        let angles = super::coarse_angles(state, plan.coarse);
-        let round = Round::new(&angles, search.best.arrival, plan.horizon);
+        let angles = super::coarse_angles(state, plan.coarse, BEARING);
+        let round = Round::new::<BEARING>(state, &angles, search.best.arrival, plan.horizon);
         waiting.extend((0..round.len).map(|h| Flight {
             search: k,
             heading: h,
@@ -145,8 +166,8 @@ fn many_inline(cases: &[SwirlCase], fields: &[Field], plan: &Plan<'_>, plans: &m
         if !pool.busy.contains(&true) {
             break;
         }
-        pool.fly_a_while();
-        pool.end_flights(&mut searches, &mut waiting, &falls);
+        pool.fly_a_while::<BEARING>();
+        pool.end_flights::<BEARING>(&mut searches, &mut waiting, &falls);
     }
     plans.clear();
     for s in &searches {
@@ -173,7 +194,10 @@ struct Search<'a> {
 struct Round {
     len: usize,
     angles: [f64; LANES],
-    /// Their unit vectors.
+    /// Their unit vectors `(cos, sin)`: the headings, or for steering the
+    /// rotations from the goal's bearing.
+    rotations: [[f64; 2]; LANES],
+    /// Their first steps' headings (for constant headings, the rotations).
     headings: [[f64; 2]; LANES],
     /// Per heading: its arrival step (0: none), and its nearest squared
     /// distance (so far, while it flies; infinite before it starts).
@@ -195,10 +219,18 @@ struct Round {
 }
 
 impl Round {
-    fn new(angles: &[f64], best_arrival: Option<u32>, horizon: u32) -> Round {
+    /// The round of `angles` from `state`, of steering with `BEARING`.
+    #[inline(always)]
+    fn new<const BEARING: bool>(
+        state: &State,
+        angles: &[f64],
+        best_arrival: Option<u32>,
+        horizon: u32,
+    ) -> Round {
         let mut round = Round {
             len: angles.len(),
             angles: [0.0; LANES],
+            rotations: [[0.0; 2]; LANES],
             headings: [[0.0; 2]; LANES],
             arrival: [0; LANES],
             nearest: [f64::INFINITY; LANES],
@@ -210,7 +242,15 @@ impl Round {
         };
         for (h, &angle) in angles.iter().enumerate() {
             round.angles[h] = angle;
-            round.headings[h] = [angle.cos(), angle.sin()];
+            let [cos, sin] = [angle.cos(), angle.sin()];
+            round.rotations[h] = [cos, sin];
+            round.headings[h] = [cos, sin];
+            if BEARING {
+                let (mut ux, mut uy) = ([0.0], [0.0]);
+                let at = ([state.x], [state.y]);
+                super::bearing_headings(&at.0, &at.1, [&[cos], &[sin]], [&mut ux, &mut uy]);
+                round.headings[h] = [ux[0], uy[0]];
+            }
         }
         round
     }
@@ -258,6 +298,9 @@ struct Pool {
     vy: [f64; LANES],
     ux: [f64; LANES],
     uy: [f64; LANES],
+    /// Steering's rotations from the goal's bearing `(cos φ, sin φ)`.
+    rx: [f64; LANES],
+    ry: [f64; LANES],
     b: [f64; LANES],
     x0: [f64; LANES],
     y0: [f64; LANES],
@@ -292,6 +335,8 @@ impl Pool {
             vy: [0.0; LANES],
             ux: [0.0; LANES],
             uy: [0.0; LANES],
+            rx: [0.0; LANES],
+            ry: [0.0; LANES],
             b: [0.0; LANES],
             x0: [0.0; LANES],
             y0: [0.0; LANES],
@@ -321,6 +366,7 @@ impl Pool {
             s.round.lane[flight.heading] = lane;
             let state = s.search.state;
             [self.ux[lane], self.uy[lane]] = s.round.headings[flight.heading];
+            [self.rx[lane], self.ry[lane]] = s.round.rotations[flight.heading];
             (self.x[lane], self.y[lane]) = (state.x, state.y);
             (self.vx[lane], self.vy[lane]) = (state.vx, state.vy);
             [self.b[lane], self.x0[lane], self.y0[lane]] = s.swirl;
@@ -339,7 +385,8 @@ impl Pool {
     /// [`STOP_CHECK_EVERY`] steps of every lane (fewer where none is left
     /// flying): eq. (1), then the busy lanes' nearest approach and arrival,
     /// as `HeadingSearch::fly_side_by_side` does, each lane stopping after
-    /// its last step. Flights start together at multiples of
+    /// its last step; with `BEARING`, each step's heading worked out from
+    /// the position first, as the search alone does. Flights start together at multiples of
     /// [`STOP_CHECK_EVERY`] steps, so the stopping rule sees them all at
     /// once, at the steps where the search alone checks them.
     ///
@@ -348,11 +395,12 @@ impl Pool {
     /// arrives later than that one or ties with it after it in the round's
     /// order, or does not arrive, and so is not kept either way.
     #[inline(always)]
-    fn fly_a_while(&mut self) {
+    fn fly_a_while<const BEARING: bool>(&mut self) {
         let (dt, friction, threshold) = (self.dt, self.friction, self.threshold);
         // Locals, which the compiler keeps in registers, written back after.
         let (mut x, mut y, mut vx, mut vy) = (self.x, self.y, self.vx, self.vy);
-        let (ux, uy, b, x0, y0) = (self.ux, self.uy, self.b, self.x0, self.y0);
+        let (mut ux, mut uy, rx, ry) = (self.ux, self.uy, self.rx, self.ry);
+        let (b, x0, y0) = (self.b, self.x0, self.y0);
         let (mut dx, mut dy) = ([0.0; LANES], [0.0; LANES]);
         let (mut step, mut nearest, mut arrival) = (self.step, self.nearest, self.arrival);
         let (mut busy, last) = (self.busy, self.last);
@@ -362,6 +410,11 @@ impl Pool {
             }
             if !busy.contains(&true) {
                 break;
+            }
+            if BEARING {
+                // At a flight's first step, from its start: the heading its
+                // round holds, bit for bit.
+                super::bearing_headings(&x, &y, [&rx, &ry], [&mut ux, &mut uy]);
             }
             swirls_at(&b, &x0, &y0, &x, &y, &mut dx, &mut dy);
             let flights = Flights {
@@ -375,6 +428,7 @@ impl Pool {
             flights.step(dt, friction, threshold);
         }
         (self.x, self.y, self.vx, self.vy) = (x, y, vx, vy);
+        (self.ux, self.uy) = (ux, uy);
         (self.step, self.nearest, self.arrival, self.busy) = (step, nearest, arrival, busy);
     }
 
@@ -382,7 +436,7 @@ impl Pool {
     /// horizon, or are hopeless, and frees their lanes; a search whose
     /// round has ended keeps its best and queues its next round.
     #[inline(always)]
-    fn end_flights(
+    fn end_flights<const BEARING: bool>(
         &mut self,
         searches: &mut [Search<'_>],
         waiting: &mut Vec<Flight>,
@@ -452,7 +506,11 @@ impl Pool {
                     [self.vx[i], self.vy[i]],
                     [self.ux[i], self.uy[i]],
                 );
-                floor[i] = bound.nearest_ahead(p, v, u, fall[i]);
+                floor[i] = if BEARING {
+                    bound.nearest_ahead_any_heading(p, v, fall[i])
+                } else {
+                    bound.nearest_ahead(p, v, u, fall[i])
+                };
             }
             for lane in 0..LANES {
                 if let Some(flight) = self.flight[lane]
@@ -479,7 +537,7 @@ impl Pool {
             s.round.lane[flight.heading] = LANES;
             s.round.ended += 1;
             if s.round.ended == s.round.len {
-                end_round(s, flight.search, waiting);
+                end_round::<BEARING>(s, flight.search, waiting);
             }
         }
     }
@@ -488,7 +546,7 @@ impl Pool {
 /// A search's round has ended: its headings are kept or not, in order, as
 /// `HeadingSearch::fly` keeps them, and the next round (if any) waits for
 /// lanes, before every flight already waiting.
-fn end_round(s: &mut Search<'_>, index: usize, waiting: &mut Vec<Flight>) {
+fn end_round<const BEARING: bool>(s: &mut Search<'_>, index: usize, waiting: &mut Vec<Flight>) {
     let round = &s.round;
     for h in 0..round.len {
         let (angle, heading) = (round.angles[h], round.headings[h]);
@@ -502,7 +560,8 @@ fn end_round(s: &mut Search<'_>, index: usize, waiting: &mut Vec<Flight>) {
     s.spacing *= 0.5;
     let centre = s.search.best.angle;
     let angles = [centre - s.spacing, centre + s.spacing];
-    s.round = Round::new(&angles, s.search.best.arrival, s.search.horizon);
+    let (state, arrival, horizon) = (s.search.state, s.search.best.arrival, s.search.horizon);
+    s.round = Round::new::<BEARING>(state, &angles, arrival, horizon);
     waiting.push(Flight {
         search: index,
         heading: 1,
@@ -553,8 +612,7 @@ mod tests {
     use super::*;
     use crate::intercept::tests::random_state;
     use crate::search::{
-        earliest_refined_heading_under, earliest_refined_turning_under, search_flown,
-        turning_under_swirls,
+        earliest_refined_heading_under, earliest_refined_turning_under, search_flown, turning_kept,
     };
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -564,13 +622,14 @@ mod tests {
         // Batches of every size up to three rounds of groups and a part,
         // swirls strong and weak, some starts at a swirl's very centre and
         // some within the goal's reach; horizons that many do not arrive
-        // within: each plan the same as its search alone, bit for bit, and
-        // the turning plans made from them the same as the turning search
-        // alone.
+        // within: each search's best the same as its search alone, bit for
+        // bit, of constant headings and of steering, and the plan kept of
+        // the two the turning search's alone.
         let vehicle = Vehicle::default();
         let mut rng = ChaCha8Rng::seed_from_u64(43);
         let (mut arrived, mut missed) = (0, 0);
-        let mut plans = Vec::new();
+        let (mut plans, mut steered) = (Vec::new(), Vec::new());
+        let mut turned = 0;
         for batch in 0..60 {
             let horizon = [202, 60, 25][batch % 3];
             let cases: Vec<SwirlCase> = (0..1 + batch % 20)
@@ -584,13 +643,13 @@ mod tests {
                     (state, [rng.random_range(-1.3..1.3), x0, y0])
                 })
                 .collect();
-            earliest_refined_headings_under_swirls(
-                &cases, &vehicle, 1.0, 8, 3, horizon, &mut plans,
-            );
+            let search = earliest_refined_headings_under_swirls;
+            search(&cases, &vehicle, 1.0, (8, 3), horizon, false, &mut plans);
             assert_eq!(plans.len(), cases.len());
-            let turning: Vec<[f64; 2]> =
-                turning_under_swirls(&cases, &plans, &vehicle, 1.0, (8, 3), horizon).collect();
-            for (k, (&(state, [b, x0, y0]), &plan)) in cases.iter().zip(&plans).enumerate() {
+            search(&cases, &vehicle, 1.0, (8, 3), horizon, true, &mut steered);
+            assert_eq!(steered.len(), cases.len());
+            for (k, &(state, [b, x0, y0])) in cases.iter().enumerate() {
+                let (plan, turn) = (plans[k], steered[k]);
                 let swirl = Field::Swirl { b, x0, y0 };
                 let angles = super::super::Angles::Refined(8, 3);
                 // The whole best, its nearest approach too (the turning
@@ -600,12 +659,20 @@ mod tests {
                     plan, alone,
                     "batch {batch}, case {k}: {swirl:?} from {state:?}"
                 );
+                let alone = search_flown(&state, &swirl, &vehicle, 1.0, angles, horizon, true);
+                assert_eq!(turn, alone, "batch {batch}, case {k}: steering");
                 let flown =
                     earliest_refined_heading_under(&state, &swirl, &vehicle, 1.0, 8, 3, horizon);
                 assert_eq!((plan.heading, plan.arrival), flown);
                 let turns =
                     earliest_refined_turning_under(&state, &swirl, &vehicle, 1.0, 8, 3, horizon);
-                assert_eq!(turning[k], turns.0, "batch {batch}, case {k}: turning");
+                let kept = turning_kept(plan, turn);
+                assert_eq!(
+                    (kept.heading, kept.arrival),
+                    turns,
+                    "batch {batch}, case {k}"
+                );
+                turned += usize::from(kept == turn && turn != plan);
                 if plan.arrival.is_some() {
                     arrived += 1
                 } else {
@@ -614,8 +681,8 @@ mod tests {
             }
         }
         assert!(
-            arrived > 100 && missed > 50,
-            "{arrived} arrived, {missed} did not"
+            arrived > 100 && missed > 50 && turned > 50,
+            "{arrived} arrived, {missed} did not, {turned} turned"
         );
     }
 }
