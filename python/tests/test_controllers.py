@@ -169,3 +169,28 @@ def test_a_memory_kept_from_the_observation_still_steers_the_prior(paper_starts)
         assert all((x == y[:4]).all() for x, y in zip(a[3], b[3]))
     with pytest.raises(ValueError, match="observe_memory.*without a prior"):
         UnderwaterNavEnv(disturbance="swirl", memory="estimate", config={"observe_memory": False})
+
+
+def test_replan_every_spaces_the_swirl_plans_and_is_checked(paper_starts):
+    # replan_every = 16 follows a plan made under a swirl for 16 steps: a
+    # different flight from planning every step on some starts, and every
+    # start still reaches the goal where planning every step does (the Rust
+    # tests hold it to the path its search flew).
+    base = {"prior": "intercept_swirl_turning"}
+    every_step = UnderwaterNavEnv(disturbance="swirl", memory={"history": 3}, config=base)
+    spaced = UnderwaterNavEnv(
+        disturbance="swirl", memory={"history": 3}, config={**base, "replan_every": 16}
+    )
+    differ = 0
+    for start in paper_starts[:20]:
+        a = run(every_step, start, lambda _: (0.0, 0.0))
+        b = run(spaced, start, lambda _: (0.0, 0.0))
+        differ += any((x != y).any() for x, y in zip(a[3], b[3])) or a[0] != b[0]
+        assert b[1] or not a[1]
+    assert differ >= 5
+    with pytest.raises(ValueError, match=r"replan_every.*1\.\.=101"):
+        UnderwaterNavEnv(disturbance="swirl", memory={"history": 3}, config={**base, "replan_every": 0})
+    with pytest.raises(ValueError, match="replan_every.*intercept_swirl"):
+        UnderwaterNavEnv(
+            disturbance="swirl", memory={"history": 3}, config={"prior": "intercept_path", "replan_every": 4}
+        )

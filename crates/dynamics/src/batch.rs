@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 #[cfg(doc)]
 use crate::env::STEP_REWARD;
 use crate::env::{ConfigError, EnvConfig, env_rng, residual, write_probes};
+use crate::identify::{HeldPlan, Holding};
 use crate::prior::Prior;
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_headings};
 use disturbances::Field;
@@ -95,6 +96,10 @@ pub struct BatchEnv {
     /// episode (empty otherwise).
     #[serde(default)]
     fields: Vec<Field>,
+    /// Under [`EnvConfig::replan_every`] above 1, each environment's plan
+    /// under a swirl, followed for that many steps (empty otherwise).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    held: Vec<HeldPlan>,
     steps: Vec<u32>,
     /// Scratch: the disturbance at each environment's position.
     dx: Vec<f64>,
@@ -126,6 +131,11 @@ impl BatchEnv {
             history: vec![0.0; n_envs * config.memory.stored()],
             fields: if config.randomized_disturbance.is_some() {
                 vec![Field::Zero; n_envs]
+            } else {
+                Vec::new()
+            },
+            held: if config.replan_every > 1 {
+                vec![HeldPlan::default(); n_envs]
             } else {
                 Vec::new()
             },
@@ -167,6 +177,7 @@ impl BatchEnv {
         } else {
             0
         };
+        let held = if self.config.replan_every > 1 { n } else { 0 };
         let sizes = [
             ("rngs", self.rngs.len(), n),
             ("y", self.y.len(), n),
@@ -182,6 +193,7 @@ impl BatchEnv {
                 n * self.config.memory.stored(),
             ),
             ("fields", self.fields.len(), fields),
+            ("held", self.held.len(), held),
             ("steps", self.steps.len(), n),
             ("dx", self.dx.len(), n),
             ("dy", self.dy.len(), n),
@@ -198,6 +210,13 @@ impl BatchEnv {
         if let Some((name, len, expected)) = sizes.iter().find(|(_, len, want)| len != want) {
             return Err(format!(
                 "the batch of {n} environments holds {len} values of `{name}`, not {expected}"
+            ));
+        }
+        let every = self.config.replan_every;
+        if let Some(i) = self.held.iter().position(|plan| !plan.fits(every)) {
+            return Err(format!(
+                "environment {i} holds a plan of {:?} that does not fit `replan_every = {every}`",
+                self.held[i]
             ));
         }
         let max_steps = self.config.max_episode_steps;
@@ -461,7 +480,12 @@ impl BatchEnv {
                         (state, &self.history[env * lags..(env + 1) * lags])
                     });
                     let headings = &mut corrected[..len];
-                    prior.headings(inputs, &vehicle, goal_radius, max_steps, headings);
+                    let every = self.config.replan_every;
+                    let held = (every > 1).then(|| Holding {
+                        every,
+                        plans: &mut self.held[start..end],
+                    });
+                    prior.headings(inputs, &vehicle, goal_radius, max_steps, headings, held);
                     let corrected = &mut corrected.as_flattened_mut()[..2 * len];
                     for (i, pair) in corrected.chunks_exact_mut(2).enumerate() {
                         let env = start + i;
@@ -614,6 +638,9 @@ impl BatchEnv {
         );
         if let Some(field) = self.config.sample_field(&mut self.rngs[i]) {
             self.fields[i] = field;
+        }
+        if let Some(held) = self.held.get_mut(i) {
+            *held = HeldPlan::default();
         }
         self.steps[i] = 0;
     }

@@ -8,6 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::families::FieldFamilies;
+use crate::identify::HeldPlan;
 use crate::memory::Memory;
 use crate::prior::Prior;
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
@@ -32,6 +33,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// residual_scale = 1.0     # with a prior: the action's weight in that correction
 /// clip_residual = false    # with a prior: clip the action to [-1, 1] per component before weighing it
 /// observe_memory = true    # false (with a prior): the memory feeds the prior only
+/// replan_every = 1         # with "intercept_swirl(_turning)": follow a plan under a swirl this many steps
 ///
 /// # Domain randomisation: every episode draws its field from these families
 /// # instead (every key optional; see `FieldFamilies`).
@@ -104,7 +106,20 @@ pub struct EnvConfig {
     /// Needs a prior.
     #[serde(skip_serializing_if = "is_true")]
     pub observe_memory: bool,
+    /// Under `prior = "intercept_swirl"` or `"intercept_swirl_turning"`,
+    /// the steps a plan made under an identified swirl is followed for
+    /// before the next is made, while swirls keep fitting (1, the default:
+    /// a plan every step). The constant heading is kept, or the steering
+    /// angle to the goal's bearing held; at a step where no swirl fits the
+    /// plan is dropped (and at an episode's start). At most
+    /// [`MAX_REPLAN_EVERY`].
+    #[serde(skip_serializing_if = "is_one_step")]
+    pub replan_every: u32,
 }
+
+/// The most steps [`EnvConfig::replan_every`] may follow a plan for: an
+/// episode's length in the paper.
+pub const MAX_REPLAN_EVERY: u32 = 101;
 
 /// The correction a policy's `action` makes under a prior before it is
 /// weighed: the action, clipped to `[−1, 1]` per component with `clip`
@@ -127,6 +142,10 @@ fn is_zero(value: &usize) -> bool {
 
 fn is_one(value: &f64) -> bool {
     *value == 1.0
+}
+
+fn is_one_step(value: &u32) -> bool {
+    *value == 1
 }
 
 fn is_true(value: &bool) -> bool {
@@ -155,6 +174,7 @@ impl Default for EnvConfig {
             residual_scale: 1.0,
             clip_residual: false,
             observe_memory: true,
+            replan_every: 1,
         }
     }
 }
@@ -367,6 +387,20 @@ impl EnvConfig {
                 value: self.observe_memory.to_string(),
             });
         }
+        if !(1..=MAX_REPLAN_EVERY).contains(&self.replan_every) {
+            return Err(ConfigError::Invalid {
+                parameter: "replan_every",
+                requirement: "in 1..=101",
+                value: self.replan_every.to_string(),
+            });
+        }
+        if self.replan_every != 1 && !self.prior.plans_under_swirls() {
+            return Err(ConfigError::Invalid {
+                parameter: "replan_every",
+                requirement: "1 without `prior = \"intercept_swirl\"` or `\"intercept_swirl_turning\"` (it spaces their plans)",
+                value: self.replan_every.to_string(),
+            });
+        }
         if let Some(families) = &self.randomized_disturbance {
             families
                 .validate()
@@ -387,6 +421,7 @@ impl EnvConfig {
             residual_scale: 1.0,
             clip_residual: false,
             observe_memory: true,
+            replan_every: 1,
             ..self
         }
     }
@@ -547,6 +582,10 @@ pub struct NavEnv {
     /// The episode's field under domain randomisation.
     #[serde(default)]
     field: Option<Field>,
+    /// The prior's plan under a swirl, followed for
+    /// [`EnvConfig::replan_every`] steps (unused at 1).
+    #[serde(default, skip_serializing_if = "HeldPlan::is_default")]
+    held: HeldPlan,
     steps: u32,
     running: bool,
 }
@@ -568,6 +607,7 @@ impl NavEnv {
             previous: State::default(),
             history: vec![0.0; config.memory.stored()],
             field: None,
+            held: HeldPlan::default(),
             steps: 0,
             running: false,
             config,
@@ -609,6 +649,7 @@ impl NavEnv {
             .memory
             .fresh_past(start.to_array(), &mut self.history);
         self.field = self.config.sample_field(&mut self.rng);
+        self.held = HeldPlan::default();
         self.steps = 0;
         self.running = true;
         self.observation()
@@ -681,6 +722,8 @@ impl NavEnv {
             action
         } else {
             // The config checks that the memory holds what the prior reads.
+            let every = self.config.replan_every;
+            let held = (every > 1).then_some((&mut self.held, every));
             let [hx, hy] = self
                 .config
                 .prior
@@ -690,6 +733,7 @@ impl NavEnv {
                     &self.vehicle,
                     self.config.goal_radius,
                     self.config.max_episode_steps,
+                    held,
                 )
                 .expect("a prior has a heading");
             let scale = self.config.residual_scale;

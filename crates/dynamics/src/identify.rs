@@ -17,14 +17,19 @@
 //! measurements happen to agree with one to within the tolerance (far from
 //! its other term, or by chance: a swirl and a constant field can fit a
 //! small swirl next to the path).
+//!
+//! As an environment's prior the plan under a swirl may be followed for
+//! several steps before the next is made (`replan_every` in an
+//! [`crate::EnvConfig`], [`HeldPlan`]).
 
 use disturbances::Field;
+use serde::{Deserialize, Serialize};
 
 use crate::intercept::intercept_heading_along_path;
 use crate::memory::Measurement;
 use crate::search::{
-    SwirlCase, earliest_refined_heading_under, earliest_refined_headings_under_swirls,
-    earliest_refined_turning_under, turning_kept,
+    Flown, SwirlCase, earliest_refined_headings_under_swirls, refined_plan_under, steered_heading,
+    turning_kept,
 };
 use crate::vehicle::{State, Vehicle};
 
@@ -118,7 +123,15 @@ pub fn intercept_heading_identified(
     goal_radius: f64,
     horizon: u32,
 ) -> [f64; 2] {
-    identified_plan(state, measurements, vehicle, goal_radius, horizon, false)
+    identified_plan(
+        state,
+        measurements,
+        vehicle,
+        goal_radius,
+        horizon,
+        false,
+        None,
+    )
 }
 
 /// [`intercept_heading_identified`] with plans that turn as well: under an
@@ -135,38 +148,128 @@ pub fn intercept_heading_identified_turning(
     goal_radius: f64,
     horizon: u32,
 ) -> [f64; 2] {
-    identified_plan(state, measurements, vehicle, goal_radius, horizon, true)
+    identified_plan(
+        state,
+        measurements,
+        vehicle,
+        goal_radius,
+        horizon,
+        true,
+        None,
+    )
 }
 
 /// The heading of [`intercept_heading_identified`], or with `turning` of
-/// [`intercept_heading_identified_turning`].
-fn identified_plan(
+/// [`intercept_heading_identified_turning`]; with `held`, a plan and the
+/// steps it is followed for, the plan made under a swirl followed for that
+/// many steps while swirls keep fitting ([`HeldPlan`]).
+pub(crate) fn identified_plan(
     state: &State,
     measurements: [Option<Measurement>; 3],
     vehicle: &Vehicle,
     goal_radius: f64,
     horizon: u32,
     turning: bool,
+    held: Option<(&mut HeldPlan, u32)>,
 ) -> [f64; 2] {
     let Some(swirl) = identified_swirl(measurements) else {
+        if let Some((held, _)) = held {
+            *held = HeldPlan::default();
+        }
         return intercept_heading_along_path(state, measurements, vehicle, goal_radius, horizon);
     };
-    let plan = if turning {
-        earliest_refined_turning_under
-    } else {
-        earliest_refined_heading_under
-    };
-    let (coarse, refinements) = (IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS);
-    plan(
+    let mut held = held;
+    if let Some(heading) = held.as_mut().and_then(|(held, _)| held.follow(state)) {
+        return heading;
+    }
+    let refined = (IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS);
+    let plan = refined_plan_under(
         state,
         &swirl,
         vehicle,
         goal_radius,
-        coarse,
-        refinements,
+        refined,
         horizon,
-    )
-    .0
+        turning,
+    );
+    if let Some((held, every)) = held {
+        *held = HeldPlan::new(plan, every);
+    }
+    plan.0.heading
+}
+
+/// A plan made under an identified swirl and followed for several steps
+/// (`replan_every` in an [`crate::EnvConfig`]): its constant heading kept,
+/// or its steering at an angle to the goal's bearing held, the heading
+/// worked out afresh every step as its flight did. The plan is made again
+/// when it has been followed for its steps, and dropped at any step that
+/// no swirl fits (and at an episode's start). Under the true swirl the
+/// plan is the path its search flew, so following it longer changes
+/// little: on the validation suite the turning controller scores the same
+/// (0.42 steps behind the oracle) replanning every step or every 16
+/// (`TURN=1 HOLD=16 cargo run --release -p experiments --example
+/// swirl_identification -- configs/validation.toml`), at a twelfth of the
+/// plans.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub(crate) struct HeldPlan {
+    /// Steps it is still followed for (0: none, a plan is made at the next
+    /// step a swirl fits).
+    left: u32,
+    /// Whether it steers (else it keeps a constant heading).
+    steer: bool,
+    /// The constant heading, or steering's rotation `(cos φ, sin φ)` from
+    /// the goal's bearing.
+    vector: [f64; 2],
+}
+
+impl HeldPlan {
+    /// Whether it could have been made under `replan_every = every`: fewer
+    /// steps left than that, a finite unit vector, or none held (for a plan
+    /// read from a file).
+    pub(crate) fn fits(&self, every: u32) -> bool {
+        let [x, y] = self.vector;
+        let length = x.hypot(y);
+        self.is_default() || (self.left < every && (length - 1.0).abs() < 1e-9)
+    }
+
+    /// Whether this is the default, no plan held (which a checkpoint
+    /// leaves out).
+    pub(crate) fn is_default(&self) -> bool {
+        *self == HeldPlan::default()
+    }
+
+    /// `plan` (a search's best and whether it steers), just made and
+    /// followed for `every` steps, this one the first.
+    fn new((plan, steer): (Flown, bool), every: u32) -> HeldPlan {
+        HeldPlan {
+            left: every.saturating_sub(1),
+            steer,
+            vector: if steer { plan.rotation() } else { plan.heading },
+        }
+    }
+
+    /// The plan's heading at `state`, one of its steps followed; `None`
+    /// where none is left.
+    fn follow(&mut self, state: &State) -> Option<[f64; 2]> {
+        if self.left == 0 {
+            return None;
+        }
+        self.left -= 1;
+        Some(if self.steer {
+            steered_heading(state, self.vector)
+        } else {
+            self.vector
+        })
+    }
+}
+
+/// Each state's [`HeldPlan`] and the steps a plan is followed for, for
+/// [`intercept_headings_identified`].
+pub(crate) struct Holding<'a> {
+    /// Steps a plan is followed for.
+    pub(crate) every: u32,
+    /// One per state, in order.
+    pub(crate) plans: &'a mut [HeldPlan],
 }
 
 /// [`intercept_heading_identified`] of many states at once (each with its
@@ -176,6 +279,8 @@ fn identified_plan(
 /// which fills the vector lanes that one plan's refinements leave idle.
 /// With `turning`, those of [`intercept_heading_identified_turning`]: the
 /// constant searches made together, then the steering searches together.
+/// With `held`, each state's plan is followed as [`identified_plan`]
+/// follows it, and only the states that need a new one plan.
 pub(crate) fn intercept_headings_identified(
     inputs: impl Iterator<Item = (State, [Option<Measurement>; 3])>,
     vehicle: &Vehicle,
@@ -183,16 +288,24 @@ pub(crate) fn intercept_headings_identified(
     horizon: u32,
     headings: &mut [[f64; 2]],
     turning: bool,
+    mut held: Option<Holding<'_>>,
 ) {
     let mut cases: Vec<SwirlCase> = Vec::new();
     let mut planned = Vec::new();
     for (i, (state, measured)) in inputs.enumerate() {
         match identified_swirl(measured) {
             Some(Field::Swirl { b, x0, y0 }) => {
+                if let Some(heading) = held.as_mut().and_then(|h| h.plans[i].follow(&state)) {
+                    headings[i] = heading;
+                    continue;
+                }
                 cases.push((state, [b, x0, y0]));
                 planned.push(i);
             }
             _ => {
+                if let Some(held) = held.as_mut() {
+                    held.plans[i] = HeldPlan::default();
+                }
                 headings[i] =
                     intercept_heading_along_path(&state, measured, vehicle, goal_radius, horizon);
             }
@@ -215,14 +328,17 @@ pub(crate) fn intercept_headings_identified(
         );
         plans
     };
-    let mut plans = search(false);
+    let mut plans: Vec<(Flown, bool)> = search(false).into_iter().map(|p| (p, false)).collect();
     if turning {
         for (plan, turn) in plans.iter_mut().zip(search(true)) {
-            *plan = turning_kept(*plan, turn);
+            *plan = turning_kept(plan.0, turn);
         }
     }
     for (&i, plan) in planned.iter().zip(plans) {
-        headings[i] = plan.heading;
+        headings[i] = plan.0.heading;
+        if let Some(held) = held.as_mut() {
+            held.plans[i] = HeldPlan::new(plan, held.every);
+        }
     }
 }
 

@@ -83,8 +83,8 @@ mod vehicle;
 pub use baseline::{baseline_action, baseline_actions};
 pub use batch::{BatchEnv, ObsScalar};
 pub use env::{
-    ConfigError, EnvConfig, MAX_PROBES, MAX_START_POSITION, MAX_START_SPEED, NavEnv, Observation,
-    STEP_REWARD, Transition, env_rng, write_probes,
+    ConfigError, EnvConfig, MAX_PROBES, MAX_REPLAN_EVERY, MAX_START_POSITION, MAX_START_SPEED,
+    NavEnv, Observation, STEP_REWARD, Transition, env_rng, write_probes,
 };
 pub use families::{FieldFamilies, FieldFamily};
 pub use identify::{

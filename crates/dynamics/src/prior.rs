@@ -15,10 +15,7 @@ use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
-use crate::identify::{
-    intercept_heading_identified, intercept_heading_identified_turning,
-    intercept_headings_identified,
-};
+use crate::identify::{HeldPlan, Holding, identified_plan, intercept_headings_identified};
 use crate::intercept::{intercept_heading, intercept_heading_along_path, intercept_horizon};
 use crate::memory::{Memory, measurements};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
@@ -60,6 +57,13 @@ impl Prior {
         *self == Prior::None
     }
 
+    /// Whether it plans under identified swirls ([`Prior::InterceptSwirl`],
+    /// [`Prior::InterceptSwirlTurning`]), whose plans
+    /// [`crate::EnvConfig::replan_every`] spaces.
+    pub fn plans_under_swirls(self) -> bool {
+        matches!(self, Prior::InterceptSwirl | Prior::InterceptSwirlTurning)
+    }
+
     /// Its name in configs.
     pub fn name(self) -> &'static str {
         match self {
@@ -76,8 +80,10 @@ impl Prior {
     /// values the memory holds after `s_n` (`past`: the estimate first under
     /// an estimate memory, the states and thrusts under a history), the
     /// goal's radius and the episode's step limit; `None` for
-    /// [`Prior::None`]. [`crate::NavEnv`] and [`crate::BatchEnv`] both add
-    /// the action to this.
+    /// [`Prior::None`]. With `held` (under [`Prior::InterceptSwirl`] and
+    /// [`Prior::InterceptSwirlTurning`]), the environment's plan and the
+    /// steps a plan is followed for ([`HeldPlan`]). [`crate::NavEnv`] and
+    /// [`crate::BatchEnv`] both add the action to this.
     #[inline]
     pub(crate) fn heading(
         self,
@@ -86,6 +92,7 @@ impl Prior {
         vehicle: &Vehicle,
         goal_radius: f64,
         max_episode_steps: u32,
+        held: Option<(&mut HeldPlan, u32)>,
     ) -> Option<[f64; 2]> {
         let horizon = intercept_horizon(max_episode_steps);
         match self {
@@ -102,14 +109,23 @@ impl Prior {
                 goal_radius,
                 horizon,
             )),
-            Prior::InterceptPath | Prior::InterceptSwirl | Prior::InterceptSwirlTurning => {
-                let controller = match self {
-                    Prior::InterceptPath => intercept_heading_along_path,
-                    Prior::InterceptSwirl => intercept_heading_identified,
-                    _ => intercept_heading_identified_turning,
-                };
+            Prior::InterceptPath => {
                 let measured = measurements(state, past, vehicle);
-                Some(controller(state, measured, vehicle, goal_radius, horizon))
+                let path = intercept_heading_along_path;
+                Some(path(state, measured, vehicle, goal_radius, horizon))
+            }
+            Prior::InterceptSwirl | Prior::InterceptSwirlTurning => {
+                let measured = measurements(state, past, vehicle);
+                let turning = self == Prior::InterceptSwirlTurning;
+                Some(identified_plan(
+                    state,
+                    measured,
+                    vehicle,
+                    goal_radius,
+                    horizon,
+                    turning,
+                    held,
+                ))
             }
         }
     }
@@ -117,9 +133,10 @@ impl Prior {
     /// [`Prior::heading`] (not [`Prior::None`]) of many states at once:
     /// `inputs` gives each state with its memory's values, `headings`
     /// receives the headings in order, bit for bit those of
-    /// [`Prior::heading`]. Under [`Prior::InterceptSwirl`] (and the constant
-    /// half of [`Prior::InterceptSwirlTurning`]'s) the plans are made
-    /// together ([`crate::identify::intercept_headings_identified`]).
+    /// [`Prior::heading`], with `held` each state's plan as there. Under
+    /// [`Prior::InterceptSwirl`] and [`Prior::InterceptSwirlTurning`] the
+    /// plans are made together
+    /// ([`crate::identify::intercept_headings_identified`]).
     pub(crate) fn headings<'p>(
         self,
         inputs: impl Iterator<Item = (State, &'p [f64])>,
@@ -127,6 +144,7 @@ impl Prior {
         goal_radius: f64,
         max_episode_steps: u32,
         headings: &mut [[f64; 2]],
+        held: Option<Holding<'_>>,
     ) {
         if matches!(self, Prior::InterceptSwirl | Prior::InterceptSwirlTurning) {
             let measured = inputs.map(|(state, past)| (state, measurements(&state, past, vehicle)));
@@ -139,12 +157,13 @@ impl Prior {
                 horizon,
                 headings,
                 turning,
+                held,
             );
             return;
         }
         for ((state, past), heading) in inputs.zip(headings) {
             *heading = self
-                .heading(&state, past, vehicle, goal_radius, max_episode_steps)
+                .heading(&state, past, vehicle, goal_radius, max_episode_steps, None)
                 .expect("a prior has a heading");
         }
     }

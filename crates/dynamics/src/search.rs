@@ -166,24 +166,48 @@ pub fn earliest_refined_turning_under(
     refinements: u32,
     horizon: u32,
 ) -> ([f64; 2], Option<u32>) {
+    let refined = (coarse, refinements);
+    let (kept, _) = refined_plan_under(state, field, vehicle, goal_radius, refined, horizon, true);
+    (kept.heading, kept.arrival)
+}
+
+/// The plan [`earliest_refined_heading_under`] makes (`coarse` headings
+/// refined `refinements` times), or with `turning` the one
+/// [`earliest_refined_turning_under`] keeps, whole, and whether it steers.
+pub(crate) fn refined_plan_under(
+    state: &State,
+    field: &Field,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    (coarse, refinements): (usize, u32),
+    horizon: u32,
+    turning: bool,
+) -> (Flown, bool) {
     let angles = Angles::Refined(coarse, refinements);
     let constant = search_flown(state, field, vehicle, goal_radius, angles, horizon, false);
-    let turning = search_flown(state, field, vehicle, goal_radius, angles, horizon, true);
-    let kept = turning_kept(constant, turning);
-    (kept.heading, kept.arrival)
+    if !turning {
+        return (constant, false);
+    }
+    let steering = search_flown(state, field, vehicle, goal_radius, angles, horizon, true);
+    turning_kept(constant, steering)
 }
 
 /// The plan [`earliest_refined_turning_under`] keeps of `constant`, the
 /// best of its search of constant headings, and `turning`, the best of its
 /// search of steering: the steering where it arrives strictly sooner (or,
-/// neither arriving, comes strictly nearer).
-pub(crate) fn turning_kept(constant: Flown, turning: Flown) -> Flown {
+/// neither arriving, comes strictly nearer); and whether it kept the
+/// steering.
+pub(crate) fn turning_kept(constant: Flown, turning: Flown) -> (Flown, bool) {
     let turns = match (turning.arrival, constant.arrival) {
         (Some(turning), constant) => constant.is_none_or(|constant| turning < constant),
         (None, None) => turning.nearest < constant.nearest,
         (None, Some(_)) => false,
     };
-    if turns { turning } else { constant }
+    if turns {
+        (turning, true)
+    } else {
+        (constant, false)
+    }
 }
 
 /// Which headings a search flies.
@@ -445,6 +469,16 @@ impl<const N: usize> Flights<'_, N> {
     }
 }
 
+/// Steering's heading at `state`: the unit vector at the goal rotated by
+/// `rotation`, `(cos φ, sin φ)`, bit for bit as a search's flight of that
+/// steering works it out ([`bearing_headings`]).
+#[inline]
+pub(crate) fn steered_heading(state: &State, [cos, sin]: [f64; 2]) -> [f64; 2] {
+    let (mut ux, mut uy) = ([0.0], [0.0]);
+    bearing_headings(&[state.x], &[state.y], [&[cos], &[sin]], [&mut ux, &mut uy]);
+    [ux[0], uy[0]]
+}
+
 /// The best constant heading (or steering) found so far.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Flown {
@@ -456,6 +490,14 @@ pub(crate) struct Flown {
     pub(crate) arrival: Option<u32>,
     /// Where it does not, the nearest it comes to the goal.
     nearest: f64,
+}
+
+impl Flown {
+    /// `(cos, sin)` of its angle: the constant heading, or steering's
+    /// rotation from the goal's bearing, bit for bit as its flight had it.
+    pub(crate) fn rotation(&self) -> [f64; 2] {
+        [self.angle.cos(), self.angle.sin()]
+    }
 }
 
 /// How many headings [`HeadingSearch::fly`] flies side by side: one

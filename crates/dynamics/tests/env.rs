@@ -7,11 +7,13 @@ use std::path::PathBuf;
 use disturbances::Field;
 use dynamics::{
     BatchEnv, ConfigError, EnvConfig, FieldFamilies, FieldFamily, Memory, NATURE_LIMIT, NavEnv,
-    Prior, State, Transition, Vehicle, compensator_heading, env_rng, identified_swirl,
-    intercept_heading, intercept_heading_along_path, intercept_heading_identified,
+    Prior, State, Transition, Vehicle, compensator_heading, earliest_refined_heading_under,
+    earliest_refined_turning_under, env_rng, identified_swirl, intercept_heading,
+    intercept_heading_along_path, intercept_heading_identified,
     intercept_heading_identified_turning, measurements, unit_heading,
 };
 use proptest::prelude::*;
+use rand::{Rng, SeedableRng};
 
 fn paper(name: &str) -> Field {
     Field::named(name).unwrap()
@@ -416,6 +418,154 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
             let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 120);
             assert!(ended >= 300, "only {ended} episodes ended");
         }
+    }
+}
+
+#[test]
+fn batch_environments_replay_as_single_environments_replanning_every_few_steps() {
+    // `replan_every`: each environment's plan under a swirl followed, made
+    // again and dropped in the batch as in the environment alone, under
+    // the paper's swirl (where swirls fit) and over random fields, over
+    // more than one block of environments.
+    for prior in [Prior::InterceptSwirl, Prior::InterceptSwirlTurning] {
+        for (randomized, replan_every) in [(false, 2), (false, 16), (true, 5)] {
+            let config = EnvConfig {
+                memory: Memory::History(3),
+                randomized_disturbance: randomized.then(FieldFamilies::default),
+                prior,
+                residual_scale: 0.25,
+                clip_residual: true,
+                replan_every,
+                ..config(paper("swirl"))
+            };
+            let (n_envs, seed) = (300, 9);
+            let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
+            let ended = assert_lockstep(&mut batch, &mut singles, &mut single_obs, 120);
+            assert!(ended >= 300, "only {ended} episodes ended");
+        }
+    }
+}
+
+#[test]
+fn a_plan_followed_for_its_steps_flies_the_path_its_search_flew() {
+    // With replan_every = 101 and a zero action under the paper's swirl,
+    // the plan made at the first step a swirl fits is followed to the end:
+    // the vehicle arrives exactly when that plan's search said it would,
+    // steering or holding its heading. Replanning every step arrives no
+    // later; every 101 steps it makes one plan an episode.
+    let vehicle = Vehicle::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let (mut checked, mut steered) = (0, 0);
+    for prior in [Prior::InterceptSwirl, Prior::InterceptSwirlTurning] {
+        for _ in 0..40 {
+            let start = State::from_array([
+                rng.random_range(-9.0..9.0),
+                rng.random_range(-9.0..9.0),
+                rng.random_range(-1.5..1.5),
+                rng.random_range(-1.5..1.5),
+            ]);
+            let with = |replan_every: u32| EnvConfig {
+                memory: Memory::History(3),
+                prior,
+                replan_every,
+                ..config(paper("swirl"))
+            };
+            let mut env = NavEnv::new(with(101), 0).unwrap();
+            let mut obs = env.reset_to(start).to_vec();
+            let mut predicted = None;
+            let mut arrived = None;
+            for step in 0..101u32 {
+                let state = state_of(&obs);
+                let measured = measurements(&state, &obs[4..], &vehicle);
+                if predicted.is_none()
+                    && let Some(swirl) = identified_swirl(measured)
+                {
+                    let plan = if prior == Prior::InterceptSwirl {
+                        earliest_refined_heading_under
+                    } else {
+                        earliest_refined_turning_under
+                    };
+                    let (heading, arrival) = plan(&state, &swirl, &vehicle, 1.0, 8, 3, 202);
+                    let constant =
+                        earliest_refined_heading_under(&state, &swirl, &vehicle, 1.0, 8, 3, 202);
+                    steered += usize::from(heading != constant.0);
+                    predicted = Some(arrival.map(|a| step + a));
+                }
+                let transition = env.step([0.0, 0.0]);
+                obs = transition.observation.to_vec();
+                if transition.terminated {
+                    arrived = Some(step + 1);
+                    break;
+                }
+            }
+            let Some(Some(predicted)) = predicted else {
+                continue;
+            };
+            if predicted > 101 {
+                continue;
+            }
+            assert_eq!(arrived, Some(predicted), "{prior} from {start:?}");
+            checked += 1;
+            // Replanning every step arrives no later.
+            let mut every_step = NavEnv::new(with(1), 0).unwrap();
+            every_step.reset_to(start);
+            let mut arrival = None;
+            for step in 1..=101 {
+                if every_step.step([0.0, 0.0]).terminated {
+                    arrival = Some(step);
+                    break;
+                }
+            }
+            assert!(
+                arrival.is_some_and(|a| a <= predicted),
+                "{prior} from {start:?}"
+            );
+        }
+    }
+    assert!(
+        checked >= 60 && steered >= 5,
+        "{checked} checked, {steered} steered"
+    );
+}
+
+#[test]
+fn replan_every_is_written_when_set_and_refused_out_of_range_or_without_a_swirl_prior() {
+    let with = |prior: Prior, replan_every: u32| EnvConfig {
+        memory: Memory::History(3),
+        prior,
+        replan_every,
+        ..config(paper("swirl"))
+    };
+    let written = toml::to_string(&with(Prior::InterceptSwirlTurning, 16)).unwrap();
+    assert!(written.contains("replan_every = 16"), "{written}");
+    let read: EnvConfig = toml::from_str(&written).unwrap();
+    assert_eq!(read, with(Prior::InterceptSwirlTurning, 16));
+    let default = toml::to_string(&with(Prior::InterceptSwirl, 1)).unwrap();
+    assert!(!default.contains("replan_every"), "{default}");
+    for bad in [0, 102, u32::MAX] {
+        let err = NavEnv::new(with(Prior::InterceptSwirl, bad), 0)
+            .expect_err("refused")
+            .to_string();
+        assert!(
+            err.contains("replan_every") && err.contains("1..=101"),
+            "{bad}: {err}"
+        );
+    }
+    for prior in [Prior::None, Prior::InterceptPath] {
+        let config = EnvConfig {
+            memory: Memory::History(3),
+            prior,
+            replan_every: 4,
+            ..config(paper("swirl"))
+        };
+        let err = NavEnv::new(config.clone(), 0)
+            .expect_err("refused")
+            .to_string();
+        assert!(
+            err.contains("replan_every") && err.contains("intercept_swirl"),
+            "{err}"
+        );
+        assert!(BatchEnv::new(config, 2, 0).is_err());
     }
 }
 

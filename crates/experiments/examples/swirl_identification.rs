@@ -23,6 +23,12 @@
 //! ([`dynamics::earliest_refined_turning_under`], the method
 //! `intercept_swirl_turning`).
 //!
+//! With `HOLD=k`, a plan made under an identified swirl is followed for
+//! `k` steps (its constant heading kept, or its steering angle to the
+//! goal's bearing held, the heading worked out afresh each step) while
+//! the measurements still fit a swirl, and made again only then: what
+//! planning `k` times less often costs.
+//!
 //! It prints the mean steps behind the oracle, the fields within 2 steps,
 //! and per field the gap and (in brackets) the mean number of steps an
 //! episode flew under an identified swirl.
@@ -41,6 +47,36 @@ struct Id {
     lag: usize,
     hits: usize,
     turning: bool,
+    /// Steps a plan is followed for (`HOLD`, default 1: replanned every step).
+    hold: usize,
+    /// The plan being followed and the steps left of it.
+    held: Option<(Held, usize)>,
+    /// Plans made.
+    plans: usize,
+}
+
+/// A plan followed for several steps.
+#[derive(Clone, Copy)]
+enum Held {
+    /// A constant heading.
+    Heading([f64; 2]),
+    /// Steering at this angle to the goal's bearing.
+    Steer(f64),
+}
+
+impl Held {
+    /// The heading this plan gives at `state`.
+    fn heading(self, state: &State) -> [f64; 2] {
+        match self {
+            Held::Heading(u) => u,
+            Held::Steer(angle) => {
+                let distance = state.x.hypot(state.y);
+                let (gx, gy) = (-state.x / distance, -state.y / distance);
+                let (sin, cos) = angle.sin_cos();
+                [gx * cos - gy * sin, gx * sin + gy * cos]
+            }
+        }
+    }
 }
 
 impl Id {
@@ -48,15 +84,17 @@ impl Id {
     /// ([`dynamics::earliest_refined_heading`], its settings; with `TURN`
     /// set, [`dynamics::earliest_refined_turning_under`], plans that turn
     /// as well).
-    fn plan_under(&self, field: &Field, start: &State) -> [f64; 2] {
+    fn plan_under(&self, field: &Field, start: &State) -> Held {
         let at = |x, y| field.at(x, y);
         let (coarse, refinements) = (
             dynamics::IDENTIFIED_HEADINGS,
             dynamics::IDENTIFIED_REFINEMENTS,
         );
         let vehicle = &self.vehicle;
+        let constant =
+            dynamics::earliest_refined_heading(start, at, vehicle, 1.0, coarse, refinements, 202);
         if self.turning {
-            return dynamics::earliest_refined_turning_under(
+            let turning = dynamics::earliest_refined_turning_under(
                 start,
                 field,
                 vehicle,
@@ -64,10 +102,15 @@ impl Id {
                 coarse,
                 refinements,
                 202,
-            )
-            .0;
+            );
+            if turning != constant {
+                // Steering: its angle from the goal's bearing.
+                let [ux, uy] = turning.0;
+                let (gx, gy) = (-start.x, -start.y);
+                return Held::Steer((gx * uy - gy * ux).atan2(gx * ux + gy * uy));
+            }
         }
-        dynamics::earliest_refined_heading(start, at, vehicle, 1.0, coarse, refinements, 202).0
+        Held::Heading(constant.0)
     }
 }
 
@@ -99,10 +142,25 @@ impl Policy for Id {
                     (f[0] - d[0]).hypot(f[1] - d[1]) <= self.tolerance * d[0].hypot(d[1]).max(1e-3)
                 });
                 if fits {
-                    heading = Some(self.plan_under(&field, &s));
+                    let plan = match self.held {
+                        Some((plan, left)) if left > 0 => {
+                            self.held = Some((plan, left - 1));
+                            plan
+                        }
+                        _ => {
+                            let plan = self.plan_under(&field, &s);
+                            self.plans += 1;
+                            self.held = Some((plan, self.hold - 1));
+                            plan
+                        }
+                    };
+                    heading = Some(plan.heading(&s));
                     self.hits += 1;
                 }
             }
+        }
+        if heading.is_none() {
+            self.held = None;
         }
         let heading = heading.unwrap_or_else(|| {
             let mut a = [0.0; 2];
@@ -131,7 +189,11 @@ fn main() {
     let lag: usize = std::env::var("LAG")
         .map(|v| v.parse().unwrap())
         .unwrap_or(2);
-    let (mut total, mut within, mut n) = (0.0, 0, 0);
+    let hold: usize = std::env::var("HOLD")
+        .map(|v| v.parse().unwrap())
+        .unwrap_or(1)
+        .max(1);
+    let (mut total, mut within, mut n, mut plans, mut hits_all) = (0.0, 0, 0, 0, 0);
     let mut per = String::new();
     for (field, o) in suite.fields.iter().zip(&oracle) {
         if std::env::var("FAMILY").is_ok_and(|f| f != field.family()) {
@@ -149,11 +211,16 @@ fn main() {
                 lag,
                 hits: 0,
                 turning: std::env::var("TURN").is_ok(),
+                hold,
+                held: None,
+                plans: 0,
             };
             let e = evaluate(&mut c, std::slice::from_ref(start), &config, PAPER_GAMMA).unwrap();
             lengths += e[0].length as f64;
             hits += c.hits;
+            plans += c.plans;
         }
+        hits_all += hits;
         let gap = lengths / starts.len() as f64 - o;
         per.push_str(&format!(
             " {}:{:.2}({})",
@@ -166,7 +233,7 @@ fn main() {
         n += 1;
     }
     println!(
-        "tol {tolerance} lag {lag}: {:+.2} within {within}/{n}\n {per}",
+        "tol {tolerance} lag {lag} hold {hold}: {:+.2} within {within}/{n}, {plans} plans for {hits_all} steps under a swirl\n {per}",
         total / n as f64
     );
 }

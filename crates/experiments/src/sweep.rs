@@ -279,6 +279,11 @@ pub struct Variant {
     /// memoryless counterpart of a residual policy.
     #[serde(default)]
     pub observe_memory: Option<bool>,
+    /// Under `prior = "intercept_swirl"` or `"intercept_swirl_turning"`,
+    /// the steps a plan under an identified swirl is followed for (`[env]
+    /// replan_every`; absent: 1, a plan every step).
+    #[serde(default)]
+    pub replan_every: Option<u32>,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -658,6 +663,7 @@ impl Profile {
                 residual_scale: variant.residual_scale.unwrap_or(1.0),
                 clip_residual: variant.clip_residual,
                 observe_memory: variant.observe_memory.unwrap_or(true),
+                replan_every: variant.replan_every.unwrap_or(1),
                 ..self.env.clone()
             },
             ppo: PpoConfig {

@@ -130,15 +130,30 @@ fn main() {
     // Each controller as a prior, against the memory it steers by (the
     // estimate, or three steps of history): what residual learning adds to a
     // step and to an iteration.
-    for (name, prior, memory) in [
-        ("compensator", Prior::Compensator, Memory::Estimate),
-        ("intercept  ", Prior::Intercept, Memory::Estimate),
-        ("path       ", Prior::InterceptPath, Memory::History(3)),
-        ("swirl      ", Prior::InterceptSwirl, Memory::History(3)),
+    // The swirl priors also with a plan followed for 16 steps
+    // (`replan_every`).
+    for (name, prior, memory, replan_every) in [
+        ("compensator", Prior::Compensator, Memory::Estimate, 1),
+        ("intercept  ", Prior::Intercept, Memory::Estimate, 1),
+        ("path       ", Prior::InterceptPath, Memory::History(3), 1),
+        ("swirl      ", Prior::InterceptSwirl, Memory::History(3), 1),
         (
             "swirl turn ",
             Prior::InterceptSwirlTurning,
             Memory::History(3),
+            1,
+        ),
+        (
+            "swirl, replan 16",
+            Prior::InterceptSwirl,
+            Memory::History(3),
+            16,
+        ),
+        (
+            "swirl turn, replan 16",
+            Prior::InterceptSwirlTurning,
+            Memory::History(3),
+            16,
         ),
     ] {
         let remembering = EnvConfig {
@@ -147,6 +162,7 @@ fn main() {
         };
         let residual = EnvConfig {
             prior,
+            replan_every,
             ..remembering.clone()
         };
         let mut plain = ppo(remembering.clone());

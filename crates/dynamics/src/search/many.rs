@@ -246,10 +246,7 @@ impl Round {
             round.rotations[h] = [cos, sin];
             round.headings[h] = [cos, sin];
             if BEARING {
-                let (mut ux, mut uy) = ([0.0], [0.0]);
-                let at = ([state.x], [state.y]);
-                super::bearing_headings(&at.0, &at.1, [&[cos], &[sin]], [&mut ux, &mut uy]);
-                round.headings[h] = [ux[0], uy[0]];
+                round.headings[h] = super::steered_heading(state, [cos, sin]);
             }
         }
         round
@@ -666,7 +663,7 @@ mod tests {
                 assert_eq!((plan.heading, plan.arrival), flown);
                 let turns =
                     earliest_refined_turning_under(&state, &swirl, &vehicle, 1.0, 8, 3, horizon);
-                let kept = turning_kept(plan, turn);
+                let (kept, _) = turning_kept(plan, turn);
                 assert_eq!(
                     (kept.heading, kept.arrival),
                     turns,
