@@ -113,7 +113,7 @@ fn resolve_field(value: &Bound<'_, PyAny>) -> PyResult<(String, Field)> {
 /// `config` holds the other keys (`dt`, `friction`, `goal_radius`,
 /// `max_episode_steps`, `start_position_bound`, `start_velocity_bound`,
 /// `randomized_disturbance`, `probes`, `prior`, `residual_scale`,
-/// `clip_residual`, `observe_memory`, `replan_every`).
+/// `clip_residual`, `observe_memory`, `replan_every`, `replan_on_misfit`).
 #[pyclass(module = "underwater_nav._core", name = "EnvConfig", frozen)]
 pub struct PyEnvConfig {
     config: EnvConfig,

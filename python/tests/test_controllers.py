@@ -190,6 +190,8 @@ def test_replan_every_spaces_the_swirl_plans_and_is_checked(paper_starts):
     assert differ >= 5
     with pytest.raises(ValueError, match=r"replan_every.*1\.\.=101"):
         UnderwaterNavEnv(disturbance="swirl", memory={"history": 3}, config={**base, "replan_every": 0})
+    with pytest.raises(ValueError, match="replan_on_misfit.*replan_every = 1"):
+        UnderwaterNavEnv(disturbance="swirl", memory={"history": 3}, config={**base, "replan_on_misfit": True})
     with pytest.raises(ValueError, match="replan_every.*intercept_swirl"):
         UnderwaterNavEnv(
             disturbance="swirl", memory={"history": 3}, config={"prior": "intercept_path", "replan_every": 4}

@@ -480,9 +480,8 @@ impl BatchEnv {
                         (state, &self.history[env * lags..(env + 1) * lags])
                     });
                     let headings = &mut corrected[..len];
-                    let every = self.config.replan_every;
-                    let held = (every > 1).then(|| Holding {
-                        every,
+                    let held = self.config.replan().map(|replan| Holding {
+                        replan,
                         plans: &mut self.held[start..end],
                     });
                     prior.headings(inputs, &vehicle, goal_radius, max_steps, headings, held);

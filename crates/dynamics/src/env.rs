@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::families::FieldFamilies;
-use crate::identify::HeldPlan;
+use crate::identify::{HeldPlan, Replan};
 use crate::memory::Memory;
 use crate::prior::Prior;
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
@@ -34,6 +34,7 @@ use crate::vehicle::{State, THRUST_LIMIT, Vehicle, unit_heading};
 /// clip_residual = false    # with a prior: clip the action to [-1, 1] per component before weighing it
 /// observe_memory = true    # false (with a prior): the memory feeds the prior only
 /// replan_every = 1         # with "intercept_swirl(_turning)": follow a plan under a swirl this many steps
+/// replan_on_misfit = false # with replan_every > 1: plan again as soon as the plan's swirl stops fitting
 ///
 /// # Domain randomisation: every episode draws its field from these families
 /// # instead (every key optional; see `FieldFamilies`).
@@ -115,6 +116,15 @@ pub struct EnvConfig {
     /// [`MAX_REPLAN_EVERY`].
     #[serde(skip_serializing_if = "is_one_step")]
     pub replan_every: u32,
+    /// With [`EnvConfig::replan_every`] above 1, whether a plan is also
+    /// made again as soon as the swirl it was made under no longer
+    /// reproduces the last three measurements (each within
+    /// [`crate::SWIRL_FIT_TOLERANCE`] of its magnitude, as
+    /// [`crate::identified_swirl`] tests a fit), where another swirl fits
+    /// them (false, the default: the plan is followed while any swirl
+    /// fits).
+    #[serde(skip_serializing_if = "is_false")]
+    pub replan_on_misfit: bool,
 }
 
 /// The most steps [`EnvConfig::replan_every`] may follow a plan for: an
@@ -175,6 +185,7 @@ impl Default for EnvConfig {
             clip_residual: false,
             observe_memory: true,
             replan_every: 1,
+            replan_on_misfit: false,
         }
     }
 }
@@ -401,6 +412,13 @@ impl EnvConfig {
                 value: self.replan_every.to_string(),
             });
         }
+        if self.replan_on_misfit && self.replan_every == 1 {
+            return Err(ConfigError::Invalid {
+                parameter: "replan_on_misfit",
+                requirement: "false with `replan_every = 1` (it ends plans that are followed for several steps)",
+                value: self.replan_on_misfit.to_string(),
+            });
+        }
         if let Some(families) = &self.randomized_disturbance {
             families
                 .validate()
@@ -409,6 +427,15 @@ impl EnvConfig {
         self.disturbance
             .validate()
             .map_err(ConfigError::Disturbance)
+    }
+
+    /// How the prior's plans under swirls are followed, where they are
+    /// followed for more than one step.
+    pub(crate) fn replan(&self) -> Option<Replan> {
+        (self.replan_every > 1).then_some(Replan {
+            every: self.replan_every,
+            on_misfit: self.replan_on_misfit,
+        })
     }
 
     /// This config with no action prior (and so the residual scale 1, and
@@ -422,6 +449,7 @@ impl EnvConfig {
             clip_residual: false,
             observe_memory: true,
             replan_every: 1,
+            replan_on_misfit: false,
             ..self
         }
     }
@@ -722,8 +750,8 @@ impl NavEnv {
             action
         } else {
             // The config checks that the memory holds what the prior reads.
-            let every = self.config.replan_every;
-            let held = (every > 1).then_some((&mut self.held, every));
+            let replan = self.config.replan();
+            let held = replan.map(|replan| (&mut self.held, replan));
             let [hx, hy] = self
                 .config
                 .prior

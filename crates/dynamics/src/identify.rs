@@ -95,14 +95,17 @@ pub fn identified_swirl(measurements: [Option<Measurement>; 3]) -> Option<Field>
         return None;
     };
     let swirl = swirl_through(newest, oldest)?;
-    [newest, middle, oldest]
-        .iter()
-        .all(|m| {
-            let [fx, fy] = swirl.at(m.position[0], m.position[1]);
-            let [dx, dy] = m.disturbance;
-            (fx - dx).hypot(fy - dy) <= SWIRL_FIT_TOLERANCE * dx.hypot(dy).max(1e-3)
-        })
-        .then_some(swirl)
+    reproduces(&swirl, [newest, middle, oldest]).then_some(swirl)
+}
+
+/// Whether `field` reproduces each of `measurements` to within
+/// [`SWIRL_FIT_TOLERANCE`] of its magnitude.
+fn reproduces(field: &Field, measurements: [Measurement; 3]) -> bool {
+    measurements.iter().all(|m| {
+        let [fx, fy] = field.at(m.position[0], m.position[1]);
+        let [dx, dy] = m.disturbance;
+        (fx - dx).hypot(fy - dy) <= SWIRL_FIT_TOLERANCE * dx.hypot(dy).max(1e-3)
+    })
 }
 
 /// The intercepting controller that identifies swirls: the unit heading at
@@ -160,9 +163,9 @@ pub fn intercept_heading_identified_turning(
 }
 
 /// The heading of [`intercept_heading_identified`], or with `turning` of
-/// [`intercept_heading_identified_turning`]; with `held`, a plan and the
-/// steps it is followed for, the plan made under a swirl followed for that
-/// many steps while swirls keep fitting ([`HeldPlan`]).
+/// [`intercept_heading_identified_turning`]; with `held`, a plan and how
+/// it is followed, the plan made under a swirl followed for that many
+/// steps while swirls keep fitting ([`HeldPlan`]).
 pub(crate) fn identified_plan(
     state: &State,
     measurements: [Option<Measurement>; 3],
@@ -170,7 +173,7 @@ pub(crate) fn identified_plan(
     goal_radius: f64,
     horizon: u32,
     turning: bool,
-    held: Option<(&mut HeldPlan, u32)>,
+    held: Option<(&mut HeldPlan, Replan)>,
 ) -> [f64; 2] {
     let Some(swirl) = identified_swirl(measurements) else {
         if let Some((held, _)) = held {
@@ -179,7 +182,11 @@ pub(crate) fn identified_plan(
         return intercept_heading_along_path(state, measurements, vehicle, goal_radius, horizon);
     };
     let mut held = held;
-    if let Some(heading) = held.as_mut().and_then(|(held, _)| held.follow(state)) {
+    let followed = held.as_mut().and_then(|(held, replan)| {
+        let on_misfit = replan.on_misfit;
+        held.follow(state, measurements, on_misfit)
+    });
+    if let Some(heading) = followed {
         return heading;
     }
     let refined = (IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS);
@@ -192,8 +199,8 @@ pub(crate) fn identified_plan(
         horizon,
         turning,
     );
-    if let Some((held, every)) = held {
-        *held = HeldPlan::new(plan, every);
+    if let Some((held, replan)) = held {
+        *held = HeldPlan::new(plan, &swirl, replan.every);
     }
     plan.0.heading
 }
@@ -220,6 +227,21 @@ pub(crate) struct HeldPlan {
     /// The constant heading, or steering's rotation `(cos φ, sin φ)` from
     /// the goal's bearing.
     vector: [f64; 2],
+    /// The swirl `(b, x0, y0)` it was made under.
+    #[serde(default)]
+    swirl: [f64; 3],
+}
+
+/// How the plans under identified swirls are followed: for `every` steps
+/// ([`crate::EnvConfig::replan_every`]), and with `on_misfit` only while
+/// the plan's swirl still reproduces the last three measurements
+/// ([`crate::EnvConfig::replan_on_misfit`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Replan {
+    /// Steps a plan is followed for.
+    pub(crate) every: u32,
+    /// Whether a plan whose swirl no longer fits is made again at once.
+    pub(crate) on_misfit: bool,
 }
 
 impl HeldPlan {
@@ -229,7 +251,8 @@ impl HeldPlan {
     pub(crate) fn fits(&self, every: u32) -> bool {
         let [x, y] = self.vector;
         let length = x.hypot(y);
-        self.is_default() || (self.left < every && (length - 1.0).abs() < 1e-9)
+        let finite = self.swirl.iter().all(|v| v.is_finite());
+        self.is_default() || (self.left < every && (length - 1.0).abs() < 1e-9 && finite)
     }
 
     /// Whether this is the default, no plan held (which a checkpoint
@@ -238,21 +261,46 @@ impl HeldPlan {
         *self == HeldPlan::default()
     }
 
-    /// `plan` (a search's best and whether it steers), just made and
-    /// followed for `every` steps, this one the first.
-    fn new((plan, steer): (Flown, bool), every: u32) -> HeldPlan {
+    /// `plan` (a search's best and whether it steers), just made under
+    /// `swirl` and followed for `every` steps, this one the first.
+    fn new((plan, steer): (Flown, bool), swirl: &Field, every: u32) -> HeldPlan {
+        let swirl = match *swirl {
+            Field::Swirl { b, x0, y0 } => [b, x0, y0],
+            _ => [0.0; 3],
+        };
         HeldPlan {
             left: every.saturating_sub(1),
             steer,
             vector: if steer { plan.rotation() } else { plan.heading },
+            swirl,
         }
     }
 
     /// The plan's heading at `state`, one of its steps followed; `None`
-    /// where none is left.
-    fn follow(&mut self, state: &State) -> Option<[f64; 2]> {
+    /// where none is left, or (`on_misfit`) where its swirl no longer
+    /// reproduces the last three measurements `measured` (the plan is then
+    /// done with).
+    fn follow(
+        &mut self,
+        state: &State,
+        measured: [Option<Measurement>; 3],
+        on_misfit: bool,
+    ) -> Option<[f64; 2]> {
         if self.left == 0 {
             return None;
+        }
+        if on_misfit {
+            let [b, x0, y0] = self.swirl;
+            let fits = match measured {
+                [Some(newest), Some(middle), Some(oldest)] => {
+                    reproduces(&Field::Swirl { b, x0, y0 }, [newest, middle, oldest])
+                }
+                _ => false,
+            };
+            if !fits {
+                self.left = 0;
+                return None;
+            }
         }
         self.left -= 1;
         Some(if self.steer {
@@ -263,11 +311,11 @@ impl HeldPlan {
     }
 }
 
-/// Each state's [`HeldPlan`] and the steps a plan is followed for, for
+/// Each state's [`HeldPlan`] and how a plan is followed, for
 /// [`intercept_headings_identified`].
 pub(crate) struct Holding<'a> {
-    /// Steps a plan is followed for.
-    pub(crate) every: u32,
+    /// How a plan is followed.
+    pub(crate) replan: Replan,
     /// One per state, in order.
     pub(crate) plans: &'a mut [HeldPlan],
 }
@@ -295,7 +343,11 @@ pub(crate) fn intercept_headings_identified(
     for (i, (state, measured)) in inputs.enumerate() {
         match identified_swirl(measured) {
             Some(Field::Swirl { b, x0, y0 }) => {
-                if let Some(heading) = held.as_mut().and_then(|h| h.plans[i].follow(&state)) {
+                let on_misfit = held.as_ref().is_some_and(|h| h.replan.on_misfit);
+                let followed = held
+                    .as_mut()
+                    .and_then(|h| h.plans[i].follow(&state, measured, on_misfit));
+                if let Some(heading) = followed {
                     headings[i] = heading;
                     continue;
                 }
@@ -334,10 +386,11 @@ pub(crate) fn intercept_headings_identified(
             *plan = turning_kept(plan.0, turn);
         }
     }
-    for (&i, plan) in planned.iter().zip(plans) {
+    for (k, (&i, plan)) in planned.iter().zip(plans).enumerate() {
         headings[i] = plan.0.heading;
         if let Some(held) = held.as_mut() {
-            held.plans[i] = HeldPlan::new(plan, held.every);
+            let [b, x0, y0] = cases[k].1;
+            held.plans[i] = HeldPlan::new(plan, &Field::Swirl { b, x0, y0 }, held.replan.every);
         }
     }
 }
@@ -356,6 +409,68 @@ mod tests {
             position: [x, y],
             disturbance: field.at(x, y),
         }
+    }
+
+    #[test]
+    fn a_held_plan_is_followed_for_its_steps_and_ends_where_its_swirl_stops_fitting() {
+        // A plan held for 4 steps: three more steps of it, then none; with
+        // `on_misfit`, none as soon as the measurements come from another
+        // swirl, and the plan is done with; without, it goes on.
+        let (vehicle, state) = (Vehicle::default(), State::from_array([6.0, -3.0, 0.5, 0.2]));
+        let swirl = Field::Swirl {
+            b: 0.8,
+            x0: 2.0,
+            y0: 1.0,
+        };
+        let other = Field::Swirl {
+            b: -0.6,
+            x0: -3.0,
+            y0: 4.0,
+        };
+        let along = |field: &Field| {
+            let at = |k: f64| Some(measured(field, 6.0 + 0.05 * k, -3.0 + 0.02 * k));
+            [at(0.0), at(1.0), at(2.0)]
+        };
+        let plan = refined_plan_under(&state, &swirl, &vehicle, 1.0, (8, 3), 202, true);
+        for on_misfit in [false, true] {
+            let mut held = HeldPlan::new(plan, &swirl, 4);
+            for _ in 0..3 {
+                let heading = held.follow(&state, along(&swirl), on_misfit);
+                assert_eq!(heading, Some(plan.0.heading), "{on_misfit}");
+            }
+            assert_eq!(held.follow(&state, along(&swirl), on_misfit), None);
+            let mut held = HeldPlan::new(plan, &swirl, 4);
+            let heading = held.follow(&state, along(&other), on_misfit);
+            assert_eq!(heading.is_some(), !on_misfit);
+            assert_eq!(held.left, if on_misfit { 0 } else { 2 });
+            assert!(held.fits(4) && !held.fits(2) || held.left == 0);
+        }
+        // Steering is held as its rotation, the heading worked out afresh:
+        // the first of some starts near a strong swirl whose plan turns.
+        let strong = Field::Swirl {
+            b: 1.0,
+            x0: -5.0,
+            y0: 4.6,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let plan = (0..200)
+            .map(|_| {
+                let start = State::from_array([
+                    rng.random_range(-9.0..-3.0),
+                    rng.random_range(1.0..8.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                ]);
+                refined_plan_under(&start, &strong, &vehicle, 1.0, (8, 3), 202, true)
+            })
+            .find(|&(_, steer)| steer)
+            .expect("a plan that turns");
+        let turns = plan.0;
+        let mut held = HeldPlan::new(plan, &strong, 3);
+        let elsewhere = State::from_array([-4.0, 5.0, 0.0, 0.0]);
+        let heading = held.follow(&elsewhere, along(&strong), true).unwrap();
+        assert_eq!(heading, steered_heading(&elsewhere, turns.rotation()));
+        assert_ne!(heading, turns.heading);
     }
 
     #[test]

@@ -15,7 +15,7 @@ use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
-use crate::identify::{HeldPlan, Holding, identified_plan, intercept_headings_identified};
+use crate::identify::{HeldPlan, Holding, Replan, identified_plan, intercept_headings_identified};
 use crate::intercept::{intercept_heading, intercept_heading_along_path, intercept_horizon};
 use crate::memory::{Memory, measurements};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
@@ -81,8 +81,8 @@ impl Prior {
     /// an estimate memory, the states and thrusts under a history), the
     /// goal's radius and the episode's step limit; `None` for
     /// [`Prior::None`]. With `held` (under [`Prior::InterceptSwirl`] and
-    /// [`Prior::InterceptSwirlTurning`]), the environment's plan and the
-    /// steps a plan is followed for ([`HeldPlan`]). [`crate::NavEnv`] and
+    /// [`Prior::InterceptSwirlTurning`]), the environment's plan and how a
+    /// plan is followed ([`HeldPlan`]). [`crate::NavEnv`] and
     /// [`crate::BatchEnv`] both add the action to this.
     #[inline]
     pub(crate) fn heading(
@@ -92,7 +92,7 @@ impl Prior {
         vehicle: &Vehicle,
         goal_radius: f64,
         max_episode_steps: u32,
-        held: Option<(&mut HeldPlan, u32)>,
+        held: Option<(&mut HeldPlan, Replan)>,
     ) -> Option<[f64; 2]> {
         let horizon = intercept_horizon(max_episode_steps);
         match self {

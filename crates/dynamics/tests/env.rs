@@ -424,11 +424,18 @@ fn batch_environments_replay_as_single_environments_under_either_prior() {
 #[test]
 fn batch_environments_replay_as_single_environments_replanning_every_few_steps() {
     // `replan_every`: each environment's plan under a swirl followed, made
-    // again and dropped in the batch as in the environment alone, under
+    // again and dropped in the batch as in the environment alone (with
+    // `replan_on_misfit` too, made again where its swirl stops fitting), under
     // the paper's swirl (where swirls fit) and over random fields, over
     // more than one block of environments.
     for prior in [Prior::InterceptSwirl, Prior::InterceptSwirlTurning] {
-        for (randomized, replan_every) in [(false, 2), (false, 16), (true, 5)] {
+        for (randomized, replan_every, replan_on_misfit) in [
+            (false, 2, false),
+            (false, 16, false),
+            (true, 5, false),
+            (false, 16, true),
+            (true, 5, true),
+        ] {
             let config = EnvConfig {
                 memory: Memory::History(3),
                 randomized_disturbance: randomized.then(FieldFamilies::default),
@@ -436,6 +443,7 @@ fn batch_environments_replay_as_single_environments_replanning_every_few_steps()
                 residual_scale: 0.25,
                 clip_residual: true,
                 replan_every,
+                replan_on_misfit,
                 ..config(paper("swirl"))
             };
             let (n_envs, seed) = (300, 9);
@@ -451,12 +459,17 @@ fn a_plan_followed_for_its_steps_flies_the_path_its_search_flew() {
     // With replan_every = 101 and a zero action under the paper's swirl,
     // the plan made at the first step a swirl fits is followed to the end:
     // the vehicle arrives exactly when that plan's search said it would,
-    // steering or holding its heading. Replanning every step arrives no
-    // later; every 101 steps it makes one plan an episode.
+    // steering or holding its heading. With `replan_on_misfit` the same:
+    // the true swirl keeps fitting. (Replanning every step may arrive later
+    // or sooner: the refined search is not the quickest way.)
     let vehicle = Vehicle::default();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
     let (mut checked, mut steered) = (0, 0);
-    for prior in [Prior::InterceptSwirl, Prior::InterceptSwirlTurning] {
+    for (prior, replan_on_misfit) in [
+        (Prior::InterceptSwirl, false),
+        (Prior::InterceptSwirlTurning, false),
+        (Prior::InterceptSwirlTurning, true),
+    ] {
         for _ in 0..40 {
             let start = State::from_array([
                 rng.random_range(-9.0..9.0),
@@ -464,13 +477,14 @@ fn a_plan_followed_for_its_steps_flies_the_path_its_search_flew() {
                 rng.random_range(-1.5..1.5),
                 rng.random_range(-1.5..1.5),
             ]);
-            let with = |replan_every: u32| EnvConfig {
+            let following = EnvConfig {
                 memory: Memory::History(3),
                 prior,
-                replan_every,
+                replan_every: 101,
+                replan_on_misfit,
                 ..config(paper("swirl"))
             };
-            let mut env = NavEnv::new(with(101), 0).unwrap();
+            let mut env = NavEnv::new(following, 0).unwrap();
             let mut obs = env.reset_to(start).to_vec();
             let mut predicted = None;
             let mut arrived = None;
@@ -506,24 +520,10 @@ fn a_plan_followed_for_its_steps_flies_the_path_its_search_flew() {
             }
             assert_eq!(arrived, Some(predicted), "{prior} from {start:?}");
             checked += 1;
-            // Replanning every step arrives no later.
-            let mut every_step = NavEnv::new(with(1), 0).unwrap();
-            every_step.reset_to(start);
-            let mut arrival = None;
-            for step in 1..=101 {
-                if every_step.step([0.0, 0.0]).terminated {
-                    arrival = Some(step);
-                    break;
-                }
-            }
-            assert!(
-                arrival.is_some_and(|a| a <= predicted),
-                "{prior} from {start:?}"
-            );
         }
     }
     assert!(
-        checked >= 60 && steered >= 5,
+        checked >= 90 && steered >= 10,
         "{checked} checked, {steered} steered"
     );
 }
@@ -551,6 +551,28 @@ fn replan_every_is_written_when_set_and_refused_out_of_range_or_without_a_swirl_
             "{bad}: {err}"
         );
     }
+    // replan_on_misfit likewise, and refused without a plan followed for
+    // several steps.
+    let misfit = EnvConfig {
+        replan_on_misfit: true,
+        ..with(Prior::InterceptSwirlTurning, 16)
+    };
+    let written = toml::to_string(&misfit).unwrap();
+    assert!(written.contains("replan_on_misfit = true"), "{written}");
+    assert_eq!(toml::from_str::<EnvConfig>(&written).unwrap(), misfit);
+    let err = NavEnv::new(
+        EnvConfig {
+            replan_every: 1,
+            ..misfit
+        },
+        0,
+    )
+    .expect_err("refused")
+    .to_string();
+    assert!(
+        err.contains("replan_on_misfit") && err.contains("replan_every = 1"),
+        "{err}"
+    );
     for prior in [Prior::None, Prior::InterceptPath] {
         let config = EnvConfig {
             memory: Memory::History(3),

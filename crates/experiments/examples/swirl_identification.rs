@@ -16,6 +16,7 @@
 //! cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
 //! FAMILY=swirl TOL=0.05 LAG=4 cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
 //! TURN=1 cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
+//! TURN=1 HOLD=16 cargo run --release -p experiments --example swirl_identification -- configs/validation.toml
 //! ```
 //!
 //! With `TURN` set, the plan under the swirl also flies steering at

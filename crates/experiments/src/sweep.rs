@@ -284,6 +284,11 @@ pub struct Variant {
     /// replan_every`; absent: 1, a plan every step).
     #[serde(default)]
     pub replan_every: Option<u32>,
+    /// With `replan_every` above 1, whether a plan whose swirl stops
+    /// fitting the measurements is made again at once (`[env]
+    /// replan_on_misfit`; absent: false).
+    #[serde(default)]
+    pub replan_on_misfit: bool,
 }
 
 /// The validation starts: drawn from the start distribution with a fixed seed,
@@ -664,6 +669,7 @@ impl Profile {
                 clip_residual: variant.clip_residual,
                 observe_memory: variant.observe_memory.unwrap_or(true),
                 replan_every: variant.replan_every.unwrap_or(1),
+                replan_on_misfit: variant.replan_on_misfit,
                 ..self.env.clone()
             },
             ppo: PpoConfig {

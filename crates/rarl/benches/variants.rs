@@ -131,29 +131,56 @@ fn main() {
     // estimate, or three steps of history): what residual learning adds to a
     // step and to an iteration.
     // The swirl priors also with a plan followed for 16 steps
-    // (`replan_every`).
-    for (name, prior, memory, replan_every) in [
-        ("compensator", Prior::Compensator, Memory::Estimate, 1),
-        ("intercept  ", Prior::Intercept, Memory::Estimate, 1),
-        ("path       ", Prior::InterceptPath, Memory::History(3), 1),
-        ("swirl      ", Prior::InterceptSwirl, Memory::History(3), 1),
+    // (`replan_every`), and the turning one made again where its swirl
+    // stops fitting too (`replan_on_misfit`).
+    for (name, prior, memory, (replan_every, replan_on_misfit)) in [
+        (
+            "compensator",
+            Prior::Compensator,
+            Memory::Estimate,
+            (1, false),
+        ),
+        (
+            "intercept  ",
+            Prior::Intercept,
+            Memory::Estimate,
+            (1, false),
+        ),
+        (
+            "path       ",
+            Prior::InterceptPath,
+            Memory::History(3),
+            (1, false),
+        ),
+        (
+            "swirl      ",
+            Prior::InterceptSwirl,
+            Memory::History(3),
+            (1, false),
+        ),
         (
             "swirl turn ",
             Prior::InterceptSwirlTurning,
             Memory::History(3),
-            1,
+            (1, false),
         ),
         (
             "swirl, replan 16",
             Prior::InterceptSwirl,
             Memory::History(3),
-            16,
+            (16, false),
         ),
         (
             "swirl turn, replan 16",
             Prior::InterceptSwirlTurning,
             Memory::History(3),
-            16,
+            (16, false),
+        ),
+        (
+            "swirl turn, replan 16 or misfit",
+            Prior::InterceptSwirlTurning,
+            Memory::History(3),
+            (16, true),
         ),
     ] {
         let remembering = EnvConfig {
@@ -163,6 +190,7 @@ fn main() {
         let residual = EnvConfig {
             prior,
             replan_every,
+            replan_on_misfit,
             ..remembering.clone()
         };
         let mut plain = ppo(remembering.clone());
