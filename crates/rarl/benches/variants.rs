@@ -7,7 +7,8 @@
 //! pair iterate in turn, and the figure is the median over the turns of the
 //! ratio of their times, so that a machine whose speed drifts (a shared
 //! host) slows both alike. `VARIANTS_BENCH_REPEATS` sets the number of turns
-//! (default 9).
+//! (default 9); `VARIANTS_BENCH_ONLY=text` runs only the lines whose label
+//! contains `text`.
 
 use std::time::Instant;
 
@@ -48,6 +49,11 @@ fn compare(
         ratios.push(b / a);
     }
     (median(plain_times), median(ratios))
+}
+
+/// Whether the line `label` is to run (`VARIANTS_BENCH_ONLY`).
+fn wanted(label: &str) -> bool {
+    std::env::var("VARIANTS_BENCH_ONLY").map_or(true, |only| label.contains(only.as_str()))
 }
 
 fn main() {
@@ -102,6 +108,9 @@ fn main() {
             },
         ),
     ] {
+        if !wanted(label) {
+            continue;
+        }
         let mut plain = ppo(swirl.clone());
         let mut variant = ppo(env);
         let (base, ratio) = compare(turns, &mut || plain.iterate().map(drop), &mut || {
@@ -182,7 +191,22 @@ fn main() {
             Memory::History(3),
             (16, true),
         ),
+        (
+            "swirl turn, replan 32 or misfit",
+            Prior::InterceptSwirlTurning,
+            Memory::History(3),
+            (32, true),
+        ),
+        (
+            "swirl turn, replan 101 or misfit",
+            Prior::InterceptSwirlTurning,
+            Memory::History(3),
+            (dynamics::MAX_REPLAN_EVERY, true),
+        ),
     ] {
+        if !wanted(name) {
+            continue;
+        }
         let remembering = EnvConfig {
             memory,
             ..swirl.clone()
@@ -217,6 +241,9 @@ fn main() {
         ("env. alone, history4        ", Memory::History(4)),
         ("env. alone, estimate        ", Memory::Estimate),
     ] {
+        if !wanted(label) {
+            continue;
+        }
         let mut plain = env_steps(swirl.clone());
         let mut variant = env_steps(EnvConfig {
             memory,
@@ -251,6 +278,9 @@ fn main() {
             own.clone(),
         ),
     ] {
+        if !wanted(label) {
+            continue;
+        }
         let mut plain = RarlTrainer::new(memory(Memory::State), config.clone()).unwrap();
         let mut variant = RarlTrainer::with_nature(env, config.clone(), Some(nature)).unwrap();
         let (base, ratio) = compare(turns, &mut || plain.iterate().map(drop), &mut || {
