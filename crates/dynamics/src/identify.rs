@@ -162,6 +162,35 @@ pub fn intercept_heading_identified_turning(
     )
 }
 
+/// [`intercept_heading_identified`] (or with `turning`
+/// [`intercept_heading_identified_turning`]) of many states at once, each
+/// with its last three measurements (newest first), into `headings` in
+/// order: the same headings bit for bit, the plans of the states that
+/// identify a swirl made together, which fills the vector lanes that one
+/// plan's refinements leave idle.
+///
+/// # Panics
+/// If `headings` holds fewer entries than `inputs` yields.
+pub fn intercept_headings_identified(
+    inputs: impl Iterator<Item = (State, [Option<Measurement>; 3])>,
+    vehicle: &Vehicle,
+    goal_radius: f64,
+    horizon: u32,
+    turning: bool,
+    headings: &mut [[f64; 2]],
+) {
+    let plans = planned_headings_identified;
+    plans(
+        inputs,
+        vehicle,
+        goal_radius,
+        horizon,
+        headings,
+        turning,
+        None,
+    );
+}
+
 /// The heading of [`intercept_heading_identified`], or with `turning` of
 /// [`intercept_heading_identified_turning`]; with `held`, a plan and how
 /// it is followed, the plan made under a swirl followed for that many
@@ -312,7 +341,7 @@ impl HeldPlan {
 }
 
 /// Each state's [`HeldPlan`] and how a plan is followed, for
-/// [`intercept_headings_identified`].
+/// [`planned_headings_identified`].
 pub(crate) struct Holding<'a> {
     /// How a plan is followed.
     pub(crate) replan: Replan,
@@ -329,7 +358,7 @@ pub(crate) struct Holding<'a> {
 /// constant searches made together, then the steering searches together.
 /// With `held`, each state's plan is followed as [`identified_plan`]
 /// follows it, and only the states that need a new one plan.
-pub(crate) fn intercept_headings_identified(
+pub(crate) fn planned_headings_identified(
     inputs: impl Iterator<Item = (State, [Option<Measurement>; 3])>,
     vehicle: &Vehicle,
     goal_radius: f64,
@@ -543,6 +572,56 @@ mod tests {
                     intercept_heading_identified(&state, three, &vehicle, 1.0, 202),
                     intercept_heading_along_path(&state, three, &vehicle, 1.0, 202)
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn many_states_at_once_get_the_headings_each_gets_alone_bit_for_bit() {
+        // States under random swirls (most identify one) and under a
+        // current (none does), with and without turning plans.
+        let vehicle = Vehicle::default();
+        let mut rng = ChaCha8Rng::seed_from_u64(41);
+        let current = Field::CurrentV {
+            c: 0.8,
+            x0: 1.0,
+            w: 2.0,
+        };
+        let inputs: Vec<(State, [Option<Measurement>; 3])> = (0..40)
+            .map(|i| {
+                let field = if i % 5 == 4 {
+                    current.clone()
+                } else {
+                    Field::Swirl {
+                        b: rng.random_range(-1.0..1.0),
+                        x0: rng.random_range(-8.0..8.0),
+                        y0: rng.random_range(-8.0..8.0),
+                    }
+                };
+                let (x, y) = (rng.random_range(-9.0..9.0), rng.random_range(-9.0..9.0));
+                let (vx, vy) = (rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0));
+                let at = |k: f64| measured(&field, x - 0.1 * k * vx, y - 0.1 * k * vy);
+                (
+                    State { x, y, vx, vy },
+                    [Some(at(0.0)), Some(at(1.0)), Some(at(2.0))],
+                )
+            })
+            .collect();
+        let swirls = inputs
+            .iter()
+            .filter(|(_, m)| identified_swirl(*m).is_some());
+        assert!(swirls.count() >= 25);
+        for turning in [false, true] {
+            let mut headings = vec![[f64::NAN; 2]; inputs.len()];
+            let many = inputs.iter().copied();
+            intercept_headings_identified(many, &vehicle, 1.0, 202, turning, &mut headings);
+            for ((state, three), got) in inputs.iter().zip(&headings) {
+                let alone = if turning {
+                    intercept_heading_identified_turning(state, *three, &vehicle, 1.0, 202)
+                } else {
+                    intercept_heading_identified(state, *three, &vehicle, 1.0, 202)
+                };
+                assert_eq!(got.map(f64::to_bits), alone.map(f64::to_bits), "{state:?}");
             }
         }
     }

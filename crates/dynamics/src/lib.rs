@@ -89,7 +89,8 @@ pub use env::{
 pub use families::{FieldFamilies, FieldFamily};
 pub use identify::{
     IDENTIFIED_HEADINGS, IDENTIFIED_REFINEMENTS, SWIRL_FIT_TOLERANCE, identified_swirl,
-    intercept_heading_identified, intercept_heading_identified_turning, swirl_through,
+    intercept_heading_identified, intercept_heading_identified_turning,
+    intercept_headings_identified, swirl_through,
 };
 pub use intercept::{
     PATH_SLOPE_TOLERANCE, intercept_heading, intercept_heading_along_path, intercept_horizon,

@@ -15,7 +15,7 @@ use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize, Serializer, de};
 
-use crate::identify::{HeldPlan, Holding, Replan, identified_plan, intercept_headings_identified};
+use crate::identify::{HeldPlan, Holding, Replan, identified_plan, planned_headings_identified};
 use crate::intercept::{intercept_heading, intercept_heading_along_path, intercept_horizon};
 use crate::memory::{Memory, measurements};
 use crate::vehicle::{State, THRUST_LIMIT, Vehicle};
@@ -136,7 +136,7 @@ impl Prior {
     /// [`Prior::heading`], with `held` each state's plan as there. Under
     /// [`Prior::InterceptSwirl`] and [`Prior::InterceptSwirlTurning`] the
     /// plans are made together
-    /// ([`crate::identify::intercept_headings_identified`]).
+    /// ([`crate::identify::planned_headings_identified`]).
     pub(crate) fn headings<'p>(
         self,
         inputs: impl Iterator<Item = (State, &'p [f64])>,
@@ -150,7 +150,7 @@ impl Prior {
             let measured = inputs.map(|(state, past)| (state, measurements(&state, past, vehicle)));
             let horizon = intercept_horizon(max_episode_steps);
             let turning = self == Prior::InterceptSwirlTurning;
-            intercept_headings_identified(
+            planned_headings_identified(
                 measured,
                 vehicle,
                 goal_radius,

@@ -216,7 +216,7 @@ impl Policy for Intercept {
             horizon,
             model,
         } = *self;
-        let plan = match model {
+        let turning = match model {
             FieldModel::Uniform => {
                 return steer_by_estimate(
                     "the intercepting controller",
@@ -228,22 +228,36 @@ impl Policy for Intercept {
                     },
                 );
             }
-            FieldModel::AlongPath => dynamics::intercept_heading_along_path,
-            FieldModel::IdentifiedSwirl => dynamics::intercept_heading_identified,
-            FieldModel::IdentifiedSwirlTurning => dynamics::intercept_heading_identified_turning,
+            FieldModel::AlongPath => None,
+            FieldModel::IdentifiedSwirl => Some(false),
+            FieldModel::IdentifiedSwirlTurning => Some(true),
         };
         assert!(
             obs_dim >= 22,
             "the intercepting controller measuring the path reads three steps of history: observations of {obs_dim} values have none"
         );
-        for (row, action) in observations
-            .chunks_exact(obs_dim)
-            .zip(actions.chunks_exact_mut(2))
-        {
+        let measured = observations.chunks_exact(obs_dim).map(|row| {
             let state = State::from_array([row[0], row[1], row[2], row[3]]);
-            let measured = dynamics::measurements(&state, &row[4..22], &vehicle);
-            action.copy_from_slice(&plan(&state, measured, &vehicle, goal_radius, horizon));
-        }
+            (state, dynamics::measurements(&state, &row[4..22], &vehicle))
+        });
+        let Some(turning) = turning else {
+            for ((state, three), action) in measured.zip(actions.chunks_exact_mut(2)) {
+                let heading = dynamics::intercept_heading_along_path;
+                action.copy_from_slice(&heading(&state, three, &vehicle, goal_radius, horizon));
+            }
+            return;
+        };
+        // The swirl plans of all the rows made together, bit for bit those
+        // made one by one.
+        let headings = actions.as_chunks_mut::<2>().0;
+        dynamics::intercept_headings_identified(
+            measured,
+            &vehicle,
+            goal_radius,
+            horizon,
+            turning,
+            headings,
+        );
     }
 }
 
@@ -687,6 +701,41 @@ mod tests {
         let err = evaluate_disturbed(&mut Baseline, &mut NanPush, &starts, &config, PAPER_GAMMA)
             .unwrap_err();
         assert_eq!((err.episode, err.step, err.what), (0, 1, "disturbance"));
+    }
+
+    /// A policy asked for one row at a time.
+    struct RowByRow<P>(P);
+
+    impl<P: Policy> Policy for RowByRow<P> {
+        fn act(&mut self, observations: &[f64], obs_dim: usize, actions: &mut [f64]) {
+            let rows = observations.chunks_exact(obs_dim);
+            for (row, action) in rows.zip(actions.chunks_exact_mut(2)) {
+                self.0.act(row, obs_dim, action);
+            }
+        }
+    }
+
+    #[test]
+    fn the_swirl_controllers_act_on_a_batch_as_on_each_row_alone() {
+        // Their plans under identified swirls are made together for the
+        // whole batch: the same episodes, step for step, as one by one.
+        let starts = &paper_test_starts()[..30];
+        let sea = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+        for model in [
+            FieldModel::AlongPath,
+            FieldModel::IdentifiedSwirl,
+            FieldModel::IdentifiedSwirlTurning,
+        ] {
+            let controller = Intercept::with_model(&sea, model);
+            let config = controller.env(&sea);
+            let batch = evaluate(&mut controller.clone(), starts, &config, PAPER_GAMMA).unwrap();
+            let alone = evaluate(&mut RowByRow(controller), starts, &config, PAPER_GAMMA).unwrap();
+            assert_eq!(batch, alone, "{model:?}");
+            assert!(
+                batch.iter().filter(|e| e.reached).count() >= 25,
+                "{model:?}"
+            );
+        }
     }
 
     #[test]
