@@ -179,8 +179,7 @@ pub fn intercept_headings_identified(
     turning: bool,
     headings: &mut [[f64; 2]],
 ) {
-    let plans = planned_headings_identified;
-    plans(
+    planned_headings_identified(
         inputs,
         vehicle,
         goal_radius,

@@ -242,8 +242,14 @@ impl Policy for Intercept {
         });
         let Some(turning) = turning else {
             for ((state, three), action) in measured.zip(actions.chunks_exact_mut(2)) {
-                let heading = dynamics::intercept_heading_along_path;
-                action.copy_from_slice(&heading(&state, three, &vehicle, goal_radius, horizon));
+                let heading = dynamics::intercept_heading_along_path(
+                    &state,
+                    three,
+                    &vehicle,
+                    goal_radius,
+                    horizon,
+                );
+                action.copy_from_slice(&heading);
             }
             return;
         };
