@@ -14,6 +14,7 @@
 //! (`underwater_nav/envs.py`, `underwater_nav/vector.py`).
 
 mod convert;
+mod push;
 
 use disturbances::{Field, resolve_disturbance};
 use dynamics::{
@@ -31,6 +32,9 @@ use pyo3::types::{PyDict, PyString};
 use serde::Deserialize;
 
 use crate::convert::to_toml;
+use crate::push::{
+    Disturbing, angle_push, batch_disturbing, nature_push, nature_pushes, one_disturbing,
+};
 
 create_exception!(
     underwater_nav,
@@ -234,6 +238,29 @@ impl PyEnvConfig {
         (dx, dy)
     }
 
+    /// `count` starts `(x, y, v_x, v_y)`, `count × 4`, drawn from the
+    /// config's start distribution by one ChaCha8 RNG seeded with `seed`
+    /// (`dynamics::EnvConfig::sample_starts`): a held-out suite's starts
+    /// (its `[starts]` seed and count) and a profile's validation starts,
+    /// bit for bit.
+    fn sample_starts<'py>(
+        &self,
+        py: Python<'py>,
+        seed: u64,
+        count: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        if count > MAX_SAMPLED_STARTS {
+            return Err(PyValueError::new_err(format!(
+                "EnvConfig.sample_starts: count {count} is more than {MAX_SAMPLED_STARTS}"
+            )));
+        }
+        let starts = self.config.sample_starts(seed, count);
+        let values: Vec<f64> = starts.iter().flat_map(|s| s.to_array()).collect();
+        Ok(Array2::from_shape_vec((count, 4), values)
+            .expect("count × 4 values")
+            .into_pyarray(py))
+    }
+
     /// The config as the TOML the Rust side reads (`[env]` of a training
     /// config).
     fn to_toml(&self) -> PyResult<String> {
@@ -249,6 +276,9 @@ impl PyEnvConfig {
         )
     }
 }
+
+/// The most starts `EnvConfig.sample_starts` draws at once (320 MB).
+const MAX_SAMPLED_STARTS: usize = 10_000_000;
 
 /// An observation as a NumPy vector, `float32` or `float64`.
 fn observation_array<'py>(py: Python<'py>, values: &[f64], float32: bool) -> Bound<'py, PyAny> {
@@ -330,11 +360,17 @@ impl PyNavEnv {
     }
 
     /// One step under `action` (two numbers, clipped to [-1, 1] and scaled to
-    /// unit length): `(observation, reward, terminated, truncated)`.
+    /// unit length): `(observation, reward, terminated, truncated)`. An
+    /// adversary's `push` `(p_x, p_y)` is added to the field at the vehicle's
+    /// position; a `disturbance` `(d_x, d_y)` takes the field's place
+    /// (`NavEnv::step_with_disturbance`); at most one of the two.
+    #[pyo3(signature = (action, push=None, disturbance=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         action: PyArrayLike1<'py, f64, AllowTypeChange>,
+        push: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+        disturbance: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
     ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool)> {
         let action = action.as_array();
         if action.len() != 2 {
@@ -354,7 +390,15 @@ impl PyNavEnv {
                 "NavEnv::step: action {action:?} is not finite"
             )));
         }
-        let transition = self.env.step(action);
+        let transition = match one_disturbing("NavEnv::step", push, disturbance)? {
+            Disturbing::Field => self.env.step(action),
+            Disturbing::Push([px, py]) => {
+                let State { x, y, .. } = self.env.state();
+                let [dx, dy] = self.env.field().at(x, y);
+                self.env.step_with_disturbance(action, [dx + px, dy + py])
+            }
+            Disturbing::Instead(disturbance) => self.env.step_with_disturbance(action, disturbance),
+        };
         self.running = !transition.done();
         Ok((
             observation_array(py, &transition.observation, self.float32),
@@ -464,7 +508,12 @@ impl PyBatchEnv {
 
     /// Checks `actions` (`n_envs × 2`, finite), steps every environment
     /// without the GIL, and gathers the results.
-    fn step_slice<'py, T>(&mut self, py: Python<'py>, actions: &[T]) -> PyResult<StepResult<'py>>
+    fn step_slice<'py, T>(
+        &mut self,
+        py: Python<'py>,
+        actions: &[T],
+        disturbing: &Disturbing<Vec<f64>>,
+    ) -> PyResult<StepResult<'py>>
     where
         T: Copy + Into<f64> + Send + Sync,
     {
@@ -477,7 +526,11 @@ impl PyBatchEnv {
             )));
         }
         let batch = &mut self.batch;
-        py.detach(|| batch.step(actions));
+        py.detach(|| match disturbing {
+            Disturbing::Field => batch.step(actions),
+            Disturbing::Push(pushes) => batch.step_with_added_disturbance(actions, pushes),
+            Disturbing::Instead(disturbances) => batch.step_with_disturbance(actions, disturbances),
+        });
         let n_envs = self.batch.n_envs();
         let (finals, ended) = self.final_batch(py);
         Ok((
@@ -496,6 +549,7 @@ impl PyBatchEnv {
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyArray2<T>>,
+        disturbing: &Disturbing<Vec<f64>>,
     ) -> PyResult<StepResult<'py>>
     where
         T: Element + Copy + Into<f64> + Send + Sync,
@@ -506,10 +560,10 @@ impl PyBatchEnv {
         // `as_slice` also accepts a Fortran-ordered array, whose memory is
         // not the row-major layout `BatchEnv::step` reads.
         match actions.as_slice() {
-            Ok(slice) if c_contiguous => self.step_slice(py, slice),
+            Ok(slice) if c_contiguous => self.step_slice(py, slice, disturbing),
             _ => {
                 let owned: Vec<T> = actions.as_array().iter().copied().collect();
-                self.step_slice(py, &owned)
+                self.step_slice(py, &owned, disturbing)
             }
         }
     }
@@ -622,22 +676,31 @@ impl PyBatchEnv {
     /// One step of every environment under `actions` (`n_envs × 2`; float32
     /// and float64 arrays are read in place, anything else is converted):
     /// `(observations, rewards, terminated, truncated, final_observations,
-    /// ended)`, the last two `None` when no episode ended.
+    /// ended)`, the last two `None` when no episode ended. An adversary's
+    /// `pushes` (`n_envs × 2`) are added to the field at each position
+    /// (`BatchEnv::step_with_added_disturbance`); `disturbances` take the
+    /// field's place (`BatchEnv::step_with_disturbance`); at most one of the
+    /// two, checked before any environment moves.
+    #[pyo3(signature = (actions, pushes=None, disturbances=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
+        pushes: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
+        disturbances: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
     ) -> PyResult<StepResult<'py>> {
+        let n_envs = self.batch.n_envs();
+        let disturbing = batch_disturbing("BatchEnv::step", n_envs, pushes, disturbances)?;
         if let Ok(actions) = actions.cast::<PyArray2<f32>>() {
-            return self.step_array(py, actions);
+            return self.step_array(py, actions, &disturbing);
         }
         if let Ok(actions) = actions.cast::<PyArray2<f64>>() {
-            return self.step_array(py, actions);
+            return self.step_array(py, actions, &disturbing);
         }
         let actions = actions.extract::<PyArrayLike2<'py, f64, AllowTypeChange>>()?;
         self.check_shape(actions.shape())?;
         let owned: Vec<f64> = actions.as_array().iter().copied().collect();
-        self.step_slice(py, &owned)
+        self.step_slice(py, &owned, &disturbing)
     }
 
     /// The current observations, `n_envs × obs_dim`.
@@ -941,9 +1004,10 @@ fn intercept_swirl_turning_action(
 mod _core {
     #[pymodule_export]
     use super::{
-        ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, baseline_action,
-        baseline_actions, compensator_action, intercept_action, intercept_path_action,
-        intercept_swirl_action, intercept_swirl_turning_action,
+        ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, angle_push,
+        baseline_action, baseline_actions, compensator_action, intercept_action,
+        intercept_path_action, intercept_swirl_action, intercept_swirl_turning_action, nature_push,
+        nature_pushes,
     };
 
     use pyo3::prelude::*;

@@ -2,9 +2,13 @@
 
 import doctest
 
+import pytest
+
 import underwater_nav
+import underwater_nav.adversary
 
 
-def test_package_docstring_examples():
-    result = doctest.testmod(underwater_nav)
+@pytest.mark.parametrize("module", [underwater_nav, underwater_nav.adversary])
+def test_docstring_examples(module):
+    result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0

@@ -36,11 +36,21 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 - :func:`intercept_swirl_turning_action`: the same with plans under the
   swirl that turn as well (steering at a constant angle to the goal's
   bearing where that arrives sooner).
+- An adversary acts through ``step(action, push=...)`` (added to the field)
+  or ``step(action, disturbance=...)`` (in its place), and ``pushes=`` /
+  ``disturbances=`` of the vector env; :func:`nature_push`,
+  :func:`nature_pushes` and :func:`angle_push` turn a player's action into
+  a push as the Rust trainers do.
+- :class:`Suite` (``underwater_nav.suite``): a held-out field suite
+  (``configs/heldout.toml``), a policy scored on every field from its
+  starts as the Rust robustness measurement does, and the committed
+  results (the oracle's) to measure it against.
 """
 
 from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
+from .adversary import NATURE_BUDGET, angle_push, nature_push, nature_pushes
 from .baseline import (
     baseline_action,
     baseline_actions,
@@ -51,6 +61,7 @@ from .baseline import (
     intercept_swirl_turning_action,
 )
 from .envs import UnderwaterNavEnv, make_config
+from .suite import Suite
 from .vector import UnderwaterNavVectorEnv
 
 ENV_ID = "UnderwaterNav-v0"
@@ -70,13 +81,16 @@ if ENV_ID not in registry:
 __all__ = [
     "ENV_ID",
     "MAX_HISTORY",
+    "NATURE_BUDGET",
     "PAPER_DISTURBANCES",
     "STEP_REWARD",
+    "Suite",
     "ConfigError",
     "DisturbanceError",
     "EnvConfig",
     "UnderwaterNavEnv",
     "UnderwaterNavVectorEnv",
+    "angle_push",
     "baseline_action",
     "baseline_actions",
     "compensator_action",
@@ -85,4 +99,6 @@ __all__ = [
     "intercept_swirl_action",
     "intercept_swirl_turning_action",
     "make_config",
+    "nature_push",
+    "nature_pushes",
 ]

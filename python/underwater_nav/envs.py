@@ -135,10 +135,23 @@ class UnderwaterNavEnv(gym.Env):
             return self._env.reset_to(tuple(start.tolist())), {}
         return self._env.reset(seed), {}
 
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+    def step(
+        self, action: Any, *, push: Any = None, disturbance: Any = None
+    ) -> tuple[np.ndarray, float, bool, bool, dict]:
         """One step; ``action`` is any two numbers (clipped and scaled to
-        unit length by the simulator)."""
-        observation, reward, terminated, truncated = self._env.step(action)
+        unit length by the simulator).
+
+        An adversary acts through the keywords (call them on
+        ``env.unwrapped``: Gymnasium's wrappers pass the action alone):
+        ``push=(p_x, p_y)`` is added to the field at the vehicle's position,
+        as the worst-case attacker and nature on top of a field push;
+        ``disturbance=(d_x, d_y)`` takes the field's place, as the paper's
+        nature does in its robust training. At most one of the two;
+        ``nature_push`` and ``angle_push`` turn a player's action into a push
+        as the Rust trainers do."""
+        observation, reward, terminated, truncated = self._env.step(
+            action, push=push, disturbance=disturbance
+        )
         return observation, reward, terminated, truncated, {}
 
     @property

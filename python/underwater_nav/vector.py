@@ -112,10 +112,19 @@ class UnderwaterNavVectorEnv(VectorEnv):
         super().reset(seed=seed)
         return self._batch.reset(seed), {}
 
-    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+    def step(
+        self, actions: Any, *, pushes: Any = None, disturbances: Any = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """One step of every environment under ``actions``
-        (``(num_envs, 2)``; float32 and float64 arrays are read in place)."""
-        observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(actions)
+        (``(num_envs, 2)``; float32 and float64 arrays are read in place).
+
+        An adversary acts through the keywords, each ``(num_envs, 2)``:
+        ``pushes`` are added to the field at each position, ``disturbances``
+        take the field's place (see ``UnderwaterNavEnv.step``); at most one
+        of the two, checked before any environment moves."""
+        observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
+            actions, pushes=pushes, disturbances=disturbances
+        )
         if final_obs is None:
             return observations, rewards, terminated, truncated, {}
         infos = {

@@ -466,6 +466,14 @@ impl EnvConfig {
         let vy = uniform(v);
         State { x, y, vx, vy }
     }
+
+    /// `count` starts drawn by [`EnvConfig::sample_start`] from one ChaCha8
+    /// RNG seeded with `seed`: how a held-out suite's, a profile's
+    /// validation and an attack's validation starts are drawn.
+    pub fn sample_starts(&self, seed: u64, count: usize) -> Vec<State> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..count).map(|_| self.sample_start(&mut rng)).collect()
+    }
 }
 
 /// The largest start coordinate, in metres from the goal: larger starts are

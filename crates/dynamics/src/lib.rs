@@ -101,4 +101,4 @@ pub use search::{
     earliest_constant_heading, earliest_refined_heading, earliest_refined_heading_under,
     earliest_refined_turning_under,
 };
-pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, unit_heading};
+pub use vehicle::{NATURE_LIMIT, State, THRUST_LIMIT, Vehicle, angle_push, unit_heading};

@@ -273,6 +273,19 @@ fn one_seed_gives_one_sequence_of_starts_inside_the_box() {
     }
 }
 
+#[test]
+fn sample_starts_draws_from_one_rng_seeded_with_the_seed() {
+    let config = EnvConfig::default();
+    let starts = config.sample_starts(11, 50);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let one_by_one: Vec<State> = (0..50).map(|_| config.sample_start(&mut rng)).collect();
+    assert_eq!(starts, one_by_one);
+    // The first draws of a longer sequence are the shorter one.
+    assert_eq!(config.sample_starts(11, 80)[..50], starts[..]);
+    assert_ne!(config.sample_starts(12, 50), starts);
+    assert!(config.sample_starts(11, 0).is_empty());
+}
+
 /// Steps `batch` and `singles` (environment `i` of the batch beside
 /// `singles[i]`, whose current observation is `single_obs[i]`) in lockstep
 /// for `steps` steps under the same actions, asserting that they agree bit

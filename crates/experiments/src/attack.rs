@@ -487,10 +487,10 @@ pub fn attack(
             .as_mut_slice()
             .fill(0.0);
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(seed, attack_seed_purpose::VALIDATION));
-    let validation: Vec<State> = (0..config.validation_starts)
-        .map(|_| env.sample_start(&mut rng))
-        .collect();
+    let validation = env.sample_starts(
+        derive_seed(seed, attack_seed_purpose::VALIDATION),
+        config.validation_starts,
+    );
     // The vehicle's returns under an attacker's mean, on the validation starts.
     let validate = |attacker: &ActorCritic| {
         let mut vehicle = target.policy(vehicle_noise(EVAL_NOISE_SEED));

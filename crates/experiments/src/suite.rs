@@ -216,10 +216,7 @@ impl Suite {
 
     /// The suite's starts under `env`'s start distribution.
     pub fn starts(&self, env: &EnvConfig) -> Vec<State> {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.starts.seed);
-        (0..self.starts.count)
-            .map(|_| env.sample_start(&mut rng))
-            .collect()
+        env.sample_starts(self.starts.seed, self.starts.count)
     }
 
     /// The suite as a TOML file, one line per field, with a header saying how

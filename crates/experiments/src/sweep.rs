@@ -18,8 +18,6 @@ use disturbances::{Field, PAPER_DISTURBANCES};
 use dynamics::{EnvConfig, Memory, State};
 use oracle::{Oracle, OracleOptions};
 use ppo::PpoConfig;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::evaluate_agent_episodes;
@@ -577,10 +575,8 @@ impl Profile {
 
     /// The validation starts (deterministic from the profile).
     pub fn validation_starts(&self) -> Vec<State> {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.validation.seed);
-        (0..self.validation.count)
-            .map(|_| self.env.sample_start(&mut rng))
-            .collect()
+        self.env
+            .sample_starts(self.validation.seed, self.validation.count)
     }
 
     /// How tables call `method`: its title, or its variant's.

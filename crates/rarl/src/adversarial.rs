@@ -106,24 +106,6 @@ impl<'a> AdversarialEnv<'a> {
     }
 }
 
-/// The push of a player that heads `angle` radians (counter-clockwise) from
-/// the direction straight away from the goal, with length `budget`:
-/// `budget · R(angle) · (x, y) / |(x, y)|`, along +x at the goal itself.
-///
-/// An angle measured from the goal direction favours no direction of the
-/// sea (unlike clipping a vector per component, which favours the
-/// diagonals), and angle 0 is the analytic attacker: straight away from the
-/// goal.
-pub fn angle_push(angle: f64, budget: f64, x: f64, y: f64) -> [f64; 2] {
-    let r = x.hypot(y);
-    let (ux, uy) = if r > 0.0 { (x / r, y / r) } else { (1.0, 0.0) };
-    let (sin, cos) = angle.sin_cos();
-    [
-        budget * (cos * ux - sin * uy),
-        budget * (sin * ux + cos * uy),
-    ]
-}
-
 /// The paper's nature's raw actions (row-major `n × 2`) as disturbances
 /// ([`Push::PAPER`], which needs no position).
 pub fn nature_disturbances(actions: &[f32]) -> Vec<f64> {
@@ -212,28 +194,6 @@ impl VecEnv for AdversarialEnv<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn angle_pushes_are_measured_from_away_from_the_goal() {
-        let close =
-            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-15 && (a[1] - b[1]).abs() < 1e-15;
-        // From (3, 4): away from the goal is (0.6, 0.8).
-        assert!(close(angle_push(0.0, 0.5, 3.0, 4.0), [0.3, 0.4]));
-        // A quarter turn counter-clockwise: (−0.8, 0.6).
-        let quarter = angle_push(std::f64::consts::FRAC_PI_2, 1.0, 3.0, 4.0);
-        assert!(close(quarter, [-0.8, 0.6]), "{quarter:?}");
-        // Half a turn pushes towards the goal.
-        assert!(close(
-            angle_push(std::f64::consts::PI, 0.5, 3.0, 4.0),
-            [-0.3, -0.4]
-        ));
-        // At the goal: along +x. The length is always the budget.
-        assert_eq!(angle_push(0.0, 0.5, 0.0, 0.0), [0.5, 0.0]);
-        for angle in [-7.0, -1.0, 0.3, 2.0, 100.0] {
-            let [dx, dy] = angle_push(angle, 0.5, -2.0, 9.0);
-            assert!((dx.hypot(dy) - 0.5).abs() < 1e-15);
-        }
-    }
 
     #[test]
     fn each_player_clips_to_its_own_bound() {

@@ -39,6 +39,8 @@ mod adversarial;
 mod nature;
 mod train;
 
-pub use adversarial::{AdversarialEnv, Role, angle_push, nature_disturbances};
+pub use adversarial::{AdversarialEnv, Role, nature_disturbances};
+/// Re-exported from `dynamics`, where the push meets the environment.
+pub use dynamics::angle_push;
 pub use nature::{NatureConfig, NatureConfigError, Parametrisation, Push};
 pub use train::{RARL_CHECKPOINT_FORMAT, RARL_CHECKPOINT_VERSION, RarlTrainer, rarl_seed_purpose};

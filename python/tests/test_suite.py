@@ -1,0 +1,104 @@
+"""The held-out suite from Python: the committed robustness measurement of
+the baseline replays episode for episode, and bad suite files are refused
+with the file and the key."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+import underwater_nav
+from conftest import REPO
+from underwater_nav.suite import Suite, committed_lengths, steps_behind
+
+HELDOUT = REPO / "configs" / "heldout.toml"
+JOBS = REPO / "results" / "quick" / "jobs"
+FIELDS_CSV = REPO / "results" / "quick" / "robustness_fields.csv"
+
+
+def test_the_suite_file_reads_as_the_rust_sweep_reads_it():
+    suite = Suite.load(HELDOUT)
+    assert suite.name == "heldout"
+    assert len(suite.fields) == 40 and suite.fields[0][0] == "swirl-1"
+    assert (suite.start_seed, suite.start_count) == (20261216, 100)
+    starts = suite.starts()
+    assert starts.shape == (100, 4)
+    assert np.all(np.abs(starts[:, :2]) <= 10.0) and np.all(np.abs(starts[:, 2:]) <= 2.0)
+    # The same seed draws the same starts; another seed others.
+    assert np.array_equal(starts, suite.starts())
+    other = underwater_nav.make_config().sample_starts(suite.start_seed + 1, 100)
+    assert not np.array_equal(starts, other)
+
+
+def test_the_baseline_on_the_heldout_suite_replays_the_committed_measurement():
+    suite = Suite.load(HELDOUT)
+    mine = suite.evaluate(underwater_nav.baseline_actions)
+    committed = committed_lengths(JOBS / "baseline-suite.json")
+    assert list(mine) == list(committed) == [name for name, _ in suite.fields]
+    for name, outcome in mine.items():
+        assert np.array_equal(outcome.lengths, committed[name].lengths), name
+        assert np.array_equal(outcome.reached, committed[name].reached), name
+    # Steps behind the oracle, as the committed Robustness table gives them.
+    behind = steps_behind(mine, committed_lengths(JOBS / "oracle-suite.json"))
+    with FIELDS_CSV.open() as file:
+        rows = [r for r in csv.DictReader(file) if r["method"] == "baseline" and r["actions"] == "deterministic"]
+    assert len(rows) == 40
+    for row in rows:
+        assert behind[row["field"]] == float(row["behind_oracle"]), row["field"]
+        assert mine[row["field"]].success_rate == pytest.approx(float(row["success_rate"]), abs=1e-12)
+
+
+def test_a_policy_that_is_not_the_baseline_scores_otherwise():
+    # The measurement sees the policy: in a weak swirl (b = -0.117), where
+    # the baseline arrives from 99 of 100 starts, always heading along +x
+    # arrives from few of them.
+    suite = Suite.load(HELDOUT)
+    weak = [(name, field) for name, field in suite.fields if name == "swirl-3"]
+    small = Suite(name="one", fields=weak, start_seed=suite.start_seed, start_count=20)
+    east = small.evaluate(lambda observations: np.tile([1.0, 0.0], (len(observations), 1)))
+    baseline = small.evaluate(underwater_nav.baseline_actions)
+    assert east["swirl-3"].mean_length > baseline["swirl-3"].mean_length + 20
+    assert east["swirl-3"].success_rate < baseline["swirl-3"].success_rate
+    assert len(east["swirl-3"].lengths) == 20
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("name = 'x'\n[starts]\ncount = 10\nseed = 1\n", "at least one"),
+        ("name = 'x y'\n[starts]\ncount = 10\nseed = 1\n", "`name` must be letters"),
+        ("name = 'x'\n[starts]\ncount = 0\nseed = 1\n[[fields]]\nname = 'a'\ndisturbance = 'swirl'\n", "starts.count"),
+        ("name = 'x'\n[starts]\ncount = 5\nseed = -1\n[[fields]]\nname = 'a'\ndisturbance = 'swirl'\n", "starts.seed"),
+        ("name = 'x'\ncolour = 1\n", "unknown keys \\['colour'\\]"),
+        (
+            "name = 'x'\n[starts]\ncount = 5\nseed = 1\n[[fields]]\nname = 'a'\ndisturbance = 'swirl'\n"
+            "[[fields]]\nname = 'a'\ndisturbance = 'swirl'\n",
+            "listed twice",
+        ),
+        (
+            "name = 'x'\n[starts]\ncount = 5\nseed = 1\n[[fields]]\nname = 'a'\n"
+            "disturbance = { kind = 'swirl', b = 1e9, x0 = 0.0, y0 = 0.0 }\n",
+            "field `a`: ",
+        ),
+        ("name = \n", "not a suite file"),
+    ],
+)
+def test_bad_suite_files_are_refused_naming_the_file(tmp_path, text, message):
+    path = tmp_path / "suite.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message) as info:
+        Suite.load(path)
+    assert str(path) in str(info.value)
+
+
+def test_committed_lengths_refuses_what_holds_no_suite(tmp_path):
+    path = tmp_path / "job.json"
+    path.write_text('{"robustness": null}')
+    with pytest.raises(ValueError, match="no suite record"):
+        committed_lengths(path)
+    with pytest.raises(ValueError, match="'deterministic' or 'stochastic'"):
+        committed_lengths(JOBS / "oracle-suite.json", actions="mean")
+    with pytest.raises(ValueError, match="more than"):
+        underwater_nav.make_config().sample_starts(0, 10**9)

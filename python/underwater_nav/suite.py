@@ -1,0 +1,201 @@
+"""Held-out field suites from Python: the robustness measurement of the Rust
+sweep (``cargo xtask reproduce``'s Robustness tables) for your own agent.
+
+A suite file (``configs/heldout.toml``, drawn by ``cargo xtask suite``)
+names fields beyond the paper's four and a seed for fresh starts.
+:meth:`Suite.evaluate` scores a policy on every field from those starts, as
+the Rust evaluation does (every start to its episode's end, the same starts
+bit for bit), and :func:`committed_lengths` reads the same record from a
+committed job result, the oracle's among them, so that a policy's mean
+steps behind the oracle per field is one subtraction:
+
+>>> import numpy as np
+>>> import underwater_nav
+>>> from underwater_nav.suite import Suite, committed_lengths, steps_behind
+>>> suite = Suite.load("../configs/heldout.toml")                 # doctest: +SKIP
+>>> mine = suite.evaluate(underwater_nav.baseline_actions)        # doctest: +SKIP
+>>> oracle = committed_lengths("../results/quick/jobs/oracle-suite.json")  # doctest: +SKIP
+>>> round(steps_behind(mine, oracle)["swirl-1"], 2)               # doctest: +SKIP
+21.13
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .envs import make_config
+from .vector import UnderwaterNavVectorEnv
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+"""What a suite's field names are made of (the Rust `Suite::validate`'s
+rule; the suite's own name has no `.`)."""
+
+MAX_EPISODES = 10_000_000
+"""The most episodes (fields × starts) a suite may hold, as in Rust."""
+
+
+@dataclass(frozen=True)
+class Outcomes:
+    """One field's episodes: their lengths (steps; the return is minus the
+    length) and whether each reached the goal, in the order of the starts."""
+
+    lengths: np.ndarray
+    reached: np.ndarray
+
+    @property
+    def mean_length(self) -> float:
+        """The mean length (minus the mean undiscounted return)."""
+        return float(np.sum(self.lengths)) / len(self.lengths)
+
+    @property
+    def success_rate(self) -> float:
+        """The share of episodes that reached the goal."""
+        return float(np.sum(self.reached)) / len(self.reached)
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A held-out field suite: its name, its fields (name and disturbance,
+    any field description ``make_config`` takes), and its starts' seed and
+    count."""
+
+    name: str
+    fields: list[tuple[str, Any]]
+    start_seed: int
+    start_count: int
+
+    @classmethod
+    def load(cls, path: str | Path) -> Suite:
+        """The suite in the TOML file ``path``; ``ValueError`` naming the
+        file and the key for anything the Rust sweep would refuse (each
+        field's disturbance is checked by the Rust side, with its message,
+        when a config is made of it)."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as err:
+            raise ValueError(f"{path}: cannot read the suite: {err}") from err
+        try:
+            table = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise ValueError(f"{path}: not a suite file: {err}") from err
+        unknown = set(table) - {"name", "generator", "starts", "fields"}
+        if unknown:
+            raise ValueError(f"{path}: unknown keys {sorted(unknown)} (a suite has name, generator, starts, fields)")
+        name = table.get("name")
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]+", name):
+            raise ValueError(f"{path}: `name` must be letters, digits, - or _, got {name!r}")
+        starts = table.get("starts")
+        if not isinstance(starts, dict) or set(starts) != {"count", "seed"}:
+            raise ValueError(f"{path}: [starts] must hold exactly `count` and `seed`, got {starts!r}")
+        count, seed = starts["count"], starts["seed"]
+        if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+            raise ValueError(f"{path}: starts.count must be a positive integer, got {count!r}")
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**64:
+            raise ValueError(f"{path}: starts.seed must be an integer in [0, 2**64), got {seed!r}")
+        entries = table.get("fields")
+        if not isinstance(entries, list) or not entries:
+            raise ValueError(f"{path}: a suite needs at least one [[fields]] entry")
+        fields: list[tuple[str, Any]] = []
+        for i, entry in enumerate(entries, start=1):
+            if not isinstance(entry, dict) or set(entry) != {"name", "disturbance"}:
+                raise ValueError(f"{path}: field {i} must hold exactly `name` and `disturbance`, got {entry!r}")
+            field_name = entry["name"]
+            if not isinstance(field_name, str) or not NAME.match(field_name):
+                raise ValueError(f"{path}: field {i}: `name` must be letters, digits, -, _ or ., got {field_name!r}")
+            if any(field_name == seen for seen, _ in fields):
+                raise ValueError(f"{path}: field name `{field_name}` is listed twice")
+            try:
+                make_config(entry["disturbance"])
+            except ValueError as err:
+                raise ValueError(f"{path}: field `{field_name}`: {err}") from err
+            fields.append((field_name, entry["disturbance"]))
+        if len(fields) * count > MAX_EPISODES:
+            raise ValueError(
+                f"{path}: {len(fields)} fields × {count} starts is more than {MAX_EPISODES} episodes"
+            )
+        return cls(name=name, fields=fields, start_seed=seed, start_count=count)
+
+    def starts(self, config: dict | None = None) -> np.ndarray:
+        """The suite's starts, ``(start_count, 4)`` rows ``(x, y, v_x,
+        v_y)``, under the start distribution of ``config`` (the paper's by
+        default): the Rust ``Suite::starts``, bit for bit."""
+        return make_config(None, None, config).sample_starts(self.start_seed, self.start_count)
+
+    def evaluate(
+        self,
+        policy: Callable[[np.ndarray], Any],
+        memory: Any = None,
+        config: dict | None = None,
+    ) -> dict[str, Outcomes]:
+        """Every field's :class:`Outcomes` for ``policy`` from the suite's
+        starts: ``policy`` maps a batch of observations (``n × obs_dim``,
+        float64) to actions (``n × 2``), one call a step for all the
+        starts of a field; ``memory`` and ``config`` are the environment's
+        (the field is the suite's). Each start runs to its episode's end,
+        as the Rust evaluation does; a start whose episode has ended keeps
+        being stepped from a new start (the vector env resets it) until
+        every one has ended, so a policy with state of its own must not
+        count on the rows it sees."""
+        starts = self.starts(config)
+        outcomes: dict[str, Outcomes] = {}
+        for name, disturbance in self.fields:
+            envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config)
+            observations, _ = envs.reset(options={"starts": starts})
+            lengths = np.zeros(len(starts), dtype=np.int64)
+            reached = np.zeros(len(starts), dtype=bool)
+            done = np.zeros(len(starts), dtype=bool)
+            while not done.all():
+                actions = np.asarray(policy(observations), dtype=np.float64)
+                observations, _, terminated, truncated, _ = envs.step(actions)
+                ended = (terminated | truncated) & ~done
+                lengths[ended] = envs.episode_lengths()[ended]
+                reached[ended] = terminated[ended]
+                done |= ended
+            outcomes[name] = Outcomes(lengths=lengths, reached=reached)
+        return outcomes
+
+
+def committed_lengths(path: str | Path, actions: str = "deterministic") -> dict[str, Outcomes]:
+    """Each suite field's :class:`Outcomes` from a job result of the Rust
+    sweep (``results/<profile>/jobs/<job>.json``; the oracle's is
+    ``oracle-suite.json``), with mean (``"deterministic"``) or sampled
+    (``"stochastic"``) actions."""
+    if actions not in ("deterministic", "stochastic"):
+        raise ValueError(f"actions must be 'deterministic' or 'stochastic', got {actions!r}")
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+        suite = record["robustness"]["suite"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ValueError(f"{path}: no suite record in this job result ({err!r})") from err
+    return {
+        entry["field"]: Outcomes(
+            lengths=np.asarray(entry[actions]["lengths"], dtype=np.int64),
+            reached=np.asarray(entry[actions]["reached"], dtype=bool),
+        )
+        for entry in suite
+    }
+
+
+def steps_behind(outcomes: dict[str, Outcomes], reference: dict[str, Outcomes]) -> dict[str, float]:
+    """Per field, how many steps longer ``outcomes``' episodes are on
+    average than ``reference``'s (the oracle's: the Robustness tables'
+    "behind the oracle"), for the fields both hold."""
+    return {
+        name: outcome.mean_length - reference[name].mean_length
+        for name, outcome in outcomes.items()
+        if name in reference
+    }
