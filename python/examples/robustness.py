@@ -95,7 +95,7 @@ def main() -> None:
             actions = underwater_nav.baseline_actions(observations)
             pushes = None
             if attacked:
-                pushes = np.array([underwater_nav.angle_push(0.0, o[0], o[1]) for o in observations])
+                pushes = underwater_nav.angle_pushes(np.zeros(len(observations)), observations)
             observations, _, terminated, truncated, _ = envs.step(actions, disturbances=pushes)
             ended = (terminated | truncated) & ~done
             lengths[ended] = envs.episode_lengths()[ended]

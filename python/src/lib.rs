@@ -33,7 +33,8 @@ use serde::Deserialize;
 
 use crate::convert::to_toml;
 use crate::push::{
-    Disturbing, angle_push, batch_disturbing, nature_push, nature_pushes, one_disturbing,
+    Disturbing, angle_push, angle_pushes, batch_disturbing, nature_push, nature_pushes,
+    one_disturbing,
 };
 
 create_exception!(
@@ -1004,7 +1005,7 @@ fn intercept_swirl_turning_action(
 mod _core {
     #[pymodule_export]
     use super::{
-        ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, angle_push,
+        ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, angle_push, angle_pushes,
         baseline_action, baseline_actions, compensator_action, intercept_action,
         intercept_path_action, intercept_swirl_action, intercept_swirl_turning_action, nature_push,
         nature_pushes,

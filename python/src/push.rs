@@ -171,3 +171,37 @@ pub(crate) fn angle_push(angle: f64, x: f64, y: f64, budget: f64) -> PyResult<(f
     let [px, py] = dynamics::angle_push(angle, budget, x, y);
     Ok((px, py))
 }
+
+/// [`angle_push`] for a batch: `angles[i]` (`n`) at the position that
+/// begins row `i` of `observations` (`n × obs_dim`, `obs_dim ≥ 2`), `n × 2`.
+#[pyfunction]
+#[pyo3(signature = (angles, observations, budget=dynamics::NATURE_LIMIT))]
+pub(crate) fn angle_pushes<'py>(
+    py: Python<'py>,
+    angles: PyArrayLike1<'py, f64, AllowTypeChange>,
+    observations: PyArrayLike2<'py, f64, AllowTypeChange>,
+    budget: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let budget = checked_budget("angle_pushes", budget)?;
+    let (angles, observations) = (angles.as_array(), observations.as_array());
+    let (n, obs_dim) = observations.dim();
+    if obs_dim < 2 || angles.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "angle_pushes: {} angles for observations of shape ({n}, {obs_dim}); expected one angle per row and rows that begin with the position (x, y)",
+            angles.len()
+        )));
+    }
+    let mut pushes = Vec::with_capacity(2 * n);
+    for (i, (&angle, row)) in angles.iter().zip(observations.outer_iter()).enumerate() {
+        let (x, y) = (row[0], row[1]);
+        if !(angle.is_finite() && x.is_finite() && y.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "angle_pushes: row {i}: angle {angle}, x {x} and y {y} must be finite"
+            )));
+        }
+        pushes.extend(dynamics::angle_push(angle, budget, x, y));
+    }
+    Ok(Array2::from_shape_vec((n, 2), pushes)
+        .expect("n × 2 values")
+        .into_pyarray(py))
+}

@@ -126,6 +126,13 @@ def test_angle_push_is_measured_from_away_from_the_goal():
     x, y = underwater_nav.angle_push(math.pi / 2, 3.0, 4.0, budget=1.0)
     assert math.isclose(x, -0.8, rel_tol=1e-15) and math.isclose(y, 0.6, rel_tol=1e-15)
     assert underwater_nav.angle_push(1.0, 0.0, 0.0) == pytest.approx((0.5 * math.cos(1.0), 0.5 * math.sin(1.0)))
+    rng = np.random.default_rng(5)
+    angles = rng.uniform(-7.0, 7.0, 50)
+    observations = rng.uniform(-10.0, 10.0, (50, 6))
+    observations[3, :2] = 0.0
+    pushes = underwater_nav.angle_pushes(angles, observations)
+    for angle, observation, push in zip(angles, observations, pushes):
+        assert underwater_nav.angle_push(angle, observation[0], observation[1]) == tuple(push)
 
 
 def test_the_committed_attack_on_the_baseline_replays_from_python(paper_starts):
@@ -188,6 +195,8 @@ def test_bad_pushes_are_refused_and_move_nothing():
         (lambda: underwater_nav.nature_push((1.0, math.nan)), "is not two finite numbers"),
         (lambda: underwater_nav.nature_pushes(np.zeros((2, 3))), r"actions have shape \(2, 3\), expected \(n, 2\)"),
         (lambda: underwater_nav.angle_push(math.nan, 1.0, 1.0), "must be finite"),
+        (lambda: underwater_nav.angle_pushes([0.0], np.zeros((2, 4))), "1 angles for observations of shape \\(2, 4\\)"),
+        (lambda: underwater_nav.angle_pushes([0.0, math.inf], np.zeros((2, 4))), "row 1: angle inf"),
     ):
         with pytest.raises(ValueError, match=message):
             call()

@@ -39,7 +39,7 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 - An adversary acts through ``step(action, push=...)`` (added to the field)
   or ``step(action, disturbance=...)`` (in its place), and ``pushes=`` /
   ``disturbances=`` of the vector env; :func:`nature_push`,
-  :func:`nature_pushes` and :func:`angle_push` turn a player's action into
+  :func:`nature_pushes`, :func:`angle_push` and :func:`angle_pushes` turn a player's action into
   a push as the Rust trainers do.
 - :class:`Suite` (``underwater_nav.suite``): a held-out field suite
   (``configs/heldout.toml``), a policy scored on every field from its
@@ -50,7 +50,7 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
-from .adversary import NATURE_BUDGET, angle_push, nature_push, nature_pushes
+from .adversary import NATURE_BUDGET, angle_push, angle_pushes, nature_push, nature_pushes
 from .baseline import (
     baseline_action,
     baseline_actions,
@@ -91,6 +91,7 @@ __all__ = [
     "UnderwaterNavEnv",
     "UnderwaterNavVectorEnv",
     "angle_push",
+    "angle_pushes",
     "baseline_action",
     "baseline_actions",
     "compensator_action",

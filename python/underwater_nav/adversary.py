@@ -47,3 +47,12 @@ def angle_push(angle: float, x: float, y: float, budget: float = NATURE_BUDGET) 
     the parametrisation of the worst-case attacker and of the angle nature
     (both add it to the field: ``step(action, push=angle_push(...))``)."""
     return _core.angle_push(float(angle), float(x), float(y), float(budget))
+
+
+def angle_pushes(angles, observations, budget: float = NATURE_BUDGET) -> np.ndarray:
+    """:func:`angle_push` for a batch: ``angles[i]`` at the position that
+    begins row ``i`` of ``observations`` (``n × obs_dim``), ``n × 2`` float64,
+    in one call."""
+    return _core.angle_pushes(
+        np.asarray(angles, dtype=np.float64).ravel(), np.asarray(observations, dtype=np.float64), float(budget)
+    )
