@@ -363,8 +363,9 @@ impl PyNavEnv {
     /// One step under `action` (two numbers, clipped to [-1, 1] and scaled to
     /// unit length): `(observation, reward, terminated, truncated)`. An
     /// adversary's `push` `(p_x, p_y)` is added to the field at the vehicle's
-    /// position; a `disturbance` `(d_x, d_y)` takes the field's place
-    /// (`NavEnv::step_with_disturbance`); at most one of the two.
+    /// position (`NavEnv::step_with_added_disturbance`); a `disturbance`
+    /// `(d_x, d_y)` takes the field's place (`NavEnv::step_with_disturbance`);
+    /// at most one of the two.
     #[pyo3(signature = (action, push=None, disturbance=None))]
     fn step<'py>(
         &mut self,
@@ -393,11 +394,7 @@ impl PyNavEnv {
         }
         let transition = match one_disturbing("NavEnv::step", push, disturbance)? {
             Disturbing::Field => self.env.step(action),
-            Disturbing::Push([px, py]) => {
-                let State { x, y, .. } = self.env.state();
-                let [dx, dy] = self.env.field().at(x, y);
-                self.env.step_with_disturbance(action, [dx + px, dy + py])
-            }
+            Disturbing::Push(push) => self.env.step_with_added_disturbance(action, push),
             Disturbing::Instead(disturbance) => self.env.step_with_disturbance(action, disturbance),
         };
         self.running = !transition.done();

@@ -745,6 +745,21 @@ impl NavEnv {
         self.advance(action, disturbance)
     }
 
+    /// One step under the policy's `action`, disturbed by the config's field
+    /// plus `push` `(p_x, p_y)`: an adversary acting on top of the sea, as
+    /// [`crate::BatchEnv::step_with_added_disturbance`] does for a batch.
+    ///
+    /// # Panics
+    /// As [`NavEnv::step`], and if `push` is not finite.
+    pub fn step_with_added_disturbance(&mut self, action: [f64; 2], push: [f64; 2]) -> Transition {
+        assert!(
+            push.iter().all(|p| p.is_finite()),
+            "NavEnv::step_with_added_disturbance: push {push:?} is not finite"
+        );
+        let [dx, dy] = self.field().at(self.state.x, self.state.y);
+        self.advance(action, [dx + push[0], dy + push[1]])
+    }
+
     fn advance(&mut self, action: [f64; 2], disturbance: [f64; 2]) -> Transition {
         assert!(
             self.running,

@@ -286,6 +286,65 @@ fn sample_starts_draws_from_one_rng_seeded_with_the_seed() {
     assert!(config.sample_starts(11, 0).is_empty());
 }
 
+#[test]
+fn a_push_on_top_of_the_field_is_the_same_for_a_batch_and_for_each_env_alone() {
+    // `BatchEnv::step_with_added_disturbance` against
+    // `NavEnv::step_with_added_disturbance`, under a field and under domain
+    // randomisation, with the estimate (which measures what acted).
+    let under_swirl = EnvConfig {
+        memory: Memory::Estimate,
+        ..config(paper("swirl"))
+    };
+    let randomised = EnvConfig {
+        randomized_disturbance: Some(FieldFamilies::default()),
+        ..under_swirl.clone()
+    };
+    for config in [under_swirl, randomised] {
+        let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, 5, 9);
+        let (n_envs, obs_dim) = (batch.n_envs(), batch.obs_dim());
+        let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
+        let (mut actions, mut pushes) = (vec![0.0f64; n_envs * 2], vec![0.0f64; n_envs * 2]);
+        let mut ended = 0;
+        for t in 0..300u32 {
+            for i in 0..n_envs {
+                [actions[2 * i], actions[2 * i + 1]] = swaying_action(t, i, &single_obs[i]);
+                let phase = f64::from(t) * 0.3 + i as f64;
+                [pushes[2 * i], pushes[2 * i + 1]] = [0.4 * phase.cos(), 0.4 * (0.7 * phase).sin()];
+            }
+            batch.step_with_added_disturbance(&actions, &pushes);
+            batch.observations_into(&mut batch_obs);
+            for i in 0..n_envs {
+                let (x, y) = (singles[i].state().x, singles[i].state().y);
+                let [fx, fy] = singles[i].field().at(x, y);
+                let push = [pushes[2 * i], pushes[2 * i + 1]];
+                let transition = singles[i]
+                    .step_with_added_disturbance([actions[2 * i], actions[2 * i + 1]], push);
+                assert_eq!(
+                    batch.terminated()[i],
+                    transition.terminated,
+                    "t {t} env {i}"
+                );
+                if transition.done() {
+                    ended += 1;
+                    single_obs[i] = singles[i].reset().to_vec();
+                } else {
+                    // The estimate measures the field plus the push.
+                    let estimate = &transition.observation[4..6];
+                    assert!((estimate[0] - (fx + push[0])).abs() < 1e-9, "t {t} env {i}");
+                    assert!((estimate[1] - (fy + push[1])).abs() < 1e-9, "t {t} env {i}");
+                    single_obs[i] = transition.observation.to_vec();
+                }
+                assert_eq!(
+                    &batch_obs[i * obs_dim..(i + 1) * obs_dim],
+                    &single_obs[i][..],
+                    "t {t} env {i}"
+                );
+            }
+        }
+        assert!(ended > n_envs, "{ended} episodes ended");
+    }
+}
+
 /// Steps `batch` and `singles` (environment `i` of the batch beside
 /// `singles[i]`, whose current observation is `single_obs[i]`) in lockstep
 /// for `steps` steps under the same actions, asserting that they agree bit
