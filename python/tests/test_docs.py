@@ -6,9 +6,10 @@ import pytest
 
 import underwater_nav
 import underwater_nav.adversary
+import underwater_nav.attack
 
 
-@pytest.mark.parametrize("module", [underwater_nav, underwater_nav.adversary])
+@pytest.mark.parametrize("module", [underwater_nav, underwater_nav.adversary, underwater_nav.attack])
 def test_docstring_examples(module):
     result = doctest.testmod(module)
     assert result.attempted > 0 and result.failed == 0

@@ -40,7 +40,9 @@ repository (the ``dynamics`` and ``disturbances`` crates).
   or ``step(action, disturbance=...)`` (in its place), and ``pushes=`` /
   ``disturbances=`` of the vector env; :func:`nature_push`,
   :func:`nature_pushes`, :func:`angle_push` and :func:`angle_pushes` turn a player's action into
-  a push as the Rust trainers do.
+  a push as the Rust trainers do; :class:`AttackerEnv` is the attacker's
+  side as a Gymnasium env (its action an angle, +1 a step), to train an
+  attacker against any vehicle policy.
 - :class:`Suite` (``underwater_nav.suite``): a held-out field suite
   (``configs/heldout.toml``), a policy scored on every field from its
   starts as the Rust robustness measurement does, and the committed
@@ -51,6 +53,7 @@ from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
 from .adversary import NATURE_BUDGET, angle_push, angle_pushes, nature_push, nature_pushes
+from .attack import AttackerEnv
 from .baseline import (
     baseline_action,
     baseline_actions,
@@ -67,6 +70,13 @@ from .vector import UnderwaterNavVectorEnv
 ENV_ID = "UnderwaterNav-v0"
 """The Gymnasium id under which the environment is registered."""
 
+ATTACKER_ENV_ID = "UnderwaterNavAttacker-v0"
+"""The Gymnasium id of :class:`AttackerEnv` (``gym.make(ATTACKER_ENV_ID,
+vehicle_policy=...)``)."""
+
+if ATTACKER_ENV_ID not in registry:
+    register(id=ATTACKER_ENV_ID, entry_point="underwater_nav.attack:AttackerEnv", nondeterministic=False)
+
 if ENV_ID not in registry:
     # No `max_episode_steps`: the simulator truncates by itself (config key
     # `max_episode_steps`, 101 by default), and a TimeLimit wrapper could
@@ -79,6 +89,8 @@ if ENV_ID not in registry:
     )
 
 __all__ = [
+    "ATTACKER_ENV_ID",
+    "AttackerEnv",
     "ENV_ID",
     "MAX_HISTORY",
     "NATURE_BUDGET",

@@ -1,0 +1,78 @@
+"""The attacker's environment: Gymnasium's checker, the analytic attacker
+replaying the committed attack on the baseline, and a push on a field."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import underwater_nav
+from conftest import REPO
+from underwater_nav import AttackerEnv
+
+BASELINE_ATTACK = REPO / "results" / "quick" / "jobs" / "baseline-suite.json"
+
+
+def test_gymnasiums_checker_passes():
+    env = gym.make(underwater_nav.ATTACKER_ENV_ID, vehicle_policy=underwater_nav.baseline_action).unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env, skip_render_check=True)
+    unexpected = [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    assert not unexpected, unexpected
+
+
+def test_the_analytic_attacker_replays_the_committed_attack_on_the_baseline(paper_starts):
+    # Angle 0 every step is the Rust attack's analytic attacker; the
+    # attacker's return is the vehicle's episode length.
+    record = json.loads(BASELINE_ATTACK.read_text())["robustness"]["attack"]["analytic"]
+    env = AttackerEnv(underwater_nav.baseline_action)
+    lengths, reached = [], []
+    for start in paper_starts:
+        env.reset(options={"start": start})
+        total, terminated, truncated = 0.0, False, False
+        while not (terminated or truncated):
+            _, reward, terminated, truncated, _ = env.step(np.zeros(1, dtype=np.float32))
+            total += reward
+        lengths.append(int(total))
+        reached.append(terminated)
+    assert lengths == record["lengths"] and reached == record["reached"]
+
+
+def mean_length(env, starts, act) -> float:
+    """The mean episode length of `act(observation)` in `env` from `starts`."""
+    total = 0
+    for start in starts:
+        observation, _ = env.reset(options={"start": start})
+        terminated = truncated = False
+        while not (terminated or truncated):
+            observation, _, terminated, truncated, _ = env.step(act(observation))
+            total += 1
+    return total / len(starts)
+
+
+def test_a_push_on_a_field_adds_to_it_and_a_worse_angle_hurts_more(paper_starts):
+    # Under the swirl the attacker pushes on top of the field: pushing
+    # towards the goal (action 1, half a turn) helps the vehicle, away (0)
+    # hurts it, against the swirl alone.
+    starts = paper_starts[:30]
+    attacker = AttackerEnv(underwater_nav.baseline_action, disturbance="swirl")
+    away = mean_length(attacker, starts, lambda _: [0.0])
+    towards = mean_length(attacker, starts, lambda _: [1.0])
+    plain = mean_length(underwater_nav.UnderwaterNavEnv(disturbance="swirl"), starts, underwater_nav.baseline_action)
+    assert towards < plain < away, (towards, plain, away)
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="vehicle_policy must be callable"):
+        AttackerEnv("baseline")
+    with pytest.raises(ValueError, match="budget -1.0 must be finite and not negative"):
+        AttackerEnv(underwater_nav.baseline_action, budget=-1.0)
+    env = AttackerEnv(underwater_nav.baseline_action)
+    with pytest.raises(RuntimeError, match="call reset first"):
+        env.step([0.0])

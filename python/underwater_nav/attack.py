@@ -1,0 +1,88 @@
+"""The attacker's side of the robustness measurement as a Gymnasium
+environment: train your own attacker (with SB3 or anything else) against
+any vehicle policy, ours or yours.
+
+>>> import underwater_nav
+>>> env = underwater_nav.AttackerEnv(underwater_nav.baseline_action)
+>>> observation, info = env.reset(seed=0)
+>>> observation, reward, terminated, truncated, info = env.step([0.0])  # straight away from the goal
+>>> reward
+1.0
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .adversary import NATURE_BUDGET, angle_push
+from .envs import UnderwaterNavEnv
+
+
+class AttackerEnv(gym.Env):
+    """An attacker against a vehicle that follows ``vehicle_policy`` (an
+    observation to two numbers, e.g. ``underwater_nav.baseline_action``),
+    as the Rust attack (``experiments::attack``) trains its own.
+
+    - Observation: the vehicle's (the same layout and memory).
+    - Action: ``Box(-1, 1, (1,))``, an angle in half-turns from the
+      direction straight away from the goal (``angle = π · action[0]``,
+      normalised as Gymnasium advises); the push is ``budget · R(angle) ·
+      p̂`` of length ``budget`` (:func:`underwater_nav.angle_push`): 0 is
+      the analytic attacker, ±1 pushes straight towards the goal.
+    - Reward: +1 for every step the vehicle takes (the vehicle's -1: the
+      game is zero-sum); the episode is the vehicle's.
+
+    The push is added to the field: in still water (``disturbance="zero"``,
+    the default, where the Rust attack scores every agent) it is the whole
+    disturbance."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        vehicle_policy: Callable[[np.ndarray], Any],
+        disturbance: Any = "zero",
+        memory: Any = None,
+        config: dict | None = None,
+        budget: float = NATURE_BUDGET,
+        stream: int = 0,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+        if not callable(vehicle_policy):
+            raise ValueError(f"vehicle_policy must be callable (observation -> action), got {vehicle_policy!r}")
+        budget = float(budget)
+        if not (np.isfinite(budget) and budget >= 0.0):
+            raise ValueError(f"budget {budget} must be finite and not negative")
+        self.vehicle = UnderwaterNavEnv(disturbance, memory, config, stream=stream)
+        self.vehicle_policy = vehicle_policy
+        self.budget = budget
+        self.observation_space = self.vehicle.observation_space
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self._observation: np.ndarray | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Starts the vehicle's episode (``options={"start": (x, y, v_x,
+        v_y)}`` as ``UnderwaterNavEnv.reset``)."""
+        super().reset(seed=seed)
+        self._observation, info = self.vehicle.reset(seed=seed, options=options)
+        return self._observation, info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """The vehicle acts on its observation, pushed at ``π · action[0]``
+        radians from the direction away from the goal."""
+        if self._observation is None:
+            raise RuntimeError("AttackerEnv.step: call reset first")
+        angle = np.pi * float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        observation = self._observation
+        push = angle_push(angle, observation[0], observation[1], self.budget)
+        vehicle_action = self.vehicle_policy(observation)
+        # Added to the field: in still water, 0 + push is the push itself,
+        # bit for bit the Rust attack's disturbance.
+        self._observation, _, terminated, truncated, info = self.vehicle.step(vehicle_action, push=push)
+        return self._observation, 1.0, terminated, truncated, info
