@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import underwater_nav
-from underwater_nav.suite import Outcomes, Suite, committed_lengths, steps_behind
+from underwater_nav.suite import Outcomes, Suite, committed_lengths, first_episodes, steps_behind
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -87,20 +87,17 @@ def main() -> None:
     with starts_path.open() as file:
         starts = np.array([[float(r[k]) for k in ("x", "y", "vx", "vy")] for r in csv.DictReader(file)])
     envs = underwater_nav.UnderwaterNavVectorEnv(len(starts), disturbance="zero")
-    for label, attacked in (("no push", False), ("pushed away from the goal", True)):
-        observations, _ = envs.reset(options={"starts": starts})
-        lengths = np.zeros(len(starts), dtype=np.int64)
-        done = np.zeros(len(starts), dtype=bool)
-        while not done.all():
-            actions = underwater_nav.baseline_actions(observations)
-            pushes = None
-            if attacked:
-                pushes = underwater_nav.angle_pushes(np.zeros(len(observations)), observations)
-            observations, _, terminated, truncated, _ = envs.step(actions, disturbances=pushes)
-            ended = (terminated | truncated) & ~done
-            lengths[ended] = envs.episode_lengths()[ended]
-            done |= ended
-        print(f"baseline in still water, {label}: mean length {lengths.mean():.2f} steps")
+    calm = first_episodes(envs, starts, lambda obs: envs.step(underwater_nav.baseline_actions(obs)))
+    pushed = first_episodes(
+        envs,
+        starts,
+        lambda obs: envs.step(
+            underwater_nav.baseline_actions(obs),
+            disturbances=underwater_nav.angle_pushes(np.zeros(len(obs)), obs),
+        ),
+    )
+    for label, outcome in (("no push", calm), ("pushed away from the goal", pushed)):
+        print(f"baseline in still water, {label}: mean length {outcome.mean_length:.2f} steps")
 
 
 if __name__ == "__main__":

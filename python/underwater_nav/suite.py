@@ -153,19 +153,33 @@ class Suite:
         outcomes: dict[str, Outcomes] = {}
         for name, disturbance in self.fields:
             envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config)
-            observations, _ = envs.reset(options={"starts": starts})
-            lengths = np.zeros(len(starts), dtype=np.int64)
-            reached = np.zeros(len(starts), dtype=bool)
-            done = np.zeros(len(starts), dtype=bool)
-            while not done.all():
-                actions = np.asarray(policy(observations), dtype=np.float64)
-                observations, _, terminated, truncated, _ = envs.step(actions)
-                ended = (terminated | truncated) & ~done
-                lengths[ended] = envs.episode_lengths()[ended]
-                reached[ended] = terminated[ended]
-                done |= ended
-            outcomes[name] = Outcomes(lengths=lengths, reached=reached)
+            outcomes[name] = first_episodes(
+                envs, starts, lambda observations: envs.step(np.asarray(policy(observations), dtype=np.float64))
+            )
         return outcomes
+
+
+def first_episodes(
+    envs: UnderwaterNavVectorEnv,
+    starts: np.ndarray,
+    step: Callable[[np.ndarray], tuple],
+) -> Outcomes:
+    """The :class:`Outcomes` of the episodes ``envs`` begin from ``starts``
+    (one row an environment): ``step(observations)`` steps ``envs`` once
+    (``envs.step(actions, ...)``, pushes included where wanted) and
+    returns its result, until every environment has ended its first
+    episode (the ended ones keep being stepped from new starts)."""
+    observations, _ = envs.reset(options={"starts": starts})
+    lengths = np.zeros(len(starts), dtype=np.int64)
+    reached = np.zeros(len(starts), dtype=bool)
+    done = np.zeros(len(starts), dtype=bool)
+    while not done.all():
+        observations, _, terminated, truncated, _ = step(observations)
+        ended = (terminated | truncated) & ~done
+        lengths[ended] = envs.episode_lengths()[ended]
+        reached[ended] = terminated[ended]
+        done |= ended
+    return Outcomes(lengths=lengths, reached=reached)
 
 
 def committed_lengths(path: str | Path, actions: str = "deterministic") -> dict[str, Outcomes]:
