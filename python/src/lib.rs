@@ -9,10 +9,14 @@
 //! - [`PyNavEnv`] (`NavEnv`): one `dynamics::NavEnv`.
 //! - [`PyBatchEnv`] (`BatchEnv`): one `dynamics::BatchEnv`, NumPy arrays in
 //!   and out, every environment stepped in one call without the GIL.
+//! - `Agent` and `Sampler` (`agent.rs`): a trained agent read from its run
+//!   directory, checkpoint or imported file, acting as the Rust evaluation's
+//!   policy does.
 //!
 //! The Gymnasium classes are written in Python on top of these
 //! (`underwater_nav/envs.py`, `underwater_nav/vector.py`).
 
+mod agent;
 mod convert;
 mod push;
 
@@ -176,6 +180,17 @@ impl PyEnvConfig {
         Ok(PyEnvConfig { config, label })
     }
 
+    /// The same environment under another field (`disturbance` as the
+    /// constructor takes it), domain randomisation off: what an agent is
+    /// evaluated in on a field it was not trained on
+    /// (`dynamics::EnvConfig::under`).
+    fn under(&self, disturbance: &Bound<'_, PyAny>) -> PyResult<PyEnvConfig> {
+        let (label, field) = resolve_field(disturbance)?;
+        let config = self.config.under(field);
+        config.validate().map_err(|err| config_error(&err))?;
+        Ok(PyEnvConfig { config, label })
+    }
+
     /// The number of values in an observation (4; 8 with the paper's memory,
     /// 6 with the estimate, `4 + 6k` with a history of `k` steps).
     #[getter]
@@ -275,6 +290,27 @@ impl PyEnvConfig {
             self.config.memory.name(),
             self.config.obs_dim()
         )
+    }
+}
+
+impl PyEnvConfig {
+    /// A config read on the Rust side (an agent's), labelled by its field:
+    /// a paper field's name, `randomized` under domain randomisation, or
+    /// the field's kind.
+    pub(crate) fn from_rust(config: EnvConfig) -> PyEnvConfig {
+        let label = if config.randomized_disturbance.is_some() {
+            "randomized".to_owned()
+        } else {
+            disturbances::PAPER_DISTURBANCES
+                .iter()
+                .chain(&["zero"])
+                .find(|name| Field::named(name).is_ok_and(|f| f == config.disturbance))
+                .map_or_else(
+                    || config.disturbance.kind().to_owned(),
+                    |name| (*name).to_owned(),
+                )
+        };
+        PyEnvConfig { config, label }
     }
 }
 
@@ -1001,6 +1037,8 @@ fn intercept_swirl_turning_action(
 #[pymodule]
 mod _core {
     #[pymodule_export]
+    use super::agent::{AgentError, PyAgent, PySampler};
+    #[pymodule_export]
     use super::{
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, angle_push, angle_pushes,
         baseline_action, baseline_actions, compensator_action, intercept_action,
@@ -1013,6 +1051,7 @@ mod _core {
     #[pymodule_init]
     fn init(module: &Bound<'_, PyModule>) -> PyResult<()> {
         module.add("STEP_REWARD", dynamics::STEP_REWARD)?;
+        module.add("EVAL_NOISE_SEED", experiments::EVAL_NOISE_SEED)?;
         module.add("MAX_HISTORY", dynamics::Memory::MAX_HISTORY)?;
         module.add(
             "PAPER_DISTURBANCES",

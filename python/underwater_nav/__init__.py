@@ -43,6 +43,10 @@ repository (the ``dynamics`` and ``disturbances`` crates).
   a push as the Rust trainers do; :class:`AttackerEnv` is the attacker's
   side as a Gymnasium env (its action an angle, +1 a step), to train an
   attacker against any vehicle policy.
+- :class:`Agent` (``underwater_nav.agent``): a trained agent read from
+  its run directory, checkpoint or imported file, acting as the Rust
+  evaluation does (mean actions; :meth:`Agent.sampler` for sampled ones),
+  in its own environment (:meth:`Agent.make_env`, under any field).
 - :class:`Suite` (``underwater_nav.suite``): a held-out field suite
   (``configs/heldout.toml``), a policy scored on every field from its
   starts as the Rust robustness measurement does, and the committed
@@ -53,6 +57,7 @@ from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
 from .adversary import NATURE_BUDGET, angle_push, angle_pushes, nature_push, nature_pushes
+from .agent import EVAL_NOISE_SEED, Agent, AgentError, Sampler
 from .attack import AttackerEnv
 from .baseline import (
     baseline_action,
@@ -90,12 +95,16 @@ if ENV_ID not in registry:
 
 __all__ = [
     "ATTACKER_ENV_ID",
+    "Agent",
+    "AgentError",
     "AttackerEnv",
     "ENV_ID",
+    "EVAL_NOISE_SEED",
     "MAX_HISTORY",
     "NATURE_BUDGET",
     "PAPER_DISTURBANCES",
     "STEP_REWARD",
+    "Sampler",
     "Suite",
     "ConfigError",
     "DisturbanceError",

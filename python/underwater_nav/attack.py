@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from . import _core
 from .adversary import NATURE_BUDGET, angle_push
 from .envs import UnderwaterNavEnv
 
@@ -38,7 +39,10 @@ class AttackerEnv(gym.Env):
 
     The push is added to the field: in still water (``disturbance="zero"``,
     the default, where the Rust attack scores every agent) it is the whole
-    disturbance."""
+    disturbance. ``memory`` and ``config`` are the vehicle's environment's,
+    as :class:`UnderwaterNavEnv` takes them; a trained agent's is its
+    ``env_config`` (``AttackerEnv(agent, config=agent.env_config)``: the
+    agent in its own environment, prior included, in still water)."""
 
     metadata = {"render_modes": []}
 
@@ -47,7 +51,7 @@ class AttackerEnv(gym.Env):
         vehicle_policy: Callable[[np.ndarray], Any],
         disturbance: Any = "zero",
         memory: Any = None,
-        config: dict | None = None,
+        config: dict | _core.EnvConfig | None = None,
         budget: float = NATURE_BUDGET,
         stream: int = 0,
         render_mode: str | None = None,

@@ -29,14 +29,18 @@ def make_config(disturbance: Any = None, memory: Any = None, config: dict | None
     ``start_position_bound``, ``start_velocity_bound``,
     ``randomized_disturbance``), as in its TOML form.
 
+    ``config`` may also be an :class:`EnvConfig` (an agent's
+    ``env_config``, say): it is used as it is, or with ``disturbance``
+    under that field instead (``EnvConfig.under``); its memory is its own.
+
     Raises :class:`underwater_nav.DisturbanceError` or
     :class:`underwater_nav.ConfigError` (both ``ValueError``) with the Rust
     error's message, or ``TypeError`` for a value TOML cannot hold.
     """
     if isinstance(config, _core.EnvConfig):
-        if disturbance is not None or memory is not None:
-            raise TypeError("pass either an EnvConfig or disturbance/memory/config values, not both")
-        return config
+        if memory is not None:
+            raise TypeError("an EnvConfig holds its memory: pass memory only with a dict config")
+        return config if disturbance is None else config.under(disturbance)
     return _core.EnvConfig(disturbance=disturbance, memory=memory, config=config)
 
 

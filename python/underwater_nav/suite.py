@@ -30,6 +30,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ._core import EnvConfig
+from .agent import Agent
 from .envs import make_config
 from .vector import UnderwaterNavVectorEnv
 
@@ -128,7 +130,7 @@ class Suite:
             )
         return cls(name=name, fields=fields, start_seed=seed, start_count=count)
 
-    def starts(self, config: dict | None = None) -> np.ndarray:
+    def starts(self, config: dict | EnvConfig | None = None) -> np.ndarray:
         """The suite's starts, ``(start_count, 4)`` rows ``(x, y, v_x,
         v_y)``, under the start distribution of ``config`` (the paper's by
         default): the Rust ``Suite::starts``, bit for bit."""
@@ -138,17 +140,22 @@ class Suite:
         self,
         policy: Callable[[np.ndarray], Any],
         memory: Any = None,
-        config: dict | None = None,
+        config: dict | EnvConfig | None = None,
     ) -> dict[str, Outcomes]:
         """Every field's :class:`Outcomes` for ``policy`` from the suite's
         starts: ``policy`` maps a batch of observations (``n × obs_dim``,
         float64) to actions (``n × 2``), one call a step for all the
         starts of a field; ``memory`` and ``config`` are the environment's
-        (the field is the suite's). Each start runs to its episode's end,
+        (the field is the suite's), and a trained :class:`Agent` acts in
+        its own (``env_config``) unless ``config`` says otherwise, so
+        ``suite.evaluate(agent)`` is the Rust sweep's measurement of it
+        with mean actions. Each start runs to its episode's end,
         as the Rust evaluation does; a start whose episode has ended keeps
         being stepped from a new start (the vector env resets it) until
         every one has ended, so a policy with state of its own must not
         count on the rows it sees."""
+        if config is None and memory is None and isinstance(policy, Agent):
+            config = policy.env_config
         starts = self.starts(config)
         outcomes: dict[str, Outcomes] = {}
         for name, disturbance in self.fields:

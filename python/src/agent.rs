@@ -1,0 +1,224 @@
+//! Trained agents from Python: a run directory, a checkpoint or an imported
+//! agent's file read by `experiments::load_agent`, acting on observations as
+//! the Rust evaluation's `AgentPolicy` does, bit for bit.
+
+use std::path::PathBuf;
+
+use dynamics::EnvConfig;
+use experiments::{EVAL_NOISE_SEED, load_agent};
+use numpy::ndarray::{Array1, Array2};
+use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::PyEnvConfig;
+
+create_exception!(
+    underwater_nav,
+    AgentError,
+    PyValueError,
+    "A file that holds no agent this package can load; the message names the file and the reason."
+);
+
+/// A trained agent: its policy and the environment it acts in.
+///
+/// `Agent(path)` reads a run directory of `cargo xtask train` or
+/// `reproduce` (`runs/<profile>/<job>`), a checkpoint file in one, or an
+/// agent imported by `cargo xtask import-authors`; a file that is none of
+/// these raises `AgentError` naming it.
+#[pyclass(module = "underwater_nav._core", name = "Agent", frozen)]
+pub struct PyAgent {
+    agent: ppo::ActorCritic,
+    env: EnvConfig,
+    path: String,
+}
+
+/// How the agent picks an action.
+enum Mode<'a> {
+    /// The mean of its Gaussian.
+    Mean,
+    /// A sample from it.
+    Sample(&'a mut ChaCha8Rng),
+}
+
+#[pymethods]
+impl PyAgent {
+    #[new]
+    fn new(path: PathBuf) -> PyResult<PyAgent> {
+        let loaded = load_agent(&path).map_err(AgentError::new_err)?;
+        Ok(PyAgent {
+            agent: loaded.agent,
+            env: loaded.env,
+            path: path.display().to_string(),
+        })
+    }
+
+    /// The number of values the agent observes (its environment's
+    /// `obs_dim`).
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.agent.obs_dim
+    }
+
+    /// The number of values in its action (2: a heading, or with a prior
+    /// its correction).
+    #[getter]
+    fn act_dim(&self) -> usize {
+        self.agent.act_dim()
+    }
+
+    /// The environment it was trained in (or, imported, acts in): memory,
+    /// prior and every other key, and the field it was trained on
+    /// (`EnvConfig.under` puts another in its place).
+    #[getter]
+    fn env_config(&self) -> PyEnvConfig {
+        PyEnvConfig::from_rust(self.env.clone())
+    }
+
+    /// The log-std of its Gaussian, one value per action component.
+    #[getter]
+    fn log_std(&self) -> Vec<f32> {
+        self.agent
+            .pi_params
+            .value(self.agent.log_std)
+            .to_row_major()
+    }
+
+    /// The mean action for `observations`: one observation (`obs_dim`
+    /// values) gives one action (`act_dim`), a batch (`n × obs_dim`) gives
+    /// `n × act_dim`; `float64`, the observations rounded to `float32` and
+    /// normalised as the agent was trained (the Rust evaluation's
+    /// deterministic actions, bit for bit).
+    fn act<'py>(
+        &self,
+        py: Python<'py>,
+        observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.respond(py, "Agent.act", observations, Mode::Mean)
+    }
+
+    /// `act`, so that an agent is a policy wherever one is taken.
+    fn __call__<'py>(
+        &self,
+        py: Python<'py>,
+        observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.act(py, observations)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Agent({:?}, obs_dim={}, memory={:?}, prior={:?})",
+            self.path,
+            self.agent.obs_dim,
+            self.env.memory.name(),
+            self.env.prior.name()
+        )
+    }
+}
+
+impl PyAgent {
+    /// The agent's actions for one observation or a batch, as `what` (for
+    /// errors) describes the call.
+    fn respond<'py>(
+        &self,
+        py: Python<'py>,
+        what: &str,
+        observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+        mode: Mode<'_>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let obs_dim = self.agent.obs_dim;
+        let shape = observations.shape().to_vec();
+        let rows = match shape[..] {
+            [n] if n == obs_dim => None,
+            [n, d] if d == obs_dim => Some(n),
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "{what}: observations of shape {shape:?}; the agent observes {obs_dim} values, so expected ({obs_dim},) or (n, {obs_dim})"
+                )));
+            }
+        };
+        let values: Vec<f32> = observations.as_array().iter().map(|&v| v as f32).collect();
+        if let Some(at) = values.iter().position(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "{what}: observation {} holds a non-finite value (or one beyond float32) at index {}",
+                at / obs_dim,
+                at % obs_dim
+            )));
+        }
+        let agent = &self.agent;
+        let actions = py.detach(|| {
+            let input = agent.input(&values);
+            let chosen = match mode {
+                Mode::Mean => agent.mean_action(&input),
+                Mode::Sample(rng) => agent.sample_action(&input, rng),
+            };
+            chosen
+                .to_row_major()
+                .into_iter()
+                .map(f64::from)
+                .collect::<Vec<f64>>()
+        });
+        let act_dim = agent.act_dim();
+        Ok(match rows {
+            None => Array1::from_vec(actions).into_pyarray(py).into_any(),
+            Some(n) => Array2::from_shape_vec((n, act_dim), actions)
+                .expect("n × act_dim actions")
+                .into_pyarray(py)
+                .into_any(),
+        })
+    }
+}
+
+/// An agent's sampled actions, from its own ChaCha8 RNG.
+///
+/// `Sampler(agent, seed)`: `act` draws the Gaussian's noise for every row in
+/// order, so the same seed and the same calls give the same actions. The
+/// Rust evaluation's sampled actions use the seed [`EVAL_NOISE_SEED`]
+/// (`underwater_nav.EVAL_NOISE_SEED`), one call per step for the episodes
+/// still running.
+#[pyclass(module = "underwater_nav._core", name = "Sampler")]
+pub struct PySampler {
+    agent: Py<PyAgent>,
+    rng: ChaCha8Rng,
+}
+
+#[pymethods]
+impl PySampler {
+    #[new]
+    #[pyo3(signature = (agent, seed=EVAL_NOISE_SEED))]
+    fn new(agent: Py<PyAgent>, seed: u64) -> PySampler {
+        PySampler {
+            agent,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// Sampled actions for `observations`, shaped as `Agent.act`'s.
+    fn act<'py>(
+        &mut self,
+        py: Python<'py>,
+        observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let agent = self.agent.get();
+        agent.respond(py, "Sampler.act", observations, Mode::Sample(&mut self.rng))
+    }
+
+    /// `act`, so that a sampler is a policy wherever one is taken.
+    fn __call__<'py>(
+        &mut self,
+        py: Python<'py>,
+        observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.act(py, observations)
+    }
+
+    /// The agent it samples.
+    #[getter]
+    fn agent(&self, py: Python<'_>) -> Py<PyAgent> {
+        self.agent.clone_ref(py)
+    }
+}

@@ -1,0 +1,232 @@
+"""Trained agents from Python: two agents of the quick profile (their
+checkpoints in tests/fixtures/, see its README) replay their committed
+evaluations episode for episode, with mean and with sampled actions, over
+the held-out suite and under the analytic attacker; bad files and bad
+observations are refused with the file or the shape named."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+import underwater_nav
+from conftest import REPO
+from underwater_nav import Agent, AgentError, AttackerEnv
+from underwater_nav.suite import Suite, committed_lengths, first_episodes
+
+FIXTURES = REPO / "python" / "tests" / "fixtures"
+JOBS = REPO / "results" / "quick" / "jobs"
+HELDOUT = REPO / "configs" / "heldout.toml"
+
+PPO = "ppo-swirl-seed0"
+"""PPO trained on the swirl: the network alone, 4 observed values."""
+
+PROMOTED = "rarl_angle_swirl_turning_clipped_blind_sixteenth-seed0"
+"""The promoted robust method: a sixteenth-weight correction of the turning
+swirl controller, which reads three steps of history the policy does not
+observe."""
+
+
+def agent(name: str) -> Agent:
+    return Agent.load(FIXTURES / f"{name}.json")
+
+
+def job(name: str) -> dict:
+    return json.loads((JOBS / f"{name}.json").read_text())
+
+
+def running_only(agent: Agent, disturbance: str, starts: np.ndarray) -> tuple[list, list]:
+    """Episode lengths and arrivals from `starts` with sampled actions, as
+    the Rust evaluation draws them: one call a step for the episodes still
+    running, in the order of the starts (the rows of ended ones get no
+    noise)."""
+    sampler = agent.sampler()
+    envs = agent.make_vec(len(starts), disturbance)
+    observations, _ = envs.reset(options={"starts": starts})
+    lengths = np.zeros(len(starts), dtype=np.int64)
+    reached = np.zeros(len(starts), dtype=bool)
+    done = np.zeros(len(starts), dtype=bool)
+    while not done.all():
+        actions = np.zeros((len(starts), 2))
+        actions[~done] = sampler(observations[~done])
+        observations, _, terminated, truncated, _ = envs.step(actions)
+        ended = (terminated | truncated) & ~done
+        lengths[ended] = envs.episode_lengths()[ended]
+        reached[ended] = terminated[ended]
+        done |= ended
+    return lengths.tolist(), reached.tolist()
+
+
+@pytest.mark.parametrize("name", [PPO, PROMOTED])
+def test_a_trained_agent_replays_its_committed_test_episodes(name, paper_starts):
+    loaded = agent(name)
+    starts = np.asarray(paper_starts)
+    evaluations = job(name)["evaluations"]
+    assert evaluations, name
+    for evaluation in evaluations:
+        field = evaluation["disturbance"]
+        envs = loaded.make_vec(len(starts), field)
+        mean = first_episodes(envs, starts, lambda observations: envs.step(loaded.act(observations)))
+        assert mean.lengths.tolist() == evaluation["test_deterministic"]["lengths"], field
+        assert mean.reached.tolist() == evaluation["test_deterministic"]["reached"], field
+        lengths, reached = running_only(loaded, field, starts)
+        assert lengths == evaluation["test_stochastic"]["lengths"], field
+        assert reached == evaluation["test_stochastic"]["reached"], field
+        # Sampling changes the episodes: the test above could fail.
+        assert lengths != mean.lengths.tolist(), field
+
+
+@pytest.mark.parametrize("name", [PPO, PROMOTED])
+def test_a_trained_agent_replays_its_committed_heldout_measurement(name):
+    mine = Suite.load(HELDOUT).evaluate(agent(name))
+    committed = committed_lengths(JOBS / f"{name}.json")
+    assert list(mine) == list(committed) and len(mine) == 40
+    for field, outcome in mine.items():
+        assert np.array_equal(outcome.lengths, committed[field].lengths), field
+        assert np.array_equal(outcome.reached, committed[field].reached), field
+
+
+def test_the_analytic_attack_on_the_promoted_agent_replays(paper_starts):
+    # The Rust attack scores an agent in its own environment in still
+    # water; the analytic attacker (angle 0) pushes straight away from the
+    # goal. The prior measures the push as it measures a field.
+    loaded = agent(PROMOTED)
+    record = job(PROMOTED)["robustness"]["attack"]
+    env = AttackerEnv(loaded, config=loaded.env_config)
+    lengths = []
+    for start in paper_starts:
+        env.reset(options={"start": start})
+        steps, ended = 0, False
+        while not ended:
+            _, reward, terminated, truncated, _ = env.step([0.0])
+            steps += int(reward)
+            ended = terminated or truncated
+        lengths.append(steps)
+    assert lengths == record["analytic"]["lengths"]
+    assert sum(lengths) > sum(record["none"]["lengths"])
+
+
+def test_an_agent_acts_in_its_own_environment_under_any_field():
+    loaded = agent(PROMOTED)
+    assert (loaded.obs_dim, loaded.act_dim) == (4, 2)
+    own = loaded.env_config
+    assert (own.label, own.memory, own.obs_dim) == ("zero", "history3", 4)
+    under = loaded.config("current_h")
+    assert (under.label, under.memory, under.obs_dim) == ("current_h", "history3", 4)
+    assert under.disturbance_at(0.0, 3.0) != own.disturbance_at(0.0, 3.0)
+    assert "prior = \"intercept_swirl_turning\"" in under.to_toml()
+    assert "residual_scale = 0.0625" in under.to_toml()
+    env = loaded.make_env({"kind": "swirl", "b": 0.3, "x0": -2.0, "y0": 4.0})
+    observation, _ = env.reset(seed=3)
+    assert env.observation_space.shape == (4,) and env.observation_space.contains(observation)
+    ppo = agent(PPO)
+    assert ppo.env_config.label == "swirl" and ppo.env_config.memory == "none"
+    assert "Agent(" in repr(ppo) and "prior=\"none\"" in repr(ppo)
+    # An EnvConfig with a field is that config under the field; it holds
+    # its memory, so another one is refused; a bad field is refused as ever.
+    assert underwater_nav.make_config("current_v", None, own).to_toml() == own.under("current_v").to_toml()
+    assert underwater_nav.UnderwaterNavEnv("swirl", config=own).config.label == "swirl"
+    with pytest.raises(TypeError, match="holds its memory"):
+        underwater_nav.make_config("swirl", "estimate", own)
+    with pytest.raises(underwater_nav.DisturbanceError, match="no-such-field"):
+        own.under("no-such-field")
+
+
+def test_actions_have_the_shape_of_the_observations():
+    loaded = agent(PPO)
+    rng = np.random.default_rng(0)
+    batch = rng.uniform(-10.0, 10.0, (7, 4))
+    actions = loaded.act(batch)
+    assert actions.shape == (7, 2) and actions.dtype == np.float64
+    # A row's action is the same in a batch of any size from 2 on (faer's
+    # matrix products sum every row's inner dimension alike) ...
+    for rows in range(2, 7):
+        assert np.array_equal(loaded.act(batch[:rows]), actions[:rows])
+        assert np.array_equal(loaded.act(batch[-rows:]), actions[-rows:])
+    # ... and one observation, alone or as a batch of one, takes faer's
+    # one-row product (dot products summed in another order): as in Rust,
+    # it may differ from the batch's by float32 rounding (at most 1.8e-6 of
+    # max(|action|, 1) over 2000 random rows of both fixtures), never more.
+    for row in range(7):
+        alone = loaded.act(batch[row])
+        assert alone.shape == (2,)
+        assert np.array_equal(loaded(batch[row : row + 1])[0], alone)
+        assert np.all(np.abs(alone - actions[row]) <= 1e-5 * np.maximum(np.abs(actions[row]), 1.0))
+    # The agent sees float32 (as in the Rust evaluation): float32 input
+    # rounded the same way acts the same.
+    assert np.array_equal(loaded.act(batch.astype(np.float32)), actions)
+    # A different observation acts differently: the checks above could fail.
+    assert not np.array_equal(actions[0], actions[1])
+    assert loaded.act(np.zeros((0, 4))).shape == (0, 2)
+
+
+@pytest.mark.parametrize(
+    ("observations", "message"),
+    [
+        (np.zeros(5), r"shape \[5\]; the agent observes 4 values, so expected \(4,\) or \(n, 4\)"),
+        (np.zeros((3, 8)), r"shape \[3, 8\]"),
+        (np.zeros((2, 2, 4)), r"shape \[2, 2, 4\]"),
+        (np.array([[0.0, 1.0, 2.0, 3.0], [0.0, math.nan, 0.0, 0.0]]), "observation 1 holds a non-finite value .* at index 1"),
+        (np.array([1e300, 0.0, 0.0, 0.0]), "observation 0 holds a non-finite value"),
+    ],
+)
+def test_bad_observations_are_refused(observations, message):
+    loaded = agent(PPO)
+    with pytest.raises(ValueError, match=message):
+        loaded.act(observations)
+    with pytest.raises(ValueError, match=message.replace("Agent.act", "Sampler.act")):
+        loaded.sampler().act(observations)
+
+
+def test_a_sampler_draws_the_gaussian_from_its_seed():
+    loaded = agent(PPO)
+    observations = np.random.default_rng(1).uniform(-10.0, 10.0, (20_000, 4))
+    first = loaded.sampler(seed=5).act(observations)
+    assert np.array_equal(first, loaded.sampler(seed=5)(observations))
+    assert not np.array_equal(first, loaded.sampler(seed=6).act(observations))
+    # The same sampler goes on drawing: a second call differs from the first.
+    sampler = loaded.sampler(seed=5)
+    sampler.act(observations)
+    assert not np.array_equal(sampler.act(observations), first)
+    # (sample - mean) / std is a standard normal per component.
+    noise = (first - loaded.act(observations)) / np.exp(loaded.log_std.astype(np.float64))
+    assert np.all(np.abs(noise.mean(axis=0)) < 0.03)
+    assert np.all(np.abs(noise.std(axis=0) - 1.0) < 0.03)
+
+
+def test_files_that_hold_no_agent_are_refused_naming_the_file(tmp_path):
+    missing = tmp_path / "nowhere"
+    with pytest.raises(AgentError, match="nowhere"):
+        Agent.load(missing)
+    # A job result is JSON but no checkpoint.
+    with pytest.raises(AgentError, match=f"{PPO}.json.* not a checkpoint"):
+        Agent.load(JOBS / f"{PPO}.json")
+    garbage = tmp_path / "garbage.json"
+    garbage.write_text("not json at all")
+    with pytest.raises(AgentError, match="garbage.json"):
+        Agent.load(garbage)
+    # A checkpoint cut short, or changed by hand, fails its checks.
+    text = (FIXTURES / f"{PPO}.json").read_text()
+    torn = tmp_path / "torn.json"
+    torn.write_text(text[: len(text) // 2])
+    with pytest.raises(AgentError, match="torn.json"):
+        Agent.load(torn)
+    edited = tmp_path / "edited.json"
+    edited.write_text(text.replace('"iterations":200', '"iterations":201', 1))
+    with pytest.raises(AgentError, match="edited.json"):
+        Agent.load(edited)
+    # A run directory loads from its checkpoint.
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(FIXTURES / f"{PPO}.json", run / "checkpoint.json")
+    assert np.array_equal(Agent.load(run).act(np.ones(4)), agent(PPO).act(np.ones(4)))
+    empty = tmp_path / "empty-run"
+    empty.mkdir()
+    with pytest.raises(AgentError, match="empty-run"):
+        Agent.load(empty)
+    # AgentError is a ValueError.
+    assert issubclass(AgentError, ValueError)

@@ -1,0 +1,111 @@
+"""Trained agents from Python: what ``cargo xtask train`` and ``cargo xtask
+reproduce`` trained (a run directory, ``runs/<profile>/<job>``, or its
+``checkpoint.json``) or ``cargo xtask import-authors`` imported, acting on
+observations exactly as the Rust evaluation does.
+
+>>> import underwater_nav
+>>> agent = underwater_nav.Agent.load("runs/quick/ppo-swirl-seed0")  # doctest: +SKIP
+>>> env = agent.make_env("current_h")                                # doctest: +SKIP
+>>> observation, info = env.reset(seed=0)                            # doctest: +SKIP
+>>> action = agent.act(observation)                                  # doctest: +SKIP
+
+An agent acts in the environment it was trained in: its memory, its prior
+(a controller whose heading its action corrects) and every other key are in
+:attr:`Agent.env_config`, and :meth:`Agent.make_env` and
+:meth:`Agent.make_vec` build that environment under any field.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from . import _core
+from ._core import EVAL_NOISE_SEED, AgentError, Sampler
+from .envs import UnderwaterNavEnv
+from .vector import UnderwaterNavVectorEnv
+
+
+class Agent:
+    """A trained agent: its policy (``ppo::ActorCritic``) and the
+    environment it acts in.
+
+    Calling it, ``agent(observations)``, is :meth:`act`, so it is a policy
+    wherever this package takes one (``Suite.evaluate(agent)``,
+    ``AttackerEnv(vehicle_policy=agent)``)."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self._agent = _core.Agent(os.fspath(path))
+        self.path = os.fspath(path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Agent:
+        """The agent of a run directory, a checkpoint file in one (PPO's or
+        robust training's) or an imported agent's file; :class:`AgentError`
+        (a ``ValueError``) naming the file if it is none of these."""
+        return cls(path)
+
+    @property
+    def obs_dim(self) -> int:
+        """How many values it observes."""
+        return self._agent.obs_dim
+
+    @property
+    def act_dim(self) -> int:
+        """How many values its action holds."""
+        return self._agent.act_dim
+
+    @property
+    def env_config(self) -> _core.EnvConfig:
+        """The environment it was trained in (imported: acts in), with the
+        field it was trained on (none for robust training, whose nature
+        pushes in still water)."""
+        return self._agent.env_config
+
+    @property
+    def log_std(self) -> np.ndarray:
+        """The log-std of its Gaussian policy, one value per action
+        component."""
+        return np.asarray(self._agent.log_std, dtype=np.float32)
+
+    def act(self, observations: Any) -> np.ndarray:
+        """Its mean action (the Rust evaluation's deterministic action, bit
+        for bit): ``(obs_dim,)`` gives ``(act_dim,)``, ``(n, obs_dim)``
+        gives ``(n, act_dim)``, ``float64``. ``ValueError`` for another
+        shape or a non-finite value."""
+        return self._agent.act(observations)
+
+    __call__ = act
+
+    def sampler(self, seed: int = EVAL_NOISE_SEED) -> Sampler:
+        """A policy that samples its Gaussian, from a ChaCha8 RNG seeded
+        with ``seed`` (the Rust evaluation's sampled actions use
+        :data:`EVAL_NOISE_SEED`): ``sampler.act(observations)`` (or
+        ``sampler(observations)``) draws every row's noise in order."""
+        return Sampler(self._agent, seed)
+
+    def config(self, disturbance: Any = None) -> _core.EnvConfig:
+        """Its environment (:attr:`env_config`), or with ``disturbance``
+        (a name, a TOML file, a dict or a list, as ``make_config`` takes)
+        the same environment under that field, domain randomisation off."""
+        if disturbance is None:
+            return self.env_config
+        return self.env_config.under(disturbance)
+
+    def make_env(self, disturbance: Any = None, **kwargs: Any) -> UnderwaterNavEnv:
+        """An :class:`UnderwaterNavEnv` of :meth:`config` (``kwargs``:
+        ``dtype``, ``stream``)."""
+        return UnderwaterNavEnv(config=self.config(disturbance), **kwargs)
+
+    def make_vec(self, num_envs: int, disturbance: Any = None, **kwargs: Any) -> UnderwaterNavVectorEnv:
+        """An :class:`UnderwaterNavVectorEnv` of ``num_envs`` environments
+        of :meth:`config` (``kwargs``: ``dtype``)."""
+        return UnderwaterNavVectorEnv(num_envs, config=self.config(disturbance), **kwargs)
+
+    def __repr__(self) -> str:
+        return repr(self._agent)
+
+
+__all__ = ["EVAL_NOISE_SEED", "Agent", "AgentError", "Sampler"]
