@@ -5,11 +5,15 @@ Run from the repository root after ``pip install ./python``:
 
     python python/examples/robustness.py
     python python/examples/robustness.py --profile quick --suite configs/heldout.toml
+    python python/examples/robustness.py --agent runs/quick/ppo-swirl-seed0   # a trained agent, run here
 
 It prints, per field family and in all, the mean steps behind the oracle
 on the suite's 40 fields (100 starts each, mean actions) of:
 
 - the paper's baseline and the compensating controller, run here;
+- each trained agent given with ``--agent`` (a run directory of ``cargo
+  xtask train`` or ``reproduce``, or its checkpoint), run here in its own
+  environment (``underwater_nav.Agent``);
 - the committed agents of ``results/<profile>/jobs/`` (every seed of PPO
   trained on the swirl, the paper's robust training and the promoted
   method), read from their job results;
@@ -63,6 +67,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--profile", default="quick", help="results/<profile>/jobs holds the committed agents")
     parser.add_argument("--suite", default=str(REPO / "configs" / "heldout.toml"))
+    parser.add_argument(
+        "--agent", action="append", default=[], metavar="DIR_OR_FILE", help="a trained agent to run (repeatable)"
+    )
     args = parser.parse_args()
     jobs = REPO / "results" / args.profile / "jobs"
     suite = Suite.load(args.suite)
@@ -72,6 +79,8 @@ def main() -> None:
         ("baseline (run here)", suite.evaluate(underwater_nav.baseline_actions)),
         ("compensator (run here)", suite.evaluate(compensator_actions, memory="estimate")),
     ]
+    for path in args.agent:
+        rows.append((f"{Path(path).stem} (run here)", suite.evaluate(underwater_nav.Agent.load(path))))
     for label, outcomes in rows:
         print(f"{label:36s} {summary(steps_behind(outcomes, oracle))}")
     for method, label in (
@@ -87,11 +96,11 @@ def main() -> None:
     with starts_path.open() as file:
         starts = np.array([[float(r[k]) for k in ("x", "y", "vx", "vy")] for r in csv.DictReader(file)])
     envs = underwater_nav.UnderwaterNavVectorEnv(len(starts), disturbance="zero")
-    calm = first_episodes(envs, starts, lambda obs: envs.step(underwater_nav.baseline_actions(obs)))
+    calm = first_episodes(envs, starts, lambda obs, _: envs.step(underwater_nav.baseline_actions(obs)))
     pushed = first_episodes(
         envs,
         starts,
-        lambda obs: envs.step(
+        lambda obs, _: envs.step(
             underwater_nav.baseline_actions(obs),
             disturbances=underwater_nav.angle_pushes(np.zeros(len(obs)), obs),
         ),

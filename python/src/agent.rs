@@ -11,6 +11,7 @@ use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyUntypedArrayMethods}
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -85,6 +86,37 @@ impl PyAgent {
             .pi_params
             .value(self.agent.log_std)
             .to_row_major()
+    }
+
+    /// Its parameters by name, `float32` copies: the policy's (`log_std`,
+    /// `1 × act_dim`; `pi.<k>.weight`, `in × out`, and `pi.<k>.bias`,
+    /// `1 × out`, for layer `k`: a layer computes `x W + b`, tanh between
+    /// layers) and the value network's (`v.<k>.…`); with observation
+    /// normalisation, `obs_norm.mean` and `obs_norm.var` (`float64`,
+    /// observations are normalised as `(o - mean) / sqrt(var + 1e-8)`,
+    /// clipped to ±10).
+    fn parameters<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let dict = PyDict::new(py);
+        for params in [&self.agent.pi_params, &self.agent.v_params] {
+            for id in params.ids() {
+                let value = params.value(id);
+                let array =
+                    Array2::from_shape_vec((value.rows(), value.cols()), value.to_row_major())
+                        .expect("rows × cols values");
+                dict.set_item(params.name(id), array.into_pyarray(py))?;
+            }
+        }
+        if let Some(norm) = &self.agent.obs_norm {
+            dict.set_item(
+                "obs_norm.mean",
+                Array1::from_vec(norm.mean.clone()).into_pyarray(py),
+            )?;
+            dict.set_item(
+                "obs_norm.var",
+                Array1::from_vec(norm.var.clone()).into_pyarray(py),
+            )?;
+        }
+        Ok(dict)
     }
 
     /// The mean action for `observations`: one observation (`obs_dim`

@@ -1,5 +1,5 @@
-"""Trained agents from Python: two agents of the quick profile (their
-checkpoints in tests/fixtures/, see its README) replay their committed
+"""Trained agents from Python: two agents of the quick profile and one of
+the authors' (tests/fixtures/, see its README) replay their committed
 evaluations episode for episode, with mean and with sampled actions, over
 the held-out suite and under the analytic attacker; bad files and bad
 observations are refused with the file or the shape named."""
@@ -16,7 +16,7 @@ import pytest
 import underwater_nav
 from conftest import REPO
 from underwater_nav import Agent, AgentError, AttackerEnv
-from underwater_nav.suite import Suite, committed_lengths, first_episodes
+from underwater_nav.suite import Suite, committed_lengths, first_episodes, running_actions
 
 FIXTURES = REPO / "python" / "tests" / "fixtures"
 JOBS = REPO / "results" / "quick" / "jobs"
@@ -24,6 +24,10 @@ HELDOUT = REPO / "configs" / "heldout.toml"
 
 PPO = "ppo-swirl-seed0"
 """PPO trained on the swirl: the network alone, 4 observed values."""
+
+AUTHORS = "authors_robust_memory-seed0"
+"""The authors' released robust agent with memory, imported: observes the
+paper's [s_n, s_{n-1}]."""
 
 PROMOTED = "rarl_angle_swirl_turning_clipped_blind_sixteenth-seed0"
 """The promoted robust method: a sixteenth-weight correction of the turning
@@ -39,29 +43,16 @@ def job(name: str) -> dict:
     return json.loads((JOBS / f"{name}.json").read_text())
 
 
-def running_only(agent: Agent, disturbance: str, starts: np.ndarray) -> tuple[list, list]:
-    """Episode lengths and arrivals from `starts` with sampled actions, as
-    the Rust evaluation draws them: one call a step for the episodes still
-    running, in the order of the starts (the rows of ended ones get no
-    noise)."""
-    sampler = agent.sampler()
-    envs = agent.make_vec(len(starts), disturbance)
-    observations, _ = envs.reset(options={"starts": starts})
-    lengths = np.zeros(len(starts), dtype=np.int64)
-    reached = np.zeros(len(starts), dtype=bool)
-    done = np.zeros(len(starts), dtype=bool)
-    while not done.all():
-        actions = np.zeros((len(starts), 2))
-        actions[~done] = sampler(observations[~done])
-        observations, _, terminated, truncated, _ = envs.step(actions)
-        ended = (terminated | truncated) & ~done
-        lengths[ended] = envs.episode_lengths()[ended]
-        reached[ended] = terminated[ended]
-        done |= ended
-    return lengths.tolist(), reached.tolist()
+def episodes_from(policy, envs, starts: np.ndarray) -> tuple[list, list]:
+    """Episode lengths and arrivals from `starts`, the policy acting on the
+    running episodes alone, as the Rust evaluation does."""
+    outcomes = first_episodes(
+        envs, starts, lambda observations, running: envs.step(running_actions(policy, observations, running))
+    )
+    return outcomes.lengths.tolist(), outcomes.reached.tolist()
 
 
-@pytest.mark.parametrize("name", [PPO, PROMOTED])
+@pytest.mark.parametrize("name", [PPO, AUTHORS, PROMOTED])
 def test_a_trained_agent_replays_its_committed_test_episodes(name, paper_starts):
     loaded = agent(name)
     starts = np.asarray(paper_starts)
@@ -69,25 +60,26 @@ def test_a_trained_agent_replays_its_committed_test_episodes(name, paper_starts)
     assert evaluations, name
     for evaluation in evaluations:
         field = evaluation["disturbance"]
-        envs = loaded.make_vec(len(starts), field)
-        mean = first_episodes(envs, starts, lambda observations: envs.step(loaded.act(observations)))
-        assert mean.lengths.tolist() == evaluation["test_deterministic"]["lengths"], field
-        assert mean.reached.tolist() == evaluation["test_deterministic"]["reached"], field
-        lengths, reached = running_only(loaded, field, starts)
-        assert lengths == evaluation["test_stochastic"]["lengths"], field
-        assert reached == evaluation["test_stochastic"]["reached"], field
+        mean = episodes_from(loaded, loaded.make_vec(len(starts), field), starts)
+        assert mean == (evaluation["test_deterministic"]["lengths"], evaluation["test_deterministic"]["reached"]), field
+        sampled = episodes_from(loaded.sampler(), loaded.make_vec(len(starts), field), starts)
+        assert sampled == (evaluation["test_stochastic"]["lengths"], evaluation["test_stochastic"]["reached"]), field
         # Sampling changes the episodes: the test above could fail.
-        assert lengths != mean.lengths.tolist(), field
+        assert sampled != mean, field
 
 
-@pytest.mark.parametrize("name", [PPO, PROMOTED])
+@pytest.mark.parametrize("name", [PPO, AUTHORS, PROMOTED])
 def test_a_trained_agent_replays_its_committed_heldout_measurement(name):
-    mine = Suite.load(HELDOUT).evaluate(agent(name))
-    committed = committed_lengths(JOBS / f"{name}.json")
-    assert list(mine) == list(committed) and len(mine) == 40
-    for field, outcome in mine.items():
-        assert np.array_equal(outcome.lengths, committed[field].lengths), field
-        assert np.array_equal(outcome.reached, committed[field].reached), field
+    suite = Suite.load(HELDOUT)
+    for actions, sampled in (("deterministic", False), ("stochastic", True)):
+        mine = suite.evaluate(agent(name), sampled=sampled)
+        committed = committed_lengths(JOBS / f"{name}.json", actions)
+        assert list(mine) == list(committed) and len(mine) == 40
+        for field, outcome in mine.items():
+            assert np.array_equal(outcome.lengths, committed[field].lengths), (actions, field)
+            assert np.array_equal(outcome.reached, committed[field].reached), (actions, field)
+    with pytest.raises(ValueError, match="sampled=True needs an Agent"):
+        suite.evaluate(underwater_nav.baseline_actions, sampled=True)
 
 
 def test_the_analytic_attack_on_the_promoted_agent_replays(paper_starts):
@@ -123,6 +115,8 @@ def test_an_agent_acts_in_its_own_environment_under_any_field():
     env = loaded.make_env({"kind": "swirl", "b": 0.3, "x0": -2.0, "y0": 4.0})
     observation, _ = env.reset(seed=3)
     assert env.observation_space.shape == (4,) and env.observation_space.contains(observation)
+    authors = agent(AUTHORS)
+    assert (authors.obs_dim, authors.env_config.memory, authors.env_config.label) == (8, "state", "zero")
     ppo = agent(PPO)
     assert ppo.env_config.label == "swirl" and ppo.env_config.memory == "none"
     assert "Agent(" in repr(ppo) and "prior=\"none\"" in repr(ppo)
@@ -162,6 +156,31 @@ def test_actions_have_the_shape_of_the_observations():
     # A different observation acts differently: the checks above could fail.
     assert not np.array_equal(actions[0], actions[1])
     assert loaded.act(np.zeros((0, 4))).shape == (0, 2)
+
+
+@pytest.mark.parametrize("name", [PPO, AUTHORS, PROMOTED])
+def test_the_parameters_rebuild_the_agent(name):
+    loaded = agent(name)
+    params = loaded.parameters()
+    obs_dim = loaded.obs_dim
+    assert sorted(params) == sorted(
+        ["log_std"] + [f"{net}.{k}.{part}" for net in ("pi", "v") for k in range(3) for part in ("weight", "bias")]
+    )
+    assert params["pi.0.weight"].shape == (obs_dim, 64) and params["pi.2.bias"].shape == (1, 2)
+    assert params["v.2.weight"].shape == (64, 1) and params["pi.0.weight"].dtype == np.float32
+    assert np.array_equal(params["log_std"][0], loaded.log_std)
+    # A NumPy forward pass of the documented layout gives the agent's mean
+    # action up to float32 rounding (NumPy sums in its own order).
+    observations = np.random.default_rng(2).uniform(-10.0, 10.0, (500, obs_dim)).astype(np.float32)
+    hidden = observations
+    for k in range(2):
+        hidden = np.tanh(hidden @ params[f"pi.{k}.weight"] + params[f"pi.{k}.bias"])
+    mean = hidden @ params["pi.2.weight"] + params["pi.2.bias"]
+    actions = loaded.act(observations)
+    assert np.allclose(mean, actions, rtol=1e-4, atol=1e-5)
+    # Copies: changing one changes nothing in the agent.
+    params["pi.2.bias"][:] = 100.0
+    assert np.array_equal(loaded.act(observations), actions)
 
 
 @pytest.mark.parametrize(

@@ -28,3 +28,16 @@ def test_the_robustness_example_prints_the_committed_baseline_gap():
     assert sum(", seed " in line for line in lines) == 20
     pushed = [line for line in lines if line.startswith("baseline in still water")]
     assert len(pushed) == 2
+
+
+def test_the_robustness_example_runs_a_trained_agent_as_committed():
+    fixture = REPO / "python" / "tests" / "fixtures" / "rarl_angle_swirl_turning_clipped_blind_sixteenth-seed0.json"
+    result = subprocess.run(
+        [sys.executable, str(EXAMPLE), "--agent", str(fixture)], capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, result.stderr
+    lines = result.stdout.splitlines()
+    run_here = next(line for line in lines if line.startswith(f"{fixture.stem} (run here)"))
+    committed = next(line for line in lines if line.startswith("turning residual (promoted), seed 0"))
+    # The agent run from Python scores as its committed result, family for family.
+    assert run_here.split(maxsplit=2)[-1].split("swirl", 1)[1] == committed.split("swirl", 1)[1], (run_here, committed)

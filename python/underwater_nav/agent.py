@@ -70,6 +70,18 @@ class Agent:
         component."""
         return np.asarray(self._agent.log_std, dtype=np.float32)
 
+    def parameters(self) -> dict[str, np.ndarray]:
+        """Its parameters by name, copies: ``log_std`` (``1 × act_dim``),
+        ``pi.<k>.weight`` (``in × out``: a layer is ``x W + b``, tanh
+        between layers, none after the last) and ``pi.<k>.bias`` (``1 ×
+        out``) of the policy's mean network, ``v.<k>.…`` of the value
+        network (``float32``); with observation normalisation
+        ``obs_norm.mean`` and ``obs_norm.var`` (``float64``; an observation
+        is normalised as ``(o - mean) / sqrt(var + 1e-8)``, clipped to ±10).
+        Enough to rebuild the agent in another framework (transpose the
+        weights for ``torch.nn.Linear``)."""
+        return dict(self._agent.parameters())
+
     def act(self, observations: Any) -> np.ndarray:
         """Its mean action (the Rust evaluation's deterministic action, bit
         for bit): ``(obs_dim,)`` gives ``(act_dim,)``, ``(n, obs_dim)``

@@ -141,47 +141,69 @@ class Suite:
         policy: Callable[[np.ndarray], Any],
         memory: Any = None,
         config: dict | EnvConfig | None = None,
+        sampled: bool = False,
     ) -> dict[str, Outcomes]:
         """Every field's :class:`Outcomes` for ``policy`` from the suite's
-        starts: ``policy`` maps a batch of observations (``n × obs_dim``,
-        float64) to actions (``n × 2``), one call a step for all the
-        starts of a field; ``memory`` and ``config`` are the environment's
-        (the field is the suite's), and a trained :class:`Agent` acts in
-        its own (``env_config``) unless ``config`` says otherwise, so
-        ``suite.evaluate(agent)`` is the Rust sweep's measurement of it
-        with mean actions. Each start runs to its episode's end,
-        as the Rust evaluation does; a start whose episode has ended keeps
-        being stepped from a new start (the vector env resets it) until
-        every one has ended, so a policy with state of its own must not
-        count on the rows it sees."""
+        starts, as the Rust robustness measurement runs its agents.
+
+        ``policy`` maps a batch of observations (``n × obs_dim``, float64)
+        to actions (``n × 2``); it is called once a step with the
+        observations of the episodes still running, in the order of the
+        starts (:func:`first_episodes`). ``memory`` and ``config`` are the
+        environment's (the field is the suite's); a trained :class:`Agent`
+        acts in its own (``env_config``) unless they say otherwise, so
+        ``suite.evaluate(agent)`` is the Rust sweep's measurement of it with
+        mean actions, episode for episode, and ``suite.evaluate(agent,
+        sampled=True)`` with sampled ones (a fresh ``agent.sampler()`` for
+        every field, seeded with ``EVAL_NOISE_SEED``, as in Rust)."""
+        if sampled and not isinstance(policy, Agent):
+            raise ValueError("sampled=True needs an Agent (it samples from agent.sampler(), afresh for every field)")
         if config is None and memory is None and isinstance(policy, Agent):
             config = policy.env_config
         starts = self.starts(config)
         outcomes: dict[str, Outcomes] = {}
         for name, disturbance in self.fields:
             envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config)
+            acting = policy.sampler() if sampled else policy
             outcomes[name] = first_episodes(
-                envs, starts, lambda observations: envs.step(np.asarray(policy(observations), dtype=np.float64))
+                envs,
+                starts,
+                lambda observations, running: envs.step(running_actions(acting, observations, running)),
             )
         return outcomes
+
+
+def running_actions(policy: Callable[[np.ndarray], Any], observations: np.ndarray, running: np.ndarray) -> np.ndarray:
+    """``policy``'s actions for the rows of ``observations`` that
+    ``running`` marks, zero for the others (``n × 2``, float64): the Rust
+    evaluation acts on its running episodes alone, so a policy that depends
+    on its batch (a sampler's noise; an agent's one-row product, see
+    :class:`Agent`) sees what it sees there."""
+    actions = np.zeros((len(observations), 2))
+    if running.any():
+        actions[running] = np.asarray(policy(observations[running]), dtype=np.float64)
+    return actions
 
 
 def first_episodes(
     envs: UnderwaterNavVectorEnv,
     starts: np.ndarray,
-    step: Callable[[np.ndarray], tuple],
+    step: Callable[[np.ndarray, np.ndarray], tuple],
 ) -> Outcomes:
     """The :class:`Outcomes` of the episodes ``envs`` begin from ``starts``
-    (one row an environment): ``step(observations)`` steps ``envs`` once
-    (``envs.step(actions, ...)``, pushes included where wanted) and
-    returns its result, until every environment has ended its first
-    episode (the ended ones keep being stepped from new starts)."""
+    (one row an environment): ``step(observations, running)`` steps
+    ``envs`` once (``envs.step(actions, ...)``, pushes included where
+    wanted; :func:`running_actions` gives the actions of the running rows)
+    and returns its result, until every environment has ended its first
+    episode. ``running`` marks the environments whose first episode goes
+    on; the others keep being stepped from new starts, whatever their
+    actions, and are not counted."""
     observations, _ = envs.reset(options={"starts": starts})
     lengths = np.zeros(len(starts), dtype=np.int64)
     reached = np.zeros(len(starts), dtype=bool)
     done = np.zeros(len(starts), dtype=bool)
     while not done.all():
-        observations, _, terminated, truncated, _ = step(observations)
+        observations, _, terminated, truncated, _ = step(observations, ~done)
         ended = (terminated | truncated) & ~done
         lengths[ended] = envs.episode_lengths()[ended]
         reached[ended] = terminated[ended]
