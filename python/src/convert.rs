@@ -2,7 +2,7 @@
 //! descriptions (and their validation and messages) read Python dicts,
 //! lists and scalars exactly as they read a TOML file.
 
-use pyo3::exceptions::PyTypeError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
@@ -12,8 +12,24 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 ///
 /// # Errors
 /// `TypeError` naming `path` for `None` (TOML has no null), a non-string key,
-/// an integer beyond 64 bits, or any other type.
+/// an integer beyond 64 bits, or any other type; `ValueError` for lists and
+/// dicts nested more than [`MAX_DEPTH`] deep.
 pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
+    nested_to_toml(value, path, 0)
+}
+
+/// The deepest nesting of lists and dicts [`to_toml`] reads: far beyond
+/// any field or config (a sum of sums of ... fields), and short of what
+/// would exhaust the stack.
+pub const MAX_DEPTH: usize = 100;
+
+/// [`to_toml`] of a value `depth` lists or dicts deep.
+fn nested_to_toml(value: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<toml::Value> {
+    if depth > MAX_DEPTH {
+        return Err(PyValueError::new_err(format!(
+            "{path}: nested more than {MAX_DEPTH} lists or dicts deep"
+        )));
+    }
     // `bool` first: it is a subclass of `int`.
     if let Ok(flag) = value.cast::<PyBool>() {
         return Ok(toml::Value::Boolean(flag.is_true()));
@@ -40,7 +56,7 @@ pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
                 )));
             };
             let key = key.to_str()?.to_owned();
-            let item = to_toml(&item, &format!("{path}.{key}"))?;
+            let item = nested_to_toml(&item, &format!("{path}.{key}"), depth + 1)?;
             table.insert(key, item);
         }
         return Ok(toml::Value::Table(table));
@@ -49,7 +65,7 @@ pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
         let items = value
             .try_iter()?
             .enumerate()
-            .map(|(i, item)| to_toml(&item?, &format!("{path}[{i}]")))
+            .map(|(i, item)| nested_to_toml(&item?, &format!("{path}[{i}]"), depth + 1))
             .collect::<PyResult<Vec<_>>>()?;
         return Ok(toml::Value::Array(items));
     }

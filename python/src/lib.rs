@@ -30,7 +30,7 @@ use numpy::{
     PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use serde::Deserialize;
@@ -406,11 +406,24 @@ impl PyNavEnv {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        action: PyArrayLike1<'py, f64, AllowTypeChange>,
+        action: &Bound<'py, PyAny>,
         push: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
         disturbance: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
     ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool)> {
+        let action = action
+            .extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>()
+            .map_err(|err| {
+                PyTypeError::new_err(format!(
+                    "NavEnv::step: the action must be two numbers: {err}"
+                ))
+            })?;
         let action = action.as_array();
+        if action.ndim() != 1 {
+            return Err(PyValueError::new_err(format!(
+                "NavEnv::step: the action has shape {:?}, expected two numbers, shape (2,)",
+                action.shape()
+            )));
+        }
         if action.len() != 2 {
             return Err(PyValueError::new_err(format!(
                 "NavEnv::step: the action holds {} values, expected 2",
@@ -731,7 +744,13 @@ impl PyBatchEnv {
         if let Ok(actions) = actions.cast::<PyArray2<f64>>() {
             return self.step_array(py, actions, &disturbing);
         }
-        let actions = actions.extract::<PyArrayLike2<'py, f64, AllowTypeChange>>()?;
+        let actions = actions
+            .extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>()
+            .map_err(|err| {
+                PyTypeError::new_err(format!(
+                    "BatchEnv::step: actions must be numbers, (n_envs, 2) = ({n_envs}, 2): {err}"
+                ))
+            })?;
         self.check_shape(actions.shape())?;
         let owned: Vec<f64> = actions.as_array().iter().copied().collect();
         self.step_slice(py, &owned, &disturbing)

@@ -211,6 +211,8 @@ def test_a_sampler_draws_the_gaussian_from_its_seed():
     sampler = loaded.sampler(seed=5)
     sampler.act(observations)
     assert not np.array_equal(sampler.act(observations), first)
+    with pytest.raises(ValueError, match=r"seed must be in \[0, 2\*\*64\), got -1"):
+        loaded.sampler(seed=-1)
     # (sample - mean) / std is a standard normal per component.
     noise = (first - loaded.act(observations)) / np.exp(loaded.log_std.astype(np.float64))
     assert np.all(np.abs(noise.mean(axis=0)) < 0.03)

@@ -71,8 +71,14 @@ def test_a_push_on_a_field_adds_to_it_and_a_worse_angle_hurts_more(paper_starts)
 def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="vehicle_policy must be callable"):
         AttackerEnv("baseline")
-    with pytest.raises(ValueError, match="budget -1.0 must be finite and not negative"):
-        AttackerEnv(underwater_nav.baseline_action, budget=-1.0)
+    for budget in (-1.0, 1e9, float("nan")):
+        with pytest.raises(ValueError, match=r"budget .* must be in \[0, 10.0\] \(the thrust is 1\)"):
+            AttackerEnv(underwater_nav.baseline_action, budget=budget)
     env = AttackerEnv(underwater_nav.baseline_action)
     with pytest.raises(RuntimeError, match="call reset first"):
         env.step([0.0])
+    env.reset(seed=0)
+    for action in ([0.0, 1.0], [], [[0.1, 0.2]]):
+        with pytest.raises(ValueError, match=r"the action is one number \(shape \(1,\)\)"):
+            env.step(action)
+    env.step(np.float64(0.25))  # one number, however it is held

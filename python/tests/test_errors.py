@@ -51,6 +51,7 @@ DICT_CASES = [
     (["swirl", {"kind": "current_v", "c": math.inf, "x0": 0, "w": 1}], "current_v: parameter `c` must be finite"),
     (["swirl", "whirlpool"], "unknown disturbance `whirlpool`"),
     ({"kind": "swirl", "b": "strong", "x0": 5, "y0": 1}, "invalid type"),
+    ({"kind": "zero", "strength": 5}, "unknown field `strength`"),
 ]
 
 
@@ -66,6 +67,26 @@ def test_a_bad_description_is_refused_by_name(description, message):
         gym.make(underwater_nav.ENV_ID, disturbance=description)
     with pytest.raises(DisturbanceError, match="env config: `disturbance"):
         UnderwaterNavVectorEnv(2, description)
+
+
+def test_a_description_nested_too_deep_is_refused_not_a_crash():
+    # Deep enough to exhaust the stack of a recursive reader (10000 levels
+    # crashed the interpreter before the limit).
+    for deep in ("zero", {"kind": "zero"}):
+        for _ in range(10_000):
+            deep = [deep]
+        with pytest.raises(ValueError, match="nested more than 100 lists or dicts deep"):
+            make_config(deep)
+    nested = {"kind": "zero"}
+    for _ in range(5_000):
+        nested = {"kind": "sum", "fields": [nested]}
+    with pytest.raises(ValueError, match="nested more than 100"):
+        make_config(nested)
+    # A sum of sums 40 deep is still a field.
+    fine = "swirl"
+    for _ in range(40):
+        fine = {"kind": "sum", "fields": [fine, "zero"]}
+    assert make_config(fine).disturbance_at(0.0, 0.0) == make_config("swirl").disturbance_at(0.0, 0.0)
 
 
 def test_a_value_toml_cannot_hold_is_a_type_error():
@@ -156,6 +177,11 @@ CONFIG_CASES = [
     ({"config": {"dtt": 0.1}}, "env config: unknown field `dtt`, expected one of `dt`"),
     ({"config": {"randomized_disturbance": {"magnitude": [2, 1]}}}, "env config: `randomized_disturbance`: "),
     ({"config": {"randomized_disturbance": {"magnitud": [0, 1]}}}, "unknown field `magnitud`"),
+    (
+        {"config": {"randomized_disturbance": {"magnitude": [1e100, 1e100]}}},
+        "`magnitude` must be [low, high] with 0 ≤ low ≤ high ≤ 100, got [1e100, 1e100]",
+    ),
+    ({"config": {"randomized_disturbance": {"arena": 1e308}}}, "`arena` must be from 0 to 10000 m, got 1e308"),
 ]
 
 
@@ -183,6 +209,20 @@ def test_a_bad_action_is_refused():
         env.step((math.nan, 0.0))
     with pytest.raises(ValueError, match="holds 3 values, expected 2"):
         env.step((0.0, 0.0, 0.0))
+    # Shapes and types that are not two numbers, named as such.
+    for action in (np.array(0.5), np.zeros((1, 2))):
+        with pytest.raises(ValueError, match=r"NavEnv::step: the action has shape \[.*\], expected two numbers"):
+            env.step(action)
+    for action in (None, "ab", object()):
+        with pytest.raises((TypeError, ValueError), match="NavEnv::step: the action (must be|has shape .*, expected) two numbers"):
+            env.step(action)
+    envs = UnderwaterNavVectorEnv(3, "swirl")
+    envs.reset(seed=0)
+    for actions in (np.zeros(6), np.zeros((3, 3)), [[0.0, 1.0]] * 2, None):
+        with pytest.raises(ValueError, match=r"BatchEnv::step: actions have shape \[.*\], expected \(n_envs, 2\) = \(3, 2\)"):
+            envs.step(actions)
+    with pytest.raises(TypeError, match=r"BatchEnv::step: actions must be numbers, \(n_envs, 2\) = \(3, 2\)"):
+        envs.step([["a", "b"]] * 3)
     with pytest.raises(ValueError, match="not finite"):
         env.reset(options={"start": (0.0, math.inf, 0.0, 0.0)})
     with pytest.raises(ValueError, match="unknown reset options"):

@@ -83,6 +83,25 @@ def test_a_policy_that_is_not_the_baseline_scores_otherwise():
             "field `a`: ",
         ),
         ("name = \n", "not a suite file"),
+        # What the Rust sweep refuses, refused alike.
+        (
+            "name = 'x'\n[starts]\ncount = 2000000\nseed = 1\n[[fields]]\nname = 'a'\ndisturbance = 'swirl'\n",
+            r"starts.count must be an integer in 1..=1000000, got 2000000",
+        ),
+        (
+            "name = 'x'\n[generator]\nseed = 1\nper_family = 0\n[starts]\ncount = 5\nseed = 1\n"
+            "[[fields]]\nname = 'a'\ndisturbance = 'swirl'\n",
+            r"`generator.per_family` must be in 1..=10000, got 0",
+        ),
+        (
+            "name = 'x'\n[starts]\ncount = 5\nseed = 1\n[[fields]]\nname = 'a'\ndisturbance = 'fields/mine.toml'\n",
+            "field `a`: unknown disturbance `fields/mine.toml`",
+        ),
+        (
+            "name = 'x'\n[starts]\ncount = 5\nseed = 1\n[[fields]]\nname = 'a'\n"
+            "disturbance = { kind = 'zero', b = 3.0 }\n",
+            "unknown field `b`",
+        ),
     ],
 )
 def test_bad_suite_files_are_refused_naming_the_file(tmp_path, text, message):
@@ -91,6 +110,35 @@ def test_bad_suite_files_are_refused_naming_the_file(tmp_path, text, message):
     with pytest.raises(ValueError, match=message) as info:
         Suite.load(path)
     assert str(path) in str(info.value)
+
+
+def test_a_suite_file_reads_past_a_byte_order_mark_and_refuses_other_encodings(tmp_path):
+    text = "name = 'x'\n[starts]\ncount = 5\nseed = 1\n[[fields]]\nname = 'a'\ndisturbance = 'swirl'\n"
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert Suite.load(path).fields == [("a", "swirl")]
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(text.replace("'a'", "'\xe9'").encode("latin-1"))
+    with pytest.raises(ValueError, match="latin1.toml: not a suite file: not UTF-8"):
+        Suite.load(path)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"fields": [("a", "swirl"), ("a", "zero")]}, "field name `a` is listed twice"),
+        ({"fields": []}, "at least one field"),
+        ({"start_count": 0}, r"starts.count must be an integer in 1..=1000000"),
+        ({"start_count": 10**12}, r"starts.count must be an integer in 1..=1000000"),
+        ({"start_seed": -1}, r"starts.seed must be an integer in \[0, 2\*\*64\)"),
+        ({"name": "a b"}, "`name` must be letters"),
+        ({"fields": [("a", "whirlpool")]}, "unknown disturbance `whirlpool`"),
+    ],
+)
+def test_a_suite_made_in_python_is_checked_as_a_file_is(kwargs, message):
+    made = {"name": "x", "fields": [("a", "swirl")], "start_seed": 1, "start_count": 3} | kwargs
+    with pytest.raises(ValueError, match=message):
+        Suite(**made)
 
 
 def test_committed_lengths_refuses_what_holds_no_suite(tmp_path):
@@ -102,3 +150,13 @@ def test_committed_lengths_refuses_what_holds_no_suite(tmp_path):
         committed_lengths(JOBS / "oracle-suite.json", actions="mean")
     with pytest.raises(ValueError, match="more than"):
         underwater_nav.make_config().sample_starts(0, 10**9)
+
+
+@pytest.mark.parametrize(
+    "policy",
+    [lambda o: np.zeros((1, 2)), lambda o: np.zeros(2), lambda o: 0.0, lambda o: np.zeros((len(o), 3))],
+)
+def test_a_policy_of_the_wrong_shape_is_refused_not_broadcast(policy):
+    small = Suite("x", [("a", "swirl")], 1, 5)
+    with pytest.raises(ValueError, match=r"the policy returned actions of shape .* for 5 observations; expected \(5, 2\)"):
+        small.evaluate(policy)

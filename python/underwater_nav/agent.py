@@ -12,7 +12,10 @@ observations exactly as the Rust evaluation does.
 An agent acts in the environment it was trained in: its memory, its prior
 (a controller whose heading its action corrects) and every other key are in
 :attr:`Agent.env_config`, and :meth:`Agent.make_env` and
-:meth:`Agent.make_vec` build that environment under any field.
+:meth:`Agent.make_vec` build that environment under any field. With a
+prior, the action is the correction, not the heading flown: the
+environment adds it to the controller's heading (weighed by
+``residual_scale``), so step the agent's own environment with it.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 
 from . import _core
 from ._core import EVAL_NOISE_SEED, AgentError, Sampler
-from .envs import UnderwaterNavEnv
+from .envs import UnderwaterNavEnv, check_seed
 from .vector import UnderwaterNavVectorEnv
 
 
@@ -96,7 +99,7 @@ class Agent:
         with ``seed`` (the Rust evaluation's sampled actions use
         :data:`EVAL_NOISE_SEED`): ``sampler.act(observations)`` (or
         ``sampler(observations)``) draws every row's noise in order."""
-        return Sampler(self._agent, seed)
+        return Sampler(self._agent, check_seed(seed))
 
     def config(self, disturbance: Any = None) -> _core.EnvConfig:
         """Its environment (:attr:`env_config`), or with ``disturbance``

@@ -23,6 +23,11 @@ from .adversary import NATURE_BUDGET, angle_push
 from .envs import UnderwaterNavEnv
 
 
+MAX_BUDGET = 10.0
+"""The longest push an attacker may be given (`cargo xtask attack
+--budget`'s bound): ten times the vehicle's thrust."""
+
+
 class AttackerEnv(gym.Env):
     """An attacker against a vehicle that follows ``vehicle_policy`` (an
     observation to two numbers, e.g. ``underwater_nav.baseline_action``),
@@ -61,8 +66,8 @@ class AttackerEnv(gym.Env):
         if not callable(vehicle_policy):
             raise ValueError(f"vehicle_policy must be callable (observation -> action), got {vehicle_policy!r}")
         budget = float(budget)
-        if not (np.isfinite(budget) and budget >= 0.0):
-            raise ValueError(f"budget {budget} must be finite and not negative")
+        if not (np.isfinite(budget) and 0.0 <= budget <= MAX_BUDGET):
+            raise ValueError(f"budget {budget} must be in [0, {MAX_BUDGET}] (the thrust is 1), as `cargo xtask attack` takes it")
         self.vehicle = UnderwaterNavEnv(disturbance, memory, config, stream=stream)
         self.vehicle_policy = vehicle_policy
         self.budget = budget
@@ -82,7 +87,10 @@ class AttackerEnv(gym.Env):
         radians from the direction away from the goal."""
         if self._observation is None:
             raise RuntimeError("AttackerEnv.step: call reset first")
-        angle = np.pi * float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        values = np.asarray(action, dtype=np.float64)
+        if values.size != 1:
+            raise ValueError(f"AttackerEnv.step: the action is one number (shape (1,)), got shape {values.shape}")
+        angle = np.pi * float(values.reshape(-1)[0])
         observation = self._observation
         push = angle_push(angle, observation[0], observation[1], self.budget)
         vehicle_action = self.vehicle_policy(observation)

@@ -67,28 +67,90 @@ class Outcomes:
         return float(np.sum(self.reached)) / len(self.reached)
 
 
+MAX_STARTS = 1_000_000
+"""The most starts a suite may have, as in Rust (`Suite::MAX_STARTS`)."""
+
+MAX_PER_FAMILY = 10_000
+"""The most fields of each family a suite's generator may draw, as in Rust."""
+
+NAMED_FIELDS = ("swirl", "current_v", "current_h", "constant", "zero", "none")
+"""The fields a suite may name by a string (the Rust `Field::named`); any
+other field is a table (a dict)."""
+
+
+def check_u64(value: Any, what: str) -> int:
+    """``value`` as a 64-bit unsigned integer, or ``ValueError`` naming
+    ``what``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= int(value) < 2**64:
+        raise ValueError(f"{what} must be an integer in [0, 2**64), got {value!r}")
+    return int(value)
+
+
+def check_suite_name(name: Any) -> None:
+    """``ValueError`` unless ``name`` is letters, digits, ``-`` or ``_``."""
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]+", name):
+        raise ValueError(f"`name` must be letters, digits, - or _, got {name!r}")
+
+
 @dataclass(frozen=True)
 class Suite:
-    """A held-out field suite: its name, its fields (name and disturbance,
-    any field description ``make_config`` takes), and its starts' seed and
-    count."""
+    """A held-out field suite: its name, its fields (name and disturbance: a
+    paper field's name or a field's table, as a suite file holds them), and
+    its starts' seed and count. Checked as the Rust ``Suite::validate``
+    checks one (``ValueError`` otherwise), whether read by :meth:`load` or
+    made here."""
 
     name: str
     fields: list[tuple[str, Any]]
     start_seed: int
     start_count: int
 
+    def __post_init__(self) -> None:
+        check_suite_name(self.name)
+        check_u64(self.start_seed, "starts.seed")
+        count = self.start_count
+        if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_STARTS:
+            raise ValueError(f"starts.count must be an integer in 1..={MAX_STARTS}, got {count!r}")
+        if not isinstance(self.fields, (list, tuple)) or not self.fields:
+            raise ValueError("a suite needs at least one field")
+        seen: set[str] = set()
+        for i, entry in enumerate(self.fields, start=1):
+            if not isinstance(entry, (list, tuple)) or len(entry) != 2:
+                raise ValueError(f"field {i} must be a (name, disturbance) pair, got {entry!r}")
+            field_name, disturbance = entry
+            if not isinstance(field_name, str) or not NAME.match(field_name):
+                raise ValueError(f"field {i}: `name` must be letters, digits, -, _ or ., got {field_name!r}")
+            if field_name in seen:
+                raise ValueError(f"field name `{field_name}` is listed twice")
+            seen.add(field_name)
+            if isinstance(disturbance, str) and disturbance not in NAMED_FIELDS:
+                # A suite names fields, never files (Rust reads no path here).
+                raise ValueError(
+                    f"field `{field_name}`: unknown disturbance `{disturbance}`: expected one of "
+                    "swirl, current_v, current_h, constant, zero, or a field's table"
+                )
+            try:
+                make_config(disturbance)
+            except (ValueError, TypeError) as err:
+                raise ValueError(f"field `{field_name}`: {err}") from err
+        if len(self.fields) * count > MAX_EPISODES:
+            raise ValueError(f"{len(self.fields)} fields × {count} starts is more than {MAX_EPISODES} episodes")
+
     @classmethod
     def load(cls, path: str | Path) -> Suite:
         """The suite in the TOML file ``path``; ``ValueError`` naming the
         file and the key for anything the Rust sweep would refuse (each
-        field's disturbance is checked by the Rust side, with its message,
-        when a config is made of it)."""
+        field's disturbance is checked by the Rust side, with its message)."""
         path = Path(path)
         try:
-            text = path.read_text()
+            data = path.read_bytes()
         except OSError as err:
             raise ValueError(f"{path}: cannot read the suite: {err}") from err
+        try:
+            # A byte-order mark is read past, as the Rust reader does.
+            text = data.decode("utf-8").removeprefix("\ufeff")
+        except UnicodeDecodeError as err:
+            raise ValueError(f"{path}: not a suite file: not UTF-8 text ({err})") from err
         try:
             table = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
@@ -96,17 +158,24 @@ class Suite:
         unknown = set(table) - {"name", "generator", "starts", "fields"}
         if unknown:
             raise ValueError(f"{path}: unknown keys {sorted(unknown)} (a suite has name, generator, starts, fields)")
-        name = table.get("name")
-        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]+", name):
-            raise ValueError(f"{path}: `name` must be letters, digits, - or _, got {name!r}")
+        try:
+            check_suite_name(table.get("name"))
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from err
         starts = table.get("starts")
         if not isinstance(starts, dict) or set(starts) != {"count", "seed"}:
             raise ValueError(f"{path}: [starts] must hold exactly `count` and `seed`, got {starts!r}")
-        count, seed = starts["count"], starts["seed"]
-        if not isinstance(count, int) or isinstance(count, bool) or count < 1:
-            raise ValueError(f"{path}: starts.count must be a positive integer, got {count!r}")
-        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**64:
-            raise ValueError(f"{path}: starts.seed must be an integer in [0, 2**64), got {seed!r}")
+        generator = table.get("generator")
+        if generator is not None:
+            if not isinstance(generator, dict) or set(generator) != {"seed", "per_family"}:
+                raise ValueError(f"{path}: [generator] must hold exactly `seed` and `per_family`, got {generator!r}")
+            try:
+                check_u64(generator["seed"], "generator.seed")
+            except ValueError as err:
+                raise ValueError(f"{path}: {err}") from err
+            per_family = generator["per_family"]
+            if isinstance(per_family, bool) or not isinstance(per_family, int) or not 1 <= per_family <= MAX_PER_FAMILY:
+                raise ValueError(f"{path}: `generator.per_family` must be in 1..={MAX_PER_FAMILY}, got {per_family!r}")
         entries = table.get("fields")
         if not isinstance(entries, list) or not entries:
             raise ValueError(f"{path}: a suite needs at least one [[fields]] entry")
@@ -114,21 +183,11 @@ class Suite:
         for i, entry in enumerate(entries, start=1):
             if not isinstance(entry, dict) or set(entry) != {"name", "disturbance"}:
                 raise ValueError(f"{path}: field {i} must hold exactly `name` and `disturbance`, got {entry!r}")
-            field_name = entry["name"]
-            if not isinstance(field_name, str) or not NAME.match(field_name):
-                raise ValueError(f"{path}: field {i}: `name` must be letters, digits, -, _ or ., got {field_name!r}")
-            if any(field_name == seen for seen, _ in fields):
-                raise ValueError(f"{path}: field name `{field_name}` is listed twice")
-            try:
-                make_config(entry["disturbance"])
-            except ValueError as err:
-                raise ValueError(f"{path}: field `{field_name}`: {err}") from err
-            fields.append((field_name, entry["disturbance"]))
-        if len(fields) * count > MAX_EPISODES:
-            raise ValueError(
-                f"{path}: {len(fields)} fields × {count} starts is more than {MAX_EPISODES} episodes"
-            )
-        return cls(name=name, fields=fields, start_seed=seed, start_count=count)
+            fields.append((entry["name"], entry["disturbance"]))
+        try:
+            return cls(name=table.get("name"), fields=fields, start_seed=starts["seed"], start_count=starts["count"])
+        except ValueError as err:
+            raise ValueError(f"{path}: {err}") from err
 
     def starts(self, config: dict | EnvConfig | None = None) -> np.ndarray:
         """The suite's starts, ``(start_count, 4)`` rows ``(x, y, v_x,
@@ -178,10 +237,18 @@ def running_actions(policy: Callable[[np.ndarray], Any], observations: np.ndarra
     ``running`` marks, zero for the others (``n × 2``, float64): the Rust
     evaluation acts on its running episodes alone, so a policy that depends
     on its batch (a sampler's noise; an agent's one-row product, see
-    :class:`Agent`) sees what it sees there."""
+    :class:`Agent`) sees what it sees there. ``ValueError`` if the policy's
+    actions are not one row of two numbers per observation (``None`` or
+    non-numbers raise NumPy's ``TypeError``)."""
     actions = np.zeros((len(observations), 2))
-    if running.any():
-        actions[running] = np.asarray(policy(observations[running]), dtype=np.float64)
+    count = int(np.count_nonzero(running))
+    if count:
+        chosen = np.asarray(policy(observations[running]), dtype=np.float64)
+        if chosen.shape != (count, 2):
+            raise ValueError(
+                f"the policy returned actions of shape {chosen.shape} for {count} observations; expected ({count}, 2)"
+            )
+        actions[running] = chosen
     return actions
 
 

@@ -67,6 +67,8 @@ impl Eval {
         if let Some(episodes) = &self.episodes {
             let mut inputs = vec![self.checkpoint.as_path()];
             inputs.extend(self.starts.as_deref());
+            // A disturbance given as a TOML file is an input too.
+            inputs.extend(self.disturbance.as_deref().map(Path::new));
             experiments::check_not_an_input(episodes, "--episodes", &inputs)
                 .map_err(anyhow::Error::msg)?;
         }

@@ -2,14 +2,14 @@
 //! beside the baseline, on any starts.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use dynamics::EnvConfig;
 use experiments::{
-    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, check_writable, evaluate, file_name_for,
-    resolve_disturbance, write_atomic,
+    Baseline, Episode, EvalSummary, PAPER_GAMMA, Policy, check_not_an_input, check_writable,
+    evaluate, file_name_for, resolve_disturbance, write_atomic,
 };
 use oracle::{Oracle as Planner, OracleOptions, Plan, PlanReplay};
 
@@ -73,6 +73,10 @@ impl Oracle {
                 file_name_for(&named.label)
             ))
         });
+        // Never over the command's inputs: the starts, the field's file.
+        let mut inputs = vec![Path::new(&self.disturbance)];
+        inputs.extend(self.starts.as_deref());
+        check_not_an_input(&out, "--out", &inputs).map_err(anyhow::Error::msg)?;
         check_writable(&out).map_err(anyhow::Error::msg)?;
 
         let cpu_before = cpu_seconds();

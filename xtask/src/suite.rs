@@ -67,6 +67,14 @@ impl SuiteCmd {
                 self.starts
             )
         })?;
+        // Everything that can refuse the command is checked before the
+        // suite is written: the threads, and starts apart from the test
+        // starts.
+        let threads = crate::threads(self.threads)?;
+        let env = EnvConfig::default();
+        if !self.no_oracle {
+            experiments::disjoint_suite_starts(&suite, &env, &[]).map_err(anyhow::Error::msg)?;
+        }
         check_writable(&self.out).map_err(anyhow::Error::msg)?;
         write_atomic(&self.out, suite.to_toml().as_bytes())
             .with_context(|| format!("writing {}", self.out.display()))?;
@@ -79,9 +87,6 @@ impl SuiteCmd {
         if self.no_oracle {
             return Ok(());
         }
-        let env = EnvConfig::default();
-        experiments::disjoint_suite_starts(&suite, &env, &[]).map_err(anyhow::Error::msg)?;
-        let threads = crate::threads(self.threads)?;
         let bar = experiments::progress_bar(suite.fields.len() as u64, false);
         bar.set_message("oracle over the suite");
         let oracle = oracle_suite(&suite, &env, &OracleOptions::default(), threads, Some(&bar));

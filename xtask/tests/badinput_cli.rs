@@ -266,3 +266,66 @@ fn import_authors_refuses_a_deeply_nested_pickle_naming_file_and_byte() {
         ],
     );
 }
+
+#[test]
+fn no_command_writes_over_its_own_inputs_or_before_its_checks() {
+    let dir = temp_dir("overwrite");
+    let field = dir.join("field.toml");
+    let field_text = "kind = \"constant\"\na = 0.3\nalpha = 1.0\n";
+    std::fs::write(&field, field_text).unwrap();
+    let starts = dir.join("starts.csv");
+    let starts_text = "x,y,vx,vy\n3.0,4.0,0.0,0.0\n";
+    std::fs::write(&starts, starts_text).unwrap();
+    let (field_arg, starts_arg) = (field.to_str().unwrap(), starts.to_str().unwrap());
+    // The oracle's plans over the starts or the field they were made from.
+    for target in [starts_arg, field_arg] {
+        let output = xtask(&[
+            "oracle",
+            "--disturbance",
+            field_arg,
+            "--starts",
+            starts_arg,
+            "--out",
+            target,
+        ]);
+        one_line_error(&output, &["--out ", "an input of this command"]);
+    }
+    // An agent's episodes over the field file, or over the run's lock.
+    let run = tiny_run(&dir);
+    for target in [field.clone(), run.join(".lock")] {
+        let output = xtask(&[
+            "eval",
+            "--checkpoint",
+            run.to_str().unwrap(),
+            "--disturbance",
+            field_arg,
+            "--episodes",
+            target.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !output.status.success()
+                && (stderr.contains("an input of this command")
+                    || stderr.contains("would overwrite a file of the run")),
+            "{target:?}: {stderr}"
+        );
+    }
+    assert_eq!(std::fs::read_to_string(&field).unwrap(), field_text);
+    assert_eq!(std::fs::read_to_string(&starts).unwrap(), starts_text);
+    // A suite refused for its threads leaves the file it would replace.
+    let kept = dir.join("kept.toml");
+    std::fs::write(&kept, "keep\n").unwrap();
+    let output = xtask(&[
+        "suite",
+        "--out",
+        kept.to_str().unwrap(),
+        "--per-family",
+        "1",
+        "--starts",
+        "2",
+        "--threads",
+        "0",
+    ]);
+    one_line_error(&output, &["--threads must be at least 1, got 0"]);
+    assert_eq!(std::fs::read_to_string(&kept).unwrap(), "keep\n");
+}

@@ -139,7 +139,7 @@ impl fmt::Display for FieldError {
 impl std::error::Error for FieldError {}
 
 /// A number as a person reads it: `1e308` rather than its 309 digits.
-fn short_number(value: f64) -> String {
+pub fn short_number(value: f64) -> String {
     if value != 0.0 && !(1e-4..1e6).contains(&value.abs()) {
         format!("{value:e}")
     } else {

@@ -55,6 +55,7 @@ mod temp_dir;
 
 pub use field::{
     Field, FieldError, MAX_BREADTH, MAX_COORDINATE, MAX_STRENGTH, MIN_BREADTH, PAPER_DISTURBANCES,
+    short_number,
 };
 #[cfg(feature = "toml")]
 pub use files::{NamedField, resolve_disturbance, toml_error};

@@ -21,7 +21,9 @@ use crate::Field;
 #[derive(Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 enum Table {
-    Zero,
+    // A struct variant, not a unit one: serde refuses unknown keys only in
+    // those (`kind = "zero"` with `b = 3` would be read as zero).
+    Zero {},
     Constant { a: f64, alpha: f64 },
     Swirl { b: f64, x0: f64, y0: f64 },
     CurrentH { c: f64, y0: f64, w: f64 },
@@ -32,7 +34,7 @@ enum Table {
 impl From<Table> for Field {
     fn from(table: Table) -> Field {
         match table {
-            Table::Zero => Field::Zero,
+            Table::Zero {} => Field::Zero,
             Table::Constant { a, alpha } => Field::Constant { a, alpha },
             Table::Swirl { b, x0, y0 } => Field::Swirl { b, x0, y0 },
             Table::CurrentH { c, y0, w } => Field::CurrentH { c, y0, w },
@@ -45,7 +47,7 @@ impl From<Table> for Field {
 impl From<&Field> for Table {
     fn from(field: &Field) -> Table {
         match *field {
-            Field::Zero => Table::Zero,
+            Field::Zero => Table::Zero {},
             Field::Constant { a, alpha } => Table::Constant { a, alpha },
             Field::Swirl { b, x0, y0 } => Table::Swirl { b, x0, y0 },
             Field::CurrentH { c, y0, w } => Table::CurrentH { c, y0, w },
@@ -193,6 +195,25 @@ mod tests {
             parse("disturbance = { kind = \"swirl\", b = 0.5, x0 = 5.0, y0 = 1.0, z0 = 3.0 }")
                 .unwrap_err();
         assert!(err.contains("unknown field `z0`"), "{err}");
+        // The field without parameters too, alone and inside a sum.
+        let err = parse("disturbance = { kind = \"zero\", strength = 5 }").unwrap_err();
+        assert!(err.contains("unknown field `strength`"), "{err}");
+        let err = parse(
+            "disturbance = { kind = \"sum\", fields = [{ kind = \"zero\", b = 3 }, \"swirl\"] }",
+        )
+        .unwrap_err();
+        assert!(err.contains("unknown field `b`"), "{err}");
+        assert_eq!(
+            parse("disturbance = { kind = \"zero\" }").unwrap(),
+            Field::Zero
+        );
+        assert_eq!(
+            toml::to_string(&Config {
+                disturbance: Field::Zero
+            })
+            .unwrap(),
+            "[disturbance]\nkind = \"zero\"\n"
+        );
     }
 
     #[test]

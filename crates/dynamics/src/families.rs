@@ -4,7 +4,9 @@
 
 use std::f64::consts::PI;
 
-use disturbances::Field;
+use disturbances::{
+    Field, MAX_BREADTH, MAX_COORDINATE, MAX_STRENGTH, MIN_BREADTH, short_number as short,
+};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -115,28 +117,26 @@ fn milli(x: f64) -> f64 {
 impl FieldFamilies {
     /// Checks that every range is finite, ordered and sensible.
     pub fn validate(&self) -> Result<(), String> {
-        let range = |name: &str, [low, high]: [f64; 2], min: f64| {
-            if low.is_finite() && high.is_finite() && min <= low && low <= high {
+        // The bounds of a single field's parameters (`Field::validate`), so
+        // that every field the families draw is one a config could name.
+        let range = |name: &str, [low, high]: [f64; 2], min: f64, max: f64| {
+            if low.is_finite() && high.is_finite() && min <= low && low <= high && high <= max {
                 Ok(())
             } else {
                 Err(format!(
-                    "field families: `{name}` must be [low, high] with {min} ≤ low ≤ high, both finite, got [{low}, {high}]"
+                    "field families: `{name}` must be [low, high] with {min} ≤ low ≤ high ≤ {max}, got [{}, {}]",
+                    short(low),
+                    short(high)
                 ))
             }
         };
-        range("magnitude", self.magnitude, 0.0)?;
-        range("breadth", self.breadth, 0.001)?;
-        range("sum_share", self.sum_share, 0.0)?;
-        if self.sum_share[1] > 1.0 {
+        range("magnitude", self.magnitude, 0.0, MAX_STRENGTH)?;
+        range("breadth", self.breadth, MIN_BREADTH, MAX_BREADTH)?;
+        range("sum_share", self.sum_share, 0.0, 1.0)?;
+        if !(self.arena.is_finite() && (0.0..=MAX_COORDINATE).contains(&self.arena)) {
             return Err(format!(
-                "field families: `sum_share` must lie in [0, 1], got [{}, {}]",
-                self.sum_share[0], self.sum_share[1]
-            ));
-        }
-        if !(self.arena.is_finite() && self.arena >= 0.0) {
-            return Err(format!(
-                "field families: `arena` must be non-negative and finite, got {}",
-                self.arena
+                "field families: `arena` must be from 0 to {MAX_COORDINATE} m, got {}",
+                short(self.arena)
             ));
         }
         Ok(())
@@ -283,6 +283,49 @@ mod tests {
             ..FieldFamilies::default()
         };
         assert!(bad.validate().unwrap_err().contains("`magnitude`"));
+        // Families that would draw fields no config could name: too strong,
+        // too broad, too far (a training run under them diverged).
+        for (bad, key) in [
+            (
+                FieldFamilies {
+                    magnitude: [1.0, 1e60],
+                    ..FieldFamilies::default()
+                },
+                "`magnitude` must be [low, high] with 0 ≤ low ≤ high ≤ 100, got [1, 1e60]",
+            ),
+            (
+                FieldFamilies {
+                    breadth: [1.0, 2e4],
+                    ..FieldFamilies::default()
+                },
+                "`breadth`",
+            ),
+            (
+                FieldFamilies {
+                    arena: 1e308,
+                    ..FieldFamilies::default()
+                },
+                "`arena` must be from 0 to 10000 m, got 1e308",
+            ),
+        ] {
+            let err = bad.validate().unwrap_err();
+            assert!(err.contains(key), "{err}");
+        }
+        // The widest families allowed draw only valid fields.
+        let widest = FieldFamilies {
+            magnitude: [0.0, MAX_STRENGTH],
+            breadth: [MIN_BREADTH, MAX_BREADTH],
+            arena: MAX_COORDINATE,
+            ..FieldFamilies::default()
+        };
+        widest.validate().unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..2000 {
+            let field = widest.sample_any(&mut rng);
+            field
+                .validate()
+                .unwrap_or_else(|e| panic!("{field:?}: {e}"));
+        }
         FieldFamilies::default().validate().unwrap();
     }
 }

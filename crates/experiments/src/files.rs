@@ -74,7 +74,7 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
 
 /// Refuses an output file that would overwrite one of the command's
 /// `inputs` (the same file, by whatever path), or a run's own file (its
-/// checkpoint, config, logs or summaries, in a folder holding a
+/// checkpoint, config, logs, summaries or lock, in a folder holding a
 /// checkpoint), naming both. Checked before any work.
 pub fn check_not_an_input(output: &Path, flag: &str, inputs: &[&Path]) -> Result<(), String> {
     let canonical = |path: &Path| std::fs::canonicalize(path).ok();
@@ -110,7 +110,8 @@ pub fn check_not_an_input(output: &Path, flag: &str, inputs: &[&Path]) -> Result
         crate::run_files::SUMMARY_MD,
     ]
     .contains(&name.as_str())
-        || (name.starts_with("log_") && name.ends_with(".csv"));
+        || (name.starts_with("log_") && name.ends_with(".csv"))
+        || is_housekeeping(&name);
     if run_file && parent.join(crate::run_files::CHECKPOINT).exists() {
         return Err(format!(
             "{flag} {} would overwrite a file of the run in {}: choose another file",

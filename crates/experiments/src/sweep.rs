@@ -498,6 +498,12 @@ impl Profile {
         }
         Oracle::new(self.env.clone(), self.oracle.clone()).map_err(|e| e.to_string())?;
         if let Some(robustness) = &self.robustness {
+            // The Robustness tables measure every method against the oracle.
+            if !self.methods.contains(&Method::Oracle) {
+                return Err(
+                    "a `[robustness]` section measures every method against the oracle: add \"oracle\" to `methods`, or remove the section".into(),
+                );
+            }
             let suite = self.suite()?.expect("the profile has a suite");
             disjoint_suite_starts(&suite, &self.env, &self.validation_starts())?;
             robustness

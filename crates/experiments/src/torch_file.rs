@@ -149,7 +149,7 @@ pub fn parse_state_dict(bytes: &[u8]) -> Result<Vec<(String, TorchTensor)>, Stri
         let size = usize::try_from(count)
             .ok()
             .and_then(|c| c.checked_mul(element.size()))
-            .filter(|&size| pos + size <= bytes.len())
+            .filter(|&size| size <= bytes.len() - pos)
             .ok_or_else(|| {
                 format!(
                     "storage {key} of {count} elements does not fit in the {} bytes left",
@@ -292,26 +292,50 @@ impl TensorSpec {
 
     /// The view's values, row-major.
     fn gather(&self, storage: &[f32]) -> Result<Vec<f32>, String> {
-        let count: usize = self.shape.iter().product();
-        let mut out = Vec::with_capacity(count);
-        if count == 0 {
-            return Ok(out);
-        }
-        let last = self.offset
-            + self
-                .shape
-                .iter()
-                .zip(&self.stride)
-                .map(|(n, s)| (n - 1) * s)
-                .sum::<usize>();
-        if last >= storage.len() {
-            return Err(format!(
-                "a view of shape {:?} at offset {} reaches past its storage of {}",
+        let past = || {
+            format!(
+                "a view of shape {:?}, stride {:?} at offset {} reaches past its storage of {}",
                 self.shape,
+                self.stride,
                 self.offset,
+                storage.len()
+            )
+        };
+        // Checked arithmetic throughout: a file's numbers are not trusted
+        // to fit, and the view is checked against its storage before
+        // anything is allocated for it.
+        let count = self
+            .shape
+            .iter()
+            .try_fold(1usize, |count, &n| count.checked_mul(n))
+            .ok_or_else(past)?;
+        if count == 0 {
+            return Ok(Vec::new());
+        }
+        let last = self
+            .shape
+            .iter()
+            .zip(&self.stride)
+            .try_fold(self.offset, |last, (&n, &s)| {
+                (n - 1)
+                    .checked_mul(s)
+                    .and_then(|step| last.checked_add(step))
+            })
+            .ok_or_else(past)?;
+        if last >= storage.len() {
+            return Err(past());
+        }
+        if count > storage.len() {
+            // Only a view that repeats elements (a zero stride) can; no
+            // network's parameter is one.
+            return Err(format!(
+                "a view of shape {:?}, stride {:?} holds {count} elements, more than its storage of {}",
+                self.shape,
+                self.stride,
                 storage.len()
             ));
         }
+        let mut out = Vec::with_capacity(count);
         let mut index = vec![0; self.shape.len()];
         for _ in 0..count {
             let at = self.offset

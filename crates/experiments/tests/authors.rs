@@ -40,6 +40,23 @@ impl Pickle {
     fn int(&mut self, v: i32) -> &mut Self {
         self.op(b"J").op(&v.to_le_bytes())
     }
+    /// A non-negative integer of up to 64 bits (LONG1: little-endian
+    /// two's complement, a zero byte added where the top bit is set).
+    fn long(&mut self, v: u64) -> &mut Self {
+        let mut digits = v.to_le_bytes().to_vec();
+        while digits.len() > 1
+            && digits[digits.len() - 1] == 0
+            && digits[digits.len() - 2] & 0x80 == 0
+        {
+            digits.pop();
+        }
+        if digits[digits.len() - 1] & 0x80 != 0 {
+            digits.push(0);
+        }
+        self.op(&[0x8a, digits.len() as u8]);
+        self.op(&digits)
+    }
+
     fn float(&mut self, v: f64) -> &mut Self {
         self.op(b"G").op(&v.to_be_bytes())
     }
@@ -63,6 +80,21 @@ type Spec = (String, Vec<usize>, Vec<f32>);
 /// `_rebuild_tensor_v2` of a persistent storage), the storage keys, and the
 /// storages' bytes.
 fn torch_save(path: &Path, tensors: &[Spec]) {
+    torch_save_views(path, tensors, None);
+}
+
+/// A view a file claims for its tensors (offset, shape, stride) and the
+/// element count its storages' headers claim, whatever they hold.
+struct Claimed {
+    offset: u64,
+    shape: Vec<u64>,
+    stride: Vec<u64>,
+    count: u64,
+}
+
+/// [`torch_save`], with every tensor's view and storage header replaced by
+/// `claimed` if given (a crafted or damaged file).
+fn torch_save_views(path: &Path, tensors: &[Spec], claimed: Option<&Claimed>) {
     let mut p = Pickle::default();
     p.proto()
         .op(&[0x8a, 10])
@@ -92,19 +124,24 @@ fn torch_save(path: &Path, tensors: &[Spec]) {
             .int(data.len() as i32)
             .op(b"Nt")
             .op(b"Q");
-        p.int(0).op(b"(");
-        for &n in shape {
-            p.int(n as i32);
-        }
-        p.op(b"t(");
         let mut stride = 1;
         let mut strides = vec![0; shape.len()];
         for d in (0..shape.len()).rev() {
-            strides[d] = stride;
+            strides[d] = stride as u64;
             stride *= shape[d];
         }
+        let shape: Vec<u64> = shape.iter().map(|&n| n as u64).collect();
+        let (offset, shape, strides) = match claimed {
+            Some(c) => (c.offset, c.shape.clone(), c.stride.clone()),
+            None => (0, shape, strides),
+        };
+        p.long(offset).op(b"(");
+        for n in shape {
+            p.long(n);
+        }
+        p.op(b"t(");
         for s in strides {
-            p.int(s as i32);
+            p.long(s);
         }
         p.op(b"t")
             .op(&[0x89])
@@ -119,7 +156,8 @@ fn torch_save(path: &Path, tensors: &[Spec]) {
     }
     p.op(b"e").stop();
     for (_, _, data) in tensors {
-        p.op(&(data.len() as u64).to_le_bytes());
+        let count = claimed.map_or(data.len() as u64, |c| c.count);
+        p.op(&count.to_le_bytes());
         for v in data {
             p.op(&v.to_le_bytes());
         }
@@ -251,6 +289,107 @@ fn files_that_are_not_such_state_dicts_are_refused_with_the_reason() {
             .to_string()
             .contains("cannot read")
     );
+}
+
+#[test]
+fn views_and_storages_whose_numbers_do_not_fit_are_refused_not_a_crash() {
+    // Offsets, shapes, strides and element counts are the file's numbers:
+    // products and sums that overflow, and views far larger than their
+    // storage, are refused before anything is allocated for them.
+    let dir = temp_dir("crafted");
+    let tensor: Vec<Spec> = vec![("pi.0.weight".into(), vec![2, 2], vec![0.5; 4])];
+    let cases = [
+        (
+            "bigshape",
+            0,
+            vec![1 << 40, 1],
+            vec![1, 1],
+            4,
+            "reaches past its storage of 4",
+        ),
+        (
+            "wrapshape",
+            0,
+            vec![1 << 32, 1 << 32],
+            vec![1, 1],
+            4,
+            "reaches past its storage",
+        ),
+        (
+            "hugeshape",
+            0,
+            vec![1 << 62, 4],
+            vec![1, 1],
+            4,
+            "reaches past its storage",
+        ),
+        (
+            "hugestride",
+            0,
+            vec![2, 2],
+            vec![1 << 63, 1 << 63],
+            4,
+            "reaches past its storage",
+        ),
+        (
+            "hugeoffset",
+            u64::MAX,
+            vec![2],
+            vec![1],
+            4,
+            "reaches past its storage",
+        ),
+        (
+            "repeats",
+            0,
+            vec![1 << 40],
+            vec![0],
+            4,
+            "more than its storage of 4",
+        ),
+        (
+            "hugecount",
+            0,
+            vec![2, 2],
+            vec![2, 1],
+            (1 << 62) - 1,
+            "does not fit",
+        ),
+        (
+            "maxcount",
+            0,
+            vec![2, 2],
+            vec![2, 1],
+            u64::MAX,
+            "does not fit",
+        ),
+    ];
+    for (name, offset, shape, stride, count, expected) in cases {
+        let path = dir.join(name);
+        let claimed = Claimed {
+            offset,
+            shape,
+            stride,
+            count,
+        };
+        torch_save_views(&path, &tensor, Some(&claimed));
+        let err = read_state_dict(&path).unwrap_err().to_string();
+        assert!(
+            err.contains(name) && err.contains(expected),
+            "{name}: {err}"
+        );
+    }
+    // The same writer with the honest view reads back.
+    let path = dir.join("honest");
+    let honest = Claimed {
+        offset: 0,
+        shape: vec![2, 2],
+        stride: vec![2, 1],
+        count: 4,
+    };
+    torch_save_views(&path, &tensor, Some(&honest));
+    let read = read_state_dict(&path).unwrap();
+    assert_eq!(read.len(), 1, "{read:?}");
 }
 
 #[test]

@@ -529,6 +529,17 @@ fn the_committed_profiles_are_valid_and_paper_is_the_authors_protocol() {
     for profile in [&quick, &paper] {
         assert!(profile.suite().unwrap().is_some());
     }
+    // A profile measuring robustness needs the oracle to measure against:
+    // refused before any job runs, not after the sweep.
+    let text = std::fs::read_to_string(root.join("configs/quick.toml"))
+        .unwrap()
+        .replace(", \"oracle\"]", "]");
+    assert!(!text.contains("\"oracle\"]"));
+    let err = Profile::parse(&text, "no-oracle.toml", &root.join("configs")).unwrap_err();
+    assert!(
+        err.contains("add \"oracle\" to `methods`, or remove the section"),
+        "{err}"
+    );
 }
 
 #[test]
