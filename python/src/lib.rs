@@ -175,6 +175,12 @@ impl PyEnvConfig {
         };
         let mut config = EnvConfig::deserialize(toml::Value::Table(table))
             .map_err(|err| ConfigError::new_err(value_error(None, &err)))?;
+        if config.randomized_disturbance.is_some() && field != Field::Zero {
+            // As `cargo xtask train --disturbance` with a randomising config.
+            return Err(ConfigError::new_err(format!(
+                "env config: disturbance `{label}` given with `randomized_disturbance`, which draws every episode's field itself: give one of the two"
+            )));
+        }
         config.disturbance = field;
         config.validate().map_err(|err| config_error(&err))?;
         Ok(PyEnvConfig { config, label })
@@ -794,9 +800,14 @@ impl PyBatchEnv {
 /// The paper's baseline action `(cos θ, sin θ)`, θ = atan2(−y, −x), at
 /// position `(x, y)`: `dynamics::baseline_action`, bit for bit.
 #[pyfunction]
-fn baseline_action(x: f64, y: f64) -> (f64, f64) {
+fn baseline_action(x: f64, y: f64) -> PyResult<(f64, f64)> {
+    if !(x.is_finite() && y.is_finite()) {
+        return Err(PyValueError::new_err(format!(
+            "baseline_action: the position ({x}, {y}) is not finite"
+        )));
+    }
     let [c, s] = dynamics::baseline_action(x, y);
-    (c, s)
+    Ok((c, s))
 }
 
 /// The baseline's actions for a batch of observations (`n × obs_dim`, the
@@ -814,6 +825,14 @@ fn baseline_actions<'py>(
         )));
     }
     let values: Vec<f64> = observations.iter().copied().collect();
+    if let Some(at) = values
+        .chunks_exact(obs_dim)
+        .position(|row| !(row[0].is_finite() && row[1].is_finite()))
+    {
+        return Err(PyValueError::new_err(format!(
+            "baseline_actions: the position of observation {at} is not finite"
+        )));
+    }
     let mut actions = vec![0.0; 2 * n];
     py.detach(|| dynamics::baseline_actions(&values, obs_dim, &mut actions));
     Ok(Array2::from_shape_vec((n, 2), actions)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -249,5 +250,9 @@ def test_files_that_hold_no_agent_are_refused_naming_the_file(tmp_path):
     empty.mkdir()
     with pytest.raises(AgentError, match="empty-run"):
         Agent.load(empty)
+    # A device is no file to read an agent from (it could be read forever).
+    if Path("/dev/zero").exists():
+        with pytest.raises(AgentError, match="/dev/zero refused: not a regular file"):
+            Agent.load("/dev/zero")
     # AgentError is a ValueError.
     assert issubclass(AgentError, ValueError)

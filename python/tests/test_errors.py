@@ -182,6 +182,10 @@ CONFIG_CASES = [
         "`magnitude` must be [low, high] with 0 ≤ low ≤ high ≤ 100, got [1e100, 1e100]",
     ),
     ({"config": {"randomized_disturbance": {"arena": 1e308}}}, "`arena` must be from 0 to 10000 m, got 1e308"),
+    (
+        {"disturbance": "swirl", "config": {"randomized_disturbance": {}}},
+        "disturbance `swirl` given with `randomized_disturbance`, which draws every episode's field itself",
+    ),
 ]
 
 
@@ -227,6 +231,23 @@ def test_a_bad_action_is_refused():
         env.reset(options={"start": (0.0, math.inf, 0.0, 0.0)})
     with pytest.raises(ValueError, match="unknown reset options"):
         env.reset(options={"state": (0.0, 0.0, 0.0, 0.0)})
+
+
+def test_the_baseline_refuses_a_position_that_is_not_finite():
+    with pytest.raises(ValueError, match=r"baseline_action: the position \(NaN, 0\) is not finite"):
+        underwater_nav.baseline_action([math.nan, 0.0])
+    observations = np.zeros((3, 4))
+    observations[2, 1] = math.inf
+    with pytest.raises(ValueError, match="baseline_actions: the position of observation 2 is not finite"):
+        underwater_nav.baseline_actions(observations)
+
+
+def test_the_vector_env_steps_only_after_a_reset():
+    envs = UnderwaterNavVectorEnv(2, "swirl")
+    with pytest.raises(RuntimeError, match="UnderwaterNavVectorEnv.step: call reset first"):
+        envs.step(np.zeros((2, 2)))
+    envs.reset(seed=0)
+    envs.step(np.zeros((2, 2)))
 
 
 def test_stepping_a_finished_episode_is_refused():

@@ -81,6 +81,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
         self._batch = _core.BatchEnv(
             self.config, self.num_envs, entropy_seed(), float32=self.dtype == np.float32
         )
+        self._reset_once = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Starts a new episode in every environment: from
@@ -108,8 +109,10 @@ class UnderwaterNavVectorEnv(VectorEnv):
             # The Rust side refuses a non-finite start before changing anything.
             observations = self._batch.reset_to(starts, seed)
             super().reset(seed=seed)
+            self._reset_once = True
             return observations, {}
         super().reset(seed=seed)
+        self._reset_once = True
         return self._batch.reset(seed), {}
 
     def step(
@@ -121,7 +124,10 @@ class UnderwaterNavVectorEnv(VectorEnv):
         An adversary acts through the keywords, each ``(num_envs, 2)``:
         ``pushes`` are added to the field at each position, ``disturbances``
         take the field's place (see ``UnderwaterNavEnv.step``); at most one
-        of the two, checked before any environment moves."""
+        of the two, checked before any environment moves. ``RuntimeError``
+        before the first ``reset``, as for the single env."""
+        if not self._reset_once:
+            raise RuntimeError("UnderwaterNavVectorEnv.step: call reset first")
         observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
             actions, pushes=pushes, disturbances=disturbances
         )

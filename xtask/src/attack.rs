@@ -60,6 +60,12 @@ impl Attack {
             .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
         let (starts, starts_label) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
         if let Some(dir) = &self.out {
+            if dir.exists() && !dir.is_dir() {
+                bail!(
+                    "--out {} is a file: --out names a folder (the report, the attacker and its log go in it)",
+                    dir.display()
+                );
+            }
             // An earlier report is another attack's result: never replaced.
             if dir.join("attack.json").exists() {
                 bail!(

@@ -29,7 +29,8 @@ pub struct SuiteCmd {
     /// episodes, fields × starts, in all).
     #[arg(long, default_value_t = 100, value_parser = count_up_to(Suite::MAX_STARTS))]
     starts: usize,
-    /// The seed of the starts (must differ from the profile's validation seed).
+    /// The seed of the starts (a profile refuses a suite whose starts meet
+    /// its validation starts or the test starts).
     #[arg(long, default_value_t = 20261216)]
     starts_seed: u64,
     /// Skip the oracle's feasibility check.

@@ -38,7 +38,8 @@ pub struct Train {
     /// other memories than the paper's are named, e.g. runs/rarl-state_action-seed0].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
-    /// Continue the run in --out from its last checkpoint.
+    /// Continue the run in --out from its last checkpoint (under the run's
+    /// own config.toml unless --config is given).
     #[arg(long)]
     resume: bool,
     /// No progress bar.
@@ -82,7 +83,16 @@ pub fn parse_algo(name: &str) -> Result<Algo> {
 
 impl Train {
     pub fn run(self) -> Result<()> {
-        let mut config = match &self.config {
+        // Resumed without --config, a run goes on under its own config (the
+        // flags given still apply, and a change is refused as ever).
+        let own_config = match (&self.config, self.resume, &self.out) {
+            (None, true, Some(out)) => {
+                Some(out.join(experiments::run_files::CONFIG)).filter(|path| path.is_file())
+            }
+            _ => None,
+        };
+        let config_file = self.config.clone().or(own_config);
+        let mut config = match &config_file {
             Some(path) => TrainConfig::from_file(path).map_err(anyhow::Error::msg)?,
             None => TrainConfig::default(),
         };
@@ -112,9 +122,25 @@ impl Train {
             config.ppo.seed = seed;
         }
         if let Some(iterations) = self.iterations {
+            if iterations == 0 {
+                bail!("--iterations must be at least 1, got 0");
+            }
             config.ppo.iterations = iterations;
         }
-        config.validate().map_err(|e| match &self.config {
+        // A refusal that the file alone would not meet comes of the flags,
+        // and the message says so.
+        let flagged = self.algo.is_some()
+            || self.memory.is_some()
+            || self.disturbance.is_some()
+            || self.seed.is_some()
+            || self.iterations.is_some();
+        config.validate().map_err(|e| match &config_file {
+            Some(path)
+                if flagged
+                    && TrainConfig::from_file(path).is_ok_and(|alone| alone.validate().is_ok()) =>
+            {
+                anyhow::anyhow!("config file {} with the flags given: {e}", path.display())
+            }
             Some(path) => anyhow::anyhow!("config file {}: {e}", path.display()),
             None => anyhow::Error::msg(e),
         })?;

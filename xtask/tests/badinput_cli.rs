@@ -328,4 +328,15 @@ fn no_command_writes_over_its_own_inputs_or_before_its_checks() {
     ]);
     one_line_error(&output, &["--threads must be at least 1, got 0"]);
     assert_eq!(std::fs::read_to_string(&kept).unwrap(), "keep\n");
+    // An attack's --out is a folder: a file there is named as such, kept.
+    let output = xtask(&[
+        "attack",
+        "--baseline",
+        "--iterations",
+        "1",
+        "--out",
+        kept.to_str().unwrap(),
+    ]);
+    one_line_error(&output, &["--out ", "is a file: --out names a folder"]);
+    assert_eq!(std::fs::read_to_string(&kept).unwrap(), "keep\n");
 }

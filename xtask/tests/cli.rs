@@ -1,6 +1,6 @@
 //! The command line, end to end: output, bad input, the results check.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
@@ -129,13 +129,22 @@ fn train_refuses_what_it_would_otherwise_ignore_or_misname() {
         text.replace("[ppo]\n", "[env.randomized_disturbance]\n[ppo]\n"),
     )
     .unwrap();
+    let prior = dir.join("prior.toml");
+    std::fs::write(
+        &prior,
+        text.replace(
+            "[ppo]\n",
+            "[env]\nprior = \"intercept_path\"\nmemory = { history = 3 }\n[ppo]\n",
+        ),
+    )
+    .unwrap();
     let nan = dir.join("nan.toml");
     std::fs::write(&nan, text.replace("[ppo]\n", "[ppo]\ngamma = nan\n")).unwrap();
     let file = dir.join("a-file");
     std::fs::write(&file, "x").unwrap();
     let path = |p: &PathBuf| p.to_str().unwrap().to_owned();
     let out = path(&dir.join("run"));
-    let cases: [(Vec<String>, String); 3] = [
+    let cases: [(Vec<String>, String); 5] = [
         // A field that domain randomisation would ignore.
         (
             vec![
@@ -146,13 +155,34 @@ fn train_refuses_what_it_would_otherwise_ignore_or_misname() {
             ],
             "the config randomises the disturbance".into(),
         ),
-        // A validation error names the file.
+        // A validation error names the file, even with a flag beside it.
         (
-            vec!["--config".into(), path(&nan)],
+            vec!["--config".into(), path(&nan), "--seed".into(), "3".into()],
             format!(
                 "config file {}: ppo config: `gamma` must be in [0, 1], got NaN",
                 nan.display()
             ),
+        ),
+        // A flag's own value is named as the flag's, not the file's.
+        (
+            vec![
+                "--config".into(),
+                path(&config),
+                "--iterations".into(),
+                "0".into(),
+            ],
+            "--iterations must be at least 1, got 0".into(),
+        ),
+        // A refusal that comes of the flags says so: the file's prior
+        // reads a memory the flag takes away.
+        (
+            vec![
+                "--config".into(),
+                path(&prior),
+                "--memory".into(),
+                "none".into(),
+            ],
+            format!("config file {} with the flags given: ", prior.display()),
         ),
         // A run directory that is a file.
         (
@@ -551,7 +581,7 @@ fn bad_training_input_is_one_line_and_leaves_no_run() {
                 "--iterations".into(),
                 "0".into(),
             ],
-            "`iterations` must be at least 1",
+            "error: --iterations must be at least 1, got 0",
         ),
     ];
     for (extra, message) in cases {
@@ -950,4 +980,42 @@ fn a_suite_of_no_fields_or_no_starts_is_refused_by_its_flag() {
         assert!(stderr.contains(flag), "{flag}: {stderr}");
         assert!(!out.exists(), "{flag}: a file was written");
     }
+}
+
+#[test]
+fn a_run_resumes_under_its_own_config_without_restating_it() {
+    let dir = temp_dir("own-config");
+    let config = tiny_config(&dir, "ppo");
+    let text = std::fs::read_to_string(&config).unwrap();
+    // Learning rates that do not anneal: the run may train on.
+    std::fs::write(
+        &config,
+        text.replace("[ppo]\n", "[ppo]\nanneal_lr = false\n"),
+    )
+    .unwrap();
+    let train = |out: &str, extra: &[&str]| {
+        let mut args = vec!["train", "--quiet", "--out", out];
+        args.extend(extra);
+        xtask(&args)
+    };
+    let (straight, resumed) = (dir.join("straight"), dir.join("resumed"));
+    let (straight, resumed) = (straight.to_str().unwrap(), resumed.to_str().unwrap());
+    let config = config.to_str().unwrap();
+    let flags = ["--config", config, "--disturbance", "swirl", "--iterations"];
+    let output = train(straight, &[&flags[..], &["3"]].concat());
+    assert!(output.status.success(), "{output:?}");
+    let output = train(resumed, &[&flags[..], &["2"]].concat());
+    assert!(output.status.success(), "{output:?}");
+    // Neither --config nor --disturbance: the run's own config.toml.
+    let output = train(resumed, &["--resume", "--iterations", "3"]);
+    assert!(output.status.success(), "{output:?}");
+    let checkpoint = |run: &str| std::fs::read(Path::new(run).join("checkpoint.json")).unwrap();
+    assert_eq!(checkpoint(resumed), checkpoint(straight));
+    // A flag that changes the run is still refused, naming the key.
+    let output = train(resumed, &["--resume", "--seed", "5"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("ppo.seed (0 against 5)"),
+        "{stderr}"
+    );
 }

@@ -318,7 +318,7 @@ impl<'de> Visitor<'de> for MemoryVisitor {
             "state_action" => Ok(Memory::History(1)),
             "estimate" => Ok(Memory::Estimate),
             other => Err(E::custom(format!(
-                "unknown memory `{other}`: expected \"none\", \"state\", \"state_action\", \"estimate\" or {{ history = k }}"
+                "unknown memory `{other}`: expected \"none\", \"state\", \"state_action\", \"estimate\", {{ history = k }} or {{ estimates = k }}"
             ))),
         }
     }

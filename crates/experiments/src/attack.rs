@@ -121,7 +121,7 @@ impl AttackConfig {
         if !(self.budget.is_finite() && self.budget > 0.0 && self.budget <= 10.0) {
             return Err(format!(
                 "`budget` must be in (0, 10] (the thrust is 1), got {}",
-                self.budget
+                disturbances::short_number(self.budget)
             ));
         }
         if self.iterations == 0 {

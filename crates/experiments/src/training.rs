@@ -628,6 +628,13 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
     struct Header {
         format: String,
     }
+    // A device or a pipe (`/dev/zero`) could be read forever.
+    if file.exists() && !file.is_file() {
+        return Err(format!(
+            "checkpoint {} refused: not a regular file",
+            file.display()
+        ));
+    }
     let bytes = std::fs::read(&file)
         .map_err(|e| format!("cannot read checkpoint {}: {e}", file.display()))?;
     let header: Header = serde_json::from_slice(&bytes).map_err(|e| {
