@@ -320,6 +320,23 @@ impl PyEnvConfig {
     }
 }
 
+/// Refuses a start beyond the range a starts file may hold (`cargo xtask
+/// eval --starts`): positions within `dynamics::MAX_START_POSITION` of the
+/// goal, velocities up to `dynamics::MAX_START_SPEED`, per component.
+fn check_start_range(what: &str, start: &State, env: Option<usize>) -> PyResult<()> {
+    let position = start.x.abs().max(start.y.abs());
+    let speed = start.vx.abs().max(start.vy.abs());
+    if position <= dynamics::MAX_START_POSITION && speed <= dynamics::MAX_START_SPEED {
+        return Ok(());
+    }
+    let of = env.map_or(String::new(), |i| format!(" of environment {i}"));
+    Err(PyValueError::new_err(format!(
+        "{what}: start {start:?}{of} is out of range: positions within {} m of the goal, velocities at most {} m/s in size",
+        dynamics::MAX_START_POSITION,
+        dynamics::MAX_START_SPEED
+    )))
+}
+
 /// The most starts `EnvConfig.sample_starts` draws at once (320 MB).
 const MAX_SAMPLED_STARTS: usize = 10_000_000;
 
@@ -397,6 +414,7 @@ impl PyNavEnv {
                 "NavEnv::reset_to: start {start:?} is not finite"
             )));
         }
+        check_start_range("NavEnv::reset_to", &start, None)?;
         let observation = self.env.reset_to(start);
         self.running = true;
         Ok(observation_array(py, &observation, self.float32))
@@ -690,8 +708,9 @@ impl PyBatchEnv {
     /// randomisation each field is drawn now). With `seed`, first does what
     /// `reset(seed)` does, so the later episodes draw from `env_rng(seed, i)`
     /// (after the one draw that this reset replaces). Every start is checked
-    /// before any environment changes: a wrong shape or a non-finite start
-    /// raises `ValueError`. Returns the observations.
+    /// before any environment changes: a wrong shape, a non-finite start or
+    /// one out of a starts file's range raises `ValueError`. Returns the
+    /// observations.
     #[pyo3(signature = (starts, seed=None))]
     fn reset_to<'py>(
         &mut self,
@@ -712,6 +731,11 @@ impl PyBatchEnv {
             .map(|row| State::from_array([row[0], row[1], row[2], row[3]]))
             .collect();
         // `BatchEnv::reset_env_to` panics on these; the same words as a ValueError.
+        for (i, start) in starts.iter().enumerate() {
+            if start.is_finite() {
+                check_start_range("BatchEnv::reset_env_to", start, Some(i))?;
+            }
+        }
         if let Some((i, start)) = starts.iter().enumerate().find(|(_, s)| !s.is_finite()) {
             return Err(PyValueError::new_err(format!(
                 "BatchEnv::reset_env_to: start {start:?} of environment {i} is not finite"

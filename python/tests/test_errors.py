@@ -242,6 +242,20 @@ def test_the_baseline_refuses_a_position_that_is_not_finite():
         underwater_nav.baseline_actions(observations)
 
 
+def test_starts_beyond_the_range_of_a_starts_file_are_refused():
+    env = UnderwaterNavEnv("swirl")
+    for start in ((1e4, 0.0, 0.0, 0.0), (0.0, -1000.5, 0.0, 0.0), (0.0, 0.0, 0.0, 101.0)):
+        with pytest.raises(ValueError, match=r"NavEnv::reset_to: start .* is out of range: positions within 1000 m"):
+            env.reset(options={"start": start})
+    env.reset(options={"start": (1000.0, -1000.0, 100.0, -100.0)})  # the edge is in range
+    envs = UnderwaterNavVectorEnv(2, "swirl")
+    envs.reset(seed=0)
+    before = envs._batch.observations().copy()
+    with pytest.raises(ValueError, match="BatchEnv::reset_env_to: start .* of environment 1 is out of range"):
+        envs.reset(options={"starts": [(0.0, 0.0, 0.0, 0.0), (0.0, 2e3, 0.0, 0.0)]})
+    assert np.array_equal(envs._batch.observations(), before)  # nothing moved
+
+
 def test_the_vector_env_steps_only_after_a_reset():
     envs = UnderwaterNavVectorEnv(2, "swirl")
     with pytest.raises(RuntimeError, match="UnderwaterNavVectorEnv.step: call reset first"):
