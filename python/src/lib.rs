@@ -38,7 +38,7 @@ use serde::Deserialize;
 use crate::convert::to_toml;
 use crate::push::{
     Disturbing, angle_push, angle_pushes, batch_disturbing, nature_push, nature_pushes,
-    one_disturbing,
+    one_disturbing, persistent_pushes,
 };
 
 create_exception!(
@@ -1105,7 +1105,7 @@ mod _core {
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, angle_push, angle_pushes,
         baseline_action, baseline_actions, compensator_action, intercept_action,
         intercept_path_action, intercept_swirl_action, intercept_swirl_turning_action, nature_push,
-        nature_pushes,
+        nature_pushes, persistent_pushes,
     };
 
     use pyo3::prelude::*;

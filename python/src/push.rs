@@ -205,3 +205,50 @@ pub(crate) fn angle_pushes<'py>(
         .expect("n × 2 values")
         .into_pyarray(py))
 }
+
+/// Nature's slowly changing push for a batch, as the Rust trainers apply
+/// `persistence` ρ (`rarl::persistent_push`): row `i` of the result is
+/// `ρ last[i] + (1 − ρ) pushes[i]`, or `pushes[i]` itself where `first[i]`
+/// (the first step of an episode). `last`, `pushes`: `n × 2`; `first`: `n`.
+#[pyfunction]
+pub(crate) fn persistent_pushes<'py>(
+    py: Python<'py>,
+    last: PyArrayLike2<'py, f64, AllowTypeChange>,
+    pushes: PyArrayLike2<'py, f64, AllowTypeChange>,
+    first: PyArrayLike1<'py, bool, AllowTypeChange>,
+    persistence: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    if !(0.0..1.0).contains(&persistence) {
+        return Err(PyValueError::new_err(format!(
+            "persistent_pushes: persistence must be in [0, 1), got {persistence}"
+        )));
+    }
+    let (last, pushes, first) = (last.as_array(), pushes.as_array(), first.as_array());
+    let n = pushes.nrows();
+    if pushes.ncols() != 2 || last.dim() != (n, 2) || first.len() != n {
+        return Err(PyValueError::new_err(format!(
+            "persistent_pushes: last {:?}, pushes {:?} and first {:?}; expected (n, 2), (n, 2) and (n,)",
+            last.shape(),
+            pushes.shape(),
+            first.shape()
+        )));
+    }
+    let mut out = Vec::with_capacity(2 * n);
+    for i in 0..n {
+        let push = [pushes[[i, 0]], pushes[[i, 1]]];
+        let previous = [last[[i, 0]], last[[i, 1]]];
+        if !push.iter().chain(&previous).all(|v| v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "persistent_pushes: row {i}: push {push:?} and last {previous:?} must be finite"
+            )));
+        }
+        out.extend(if first[i] {
+            push
+        } else {
+            rarl::persistent_push(persistence, previous, push)
+        });
+    }
+    Ok(Array2::from_shape_vec((n, 2), out)
+        .expect("n × 2 values")
+        .into_pyarray(py))
+}

@@ -200,3 +200,38 @@ def test_bad_pushes_are_refused_and_move_nothing():
     ):
         with pytest.raises(ValueError, match=message):
             call()
+
+
+def test_persistent_pushes_follow_the_pushes_slowly_from_each_episodes_first():
+    # d_n = ρ d_{n-1} + (1 - ρ) push_n, the first step of an episode its push
+    # itself (as rarl's test pins the Rust side), across the resets of a
+    # vector env whose episodes end at different steps.
+    rho = 0.75
+    envs = underwater_nav.UnderwaterNavVectorEnv(3, "zero", config={"max_episode_steps": 4})
+    observations, _ = envs.reset(seed=2)
+    persist = underwater_nav.PersistentPushes(rho, 3)
+    rng = np.random.default_rng(0)
+    last = np.zeros((3, 2))
+    firsts = 0
+    for _ in range(12):
+        steps = envs.steps()
+        pushes = underwater_nav.angle_pushes(rng.uniform(-3.0, 3.0, 3), observations)
+        disturbances = persist(pushes, steps)
+        expected = np.where((steps == 0)[:, None], pushes, rho * last + (1.0 - rho) * pushes)
+        assert np.array_equal(disturbances, expected)
+        firsts += int(np.sum(steps == 0))
+        last = disturbances
+        observations, *_ = envs.step(np.tile([1.0, 0.0], (3, 1)), disturbances=disturbances)
+    assert firsts >= 6  # every episode's first step was met, after resets too
+    # No persistence: the pushes themselves.
+    plain = underwater_nav.PersistentPushes(0.0, 3)
+    pushes = rng.uniform(-0.5, 0.5, (3, 2))
+    assert np.array_equal(plain(pushes, [1, 1, 1]), pushes)
+    for bad, message in (
+        (lambda: underwater_nav.PersistentPushes(1.0, 3), r"persistence must be in \[0, 1\), got 1.0"),
+        (lambda: underwater_nav.PersistentPushes(0.5, 0), "num_envs must be a positive integer"),
+        (lambda: underwater_nav.PersistentPushes(0.5, 3)(np.zeros((2, 2)), [0, 0]), "expected \\(n, 2\\), \\(n, 2\\) and \\(n,\\)"),
+        (lambda: underwater_nav.PersistentPushes(0.5, 1)([[math.nan, 0.0]], [1]), "must be finite"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            bad()

@@ -40,7 +40,8 @@ repository (the ``dynamics`` and ``disturbances`` crates).
   or ``step(action, disturbance=...)`` (in its place), and ``pushes=`` /
   ``disturbances=`` of the vector env; :func:`nature_push`,
   :func:`nature_pushes`, :func:`angle_push` and :func:`angle_pushes` turn a player's action into
-  a push as the Rust trainers do; :class:`AttackerEnv` is the attacker's
+  a push as the Rust trainers do, and :class:`PersistentPushes` applies
+  nature's persistence; :class:`AttackerEnv` is the attacker's
   side as a Gymnasium env (its action an angle, +1 a step), to train an
   attacker against any vehicle policy.
 - :class:`Agent` (``underwater_nav.agent``): a trained agent read from
@@ -56,7 +57,7 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 from gymnasium.envs.registration import register, registry
 
 from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
-from .adversary import NATURE_BUDGET, angle_push, angle_pushes, nature_push, nature_pushes
+from .adversary import NATURE_BUDGET, PersistentPushes, angle_push, angle_pushes, nature_push, nature_pushes
 from .agent import EVAL_NOISE_SEED, Agent, AgentError, Sampler
 from .attack import AttackerEnv
 from .baseline import (
@@ -103,6 +104,7 @@ __all__ = [
     "MAX_HISTORY",
     "NATURE_BUDGET",
     "PAPER_DISTURBANCES",
+    "PersistentPushes",
     "STEP_REWARD",
     "Sampler",
     "Suite",

@@ -15,6 +15,8 @@ env's).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from . import _core
@@ -56,3 +58,43 @@ def angle_pushes(angles, observations, budget: float = NATURE_BUDGET) -> np.ndar
     return _core.angle_pushes(
         np.asarray(angles, dtype=np.float64).ravel(), np.asarray(observations, dtype=np.float64), float(budget)
     )
+
+
+class PersistentPushes:
+    """Nature's slowly changing push for a batch of environments, as the
+    Rust trainers apply ``[nature] persistence`` ρ: ``d_n = ρ d_{n−1} +
+    (1 − ρ) push_n``, from each episode's first push (``rarl::persistent_push``,
+    bit for bit). Call it once a step, before the step, with the step's
+    pushes and the vector env's ``steps()`` (0 at an episode's first step);
+    it returns the disturbances to step with and keeps them as the next
+    step's ``d_{n−1}``:
+
+    >>> import numpy as np, underwater_nav
+    >>> envs = underwater_nav.UnderwaterNavVectorEnv(2, "zero")
+    >>> observations, _ = envs.reset(seed=0)
+    >>> persist = underwater_nav.PersistentPushes(0.9, 2)
+    >>> pushes = underwater_nav.angle_pushes(np.zeros(2), observations)
+    >>> disturbances = persist(pushes, envs.steps())
+    >>> bool(np.array_equal(disturbances, pushes))   # an episode's first step: the push itself
+    True
+    >>> observations, *_ = envs.step(np.zeros((2, 2)), disturbances=disturbances)
+    """
+
+    def __init__(self, persistence: float, num_envs: int) -> None:
+        persistence = float(persistence)
+        if not 0.0 <= persistence < 1.0:
+            raise ValueError(f"persistence must be in [0, 1), got {persistence}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.persistence = persistence
+        self.last = np.zeros((int(num_envs), 2))
+
+    def __call__(self, pushes: Any, steps: Any) -> np.ndarray:
+        """The step's disturbances (``num_envs × 2``) from its ``pushes``
+        (``num_envs × 2``) and each environment's ``steps`` so far."""
+        first = np.asarray(steps).reshape(-1) == 0
+        disturbances = _core.persistent_pushes(
+            self.last, np.asarray(pushes, dtype=np.float64), first, self.persistence
+        )
+        self.last = disturbances
+        return disturbances

@@ -146,6 +146,11 @@ class UnderwaterNavVectorEnv(VectorEnv):
         (its return is minus this), 0 where none ended."""
         return self._batch.episode_lengths()
 
+    def steps(self) -> np.ndarray:
+        """The steps each environment has taken in its current episode (0
+        right after a reset, so 0 before an episode's first step)."""
+        return self._batch.steps()
+
     def episodes_finished(self) -> np.ndarray:
         """How many episodes each environment has finished."""
         return self._batch.episodes_finished()

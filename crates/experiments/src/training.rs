@@ -572,10 +572,17 @@ fn check_continuable(dir: &Path, config: &TrainConfig) -> Result<bool, String> {
             .result_differences(config)
             .iter()
             .all(|d| d.starts_with("ppo.iterations "));
+    // More iterations alone would be allowed: not named among the refused.
+    let extendable = config.ppo.iterations > stored.ppo.iterations && !stored.ppo.anneal_lr;
+    let refused: Vec<&str> = differences
+        .iter()
+        .map(String::as_str)
+        .filter(|d| !(extendable && d.starts_with("ppo.iterations ")))
+        .collect();
     Err(format!(
         "cannot resume {}: its config.toml differs from the config given in {} (the run's against the given){}",
         dir.display(),
-        differences.join(", "),
+        refused.join(", "),
         if annealing {
             "; it cannot train on to more iterations, as its learning rates anneal over its length"
         } else {

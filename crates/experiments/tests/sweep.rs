@@ -555,6 +555,15 @@ fn a_finished_run_trains_on_to_more_iterations_when_that_is_sound() {
     .unwrap();
     let dir = root.join("extended");
     run_training(&dir, &config(2, false), options(false), None).unwrap();
+    // More iterations and another seed: the seed is what is refused, named
+    // alone (more iterations would be allowed).
+    let mut reseeded = config(4, false);
+    reseeded.ppo.seed += 1;
+    let err = run_training(&dir, &reseeded, options(true), None).unwrap_err();
+    assert!(
+        err.contains("ppo.seed (") && !err.contains("ppo.iterations"),
+        "{err}"
+    );
     let extended = run_training(&dir, &config(4, false), options(true), None).unwrap();
     assert_eq!(extended, straight);
     let log = std::fs::read_to_string(dir.join("log_vehicle.csv")).unwrap();

@@ -94,16 +94,25 @@ impl<'a> AdversarialEnv<'a> {
                     .expect("a persistent push keeps its last");
                 // The first step of an episode starts from its first push.
                 if self.batch.steps()[i] > 0 {
-                    d = [
-                        rho * last[2 * i] + (1.0 - rho) * d[0],
-                        rho * last[2 * i + 1] + (1.0 - rho) * d[1],
-                    ];
+                    d = persistent_push(rho, [last[2 * i], last[2 * i + 1]], d);
                 }
                 last[2 * i..2 * i + 2].copy_from_slice(&d);
             }
             self.disturbances[2 * i..2 * i + 2].copy_from_slice(&d);
         }
     }
+}
+
+/// Nature's slowly changing push: the disturbance of a step after the
+/// first of an episode, `d_n = ρ d_{n−1} + (1 − ρ) push_n`, from the last
+/// step's disturbance `last` and this step's `push` (the first step's is
+/// its push itself). `ρ` is [`crate::NatureConfig::persistence`].
+#[inline]
+pub fn persistent_push(rho: f64, last: [f64; 2], push: [f64; 2]) -> [f64; 2] {
+    [
+        rho * last[0] + (1.0 - rho) * push[0],
+        rho * last[1] + (1.0 - rho) * push[1],
+    ]
 }
 
 /// The paper's nature's raw actions (row-major `n × 2`) as disturbances

@@ -39,7 +39,7 @@ mod adversarial;
 mod nature;
 mod train;
 
-pub use adversarial::{AdversarialEnv, Role, nature_disturbances};
+pub use adversarial::{AdversarialEnv, Role, nature_disturbances, persistent_push};
 /// Re-exported from `dynamics`, where the push meets the environment.
 pub use dynamics::angle_push;
 pub use nature::{NatureConfig, NatureConfigError, Parametrisation, Push};
