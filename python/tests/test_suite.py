@@ -130,7 +130,7 @@ def test_a_suite_file_reads_past_a_byte_order_mark_and_refuses_other_encodings(t
         ({"fields": []}, "at least one field"),
         ({"start_count": 0}, r"starts.count must be an integer in 1..=1000000"),
         ({"start_count": 10**12}, r"starts.count must be an integer in 1..=1000000"),
-        ({"start_seed": -1}, r"starts.seed must be an integer in \[0, 2\*\*64\)"),
+        ({"start_seed": -1}, r"starts.seed must be in \[0, 2\*\*64\), got -1"),
         ({"name": "a b"}, "`name` must be letters"),
         ({"fields": [("a", "whirlpool")]}, "unknown disturbance `whirlpool`"),
     ],

@@ -63,13 +63,13 @@ def entropy_seed() -> int:
     return int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0])
 
 
-def check_seed(seed: Any) -> int:
-    """``seed`` as a ``u64``, or ``ValueError``."""
+def check_seed(seed: Any, what: str = "seed") -> int:
+    """``seed`` as a ``u64``, or ``ValueError`` naming it as ``what``."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        raise ValueError(f"{what} must be a non-negative integer, got {seed!r}")
     seed = int(seed)
     if not 0 <= seed < 2**64:
-        raise ValueError(f"seed must be in [0, 2**64), got {seed}")
+        raise ValueError(f"{what} must be in [0, 2**64), got {seed}")
     return seed
 
 

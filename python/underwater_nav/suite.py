@@ -32,7 +32,7 @@ import numpy as np
 
 from ._core import EnvConfig
 from .agent import Agent
-from .envs import make_config
+from .envs import check_seed, make_config
 from .vector import UnderwaterNavVectorEnv
 
 if sys.version_info >= (3, 11):
@@ -78,14 +78,6 @@ NAMED_FIELDS = ("swirl", "current_v", "current_h", "constant", "zero", "none")
 other field is a table (a dict)."""
 
 
-def check_u64(value: Any, what: str) -> int:
-    """``value`` as a 64-bit unsigned integer, or ``ValueError`` naming
-    ``what``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= int(value) < 2**64:
-        raise ValueError(f"{what} must be an integer in [0, 2**64), got {value!r}")
-    return int(value)
-
-
 def check_suite_name(name: Any) -> None:
     """``ValueError`` unless ``name`` is letters, digits, ``-`` or ``_``."""
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-]+", name):
@@ -107,7 +99,7 @@ class Suite:
 
     def __post_init__(self) -> None:
         check_suite_name(self.name)
-        check_u64(self.start_seed, "starts.seed")
+        check_seed(self.start_seed, "starts.seed")
         count = self.start_count
         if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_STARTS:
             raise ValueError(f"starts.count must be an integer in 1..={MAX_STARTS}, got {count!r}")
@@ -170,7 +162,7 @@ class Suite:
             if not isinstance(generator, dict) or set(generator) != {"seed", "per_family"}:
                 raise ValueError(f"{path}: [generator] must hold exactly `seed` and `per_family`, got {generator!r}")
             try:
-                check_u64(generator["seed"], "generator.seed")
+                check_seed(generator["seed"], "generator.seed")
             except ValueError as err:
                 raise ValueError(f"{path}: {err}") from err
             per_family = generator["per_family"]
