@@ -1096,6 +1096,20 @@ fn intercept_swirl_turning_action(
     )
 }
 
+/// The bytes of the input file `path`, read as the Rust tools read theirs
+/// (`disturbances::read_input`): `OSError` for a file that is not a regular
+/// file (a device or a pipe) or is larger than `MAX_INPUT_BYTES`.
+#[pyfunction]
+fn read_input(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+) -> PyResult<std::borrow::Cow<'static, [u8]>> {
+    let bytes = py
+        .detach(|| disturbances::read_input(&path))
+        .map_err(PyErr::from)?;
+    Ok(std::borrow::Cow::Owned(bytes))
+}
+
 #[pymodule]
 mod _core {
     #[pymodule_export]
@@ -1105,7 +1119,7 @@ mod _core {
         ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, angle_push, angle_pushes,
         baseline_action, baseline_actions, compensator_action, intercept_action,
         intercept_path_action, intercept_swirl_action, intercept_swirl_turning_action, nature_push,
-        nature_pushes, persistent_pushes,
+        nature_pushes, persistent_pushes, read_input,
     };
 
     use pyo3::prelude::*;
@@ -1115,6 +1129,7 @@ mod _core {
         module.add("STEP_REWARD", dynamics::STEP_REWARD)?;
         module.add("EVAL_NOISE_SEED", experiments::EVAL_NOISE_SEED)?;
         module.add("MAX_HISTORY", dynamics::Memory::MAX_HISTORY)?;
+        module.add("MAX_INPUT_BYTES", disturbances::MAX_INPUT_BYTES)?;
         module.add(
             "PAPER_DISTURBANCES",
             disturbances::PAPER_DISTURBANCES.to_vec(),

@@ -252,7 +252,7 @@ def test_files_that_hold_no_agent_are_refused_naming_the_file(tmp_path):
         Agent.load(empty)
     # A device is no file to read an agent from (it could be read forever).
     if Path("/dev/zero").exists():
-        with pytest.raises(AgentError, match="/dev/zero refused: not a regular file"):
+        with pytest.raises(AgentError, match="/dev/zero: not a regular file"):
             Agent.load("/dev/zero")
     # AgentError is a ValueError.
     assert issubclass(AgentError, ValueError)

@@ -5,6 +5,8 @@ with the file and the key."""
 from __future__ import annotations
 
 import csv
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -121,6 +123,24 @@ def test_a_suite_file_reads_past_a_byte_order_mark_and_refuses_other_encodings(t
     path.write_bytes(text.replace("'a'", "'\xe9'").encode("latin-1"))
     with pytest.raises(ValueError, match="latin1.toml: not a suite file: not UTF-8"):
         Suite.load(path)
+
+
+def test_devices_pipes_and_huge_files_are_refused_before_they_are_read(tmp_path):
+    # /dev/zero would be read until the memory is full, a pipe waits for a
+    # writer forever: both are refused, as the Rust tools refuse them.
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    for path in (Path("/dev/zero"), fifo, tmp_path):
+        with pytest.raises(ValueError, match="not a regular file") as info:
+            Suite.load(path)
+        assert str(path) in str(info.value)
+        with pytest.raises(ValueError, match="not a regular file"):
+            committed_lengths(path)
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as file:
+        file.truncate(underwater_nav._core.MAX_INPUT_BYTES + 1)  # sparse: no disk used
+    with pytest.raises(ValueError, match="larger than the 256 MiB"):
+        Suite.load(huge)
 
 
 @pytest.mark.parametrize(

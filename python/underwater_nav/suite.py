@@ -30,7 +30,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ._core import EnvConfig
+from ._core import EnvConfig, read_input
 from .agent import Agent
 from .envs import check_seed, make_config
 from .vector import UnderwaterNavVectorEnv
@@ -135,7 +135,7 @@ class Suite:
         field's disturbance is checked by the Rust side, with its message)."""
         path = Path(path)
         try:
-            data = path.read_bytes()
+            data = read_input(path)
         except OSError as err:
             raise ValueError(f"{path}: cannot read the suite: {err}") from err
         try:
@@ -279,7 +279,7 @@ def committed_lengths(path: str | Path, actions: str = "deterministic") -> dict[
         raise ValueError(f"actions must be 'deterministic' or 'stochastic', got {actions!r}")
     path = Path(path)
     try:
-        record = json.loads(path.read_text())
+        record = json.loads(read_input(path))
         suite = record["robustness"]["suite"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ValueError(f"{path}: no suite record in this job result ({err!r})") from err

@@ -340,3 +340,57 @@ fn no_command_writes_over_its_own_inputs_or_before_its_checks() {
     one_line_error(&output, &["--out ", "is a file: --out names a folder"]);
     assert_eq!(std::fs::read_to_string(&kept).unwrap(), "keep\n");
 }
+
+#[test]
+fn devices_and_pipes_are_refused_as_inputs_before_they_are_read() {
+    // Read whole, /dev/zero filled the memory (the starts file aborted the
+    // process), and a pipe with no writer hung the command on its open.
+    let dir = temp_dir("devices");
+    let fifo = dir.join("fifo");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    assert!(made.is_ok_and(|status| status.success()), "mkfifo");
+    let fifo = fifo.to_str().unwrap();
+    let run = dir.join("run");
+    let run = run.to_str().unwrap();
+    let checkpoint = workspace_root().join("python/tests/fixtures/ppo-swirl-seed0.json");
+    let checkpoint = checkpoint.to_str().unwrap();
+    for input in ["/dev/zero", fifo] {
+        let cases: [(Vec<&str>, &str); 6] = [
+            (vec!["baseline", "--starts", input], "starts file"),
+            (vec!["baseline", "--disturbance", input], "disturbance file"),
+            (
+                vec!["train", "--config", input, "--out", run],
+                "config file",
+            ),
+            (vec!["table", "--config", input], "profile"),
+            (
+                vec!["eval", "--checkpoint", checkpoint, "--suite", input],
+                "suite file",
+            ),
+            (
+                vec!["eval", "--checkpoint", input, "--suite", input],
+                "checkpoint",
+            ),
+        ];
+        for (args, what) in cases {
+            let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+                .args(&args)
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            // A command that waits on the pipe is killed, and fails the test.
+            let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+            while child.try_wait().unwrap().is_none() {
+                if std::time::Instant::now() > deadline {
+                    child.kill().unwrap();
+                    panic!("{args:?} still running after 30 s");
+                }
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            let output = child.wait_with_output().unwrap();
+            one_line_error(&output, &[&format!("{what} {input}"), "not a regular file"]);
+        }
+    }
+    assert!(!dir.join("run").exists(), "a run was started");
+}

@@ -47,7 +47,7 @@ pub fn resolve_disturbance(argument: &str) -> Result<NamedField, String> {
             PAPER_DISTURBANCES.join(", ")
         ));
     }
-    let text = std::fs::read_to_string(path)
+    let text = crate::read_input_text(path)
         .map_err(|e| format!("cannot read disturbance file {}: {e}", path.display()))?;
     let field: Field = toml::from_str(&text)
         .map_err(|e| toml_error(&format!("disturbance file {}", path.display()), &text, &e))?;

@@ -23,7 +23,9 @@
 //! With the feature `toml`, `resolve_disturbance` reads what a user names on
 //! a command line (a field's name or the path of a TOML file describing one)
 //! into a `NamedField`, and `toml_error` writes a TOML error on one line, at
-//! the key it names.
+//! the key it names. `read_input` reads any input file whole, refusing
+//! devices, pipes and files over `MAX_INPUT_BYTES`; the tools read every file
+//! they take through it.
 //!
 //! ```
 //! use disturbances::Field;
@@ -48,6 +50,7 @@
 mod field;
 #[cfg(feature = "toml")]
 mod files;
+mod input;
 mod serde_repr;
 #[cfg(test)]
 #[path = "../../test_support/temp_dir.rs"]
@@ -59,3 +62,4 @@ pub use field::{
 };
 #[cfg(feature = "toml")]
 pub use files::{NamedField, resolve_disturbance, toml_error};
+pub use input::{MAX_INPUT_BYTES, read_input, read_input_text};

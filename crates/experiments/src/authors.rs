@@ -305,7 +305,7 @@ impl ImportedAgent {
         env: &EnvConfig,
     ) -> Result<ImportedAgent, String> {
         let path = method.network_file(res, seed, field)?;
-        let bytes = std::fs::read(&path)
+        let bytes = disturbances::read_input(&path)
             .map_err(|e| format!("{}: cannot read it ({e})", path.display()))?;
         let env = EnvConfig {
             memory: method.memory(),
@@ -376,7 +376,8 @@ pub struct StoredEpisode {
 /// The file cannot be read, or is not such a record.
 pub fn read_stored_test(path: &Path) -> Result<Vec<StoredEpisode>, String> {
     let error = |what: String| format!("{}: {what}", path.display());
-    let bytes = std::fs::read(path).map_err(|e| error(format!("cannot read it ({e})")))?;
+    let bytes =
+        disturbances::read_input(path).map_err(|e| error(format!("cannot read it ({e})")))?;
     let (value, _) = pickle::read(&bytes).map_err(|e| error(e.to_string()))?;
     let episodes = match value.get("test") {
         Some(Value::List(episodes)) => episodes,

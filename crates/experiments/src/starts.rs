@@ -188,15 +188,11 @@ impl From<Vec<State>> for Starts {
 
 /// Reads a starts file, handing each start to `each` as it is parsed.
 fn visit_file(path: &Path, each: impl FnMut(State) -> Result<(), ()>) -> Result<(), StartsError> {
-    let file = std::fs::File::open(path).map_err(|source| StartsError::Io {
+    let bytes = disturbances::read_input(path).map_err(|source| StartsError::Io {
         path: path.to_owned(),
         source,
     })?;
-    visit_starts(
-        std::io::BufReader::new(file),
-        &path.display().to_string(),
-        each,
-    )
+    visit_starts(bytes.as_slice(), &path.display().to_string(), each)
 }
 
 /// Parses a starts file from `source` as it reads it, handing each start to

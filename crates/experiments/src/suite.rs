@@ -146,7 +146,7 @@ impl Suite {
 
     /// Reads a suite file; errors name the file, the line and the key.
     pub fn from_file(path: &Path) -> Result<Suite, String> {
-        let text = std::fs::read_to_string(path)
+        let text = disturbances::read_input_text(path)
             .map_err(|e| format!("cannot read suite file {}: {e}", path.display()))?;
         Suite::parse(&text, &format!("suite file {}", path.display()))
     }

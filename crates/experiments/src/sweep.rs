@@ -350,7 +350,7 @@ impl Profile {
     /// Reads a profile, refusing unknown keys, methods and disturbances.
     /// Files it names are read relative to its folder.
     pub fn from_file(path: &Path) -> Result<Profile, String> {
-        let text = std::fs::read_to_string(path)
+        let text = disturbances::read_input_text(path)
             .map_err(|e| format!("cannot read profile {}: {e}", path.display()))?;
         let base_dir = path.parent().map(Path::to_owned).unwrap_or_default();
         let mut profile = Profile::parse(&text, &format!("profile {}", path.display()), &base_dir)?;
@@ -1081,7 +1081,8 @@ pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<Jo
     if !path.exists() {
         return Ok(JobStatus::Missing);
     }
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text =
+        disturbances::read_input_text(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let result: JobResult = serde_json::from_str(&text)
         .map_err(|e| format!("{}: corrupt job result ({e})", path.display()))?;
     let expected_config = if job.method.learns() && !job.method.is_imported() {

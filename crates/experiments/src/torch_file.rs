@@ -51,7 +51,8 @@ pub fn read_state_dict(path: &Path) -> Result<Vec<(String, TorchTensor)>, TorchF
         path: path.to_owned(),
         what,
     };
-    let bytes = std::fs::read(path).map_err(|e| error(format!("cannot read it ({e})")))?;
+    let bytes =
+        disturbances::read_input(path).map_err(|e| error(format!("cannot read it ({e})")))?;
     parse_state_dict(&bytes).map_err(error)
 }
 

@@ -83,7 +83,7 @@ impl TrainConfig {
     /// Reads a config file; unknown keys and malformed values are errors that
     /// name the file and the key.
     pub fn from_file(path: &Path) -> Result<TrainConfig, String> {
-        let text = std::fs::read_to_string(path)
+        let text = disturbances::read_input_text(path)
             .map_err(|e| format!("cannot read config file {}: {e}", path.display()))?;
         toml::from_str(&text).map_err(|e| {
             crate::files::toml_error(&format!("config file {}", path.display()), &text, &e)
@@ -635,14 +635,7 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
     struct Header {
         format: String,
     }
-    // A device or a pipe (`/dev/zero`) could be read forever.
-    if file.exists() && !file.is_file() {
-        return Err(format!(
-            "checkpoint {} refused: not a regular file",
-            file.display()
-        ));
-    }
-    let bytes = std::fs::read(&file)
+    let bytes = disturbances::read_input(&file)
         .map_err(|e| format!("cannot read checkpoint {}: {e}", file.display()))?;
     let header: Header = serde_json::from_slice(&bytes).map_err(|e| {
         format!(
@@ -690,7 +683,7 @@ pub fn load_agent(path: &Path) -> Result<LoadedAgent, String> {
         struct Header {
             format: String,
         }
-        if let Ok(bytes) = std::fs::read(path)
+        if let Ok(bytes) = disturbances::read_input(path)
             && let Ok(header) = serde_json::from_slice::<Header>(&bytes)
             && header.format == crate::IMPORTED_FORMAT
         {

@@ -206,6 +206,14 @@ impl Mlp {
         }
     }
 
+    /// The ids of its parameters: each layer's weight, then its bias, first
+    /// layer first.
+    pub fn ids(&self) -> impl Iterator<Item = ParamId> + '_ {
+        self.layers
+            .iter()
+            .flat_map(|layer| [layer.weight, layer.bias])
+    }
+
     /// The number of inputs.
     pub fn input_size(&self) -> usize {
         self.sizes[0]

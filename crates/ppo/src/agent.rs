@@ -292,6 +292,24 @@ impl ActorCritic {
                 self.value.output_size()
             ));
         }
+        // Each tensor of a store is one parameter: a file whose log-std is
+        // (say) the output layer's bias, the same shape, would train one
+        // tensor as two.
+        let mut pi_ids: Vec<usize> = self.policy.ids().map(ParamId::index).collect();
+        pi_ids.push(self.log_std.index());
+        for (ids, network) in [
+            (pi_ids, "policy"),
+            (self.value.ids().map(ParamId::index).collect(), "value"),
+        ] {
+            let mut sorted = ids.clone();
+            sorted.sort_unstable();
+            if let Some(twice) = sorted.windows(2).find(|pair| pair[0] == pair[1]) {
+                return Err(format!(
+                    "the {network} network's store holds tensor {} for two parameters",
+                    twice[0]
+                ));
+            }
+        }
         let act_dim = self.policy.output_size();
         let log_std = (self.log_std.index() < self.pi_params.len())
             .then(|| self.pi_params.value(self.log_std).shape());
@@ -369,6 +387,31 @@ mod tests {
         let wrong = std::panic::catch_unwind(|| read.policy.infer(&read.v_params, &x));
         let message = *wrong.unwrap_err().downcast::<String>().unwrap();
         assert!(message.contains("made for another store"), "{message}");
+    }
+
+    #[test]
+    fn a_file_naming_one_tensor_for_two_parameters_is_refused() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let agent = ActorCritic::new(4, 2, &[8, 8], -0.5, false, &mut rng);
+        let mut stored = serde_json::to_value(&agent).unwrap();
+        // The log-std and the output layer's bias are both (1, 2).
+        let head_bias = stored["policy"]["layers"][2]["bias"].clone();
+        stored["log_std"] = head_bias;
+        let err = serde_json::from_value::<ActorCritic>(stored)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("the policy network's store holds tensor 6 for two parameters"),
+            "{err}"
+        );
+        let mut stored = serde_json::to_value(&agent).unwrap();
+        let first_weight = stored["value"]["layers"][1]["weight"].clone();
+        stored["value"]["layers"][2]["weight"] = first_weight;
+        let err = serde_json::from_value::<ActorCritic>(stored)
+            .unwrap_err()
+            .to_string();
+        // (Caught by the shapes first or by the ids: refused either way.)
+        assert!(err.contains("value network"), "{err}");
     }
 
     #[test]

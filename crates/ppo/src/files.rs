@@ -67,7 +67,7 @@ pub fn load_checkpoint<T: DeserializeOwned>(
     format: &str,
     version: u32,
 ) -> Result<T, TrainError> {
-    let bytes = std::fs::read(path).map_err(|source| TrainError::Io {
+    let bytes = disturbances::read_input(path).map_err(|source| TrainError::Io {
         path: path.to_owned(),
         source,
     })?;
