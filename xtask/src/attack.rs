@@ -1,13 +1,19 @@
 //! `cargo xtask attack`: train a worst-case attacker against a frozen vehicle
 //! and report the vehicle's return under every attacker.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
+use disturbances::short_number;
 use dynamics::EnvConfig;
 use experiments::{
-    ATTACKERS, AttackConfig, Target, attack, check_writable, load_agent, write_atomic,
+    ATTACKERS, AttackConfig, Target, attack, check_not_an_input, check_writable, load_agent,
+    write_atomic,
 };
+
+/// The files `--out DIR` receives: the report, the trained attacker and its
+/// training log.
+const OUT_FILES: [&str; 3] = ["attack.json", "attacker.json", "log_attacker.csv"];
 
 /// Train an attacker (PPO, no entropy bonus, pushes of a fixed length at an
 /// angle from the direction away from the goal) against a frozen vehicle, and
@@ -38,7 +44,9 @@ pub struct Attack {
     #[arg(long, value_name = "FILE")]
     starts: Option<PathBuf>,
     /// Write the report (`attack.json`), the trained attacker (`attacker.json`)
-    /// and its training log (`log_attacker.csv`) into this directory.
+    /// and its training log (`log_attacker.csv`) into this directory: never
+    /// over an earlier report, an input (the starts, the vehicle) or a run's
+    /// own files.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// No progress bar.
@@ -73,6 +81,13 @@ impl Attack {
                     dir.display()
                 );
             }
+            // Never over the command's inputs: the starts, the vehicle.
+            let mut inputs: Vec<&Path> = self.checkpoint.iter().map(PathBuf::as_path).collect();
+            inputs.extend(self.starts.as_deref());
+            for file in OUT_FILES {
+                check_not_an_input(&dir.join(file), "--out", &inputs)
+                    .map_err(anyhow::Error::msg)?;
+            }
             check_writable(&dir.join("attack.json")).map_err(anyhow::Error::msg)?;
         }
         let saved;
@@ -100,7 +115,7 @@ impl Attack {
         println!(
             "{name} ({} actions) under pushes of length {} on {starts_label}; attacker trained for {} iterations (seed {}):\n",
             if self.stochastic { "sampled" } else { "mean" },
-            config.budget,
+            short_number(config.budget),
             config.iterations,
             config.seed
         );
@@ -123,15 +138,12 @@ impl Attack {
         );
         if let Some(dir) = &self.out {
             let json = |value: serde_json::Result<String>| value.expect("serialises") + "\n";
-            let files = [
-                ("attack.json", json(serde_json::to_string_pretty(report))),
-                (
-                    "attacker.json",
-                    json(serde_json::to_string_pretty(&result.attacker)),
-                ),
-                ("log_attacker.csv", experiments::logs_csv(&result.log)),
+            let contents = [
+                json(serde_json::to_string_pretty(report)),
+                json(serde_json::to_string_pretty(&result.attacker)),
+                experiments::logs_csv(&result.log),
             ];
-            for (file, contents) in files {
+            for (file, contents) in OUT_FILES.into_iter().zip(contents) {
                 let path = dir.join(file);
                 write_atomic(&path, contents.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;

@@ -1,11 +1,12 @@
 //! `cargo xtask baseline`: the baseline's row of Table 1 on any starts and fields.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use disturbances::PAPER_DISTURBANCES;
 use experiments::{
-    EVAL_CHUNK, Starts, baseline_markdown, baseline_rows, paper_test_starts, resolve_disturbance,
+    EVAL_CHUNK, NamedField, Starts, baseline_episodes_file, baseline_markdown, baseline_rows,
+    check_not_an_input, paper_test_starts, resolve_disturbance,
 };
 
 /// Evaluate the baseline on test starts under one or more disturbances.
@@ -19,7 +20,9 @@ pub struct Baseline {
     #[arg(long, value_name = "NAME_OR_TOML")]
     disturbance: Vec<String>,
     /// Also write every episode (start, length, arrival, returns) as CSV files
-    /// into this directory, one per disturbance.
+    /// into this directory, one per disturbance: `baseline_<label>.csv`
+    /// (the label as a file name). Never over an input, nor two
+    /// disturbances into one file.
     #[arg(long, value_name = "DIR")]
     episodes: Option<PathBuf>,
 }
@@ -57,7 +60,6 @@ fn starts_holding(path: Option<&std::path::Path>, hold: usize) -> Result<(Starts
 
 impl Baseline {
     pub fn run(self) -> Result<()> {
-        let (starts, starts_label) = streamed_starts_or_paper(self.starts.as_deref())?;
         let arguments: Vec<String> = if self.disturbance.is_empty() {
             PAPER_DISTURBANCES
                 .iter()
@@ -70,6 +72,10 @@ impl Baseline {
             .iter()
             .map(|argument| resolve_disturbance(argument).map_err(anyhow::Error::msg))
             .collect::<Result<Vec<_>>>()?;
+        if let Some(dir) = &self.episodes {
+            self.check_episodes(dir, &arguments, &fields)?;
+        }
+        let (starts, starts_label) = streamed_starts_or_paper(self.starts.as_deref())?;
         let rows = baseline_rows(&starts, &fields, self.episodes.as_deref())
             .map_err(anyhow::Error::msg)?;
         print!("{}", baseline_markdown(&rows, &starts_label));
@@ -78,6 +84,37 @@ impl Baseline {
                 "wrote the episodes of each disturbance into {}",
                 dir.display()
             );
+        }
+        Ok(())
+    }
+}
+
+impl Baseline {
+    /// Refuses, before any work, an episodes file in `dir` that would
+    /// replace one of the command's inputs (the starts, a disturbance's
+    /// file) or another disturbance's episodes, naming both.
+    fn check_episodes(
+        &self,
+        dir: &Path,
+        arguments: &[String],
+        fields: &[NamedField],
+    ) -> Result<()> {
+        let mut inputs: Vec<&Path> = arguments.iter().map(Path::new).collect();
+        inputs.extend(self.starts.as_deref());
+        let files: Vec<PathBuf> = fields
+            .iter()
+            .map(|named| baseline_episodes_file(dir, &named.label))
+            .collect();
+        for (i, file) in files.iter().enumerate() {
+            if let Some(earlier) = files[..i].iter().position(|f| f == file) {
+                bail!(
+                    "--disturbance {} and --disturbance {} would both write their episodes to {}: give one of them another name",
+                    arguments[earlier],
+                    arguments[i],
+                    file.display()
+                );
+            }
+            check_not_an_input(file, "--episodes", &inputs).map_err(anyhow::Error::msg)?;
         }
         Ok(())
     }

@@ -74,15 +74,15 @@ impl Reproduce {
         // One sweep of a profile at a time: two would run each job twice.
         let _lock = FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
             .map_err(anyhow::Error::msg)?;
-        if self.fresh && self.authors.is_none() && has_authors_results(&paths) {
+        if self.fresh && self.authors.is_none() && has_authors_results(&paths, &profile) {
             // Starting over without the authors' files: their rows cannot be
             // made again, so they go with the rest.
-            let removed = remove_authors_results(&paths)?;
+            let removed = remove_authors_results(&paths, &profile)?;
             eprintln!(
                 "--fresh without --authors: removed the {removed} results of the authors' agents (run with --authors DIR to add them back)"
             );
         }
-        if self.authors.is_some() || has_authors_results(&paths) {
+        if self.authors.is_some() || has_authors_results(&paths, &profile) {
             profile.add_authors();
             profile.validate().map_err(|e| {
                 anyhow::anyhow!("{}: with the authors' agents: {e}", self.config.display())
@@ -139,7 +139,7 @@ impl Table {
     pub fn run(self) -> Result<()> {
         let mut profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
         let paths = SweepPaths::new(Path::new("."), &profile);
-        if has_authors_results(&paths) {
+        if has_authors_results(&paths, &profile) {
             profile.add_authors();
         }
         let _lock = if self.check {
@@ -154,29 +154,33 @@ impl Table {
     }
 }
 
-/// Whether the profile's results hold jobs of the authors' agents (made by
-/// an earlier `reproduce --authors`): then its tables show them.
-fn has_authors_results(paths: &SweepPaths) -> bool {
-    std::fs::read_dir(paths.results.join("jobs")).is_ok_and(|entries| {
-        entries
-            .flatten()
-            .any(|e| e.file_name().to_string_lossy().starts_with("authors_"))
-    })
+/// The result files of the authors' agents' jobs in the profile's results
+/// (made by an earlier `reproduce --authors`) that exist: those of the jobs
+/// `add_authors` adds, by their ids, not any file of that prefix.
+fn authors_results(paths: &SweepPaths, profile: &Profile) -> Vec<PathBuf> {
+    let mut with_authors = profile.clone();
+    with_authors.add_authors();
+    jobs(&with_authors)
+        .iter()
+        .filter(|job| job.method.is_imported())
+        .map(|job| paths.job_result(job))
+        .filter(|path| path.is_file())
+        .collect()
+}
+
+/// Whether the profile's results hold jobs of the authors' agents: then
+/// its tables show them.
+fn has_authors_results(paths: &SweepPaths, profile: &Profile) -> bool {
+    !authors_results(paths, profile).is_empty()
 }
 
 /// Deletes the results of the authors' agents' jobs; returns how many.
-fn remove_authors_results(paths: &SweepPaths) -> Result<usize> {
-    let dir = paths.results.join("jobs");
-    let mut removed = 0;
-    for entry in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
-        let entry = entry?;
-        if entry.file_name().to_string_lossy().starts_with("authors_") {
-            std::fs::remove_file(entry.path())
-                .with_context(|| format!("removing {}", entry.path().display()))?;
-            removed += 1;
-        }
+fn remove_authors_results(paths: &SweepPaths, profile: &Profile) -> Result<usize> {
+    let found = authors_results(paths, profile);
+    for path in &found {
+        std::fs::remove_file(path).with_context(|| format!("removing {}", path.display()))?;
     }
-    Ok(removed)
+    Ok(found.len())
 }
 
 /// Renders the tables and figures from every job's result, and writes them

@@ -113,7 +113,9 @@ impl Train {
                 );
             }
             let named = resolve_disturbance(argument).map_err(anyhow::Error::msg)?;
-            label = named.label;
+            // A field called by its path (`fields/swirl.toml`) names a run,
+            // not folders.
+            label = experiments::file_name_for(&named.label);
             config.env.disturbance = named.field;
         } else if config.env.disturbance != disturbances::Field::Zero {
             label = config.env.disturbance.kind().to_owned();

@@ -373,24 +373,231 @@ fn devices_and_pipes_are_refused_as_inputs_before_they_are_read() {
             ),
         ];
         for (args, what) in cases {
-            let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
-                .args(&args)
-                .stdout(Stdio::piped())
-                .stderr(Stdio::piped())
-                .spawn()
-                .unwrap();
             // A command that waits on the pipe is killed, and fails the test.
-            let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
-            while child.try_wait().unwrap().is_none() {
-                if std::time::Instant::now() > deadline {
-                    child.kill().unwrap();
-                    panic!("{args:?} still running after 30 s");
-                }
-                std::thread::sleep(std::time::Duration::from_millis(20));
-            }
-            let output = child.wait_with_output().unwrap();
+            let output = xtask_within_a_minute(&args, &dir);
             one_line_error(&output, &[&format!("{what} {input}"), "not a regular file"]);
         }
     }
     assert!(!dir.join("run").exists(), "a run was started");
+}
+
+/// Runs `xtask` with `args` from `dir`, killed (failing the test) if it has
+/// not ended within a minute.
+fn xtask_within_a_minute(args: &[&str], dir: &std::path::Path) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while child.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("{args:?} still running after a minute");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// The committed `quick` profile and its job results, copied into `dir`
+/// (the profile's results are `dir/results/quick`).
+fn copy_of_quick(dir: &std::path::Path) {
+    let root = workspace_root();
+    for file in ["quick.toml", "heldout.toml"] {
+        std::fs::copy(root.join("configs").join(file), dir.join(file)).unwrap();
+    }
+    let jobs = dir.join("results/quick/jobs");
+    std::fs::create_dir_all(&jobs).unwrap();
+    for entry in std::fs::read_dir(root.join("results/quick/jobs")).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), jobs.join(entry.file_name())).unwrap();
+    }
+}
+
+#[test]
+fn table_ends_on_a_curve_spread_beyond_f64() {
+    // The learning curves' axis spanned more than f64::MAX, and plotters'
+    // tick search never ended (100 % CPU).
+    let dir = temp_dir("curvespread");
+    copy_of_quick(&dir);
+    let path = dir.join("results/quick/jobs/ppo-swirl-seed2.json");
+    let mut result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    result["curve"][0] = serde_json::json!(-9e307);
+    result["curve"][1] = serde_json::json!(9e307);
+    std::fs::write(&path, serde_json::to_string(&result).unwrap()).unwrap();
+    let output = xtask_within_a_minute(&["table", "--config", "quick.toml"], &dir);
+    // Drawn without the absurd values, or refused naming the job result.
+    if !output.status.success() {
+        one_line_error(&output, &["ppo-swirl-seed2.json"]);
+    }
+}
+
+#[test]
+fn a_variant_title_with_a_pipe_keeps_the_results_tables_whole() {
+    let dir = temp_dir("titlepipe");
+    copy_of_quick(&dir);
+    let profile = dir.join("quick.toml");
+    let text = std::fs::read_to_string(&profile).unwrap();
+    let title = "title = \"Robust, angle nature, correcting";
+    assert!(text.contains(title), "the quick profile's variant changed");
+    let piped = text.replace(title, "title = \"Robust | angle nature, correcting");
+    std::fs::write(&profile, piped).unwrap();
+    let output = xtask_within_a_minute(&["table", "--config", "quick.toml"], &dir);
+    assert!(output.status.success(), "{output:?}");
+    let readme = std::fs::read_to_string(dir.join("results/quick/README.md")).unwrap();
+    // Every row of a table has its header's number of cells.
+    let bars = |line: &str| line.replace("\\|", "").matches('|').count();
+    let mut header = None;
+    let mut escaped = 0;
+    for line in readme.lines() {
+        if !line.starts_with('|') {
+            header = None;
+            continue;
+        }
+        let n = *header.get_or_insert(bars(line));
+        assert_eq!(bars(line), n, "{line}");
+        escaped += usize::from(line.contains("Robust \\| angle nature"));
+    }
+    // The paper table's header, 8 rows of the honest tables, 2 of the
+    // suite's, 1 per family and 1 under attack.
+    assert_eq!(escaped, 1 + 8 + 2 + 1 + 1, "{readme}");
+}
+
+#[test]
+fn baseline_episodes_never_replace_an_input_or_each_other() {
+    let dir = temp_dir("baselineepisodes");
+    let episodes = dir.join("ep");
+    let field_text = "kind = \"constant\"\na = 0.3\nalpha = 1.0\n";
+    for folder in ["a", "b"] {
+        std::fs::create_dir_all(episodes.join(folder)).unwrap();
+        std::fs::write(episodes.join(folder).join("x.toml"), field_text).unwrap();
+    }
+    std::fs::write(episodes.join("my field.toml"), field_text).unwrap();
+    std::fs::write(episodes.join("my_field.toml"), field_text).unwrap();
+    let starts = episodes.join("baseline_x.csv");
+    let starts_text = "x,y,vx,vy\n3.0,4.0,0.0,0.0\n";
+    std::fs::write(&starts, starts_text).unwrap();
+    let path = |p: &str| episodes.join(p).to_str().unwrap().to_owned();
+    let ep = episodes.to_str().unwrap();
+    // The episodes of `x` over the starts.
+    let (a, b) = (path("a/x.toml"), path("b/x.toml"));
+    let output = xtask(&[
+        "baseline",
+        "--disturbance",
+        &a,
+        "--starts",
+        starts.to_str().unwrap(),
+        "--episodes",
+        ep,
+    ]);
+    one_line_error(
+        &output,
+        &["--episodes ", "baseline_x.csv", "an input of this command"],
+    );
+    assert_eq!(std::fs::read_to_string(&starts).unwrap(), starts_text);
+    // Two disturbances into one file: both named.
+    let (spaced, underscored) = (path("my field.toml"), path("my_field.toml"));
+    for (first, second, file) in [
+        (&a, &b, "baseline_x.csv"),
+        (&spaced, &underscored, "baseline_my_field.csv"),
+    ] {
+        let output = xtask(&[
+            "baseline",
+            "--disturbance",
+            first,
+            "--disturbance",
+            second,
+            "--episodes",
+            ep,
+        ]);
+        one_line_error(
+            &output,
+            &[
+                &format!("--disturbance {first} and --disturbance {second} would both write"),
+                file,
+            ],
+        );
+        assert!(!episodes.join("baseline_my_field.csv").exists());
+    }
+    assert_eq!(std::fs::read_to_string(&starts).unwrap(), starts_text);
+}
+
+#[test]
+fn attack_out_never_replaces_its_starts() {
+    let dir = temp_dir("attackstarts");
+    let starts = dir.join("log_attacker.csv");
+    let starts_text = "x,y,vx,vy\n3.0,4.0,0.0,0.0\n";
+    std::fs::write(&starts, starts_text).unwrap();
+    let output = xtask(&[
+        "attack",
+        "--baseline",
+        "--iterations",
+        "1",
+        "--starts",
+        starts.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    one_line_error(
+        &output,
+        &["--out ", "log_attacker.csv", "an input of this command"],
+    );
+    assert_eq!(std::fs::read_to_string(&starts).unwrap(), starts_text);
+    assert!(!dir.join("attack.json").exists(), "a report was written");
+}
+
+#[test]
+fn attack_prints_a_tiny_budget_short() {
+    let dir = temp_dir("attackbudget");
+    let starts = dir.join("starts.csv");
+    std::fs::write(&starts, "x,y,vx,vy\n3.0,4.0,0.0,0.0\n").unwrap();
+    let output = xtask(&[
+        "attack",
+        "--baseline",
+        "--iterations",
+        "1",
+        "--quiet",
+        "--budget",
+        "1e-300",
+        "--starts",
+        starts.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let line = stdout.lines().next().unwrap_or_default();
+    assert!(
+        line.contains("under pushes of length 1e-300 on"),
+        "{output:?}"
+    );
+}
+
+#[test]
+fn oracle_random_guesses_above_their_bound_are_refused() {
+    let dir = temp_dir("oracleguesses");
+    let out = dir.join("plans.csv");
+    for value in ["4294967295", "10001"] {
+        // Accepted, the largest ran for days: killed after a minute.
+        let output = xtask_within_a_minute(
+            &[
+                "oracle",
+                "--disturbance",
+                "swirl",
+                "--random-guesses",
+                value,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &workspace_root(),
+        );
+        // clap refuses it (exit 2), naming the flag, the value and the range.
+        assert_eq!(output.status.code(), Some(2), "{value}: {output:?}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        for part in ["--random-guesses", value, "0..=10000"] {
+            assert!(stderr.contains(part), "{value}: missing {part} in {stderr}");
+        }
+        assert!(!out.exists(), "{value}: plans were written");
+    }
 }

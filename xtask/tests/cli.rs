@@ -270,6 +270,32 @@ fn table_check_fails_on_a_stale_table() {
     );
 }
 
+#[test]
+fn only_the_authors_jobs_results_add_their_rows() {
+    // A stray file of their prefix made every `table` ask for the authors'
+    // results, which this copy does not have.
+    let dir = quick_copy("stray-authors");
+    let jobs = dir.join("results/quick/jobs");
+    for entry in std::fs::read_dir(&jobs).unwrap().flatten() {
+        if entry.file_name().to_string_lossy().starts_with("authors_") {
+            std::fs::remove_file(entry.path()).unwrap();
+        }
+    }
+    std::fs::write(jobs.join("authors_notes.txt"), "mine").unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["table"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let readme = std::fs::read_to_string(dir.join("results/quick/README.md")).unwrap();
+    assert!(
+        !readme.contains("(released agents)"),
+        "the authors' rows without their results"
+    );
+    assert!(jobs.join("authors_notes.txt").exists());
+}
+
 /// A folder holding a copy of the quick profile (and its suite) and its
 /// committed results.
 fn quick_copy(name: &str) -> common::TempDir {

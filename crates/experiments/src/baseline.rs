@@ -9,8 +9,9 @@ use dynamics::EnvConfig;
 use std::path::Path;
 
 use crate::eval::{Baseline, EvalSummary, PAPER_GAMMA, evaluate_streaming};
-use crate::files::{EpisodeWriter, NamedField, file_name_for};
+use crate::files::{EpisodeWriter, NamedField, check_writable, file_name_for};
 use crate::starts::Starts;
+use crate::tables::markdown_cell;
 
 /// The baseline's discounted mean and std on the paper's test starts, as
 /// REFERENCE.md gives them (reproduced from the authors' simulator), and as
@@ -34,26 +35,48 @@ pub struct BaselineRow {
     pub reference: Option<(&'static str, &'static str)>,
 }
 
+/// The file [`baseline_rows`] writes the episodes under the field labelled
+/// `label` to: `<dir>/baseline_<label as a file name>.csv`.
+pub fn baseline_episodes_file(dir: &Path, label: &str) -> std::path::PathBuf {
+    dir.join(format!("baseline_{}.csv", file_name_for(label)))
+}
+
 /// Evaluates the baseline from `starts` under each of `fields` (the authors'
 /// environment otherwise), with the paper's discount, in bounded memory
 /// ([`evaluate_streaming`]); with `episodes_dir`, every episode goes to
-/// `<dir>/baseline_<label>.csv` as it ends.
+/// `<dir>/baseline_<label>.csv` as it ends (the label as a file name:
+/// anything but letters, digits, `-` and `_` made `_`). Before any work, two
+/// fields whose files would have one name are refused, naming both, and
+/// every file is checked writable.
 pub fn baseline_rows(
     starts: &Starts,
     fields: &[NamedField],
     episodes_dir: Option<&Path>,
 ) -> Result<Vec<BaselineRow>, String> {
+    if let Some(dir) = episodes_dir {
+        for (i, named) in fields.iter().enumerate() {
+            let path = baseline_episodes_file(dir, &named.label);
+            if let Some(earlier) = fields[..i]
+                .iter()
+                .find(|earlier| baseline_episodes_file(dir, &earlier.label) == path)
+            {
+                return Err(format!(
+                    "disturbances `{}` and `{}` would both write their episodes to {}: give each its own name",
+                    earlier.label,
+                    named.label,
+                    path.display()
+                ));
+            }
+            check_writable(&path)?;
+        }
+    }
     let paper_starts = starts.are_paper_test_starts();
     fields
         .iter()
         .map(|named| {
             let config = EnvConfig::with_disturbance(named.field.clone());
             let mut writer = episodes_dir
-                .map(|dir| {
-                    EpisodeWriter::create(
-                        &dir.join(format!("baseline_{}.csv", file_name_for(&named.label))),
-                    )
-                })
+                .map(|dir| EpisodeWriter::create(&baseline_episodes_file(dir, &named.label)))
                 .transpose()?;
             let outcomes = evaluate_streaming(&mut Baseline, starts, &config, |episode| {
                 writer.as_mut().map_or(Ok(()), |w| w.write(episode))
@@ -109,7 +132,7 @@ pub fn baseline_markdown(rows: &[BaselineRow], starts_label: &str) -> String {
         writeln!(
             text,
             "| {} | {} |{columns} {:.2} ± {:.2} | {:.0} % |",
-            row.label,
+            markdown_cell(&row.label),
             format_discounted(s),
             s.undiscounted.mean,
             s.undiscounted.std,
@@ -151,4 +174,55 @@ pub fn baseline_csv(rows: &[BaselineRow]) -> String {
             .expect("writing to memory");
     }
     String::from_utf8(writer.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    use crate::eval::Outcomes;
+    use crate::temp_dir::TempDir;
+
+    #[test]
+    fn a_label_with_a_pipe_keeps_its_row_whole() {
+        let row = BaselineRow {
+            label: "a|b".into(),
+            summary: Outcomes {
+                lengths: vec![10, 20],
+                reached: vec![true, true],
+            }
+            .summary(),
+            reference: None,
+        };
+        let text = baseline_markdown(&[row], "two starts");
+        let line = text.lines().find(|l| l.contains("a\\|b")).expect("escaped");
+        // Four cells: five bars, the escaped one aside.
+        assert_eq!(line.replace("\\|", "").matches('|').count(), 5, "{line}");
+    }
+
+    #[test]
+    fn two_fields_writing_one_episodes_file_are_refused_before_any_work() {
+        let dir = TempDir::new("experiments-baseline-twice");
+        let field = |label: &str| NamedField {
+            label: label.into(),
+            field: disturbances::Field::Zero,
+        };
+        let starts: Starts = crate::paper_test_starts().into();
+        let err = baseline_rows(
+            &starts,
+            &[field("my field"), field("swirl"), field("my_field")],
+            Some(&dir),
+        )
+        .unwrap_err();
+        assert!(
+            err.starts_with("disturbances `my field` and `my_field` would both write")
+                && err.contains("baseline_my_field.csv"),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "a file was written"
+        );
+    }
 }

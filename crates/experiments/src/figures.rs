@@ -63,6 +63,21 @@ const PALETTE: [RGBColor; 9] = [
 /// The font of every text.
 const FONT: &str = "sans-serif";
 
+/// The largest magnitude a learning curve or strip plot places on its axis:
+/// far beyond any return or step count the task can make (an episode lasts
+/// a bounded number of steps, each worth −1), and small enough that the
+/// axis' span stays finite and plotters' ticks are found. A value beyond it
+/// (a hand-edited result) has no place on the axis and is skipped, as NaN
+/// and infinities are: otherwise an axis spanning more than `f64::MAX` sent
+/// plotters' tick search into an endless loop.
+const PLOT_LIMIT: f64 = 1e15;
+
+/// Whether `value` has a place on a plot's axis: finite, within
+/// ±[`PLOT_LIMIT`].
+fn plottable(value: f64) -> bool {
+    value.is_finite() && value.abs() <= PLOT_LIMIT
+}
+
 /// One method's trajectories for a figure panel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MethodTrajectories {
@@ -92,7 +107,8 @@ pub struct Figure1Panel {
 /// One learning curve: the mean over seeds of a per-iteration series, with
 /// the band between the seeds' min and max (see [`band`]).
 ///
-/// The four vectors have one length; NaN entries leave gaps.
+/// The four vectors have one length; NaN entries leave gaps, as do
+/// infinite ones and any beyond ±10¹⁵ (no return is near it).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Curve {
     /// The legend's label; it also picks the colour, so a label keeps its
@@ -328,7 +344,9 @@ pub fn figure1_svg(panels: &[Figure1Panel]) -> String {
 /// Learning curves as SVG: one panel per [`CurvePanel`] (in rows of up to
 /// ⌈√n⌉), each with every curve's mean as a line over a translucent band
 /// between its min and max, a legend under the title, and axis labels
-/// (x: iteration, y: the panel's `y_label`).
+/// (x: iteration, y: the panel's `y_label`). Values that are not finite or
+/// lie beyond ±10¹⁵ have no place on the axis and leave gaps; whatever the
+/// values, the drawing ends.
 ///
 /// # Panics
 /// If a curve's four vectors differ in length.
@@ -426,7 +444,7 @@ pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
             for curve in &panel.curves {
                 let color = palette(color_index(&labels, &curve.label));
                 let band_runs = runs(&curve.iterations, |i| {
-                    (curve.min[i].is_finite() && curve.max[i].is_finite())
+                    (plottable(curve.min[i]) && plottable(curve.max[i]))
                         .then_some((curve.min[i], curve.max[i]))
                 });
                 for run in band_runs {
@@ -440,7 +458,7 @@ pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
             for curve in &panel.curves {
                 let color = palette(color_index(&labels, &curve.label));
                 let mean_runs = runs(&curve.iterations, |i| {
-                    curve.mean[i].is_finite().then_some(curve.mean[i])
+                    plottable(curve.mean[i]).then_some(curve.mean[i])
                 });
                 for run in mean_runs {
                     if run.len() == 1 {
@@ -463,9 +481,9 @@ pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
 /// bytes.
 ///
 /// Each panel's y axis runs from min(0, its smallest value) to its largest
-/// (and at least to 0), with a little room. Points whose value is NaN or
-/// infinite are skipped: they have no place on the axis, and the mean bar is
-/// the mean of the finite points.
+/// (and at least to 0), with a little room. Points whose value is NaN,
+/// infinite or beyond ±10¹⁵ are skipped: they have no place on the
+/// axis, and the mean bar is the mean of the other points.
 pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
     // Display sizes in pixels; the canvas is SCALE times larger.
     const WIDTH: i32 = 900;
@@ -486,14 +504,14 @@ pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
     if panels.is_empty() {
         return render(WIDTH, 40, |_| {});
     }
-    // Only finite points count: a family whose every value was skipped would
-    // be a legend entry with nothing to point at.
+    // Only plottable points count: a family whose every value was skipped
+    // would be a legend entry with nothing to point at.
     let families = names_in_order(
         panels
             .iter()
             .flat_map(|p| p.columns.iter())
             .flat_map(|c| c.points.iter())
-            .filter(|(_, value)| value.is_finite())
+            .filter(|(_, value)| plottable(*value))
             .map(|(family, _)| (family.as_str(), false)),
     );
     let mut entries: Vec<LegendEntry> = families
@@ -574,7 +592,7 @@ pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
             for (i, column) in panel.columns.iter().enumerate() {
                 let centre = i as f64 + 0.5;
                 for (k, (family, value)) in column.points.iter().enumerate() {
-                    if !value.is_finite() {
+                    if !plottable(*value) {
                         continue;
                     }
                     let color = palette(color_index(&families, family));
@@ -629,7 +647,7 @@ pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
     })
 }
 
-/// The y range of a strip panel: from min(0, the smallest finite value) to
+/// The y range of a strip panel: from min(0, the smallest plottable value) to
 /// max(0, the largest), with room below so that dots at 0 (the oracle's) are
 /// not cut by the axis and room above for the highest dot (a unit range where
 /// there is nothing but zeros).
@@ -638,7 +656,7 @@ fn strip_range(columns: &[StripColumn]) -> Range<f64> {
         .iter()
         .flat_map(|c| c.points.iter())
         .map(|&(_, v)| v)
-        .filter(|v| v.is_finite())
+        .filter(|&v| plottable(v))
         .fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     // Both are 0 when they are equal (the range always holds 0).
     let hi = if hi > lo { hi } else { lo + 1.0 };
@@ -646,12 +664,12 @@ fn strip_range(columns: &[StripColumn]) -> Range<f64> {
     (lo - 0.04 * span)..(hi + 0.06 * span)
 }
 
-/// The mean of a column's finite values, if it has any.
+/// The mean of a column's plottable values, if it has any.
 fn finite_mean(column: &StripColumn) -> Option<f64> {
     let (count, sum) = column
         .points
         .iter()
-        .filter(|(_, v)| v.is_finite())
+        .filter(|(_, v)| plottable(*v))
         .fold((0usize, 0.0), |(count, sum), (_, v)| (count + 1, sum + v));
     (count > 0).then(|| sum / count as f64)
 }
@@ -1104,8 +1122,9 @@ fn runs<T: Copy>(iterations: &[u32], value: impl Fn(usize) -> Option<T>) -> Vec<
     out
 }
 
-/// The axes' ranges for a panel's curves: the iterations, and every finite
-/// mean, min and max with 5 % room (a unit range where there is nothing).
+/// The axes' ranges for a panel's curves: the iterations, and every
+/// plottable mean, min and max with 5 % room (a unit range where there is
+/// nothing): a finite span whatever the values, as plotters needs.
 fn curve_ranges(curves: &[Curve]) -> (Range<u32>, Range<f64>) {
     let (mut x_lo, mut x_hi) = (u32::MAX, 0);
     let (mut y_lo, mut y_hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -1114,7 +1133,7 @@ fn curve_ranges(curves: &[Curve]) -> (Range<u32>, Range<f64>) {
             x_lo = x_lo.min(iteration);
             x_hi = x_hi.max(iteration);
             for v in [curve.mean[i], curve.min[i], curve.max[i]] {
-                if v.is_finite() {
+                if plottable(v) {
                     y_lo = y_lo.min(v);
                     y_hi = y_hi.max(v);
                 }
@@ -1633,5 +1652,84 @@ mod tests {
         assert_eq!(format_tick(2.5), "2.5");
         assert_eq!(format_tick(-120.0), "\u{2212}120");
         assert_eq!(format_tick(0.25), "0.25");
+    }
+
+    /// Runs `draw` on a thread of its own and fails if it has not finished
+    /// within a minute (a plot that never ends would hang the suite).
+    fn finishes<T: Send + 'static>(what: &str, draw: impl FnOnce() -> T + Send + 'static) -> T {
+        let (send, receive) = std::sync::mpsc::channel();
+        std::thread::spawn(move || send.send(draw()));
+        receive
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .unwrap_or_else(|_| panic!("{what}: still drawing after a minute"))
+    }
+
+    /// A curve of one seed through `values` at iterations 1, 2, ...
+    fn curve_through(values: &[f64]) -> Curve {
+        let iterations: Vec<u32> = (1..=values.len() as u32).collect();
+        let (mean, min, max) = band(&iterations, &[values.to_vec()]);
+        Curve {
+            label: "c".into(),
+            iterations,
+            mean,
+            min,
+            max,
+        }
+    }
+
+    #[test]
+    fn learning_curves_end_whatever_the_values() {
+        // A job result's curve spread beyond f64 (−9e307 to 9e307: a span
+        // of infinity) sent plotters' tick search into an endless loop.
+        let next = |v: f64| f64::from_bits(v.to_bits() + 1);
+        let cases: [(&str, Vec<f64>); 9] = [
+            ("spread beyond f64", vec![-9e307, 9e307, -90.0]),
+            ("the largest finite", vec![-f64::MAX, f64::MAX]),
+            ("infinite", vec![f64::NEG_INFINITY, f64::INFINITY, -50.0]),
+            ("beyond the limit only", vec![1e300, -1e300]),
+            ("at the limit", vec![-PLOT_LIMIT, PLOT_LIMIT]),
+            ("one ulp apart, large", vec![1e14, next(1e14)]),
+            ("one ulp apart", vec![-97.2, next(-97.2)]),
+            ("subnormal", vec![0.0, 5e-324]),
+            ("nothing plottable", vec![f64::NAN, 1e16]),
+        ];
+        for (what, values) in cases {
+            let curve = curve_through(&values);
+            let (x, y) = curve_ranges(std::slice::from_ref(&curve));
+            assert!(x.start < x.end, "{what}: {x:?}");
+            assert!(
+                y.start.is_finite() && y.end.is_finite() && y.start <= y.end,
+                "{what}: {y:?}"
+            );
+            assert!((y.end - y.start).is_finite(), "{what}: {y:?}");
+            for v in values.iter().filter(|v| plottable(**v)) {
+                assert!(y.contains(v) || *v == y.end, "{what}: {v} outside {y:?}");
+            }
+            let panels = vec![CurvePanel {
+                title: what.into(),
+                y_label: "training return".into(),
+                curves: vec![curve],
+            }];
+            let svg = finishes(what, move || learning_curves_svg(&panels));
+            assert_well_formed(&svg);
+            assert!(
+                !svg.contains("NaN") && !svg.contains("\"inf") && !svg.contains("\"-inf"),
+                "{what}"
+            );
+        }
+    }
+
+    #[test]
+    fn strip_plots_end_whatever_the_values() {
+        let mut panels = strip_panels();
+        panels[0].columns[0].points[0].1 = -f64::MAX;
+        panels[0].columns[0].points[1].1 = f64::MAX;
+        panels[0].columns[1].points[0].1 = 1e300;
+        let r = strip_range(&panels[0].columns);
+        assert!((r.end - r.start).is_finite() && r.end < 100.0, "{r:?}");
+        let svg = finishes("strip plot", move || strip_plot_svg(&panels));
+        assert_well_formed(&svg);
+        let dots = tags(&svg, "circle").len();
+        assert_eq!(dots, 2 * 8 * 40 - 3 + 5, "the three absurd points skipped");
     }
 }

@@ -54,7 +54,8 @@ pub use authors::{
     agent_from_state_dict, authors_res, compare_with_stored, read_stored_test,
 };
 pub use baseline::{
-    BaselineRow, PAPER_BASELINE, baseline_csv, baseline_markdown, baseline_rows, format_discounted,
+    BaselineRow, PAPER_BASELINE, baseline_csv, baseline_episodes_file, baseline_markdown,
+    baseline_rows, format_discounted,
 };
 pub use eval::{
     Baseline, Compensator, Disturber, EVAL_CHUNK, Episode, EvalSummary, FieldModel, Intercept,

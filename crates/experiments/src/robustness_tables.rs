@@ -14,7 +14,7 @@ use crate::figures::{StripColumn, StripPanel, strip_plot_svg};
 use crate::robustness::{SuiteGaps, SuiteOutcomes};
 use crate::suite::Suite;
 use crate::sweep::{JobResult, JobRobustness, Method, Profile};
-use crate::tables::Actions;
+use crate::tables::{Actions, markdown_cell};
 
 /// One row of the robustness tables: a method, or PPO trained on one field.
 struct MethodRow<'a> {
@@ -379,12 +379,16 @@ impl<'a> RobustnessResults<'a> {
                 let worst = if row.method == Method::Oracle {
                     String::new()
                 } else {
-                    format!("{} ({:+.1})", row.worst_field.0, row.worst_field.1)
+                    format!(
+                        "{} ({:+.1})",
+                        markdown_cell(&row.worst_field.0),
+                        row.worst_field.1
+                    )
                 };
                 let _ = writeln!(
                     text,
                     "| {} | {} | {behind} | {worst} | {:.1} % | {:.2} |",
-                    row.title,
+                    markdown_cell(&row.title),
                     row.seeds,
                     100.0 * row.success_rate,
                     row.suite_return
@@ -407,7 +411,12 @@ impl<'a> RobustnessResults<'a> {
                 .iter()
                 .map(|(_, g)| format!("{g:+.2}"))
                 .collect();
-            let _ = writeln!(text, "| {} | {} |", row.title, cells.join(" | "));
+            let _ = writeln!(
+                text,
+                "| {} | {} |",
+                markdown_cell(&row.title),
+                cells.join(" | ")
+            );
         }
         let attacks = self.attack_rows();
         if !attacks.is_empty() {
@@ -437,7 +446,7 @@ impl<'a> RobustnessResults<'a> {
                 let _ = writeln!(
                     text,
                     "| {} | {} | {} | {:.2} ± {:.2} | {}/{} |",
-                    row.title,
+                    markdown_cell(&row.title),
                     seeds.join(", "),
                     cells.join(" | "),
                     row.worst_case.mean,

@@ -34,6 +34,10 @@ use crate::training::{
     Algo, RunOptions, TrainConfig, load_checkpoint, log_path, run_files, run_training,
 };
 
+/// How the authors' agents' method names begin (`authors_ppo`, ...): no
+/// variant's may.
+pub const AUTHORS_PREFIX: &str = "authors_";
+
 /// A method of Table 1 (and the oracle row), or a variant the profile
 /// defines.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -487,6 +491,19 @@ impl Profile {
                     "variant name `{name}` must be letters, digits or _"
                 ));
             }
+            if name.starts_with(AUTHORS_PREFIX) {
+                return Err(format!(
+                    "variant name `{name}`: names beginning with `{AUTHORS_PREFIX}` are the authors' agents' (`import-authors`); give the variant another name"
+                ));
+            }
+            let short = variant.short.as_deref().unwrap_or_default();
+            for (what, text) in [("title", variant.title.as_str()), ("short", short)] {
+                if text.chars().any(char::is_control) {
+                    return Err(format!(
+                        "`variants.{name}.{what}` must be one line without control characters, got {text:?}"
+                    ));
+                }
+            }
             if variant.algo == Algo::Ppo && variant.randomized_disturbance.is_none() {
                 return Err(format!(
                     "`variants.{name}`: algo `ppo` needs `randomized_disturbance` (a variant is tested under every field, so it trains on none in particular)"
@@ -495,6 +512,22 @@ impl Profile {
             self.variant_config(variant, 0)
                 .validate()
                 .map_err(|e| format!("`variants.{name}`: {e}"))?;
+        }
+        // Two jobs of one id would share their files (a field file called
+        // `suite.toml` and the held-out suite's jobs; `a b` and `a_b`).
+        let ids: Vec<(String, Job)> = jobs(self).into_iter().map(|job| (job.id(), job)).collect();
+        for (i, (id, job)) in ids.iter().enumerate() {
+            if let Some((_, other)) = ids[..i].iter().find(|(other, _)| other == id) {
+                let what = |job: &Job| match &job.disturbance {
+                    Some(label) => format!("`{}` on disturbance `{label}`", job.method.name()),
+                    None => format!("`{}` on the held-out suite", job.method.name()),
+                };
+                return Err(format!(
+                    "the jobs of {} and of {} would both be `{id}` and share their files: rename a disturbance's file",
+                    what(other),
+                    what(job)
+                ));
+            }
         }
         Oracle::new(self.env.clone(), self.oracle.clone()).map_err(|e| e.to_string())?;
         if let Some(robustness) = &self.robustness {
@@ -572,6 +605,13 @@ impl Profile {
                 let beside = self.path(Path::new(argument));
                 let argument = match beside.to_str() {
                     Some(path) if beside.is_file() => path,
+                    // Not read from here in its place: it would be another.
+                    None if beside.is_file() => {
+                        return Err(format!(
+                            "disturbance `{argument}`: its path beside the profile, {}, is not UTF-8, which a disturbance's path must be",
+                            beside.display()
+                        ));
+                    }
                     _ => argument.as_str(),
                 };
                 resolve_disturbance(argument).map(|named| (named.label, named.field))
@@ -709,12 +749,14 @@ pub struct Job {
 
 impl Job {
     /// The job's file-name id, e.g. `ppo-swirl-seed3`, `robust_memory-seed0`,
-    /// `oracle-suite`.
+    /// `oracle-suite`. A disturbance's label enters it as a file name
+    /// ([`crate::file_name_for`]): a field called by its path
+    /// (`fields/swirl.toml`) names no folder.
     pub fn id(&self) -> String {
         let mut id = self.method.name().to_owned();
         if let Some(disturbance) = &self.disturbance {
             id.push('-');
-            id.push_str(disturbance);
+            id.push_str(&crate::files::file_name_for(disturbance));
         } else if !self.method.learns() {
             id.push_str("-suite");
         }
@@ -955,6 +997,17 @@ impl JobResult {
                     "{what} holds an episode of {length} steps (possible: 1 to {max_steps})"
                 ));
             }
+            // An episode ends at the goal or at the time limit.
+            if let Some(length) = outcomes
+                .lengths
+                .iter()
+                .zip(&outcomes.reached)
+                .find_map(|(&l, &reached)| (!reached && l != max_steps).then_some(l))
+            {
+                return Err(format!(
+                    "{what} holds an episode that ended after {length} steps without reaching the goal (one that does not reach it runs {max_steps})"
+                ));
+            }
             Ok(())
         };
         let test = paper_test_starts().len();
@@ -978,8 +1031,80 @@ impl JobResult {
                 validation,
             )?;
         }
+        // What the job is scored on: its evaluations' fields, its suite's
+        // fields, its attack, and its training curve, as the job makes them
+        // (a result cut or doubled by hand would count its seed wrongly).
+        let expected: Vec<String> = Evaluated::of(profile, &self.job)?
+            .fields
+            .into_iter()
+            .map(|f| f.label)
+            .collect();
+        let stored: Vec<&String> = self.evaluations.iter().map(|e| &e.disturbance).collect();
+        if stored.iter().copied().ne(expected.iter()) {
+            return Err(format!(
+                "it holds evaluations under {stored:?}; the job evaluates under {expected:?}"
+            ));
+        }
+        if let Some(config) = &self.config {
+            if self.curve.len() != config.ppo.iterations as usize {
+                return Err(format!(
+                    "its training curve has {} iterations, its config {}",
+                    self.curve.len(),
+                    config.ppo.iterations
+                ));
+            }
+            // A return is STEP_REWARD per step, at most max_episode_steps.
+            let worst = f64::from(config.env.max_episode_steps) * dynamics::STEP_REWARD;
+            if let Some(value) = self
+                .curve
+                .iter()
+                .flatten()
+                .find(|v| !(worst..=0.0).contains(*v))
+            {
+                return Err(format!(
+                    "its training curve holds the return {}, outside [{worst}, 0]",
+                    disturbances::short_number(*value)
+                ));
+            }
+        } else if !self.curve.is_empty() {
+            return Err("it holds a training curve, but it trained nothing".into());
+        }
         if let Some(robustness) = &self.robustness {
-            let count = profile.suite()?.map_or(0, |s| s.starts.count);
+            let suite = profile.suite()?;
+            let count = suite.as_ref().map_or(0, |s| s.starts.count);
+            let names: Vec<&String> = suite
+                .iter()
+                .flat_map(|s| &s.fields)
+                .map(|f| &f.name)
+                .collect();
+            if robustness
+                .suite
+                .iter()
+                .map(|o| &o.field)
+                .ne(names.iter().copied())
+            {
+                return Err(format!(
+                    "its held-out scores are for the fields {:?}, not the suite's",
+                    robustness
+                        .suite
+                        .iter()
+                        .map(|o| &o.field)
+                        .collect::<Vec<_>>()
+                ));
+            }
+            match (&robustness.attack_config, &robustness.attack) {
+                (Some(config), Some(attack)) if attack.budget != config.budget => {
+                    return Err(format!(
+                        "its attack pushed with budget {}, its attack config says {}",
+                        attack.budget, config.budget
+                    ));
+                }
+                (Some(_), None) => {
+                    return Err("it was to be attacked, and holds no attack".into());
+                }
+                (None, Some(_)) => return Err("it holds an attack it was not to have".into()),
+                _ => {}
+            }
             for o in &robustness.suite {
                 check(
                     &format!("suite field {}, mean actions", o.field),
@@ -1336,8 +1461,21 @@ pub fn run_job(
             if !finished {
                 if !has_config && dir.exists() {
                     // Made but never configured (killed before its first
-                    // write): nothing was trained in it.
-                    std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+                    // write), it holds at most a lock or a temporary, and
+                    // trains afresh. Anything else is not ours to delete.
+                    let kept = std::fs::read_dir(&dir)
+                        .map_err(|e| format!("{}: {e}", dir.display()))?
+                        .flatten()
+                        .map(|entry| entry.file_name().to_string_lossy().into_owned())
+                        .find(|name| !crate::files::is_housekeeping(name));
+                    if let Some(name) = kept {
+                        return Err(format!(
+                            "{} holds {name} but no {}: restore the run's {}, or start the job over with --fresh",
+                            dir.display(),
+                            run_files::CONFIG,
+                            run_files::CONFIG
+                        ));
+                    }
                 }
                 // Resuming continues from the checkpoint, or starts over a
                 // run killed before its first one.
@@ -1583,7 +1721,7 @@ fn start_longest_first(profile: &Profile, pending: &mut [Job]) {
 }
 
 /// Runs `jobs` on `threads` threads (skipping those with a current result,
-/// unless `fresh`), the longest first ([`start_longest_first`]), with one
+/// unless `fresh`), the longest first (`start_longest_first`), with one
 /// progress bar over all their training iterations.
 /// Returns the ids of the jobs that failed, with their errors.
 pub fn run_sweep(

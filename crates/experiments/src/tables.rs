@@ -385,8 +385,9 @@ impl<'a> SweepResults<'a> {
                     };
                     let _ = writeln!(
                         text,
-                        "| {label} | {} | {all} | {:.0} % | {}{seed} | {beat} | {behind} |",
-                        self.profile.title(method),
+                        "| {} | {} | {all} | {:.0} % | {}{seed} | {beat} | {behind} |",
+                        markdown_cell(&label),
+                        markdown_cell(&self.profile.title(method)),
                         100.0 * cell.success_rate,
                         fmt_ms(cell.validation_best),
                     );
@@ -606,14 +607,24 @@ fn fmt_ms(m: MeanStd) -> String {
     format!("{:.2} ± {:.1}", m.mean, m.std)
 }
 
+/// `text` (a title, a label: whatever a user named) as one cell of a
+/// Markdown table: a `|`, which would end the cell, escaped as `\|`, and a
+/// line break, which would end the row, made a space. Text with neither is
+/// unchanged.
+pub(crate) fn markdown_cell(text: &str) -> String {
+    text.replace('|', "\\|")
+        .replace("\r\n", " ")
+        .replace(['\r', '\n'], " ")
+}
+
 fn header<'s>(text: &mut String, titles: impl Iterator<Item = &'s str>) {
-    let titles: Vec<&str> = titles.collect();
+    let titles: Vec<String> = titles.map(markdown_cell).collect();
     let _ = writeln!(text, "| | {} |", titles.join(" | "));
     let _ = writeln!(text, "|---|{}", "---|".repeat(titles.len()));
 }
 
 fn row(text: &mut String, label: &str, cells: &[String]) {
-    let _ = writeln!(text, "| {label} | {} |", cells.join(" | "));
+    let _ = writeln!(text, "| {} | {} |", markdown_cell(label), cells.join(" | "));
 }
 
 /// Whether the profile's disturbances are the paper's four (then the
@@ -773,5 +784,80 @@ mod tests {
                 .best_three
                 .is_none()
         );
+    }
+
+    #[test]
+    fn a_cell_escapes_pipes_and_flattens_line_breaks() {
+        assert_eq!(
+            markdown_cell("PPO (trained on the field)"),
+            "PPO (trained on the field)"
+        );
+        assert_eq!(markdown_cell("a|b"), "a\\|b");
+        assert_eq!(markdown_cell("a\nb\r\nc\rd"), "a b c d");
+    }
+
+    /// The cells of a Markdown table row: its `|`s not escaped, less one.
+    fn cells(line: &str) -> usize {
+        let bytes = line.as_bytes();
+        (0..bytes.len())
+            .filter(|&i| bytes[i] == b'|' && (i == 0 || bytes[i - 1] != b'\\'))
+            .count()
+            - 1
+    }
+
+    /// Every row of every table in `markdown` has as many cells as the
+    /// table's header.
+    fn assert_tables_whole(markdown: &str) {
+        let mut columns = None;
+        for line in markdown.lines() {
+            if !line.starts_with('|') {
+                columns = None;
+                continue;
+            }
+            let n = *columns.get_or_insert(cells(line));
+            assert_eq!(cells(line), n, "{line:?} in\n{markdown}");
+        }
+    }
+
+    #[test]
+    fn titles_and_labels_with_a_pipe_keep_the_tables_whole() {
+        let dir = crate::temp_dir::TempDir::new("experiments-table-pipes");
+        std::fs::write(
+            dir.join("a|b.toml"),
+            "kind = \"constant\"\na = 0.3\nalpha = 1.0\n",
+        )
+        .unwrap();
+        let text = "name = \"pipes\"\nseeds = [0]\ndisturbances = [\"swirl\", \"a|b.toml\"]\n\
+            methods = [\"dr\", \"baseline\"]\ncheckpoint_every = 1\nfigure_starts = 1\n\
+            [validation]\ncount = 2\nseed = 3\n[ppo]\niterations = 1\n\
+            [variants.dr]\ntitle = \"DR | memory\"\nalgo = \"ppo\"\nbase = \"ppo\"\n\
+            randomized_disturbance = {}\n";
+        let profile = Profile::parse(text, "pipes", &dir).unwrap();
+        let labels: Vec<String> = profile.fields().unwrap().into_iter().map(|f| f.0).collect();
+        assert_eq!(labels, ["swirl", "a|b"]);
+        let results: Vec<JobResult> = crate::sweep::jobs(&profile)
+            .into_iter()
+            .map(|job| JobResult {
+                job,
+                config: None,
+                curve: vec![Some(-90.0)],
+                evaluations: labels
+                    .iter()
+                    .map(|label| JobEvaluation {
+                        disturbance: label.clone(),
+                        ..evaluation(&[10, 30], &[20, 20])
+                    })
+                    .collect(),
+                robustness: None,
+                imported: None,
+                evaluated: None,
+            })
+            .collect();
+        let sweep = SweepResults::new(&profile, &results).unwrap();
+        for markdown in [sweep.paper_markdown(), sweep.honest_markdown()] {
+            assert_tables_whole(&markdown);
+            assert!(markdown.contains("DR \\| memory"), "{markdown}");
+            assert!(markdown.contains("| a\\|b |"), "{markdown}");
+        }
     }
 }

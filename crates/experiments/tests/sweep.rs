@@ -604,3 +604,180 @@ fn results_name_the_profile_file_they_came_from() {
     let parsed = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
     assert_eq!(parsed.file_label(), "configs/tiny.toml");
 }
+
+#[test]
+fn a_result_that_does_not_hold_what_its_job_makes_is_refused() {
+    let root = temp_root("structure");
+    let profile = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
+    let paths = SweepPaths::new(&root, &profile);
+    // PPO on the swirl, seed 1: evaluated on the swirl, scored on the
+    // suite and attacked (`attack_seeds = [1]`).
+    let job = jobs(&profile)
+        .into_iter()
+        .find(|j| j.method == Method::Ppo && j.seed == Some(1))
+        .unwrap();
+    assert!(
+        run_sweep(&paths, &profile, std::slice::from_ref(&job), 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    let path = paths.job_result(&job);
+    let made: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let refused = |edit: &dyn Fn(&mut serde_json::Value), expected: &str| {
+        let mut edited = made.clone();
+        edit(&mut edited);
+        std::fs::write(&path, serde_json::to_string(&edited).unwrap()).unwrap();
+        let err = read_job_result(&paths, &profile, &job).unwrap_err();
+        assert!(
+            err.contains(expected) && err.contains("hand-edited"),
+            "{expected}: {err}"
+        );
+    };
+    // Each of these made the tables count a seed wrongly, or drew them
+    // from what no job makes.
+    refused(
+        &|r| r["evaluations"] = serde_json::json!([]),
+        "evaluations under []",
+    );
+    refused(
+        &|r| {
+            let first = r["evaluations"][0].clone();
+            r["evaluations"].as_array_mut().unwrap().push(first);
+        },
+        "evaluations under [\"swirl\", \"swirl\"]",
+    );
+    refused(
+        &|r| r["evaluations"][0]["disturbance"] = "constant".into(),
+        "the job evaluates under [\"swirl\"]",
+    );
+    refused(
+        &|r| r["robustness"]["attack"] = serde_json::Value::Null,
+        "holds no attack",
+    );
+    refused(
+        &|r| r["robustness"]["attack"]["budget"] = 0.25.into(),
+        "budget 0.25",
+    );
+    refused(
+        &|r| r["robustness"]["suite"][0]["field"] = "elsewhere".into(),
+        "held-out scores are for the fields",
+    );
+    refused(&|r| r["curve"][0] = (-9e307).into(), "outside [-");
+    refused(
+        &|r| r["curve"] = serde_json::json!([]),
+        "curve has 0 iterations",
+    );
+    refused(
+        &|r| {
+            let test = &mut r["evaluations"][0]["test_deterministic"];
+            test["lengths"][0] = 5.into();
+            test["reached"][0] = false.into();
+        },
+        "ended after 5 steps without reaching the goal",
+    );
+    // Put back, it is current again.
+    std::fs::write(&path, serde_json::to_string(&made).unwrap()).unwrap();
+    assert!(read_job_result(&paths, &profile, &job).unwrap().is_some());
+}
+
+#[test]
+fn a_run_folder_without_its_config_is_not_deleted_by_a_sweep() {
+    let root = temp_root("unconfigured");
+    let (profile, paths, job) = tiny_ppo_job(&root);
+    let dir = paths.run_dir(&job);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let failures = run_sweep(&paths, &profile, std::slice::from_ref(&job), 1, false, true).unwrap();
+    assert_eq!(failures.len(), 1);
+    assert!(
+        failures[0].1.contains("holds notes.txt but no config.toml"),
+        "{failures:?}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    // A folder holding only a lock (killed before its first write) trains.
+    std::fs::remove_file(dir.join("notes.txt")).unwrap();
+    std::fs::write(dir.join(experiments::LOCK_FILE), "").unwrap();
+    assert!(
+        run_sweep(&paths, &profile, std::slice::from_ref(&job), 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+}
+
+#[test]
+fn job_files_stay_in_their_folders_and_never_share_a_name() {
+    let root = temp_root("job-ids");
+    std::fs::copy("tests/data/tiny_suite.toml", root.join("tiny_suite.toml")).unwrap();
+    let field = "kind = \"constant\"\na = 0.2\nalpha = 1.0\n";
+    std::fs::create_dir_all(root.join("x")).unwrap();
+    for file in ["sub/swirl.toml", "f/suite.toml", "a b.toml", "a_b.toml"] {
+        let path = root.join(file);
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(path, field).unwrap();
+    }
+    let with = |disturbances: &str| {
+        let text = TINY.replace(
+            "disturbances = [\"swirl\", \"constant\"]",
+            &format!("disturbances = {disturbances}"),
+        );
+        Profile::parse(&text, "tiny", &root)
+    };
+    // A field called by its path (its file is named like a paper field)
+    // names no folder: its jobs' files are in the profile's folders.
+    let profile = with("[\"swirl\", \"x/../sub/swirl.toml\"]").unwrap();
+    let paths = SweepPaths::new(&root, &profile);
+    for job in jobs(&profile) {
+        let (result, run) = (paths.job_result(&job), paths.run_dir(&job));
+        assert_eq!(
+            result.parent().unwrap(),
+            paths.results.join("jobs"),
+            "{job}"
+        );
+        assert_eq!(run.parent().unwrap(), paths.runs, "{job}");
+    }
+    // Two jobs of one id are refused, naming both.
+    let err = with("[\"swirl\", \"f/suite.toml\"]").unwrap_err();
+    assert!(
+        err.contains("`baseline` on the held-out suite and of `baseline` on disturbance `suite`"),
+        "{err}"
+    );
+    let err = with("[\"a b.toml\", \"a_b.toml\"]").unwrap_err();
+    assert!(err.contains("would both be `ppo-a_b-seed0`"), "{err}");
+    // A file beside a profile whose folder's name is not UTF-8 is refused,
+    // not looked for from the current folder.
+    let odd = root.join(<std::ffi::OsStr as std::os::unix::ffi::OsStrExt>::from_bytes(b"n\xffu"));
+    std::fs::create_dir_all(&odd).unwrap();
+    std::fs::write(odd.join("f.toml"), field).unwrap();
+    let text = TINY.replace(
+        "disturbances = [\"swirl\", \"constant\"]",
+        "disturbances = [\"f.toml\"]",
+    );
+    let err = Profile::parse(&text, "tiny", &odd).unwrap_err();
+    assert!(
+        err.contains("disturbance `f.toml`: its path beside the profile")
+            && err.contains("is not UTF-8"),
+        "{err}"
+    );
+    // The authors' names are theirs; a title is one line.
+    let err = Profile::parse(
+        &TINY.replace("dr_state_action", "authors_dr"),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap_err();
+    assert!(err.contains("names beginning with `authors_`"), "{err}");
+    let err = Profile::parse(
+        &TINY.replace("title = \"DR, memory s, u\"", "title = \"DR\\n| x |\""),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap_err();
+    assert!(
+        err.contains("variants.dr_state_action.title` must be one line"),
+        "{err}"
+    );
+}
