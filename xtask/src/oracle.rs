@@ -33,24 +33,22 @@ pub struct Oracle {
     /// 10000 [default: the planner's, 6]. Each costs about 0.1 s over the
     /// paper's 100 test starts (a release build, one thread), so 10000
     /// take about a quarter of an hour: far beyond any use (under swirl,
-    /// 600 plan no shorter than the default's 6), and the bound keeps a
-    /// mistyped count from running for days.
-    #[arg(long, value_name = "N", value_parser = random_guesses_up_to(MAX_RANDOM_GUESSES))]
+    /// 600 plan no shorter than the default's 6), and the bound
+    /// (`oracle::MAX_GUESSES`) keeps a mistyped count from running for days.
+    #[arg(long, value_name = "N", value_parser = up_to(oracle::MAX_GUESSES))]
     random_guesses: Option<usize>,
-    /// The most L-BFGS iterations per initial guess [default: the planner's].
-    #[arg(long, value_name = "N")]
+    /// The most L-BFGS iterations per initial guess, 1 to 100000 [default:
+    /// the planner's, 300].
+    #[arg(long, value_name = "N", value_parser = up_to(oracle::MAX_ITERATIONS))]
     max_iterations: Option<usize>,
     /// Numbers of steps still tried below one where every guess failed [default: the planner's].
     #[arg(long, value_name = "N")]
     extra_levels: Option<usize>,
 }
 
-/// The most `--random-guesses` accepted (see the flag's doc).
-const MAX_RANDOM_GUESSES: usize = 10_000;
-
-/// `--random-guesses`' parser: a whole number from 0 to `max`, refused by
-/// clap with the flag's name, the value and the range otherwise.
-fn random_guesses_up_to(max: usize) -> clap::builder::RangedU64ValueParser<usize> {
+/// A count flag's parser: a whole number from 0 to `max`, refused by clap
+/// with the flag's name, the value and the range otherwise.
+fn up_to(max: usize) -> clap::builder::RangedU64ValueParser<usize> {
     clap::builder::RangedU64ValueParser::<usize>::new().range(0..=max as u64)
 }
 

@@ -47,7 +47,10 @@ mod replay;
 mod rollout;
 
 pub use fields::{field_jacobian, is_uniform};
-pub use planner::{Oracle, OracleError, OracleOptions, Plan, PlanMethod, discounted_return};
+pub use planner::{
+    MAX_GUESSES, MAX_ITERATIONS, Oracle, OracleError, OracleOptions, Plan, PlanMethod,
+    discounted_return,
+};
 pub use reach::{ReachableSet, reachable_set};
 pub use replay::PlanReplay;
 pub use rollout::{Replay, baseline_angle, heading_action, replay, terminal_cost};

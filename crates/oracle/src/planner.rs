@@ -48,6 +48,17 @@ pub struct OracleOptions {
     pub extra_levels: usize,
 }
 
+/// The most random or constant guesses per number of steps an
+/// [`Oracle`] takes: each costs about 0.1 s over the paper's 100 test starts
+/// (a release build, one thread), so 10 000 take about a quarter of an
+/// hour, far beyond any use (under the swirl, 600 random guesses plan no
+/// shorter than the default's 6).
+pub const MAX_GUESSES: usize = 10_000;
+
+/// The most L-BFGS iterations per guess an [`Oracle`] takes (the default
+/// is 300).
+pub const MAX_ITERATIONS: usize = 100_000;
+
 impl Default for OracleOptions {
     fn default() -> OracleOptions {
         OracleOptions {
@@ -270,6 +281,36 @@ impl Oracle {
                 requirement: "at least 1",
                 value: "0".into(),
             });
+        }
+        // Each guess is an L-BFGS descent per number of steps: the bounds
+        // keep a mistyped count from running for days.
+        for (parameter, value, max, requirement) in [
+            (
+                "random_guesses",
+                options.random_guesses,
+                MAX_GUESSES,
+                "at most 10000",
+            ),
+            (
+                "constant_guesses",
+                options.constant_guesses,
+                MAX_GUESSES,
+                "at most 10000",
+            ),
+            (
+                "max_iterations",
+                options.max_iterations,
+                MAX_ITERATIONS,
+                "at most 100000",
+            ),
+        ] {
+            if value > max {
+                return Err(OracleError::Invalid {
+                    parameter,
+                    requirement,
+                    value: value.to_string(),
+                });
+            }
         }
         Ok(Oracle { config, options })
     }
@@ -691,6 +732,27 @@ mod tests {
                     ..OracleOptions::default()
                 },
                 "oracle options: `max_iterations` must be at least 1, got 0",
+            ),
+            (
+                OracleOptions {
+                    max_iterations: 100_001,
+                    ..OracleOptions::default()
+                },
+                "oracle options: `max_iterations` must be at most 100000, got 100001",
+            ),
+            (
+                OracleOptions {
+                    random_guesses: 4_294_967_295,
+                    ..OracleOptions::default()
+                },
+                "oracle options: `random_guesses` must be at most 10000, got 4294967295",
+            ),
+            (
+                OracleOptions {
+                    constant_guesses: 10_001,
+                    ..OracleOptions::default()
+                },
+                "oracle options: `constant_guesses` must be at most 10000, got 10001",
             ),
         ];
         for (options, expected) in cases {
