@@ -347,9 +347,17 @@ impl ImportedAgent {
                 imported.env.obs_dim()
             )));
         }
-        if !imported.agent.is_finite() {
-            return Err(bad("its parameters are not finite".into()));
+        if imported.agent.act_dim() != ppo::ACT_DIM {
+            return Err(bad(format!(
+                "the agent acts in {} dimensions, the vehicle's thrust has {}",
+                imported.agent.act_dim(),
+                ppo::ACT_DIM
+            )));
         }
+        imported
+            .agent
+            .check_usable()
+            .map_err(|e| bad(format!("its policy's {e}")))?;
         Ok(imported)
     }
 }

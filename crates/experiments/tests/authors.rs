@@ -465,6 +465,27 @@ fn an_imported_agent_saves_and_loads_where_checkpoints_do() {
     let loaded = load_agent(&path).unwrap();
     assert_eq!(loaded.agent, imported.agent);
     assert_eq!(loaded.env, imported.env);
+    // An agent that cannot fly the vehicle is refused as a checkpoint is:
+    // one acting in 3 dimensions, one whose samples would overflow.
+    let mut wide = imported.clone();
+    wide.agent = ppo::ActorCritic::new(
+        8,
+        3,
+        &[4],
+        -0.5,
+        false,
+        &mut <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0),
+    );
+    wide.save(&path).unwrap();
+    let err = ImportedAgent::load(&path).unwrap_err().to_string();
+    assert!(err.contains("acts in 3 dimensions"), "{err}");
+    let mut diverged = imported.clone();
+    let log_std = diverged.agent.log_std;
+    diverged.agent.pi_params.value_mut(log_std).as_mut_slice()[0] = 100.0;
+    diverged.save(&path).unwrap();
+    let err = ImportedAgent::load(&path).unwrap_err().to_string();
+    assert!(err.contains("log-std 100 is past 20"), "{err}");
+    imported.save(&path).unwrap();
     // It evaluates but does not train: resuming it is refused, saying so.
     let err = load_checkpoint(&path).err().unwrap();
     assert!(err.contains("imported agent"), "{err}");

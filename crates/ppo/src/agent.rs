@@ -357,6 +357,22 @@ impl ActorCritic {
             .iter()
             .fold(f64::NEG_INFINITY, |max, &v| max.max(f64::from(v)))
     }
+
+    /// Checks that an agent read from a file can act: its parameters are
+    /// finite and its log-std is at most [`MAX_LOG_STD`] (past it the run
+    /// diverged, and samples overflow). The error says which.
+    pub fn check_usable(&self) -> Result<(), String> {
+        if !self.is_finite() {
+            return Err("parameters are not finite".into());
+        }
+        let log_std = self.max_log_std();
+        if log_std > MAX_LOG_STD {
+            return Err(format!(
+                "log-std {log_std} is past {MAX_LOG_STD}: the run diverged"
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// The largest log-std a policy may reach: a std of about 5·10⁸, for actions

@@ -541,16 +541,11 @@ impl Trainer {
                 trainer.iteration, trainer.config.iterations
             )));
         }
-        if !trainer.learner.agent.is_finite() {
-            return Err(bad("its parameters are not finite".into()));
-        }
-        if trainer.learner.agent.max_log_std() > crate::MAX_LOG_STD {
-            return Err(bad(format!(
-                "its policy's log-std {} is past {}: the run diverged",
-                trainer.learner.agent.max_log_std(),
-                crate::MAX_LOG_STD
-            )));
-        }
+        trainer
+            .learner
+            .agent
+            .check_usable()
+            .map_err(|e| bad(format!("its policy's {e}")))?;
         Ok(trainer)
     }
 }

@@ -266,16 +266,10 @@ impl RarlTrainer {
                     learner.agent.obs_dim
                 )));
             }
-            if !learner.agent.is_finite() {
-                return Err(bad(format!("the {player}'s parameters are not finite")));
-            }
-            if learner.agent.max_log_std() > ppo::MAX_LOG_STD {
-                return Err(bad(format!(
-                    "the {player}'s log-std {} is past {}: the run diverged",
-                    learner.agent.max_log_std(),
-                    ppo::MAX_LOG_STD
-                )));
-            }
+            learner
+                .agent
+                .check_usable()
+                .map_err(|e| bad(format!("the {player}'s {e}")))?;
         }
         for env in [&trainer.vehicle_env, &trainer.nature_env] {
             if env.obs_dim() != obs_dim || env.n_envs() != trainer.config.n_envs {
