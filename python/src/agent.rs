@@ -195,6 +195,15 @@ impl PyAgent {
                 .collect::<Vec<f64>>()
         });
         let act_dim = agent.act_dim();
+        // Weights that overflow make no action: refused, as the Rust
+        // evaluation refuses one (a `RolloutError`), not handed on.
+        if let Some(at) = actions.iter().position(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "{what}: the agent's action for observation {} is not finite ({}): its network overflows there",
+                at / act_dim,
+                actions[at]
+            )));
+        }
         Ok(match rows {
             None => Array1::from_vec(actions).into_pyarray(py).into_any(),
             Some(n) => Array2::from_shape_vec((n, act_dim), actions)

@@ -8,7 +8,8 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 /// Converts `value` (found at `path`, for messages) to a TOML value: `bool`,
 /// `int`, `float`, `str`, lists and tuples, and dicts with string keys;
-/// other numbers (NumPy scalars) by `__index__` or `__float__`.
+/// NumPy's bools as bools, other numbers (NumPy scalars) by `__index__` or
+/// `__float__`.
 ///
 /// # Errors
 /// `TypeError` naming `path` for `None` (TOML has no null), a non-string key,
@@ -73,6 +74,11 @@ fn nested_to_toml(value: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResul
         return Err(PyTypeError::new_err(format!(
             "{path}: None has no TOML equivalent (leave the key out for its default)"
         )));
+    }
+    // NumPy's bools (`numpy.bool_`, not an `int`): bools, not the float
+    // their `__float__` gives. Only they are left that extract as a bool.
+    if let Ok(flag) = value.extract::<bool>() {
+        return Ok(toml::Value::Boolean(flag));
     }
     // NumPy scalars and other numbers: integers by `__index__`, then floats.
     if value.hasattr("__index__")?

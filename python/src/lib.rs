@@ -26,19 +26,19 @@ use dynamics::{
 };
 use numpy::ndarray::Array2;
 use numpy::{
-    AllowTypeChange, Element, IntoPyArray, PyArray1, PyArray2, PyArrayLike1, PyArrayLike2,
-    PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods,
+    AllowTypeChange, Element, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyArrayMethods,
+    PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyString};
+use pyo3::types::{PyBool, PyDict, PyString};
 use serde::Deserialize;
 
 use crate::convert::to_toml;
 use crate::push::{
-    Disturbing, angle_push, angle_pushes, batch_disturbing, nature_push, nature_pushes,
-    one_disturbing, persistent_pushes,
+    Disturbing, MAX_BUDGET, angle_push, angle_pushes, batch_disturbing, nature_push, nature_pushes,
+    one_disturbing, persistent_pushes, shape_text, two_dimensional,
 };
 
 create_exception!(
@@ -289,6 +289,17 @@ impl PyEnvConfig {
         toml::to_string(&self.config).map_err(|err| PyValueError::new_err(err.to_string()))
     }
 
+    /// The config itself: it is immutable, so a copy is the same config
+    /// (what lets `gym.make` keep an `EnvConfig` argument in its spec).
+    fn __copy__(slf: Bound<'_, Self>) -> Bound<'_, Self> {
+        slf
+    }
+
+    /// The config itself, as [`PyEnvConfig::__copy__`].
+    fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
+        slf
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "EnvConfig(disturbance={:?}, memory={:?}, obs_dim={})",
@@ -339,6 +350,11 @@ fn check_start_range(what: &str, start: &State, env: Option<usize>) -> PyResult<
 
 /// The most starts `EnvConfig.sample_starts` draws at once (320 MB).
 const MAX_SAMPLED_STARTS: usize = 10_000_000;
+
+/// The most environments a `BatchEnv` holds (1 000 000): as many as a
+/// held-out suite has starts, each evaluated in one batch; far more would
+/// run out of memory before the first step.
+const MAX_ENVS: usize = experiments::Suite::MAX_STARTS;
 
 /// An observation as a NumPy vector, `float32` or `float64`.
 fn observation_array<'py>(py: Python<'py>, values: &[f64], float32: bool) -> Bound<'py, PyAny> {
@@ -407,7 +423,16 @@ impl PyNavEnv {
 
     /// Starts an episode from `start = (x, y, v_x, v_y)`, used as given
     /// (`NavEnv::reset_to`); under domain randomisation the field is drawn.
-    fn reset_to<'py>(&mut self, py: Python<'py>, start: [f64; 4]) -> PyResult<Bound<'py, PyAny>> {
+    /// With `seed`, first re-seeds as [`PyNavEnv::reseed`] does. The start is
+    /// checked before anything changes: a non-finite one, or one out of a
+    /// starts file's range, raises `ValueError`.
+    #[pyo3(signature = (start, seed=None))]
+    fn reset_to<'py>(
+        &mut self,
+        py: Python<'py>,
+        start: [f64; 4],
+        seed: Option<u64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let start = State::from_array(start);
         if !start.is_finite() {
             return Err(PyValueError::new_err(format!(
@@ -415,6 +440,9 @@ impl PyNavEnv {
             )));
         }
         check_start_range("NavEnv::reset_to", &start, None)?;
+        if let Some(seed) = seed {
+            self.reseed(seed);
+        }
         let observation = self.env.reset_to(start);
         self.running = true;
         Ok(observation_array(py, &observation, self.float32))
@@ -431,8 +459,8 @@ impl PyNavEnv {
         &mut self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
-        push: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
-        disturbance: Option<PyArrayLike1<'py, f64, AllowTypeChange>>,
+        push: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
+        disturbance: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     ) -> PyResult<(Bound<'py, PyAny>, f64, bool, bool)> {
         let action = action
             .extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>()
@@ -686,6 +714,11 @@ impl PyBatchEnv {
                 "BatchEnv: n_envs must be at least 1, got 0",
             ));
         }
+        if n_envs > MAX_ENVS {
+            return Err(PyValueError::new_err(format!(
+                "BatchEnv: n_envs must be at most {MAX_ENVS}, got {n_envs}"
+            )));
+        }
         let batch =
             BatchEnv::new(config.config.clone(), n_envs, seed).map_err(|err| config_error(&err))?;
         Ok(PyBatchEnv { batch, float32 })
@@ -763,8 +796,8 @@ impl PyBatchEnv {
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
-        pushes: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
-        disturbances: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
+        pushes: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
+        disturbances: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
     ) -> PyResult<StepResult<'py>> {
         let n_envs = self.batch.n_envs();
         let disturbing = batch_disturbing("BatchEnv::step", n_envs, pushes, disturbances)?;
@@ -839,9 +872,15 @@ fn baseline_action(x: f64, y: f64) -> PyResult<(f64, f64)> {
 #[pyfunction]
 fn baseline_actions<'py>(
     py: Python<'py>,
-    observations: PyArrayLike2<'py, f64, AllowTypeChange>,
+    observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let observations = observations.as_array();
+    let shape = shape_text(observations.shape());
+    let Some(observations) = two_dimensional(observations) else {
+        return Err(PyValueError::new_err(format!(
+            "baseline_actions: observations have shape {shape}, expected (n, obs_dim ≥ 2): one observation per row (baseline_action takes one alone)"
+        )));
+    };
     let (n, obs_dim) = observations.dim();
     if obs_dim < 2 {
         return Err(PyValueError::new_err(format!(
@@ -894,14 +933,58 @@ impl Reads {
     }
 }
 
+/// The error for a controller's parameter that `EnvConfig::validate`
+/// refuses (`given`: the value as Python gave it, where the config could
+/// not hold it).
+fn parameter_error(name: &str, err: &RustConfigError, given: Option<&str>) -> PyErr {
+    match err {
+        RustConfigError::Invalid {
+            parameter,
+            requirement,
+            value,
+        } => PyValueError::new_err(format!(
+            "{name}: {parameter} must be {requirement}, got {}",
+            given.unwrap_or(value)
+        )),
+        other => PyValueError::new_err(format!("{name}: {other}")),
+    }
+}
+
+/// A controller's `max_episode_steps` as Python gives it (`None`: the
+/// default, 101): an integer, not a bool or a float (which would be
+/// truncated), in `u32`; one beyond is refused with the range
+/// `EnvConfig::validate` allows.
+fn episode_steps(name: &str, value: Option<&Bound<'_, PyAny>>) -> PyResult<u32> {
+    let Some(value) = value else {
+        return Ok(EnvConfig::default().max_episode_steps);
+    };
+    if value.is_instance_of::<PyBool>() || !value.hasattr("__index__")? {
+        return Err(PyValueError::new_err(format!(
+            "{name}: max_episode_steps must be an integer, got {}",
+            value.repr()?
+        )));
+    }
+    value.extract::<u32>().map_err(|_| {
+        let refused = EnvConfig {
+            max_episode_steps: 0,
+            ..EnvConfig::default()
+        };
+        let err = refused.validate().expect_err("0 steps are refused");
+        parameter_error(name, &err, Some(&value.to_string()))
+    })
+}
+
 /// The state of an observation and the values after it that the controller
 /// `name` reads, its parameters checked (finite; `dt` and `goal_radius`,
-/// where given, positive).
+/// where given, positive) and `vehicle`, the config of the vehicle and goal
+/// it plans for, checked as an environment's (`EnvConfig::validate`: the
+/// ranges of `friction`, `dt`, `goal_radius` and `max_episode_steps`).
 fn state_and_past<'a>(
     name: &str,
     observation: &'a [f64],
     reads: Reads,
     parameters: &[(&str, f64)],
+    vehicle: &EnvConfig,
 ) -> PyResult<(dynamics::State, &'a [f64])> {
     let len = reads.len();
     if observation.len() < len {
@@ -930,6 +1013,9 @@ fn state_and_past<'a>(
             "{name}: {key} ({value}) must be positive"
         )));
     }
+    vehicle
+        .validate()
+        .map_err(|err| parameter_error(name, &err, None))?;
     let state = dynamics::State::from_array([
         observation[0],
         observation[1],
@@ -940,21 +1026,36 @@ fn state_and_past<'a>(
 }
 
 /// [`state_and_past`] for a controller that plans for the vehicle and goal
-/// given as `[friction, dt, goal_radius]`, and that vehicle.
+/// given as `[friction, dt, goal_radius]` and `max_episode_steps`, and that
+/// vehicle.
 fn planned<'a>(
     name: &str,
     observation: &'a [f64],
     reads: Reads,
     [friction, dt, goal_radius]: [f64; 3],
+    max_episode_steps: u32,
 ) -> PyResult<(dynamics::State, &'a [f64], dynamics::Vehicle)> {
     let parameters = [
         ("friction", friction),
         ("dt", dt),
         ("goal_radius", goal_radius),
     ];
-    let (state, past) = state_and_past(name, observation, reads, &parameters)?;
-    Ok((state, past, dynamics::Vehicle { dt, friction }))
+    let vehicle = EnvConfig {
+        friction,
+        dt,
+        goal_radius,
+        max_episode_steps,
+        ..EnvConfig::default()
+    };
+    let (state, past) = state_and_past(name, observation, reads, &parameters, &vehicle)?;
+    Ok((state, past, vehicle.vehicle()))
 }
+
+// The controllers below check the vehicle and goal they are given as an
+// environment's config is checked (`EnvConfig::validate`: `friction` in
+// [0, 100], `dt` in (0, 10], `goal_radius` in (0, 10000],
+// `max_episode_steps` an integer in 1..=1000000, `None` for the paper's
+// 101), with a `ValueError` naming the parameter.
 
 /// The compensating controller's unit heading from an observation that holds
 /// the disturbance estimate right after the state (`memory = "estimate"` or
@@ -962,11 +1063,16 @@ fn planned<'a>(
 #[pyfunction]
 #[pyo3(signature = (observation, friction=0.5))]
 fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f64)> {
+    let vehicle = EnvConfig {
+        friction,
+        ..EnvConfig::default()
+    };
     let (state, past) = state_and_past(
         "compensator_action",
         &observation,
         Reads::Estimate,
         &[("friction", friction)],
+        &vehicle,
     )?;
     let [hx, hy] = dynamics::compensator_heading(&state, [past[0], past[1]], friction);
     Ok((hx, hy))
@@ -978,19 +1084,22 @@ fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f6
 /// planning `dynamics::intercept_horizon(max_episode_steps)` steps ahead,
 /// bit for bit.
 #[pyfunction]
-#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=None))]
 fn intercept_action(
     observation: Vec<f64>,
     friction: f64,
     dt: f64,
     goal_radius: f64,
-    max_episode_steps: u32,
+    max_episode_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(f64, f64)> {
+    let name = "intercept_action";
+    let max_episode_steps = episode_steps(name, max_episode_steps)?;
     let (state, past, vehicle) = planned(
-        "intercept_action",
+        name,
         &observation,
         Reads::Estimate,
         [friction, dt, goal_radius],
+        max_episode_steps,
     )?;
     let [hx, hy] = dynamics::intercept_heading(
         &state,
@@ -1019,10 +1128,17 @@ fn on_measurements(
     name: &str,
     observation: &[f64],
     vehicle_and_goal: [f64; 3],
-    max_episode_steps: u32,
+    max_episode_steps: Option<&Bound<'_, PyAny>>,
     plan: MeasuringController,
 ) -> PyResult<(f64, f64)> {
-    let (state, past, vehicle) = planned(name, observation, Reads::History, vehicle_and_goal)?;
+    let max_episode_steps = episode_steps(name, max_episode_steps)?;
+    let (state, past, vehicle) = planned(
+        name,
+        observation,
+        Reads::History,
+        vehicle_and_goal,
+        max_episode_steps,
+    )?;
     let measured = dynamics::measurements(&state, past, &vehicle);
     let horizon = dynamics::intercept_horizon(max_episode_steps);
     let [hx, hy] = plan(&state, measured, &vehicle, vehicle_and_goal[2], horizon);
@@ -1035,13 +1151,13 @@ fn on_measurements(
 /// given: `dynamics::intercept_heading_along_path` on the disturbances it
 /// measures from them (`dynamics::measurements`), bit for bit.
 #[pyfunction]
-#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=None))]
 fn intercept_path_action(
     observation: Vec<f64>,
     friction: f64,
     dt: f64,
     goal_radius: f64,
-    max_episode_steps: u32,
+    max_episode_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(f64, f64)> {
     on_measurements(
         "intercept_path_action",
@@ -1059,13 +1175,13 @@ fn intercept_path_action(
 /// disturbances it measures from them (`dynamics::measurements`), bit for
 /// bit.
 #[pyfunction]
-#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=None))]
 fn intercept_swirl_action(
     observation: Vec<f64>,
     friction: f64,
     dt: f64,
     goal_radius: f64,
-    max_episode_steps: u32,
+    max_episode_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(f64, f64)> {
     on_measurements(
         "intercept_swirl_action",
@@ -1079,13 +1195,13 @@ fn intercept_swirl_action(
 /// [`intercept_swirl_action`] with plans that turn as well:
 /// `dynamics::intercept_heading_identified_turning`, bit for bit.
 #[pyfunction]
-#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=101))]
+#[pyo3(signature = (observation, friction=0.5, dt=0.1, goal_radius=1.0, max_episode_steps=None))]
 fn intercept_swirl_turning_action(
     observation: Vec<f64>,
     friction: f64,
     dt: f64,
     goal_radius: f64,
-    max_episode_steps: u32,
+    max_episode_steps: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<(f64, f64)> {
     on_measurements(
         "intercept_swirl_turning_action",
@@ -1130,6 +1246,9 @@ mod _core {
         module.add("EVAL_NOISE_SEED", experiments::EVAL_NOISE_SEED)?;
         module.add("MAX_HISTORY", dynamics::Memory::MAX_HISTORY)?;
         module.add("MAX_INPUT_BYTES", disturbances::MAX_INPUT_BYTES)?;
+        module.add("MAX_ENVS", super::MAX_ENVS)?;
+        module.add("MAX_BUDGET", super::MAX_BUDGET)?;
+        module.add("MAX_STRENGTH", disturbances::MAX_STRENGTH)?;
         module.add(
             "PAPER_DISTURBANCES",
             disturbances::PAPER_DISTURBANCES.to_vec(),

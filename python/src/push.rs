@@ -2,11 +2,56 @@
 //! (or instead of) the field, read and checked, and the two ways the Rust
 //! trainers turn a player's action into a push (`nature_push`,
 //! `angle_push`), bit for bit.
+//!
+//! Every push, disturbance and budget from Python is checked here: finite,
+//! a push's or disturbance's components at most
+//! [`disturbances::MAX_STRENGTH`] in size (the bound on a field's strength,
+//! which keeps every trajectory finite), a budget in `[0, MAX_BUDGET]`; and
+//! arrays of the shape each call takes, refused with a `ValueError` that
+//! names the argument and the shape expected.
 
-use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike1, PyArrayLike2};
+use disturbances::MAX_STRENGTH;
+use numpy::ndarray::{Array2, ArrayViewD, Ix2};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray2, PyArrayLike1, PyArrayLikeDyn};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+
+/// The longest push a budget may ask for: ten times the vehicle's thrust,
+/// the bound of `cargo xtask attack --budget` (`experiments::attack`) and
+/// of `AttackerEnv`.
+pub(crate) const MAX_BUDGET: f64 = 10.0;
+
+/// A shape as Python writes it: `(4,)`, `(2, 3)`.
+pub(crate) fn shape_text(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => {
+            let sizes: Vec<String> = shape.iter().map(usize::to_string).collect();
+            format!("({})", sizes.join(", "))
+        }
+    }
+}
+
+/// `values` as a 2-D view, or `None` for another number of dimensions.
+pub(crate) fn two_dimensional<'a>(
+    values: ArrayViewD<'a, f64>,
+) -> Option<numpy::ndarray::ArrayView2<'a, f64>> {
+    values.into_dimensionality::<Ix2>().ok()
+}
+
+/// Whether a push's or disturbance's component is beyond [`MAX_STRENGTH`]
+/// in size.
+fn too_strong(value: f64) -> bool {
+    value.abs() > MAX_STRENGTH
+}
+
+/// The error for `values`, a push or disturbance (`name`, of `of`: "" or
+/// " of environment 3") with a component beyond [`MAX_STRENGTH`].
+fn too_strong_error(what: &str, name: &str, of: &str, values: &[f64]) -> PyErr {
+    PyValueError::new_err(format!(
+        "{what}: {name}{of} {values:?} must be at most {MAX_STRENGTH} in size per component (the bound on a field's strength)"
+    ))
+}
 
 /// What disturbs one step of `NavEnv`: the field alone, the field plus a
 /// push `(p_x, p_y)`, or a disturbance `(d_x, d_y)` in its place.
@@ -21,14 +66,20 @@ pub(crate) enum Disturbing<T> {
 
 /// The step's [`Disturbing`] from its `push` and `disturbance` arguments
 /// (`what` names the call in errors): at most one of them, each two finite
-/// numbers.
+/// numbers (shape `(2,)`) at most [`MAX_STRENGTH`] in size.
 pub(crate) fn one_disturbing(
     what: &str,
-    push: Option<PyArrayLike1<'_, f64, AllowTypeChange>>,
-    disturbance: Option<PyArrayLike1<'_, f64, AllowTypeChange>>,
+    push: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+    disturbance: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
 ) -> PyResult<Disturbing<[f64; 2]>> {
-    let pair = |name: &str, values: PyArrayLike1<'_, f64, AllowTypeChange>| {
+    let pair = |name: &str, values: PyArrayLikeDyn<'_, f64, AllowTypeChange>| {
         let values = values.as_array();
+        if values.ndim() != 1 {
+            return Err(PyValueError::new_err(format!(
+                "{what}: {name} has shape {}, expected two numbers, shape (2,)",
+                shape_text(values.shape())
+            )));
+        }
         if values.len() != 2 {
             return Err(PyValueError::new_err(format!(
                 "{what}: {name} holds {} values, expected 2 (x and y)",
@@ -40,6 +91,9 @@ pub(crate) fn one_disturbing(
             return Err(PyValueError::new_err(format!(
                 "{what}: {name} {pair:?} is not finite"
             )));
+        }
+        if pair.iter().any(|&v| too_strong(v)) {
+            return Err(too_strong_error(what, name, "", &pair));
         }
         Ok(pair)
     };
@@ -56,10 +110,10 @@ pub(crate) fn one_disturbing(
 pub(crate) fn batch_disturbing(
     what: &str,
     n_envs: usize,
-    pushes: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
-    disturbances: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+    pushes: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
+    disturbances: Option<PyArrayLikeDyn<'_, f64, AllowTypeChange>>,
 ) -> PyResult<Disturbing<Vec<f64>>> {
-    let rows = |name: &str, values: PyArrayLike2<'_, f64, AllowTypeChange>| {
+    let rows = |name: &str, values: PyArrayLikeDyn<'_, f64, AllowTypeChange>| {
         let values = values.as_array();
         if values.shape() != [n_envs, 2] {
             return Err(PyValueError::new_err(format!(
@@ -75,6 +129,16 @@ pub(crate) fn batch_disturbing(
                 values[2 * row],
                 values[2 * row + 1]
             )));
+        }
+        if let Some(index) = values.iter().position(|&v| too_strong(v)) {
+            let row = index / 2;
+            let of = format!(" of environment {row}");
+            return Err(too_strong_error(
+                what,
+                name,
+                &of,
+                &values[2 * row..2 * row + 2],
+            ));
         }
         Ok(values)
     };
@@ -93,15 +157,20 @@ fn both(what: &str, push: &str, disturbance: &str) -> PyErr {
     ))
 }
 
-/// `budget` checked: finite and not negative.
+/// `budget` checked: finite, not negative and at most [`MAX_BUDGET`].
 fn checked_budget(what: &str, budget: f64) -> PyResult<f64> {
-    if budget.is_finite() && budget >= 0.0 {
-        Ok(budget)
-    } else {
-        Err(PyValueError::new_err(format!(
-            "{what}: budget {budget} must be finite and not negative"
-        )))
+    if budget.is_finite() && (0.0..=MAX_BUDGET).contains(&budget) {
+        return Ok(budget);
     }
+    // As `EnvConfig::validate` writes a value: a huge one in exponent form.
+    let value = if budget.is_finite() && budget.abs() >= 1e6 {
+        format!("{budget:e}")
+    } else {
+        budget.to_string()
+    };
+    Err(PyValueError::new_err(format!(
+        "{what}: budget {value} must be finite and not negative, and at most {MAX_BUDGET} (ten times the thrust, as `cargo xtask attack --budget` takes it)"
+    )))
 }
 
 /// The paper's nature: a raw action `(a_x, a_y)` clipped to `[-budget,
@@ -111,11 +180,17 @@ fn checked_budget(what: &str, budget: f64) -> PyResult<f64> {
 #[pyfunction]
 #[pyo3(signature = (action, budget=dynamics::NATURE_LIMIT))]
 pub(crate) fn nature_push(
-    action: PyArrayLike1<'_, f64, AllowTypeChange>,
+    action: PyArrayLikeDyn<'_, f64, AllowTypeChange>,
     budget: f64,
 ) -> PyResult<(f64, f64)> {
     let budget = checked_budget("nature_push", budget)?;
     let action = action.as_array();
+    if action.ndim() != 1 {
+        return Err(PyValueError::new_err(format!(
+            "nature_push: action has shape {}, expected two numbers, shape (2,)",
+            shape_text(action.shape())
+        )));
+    }
     if action.len() != 2 || !action.iter().all(|v| v.is_finite()) {
         return Err(PyValueError::new_err(format!(
             "nature_push: action {action} is not two finite numbers"
@@ -130,17 +205,21 @@ pub(crate) fn nature_push(
 #[pyo3(signature = (actions, budget=dynamics::NATURE_LIMIT))]
 pub(crate) fn nature_pushes<'py>(
     py: Python<'py>,
-    actions: PyArrayLike2<'py, f64, AllowTypeChange>,
+    actions: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
     budget: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let budget = checked_budget("nature_pushes", budget)?;
     let actions = actions.as_array();
-    let (n, width) = actions.dim();
-    if width != 2 {
-        return Err(PyValueError::new_err(format!(
-            "nature_pushes: actions have shape ({n}, {width}), expected (n, 2)"
-        )));
-    }
+    let shape = shape_text(actions.shape());
+    let actions = match two_dimensional(actions) {
+        Some(actions) if actions.ncols() == 2 => actions,
+        _ => {
+            return Err(PyValueError::new_err(format!(
+                "nature_pushes: actions have shape {shape}, expected (n, 2)"
+            )));
+        }
+    };
+    let n = actions.nrows();
     let mut pushes = Vec::with_capacity(2 * n);
     for (i, row) in actions.outer_iter().enumerate() {
         if !row.iter().all(|v| v.is_finite()) {
@@ -172,18 +251,31 @@ pub(crate) fn angle_push(angle: f64, x: f64, y: f64, budget: f64) -> PyResult<(f
     Ok((px, py))
 }
 
-/// [`angle_push`] for a batch: `angles[i]` (`n`) at the position that
-/// begins row `i` of `observations` (`n × obs_dim`, `obs_dim ≥ 2`), `n × 2`.
+/// [`angle_push`] for a batch: `angles[i]` (`n`, or `n × 1`: a batch of
+/// one-number actions) at the position that begins row `i` of
+/// `observations` (`n × obs_dim`, `obs_dim ≥ 2`), `n × 2`.
 #[pyfunction]
 #[pyo3(signature = (angles, observations, budget=dynamics::NATURE_LIMIT))]
 pub(crate) fn angle_pushes<'py>(
     py: Python<'py>,
-    angles: PyArrayLike1<'py, f64, AllowTypeChange>,
-    observations: PyArrayLike2<'py, f64, AllowTypeChange>,
+    angles: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
     budget: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let budget = checked_budget("angle_pushes", budget)?;
     let (angles, observations) = (angles.as_array(), observations.as_array());
+    if !matches!(angles.shape(), [_] | [_, 1]) {
+        return Err(PyValueError::new_err(format!(
+            "angle_pushes: angles have shape {}, expected one angle per row of observations, shape (n,) or (n, 1)",
+            shape_text(angles.shape())
+        )));
+    }
+    let observation_shape = shape_text(observations.shape());
+    let Some(observations) = two_dimensional(observations) else {
+        return Err(PyValueError::new_err(format!(
+            "angle_pushes: observations have shape {observation_shape}, expected (n, obs_dim): one observation per row, beginning with the position (x, y)"
+        )));
+    };
     let (n, obs_dim) = observations.dim();
     if obs_dim < 2 || angles.len() != n {
         return Err(PyValueError::new_err(format!(
@@ -209,12 +301,13 @@ pub(crate) fn angle_pushes<'py>(
 /// Nature's slowly changing push for a batch, as the Rust trainers apply
 /// `persistence` ρ (`rarl::persistent_push`): row `i` of the result is
 /// `ρ last[i] + (1 − ρ) pushes[i]`, or `pushes[i]` itself where `first[i]`
-/// (the first step of an episode). `last`, `pushes`: `n × 2`; `first`: `n`.
+/// (the first step of an episode). `last`, `pushes`: `n × 2`, finite and at
+/// most [`MAX_STRENGTH`] in size; `first`: `n`.
 #[pyfunction]
 pub(crate) fn persistent_pushes<'py>(
     py: Python<'py>,
-    last: PyArrayLike2<'py, f64, AllowTypeChange>,
-    pushes: PyArrayLike2<'py, f64, AllowTypeChange>,
+    last: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
+    pushes: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
     first: PyArrayLike1<'py, bool, AllowTypeChange>,
     persistence: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -224,23 +317,37 @@ pub(crate) fn persistent_pushes<'py>(
         )));
     }
     let (last, pushes, first) = (last.as_array(), pushes.as_array(), first.as_array());
-    let n = pushes.nrows();
-    if pushes.ncols() != 2 || last.dim() != (n, 2) || first.len() != n {
-        return Err(PyValueError::new_err(format!(
+    let shapes = || {
+        PyValueError::new_err(format!(
             "persistent_pushes: last {:?}, pushes {:?} and first {:?}; expected (n, 2), (n, 2) and (n,)",
             last.shape(),
             pushes.shape(),
             first.shape()
-        )));
+        ))
+    };
+    let (Some(last_rows), Some(push_rows)) =
+        (two_dimensional(last.view()), two_dimensional(pushes.view()))
+    else {
+        return Err(shapes());
+    };
+    let n = push_rows.nrows();
+    if push_rows.ncols() != 2 || last_rows.dim() != (n, 2) || first.len() != n {
+        return Err(shapes());
     }
     let mut out = Vec::with_capacity(2 * n);
     for i in 0..n {
-        let push = [pushes[[i, 0]], pushes[[i, 1]]];
-        let previous = [last[[i, 0]], last[[i, 1]]];
+        let push = [push_rows[[i, 0]], push_rows[[i, 1]]];
+        let previous = [last_rows[[i, 0]], last_rows[[i, 1]]];
         if !push.iter().chain(&previous).all(|v| v.is_finite()) {
             return Err(PyValueError::new_err(format!(
                 "persistent_pushes: row {i}: push {push:?} and last {previous:?} must be finite"
             )));
+        }
+        for (name, values) in [("push", &push), ("last", &previous)] {
+            if values.iter().any(|&v| too_strong(v)) {
+                let of = format!(" of row {i}");
+                return Err(too_strong_error("persistent_pushes", name, &of, values));
+            }
         }
         out.extend(if first[i] {
             push

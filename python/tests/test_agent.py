@@ -202,6 +202,23 @@ def test_bad_observations_are_refused(observations, message):
         loaded.sampler().act(observations)
 
 
+def test_an_action_that_overflows_is_refused_not_returned(tmp_path):
+    # Finite weights of 3e38 load, and made actions of NaN and infinity.
+    record = json.loads((FIXTURES / f"{AUTHORS}.json").read_text())
+    del record["checksum"]  # an edit the checksum would refuse first
+    layers = record["trainer"]["agent"]["pi_params"]["values"]
+    for tensor in layers[1:]:
+        tensor["data"] = [3e38] * len(tensor["data"])
+    path = tmp_path / "overflowing.json"
+    path.write_text(json.dumps(record))
+    loaded = Agent.load(path)
+    for observations in (np.ones(loaded.obs_dim), np.ones((3, loaded.obs_dim))):
+        with pytest.raises(ValueError, match="action for observation 0 is not finite"):
+            loaded.act(observations)
+        with pytest.raises(ValueError, match="is not finite"):
+            loaded.sampler().act(observations)
+
+
 def test_a_sampler_draws_the_gaussian_from_its_seed():
     loaded = agent(PPO)
     observations = np.random.default_rng(1).uniform(-10.0, 10.0, (20_000, 4))

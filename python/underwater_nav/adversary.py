@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from .vector import check_num_envs
 
 NATURE_BUDGET = 0.5
 """The length of the paper's nature's push (``dynamics::NATURE_LIMIT``)."""
@@ -32,7 +33,7 @@ def nature_push(action, budget: float = NATURE_BUDGET) -> tuple[float, float]:
     ``dynamics::unit_heading``, as the paper's robust training turns
     nature's action into its disturbance (there the push takes the field's
     place: ``step(action, disturbance=nature_push(a))``)."""
-    return _core.nature_push(np.asarray(action, dtype=np.float64).ravel(), float(budget))
+    return _core.nature_push(np.asarray(action, dtype=np.float64), float(budget))
 
 
 def nature_pushes(actions, budget: float = NATURE_BUDGET) -> np.ndarray:
@@ -52,11 +53,12 @@ def angle_push(angle: float, x: float, y: float, budget: float = NATURE_BUDGET) 
 
 
 def angle_pushes(angles, observations, budget: float = NATURE_BUDGET) -> np.ndarray:
-    """:func:`angle_push` for a batch: ``angles[i]`` at the position that
-    begins row ``i`` of ``observations`` (``n × obs_dim``), ``n × 2`` float64,
-    in one call."""
+    """:func:`angle_push` for a batch: ``angles[i]`` (``(n,)``, or ``(n,
+    1)``: a batch of one-number actions) at the position that begins row
+    ``i`` of ``observations`` (``n × obs_dim``), ``n × 2`` float64, in one
+    call."""
     return _core.angle_pushes(
-        np.asarray(angles, dtype=np.float64).ravel(), np.asarray(observations, dtype=np.float64), float(budget)
+        np.asarray(angles, dtype=np.float64), np.asarray(observations, dtype=np.float64), float(budget)
     )
 
 
@@ -84,15 +86,21 @@ class PersistentPushes:
         persistence = float(persistence)
         if not 0.0 <= persistence < 1.0:
             raise ValueError(f"persistence must be in [0, 1), got {persistence}")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        check_num_envs(num_envs)
         self.persistence = persistence
         self.last = np.zeros((int(num_envs), 2))
 
     def __call__(self, pushes: Any, steps: Any) -> np.ndarray:
         """The step's disturbances (``num_envs × 2``) from its ``pushes``
-        (``num_envs × 2``) and each environment's ``steps`` so far."""
-        first = np.asarray(steps).reshape(-1) == 0
+        (``num_envs × 2``) and each environment's ``steps`` so far
+        (non-negative integers, ``(num_envs,)``)."""
+        steps = np.asarray(steps)
+        if steps.ndim != 1 or steps.dtype.kind not in "iu" or np.any(steps < 0):
+            raise ValueError(
+                "steps must be each environment's steps so far (envs.steps()), non-negative integers "
+                f"of shape (num_envs,) = ({len(self.last)},), got {steps!r}"
+            )
+        first = steps == 0
         disturbances = _core.persistent_pushes(
             self.last, np.asarray(pushes, dtype=np.float64), first, self.persistence
         )

@@ -119,6 +119,16 @@ class Agent:
         of :meth:`config` (``kwargs``: ``dtype``)."""
         return UnderwaterNavVectorEnv(num_envs, config=self.config(disturbance), **kwargs)
 
+    def __copy__(self) -> Agent:
+        """The agent itself: it never changes once loaded, so a copy is the
+        same agent (what lets ``gym.make(..., vehicle_policy=agent)`` keep
+        it in the spec)."""
+        return self
+
+    def __deepcopy__(self, memo: dict) -> Agent:
+        """The agent itself, as :meth:`__copy__`."""
+        return self
+
     def __repr__(self) -> str:
         return repr(self._agent)
 

@@ -20,12 +20,14 @@ from gymnasium import spaces
 
 from . import _core
 from .adversary import NATURE_BUDGET, angle_push
-from .envs import UnderwaterNavEnv
+from .agent import Agent
+from .envs import UnderwaterNavEnv, check_seed
 
 
-MAX_BUDGET = 10.0
+MAX_BUDGET = _core.MAX_BUDGET
 """The longest push an attacker may be given (`cargo xtask attack
---budget`'s bound): ten times the vehicle's thrust."""
+--budget`'s bound, and every push function's): ten times the vehicle's
+thrust."""
 
 
 class AttackerEnv(gym.Env):
@@ -45,9 +47,10 @@ class AttackerEnv(gym.Env):
     The push is added to the field: in still water (``disturbance="zero"``,
     the default, where the Rust attack scores every agent) it is the whole
     disturbance. ``memory`` and ``config`` are the vehicle's environment's,
-    as :class:`UnderwaterNavEnv` takes them; a trained agent's is its
-    ``env_config`` (``AttackerEnv(agent, config=agent.env_config)``: the
-    agent in its own environment, prior included, in still water)."""
+    as :class:`UnderwaterNavEnv` takes them; for a trained :class:`Agent`
+    given neither, its own ``env_config``, prior included (``AttackerEnv(
+    agent)`` is ``AttackerEnv(agent, config=agent.env_config)``: the agent
+    in its own environment, in still water), as ``Suite.evaluate`` does."""
 
     metadata = {"render_modes": []}
 
@@ -68,6 +71,8 @@ class AttackerEnv(gym.Env):
         budget = float(budget)
         if not (np.isfinite(budget) and 0.0 <= budget <= MAX_BUDGET):
             raise ValueError(f"budget {budget} must be in [0, {MAX_BUDGET}] (the thrust is 1), as `cargo xtask attack` takes it")
+        if config is None and memory is None and isinstance(vehicle_policy, Agent):
+            config = vehicle_policy.env_config
         self.vehicle = UnderwaterNavEnv(disturbance, memory, config, stream=stream)
         self.vehicle_policy = vehicle_policy
         self.budget = budget
@@ -77,9 +82,12 @@ class AttackerEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Starts the vehicle's episode (``options={"start": (x, y, v_x,
-        v_y)}`` as ``UnderwaterNavEnv.reset``)."""
-        super().reset(seed=seed)
+        v_y)}`` as ``UnderwaterNavEnv.reset``; a refused one changes
+        nothing)."""
+        if seed is not None:
+            seed = check_seed(seed)
         self._observation, info = self.vehicle.reset(seed=seed, options=options)
+        super().reset(seed=seed)
         return self._observation, info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:

@@ -121,5 +121,7 @@ def intercept_swirl_turning_action(
 
 def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> tuple[float, float]:
     """Calls a planning controller of the Rust core with its arguments as the
-    types it takes."""
-    return controller([float(v) for v in values], float(friction), float(dt), float(goal_radius), int(max_episode_steps))
+    types it takes; it checks the vehicle and goal as an environment's config
+    is checked (``ValueError`` naming the parameter), ``max_episode_steps``
+    an integer."""
+    return controller([float(v) for v in values], float(friction), float(dt), float(goal_radius), max_episode_steps)

@@ -120,9 +120,10 @@ class UnderwaterNavEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Starts an episode: from ``options["start"]`` if given, else drawn
-        from the Rust RNG, re-seeded first when ``seed`` is given."""
-        super().reset(seed=seed)
+        from the Rust RNG, re-seeded first when ``seed`` is given. A
+        refused seed, option or start (``ValueError``) changes nothing."""
         if seed is not None:
+            # Before Gymnasium's reset, which takes a Python int alone.
             seed = check_seed(seed)
         options = options or {}
         unknown = set(options) - {"start"}
@@ -132,12 +133,14 @@ class UnderwaterNavEnv(gym.Env):
             start = np.asarray(options["start"], dtype=np.float64)
             if start.shape != (4,):
                 raise ValueError(f"options['start'] must be (x, y, v_x, v_y), got shape {start.shape}")
-            if seed is not None:
-                # Re-seed for the episodes after this one (and, under domain
-                # randomisation, this one's field), then start here.
-                self._env.reseed(seed)
-            return self._env.reset_to(tuple(start.tolist())), {}
-        return self._env.reset(seed), {}
+            # The Rust side checks the start, then re-seeds for the episodes
+            # after this one (and, under domain randomisation, this one's
+            # field), then starts here.
+            observation = self._env.reset_to(tuple(start.tolist()), seed)
+        else:
+            observation = self._env.reset(seed)
+        super().reset(seed=seed)
+        return observation, {}
 
     def step(
         self, action: Any, *, push: Any = None, disturbance: Any = None

@@ -22,6 +22,7 @@ steps behind the oracle per field is one subtraction:
 from __future__ import annotations
 
 import json
+import os
 import re
 import sys
 from dataclasses import dataclass
@@ -40,9 +41,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
-"""What a suite's field names are made of (the Rust `Suite::validate`'s
-rule; the suite's own name has no `.`)."""
+NAME = re.compile(r"[A-Za-z0-9_.-]+")
+"""What a suite's field names are made of, matched whole (``fullmatch``:
+the Rust `Suite::validate`'s rule; the suite's own name has no `.`)."""
 
 MAX_EPISODES = 10_000_000
 """The most episodes (fields × starts) a suite may hold, as in Rust."""
@@ -110,15 +111,23 @@ class Suite:
             if not isinstance(entry, (list, tuple)) or len(entry) != 2:
                 raise ValueError(f"field {i} must be a (name, disturbance) pair, got {entry!r}")
             field_name, disturbance = entry
-            if not isinstance(field_name, str) or not NAME.match(field_name):
+            if not isinstance(field_name, str) or not NAME.fullmatch(field_name):
                 raise ValueError(f"field {i}: `name` must be letters, digits, -, _ or ., got {field_name!r}")
             if field_name in seen:
                 raise ValueError(f"field name `{field_name}` is listed twice")
             seen.add(field_name)
-            if isinstance(disturbance, str) and disturbance not in NAMED_FIELDS:
+            if disturbance is None:
+                # A suite's field is named: `None` is no field at all.
+                raise ValueError(
+                    f"field `{field_name}`: the disturbance is None: expected one of "
+                    "swirl, current_v, current_h, constant, zero, or a field's table"
+                )
+            if isinstance(disturbance, os.PathLike) or (
+                isinstance(disturbance, str) and disturbance not in NAMED_FIELDS
+            ):
                 # A suite names fields, never files (Rust reads no path here).
                 raise ValueError(
-                    f"field `{field_name}`: unknown disturbance `{disturbance}`: expected one of "
+                    f"field `{field_name}`: unknown disturbance `{os.fspath(disturbance)}`: expected one of "
                     "swirl, current_v, current_h, constant, zero, or a field's table"
                 )
             try:
@@ -270,26 +279,97 @@ def first_episodes(
     return Outcomes(lengths=lengths, reached=reached)
 
 
+MAX_EPISODE_STEPS = 1_000_000
+"""The longest episode an environment runs (the bound of
+``max_episode_steps``, the Rust ``EnvConfig::validate``'s)."""
+
+
 def committed_lengths(path: str | Path, actions: str = "deterministic") -> dict[str, Outcomes]:
     """Each suite field's :class:`Outcomes` from a job result of the Rust
     sweep (``results/<profile>/jobs/<job>.json``; the oracle's is
     ``oracle-suite.json``), with mean (``"deterministic"``) or sampled
-    (``"stochastic"``) actions."""
+    (``"stochastic"``) actions. ``ValueError`` naming the file and the field
+    for a result the Rust sweep could not have written: a field listed
+    twice, a key given twice, lengths that are not whole numbers of steps
+    in ``1..=MAX_EPISODE_STEPS``, arrivals that are not booleans, as many
+    lengths as arrivals or none at all, or an episode that stopped short of
+    the time limit without reaching the goal."""
     if actions not in ("deterministic", "stochastic"):
         raise ValueError(f"actions must be 'deterministic' or 'stochastic', got {actions!r}")
     path = Path(path)
     try:
-        record = json.loads(read_input(path))
+        record = json.loads(read_input(path), object_pairs_hook=_unique_keys)
         suite = record["robustness"]["suite"]
+    except _KeyGivenTwice as err:
+        raise ValueError(f"{path}: {err}") from err
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ValueError(f"{path}: no suite record in this job result ({err!r})") from err
-    return {
-        entry["field"]: Outcomes(
-            lengths=np.asarray(entry[actions]["lengths"], dtype=np.int64),
-            reached=np.asarray(entry[actions]["reached"], dtype=bool),
+    if not isinstance(suite, list):
+        raise ValueError(f"{path}: no suite record in this job result (`robustness.suite` is a {type(suite).__name__}, not a list)")
+    outcomes: dict[str, Outcomes] = {}
+    for i, entry in enumerate(suite):
+        name = entry.get("field") if isinstance(entry, dict) else None
+        if not isinstance(name, str):
+            raise ValueError(f"{path}: `robustness.suite[{i}]` names no field (`field`, a string): {_short(entry)}")
+        if name in outcomes:
+            raise ValueError(f"{path}: field `{name}` is listed twice in `robustness.suite`")
+        outcomes[name] = _outcomes(f"{path}: field `{name}`: `{actions}`", entry.get(actions))
+    return outcomes
+
+
+class _KeyGivenTwice(ValueError):
+    """A JSON object that gives a key twice."""
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object as a dict, refused if it gives a key twice (``json``
+    would keep the last value; the Rust reader refuses a field given
+    twice)."""
+    table: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in table:
+            raise _KeyGivenTwice(f"key `{key}` given twice in one object")
+        table[key] = value
+    return table
+
+
+def _short(value: Any) -> str:
+    """``repr(value)``, cut short for a message."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _outcomes(where: str, record: Any) -> Outcomes:
+    """One field's outcomes from its record (``{"lengths": [...],
+    "reached": [...]}``), checked as the Rust sweep writes them."""
+    if not isinstance(record, dict) or not {"lengths", "reached"} <= set(record):
+        raise ValueError(f"{where} must hold `lengths` and `reached`, got {_short(record)}")
+    lengths, reached = record["lengths"], record["reached"]
+    if not isinstance(lengths, list) or not isinstance(reached, list):
+        raise ValueError(f"{where}: `lengths` and `reached` must be lists, got {_short(lengths)} and {_short(reached)}")
+    if not lengths or len(lengths) != len(reached):
+        raise ValueError(
+            f"{where} holds {len(lengths)} lengths and {len(reached)} arrivals: expected one of each per start, at least one"
         )
-        for entry in suite
-    }
+    for j, length in enumerate(lengths):
+        # `bool` is an `int`; a float (1.7) is no number of steps.
+        if type(length) is not int or not 1 <= length <= MAX_EPISODE_STEPS:
+            raise ValueError(
+                f"{where}: `lengths[{j}]` must be a number of steps in 1..={MAX_EPISODE_STEPS}, got {_short(length)}"
+            )
+    for j, arrived in enumerate(reached):
+        if type(arrived) is not bool:
+            raise ValueError(f"{where}: `reached[{j}]` must be true or false, got {_short(arrived)}")
+    # An episode ends at the goal or at the time limit: every one that did
+    # not reach the goal ran the same number of steps, the most of any.
+    limits = sorted({length for length, arrived in zip(lengths, reached) if not arrived})
+    if len(limits) > 1 or (limits and max(lengths) > limits[0]):
+        short = limits[0]
+        raise ValueError(
+            f"{where} holds an episode that ended after {short} steps without reaching the goal, "
+            f"beside one of {max(lengths)} steps (one that does not reach it runs the time limit)"
+        )
+    return Outcomes(lengths=np.asarray(lengths, dtype=np.int64), reached=np.asarray(reached, dtype=bool))
 
 
 def steps_behind(outcomes: dict[str, Outcomes], reference: dict[str, Outcomes]) -> dict[str, float]:

@@ -12,6 +12,21 @@ from gymnasium.vector.utils import batch_space
 from . import _core
 from .envs import action_space, check_seed, entropy_seed, make_config, observation_space
 
+MAX_ENVS = _core.MAX_ENVS
+"""The most environments one vector env holds (as many as a held-out suite
+has starts; the Rust ``BatchEnv`` binding's bound)."""
+
+
+def check_num_envs(num_envs: Any) -> None:
+    """``ValueError`` unless ``num_envs`` is an integer in ``1..=MAX_ENVS``,
+    checked before anything is allocated."""
+    if (
+        isinstance(num_envs, (bool, np.bool_))
+        or not isinstance(num_envs, (int, np.integer))
+        or not 1 <= num_envs <= MAX_ENVS
+    ):
+        raise ValueError(f"num_envs must be a positive integer, at most {MAX_ENVS}, got {num_envs!r}")
+
 
 class UnderwaterNavVectorEnv(VectorEnv):
     """``num_envs`` navigation environments stepped together by the Rust
@@ -65,8 +80,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        check_num_envs(num_envs)
         self.config = make_config(disturbance, memory, config)
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.float32, np.float64):
