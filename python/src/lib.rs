@@ -160,6 +160,9 @@ impl PyEnvConfig {
         }
         // The disturbance is read apart: a string may be a file's path.
         let from_table = table.remove("disturbance");
+        // Any field given, `"zero"` too, is one: with domain randomisation
+        // it would be dropped (below).
+        let given = disturbance.is_some() || from_table.is_some();
         let (label, field) = match (disturbance, from_table) {
             (Some(_), Some(_)) => return Err(given_twice("disturbance")),
             (Some(value), None) => resolve_field(value)?,
@@ -175,7 +178,7 @@ impl PyEnvConfig {
         };
         let mut config = EnvConfig::deserialize(toml::Value::Table(table))
             .map_err(|err| ConfigError::new_err(value_error(None, &err)))?;
-        if config.randomized_disturbance.is_some() && field != Field::Zero {
+        if config.randomized_disturbance.is_some() && given {
             // As `cargo xtask train --disturbance` with a randomising config.
             return Err(ConfigError::new_err(format!(
                 "env config: disturbance `{label}` given with `randomized_disturbance`, which draws every episode's field itself: give one of the two"

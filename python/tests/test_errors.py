@@ -186,6 +186,15 @@ CONFIG_CASES = [
         {"disturbance": "swirl", "config": {"randomized_disturbance": {}}},
         "disturbance `swirl` given with `randomized_disturbance`, which draws every episode's field itself",
     ),
+    # "zero" is a field too: with domain randomisation it was dropped.
+    (
+        {"disturbance": "zero", "config": {"randomized_disturbance": {}}},
+        "disturbance `zero` given with `randomized_disturbance`",
+    ),
+    (
+        {"config": {"disturbance": "zero", "randomized_disturbance": {}}},
+        "disturbance `zero` given with `randomized_disturbance`",
+    ),
 ]
 
 

@@ -44,9 +44,9 @@ class AttackerEnv(gym.Env):
     - Reward: +1 for every step the vehicle takes (the vehicle's -1: the
       game is zero-sum); the episode is the vehicle's.
 
-    The push is added to the field: in still water (``disturbance="zero"``,
-    the default, where the Rust attack scores every agent) it is the whole
-    disturbance. ``memory`` and ``config`` are the vehicle's environment's,
+    The push is added to the field: in still water (no ``disturbance``,
+    the default, or ``"zero"``: where the Rust attack scores every agent)
+    it is the whole disturbance. ``memory`` and ``config`` are the vehicle's environment's,
     as :class:`UnderwaterNavEnv` takes them; for a trained :class:`Agent`
     given neither, its own ``env_config``, prior included (``AttackerEnv(
     agent)`` is ``AttackerEnv(agent, config=agent.env_config)``: the agent
@@ -57,7 +57,7 @@ class AttackerEnv(gym.Env):
     def __init__(
         self,
         vehicle_policy: Callable[[np.ndarray], Any],
-        disturbance: Any = "zero",
+        disturbance: Any = None,
         memory: Any = None,
         config: dict | _core.EnvConfig | None = None,
         budget: float = NATURE_BUDGET,
