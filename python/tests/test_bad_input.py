@@ -410,3 +410,24 @@ def test_numpy_bools_in_a_config_are_bools():
     assert numpy_config.to_toml() == python_config.to_toml() and numpy_config.obs_dim == 4
     assert make_config(memory=np.bool_(True)).memory == "state"
     assert make_config(memory=np.bool_(False)).memory == "none"
+
+
+@pytest.mark.parametrize(
+    "function",
+    [
+        underwater_nav.baseline_action,
+        underwater_nav.compensator_action,
+        underwater_nav.intercept_action,
+        underwater_nav.intercept_path_action,
+        underwater_nav.intercept_swirl_action,
+        underwater_nav.intercept_swirl_turning_action,
+    ],
+)
+@pytest.mark.parametrize(
+    "observation",
+    [np.zeros((2, 22)), np.zeros(22, dtype=complex), np.array(["1"] * 22), np.zeros(1), 3.0],
+)
+def test_a_controller_takes_one_observation_of_real_numbers(function, observation):
+    # A batch, complex or text values gave TypeErrors naming nothing.
+    with pytest.raises(ValueError, match=rf"{function.__name__}: expected one observation, a 1-D array"):
+        function(observation)

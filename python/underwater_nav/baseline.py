@@ -18,7 +18,8 @@ def baseline_action(observation) -> tuple[float, float]:
     baseline (``experiments::Baseline``). Its trigonometry is the crate's
     own, within 1 ulp of the C library's in θ, ``cos θ`` and ``sin θ``.
     """
-    return _core.baseline_action(float(observation[0]), float(observation[1]))
+    x, y = _observation(observation, "baseline_action", 2)
+    return _core.baseline_action(x, y)
 
 
 def baseline_actions(observations: np.ndarray) -> np.ndarray:
@@ -38,7 +39,7 @@ def compensator_action(observation, friction: float = 0.5) -> tuple[float, float
     current as strong as the thrust. ``friction`` is the config's
     ``k_f``. Bit for bit the Rust ``dynamics::compensator_heading``, what
     ``prior="compensator"`` adds to the action."""
-    return _core.compensator_action([float(v) for v in observation[:6]], float(friction))
+    return _core.compensator_action(_observation(observation, "compensator_action", 6), float(friction))
 
 
 def intercept_action(
@@ -57,7 +58,7 @@ def intercept_action(
     replans every step. The defaults are the paper's vehicle and goal. Bit
     for bit the Rust ``dynamics::intercept_heading``, what
     ``prior="intercept"`` adds to the action."""
-    return _plan(_core.intercept_action, observation[:6], friction, dt, goal_radius, max_episode_steps)
+    return _plan(_core.intercept_action, _observation(observation, "intercept_action", 6), friction, dt, goal_radius, max_episode_steps)
 
 
 def intercept_path_action(
@@ -79,7 +80,7 @@ def intercept_path_action(
     the paper's vehicle and goal. Bit for bit the Rust
     ``dynamics::intercept_heading_along_path``, what
     ``prior="intercept_path"`` adds to the action."""
-    return _plan(_core.intercept_path_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
+    return _plan(_core.intercept_path_action, _observation(observation, "intercept_path_action", 22), friction, dt, goal_radius, max_episode_steps)
 
 
 
@@ -99,7 +100,7 @@ def intercept_swirl_action(
     the Rust ``dynamics::intercept_heading_identified`` (method
     ``intercept_swirl``), which ``prior="intercept_swirl"`` adds to the
     action."""
-    return _plan(_core.intercept_swirl_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
+    return _plan(_core.intercept_swirl_action, _observation(observation, "intercept_swirl_action", 22), friction, dt, goal_radius, max_episode_steps)
 
 
 def intercept_swirl_turning_action(
@@ -116,7 +117,7 @@ def intercept_swirl_turning_action(
     the Rust ``dynamics::intercept_heading_identified_turning`` (method
     ``intercept_swirl_turning``), which ``prior="intercept_swirl_turning"``
     adds to the action."""
-    return _plan(_core.intercept_swirl_turning_action, observation[:22], friction, dt, goal_radius, max_episode_steps)
+    return _plan(_core.intercept_swirl_turning_action, _observation(observation, "intercept_swirl_turning_action", 22), friction, dt, goal_radius, max_episode_steps)
 
 
 def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> tuple[float, float]:
@@ -124,4 +125,20 @@ def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> t
     types it takes; it checks the vehicle and goal as an environment's config
     is checked (``ValueError`` naming the parameter), ``max_episode_steps``
     an integer."""
-    return controller([float(v) for v in values], float(friction), float(dt), float(goal_radius), max_episode_steps)
+    return controller(values, float(friction), float(dt), float(goal_radius), max_episode_steps)
+
+
+def _observation(observation, function: str, count: int) -> list[float]:
+    """The first ``count`` values (at most) of one observation, as floats;
+    ``ValueError`` naming ``function`` for anything but one observation of
+    real numbers (a batch, complex or text values), or one of fewer than
+    two values (a position). Its length beyond that is the Rust side's to
+    check, with the memory it needs."""
+    values = np.asarray(observation)
+    real = np.issubdtype(values.dtype, np.floating) or np.issubdtype(values.dtype, np.integer)
+    if values.ndim != 1 or not real or len(values) < 2:
+        raise ValueError(
+            f"{function}: expected one observation, a 1-D array of at least 2 real numbers (the position first), "
+            f"got shape {values.shape} of dtype {values.dtype}"
+        )
+    return [float(v) for v in values[:count]]
