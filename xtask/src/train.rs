@@ -115,7 +115,7 @@ impl Train {
             let named = resolve_disturbance(argument).map_err(anyhow::Error::msg)?;
             // A field called by its path (`fields/swirl.toml`) names a run,
             // not folders.
-            label = experiments::file_name_for(&named.label);
+            label = experiments::path_component(&named.label);
             config.env.disturbance = named.field;
         } else if config.env.disturbance != disturbances::Field::Zero {
             label = config.env.disturbance.kind().to_owned();

@@ -128,6 +128,24 @@ pub fn is_housekeeping(name: &str) -> bool {
     name == LOCK_FILE || (name.starts_with('.') && name.ends_with(".tmp"))
 }
 
+/// A label as one component of a path: the path separators (`/`, `\`) and
+/// control characters made `_`, anything else kept, so that a field called
+/// by its path (`fields/swirl.toml`) names a file or folder of its own,
+/// not folders, and a plain label (`Mer_Méditerranée`, `gulf.v2`) is
+/// itself. Job ids and runs' default folders are named so.
+pub fn path_component(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c == '/' || c == '\\' || c.is_control() {
+                '_'
+            } else {
+                c
+            }
+        })
+        .collect()
+}
+
 /// A label as a file name: letters, digits, `-` and `_` kept, anything else
 /// (the `/` of a path) turned into `_`, so that a field called by its path
 /// gets a file of its own.

@@ -498,9 +498,9 @@ impl Profile {
             }
             let short = variant.short.as_deref().unwrap_or_default();
             for (what, text) in [("title", variant.title.as_str()), ("short", short)] {
-                if text.chars().any(char::is_control) {
+                if text.chars().any(|c| c.is_control() && c != '\t') {
                     return Err(format!(
-                        "`variants.{name}.{what}` must be one line without control characters, got {text:?}"
+                        "`variants.{name}.{what}` must be one line (no line breaks or other control characters but tabs), got {text:?}"
                     ));
                 }
             }
@@ -749,14 +749,14 @@ pub struct Job {
 
 impl Job {
     /// The job's file-name id, e.g. `ppo-swirl-seed3`, `robust_memory-seed0`,
-    /// `oracle-suite`. A disturbance's label enters it as a file name
-    /// ([`crate::file_name_for`]): a field called by its path
+    /// `oracle-suite`. A disturbance's label enters it as one path
+    /// component ([`crate::path_component`]): a field called by its path
     /// (`fields/swirl.toml`) names no folder.
     pub fn id(&self) -> String {
         let mut id = self.method.name().to_owned();
         if let Some(disturbance) = &self.disturbance {
             id.push('-');
-            id.push_str(&crate::files::file_name_for(disturbance));
+            id.push_str(&crate::files::path_component(disturbance));
         } else if !self.method.learns() {
             id.push_str("-suite");
         }

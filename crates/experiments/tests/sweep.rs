@@ -745,8 +745,20 @@ fn job_files_stay_in_their_folders_and_never_share_a_name() {
         err.contains("`baseline` on the held-out suite and of `baseline` on disturbance `suite`"),
         "{err}"
     );
-    let err = with("[\"a b.toml\", \"a_b.toml\"]").unwrap_err();
-    assert!(err.contains("would both be `ppo-a_b-seed0`"), "{err}");
+    // Plain labels keep their names: two that differ only beyond ASCII,
+    // or by a space, are two jobs.
+    for (a, b) in [("黄海", "東海"), ("Gênes", "Génes"), ("a b", "a_b")] {
+        for name in [a, b] {
+            std::fs::write(root.join(format!("{name}.toml")), field).unwrap();
+        }
+        let profile = with(&format!("[\"{a}.toml\", \"{b}.toml\"]")).unwrap();
+        assert!(
+            jobs(&profile)
+                .iter()
+                .any(|job| job.id() == format!("ppo-{a}-seed0")),
+            "{a}"
+        );
+    }
     // A file beside a profile whose folder's name is not UTF-8 is refused,
     // not looked for from the current folder.
     let odd = root.join(<std::ffi::OsStr as std::os::unix::ffi::OsStrExt>::from_bytes(b"n\xffu"));
@@ -780,4 +792,11 @@ fn job_files_stay_in_their_folders_and_never_share_a_name() {
         err.contains("variants.dr_state_action.title` must be one line"),
         "{err}"
     );
+    // A tab is no line break.
+    Profile::parse(
+        &TINY.replace("title = \"DR, memory s, u\"", "title = \"DR\\tmemory\""),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap();
 }
