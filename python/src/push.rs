@@ -162,14 +162,9 @@ fn checked_budget(what: &str, budget: f64) -> PyResult<f64> {
     if budget.is_finite() && (0.0..=MAX_BUDGET).contains(&budget) {
         return Ok(budget);
     }
-    // As `EnvConfig::validate` writes a value: a huge one in exponent form.
-    let value = if budget.is_finite() && budget.abs() >= 1e6 {
-        format!("{budget:e}")
-    } else {
-        budget.to_string()
-    };
     Err(PyValueError::new_err(format!(
-        "{what}: budget {value} must be finite and not negative, and at most {MAX_BUDGET} (ten times the thrust, as `cargo xtask attack --budget` takes it)"
+        "{what}: budget {} must be finite and not negative, and at most {MAX_BUDGET} (ten times the thrust, as `cargo xtask attack --budget` takes it)",
+        disturbances::short_number(budget)
     )))
 }
 

@@ -31,7 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ._core import EnvConfig, read_input
+from ._core import PAPER_DISTURBANCES, EnvConfig, read_input
 from .agent import Agent
 from .envs import check_seed, make_config
 from .vector import UnderwaterNavVectorEnv
@@ -74,7 +74,7 @@ MAX_STARTS = 1_000_000
 MAX_PER_FAMILY = 10_000
 """The most fields of each family a suite's generator may draw, as in Rust."""
 
-NAMED_FIELDS = ("swirl", "current_v", "current_h", "constant", "zero", "none")
+NAMED_FIELDS = (*PAPER_DISTURBANCES, "zero", "none")
 """The fields a suite may name by a string (the Rust `Field::named`); any
 other field is a table (a dict)."""
 

@@ -87,9 +87,7 @@ impl Baseline {
         }
         Ok(())
     }
-}
 
-impl Baseline {
     /// Refuses, before any work, an episodes file in `dir` that would
     /// replace one of the command's inputs (the starts, a disturbance's
     /// file) or another disturbance's episodes, naming both.

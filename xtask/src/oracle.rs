@@ -30,11 +30,8 @@ pub struct Oracle {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Random smooth heading profiles tried per number of steps, 0 to
-    /// 10000 [default: the planner's, 6]. Each costs about 0.1 s over the
-    /// paper's 100 test starts (a release build, one thread), so 10000
-    /// take about a quarter of an hour: far beyond any use (under swirl,
-    /// 600 plan no shorter than the default's 6), and the bound
-    /// (`oracle::MAX_GUESSES`) keeps a mistyped count from running for days.
+    /// 10000 (`oracle::MAX_GUESSES`: about 12 minutes over the paper's 100
+    /// test starts) [default: the planner's, 6].
     #[arg(long, value_name = "N", value_parser = up_to(oracle::MAX_GUESSES))]
     random_guesses: Option<usize>,
     /// The most L-BFGS iterations per initial guess, 1 to 100000 [default:

@@ -128,6 +128,17 @@ pub fn is_housekeeping(name: &str) -> bool {
     name == LOCK_FILE || (name.starts_with('.') && name.ends_with(".tmp"))
 }
 
+/// The name of a file in `dir` that is more than housekeeping
+/// ([`is_housekeeping`]), if there is one: a folder holding only a lock or
+/// a killed writer's temporaries is as good as empty.
+pub(crate) fn own_file_in(dir: &Path) -> Result<Option<String>, String> {
+    Ok(std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .flatten()
+        .map(|entry| entry.file_name().to_string_lossy().into_owned())
+        .find(|name| !is_housekeeping(name)))
+}
+
 /// A label as one component of a path: the path separators (`/`, `\`) and
 /// control characters made `_`, anything else kept, so that a field called
 /// by its path (`fields/swirl.toml`) names a file or folder of its own,

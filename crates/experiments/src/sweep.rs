@@ -514,7 +514,7 @@ impl Profile {
                 .map_err(|e| format!("`variants.{name}`: {e}"))?;
         }
         // Two jobs of one id would share their files (a field file called
-        // `suite.toml` and the held-out suite's jobs; `a b` and `a_b`).
+        // `suite.toml` and the held-out suite's jobs).
         let ids: Vec<(String, Job)> = jobs(self).into_iter().map(|job| (job.id(), job)).collect();
         for (i, (id, job)) in ids.iter().enumerate() {
             if let Some((_, other)) = ids[..i].iter().find(|(other, _)| other == id) {
@@ -1463,12 +1463,7 @@ pub fn run_job(
                     // Made but never configured (killed before its first
                     // write), it holds at most a lock or a temporary, and
                     // trains afresh. Anything else is not ours to delete.
-                    let kept = std::fs::read_dir(&dir)
-                        .map_err(|e| format!("{}: {e}", dir.display()))?
-                        .flatten()
-                        .map(|entry| entry.file_name().to_string_lossy().into_owned())
-                        .find(|name| !crate::files::is_housekeeping(name));
-                    if let Some(name) = kept {
+                    if let Some(name) = crate::files::own_file_in(&dir)? {
                         return Err(format!(
                             "{} holds {name} but no {}: restore the run's {}, or start the job over with --fresh",
                             dir.display(),

@@ -472,11 +472,7 @@ pub fn run_training(
         }
         training
     } else {
-        let in_use = std::fs::read_dir(dir)
-            .map_err(|e| format!("{}: {e}", dir.display()))?
-            .flatten()
-            .any(|entry| !crate::files::is_housekeeping(&entry.file_name().to_string_lossy()));
-        if in_use {
+        if crate::files::own_file_in(dir)?.is_some() {
             return Err(format!(
                 "{} is not empty: resume it with --resume, or choose another --out",
                 dir.display()

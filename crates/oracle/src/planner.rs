@@ -49,10 +49,11 @@ pub struct OracleOptions {
 }
 
 /// The most random or constant guesses per number of steps an
-/// [`Oracle`] takes: each costs about 0.1 s over the paper's 100 test starts
-/// (a release build, one thread), so 10 000 take about a quarter of an
-/// hour, far beyond any use (under the swirl, 600 random guesses plan no
-/// shorter than the default's 6).
+/// [`Oracle`] takes: each costs about 0.07 s over the paper's 100 test
+/// starts under the swirl (a release build, one thread of a 2-core AVX2
+/// EPYC: 6, 60 and 600 random guesses took 1.4, 5.2 and 44.7 s), so 10 000
+/// take about 12 minutes, far beyond any use (600 plan no shorter than the
+/// default's 6: 63.28 steps on average either way).
 pub const MAX_GUESSES: usize = 10_000;
 
 /// The most L-BFGS iterations per guess an [`Oracle`] takes (the default

@@ -297,13 +297,12 @@ impl ActorCritic {
         // tensor as two.
         let mut pi_ids: Vec<usize> = self.policy.ids().map(ParamId::index).collect();
         pi_ids.push(self.log_std.index());
-        for (ids, network) in [
+        for (mut ids, network) in [
             (pi_ids, "policy"),
             (self.value.ids().map(ParamId::index).collect(), "value"),
         ] {
-            let mut sorted = ids.clone();
-            sorted.sort_unstable();
-            if let Some(twice) = sorted.windows(2).find(|pair| pair[0] == pair[1]) {
+            ids.sort_unstable();
+            if let Some(twice) = ids.windows(2).find(|pair| pair[0] == pair[1]) {
                 return Err(format!(
                     "the {network} network's store holds tensor {} for two parameters",
                     twice[0]
@@ -420,14 +419,17 @@ mod tests {
             err.contains("the policy network's store holds tensor 6 for two parameters"),
             "{err}"
         );
+        // The value network's two hidden biases are both (1, 8).
         let mut stored = serde_json::to_value(&agent).unwrap();
-        let first_weight = stored["value"]["layers"][1]["weight"].clone();
-        stored["value"]["layers"][2]["weight"] = first_weight;
+        let first_bias = stored["value"]["layers"][0]["bias"].clone();
+        stored["value"]["layers"][1]["bias"] = first_bias;
         let err = serde_json::from_value::<ActorCritic>(stored)
             .unwrap_err()
             .to_string();
-        // (Caught by the shapes first or by the ids: refused either way.)
-        assert!(err.contains("value network"), "{err}");
+        assert!(
+            err.contains("the value network's store holds tensor 1 for two parameters"),
+            "{err}"
+        );
     }
 
     #[test]
