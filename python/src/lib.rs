@@ -32,7 +32,7 @@ use numpy::{
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyString};
+use pyo3::types::{PyBool, PyDict, PyList, PyString, PyTuple};
 use serde::Deserialize;
 
 use crate::convert::to_toml;
@@ -85,30 +85,100 @@ fn value_error(key: Option<&str>, err: &toml::de::Error) -> String {
     }
 }
 
-/// Reads a field from its description as a TOML value.
-fn field_from(description: toml::Value) -> PyResult<Field> {
+/// Reads a field from its description as a TOML value found at `path`.
+fn field_from(description: toml::Value, path: &str) -> PyResult<Field> {
     Field::deserialize(description)
-        .map_err(|err| DisturbanceError::new_err(value_error(Some("disturbance"), &err)))
+        .map_err(|err| DisturbanceError::new_err(value_error(Some(path), &err)))
+}
+
+/// A field named by `argument` (a field's name or a file's path), found at
+/// `path`: the error for a sum's term names the term, as a description's
+/// does (`env config: `disturbance[1]`: ...`).
+fn named_field(argument: &str, path: &str) -> PyResult<(String, Field)> {
+    let named = resolve_disturbance(argument).map_err(|err| {
+        DisturbanceError::new_err(if path == "disturbance" {
+            err
+        } else {
+            format!("env config: `{path}`: {err}")
+        })
+    })?;
+    Ok((named.label, named.field))
+}
+
+/// The sum of `terms` (each validated as it was read, as the TOML reader
+/// does), labelled by its kind.
+fn sum_of(terms: Vec<Field>) -> (String, Field) {
+    let field = Field::Sum(terms);
+    (field.kind().to_owned(), field)
+}
+
+/// Refuses a sum nested beyond [`convert::MAX_DEPTH`], as `to_toml` does.
+fn check_depth(path: &str, depth: usize) -> PyResult<()> {
+    if depth > convert::MAX_DEPTH {
+        return Err(PyValueError::new_err(format!(
+            "{path}: nested more than {} lists or dicts deep",
+            convert::MAX_DEPTH
+        )));
+    }
+    Ok(())
 }
 
 /// A disturbance as Python gives it: a name or path (`str` or `os.PathLike`),
-/// or a description (dict, or list meaning a sum).
+/// a description (dict), or a list (or tuple) of any of these meaning their
+/// sum.
 fn resolve_field(value: &Bound<'_, PyAny>) -> PyResult<(String, Field)> {
-    let text = if let Ok(text) = value.cast::<PyString>() {
-        Some(text.to_str()?.to_owned())
-    } else if value.hasattr("__fspath__")? {
-        let path = value.call_method0("__fspath__")?;
-        Some(path.extract::<String>()?)
-    } else {
-        None
-    };
-    if let Some(argument) = text {
-        let named = resolve_disturbance(&argument).map_err(DisturbanceError::new_err)?;
-        return Ok((named.label, named.field));
+    resolve_field_at(value, "disturbance", 0)
+}
+
+/// [`resolve_field`] of a value found at `path`, `depth` lists deep.
+fn resolve_field_at(
+    value: &Bound<'_, PyAny>,
+    path: &str,
+    depth: usize,
+) -> PyResult<(String, Field)> {
+    check_depth(path, depth)?;
+    if let Ok(text) = value.cast::<PyString>() {
+        return named_field(text.to_str()?, path);
     }
-    let field = field_from(to_toml(value, "disturbance")?)?;
-    let label = field.kind().to_owned();
-    Ok((label, field))
+    if value.hasattr("__fspath__")? {
+        let fspath = value.call_method0("__fspath__")?;
+        return named_field(&fspath.extract::<String>()?, path);
+    }
+    if value.is_instance_of::<PyList>() || value.is_instance_of::<PyTuple>() {
+        let terms = value
+            .try_iter()?
+            .enumerate()
+            .map(|(i, term)| {
+                resolve_field_at(&term?, &format!("{path}[{i}]"), depth + 1).map(|(_, field)| field)
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        return Ok(sum_of(terms));
+    }
+    let field = field_from(to_toml(value, path)?, path)?;
+    Ok((field.kind().to_owned(), field))
+}
+
+/// [`resolve_field`] of a TOML value (a `config` dict's `disturbance`).
+fn resolve_toml_field(value: toml::Value, path: &str, depth: usize) -> PyResult<(String, Field)> {
+    check_depth(path, depth)?;
+    match value {
+        toml::Value::String(argument) => named_field(&argument, path),
+        toml::Value::Array(terms) => {
+            let terms = terms
+                .into_iter()
+                .enumerate()
+                .map(|(i, term)| {
+                    resolve_toml_field(term, &format!("{path}[{i}]"), depth + 1)
+                        .map(|(_, field)| field)
+                })
+                .collect::<PyResult<Vec<_>>>()?;
+            Ok(sum_of(terms))
+        }
+        description => {
+            let field = field_from(description, path)?;
+            Ok((field.kind().to_owned(), field))
+        }
+    }
 }
 
 /// A validated environment config: `dynamics::EnvConfig` built from Python
@@ -166,14 +236,7 @@ impl PyEnvConfig {
         let (label, field) = match (disturbance, from_table) {
             (Some(_), Some(_)) => return Err(given_twice("disturbance")),
             (Some(value), None) => resolve_field(value)?,
-            (None, Some(toml::Value::String(argument))) => {
-                let named = resolve_disturbance(&argument).map_err(DisturbanceError::new_err)?;
-                (named.label, named.field)
-            }
-            (None, Some(description)) => {
-                let field = field_from(description)?;
-                (field.kind().to_owned(), field)
-            }
+            (None, Some(description)) => resolve_toml_field(description, "disturbance", 0)?,
             (None, None) => ("zero".to_owned(), Field::Zero),
         };
         let mut config = EnvConfig::deserialize(toml::Value::Table(table))

@@ -82,3 +82,29 @@ def test_bad_arguments_are_refused():
         with pytest.raises(ValueError, match=r"the action is one number \(shape \(1,\)\)"):
             env.step(action)
     env.step(np.float64(0.25))  # one number, however it is held
+
+
+@pytest.mark.parametrize("fixture", ["ppo-swirl-seed0", "rarl_angle_swirl_turning_clipped_blind_sixteenth-seed0"])
+def test_an_agent_is_attacked_in_still_water_whatever_its_training_field(paper_starts, fixture):
+    """`AttackerEnv(agent)` replays the committed attack of the job that
+    trained the agent, which scores it in still water: PPO trained on the
+    swirl too, whose own environment holds the swirl."""
+    agent = underwater_nav.Agent.load(REPO / "python" / "tests" / "fixtures" / f"{fixture}.json")
+    record = json.loads((REPO / "results" / "quick" / "jobs" / f"{fixture}.json").read_text())
+    record = record["robustness"]["attack"]["analytic"]
+    env = AttackerEnv(agent)
+    assert env.vehicle.config.label == "zero"
+    assert env.vehicle.disturbance_at(5.0, 3.0) == (0.0, 0.0)
+    lengths, reached = [], []
+    for start in paper_starts:
+        env.reset(options={"start": start})
+        total, terminated, truncated = 0.0, False, False
+        while not (terminated or truncated):
+            _, reward, terminated, truncated, _ = env.step([0.0])
+            total += reward
+        lengths.append(int(total))
+        reached.append(terminated)
+    assert lengths == record["lengths"] and reached == record["reached"]
+    # Under a field given, the agent's own environment under that field.
+    on_swirl = AttackerEnv(agent, disturbance="swirl")
+    assert on_swirl.vehicle.config.to_toml() == agent.config("swirl").to_toml()

@@ -109,6 +109,38 @@ def test_a_good_description_is_the_named_field():
     assert abs(dx - 0.6) < 1e-15 and dy == 0.0
 
 
+def test_a_list_reads_its_terms_as_they_read_alone(tmp_path: Path):
+    """A term of a sum may be a file's path (str or Path), as the field alone
+    may, from every entry point; a term that is no field is named."""
+    field = tmp_path / "gulf.toml"
+    field.write_text('kind = "constant"\na = 0.1\nalpha = 0.0\n')
+    expected = make_config(["swirl", {"kind": "constant", "a": 0.1, "alpha": 0.0}])
+    for term in (str(field), field):
+        for terms in (["swirl", term], ("swirl", term), [["swirl"], [term]]):
+            config = make_config(terms)
+            assert config.label == "sum"
+            assert config.disturbance_at(5.0, 2.0) == expected.disturbance_at(5.0, 2.0)
+            # A sum of sums is written as such; it flies as the flat sum.
+            if not isinstance(terms[0], list):
+                assert config.to_toml() == expected.to_toml()
+    assert make_config(config={"disturbance": ["swirl", str(field)]}).to_toml() == expected.to_toml()
+    assert make_config("zero").under(["swirl", field]).to_toml() == expected.to_toml()
+    env = gym.make(underwater_nav.ENV_ID, disturbance=["swirl", field])
+    assert env.unwrapped.config.to_toml() == expected.to_toml()
+    missing = tmp_path / "missing.toml"
+    for description in (["swirl", missing], {"disturbance": ["swirl", str(missing)]}):
+        with pytest.raises(DisturbanceError) as err:
+            if isinstance(description, dict):
+                make_config(config=description)
+            else:
+                make_config(description)
+        assert str(err.value).startswith(f"env config: `disturbance[1]`: disturbance file {missing} does not exist")
+    with pytest.raises(DisturbanceError, match=r"`disturbance\[0\]\[1\]`: disturbance file .*bad\.toml, line 2"):
+        bad = tmp_path / "bad.toml"
+        bad.write_text('kind = "swirl"\nb = 1.0 x0 = 0.0\n')
+        make_config([["zero", bad]])
+
+
 # --- by TOML path ----------------------------------------------------------
 
 # The cases of `a_bad_key_is_reported_on_its_own_line` and

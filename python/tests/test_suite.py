@@ -180,3 +180,22 @@ def test_a_policy_of_the_wrong_shape_is_refused_not_broadcast(policy):
     small = Suite("x", [("a", "swirl")], 1, 5)
     with pytest.raises(ValueError, match=r"the policy returned actions of shape .* for 5 observations; expected \(5, 2\)"):
         small.evaluate(policy)
+
+
+def test_a_memory_given_beside_a_prior_reaches_the_starts_and_the_envs():
+    # The prior needs the estimate in memory: given as the env takes it,
+    # apart from the config, it is the same measurement as inside it.
+    suite = Suite("s", [("a", "swirl"), ("b", "current_v")], 0, 10)
+
+    def zero(observations):
+        return np.zeros((len(observations), 2))
+
+    apart = suite.evaluate(zero, memory="estimate", config={"prior": "compensator"})
+    inside = suite.evaluate(zero, config={"prior": "compensator", "memory": "estimate"})
+    plain = suite.evaluate(zero, memory="estimate")
+    assert list(apart) == ["a", "b"]
+    for name in apart:
+        assert np.array_equal(apart[name].lengths, inside[name].lengths), name
+    # The prior flies: heading along +x alone does far worse.
+    assert sum(apart[n].lengths.sum() for n in apart) < sum(plain[n].lengths.sum() for n in plain)
+    assert np.array_equal(suite.starts({"prior": "compensator"}, "estimate"), suite.starts())

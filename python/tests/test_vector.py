@@ -212,6 +212,10 @@ def test_make_vec_uses_the_batch_and_truncates_at_101_steps():
         assert truncated.all() == (step == 101)
     assert np.array_equal(envs.unwrapped.episode_lengths(), [101, 101, 101])
     assert np.array_equal(envs.unwrapped.episodes_finished(), [1, 1, 1])
+    # Signed, so that minus a length is the episode's return.
+    for counts in (envs.unwrapped.episode_lengths(), envs.unwrapped.steps(), envs.unwrapped.episodes_finished()):
+        assert counts.dtype == np.int64
+    assert np.array_equal(-envs.unwrapped.episode_lengths(), [-101, -101, -101])
     assert infos["final_obs"].shape == (3, 4)
 
 
@@ -242,3 +246,50 @@ def test_bad_actions_are_refused_naming_the_environment():
         env.reset(seed=[1, 2, 3])
     with pytest.raises(ValueError, match="num_envs"):
         UnderwaterNavVectorEnv(0)
+
+
+def test_two_threads_at_once_are_told_so_and_change_nothing():
+    """A step runs without the GIL, so a second thread may call in meanwhile:
+    it is refused by name, and the env is as if only the calls that ran had."""
+    import threading
+
+    n = 100_000
+    actions = np.full((n, 2), 0.5)
+    shared = UnderwaterNavVectorEnv(n, "swirl")
+    shared.reset(seed=3)
+    done = threading.Event()
+    stepped = []
+
+    def stepping() -> None:
+        while not done.is_set():
+            shared.step(actions)
+            stepped.append(1)
+
+    worker = threading.Thread(target=stepping)
+    worker.start()
+    refused = []
+    try:
+        for _ in range(1000):
+            for call in (lambda: shared.step(actions), shared.steps):
+                try:
+                    call()
+                    stepped.append(call is not shared.steps)
+                except RuntimeError as err:
+                    refused.append(str(err))
+            if len(refused) >= 5:
+                break
+    finally:
+        done.set()
+        worker.join()
+    assert refused, "no call ever met another thread's step"
+    for message in refused:
+        assert "the env is in use by another thread" in message, message
+        assert message.startswith(("UnderwaterNavVectorEnv.step:", "UnderwaterNavVectorEnv.steps:"))
+    # Every call that ran stepped once; the refused ones did nothing.
+    alone = UnderwaterNavVectorEnv(n, "swirl")
+    alone.reset(seed=3)
+    for _ in range(sum(stepped)):
+        alone.step(actions)
+    np.testing.assert_array_equal(shared.steps(), alone.steps())
+    np.testing.assert_array_equal(shared.episodes_finished(), alone.episodes_finished())
+    np.testing.assert_array_equal(shared.step(actions)[0], alone.step(actions)[0])

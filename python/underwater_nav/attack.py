@@ -48,9 +48,11 @@ class AttackerEnv(gym.Env):
     the default, or ``"zero"``: where the Rust attack scores every agent)
     it is the whole disturbance. ``memory`` and ``config`` are the vehicle's environment's,
     as :class:`UnderwaterNavEnv` takes them; for a trained :class:`Agent`
-    given neither, its own ``env_config``, prior included (``AttackerEnv(
-    agent)`` is ``AttackerEnv(agent, config=agent.env_config)``: the agent
-    in its own environment, in still water), as ``Suite.evaluate`` does."""
+    given neither, its own ``env_config``, prior included, under
+    ``disturbance`` (``AttackerEnv(agent)`` is ``AttackerEnv(agent,
+    config=agent.config("zero"))``: the agent in its own environment in
+    still water, whatever field it was trained on, as the Rust attack
+    scores it), as ``Suite.evaluate`` does."""
 
     metadata = {"render_modes": []}
 
@@ -72,7 +74,9 @@ class AttackerEnv(gym.Env):
         if not (np.isfinite(budget) and 0.0 <= budget <= MAX_BUDGET):
             raise ValueError(f"budget {budget} must be in [0, {MAX_BUDGET}] (the thrust is 1), as `cargo xtask attack` takes it")
         if config is None and memory is None and isinstance(vehicle_policy, Agent):
-            config = vehicle_policy.env_config
+            # Not `env_config` itself: that holds the field it was trained on.
+            config = vehicle_policy.config("zero" if disturbance is None else disturbance)
+            disturbance = None
         self.vehicle = UnderwaterNavEnv(disturbance, memory, config, stream=stream)
         self.vehicle_policy = vehicle_policy
         self.budget = budget

@@ -190,11 +190,13 @@ class Suite:
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from err
 
-    def starts(self, config: dict | EnvConfig | None = None) -> np.ndarray:
+    def starts(self, config: dict | EnvConfig | None = None, memory: Any = None) -> np.ndarray:
         """The suite's starts, ``(start_count, 4)`` rows ``(x, y, v_x,
         v_y)``, under the start distribution of ``config`` (the paper's by
-        default): the Rust ``Suite::starts``, bit for bit."""
-        return make_config(None, None, config).sample_starts(self.start_seed, self.start_count)
+        default; with ``memory``, as the environment takes them, which a
+        prior in ``config`` may need): the Rust ``Suite::starts``, bit for
+        bit."""
+        return make_config(None, memory, config).sample_starts(self.start_seed, self.start_count)
 
     def evaluate(
         self,
@@ -220,7 +222,7 @@ class Suite:
             raise ValueError("sampled=True needs an Agent (it samples from agent.sampler(), afresh for every field)")
         if config is None and memory is None and isinstance(policy, Agent):
             config = policy.env_config
-        starts = self.starts(config)
+        starts = self.starts(config, memory)
         outcomes: dict[str, Outcomes] = {}
         for name, disturbance in self.fields:
             envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config)

@@ -3,7 +3,8 @@
 
 from __future__ import annotations
 
-from typing import Any
+import functools
+from typing import Any, Callable, TypeVar
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -15,6 +16,33 @@ from .envs import action_space, check_seed, entropy_seed, make_config, observati
 MAX_ENVS = _core.MAX_ENVS
 """The most environments one vector env holds (as many as a held-out suite
 has starts; the Rust ``BatchEnv`` binding's bound)."""
+
+
+_Method = TypeVar("_Method", bound=Callable[..., Any])
+
+# PyO3's messages when a call finds the Rust batch in use (a step runs
+# without the GIL, so another thread may call in meanwhile).
+_IN_USE = ("Already borrowed", "Already mutably borrowed")
+
+
+def _one_thread_at_a_time(method: _Method) -> _Method:
+    """Says plainly that the env was called from two threads at once, where
+    PyO3 says "Already borrowed": the call is refused and changes nothing."""
+
+    @functools.wraps(method)
+    def checked(self: Any, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(self, *args, **kwargs)
+        except RuntimeError as err:
+            if str(err) not in _IN_USE:
+                raise
+            raise RuntimeError(
+                f"UnderwaterNavVectorEnv.{method.__name__}: the env is in use by another thread "
+                "(a step runs without the GIL); one vector env takes one call at a time: give each "
+                "thread its own env, or hold a lock around the calls"
+            ) from None
+
+    return checked  # type: ignore[return-value]
 
 
 def check_num_envs(num_envs: Any) -> None:
@@ -97,6 +125,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
         )
         self._reset_once = False
 
+    @_one_thread_at_a_time
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Starts a new episode in every environment: from
         ``options["starts"]`` (``(num_envs, 4)``) if given, else drawn from
@@ -129,6 +158,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
         self._reset_once = True
         return self._batch.reset(seed), {}
 
+    @_one_thread_at_a_time
     def step(
         self, actions: Any, *, pushes: Any = None, disturbances: Any = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -155,19 +185,23 @@ class UnderwaterNavVectorEnv(VectorEnv):
         }
         return observations, rewards, terminated, truncated, infos
 
+    @_one_thread_at_a_time
     def episode_lengths(self) -> np.ndarray:
         """The length of the episode each environment ended in the last step
-        (its return is minus this), 0 where none ended."""
-        return self._batch.episode_lengths()
+        (its return is minus this), 0 where none ended; signed (``int64``),
+        so that ``-lengths`` is the return."""
+        return self._batch.episode_lengths().astype(np.int64)
 
+    @_one_thread_at_a_time
     def steps(self) -> np.ndarray:
         """The steps each environment has taken in its current episode (0
-        right after a reset, so 0 before an episode's first step)."""
-        return self._batch.steps()
+        right after a reset, so 0 before an episode's first step), ``int64``."""
+        return self._batch.steps().astype(np.int64)
 
+    @_one_thread_at_a_time
     def episodes_finished(self) -> np.ndarray:
-        """How many episodes each environment has finished."""
-        return self._batch.episodes_finished()
+        """How many episodes each environment has finished, ``int64``."""
+        return self._batch.episodes_finished().astype(np.int64)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release: the batch lives in this process."""

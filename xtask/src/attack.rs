@@ -46,7 +46,7 @@ pub struct Attack {
     /// Write the report (`attack.json`), the trained attacker (`attacker.json`)
     /// and its training log (`log_attacker.csv`) into this directory: never
     /// over an earlier report, an input (the starts, the vehicle) or a run's
-    /// own files.
+    /// own files; the vehicle's run folder may take them, beside it.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// No progress bar.

@@ -17,7 +17,7 @@ pub struct Baseline {
     starts: Option<PathBuf>,
     /// A disturbance: swirl, current_v, current_h, constant, zero, or a TOML
     /// file describing a field. Repeat for several [default: the paper's four].
-    #[arg(long, value_name = "NAME_OR_TOML")]
+    #[arg(long, value_name = "NAME_OR_TOML", value_parser = crate::disturbance_argument())]
     disturbance: Vec<String>,
     /// Also write every episode (start, length, arrival, returns) as CSV files
     /// into this directory, one per disturbance: `baseline_<label>.csv`

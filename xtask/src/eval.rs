@@ -24,7 +24,7 @@ pub struct Eval {
     #[arg(long, value_name = "FILE")]
     starts: Option<PathBuf>,
     /// The disturbance to evaluate under: a name or a TOML file.
-    #[arg(long, value_name = "NAME_OR_TOML", required_unless_present = "suite")]
+    #[arg(long, value_name = "NAME_OR_TOML", value_parser = crate::disturbance_argument(), required_unless_present = "suite")]
     disturbance: Option<String>,
     /// Score over every field of a held-out suite (a TOML file such as
     /// configs/heldout.toml) on its own starts, against the oracle: one line

@@ -59,6 +59,18 @@ fn threads(requested: Option<usize>) -> anyhow::Result<usize> {
     }
 }
 
+/// The parser of a `--disturbance` (a field's name or a TOML file's path):
+/// a path that is not UTF-8 is refused naming the flag and the value, where
+/// clap's own message names neither.
+fn disturbance_argument() -> impl clap::builder::TypedValueParser<Value = String> {
+    use clap::builder::TypedValueParser;
+    clap::builder::OsStringValueParser::new().try_map(|value| {
+        value.into_string().map_err(|_| {
+            "not UTF-8, which a disturbance's name or file path must be (it labels the field's rows and runs): rename the file"
+        })
+    })
+}
+
 /// Lets a write to a closed pipe end the process quietly, as it does any
 /// Unix tool (`cargo xtask baseline | head -3`), by restoring SIGPIPE's
 /// default action, which Rust's runtime sets to "ignore": ignored, the write

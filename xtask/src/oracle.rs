@@ -18,7 +18,7 @@ use oracle::{Oracle as Planner, OracleOptions, Plan, PlanReplay};
 pub struct Oracle {
     /// A disturbance: swirl, current_v, current_h, constant, zero, or a TOML
     /// file describing a field.
-    #[arg(long, value_name = "NAME_OR_TOML")]
+    #[arg(long, value_name = "NAME_OR_TOML", value_parser = crate::disturbance_argument())]
     disturbance: String,
     /// A CSV of start states with the header `x,y,vx,vy` [default: the paper's 100 test starts].
     #[arg(long, value_name = "FILE")]

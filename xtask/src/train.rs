@@ -16,7 +16,7 @@ pub struct Train {
     algo: Option<String>,
     /// The field trained on: a name or a TOML file [default: the config's, else none]; for
     /// `rarl`, the sea that nature pushes on top of.
-    #[arg(long, value_name = "NAME_OR_TOML")]
+    #[arg(long, value_name = "NAME_OR_TOML", value_parser = crate::disturbance_argument())]
     disturbance: Option<String>,
     /// Observe the past too: bare `--memory` is the paper's [s_n, s_{n-1}];
     /// `--memory state_action` adds the thrust executed from s_{n-1};

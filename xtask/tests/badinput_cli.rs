@@ -601,3 +601,30 @@ fn oracle_random_guesses_above_their_bound_are_refused() {
         assert!(!out.exists(), "{value}: plans were written");
     }
 }
+
+#[cfg(unix)]
+#[test]
+fn a_disturbance_that_is_not_utf8_is_refused_naming_the_flag() {
+    use std::os::unix::ffi::OsStrExt;
+    let field = std::ffi::OsStr::from_bytes(b"fields/\xff.toml");
+    for command in [
+        &["train"][..],
+        &["eval", "--checkpoint", "x"],
+        &["baseline"],
+        &["oracle"],
+    ] {
+        let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(command)
+            .arg("--disturbance")
+            .arg(field)
+            .current_dir(workspace_root())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{command:?}: {stderr}");
+        assert!(
+            stderr.contains("for '--disturbance <NAME_OR_TOML>': not UTF-8"),
+            "{command:?}: {stderr}"
+        );
+    }
+}

@@ -404,6 +404,11 @@ fn train_then_eval_round_trip() {
                 "would overwrite a file of the run",
             ),
             (
+                vec![],
+                out.join("log_vehicle.csv"),
+                "would overwrite a file of the run",
+            ),
+            (
                 vec!["--starts", starts.to_str().unwrap()],
                 starts.clone(),
                 "an input of this command",
@@ -452,7 +457,7 @@ fn train_then_eval_round_trip() {
 
         // Attacked, with the report written out.
         let report = dir.join(format!("attack-{algo}"));
-        let attack = || {
+        let attack = |into: &std::path::Path| {
             xtask(&[
                 "attack",
                 "--checkpoint",
@@ -461,10 +466,10 @@ fn train_then_eval_round_trip() {
                 "2",
                 "--quiet",
                 "--out",
-                report.to_str().unwrap(),
+                into.to_str().unwrap(),
             ])
         };
-        let output = attack();
+        let output = attack(&report);
         let stdout = String::from_utf8(output.stdout).unwrap();
         for attacker in ["| none |", "| random |", "| analytic |", "| trained |"] {
             assert!(stdout.contains(attacker), "{attacker} missing in {stdout}");
@@ -475,13 +480,36 @@ fn train_then_eval_round_trip() {
         }
         // A second attack into the same folder is refused, before any work.
         let first = std::fs::read(report.join("attack.json")).unwrap();
-        let output = attack();
+        let output = attack(&report);
         let stderr = String::from_utf8(output.stderr).unwrap();
         assert!(
             !output.status.success() && stderr.contains("already holds an attack report"),
             "{stderr}"
         );
         assert_eq!(std::fs::read(report.join("attack.json")).unwrap(), first);
+        // The run's own folder takes the report beside the agent: its files
+        // are not the attack's.
+        let run_files: Vec<_> = ["checkpoint.json", "config.toml", "log_vehicle.csv"]
+            .iter()
+            .map(|file| std::fs::read(out.join(file)).unwrap())
+            .collect();
+        let output = attack(&out);
+        assert!(output.status.success(), "{output:?}");
+        // The same attack (its log's timings aside).
+        for file in ["attack.json", "attacker.json"] {
+            assert_eq!(
+                std::fs::read(out.join(file)).unwrap(),
+                std::fs::read(report.join(file)).unwrap(),
+                "{algo}: {file}"
+            );
+        }
+        assert!(out.join("log_attacker.csv").exists(), "{algo}");
+        for (file, bytes) in ["checkpoint.json", "config.toml", "log_vehicle.csv"]
+            .iter()
+            .zip(&run_files)
+        {
+            assert_eq!(&std::fs::read(out.join(file)).unwrap(), bytes, "{file}");
+        }
 
         // Resuming a finished run trains nothing more and succeeds.
         let mut args = vec![

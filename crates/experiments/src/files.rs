@@ -110,7 +110,9 @@ pub fn check_not_an_input(output: &Path, flag: &str, inputs: &[&Path]) -> Result
         crate::run_files::SUMMARY_MD,
     ]
     .contains(&name.as_str())
-        || (name.starts_with("log_") && name.ends_with(".csv"))
+        || crate::run_files::PLAYERS
+            .iter()
+            .any(|player| name == format!("log_{player}.csv"))
         || is_housekeeping(&name);
     if run_file && parent.join(crate::run_files::CHECKPOINT).exists() {
         return Err(format!(

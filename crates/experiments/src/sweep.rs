@@ -445,10 +445,15 @@ impl Profile {
         }
         let fields = self.fields()?;
         for (i, (label, _)) in fields.iter().enumerate() {
-            if fields[..i].iter().any(|(other, _)| other == label) {
-                return Err(format!(
-                    "disturbance `{label}` is listed twice in `disturbances` (by name or by a file of that name)"
-                ));
+            if let Some(first) = fields[..i].iter().position(|(other, _)| other == label) {
+                let (a, b) = (&self.disturbances[first], &self.disturbances[i]);
+                return Err(if a == b {
+                    format!("disturbance `{label}` is listed twice in `disturbances`")
+                } else {
+                    format!(
+                        "disturbances `{a}` and `{b}` are both labelled `{label}` (a field file is labelled by its name, which names its jobs and rows): rename one of them"
+                    )
+                });
             }
         }
         if self.methods.contains(&Method::Authors(AuthorsMethod::Ppo))
@@ -1956,6 +1961,47 @@ mod tests {
                 .unwrap_err();
             assert!(err.contains(expected), "{to}: {err}");
         }
+    }
+
+    #[test]
+    fn two_field_files_of_one_name_are_refused_naming_both() {
+        let dir = crate::temp_dir::TempDir::new("experiments-sweep-one-name");
+        let field = "kind = \"constant\"\na = 0.3\nalpha = 2.0\n";
+        for folder in ["atlantic", "pacific"] {
+            std::fs::create_dir_all(dir.join(folder)).unwrap();
+            std::fs::write(dir.join(folder).join("field.toml"), field).unwrap();
+        }
+        std::fs::copy("tests/data/tiny_suite.toml", dir.join("tiny_suite.toml")).unwrap();
+        let text = TINY.replace(
+            "disturbances = [\"swirl\", \"constant\"]",
+            "disturbances = [\"atlantic/field.toml\", \"pacific/field.toml\"]",
+        );
+        assert_ne!(text, TINY);
+        let err = Profile::parse(&text, "tiny", &dir)
+            .and_then(|p| p.validate())
+            .unwrap_err();
+        assert!(
+            err.contains(
+                "`atlantic/field.toml` and `pacific/field.toml` are both labelled `field`"
+            ),
+            "{err}"
+        );
+        // Renamed, they are two fields.
+        std::fs::rename(
+            dir.join("pacific/field.toml"),
+            dir.join("pacific/pacific_field.toml"),
+        )
+        .unwrap();
+        let text = text.replace("pacific/field.toml", "pacific/pacific_field.toml");
+        let profile = Profile::parse(&text, "tiny", &dir).unwrap();
+        profile.validate().unwrap();
+        let labels: Vec<String> = profile
+            .fields()
+            .unwrap()
+            .into_iter()
+            .map(|(l, _)| l)
+            .collect();
+        assert_eq!(labels, ["field", "pacific_field"]);
     }
 
     #[test]

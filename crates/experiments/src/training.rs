@@ -204,7 +204,7 @@ pub trait Training {
 
 impl Training for Trainer {
     fn players(&self) -> &'static [&'static str] {
-        &["vehicle"]
+        &run_files::PLAYERS[..1]
     }
 
     fn iteration(&self) -> u32 {
@@ -242,7 +242,7 @@ impl Training for Trainer {
 
 impl Training for RarlTrainer {
     fn players(&self) -> &'static [&'static str] {
-        &["vehicle", "nature"]
+        &run_files::PLAYERS
     }
 
     fn iteration(&self) -> u32 {
@@ -370,6 +370,9 @@ pub mod run_files {
     pub const SUMMARY_JSON: &str = "summary.json";
     /// The final evaluation as a table.
     pub const SUMMARY_MD: &str = "summary.md";
+    /// The players a run may log (`log_{player}.csv`, [`super::log_path`]):
+    /// PPO's vehicle, and robust training's nature beside it.
+    pub const PLAYERS: [&str; 2] = ["vehicle", "nature"];
 }
 
 /// The log file of `player`.
@@ -421,7 +424,7 @@ pub fn run_training(
     let resumable = options.resume && checkpoint.exists();
     if options.resume && !resumable && config_path.exists() {
         check_continuable(dir, config)?;
-        for player in ["vehicle", "nature"] {
+        for player in run_files::PLAYERS {
             remove_if_present(&log_path(dir, player))?;
         }
         remove_if_present(&config_path)?;
