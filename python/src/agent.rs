@@ -57,6 +57,30 @@ impl PyAgent {
         })
     }
 
+    /// Pickles as its agent, environment and path in JSON (floats written
+    /// exactly), rebuilt and checked by `_agent_from_json` as a file's
+    /// agent is: what lets an `AsyncVectorEnv` of an agent's environment, or
+    /// of an attacker against it, run in subprocesses.
+    fn __reduce__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, (String, String, String))> {
+        let rebuild = py
+            .import("underwater_nav._core")?
+            .getattr("_agent_from_json")?;
+        let json = |value: serde_json::Result<String>| {
+            value.map_err(|err| AgentError::new_err(err.to_string()))
+        };
+        Ok((
+            rebuild,
+            (
+                json(serde_json::to_string(&self.agent))?,
+                json(serde_json::to_string(&self.env))?,
+                self.path.clone(),
+            ),
+        ))
+    }
+
     /// The number of values the agent observes (its environment's
     /// `obs_dim`).
     #[getter]
@@ -216,8 +240,11 @@ impl PyAgent {
 
 /// An agent's sampled actions, from its own ChaCha8 RNG.
 ///
-/// `Sampler(agent, seed)`: `act` draws the Gaussian's noise for every row in
-/// order, so the same seed and the same calls give the same actions. The
+/// `Sampler(agent, seed)`: `act` draws the Gaussian's noise one action
+/// component at a time (every row's first, then every row's second:
+/// `nn::sample_gaussian`'s order, the Rust evaluation's), so the same seed
+/// and the same calls give the same actions, and a batch of n rows is not n
+/// calls of one row. The
 /// Rust evaluation's sampled actions use the seed [`EVAL_NOISE_SEED`]
 /// (`underwater_nav.EVAL_NOISE_SEED`), one call per step for the episodes
 /// still running.
@@ -262,4 +289,25 @@ impl PySampler {
     fn agent(&self, py: Python<'_>) -> Py<PyAgent> {
         self.agent.clone_ref(py)
     }
+}
+
+/// An `Agent` from the JSON its pickle holds ([`PyAgent`]'s `__reduce__`),
+/// checked as an agent read from a file is (`ActorCritic::check_usable`,
+/// the environment validated and its observation the agent's).
+#[pyfunction]
+pub fn _agent_from_json(agent: &str, env: &str, path: String) -> PyResult<PyAgent> {
+    let refused = |err: String| AgentError::new_err(format!("a pickled Agent of {path}: {err}"));
+    let agent: ppo::ActorCritic =
+        serde_json::from_str(agent).map_err(|err| refused(err.to_string()))?;
+    agent.check_usable().map_err(refused)?;
+    let env: EnvConfig = serde_json::from_str(env).map_err(|err| refused(err.to_string()))?;
+    env.validate().map_err(|err| refused(err.to_string()))?;
+    if env.obs_dim() != agent.obs_dim {
+        return Err(refused(format!(
+            "its environment observes {} values, the agent {}",
+            env.obs_dim(),
+            agent.obs_dim
+        )));
+    }
+    Ok(PyAgent { agent, env, path })
 }

@@ -249,6 +249,12 @@ impl PyEnvConfig {
         }
         config.disturbance = field;
         config.validate().map_err(|err| config_error(&err))?;
+        // No one field: every episode draws its own (`from_rust`'s label).
+        let label = if config.randomized_disturbance.is_some() {
+            "randomized".to_owned()
+        } else {
+            label
+        };
         Ok(PyEnvConfig { config, label })
     }
 
@@ -320,10 +326,17 @@ impl PyEnvConfig {
         self.config.randomized_disturbance.is_some()
     }
 
-    /// The disturbance `(d_x, d_y)` of the config's field at `(x, y)`.
-    fn disturbance_at(&self, x: f64, y: f64) -> (f64, f64) {
+    /// The disturbance `(d_x, d_y)` of the config's field at `(x, y)`;
+    /// `ValueError` under domain randomisation, where every episode draws its
+    /// own (an environment's `disturbance_at` gives its episode's).
+    fn disturbance_at(&self, x: f64, y: f64) -> PyResult<(f64, f64)> {
+        if self.config.randomized_disturbance.is_some() {
+            return Err(PyValueError::new_err(
+                "EnvConfig.disturbance_at: this config randomises the field (randomized_disturbance): every episode draws its own, which an environment's disturbance_at gives",
+            ));
+        }
         let [dx, dy] = self.config.disturbance.at(x, y);
-        (dx, dy)
+        Ok((dx, dy))
     }
 
     /// `count` starts `(x, y, v_x, v_y)`, `count × 4`, drawn from the
@@ -364,6 +377,36 @@ impl PyEnvConfig {
     /// The config itself, as [`PyEnvConfig::__copy__`].
     fn __deepcopy__<'py>(slf: Bound<'py, Self>, _memo: &Bound<'py, PyAny>) -> Bound<'py, Self> {
         slf
+    }
+
+    /// Pickles as its JSON and label (floats written exactly), rebuilt and
+    /// validated by `_env_config_from_json`: what lets an `AsyncVectorEnv`
+    /// make its environments from an `EnvConfig` in its subprocesses.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, (String, String))> {
+        let rebuild = py
+            .import("underwater_nav._core")?
+            .getattr("_env_config_from_json")?;
+        let json = serde_json::to_string(&self.config)
+            .map_err(|err| PyValueError::new_err(err.to_string()))?;
+        Ok((rebuild, (json, self.label.clone())))
+    }
+
+    /// Two configs are equal when they make the same environment under the
+    /// same label.
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<PyEnvConfig>().is_ok_and(|other| {
+            let other = other.get();
+            other.config == self.config && other.label == self.label
+        })
+    }
+
+    /// Its hash, by its TOML (as equal configs are).
+    fn __hash__(&self) -> PyResult<u64> {
+        use std::hash::{Hash, Hasher};
+        let mut hasher = std::collections::hash_map::DefaultHasher::new();
+        self.to_toml()?.hash(&mut hasher);
+        self.label.hash(&mut hasher);
+        Ok(hasher.finish())
     }
 
     fn __repr__(&self) -> String {
@@ -1292,16 +1335,26 @@ fn read_input(
     Ok(std::borrow::Cow::Owned(bytes))
 }
 
+/// An `EnvConfig` from the JSON its pickle holds ([`PyEnvConfig`]'s
+/// `__reduce__`), validated as any config is.
+#[pyfunction]
+fn _env_config_from_json(json: &str, label: String) -> PyResult<PyEnvConfig> {
+    let config: EnvConfig = serde_json::from_str(json)
+        .map_err(|err| ConfigError::new_err(format!("a pickled EnvConfig: {err}")))?;
+    config.validate().map_err(|err| config_error(&err))?;
+    Ok(PyEnvConfig { config, label })
+}
+
 #[pymodule]
 mod _core {
     #[pymodule_export]
-    use super::agent::{AgentError, PyAgent, PySampler};
+    use super::agent::{_agent_from_json, AgentError, PyAgent, PySampler};
     #[pymodule_export]
     use super::{
-        ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv, angle_push, angle_pushes,
-        baseline_action, baseline_actions, compensator_action, intercept_action,
-        intercept_path_action, intercept_swirl_action, intercept_swirl_turning_action, nature_push,
-        nature_pushes, persistent_pushes, read_input,
+        _env_config_from_json, ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv,
+        angle_push, angle_pushes, baseline_action, baseline_actions, compensator_action,
+        intercept_action, intercept_path_action, intercept_swirl_action,
+        intercept_swirl_turning_action, nature_push, nature_pushes, persistent_pushes, read_input,
     };
 
     use pyo3::prelude::*;

@@ -220,7 +220,11 @@ def test_the_compensator_checks_its_friction():
     for friction, value in ((-1.0, "-1"), (1e300, "1e300")):
         with pytest.raises(ValueError, match=exact(f"compensator_action: friction must be in [0, 100] per second, got {value}")):
             underwater_nav.compensator_action(ESTIMATE, friction=friction)
-    assert underwater_nav.compensator_action(ESTIMATE, friction=100.0)
+    # Under the paper's Δ = 0.1 s, k_f·Δ ≤ 2 (the Euler step's stability):
+    # at most 20 per second.
+    assert underwater_nav.compensator_action(ESTIMATE, friction=20.0)
+    with pytest.raises(ValueError, match=r"compensator_action: friction must be at most 2 / dt .*got 100"):
+        underwater_nav.compensator_action(ESTIMATE, friction=100.0)
 
 
 # --- 7. committed job results -----------------------------------------------------

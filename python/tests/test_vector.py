@@ -293,3 +293,30 @@ def test_two_threads_at_once_are_told_so_and_change_nothing():
     np.testing.assert_array_equal(shared.steps(), alone.steps())
     np.testing.assert_array_equal(shared.episodes_finished(), alone.episodes_finished())
     np.testing.assert_array_equal(shared.step(actions)[0], alone.step(actions)[0])
+
+
+def test_gymnasiums_vector_wrappers_take_the_env_as_the_readme_says():
+    import gymnasium.wrappers.vector as vector_wrappers
+
+    envs = gym.make_vec(underwater_nav.ENV_ID, num_envs=3, disturbance="swirl")
+    for wrapper in (vector_wrappers.RecordEpisodeStatistics, vector_wrappers.ClipAction, vector_wrappers.NormalizeReward):
+        wrapped = wrapper(envs)
+        wrapped.reset(seed=0)
+        wrapped.step(np.zeros((3, 2), dtype=np.float32))
+    with pytest.raises(ValueError, match="autoreset_mode"):
+        vector_wrappers.NormalizeObservation(envs)
+    # The single env wrapped, then vectorised.
+    synced = gym.make_vec(
+        underwater_nav.ENV_ID,
+        num_envs=3,
+        vectorization_mode="sync",
+        wrappers=[gym.wrappers.NormalizeObservation],
+        disturbance="swirl",
+    )
+    observations, _ = synced.reset(seed=0)
+    assert observations.shape == (3, 4)
+    # And a randomising config names no one field.
+    config = underwater_nav.make_config(config={"randomized_disturbance": {}})
+    assert config.label == "randomized"
+    with pytest.raises(ValueError, match="randomises the field"):
+        config.disturbance_at(0.0, 0.0)

@@ -98,7 +98,9 @@ class Agent:
         """A policy that samples its Gaussian, from a ChaCha8 RNG seeded
         with ``seed`` (the Rust evaluation's sampled actions use
         :data:`EVAL_NOISE_SEED`): ``sampler.act(observations)`` (or
-        ``sampler(observations)``) draws every row's noise in order."""
+        ``sampler(observations)``) draws a call's noise one action component at
+        a time (every row's first, then every row's second, as the Rust
+        evaluation does): a batch of n rows is not n calls of one row."""
         return Sampler(self._agent, check_seed(seed))
 
     def config(self, disturbance: Any = None) -> _core.EnvConfig:

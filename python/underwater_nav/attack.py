@@ -12,7 +12,7 @@ any vehicle policy, ours or yours.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, NoReturn
 
 import gymnasium as gym
 import numpy as np
@@ -21,7 +21,7 @@ from gymnasium import spaces
 from . import _core
 from .adversary import NATURE_BUDGET, angle_push
 from .agent import Agent
-from .envs import UnderwaterNavEnv, check_seed
+from .envs import UnderwaterNavEnv, check_seed, refuse_copy
 
 
 MAX_BUDGET = _core.MAX_BUDGET
@@ -110,3 +110,8 @@ class AttackerEnv(gym.Env):
         # bit for bit the Rust attack's disturbance.
         self._observation, _, terminated, truncated, info = self.vehicle.step(vehicle_action, push=push)
         return self._observation, 1.0, terminated, truncated, info
+
+    def __copy__(self) -> NoReturn:
+        """Refused (:func:`underwater_nav.envs.refuse_copy`): its vehicle's
+        simulator lives in Rust."""
+        refuse_copy(self)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NoReturn
 
 import gymnasium as gym
 import numpy as np
@@ -22,12 +22,15 @@ def make_config(disturbance: Any = None, memory: Any = None, config: dict | None
 
     ``memory``: ``False``/``"none"`` (4 values), ``True``/``"state"`` (the
     paper's ``[s_n, s_{n-1}]``, 8), ``"estimate"`` (``[s_n, d̂_{n-1}]``, 6),
-    ``"state_action"`` (10) or ``{"history": k}`` (``4 + 6k``, 1 ≤ k ≤ 8).
+    ``"state_action"`` (10), ``{"history": k}`` (``4 + 6k``, 1 ≤ k ≤ 8) or
+    ``{"estimates": k}`` (``4 + 2k``, 1 ≤ k ≤ 8).
 
     ``config``: the other keys of the Rust ``EnvConfig`` (``dt``,
     ``friction``, ``goal_radius``, ``max_episode_steps``,
     ``start_position_bound``, ``start_velocity_bound``,
-    ``randomized_disturbance``), as in its TOML form.
+    ``randomized_disturbance``, ``probes``, and a prior's ``prior``,
+    ``residual_scale``, ``clip_residual``, ``observe_memory``,
+    ``replan_every``, ``replan_on_misfit``), as in its TOML form.
 
     ``config`` may also be an :class:`EnvConfig` (an agent's
     ``env_config``, say): it is used as it is, or with ``disturbance``
@@ -42,6 +45,16 @@ def make_config(disturbance: Any = None, memory: Any = None, config: dict | None
             raise TypeError("an EnvConfig holds its memory: pass memory only with a dict config")
         return config if disturbance is None else config.under(disturbance)
     return _core.EnvConfig(disturbance=disturbance, memory=memory, config=config)
+
+
+def refuse_copy(env: Any) -> NoReturn:
+    """Raises ``TypeError`` for a copy of ``env``: its simulator lives in
+    Rust, and a shallow copy would share it (stepping one would step both),
+    as a deep copy or a pickle cannot be made of it at all."""
+    raise TypeError(
+        f"{type(env).__name__} cannot be copied (its simulator lives in Rust, and a copy would share it): "
+        "make another from the same arguments, e.g. gym.make(env.spec)"
+    )
 
 
 def observation_space(config: _core.EnvConfig, dtype: Any) -> spaces.Box:
@@ -174,3 +187,7 @@ class UnderwaterNavEnv(gym.Env):
     def disturbance_at(self, x: float, y: float) -> tuple[float, float]:
         """The current episode's field at ``(x, y)``."""
         return self._env.disturbance_at(x, y)
+
+    def __copy__(self) -> NoReturn:
+        """Refused (:func:`refuse_copy`)."""
+        refuse_copy(self)

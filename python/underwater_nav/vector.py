@@ -4,14 +4,14 @@
 from __future__ import annotations
 
 import functools
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, TypeVar, NoReturn
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
-from .envs import action_space, check_seed, entropy_seed, make_config, observation_space
+from .envs import action_space, check_seed, entropy_seed, make_config, observation_space, refuse_copy
 
 MAX_ENVS = _core.MAX_ENVS
 """The most environments one vector env holds (as many as a held-out suite
@@ -202,6 +202,10 @@ class UnderwaterNavVectorEnv(VectorEnv):
     def episodes_finished(self) -> np.ndarray:
         """How many episodes each environment has finished, ``int64``."""
         return self._batch.episodes_finished().astype(np.int64)
+
+    def __copy__(self) -> NoReturn:
+        """Refused (:func:`underwater_nav.envs.refuse_copy`)."""
+        refuse_copy(self)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release: the batch lives in this process."""

@@ -143,7 +143,9 @@ impl Attack {
                 json(serde_json::to_string_pretty(&result.attacker)),
                 experiments::logs_csv(&result.log),
             ];
-            for (file, contents) in OUT_FILES.into_iter().zip(contents) {
+            // The report last: it marks the folder as holding an attack
+            // (see above), so a write that fails before it leaves none.
+            for (file, contents) in OUT_FILES.into_iter().zip(contents).rev() {
                 let path = dir.join(file);
                 write_atomic(&path, contents.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;

@@ -71,9 +71,15 @@ impl Reproduce {
         if let Some(dir) = &self.authors {
             paths.authors = Some(authors_res(dir).map_err(anyhow::Error::msg)?);
         }
-        // One sweep of a profile at a time: two would run each job twice.
-        let _lock = FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
-            .map_err(anyhow::Error::msg)?;
+        // One sweep of a profile at a time (two would run each job twice),
+        // but its shards, whose jobs are apart, side by side (a cluster's
+        // array, docs/slurm.md).
+        let what = format!("profile `{}`", profile.name);
+        let _lock = match &self.shard {
+            Some(_) => FolderLock::acquire_shared(&paths.results, &what),
+            None => FolderLock::acquire(&paths.results, &what),
+        }
+        .map_err(anyhow::Error::msg)?;
         if self.fresh && self.authors.is_none() && has_authors_results(&paths, &profile) {
             // Starting over without the authors' files: their rows cannot be
             // made again, so they go with the rest.

@@ -551,6 +551,44 @@ fn attack_out_never_replaces_its_starts() {
 }
 
 #[test]
+fn an_attack_that_fails_to_write_leaves_no_report() {
+    // The trained attacker cannot be written (a folder is in its place):
+    // the report, which marks the folder as done, is not written either,
+    // so the attack can be run again once the folder is put right.
+    let dir = temp_dir("attackpartial");
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("attacker.json")).unwrap();
+    let starts = dir.join("starts.csv");
+    std::fs::write(&starts, "x,y,vx,vy\n3.0,4.0,0.0,0.0\n").unwrap();
+    let attack = || {
+        xtask(&[
+            "attack",
+            "--baseline",
+            "--iterations",
+            "1",
+            "--quiet",
+            "--starts",
+            starts.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let output = attack();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success() && stderr.contains("attacker.json"),
+        "{stderr}"
+    );
+    assert!(!out.join("attack.json").exists(), "a report was written");
+    std::fs::remove_dir(out.join("attacker.json")).unwrap();
+    let output = attack();
+    assert!(output.status.success(), "{output:?}");
+    for file in ["attack.json", "attacker.json", "log_attacker.csv"] {
+        assert!(out.join(file).is_file(), "no {file}");
+    }
+}
+
+#[test]
 fn attack_prints_a_tiny_budget_short() {
     let dir = temp_dir("attackbudget");
     let starts = dir.join("starts.csv");

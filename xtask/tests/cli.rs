@@ -837,6 +837,33 @@ fn a_second_sweep_of_a_profile_is_refused_while_one_runs() {
     );
     assert!(!dir.join("runs").exists(), "the refused sweep trained");
     drop(held);
+    // Another shard's claim is shared: a shard runs beside it, and the
+    // whole sweep waits for both.
+    let other_shard =
+        experiments::FolderLock::acquire_shared(&dir.join("results/tiny"), "held").unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--config", "tiny.toml", "--quiet"])
+        .args(["--shard", "2/16", "--threads", "1"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains("jobs of other shards are not done yet"),
+        "{stderr}"
+    );
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--config", "tiny.toml", "--quiet"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        !output.status.success() && stderr.contains("profile `tiny` is in use by another process"),
+        "{stderr}"
+    );
+    drop(other_shard);
     // And --threads 0 is refused rather than run on one.
     let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
         .args(["reproduce", "--config", "tiny.toml", "--threads", "0"])

@@ -327,6 +327,14 @@ impl EnvConfig {
             "in [0, 100] per second",
             (0.0..=100.0).contains(&self.friction),
         )?;
+        // Eq. (1)'s explicit Euler step scales the velocity by 1 − k_f·Δ:
+        // beyond 2 it grows without bound, alternating in sign, to inf.
+        check(
+            "friction",
+            self.friction,
+            "at most 2 / dt (friction · dt ≤ 2, where the explicit Euler step of eq. (1) is stable; beyond, the velocity grows without bound)",
+            self.friction * self.dt <= 2.0,
+        )?;
         check(
             "goal_radius",
             self.goal_radius,

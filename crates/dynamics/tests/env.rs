@@ -1504,6 +1504,22 @@ fn config_refuses_impossible_parameters_by_name() {
             "env config: `friction` must be in [0, 100] per second, got -0.5",
         ),
         (
+            // k_f·Δ = 2.5: the Euler step would scale the velocity by -1.5.
+            EnvConfig {
+                friction: 25.0,
+                ..EnvConfig::default()
+            },
+            "env config: `friction` must be at most 2 / dt (friction · dt ≤ 2, where the explicit Euler step of eq. (1) is stable; beyond, the velocity grows without bound), got 25",
+        ),
+        (
+            EnvConfig {
+                dt: 10.0,
+                friction: 10.0,
+                ..EnvConfig::default()
+            },
+            "env config: `friction` must be at most 2 / dt (friction · dt ≤ 2, where the explicit Euler step of eq. (1) is stable; beyond, the velocity grows without bound), got 10",
+        ),
+        (
             EnvConfig {
                 goal_radius: 0.0,
                 ..EnvConfig::default()
@@ -1639,4 +1655,36 @@ proptest! {
         env.step(action);
         prop_assert!(env.state().is_finite(), "{:?}", env.state());
     }
+}
+
+#[test]
+fn the_stability_bound_on_friction_is_where_trajectories_stay_finite() {
+    // At k_f·Δ = 2 the Euler step flips the velocity's sign without growth:
+    // a long episode under full thrust and the strongest field stays
+    // finite. Just beyond, it is refused (it overflowed to inf within a
+    // few hundred steps).
+    let edge = EnvConfig {
+        dt: 10.0,
+        friction: 0.2,
+        max_episode_steps: 100_000,
+        disturbance: Field::Constant {
+            a: 100.0,
+            alpha: 0.3,
+        },
+        ..EnvConfig::default()
+    };
+    let mut env = NavEnv::new(edge.clone(), 0).unwrap();
+    env.reset_with_seed(1);
+    for _ in 0..100_000 {
+        let step = env.step([1.0, 0.0]);
+        assert!(step.observation.iter().all(|v| v.is_finite()));
+        if step.terminated || step.truncated {
+            break;
+        }
+    }
+    let beyond = EnvConfig {
+        friction: 0.2 + 1e-9,
+        ..edge
+    };
+    assert!(NavEnv::new(beyond, 0).is_err());
 }

@@ -9,10 +9,12 @@ pub use disturbances::{NamedField, resolve_disturbance, toml_error};
 
 use crate::eval::Episode;
 
-/// An exclusive claim on a folder's work (a profile's results, a run),
-/// held while the value lives: the OS's advisory lock on `<folder>/.lock`,
-/// which a process's death releases, however it dies. A second process
-/// asking for it is refused at once.
+/// A claim on a folder's work (a profile's results, a run), held while the
+/// value lives: the OS's advisory lock on `<folder>/.lock`, which a
+/// process's death releases, however it dies. Exclusive ([`FolderLock::acquire`])
+/// or shared ([`FolderLock::acquire_shared`]: the shards of one sweep work
+/// side by side, while a whole sweep or a table waits for none of them); a
+/// claim the lock cannot take at once is refused at once.
 #[derive(Debug)]
 pub struct FolderLock {
     _file: std::fs::File,
@@ -22,9 +24,19 @@ pub struct FolderLock {
 pub const LOCK_FILE: &str = ".lock";
 
 impl FolderLock {
-    /// Locks `folder` (made if absent); `what` names its work in the error,
-    /// e.g. "profile `quick`".
+    /// Locks `folder` (made if absent) for this process alone; `what` names
+    /// its work in the error, e.g. "profile `quick`".
     pub fn acquire(folder: &Path, what: &str) -> Result<FolderLock, String> {
+        Self::claim(folder, what, false)
+    }
+
+    /// Locks `folder` (made if absent) beside other shared claims, against
+    /// an exclusive one.
+    pub fn acquire_shared(folder: &Path, what: &str) -> Result<FolderLock, String> {
+        Self::claim(folder, what, true)
+    }
+
+    fn claim(folder: &Path, what: &str, shared: bool) -> Result<FolderLock, String> {
         if folder.exists() && !folder.is_dir() {
             return Err(format!(
                 "{} is a file, not a folder: choose another",
@@ -39,7 +51,12 @@ impl FolderLock {
             .write(true)
             .open(&path)
             .map_err(|e| format!("{}: {e}", path.display()))?;
-        match file.try_lock() {
+        let locked = if shared {
+            file.try_lock_shared()
+        } else {
+            file.try_lock()
+        };
+        match locked {
             Ok(()) => Ok(FolderLock { _file: file }),
             Err(std::fs::TryLockError::WouldBlock) => Err(format!(
                 "{what} is in use by another process (it holds {}): wait for it to finish",
@@ -62,6 +79,13 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
         return Err(format!(
             "cannot write {}: it is a directory",
             path.display()
+        ));
+    }
+    if let Some(file) = parent.ancestors().find(|folder| folder.is_file()) {
+        return Err(format!(
+            "cannot write {}: {} is a file, not a folder",
+            path.display(),
+            file.display()
         ));
     }
     std::fs::create_dir_all(&parent)
@@ -262,18 +286,44 @@ impl EpisodeWriter {
         Ok(())
     }
 
-    /// Flushes the rows to disk and puts the file in place.
+    /// Flushes the rows to disk and puts the file in place; on an error,
+    /// removes the temporary (the file at `path` is as it was). Removes the
+    /// temporaries that killed writers of `path` left ([`ppo::STALE_AFTER`]).
     pub fn finish(mut self) -> Result<(), String> {
         let writer = self.writer.take().expect("finished once");
-        let file = writer
+        let finished = writer
             .into_inner()
-            .map_err(|e| format!("{}: {e}", self.path.display()))?
-            .into_inner()
-            .map_err(|e| format!("{}: {e}", self.path.display()))?;
-        file.sync_all()
-            .map_err(|e| format!("{}: {e}", self.path.display()))?;
-        std::fs::rename(&self.temporary, &self.path)
-            .map_err(|e| format!("{}: {e}", self.path.display()))
+            .map_err(|e| e.to_string())
+            .and_then(|buffer| buffer.into_inner().map_err(|e| e.to_string()))
+            .and_then(|file| file.sync_all().map_err(|e| e.to_string()))
+            .and_then(|()| std::fs::rename(&self.temporary, &self.path).map_err(|e| e.to_string()));
+        if let Err(e) = finished {
+            let _ = std::fs::remove_file(&self.temporary);
+            return Err(format!("{}: {e}", self.path.display()));
+        }
+        if let (Some(parent), Some(name)) = (self.temporary.parent(), self.path.file_name()) {
+            ppo::remove_temporaries(parent, &name.to_string_lossy(), ppo::STALE_AFTER);
+        }
+        Ok(())
+    }
+}
+
+/// Removes the temporaries of a run's own files in `dir` (its checkpoint,
+/// config, summaries and logs) that killed writers left, whatever their
+/// age: the caller holds the run's lock, which every writer of them takes.
+pub(crate) fn remove_run_temporaries(dir: &Path) {
+    use crate::run_files;
+    let logs = run_files::PLAYERS.map(|player| format!("log_{player}.csv"));
+    for name in [
+        run_files::CHECKPOINT,
+        run_files::CONFIG,
+        run_files::SUMMARY_JSON,
+        run_files::SUMMARY_MD,
+    ]
+    .into_iter()
+    .chain(logs.iter().map(String::as_str))
+    {
+        ppo::remove_temporaries(dir, name, std::time::Duration::ZERO);
     }
 }
 
@@ -306,6 +356,55 @@ mod tests {
         );
         drop(first);
         FolderLock::acquire(&dir, "profile `x`").unwrap();
+    }
+
+    #[test]
+    fn shared_claims_stand_together_and_against_an_exclusive_one() {
+        let dir = temp_dir("shared-lock");
+        let one = FolderLock::acquire_shared(&dir, "shard 1").unwrap();
+        let two = FolderLock::acquire_shared(&dir, "shard 2").unwrap();
+        let err = FolderLock::acquire(&dir, "profile `x`").unwrap_err();
+        assert!(err.contains("in use by another process"), "{err}");
+        drop((one, two));
+        let whole = FolderLock::acquire(&dir, "profile `x`").unwrap();
+        let err = FolderLock::acquire_shared(&dir, "shard 1").unwrap_err();
+        assert!(err.starts_with("shard 1 is in use"), "{err}");
+        drop(whole);
+    }
+
+    #[test]
+    fn an_episode_file_leaves_no_temporary_whether_or_not_it_is_put_in_place() {
+        let dir = temp_dir("episode-temporaries");
+        let path = dir.join("e.csv");
+        // A killed writer's temporary, an hour old, and a live one's.
+        let stale = dir.join(".e.csv.4242.tmp");
+        let live = dir.join(".e.csv.4343.tmp");
+        for temporary in [&stale, &live] {
+            std::fs::write(temporary, "x,y\n").unwrap();
+        }
+        std::fs::File::options()
+            .write(true)
+            .open(&stale)
+            .unwrap()
+            .set_modified(std::time::SystemTime::now() - std::time::Duration::from_secs(3600))
+            .unwrap();
+        EpisodeWriter::create(&path).unwrap().finish().unwrap();
+        assert!(path.is_file() && !stale.exists() && live.exists());
+        std::fs::remove_file(&live).unwrap();
+        // A rename that fails (a folder in the file's place) removes its
+        // temporary too.
+        let blocked = dir.join("blocked.csv");
+        let writer = EpisodeWriter::create(&blocked).unwrap();
+        std::fs::create_dir(&blocked).unwrap();
+        std::fs::write(blocked.join("inside"), "").unwrap();
+        let err = writer.finish().unwrap_err();
+        assert!(err.contains("blocked.csv"), "{err}");
+        let mut left: Vec<String> = std::fs::read_dir(&*dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, ["blocked.csv", "e.csv"]);
     }
 
     #[test]

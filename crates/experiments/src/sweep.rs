@@ -31,7 +31,7 @@ use crate::robustness::{
 use crate::starts::paper_test_starts;
 use crate::suite::Suite;
 use crate::training::{
-    Algo, RunOptions, TrainConfig, load_checkpoint, log_path, run_files, run_training,
+    Algo, RunOptions, TrainConfig, finished_log, load_checkpoint, run_files, run_training,
 };
 
 /// How the authors' agents' method names begin (`authors_ppo`, ...): no
@@ -1462,7 +1462,9 @@ pub fn run_job(
                     ));
                 }
             }
-            let finished = dir.join(run_files::SUMMARY_JSON).exists() && !extends;
+            // A summary emptied or cut (a disk error) marks no finished
+            // run: resuming the finished checkpoint writes it again.
+            let finished = crate::training::summary_is_whole(&dir) && !extends;
             if !finished {
                 if !has_config && dir.exists() {
                     // Made but never configured (killed before its first
@@ -1494,11 +1496,21 @@ pub fn run_job(
                     dir.display()
                 ));
             }
+            // Every player's log whole before anything is made of it.
+            let logs = training
+                .players()
+                .iter()
+                .map(|player| finished_log(&dir, player, training.iteration()))
+                .collect::<Result<Vec<_>, String>>()?;
+            let curve = logs[0]
+                .iter()
+                .map(|row| row.return_mean.is_finite().then_some(row.return_mean))
+                .collect();
             let agent = training.vehicle();
             let evaluations = evaluate_learned(profile, job, agent, &evaluated)?;
             JobResult {
                 job: job.clone(),
-                curve: read_curve(&log_path(&dir, "vehicle"))?,
+                curve,
                 robustness: job_robustness(
                     profile,
                     job,
@@ -1538,8 +1550,12 @@ pub fn run_job(
             }
         }
     };
-    let json = serde_json::to_string(&result).expect("a job result serialises");
+    // What the tables would refuse is never written.
     let path = paths.job_result(job);
+    result
+        .check(profile)
+        .map_err(|e| format!("{}: {e} (not written)", path.display()))?;
+    let json = serde_json::to_string(&result).expect("a job result serialises");
     crate::write_atomic(&path, json.as_bytes()).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(result)
 }
@@ -1622,32 +1638,29 @@ fn positions(trajectory: &[State]) -> Vec<[f64; 2]> {
         .collect()
 }
 
-fn read_curve(path: &Path) -> Result<Vec<Option<f64>>, String> {
-    let mut reader =
-        csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    reader
-        .deserialize::<ppo::IterationLog>()
-        .map(|row| {
-            row.map(|r| r.return_mean.is_finite().then_some(r.return_mean))
-                .map_err(|e| format!("{}: {e}", path.display()))
-        })
-        .collect()
+/// The lock of `job`'s run, for `--fresh` to empty it, if it has a run
+/// folder: a run that another process is training is refused, naming it.
+fn fresh_lock(paths: &SweepPaths, job: &Job) -> Result<Option<crate::files::FolderLock>, String> {
+    let dir = paths.run_dir(job);
+    if !dir.exists() {
+        return Ok(None);
+    }
+    crate::files::FolderLock::acquire(
+        &dir,
+        &format!("run {} (to start it over with --fresh)", dir.display()),
+    )
+    .map(Some)
 }
 
-/// Deletes a job's result and its run for `--fresh`, under the run's lock:
-/// a run that another process is training is refused, untouched. Errors
-/// name the path.
-fn clear_job(paths: &SweepPaths, job: &Job) -> Result<(), String> {
+/// Deletes a job's result and, under its `lock` ([`fresh_lock`]), its run,
+/// for `--fresh`. Errors name the path.
+fn clear_job(
+    paths: &SweepPaths,
+    job: &Job,
+    lock: Option<&crate::files::FolderLock>,
+) -> Result<(), String> {
     let result = paths.job_result(job);
     let dir = paths.run_dir(job);
-    let lock = if dir.exists() {
-        Some(crate::files::FolderLock::acquire(
-            &dir,
-            &format!("run {} (to start it over with --fresh)", dir.display()),
-        )?)
-    } else {
-        None
-    };
     match std::fs::remove_file(&result) {
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
             return Err(format!("{}: {e}", result.display()));
@@ -1734,8 +1747,14 @@ pub fn run_sweep(
 ) -> Result<Vec<(String, String)>, String> {
     profile.validate()?;
     if fresh {
-        for job in jobs {
-            clear_job(paths, job)?;
+        // Every run's lock first: a run another process trains refuses the
+        // whole --fresh before anything is deleted.
+        let locks = jobs
+            .iter()
+            .map(|job| fresh_lock(paths, job))
+            .collect::<Result<Vec<_>, String>>()?;
+        for (job, lock) in jobs.iter().zip(&locks) {
+            clear_job(paths, job, lock.as_ref())?;
         }
     }
     let mut pending = Vec::new();
@@ -1743,6 +1762,10 @@ pub fn run_sweep(
         if read_job_result(paths, profile, job)?.is_none() {
             pending.push(job.clone());
         }
+    }
+    // Where every result goes, before any job trains for it.
+    if let Some(job) = pending.first() {
+        crate::files::check_writable(&paths.job_result(job))?;
     }
     start_longest_first(profile, &mut pending);
     let total_iterations: u64 = pending

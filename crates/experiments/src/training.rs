@@ -402,6 +402,12 @@ pub fn run_training(
     progress: Option<&indicatif::ProgressBar>,
 ) -> Result<RunSummary, String> {
     config.validate()?;
+    if dir.is_file() {
+        return Err(format!(
+            "{} is a file, not a folder: choose another",
+            dir.display()
+        ));
+    }
     if options.resume && !dir.join(run_files::CONFIG).exists() {
         if dir.join(run_files::CHECKPOINT).exists() {
             return Err(format!(
@@ -417,6 +423,7 @@ pub fn run_training(
     }
     // One process at a time in a run directory.
     let _lock = crate::files::FolderLock::acquire(dir, &format!("run {}", dir.display()))?;
+    crate::files::remove_run_temporaries(dir);
     let checkpoint = dir.join(run_files::CHECKPOINT);
     let config_path = dir.join(run_files::CONFIG);
     // A run killed before its first checkpoint trained nothing that was
@@ -524,6 +531,11 @@ pub fn run_training(
         if iteration.is_multiple_of(config.checkpoint_every)
             || iteration == training.total_iterations()
         {
+            // The logs on disk before the checkpoint that counts their rows:
+            // after a power cut the checkpoint is never ahead of them.
+            for player in training.players() {
+                sync_log(&log_path(dir, player))?;
+            }
             training.save(&checkpoint).map_err(|e| e.to_string())?;
         }
     }
@@ -566,11 +578,13 @@ fn check_continuable(dir: &Path, config: &TrainConfig) -> Result<bool, String> {
     if stored.extends_to(config) {
         return Ok(true);
     }
-    let annealing = stored.ppo.anneal_lr
-        && stored
-            .result_differences(config)
-            .iter()
-            .all(|d| d.starts_with("ppo.iterations "));
+    let only_iterations = stored
+        .result_differences(config)
+        .iter()
+        .all(|d| d.starts_with("ppo.iterations "));
+    let annealing =
+        stored.ppo.anneal_lr && only_iterations && config.ppo.iterations > stored.ppo.iterations;
+    let shorter = only_iterations && config.ppo.iterations < stored.ppo.iterations;
     // More iterations alone would be allowed: not named among the refused.
     let extendable = config.ppo.iterations > stored.ppo.iterations && !stored.ppo.anneal_lr;
     let refused: Vec<&str> = differences
@@ -584,6 +598,8 @@ fn check_continuable(dir: &Path, config: &TrainConfig) -> Result<bool, String> {
         refused.join(", "),
         if annealing {
             "; it cannot train on to more iterations, as its learning rates anneal over its length"
+        } else if shorter {
+            "; a run is never cut to fewer iterations than it was made for: train a new one"
         } else {
             ""
         }
@@ -725,6 +741,16 @@ pub fn logs_csv(logs: &[IterationLog]) -> String {
     String::from_utf8(writer.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
 }
 
+/// Flushes the log at `path` to disk ([`append_log`] leaves its rows to
+/// the OS).
+fn sync_log(path: &Path) -> Result<(), String> {
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .and_then(|file| file.sync_data())
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
 /// Appends one row to a CSV log, writing the header if the file is new.
 fn append_log(path: &Path, log: &IterationLog) -> Result<(), String> {
     // A new or empty log starts with its header.
@@ -754,49 +780,103 @@ fn append_log(path: &Path, log: &IterationLog) -> Result<(), String> {
 /// is missing, rather than continued with gaps.
 fn trimmed_log(path: &Path, iteration: u32) -> Result<Vec<u8>, String> {
     let refuse = |what: String| {
-        Err(format!(
+        format!(
             "cannot resume: {}: {what}; the checkpoint is at iteration {iteration} (restore the log, or start the run over)",
             path.display()
-        ))
+        )
     };
+    let (rows, _) = log_rows(path, iteration, &refuse)?;
     let mut writer = csv::Writer::from_writer(Vec::new());
-    if iteration > 0 {
-        if !path.exists() {
-            return refuse("the log is missing".into());
-        }
-        let mut reader =
-            csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let header = reader
-            .headers()
-            .map_err(|e| format!("{}: {e}", path.display()))?;
-        if header.get(0) != Some("iteration") {
-            return refuse("its header line is missing or damaged (corrupt log)".into());
-        }
-        let mut rows = reader.deserialize::<IterationLog>();
-        for expected in 1..=iteration {
-            let row = match rows.next() {
-                None => {
-                    return refuse(format!(
-                        "it ends before iteration {expected} (rows {expected} to {iteration} are missing)"
-                    ));
-                }
-                Some(row) => row.map_err(|e| {
-                    format!(
-                        "cannot resume: {}: corrupt log, at or before the checkpoint's iteration {iteration} ({e})",
-                        path.display()
-                    )
-                })?,
-            };
-            if row.iteration != expected {
-                return refuse(format!(
-                    "row {expected} is iteration {} (expected {expected}): rows are missing or out of order",
-                    row.iteration
-                ));
-            }
-            writer.serialize(row).map_err(|e| e.to_string())?;
-        }
+    for row in rows {
+        writer.serialize(row).map_err(|e| e.to_string())?;
     }
     writer.into_inner().map_err(|e| e.to_string())
+}
+
+/// Whether the run in `dir` holds a whole `summary.json` (what marks it
+/// finished): one that reads as a summary's JSON object, not one emptied or
+/// cut by a disk error.
+pub(crate) fn summary_is_whole(dir: &Path) -> bool {
+    disturbances::read_input(&dir.join(run_files::SUMMARY_JSON))
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
+        .is_some_and(|summary| summary.get("evaluations").is_some())
+}
+
+/// The log of `player` in the finished run in `dir`, trained for
+/// `iterations`: exactly iterations 1 to `iterations`, in order, as a run
+/// that finished wrote it ([`log_rows`]; nothing after them, which only a
+/// killed run leaves). A log emptied, cut, doubled or reordered since is
+/// refused, naming the file, before anything is made from it.
+pub(crate) fn finished_log(
+    dir: &Path,
+    player: &str,
+    iterations: u32,
+) -> Result<Vec<IterationLog>, String> {
+    let path = log_path(dir, player);
+    let refuse = |what: String| {
+        format!(
+            "{}: {what}; the run finished at iteration {iterations} (restore the log, or start the job over with --fresh)",
+            path.display()
+        )
+    };
+    let (rows, more) = log_rows(&path, iterations, &refuse)?;
+    if more {
+        return Err(refuse(format!(
+            "it holds rows after iteration {iterations}"
+        )));
+    }
+    Ok(rows)
+}
+
+/// The rows for iterations 1 to `iteration` of the CSV log at `path`,
+/// checked (its header, each row readable, the iterations in order), and
+/// whether anything follows them (unread); `refuse` words what is wrong.
+fn log_rows(
+    path: &Path,
+    iteration: u32,
+    refuse: &dyn Fn(String) -> String,
+) -> Result<(Vec<IterationLog>, bool), String> {
+    if iteration == 0 {
+        return Ok((Vec::new(), false));
+    }
+    if !path.exists() {
+        return Err(refuse("the log is missing".into()));
+    }
+    let mut reader =
+        csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let header = reader
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    if header.get(0) != Some("iteration") {
+        return Err(refuse(
+            "its header line is missing or damaged (corrupt log)".into(),
+        ));
+    }
+    let mut rows = reader.deserialize::<IterationLog>();
+    let mut kept = Vec::with_capacity(iteration as usize);
+    for expected in 1..=iteration {
+        let row = match rows.next() {
+            None => {
+                return Err(refuse(format!(
+                    "it ends before iteration {expected} (rows {expected} to {iteration} are missing)"
+                )));
+            }
+            Some(row) => row.map_err(|e| {
+                refuse(format!(
+                    "corrupt log, at or before iteration {iteration} ({e})"
+                ))
+            })?,
+        };
+        if row.iteration != expected {
+            return Err(refuse(format!(
+                "row {expected} is iteration {} (expected {expected}): rows are missing or out of order",
+                row.iteration
+            )));
+        }
+        kept.push(row);
+    }
+    Ok((kept, rows.next().is_some()))
 }
 
 /// The summary as a Markdown table.

@@ -123,6 +123,12 @@ fn a_finished_training_run_is_refused_as_a_new_run() {
         err.contains("holds a checkpoint but no config.toml: restore it"),
         "{err}"
     );
+    // A file where the run would be, resumed or not.
+    for resume in [false, true] {
+        let err =
+            run_training(&root.join("something"), &config, options(resume), None).unwrap_err();
+        assert!(err.contains("something is a file, not a folder"), "{err}");
+    }
 }
 
 /// A PPO run small enough for a test, checkpointed every iteration.
@@ -576,6 +582,14 @@ fn a_finished_run_trains_on_to_more_iterations_when_that_is_sound() {
         err.contains("ppo.iterations (2 against 4)") && err.contains("anneal over its length"),
         "{err}"
     );
+    // Fewer iterations are refused as such, annealed or not.
+    let err = run_training(&annealed, &config(1, true), options(true), None).unwrap_err();
+    assert!(
+        err.contains("ppo.iterations (2 against 1)")
+            && err.contains("never cut to fewer iterations")
+            && !err.contains("more iterations"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -799,4 +813,192 @@ fn job_files_stay_in_their_folders_and_never_share_a_name() {
         Path::new("tests/data"),
     )
     .unwrap();
+}
+
+#[test]
+fn a_finished_run_whose_log_was_damaged_makes_no_result() {
+    let root = temp_root("damaged-log");
+    let (profile, paths, ppo_job) = tiny_ppo_job(&root);
+    let robust_job = jobs(&profile)
+        .into_iter()
+        .find(|j| j.method == Method::RobustMemory)
+        .unwrap();
+    let both = [ppo_job.clone(), robust_job.clone()];
+    assert!(
+        run_sweep(&paths, &profile, &both, 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    let results: Vec<Vec<u8>> = both
+        .iter()
+        .map(|job| std::fs::read(paths.job_result(job)).unwrap())
+        .collect();
+    let dir = paths.run_dir(&ppo_job);
+    let log = dir.join("log_vehicle.csv");
+    let full = std::fs::read_to_string(&log).unwrap();
+    let lines: Vec<&str> = full.lines().collect();
+    assert_eq!(lines.len(), 3, "{full}");
+    // Emptied, cut, a row lost and another doubled (as many rows as
+    // before), a row too many: the job is refused naming the log, and no
+    // result is written from it.
+    for (damaged, expected) in [
+        (String::new(), "header line is missing"),
+        (
+            format!("{}\n{}\n", lines[0], lines[1]),
+            "ends before iteration 2",
+        ),
+        (
+            format!("{}\n{}\n{}\n", lines[0], lines[2], lines[2]),
+            "row 1 is iteration 2",
+        ),
+        (
+            format!("{full}{}\n", lines[2]),
+            "holds rows after iteration 2",
+        ),
+    ] {
+        std::fs::write(&log, &damaged).unwrap();
+        std::fs::remove_file(paths.job_result(&ppo_job)).unwrap_or(());
+        let failures = run_sweep(
+            &paths,
+            &profile,
+            std::slice::from_ref(&ppo_job),
+            1,
+            false,
+            true,
+        )
+        .unwrap();
+        assert_eq!(failures.len(), 1, "{damaged:?}");
+        let message = &failures[0].1;
+        assert!(
+            message.contains(expected) && message.contains("log_vehicle.csv"),
+            "{damaged:?}: {message}"
+        );
+        assert!(!paths.job_result(&ppo_job).exists(), "{damaged:?}");
+        assert_eq!(std::fs::read_to_string(&log).unwrap(), damaged);
+    }
+    // Nature's log too.
+    std::fs::write(&log, &full).unwrap();
+    let nature = paths.run_dir(&robust_job).join("log_nature.csv");
+    let nature_log = std::fs::read(&nature).unwrap();
+    std::fs::write(&nature, "").unwrap();
+    std::fs::remove_file(paths.job_result(&robust_job)).unwrap();
+    let failures = run_sweep(
+        &paths,
+        &profile,
+        std::slice::from_ref(&robust_job),
+        1,
+        false,
+        true,
+    )
+    .unwrap();
+    assert!(
+        failures.len() == 1 && failures[0].1.contains("log_nature.csv"),
+        "{failures:?}"
+    );
+    std::fs::write(&nature, nature_log).unwrap();
+    // A summary emptied marks no finished run: the job resumes the finished
+    // checkpoint, which writes it again, to the same result.
+    let summary = std::fs::read(dir.join(run_files::SUMMARY_JSON)).unwrap();
+    std::fs::write(dir.join(run_files::SUMMARY_JSON), "").unwrap();
+    std::fs::remove_file(paths.job_result(&ppo_job)).unwrap_or(());
+    assert!(
+        run_sweep(&paths, &profile, &both, 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    assert_eq!(
+        std::fs::read(dir.join(run_files::SUMMARY_JSON)).unwrap(),
+        summary
+    );
+    for (job, result) in both.iter().zip(&results) {
+        assert_eq!(&std::fs::read(paths.job_result(job)).unwrap(), result);
+    }
+}
+
+#[test]
+fn a_refused_fresh_deletes_nothing_and_results_are_checked_writable_first() {
+    let root = temp_root("fresh-all-or-nothing");
+    let (profile, paths, ppo_job) = tiny_ppo_job(&root);
+    let baseline_job = jobs(&profile)
+        .into_iter()
+        .find(|j| j.method == Method::Baseline)
+        .unwrap();
+    let robust_job = jobs(&profile)
+        .into_iter()
+        .find(|j| j.method == Method::RobustMemory)
+        .unwrap();
+    let three = [ppo_job.clone(), baseline_job.clone(), robust_job.clone()];
+    assert!(
+        run_sweep(&paths, &profile, &three, 1, false, true)
+            .unwrap()
+            .is_empty()
+    );
+    let before: Vec<_> = three
+        .iter()
+        .map(|job| std::fs::read(paths.job_result(job)).unwrap())
+        .collect();
+    let run = snapshot(&paths.run_dir(&ppo_job));
+    // The last job's run is another process's: nothing of the first two
+    // is deleted either.
+    let lock =
+        experiments::FolderLock::acquire(&paths.run_dir(&robust_job), "a test's run").unwrap();
+    let err = run_sweep(&paths, &profile, &three, 1, true, true).unwrap_err();
+    assert!(err.contains("in use by another process"), "{err}");
+    for (job, bytes) in three.iter().zip(&before) {
+        assert_eq!(
+            &std::fs::read(paths.job_result(job)).unwrap(),
+            bytes,
+            "{job}"
+        );
+    }
+    assert_eq!(snapshot(&paths.run_dir(&ppo_job)), run);
+    drop(lock);
+
+    // A results folder that cannot take the results is refused before any
+    // job trains.
+    let other = temp_root("jobs-is-a-file");
+    let paths = SweepPaths::new(&other, &profile);
+    let jobs_folder = paths.job_result(&ppo_job).parent().unwrap().to_owned();
+    std::fs::create_dir_all(jobs_folder.parent().unwrap()).unwrap();
+    std::fs::write(&jobs_folder, "").unwrap();
+    let err = run_sweep(&paths, &profile, &three, 1, false, true).unwrap_err();
+    assert!(
+        err.contains(&format!(
+            "{} is a file, not a folder",
+            jobs_folder.display()
+        )),
+        "{err}"
+    );
+    assert!(!paths.run_dir(&ppo_job).exists());
+}
+
+#[test]
+fn a_run_resumed_under_its_lock_keeps_no_temporary_of_a_killed_writer() {
+    // A kill mid-write leaves `.checkpoint.json.<pid>.<n>.tmp`; a finished
+    // run never writes its checkpoint again, so the resume that takes the
+    // run's lock removes it, however young, and leaves other files alone.
+    let root = temp_root("run-temporaries");
+    let config = tiny_run(2, false);
+    let dir = root.join("run");
+    run_training(&dir, &config, options(false), None).unwrap();
+    let before = snapshot(&dir);
+    let killed = [
+        ".checkpoint.json.4242.7.tmp",
+        ".log_vehicle.csv.4242.8.tmp",
+        ".summary.json.4242.9.tmp",
+    ];
+    for name in killed {
+        std::fs::write(dir.join(name), "half").unwrap();
+    }
+    std::fs::write(dir.join(".notes.tmp"), "mine").unwrap();
+    run_training(&dir, &config, options(true), None).unwrap();
+    for name in killed {
+        assert!(!dir.join(name).exists(), "{name} is left");
+    }
+    assert!(dir.join(".notes.tmp").exists());
+    std::fs::remove_file(dir.join(".notes.tmp")).unwrap();
+    let after = snapshot(&dir);
+    let names =
+        |files: &[(String, Vec<u8>)]| files.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&after), names(&before));
 }

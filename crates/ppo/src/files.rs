@@ -109,8 +109,9 @@ pub fn bad_checkpoint(path: &Path, reason: String) -> TrainError {
 }
 
 /// Writes `contents` to `path` atomically: into a temporary file in the same
-/// directory, flushed to disk, then renamed over `path`. A reader sees the old
-/// file or the new one, never a part; a crash leaves the old one intact.
+/// directory, flushed to disk, then renamed over `path` (and the rename
+/// flushed, the folder synced). A reader sees the old file or the new one,
+/// never a part; a crash leaves the old one intact.
 /// Creates the parent directories.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     let parent = match path.parent() {
@@ -134,20 +135,34 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
         let mut file = std::fs::File::create(&temporary)?;
         file.write_all(contents)?;
         file.sync_all()?;
-        std::fs::rename(&temporary, path)
+        std::fs::rename(&temporary, path)?;
+        // The rename itself on disk, where a folder can be synced (not
+        // on Windows, whose folders do not open as files).
+        if let Ok(folder) = std::fs::File::open(&parent) {
+            let _ = folder.sync_all();
+        }
+        Ok(())
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&temporary);
     } else {
-        remove_stale_temporaries(&parent, &file_name.to_string_lossy());
+        remove_temporaries(&parent, &file_name.to_string_lossy(), STALE_AFTER);
     }
     result
 }
 
-/// Removes the temporaries of earlier writes of `file_name` that a killed
-/// process left in `parent`. A live writer's temporary lasts as long as one
-/// write; one untouched for a minute is a dead writer's.
-fn remove_stale_temporaries(parent: &Path, file_name: &str) {
+/// How long a temporary of [`write_atomic`] lasts at most while its writer
+/// lives: as long as one write. One untouched for longer is a dead writer's
+/// (a kill mid-write), whichever process it was, on whichever machine
+/// shares the folder.
+pub const STALE_AFTER: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Removes the temporaries of earlier writes of `file_name` (named
+/// `.<file_name>.<...>.tmp`, as [`write_atomic`] names them) in `parent`
+/// untouched for `age` or longer: [`STALE_AFTER`], or zero for a caller
+/// that holds the lock every writer of the file takes (none is writing
+/// it). Best effort: what cannot be read or removed is left.
+pub fn remove_temporaries(parent: &Path, file_name: &str, age: std::time::Duration) {
     let prefix = format!(".{file_name}.");
     let Ok(entries) = std::fs::read_dir(parent) else {
         return;
@@ -155,13 +170,17 @@ fn remove_stale_temporaries(parent: &Path, file_name: &str) {
     for entry in entries.flatten() {
         let name = entry.file_name();
         let name = name.to_string_lossy();
-        let stale = entry
-            .metadata()
-            .and_then(|m| m.modified())
-            .ok()
-            .and_then(|modified| modified.elapsed().ok())
-            .is_some_and(|age| age.as_secs() >= 60);
-        if name.starts_with(&prefix) && name.ends_with(".tmp") && stale {
+        if !(name.starts_with(&prefix) && name.ends_with(".tmp")) {
+            continue;
+        }
+        let old_enough = age.is_zero()
+            || entry
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|modified| modified.elapsed().ok())
+                .is_some_and(|elapsed| elapsed >= age);
+        if old_enough {
             let _ = std::fs::remove_file(entry.path());
         }
     }
