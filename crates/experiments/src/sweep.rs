@@ -666,6 +666,20 @@ impl Profile {
         self.methods.splice(at..at, new);
     }
 
+    /// What `job` trains under (its run's `config.toml`), for a job this
+    /// profile trains; `None` for one that trains nothing (a controller,
+    /// the oracle, the authors' imported agents).
+    ///
+    /// # Errors
+    /// If the job's field cannot be read (its file).
+    pub fn job_train_config(&self, job: &Job) -> Result<Option<TrainConfig>, String> {
+        if !job.method.learns() || job.method.is_imported() {
+            return Ok(None);
+        }
+        let field = job_field(self, job)?;
+        Ok(Some(self.train_config(job, field.as_ref())))
+    }
+
     /// The training config of a learned job.
     fn train_config(&self, job: &Job, field: Option<&Field>) -> TrainConfig {
         let seed = job.seed.expect("learned jobs have a seed");

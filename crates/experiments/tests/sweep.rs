@@ -549,6 +549,64 @@ fn the_committed_profiles_are_valid_and_paper_is_the_authors_protocol() {
 }
 
 #[test]
+fn the_generalisation_profile_trains_the_quick_profiles_agents_and_scores_them_beyond() {
+    // Its claim: the same jobs, trained exactly as in the quick profile (so
+    // the same agents bit for bit), scored on a suite of its own.
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let quick = Profile::from_file(&root.join("configs/quick.toml")).unwrap();
+    let beyond = Profile::from_file(&root.join("configs/generalisation.toml")).unwrap();
+    beyond.validate().unwrap();
+    let (ours, theirs) = (jobs(&beyond), jobs(&quick));
+    assert_eq!(ours.len(), theirs.len());
+    for (job, same) in ours.iter().zip(&theirs) {
+        assert_eq!(job.id(), same.id());
+        assert_eq!(
+            beyond.job_train_config(job).unwrap(),
+            quick.job_train_config(same).unwrap(),
+            "{job}"
+        );
+    }
+    // 20 PPO runs, 10 of the paper's robust training, 5 of the promoted method.
+    let trained = ours
+        .iter()
+        .filter(|job| beyond.job_train_config(job).unwrap().is_some())
+        .count();
+    assert_eq!(trained, 35);
+    let suite = beyond.suite().unwrap().unwrap();
+    let heldout = quick.suite().unwrap().unwrap();
+    assert_eq!((suite.name.as_str(), suite.fields.len()), ("beyond", 12));
+    assert_ne!(suite.starts, heldout.starts);
+    // Every field but the swirl on the goal (the families' edge case) lies
+    // outside the families' ranges (crates/dynamics/src/families.rs): no
+    // family's shape, or a magnitude beyond [0.1, 1], or a centre or axis
+    // beyond the arena, or a breadth beyond [1, 6].
+    let families = dynamics::FieldFamilies::default();
+    let outside = |field: &disturbances::Field| {
+        use disturbances::Field;
+        let beyond_arena = |v: f64| v.abs() > families.arena;
+        let odd_breadth = |w: f64| !(families.breadth[0]..=families.breadth[1]).contains(&w);
+        let peak = field.peak_magnitude();
+        dynamics::FieldFamily::of(field).is_none()
+            || !(families.magnitude[0]..=families.magnitude[1]).contains(&peak)
+            || match *field {
+                Field::Swirl { x0, y0, .. } => beyond_arena(x0) || beyond_arena(y0),
+                Field::CurrentH { y0: axis, w, .. } | Field::CurrentV { x0: axis, w, .. } => {
+                    beyond_arena(axis) || odd_breadth(w)
+                }
+                _ => false,
+            }
+    };
+    for field in &suite.fields {
+        assert_eq!(
+            outside(&field.disturbance),
+            field.name != "swirl-on-goal",
+            "{}",
+            field.name
+        );
+    }
+}
+
+#[test]
 fn a_finished_run_trains_on_to_more_iterations_when_that_is_sound() {
     let root = temp_root("extend");
     let config = tiny_run;
