@@ -251,6 +251,10 @@ fn committed_results_are_what_the_code_makes() {
         "{checked:?}"
     );
     assert!(checked.iter().any(|name| name == "paper"), "{checked:?}");
+    assert!(
+        checked.iter().any(|name| name == "generalisation"),
+        "{checked:?}"
+    );
 }
 
 #[test]
