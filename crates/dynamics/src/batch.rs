@@ -229,7 +229,8 @@ impl BatchEnv {
         Ok(())
     }
 
-    /// The number of values in one observation (4, or 8 with memory).
+    /// The number of values in one observation (`EnvConfig::obs_dim`: the
+    /// state, what the memory adds, the probes).
     pub fn obs_dim(&self) -> usize {
         self.config.obs_dim()
     }
