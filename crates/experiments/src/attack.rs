@@ -388,6 +388,13 @@ impl AttackReport {
         self.steps("trained") >= self.steps("analytic")
     }
 
+    /// Whether the trained attacker is the analytic attack it starts as
+    /// (iteration 0 kept: no iterate beat it on the validation starts), for
+    /// which [`AttackReport::trained_learnt`] holds trivially.
+    pub fn kept_analytic(&self) -> bool {
+        self.selected_iteration == 0
+    }
+
     /// The steps the vehicle took under the attacker `name`, over all the
     /// starts.
     pub fn steps(&self, name: &str) -> u64 {

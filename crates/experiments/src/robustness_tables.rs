@@ -76,6 +76,9 @@ pub struct AttackRow {
     pub worst_case: MeanStd,
     /// The seeds whose trained attacker hurt at least as much as the analytic one.
     pub trained_learnt: usize,
+    /// The seeds whose trained attacker is the analytic one it starts as
+    /// ([`crate::AttackReport::kept_analytic`]).
+    pub kept_analytic: usize,
 }
 
 /// Every job result that scored the suite, arranged by method.
@@ -322,6 +325,7 @@ impl<'a> RobustnessResults<'a> {
                         .collect(),
                     worst_case: MeanStd::of(attacked.iter().map(|(_, a)| a.worst().1)),
                     trained_learnt: attacked.iter().filter(|(_, a)| a.trained_learnt()).count(),
+                    kept_analytic: attacked.iter().filter(|(_, a)| a.kept_analytic()).count(),
                 })
             })
             .collect()
@@ -422,7 +426,7 @@ impl<'a> RobustnessResults<'a> {
         if !attacks.is_empty() {
             let _ = write!(
                 text,
-                "\n### Under attack\n\nDiscounted return on the paper's 100 test starts when every step adds a push of length {budget} (the paper's nature; the thrust is 1), {vehicle} actions: no push; a push in a uniformly random direction every step; the analytic attacker (straight away from the goal); and an attacker trained against the frozen vehicle by PPO ({iterations} iterations, no entropy bonus, an angle from the away-from-goal direction, starting as the analytic attacker; the iterate most harmful on {validation} validation starts of its own is kept if it beats the analytic attack there by more than two standard errors). \"Worst case\": each seed's lowest return over the four, mean ± std across the attacked seeds. \"Trained ≥ analytic\": seeds whose trained attacker cost the vehicle at least as many steps as the analytic one.\n\n| method | attacked seeds | none | random | analytic | trained | worst case | trained ≥ analytic |\n|---|---|---|---|---|---|---|---|\n",
+                "\n### Under attack\n\nDiscounted return on the paper's 100 test starts when every step adds a push of length {budget} (the paper's nature; the thrust is 1), {vehicle} actions: no push; a push in a uniformly random direction every step; the analytic attacker (straight away from the goal); and an attacker trained against the frozen vehicle by PPO ({iterations} iterations, no entropy bonus, an angle from the away-from-goal direction, starting as the analytic attacker; the iterate most harmful on {validation} validation starts of its own is kept if it beats the analytic attack there by more than two standard errors). \"Worst case\": each seed's lowest return over the four, mean ± std across the attacked seeds. \"Trained ≥ analytic\": seeds whose trained attacker cost the vehicle at least as many steps as the analytic one; \"kept the analytic\": seeds whose trained attacker is the analytic attack it started as (no iterate beat it on the validation starts), for which that holds trivially.\n\n| method | attacked seeds | none | random | analytic | trained | worst case | trained ≥ analytic | kept the analytic |\n|---|---|---|---|---|---|---|---|---|\n",
                 budget = self.config.budget,
                 vehicle = if self.config.vehicle_stochastic {
                     "sampled"
@@ -445,13 +449,15 @@ impl<'a> RobustnessResults<'a> {
                     .collect();
                 let _ = writeln!(
                     text,
-                    "| {} | {} | {} | {:.2} ± {:.2} | {}/{} |",
+                    "| {} | {} | {} | {:.2} ± {:.2} | {}/{} | {}/{} |",
                     markdown_cell(&row.title),
                     seeds.join(", "),
                     cells.join(" | "),
                     row.worst_case.mean,
                     row.worst_case.std,
                     row.trained_learnt,
+                    row.seeds.len(),
+                    row.kept_analytic,
                     row.seeds.len()
                 );
             }
@@ -495,6 +501,7 @@ impl<'a> RobustnessResults<'a> {
                 "worst_case_std",
                 "attacked_seeds",
                 "trained_learnt",
+                "kept_analytic",
             ]
             .map(String::from),
         );
@@ -526,8 +533,9 @@ impl<'a> RobustnessResults<'a> {
                         record.push(format!("{:?}", a.worst_case.std));
                         record.push(a.seeds.len().to_string());
                         record.push(a.trained_learnt.to_string());
+                        record.push(a.kept_analytic.to_string());
                     }
-                    None => record.extend(std::iter::repeat_n(String::new(), ATTACKERS.len() + 4)),
+                    None => record.extend(std::iter::repeat_n(String::new(), ATTACKERS.len() + 5)),
                 }
                 writer.write_record(&record).expect("writing to memory");
             }
