@@ -158,29 +158,6 @@ fn resolve_field_at(
     Ok((field.kind().to_owned(), field))
 }
 
-/// [`resolve_field`] of a TOML value (a `config` dict's `disturbance`).
-fn resolve_toml_field(value: toml::Value, path: &str, depth: usize) -> PyResult<(String, Field)> {
-    check_depth(path, depth)?;
-    match value {
-        toml::Value::String(argument) => named_field(&argument, path),
-        toml::Value::Array(terms) => {
-            let terms = terms
-                .into_iter()
-                .enumerate()
-                .map(|(i, term)| {
-                    resolve_toml_field(term, &format!("{path}[{i}]"), depth + 1)
-                        .map(|(_, field)| field)
-                })
-                .collect::<PyResult<Vec<_>>>()?;
-            Ok(sum_of(terms))
-        }
-        description => {
-            let field = field_from(description, path)?;
-            Ok((field.kind().to_owned(), field))
-        }
-    }
-}
-
 /// A validated environment config: `dynamics::EnvConfig` built from Python
 /// values by the Rust side's serde description (the keys of its TOML form).
 ///
@@ -210,11 +187,23 @@ impl PyEnvConfig {
         memory: Option<&Bound<'_, PyAny>>,
         config: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<PyEnvConfig> {
+        // The disturbance is read apart, as the argument is: a string may be
+        // a file's path, and so may a term of a sum.
+        let from_config = match config {
+            Some(config) => config.get_item("disturbance")?,
+            None => None,
+        };
         let mut table = match config {
-            Some(config) => match to_toml(config.as_any(), "config")? {
-                toml::Value::Table(table) => table,
-                _ => unreachable!("a dict converts to a table"),
-            },
+            Some(config) => {
+                let rest = config.copy()?;
+                if from_config.is_some() {
+                    rest.del_item("disturbance")?;
+                }
+                match to_toml(rest.as_any(), "config")? {
+                    toml::Value::Table(table) => table,
+                    _ => unreachable!("a dict converts to a table"),
+                }
+            }
             None => toml::Table::new(),
         };
         let given_twice = |key: &str| {
@@ -228,15 +217,12 @@ impl PyEnvConfig {
             }
             table.insert("memory".into(), to_toml(memory, "memory")?);
         }
-        // The disturbance is read apart: a string may be a file's path.
-        let from_table = table.remove("disturbance");
         // Any field given, `"zero"` too, is one: with domain randomisation
         // it would be dropped (below).
-        let given = disturbance.is_some() || from_table.is_some();
-        let (label, field) = match (disturbance, from_table) {
+        let given = disturbance.is_some() || from_config.is_some();
+        let (label, field) = match (disturbance, from_config.as_ref()) {
             (Some(_), Some(_)) => return Err(given_twice("disturbance")),
-            (Some(value), None) => resolve_field(value)?,
-            (None, Some(description)) => resolve_toml_field(description, "disturbance", 0)?,
+            (Some(value), None) | (None, Some(value)) => resolve_field(value)?,
             (None, None) => ("zero".to_owned(), Field::Zero),
         };
         let mut config = EnvConfig::deserialize(toml::Value::Table(table))

@@ -123,7 +123,8 @@ def test_a_list_reads_its_terms_as_they_read_alone(tmp_path: Path):
             # A sum of sums is written as such; it flies as the flat sum.
             if not isinstance(terms[0], list):
                 assert config.to_toml() == expected.to_toml()
-    assert make_config(config={"disturbance": ["swirl", str(field)]}).to_toml() == expected.to_toml()
+    for term in (str(field), field):
+        assert make_config(config={"disturbance": ["swirl", term]}).to_toml() == expected.to_toml()
     assert make_config("zero").under(["swirl", field]).to_toml() == expected.to_toml()
     env = gym.make(underwater_nav.ENV_ID, disturbance=["swirl", field])
     assert env.unwrapped.config.to_toml() == expected.to_toml()

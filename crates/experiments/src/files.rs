@@ -13,8 +13,8 @@ use crate::eval::Episode;
 /// value lives: the OS's advisory lock on `<folder>/.lock`, which a
 /// process's death releases, however it dies. Exclusive ([`FolderLock::acquire`])
 /// or shared ([`FolderLock::acquire_shared`]: the shards of one sweep work
-/// side by side, while a whole sweep or a table waits for none of them); a
-/// claim the lock cannot take at once is refused at once.
+/// side by side, and a whole sweep or a table is refused while any of them
+/// runs); a claim the lock cannot take at once is refused at once.
 #[derive(Debug)]
 pub struct FolderLock {
     _file: std::fs::File,
@@ -136,7 +136,7 @@ pub fn check_not_an_input(output: &Path, flag: &str, inputs: &[&Path]) -> Result
     .contains(&name.as_str())
         || crate::run_files::PLAYERS
             .iter()
-            .any(|player| name == format!("log_{player}.csv"))
+            .any(|player| name == crate::training::log_name(player))
         || is_housekeeping(&name);
     if run_file && parent.join(crate::run_files::CHECKPOINT).exists() {
         return Err(format!(
@@ -313,7 +313,7 @@ impl EpisodeWriter {
 /// age: the caller holds the run's lock, which every writer of them takes.
 pub(crate) fn remove_run_temporaries(dir: &Path) {
     use crate::run_files;
-    let logs = run_files::PLAYERS.map(|player| format!("log_{player}.csv"));
+    let logs = run_files::PLAYERS.map(crate::training::log_name);
     for name in [
         run_files::CHECKPOINT,
         run_files::CONFIG,

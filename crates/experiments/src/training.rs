@@ -377,7 +377,12 @@ pub mod run_files {
 
 /// The log file of `player`.
 pub fn log_path(dir: &Path, player: &str) -> PathBuf {
-    dir.join(format!("log_{player}.csv"))
+    dir.join(log_name(player))
+}
+
+/// The name of `player`'s log file in a run (`log_vehicle.csv`).
+pub fn log_name(player: &str) -> String {
+    format!("log_{player}.csv")
 }
 
 /// Trains under `config` in `dir` and evaluates the result.
