@@ -24,13 +24,20 @@ pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
 /// would exhaust the stack.
 pub const MAX_DEPTH: usize = 100;
 
-/// [`to_toml`] of a value `depth` lists or dicts deep.
-fn nested_to_toml(value: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<toml::Value> {
+/// Refuses a value found at `path` nested `depth` lists or dicts deep,
+/// beyond [`MAX_DEPTH`] (here, and for a sum's terms read apart).
+pub fn check_depth(path: &str, depth: usize) -> PyResult<()> {
     if depth > MAX_DEPTH {
         return Err(PyValueError::new_err(format!(
             "{path}: nested more than {MAX_DEPTH} lists or dicts deep"
         )));
     }
+    Ok(())
+}
+
+/// [`to_toml`] of a value `depth` lists or dicts deep.
+fn nested_to_toml(value: &Bound<'_, PyAny>, path: &str, depth: usize) -> PyResult<toml::Value> {
+    check_depth(path, depth)?;
     // `bool` first: it is a subclass of `int`.
     if let Ok(flag) = value.cast::<PyBool>() {
         return Ok(toml::Value::Boolean(flag.is_true()));

@@ -112,17 +112,6 @@ fn sum_of(terms: Vec<Field>) -> (String, Field) {
     (field.kind().to_owned(), field)
 }
 
-/// Refuses a sum nested beyond [`convert::MAX_DEPTH`], as `to_toml` does.
-fn check_depth(path: &str, depth: usize) -> PyResult<()> {
-    if depth > convert::MAX_DEPTH {
-        return Err(PyValueError::new_err(format!(
-            "{path}: nested more than {} lists or dicts deep",
-            convert::MAX_DEPTH
-        )));
-    }
-    Ok(())
-}
-
 /// A disturbance as Python gives it: a name or path (`str` or `os.PathLike`),
 /// a description (dict), or a list (or tuple) of any of these meaning their
 /// sum.
@@ -136,7 +125,7 @@ fn resolve_field_at(
     path: &str,
     depth: usize,
 ) -> PyResult<(String, Field)> {
-    check_depth(path, depth)?;
+    convert::check_depth(path, depth)?;
     if let Ok(text) = value.cast::<PyString>() {
         return named_field(text.to_str()?, path);
     }
