@@ -248,36 +248,68 @@ impl PyAgent {
 /// Rust evaluation's sampled actions use the seed [`EVAL_NOISE_SEED`]
 /// (`underwater_nav.EVAL_NOISE_SEED`), one call per step for the episodes
 /// still running.
-#[pyclass(module = "underwater_nav._core", name = "Sampler")]
+/// A sampler takes one call at a time (its noise is one stream, drawn in
+/// order); a second thread calling meanwhile (the actions are computed
+/// without the GIL) is told so, and changes nothing.
+#[pyclass(module = "underwater_nav._core", name = "Sampler", frozen)]
 pub struct PySampler {
     agent: Py<PyAgent>,
-    rng: ChaCha8Rng,
+    rng: std::sync::Mutex<ChaCha8Rng>,
 }
 
 #[pymethods]
 impl PySampler {
+    /// `agent` is an `underwater_nav.Agent` (or the `_core.Agent` it holds).
     #[new]
     #[pyo3(signature = (agent, seed=EVAL_NOISE_SEED))]
-    fn new(agent: Py<PyAgent>, seed: u64) -> PySampler {
-        PySampler {
-            agent,
-            rng: ChaCha8Rng::seed_from_u64(seed),
-        }
+    fn new(agent: &Bound<'_, PyAny>, seed: u64) -> PyResult<PySampler> {
+        let core = match agent.cast::<PyAgent>() {
+            Ok(core) => core.clone().unbind(),
+            Err(_) => agent
+                .getattr("_agent")
+                .ok()
+                .and_then(|inner| inner.cast::<PyAgent>().ok().map(|a| a.clone().unbind()))
+                .ok_or_else(|| {
+                    pyo3::exceptions::PyTypeError::new_err(format!(
+                        "Sampler: `agent` must be an underwater_nav.Agent, got {}",
+                        agent
+                            .get_type()
+                            .name()
+                            .map_or_else(|_| "an object".into(), |n| n.to_string())
+                    ))
+                })?,
+        };
+        Ok(PySampler {
+            agent: core,
+            rng: std::sync::Mutex::new(ChaCha8Rng::seed_from_u64(seed)),
+        })
     }
 
     /// Sampled actions for `observations`, shaped as `Agent.act`'s.
     fn act<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let agent = self.agent.get();
-        agent.respond(py, "Sampler.act", observations, Mode::Sample(&mut self.rng))
+        let mut rng = match self.rng.try_lock() {
+            Ok(rng) => rng,
+            // A panic mid-call (none is expected) leaves the stream as it
+            // was drawn: go on from there.
+            Err(std::sync::TryLockError::Poisoned(poisoned)) => poisoned.into_inner(),
+            Err(std::sync::TryLockError::WouldBlock) => {
+                return Err(pyo3::exceptions::PyRuntimeError::new_err(
+                    "Sampler.act: the sampler is in use by another thread (its noise is one \
+                     stream, drawn in order); give each thread its own sampler",
+                ));
+            }
+        };
+        agent.respond(py, "Sampler.act", observations, Mode::Sample(&mut rng))
     }
 
     /// `act`, so that a sampler is a policy wherever one is taken.
     fn __call__<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         observations: PyArrayLikeDyn<'py, f64, AllowTypeChange>,
     ) -> PyResult<Bound<'py, PyAny>> {

@@ -338,9 +338,19 @@ impl PyEnvConfig {
     }
 
     /// The config as the TOML the Rust side reads (`[env]` of a training
-    /// config).
+    /// config), which `make_config(config=tomllib.loads(...))` reads back to
+    /// an equal config: a randomising config's unused `disturbance` (its
+    /// episodes draw their own) is left out, as `make_config` refuses the
+    /// two together.
     fn to_toml(&self) -> PyResult<String> {
-        toml::to_string(&self.config).map_err(|err| PyValueError::new_err(err.to_string()))
+        let error = |err: &dyn std::fmt::Display| PyValueError::new_err(err.to_string());
+        if self.config.randomized_disturbance.is_none() {
+            return toml::to_string(&self.config).map_err(|e| error(&e));
+        }
+        // (Its keys then in alphabetical order, a `toml::Table`'s.)
+        let mut table = toml::Table::try_from(&self.config).map_err(|e| error(&e))?;
+        table.remove("disturbance");
+        toml::to_string(&table).map_err(|e| error(&e))
     }
 
     /// The config itself: it is immutable, so a copy is the same config
@@ -375,13 +385,16 @@ impl PyEnvConfig {
         })
     }
 
-    /// Its hash, by its TOML (as equal configs are).
-    fn __hash__(&self) -> PyResult<u64> {
+    /// Its hash, by what equal configs share whatever their floats' signs:
+    /// its label, memory and observation size (not its TOML, where `-0.0`
+    /// and `0.0`, which compare equal, print differently).
+    fn __hash__(&self) -> u64 {
         use std::hash::{Hash, Hasher};
         let mut hasher = std::collections::hash_map::DefaultHasher::new();
-        self.to_toml()?.hash(&mut hasher);
         self.label.hash(&mut hasher);
-        Ok(hasher.finish())
+        self.config.memory.name().hash(&mut hasher);
+        self.config.obs_dim().hash(&mut hasher);
+        hasher.finish()
     }
 
     fn __repr__(&self) -> String {
@@ -726,8 +739,11 @@ impl PyBatchEnv {
         ))
     }
 
-    /// Steps with a 2-D NumPy array of `T`, without copying it when it is
-    /// C-contiguous (row-major).
+    /// Steps with a 2-D NumPy array of `T`, copied first, under the GIL: the
+    /// step runs without it, so another thread could otherwise write the
+    /// array between the check for finite actions and the step (a panic, or
+    /// NaN in the state). One pass over `2 n_envs` values, a small part of
+    /// a step.
     fn step_array<'py, T>(
         &mut self,
         py: Python<'py>,
@@ -743,7 +759,10 @@ impl PyBatchEnv {
         // `as_slice` also accepts a Fortran-ordered array, whose memory is
         // not the row-major layout `BatchEnv::step` reads.
         match actions.as_slice() {
-            Ok(slice) if c_contiguous => self.step_slice(py, slice, disturbing),
+            Ok(slice) if c_contiguous => {
+                let owned = slice.to_vec();
+                self.step_slice(py, &owned, disturbing)
+            }
             _ => {
                 let owned: Vec<T> = actions.as_array().iter().copied().collect();
                 self.step_slice(py, &owned, disturbing)

@@ -125,7 +125,7 @@ def test_angle_push_is_measured_from_away_from_the_goal():
     assert math.isclose(x, 0.3, rel_tol=1e-15) and math.isclose(y, 0.4, rel_tol=1e-15)
     x, y = underwater_nav.angle_push(math.pi / 2, 3.0, 4.0, budget=1.0)
     assert math.isclose(x, -0.8, rel_tol=1e-15) and math.isclose(y, 0.6, rel_tol=1e-15)
-    assert underwater_nav.angle_push(1.0, 0.0, 0.0) == pytest.approx((0.5 * math.cos(1.0), 0.5 * math.sin(1.0)))
+    assert underwater_nav.angle_push(1.0, 0.0, 0.0) == (0.5 * math.cos(1.0), 0.5 * math.sin(1.0))
     rng = np.random.default_rng(5)
     angles = rng.uniform(-7.0, 7.0, 50)
     observations = rng.uniform(-10.0, 10.0, (50, 6))
@@ -138,7 +138,9 @@ def test_angle_push_is_measured_from_away_from_the_goal():
 def test_the_committed_attack_on_the_baseline_replays_from_python(paper_starts):
     # The Rust attack (`experiments::attack`) scores the vehicle on the
     # paper's test starts in still water, its push taking the field's place;
-    # the analytic attacker pushes straight away from the goal.
+    # the analytic attacker pushes straight away from the goal. This pins the
+    # env's own `disturbance=` entry point (test_attack.py replays the same
+    # record through AttackerEnv).
     record = json.loads(BASELINE_ATTACK.read_text())["robustness"]["attack"]
     assert record["budget"] == underwater_nav.NATURE_BUDGET
     env = UnderwaterNavEnv(disturbance="zero")

@@ -16,7 +16,7 @@ import pytest
 
 import underwater_nav
 from conftest import REPO
-from underwater_nav import Agent, AgentError, AttackerEnv
+from underwater_nav import Agent, AgentError
 from underwater_nav.suite import Suite, committed_lengths, first_episodes, running_actions
 
 FIXTURES = REPO / "python" / "tests" / "fixtures"
@@ -83,24 +83,24 @@ def test_a_trained_agent_replays_its_committed_heldout_measurement(name):
         suite.evaluate(underwater_nav.baseline_actions, sampled=True)
 
 
-def test_the_analytic_attack_on_the_promoted_agent_replays(paper_starts):
-    # The Rust attack scores an agent in its own environment in still
-    # water; the analytic attacker (angle 0) pushes straight away from the
-    # goal. The prior measures the push as it measures a field.
+def test_the_promoted_agent_in_still_water_replays_the_attacks_unpushed_row(paper_starts):
+    # The Rust attack's "none" row scores the agent in its own environment
+    # in still water with mean actions; the analytic attack (replayed in
+    # test_attack.py) costs it steps.
     loaded = agent(PROMOTED)
     record = job(PROMOTED)["robustness"]["attack"]
-    env = AttackerEnv(loaded, config=loaded.env_config)
-    lengths = []
+    env = loaded.make_env("zero")
+    lengths, reached = [], []
     for start in paper_starts:
-        env.reset(options={"start": start})
-        steps, ended = 0, False
-        while not ended:
-            _, reward, terminated, truncated, _ = env.step([0.0])
-            steps += int(reward)
-            ended = terminated or truncated
+        observation, _ = env.reset(options={"start": start})
+        steps, terminated, truncated = 0, False, False
+        while not (terminated or truncated):
+            observation, reward, terminated, truncated, _ = env.step(loaded.act(observation))
+            steps -= int(reward)
         lengths.append(steps)
-    assert lengths == record["analytic"]["lengths"]
-    assert sum(lengths) > sum(record["none"]["lengths"])
+        reached.append(terminated)
+    assert lengths == record["none"]["lengths"] and reached == record["none"]["reached"]
+    assert sum(record["analytic"]["lengths"]) > sum(lengths)
 
 
 def test_an_agent_acts_in_its_own_environment_under_any_field():
@@ -235,6 +235,39 @@ def test_a_sampler_draws_the_gaussian_from_its_seed():
     noise = (first - loaded.act(observations)) / np.exp(loaded.log_std.astype(np.float64))
     assert np.all(np.abs(noise.mean(axis=0)) < 0.03)
     assert np.all(np.abs(noise.std(axis=0) - 1.0) < 0.03)
+    # `Sampler` itself takes the public Agent, and names what it refuses.
+    assert np.array_equal(underwater_nav.Sampler(loaded, 5).act(observations), first)
+    with pytest.raises(TypeError, match="Sampler: `agent` must be an underwater_nav.Agent, got str"):
+        underwater_nav.Sampler("agent.json")
+
+
+def test_a_sampler_called_from_two_threads_at_once_says_so():
+    import threading
+
+    loaded = agent(PPO)
+    observations = np.random.default_rng(1).uniform(-10.0, 10.0, (200_000, 4))
+    shared = loaded.sampler(seed=5)
+    done = threading.Event()
+
+    def sampling() -> None:
+        while not done.is_set():
+            shared.act(observations)
+
+    worker = threading.Thread(target=sampling)
+    worker.start()
+    refused = []
+    try:
+        for _ in range(2000):
+            try:
+                shared.act(observations[:1])
+            except RuntimeError as err:
+                refused.append(str(err))
+                break
+    finally:
+        done.set()
+        worker.join()
+    assert refused, "no call ever met another thread's"
+    assert "the sampler is in use by another thread" in refused[0]
 
 
 def test_files_that_hold_no_agent_are_refused_naming_the_file(tmp_path):

@@ -82,6 +82,9 @@ def test_bad_arguments_are_refused():
         with pytest.raises(ValueError, match=r"the action is one number \(shape \(1,\)\)"):
             env.step(action)
     env.step(np.float64(0.25))  # one number, however it is held
+    for action in ([np.nan], [np.inf], [1e308]):
+        with pytest.raises(ValueError, match="AttackerEnv.step: the action must be a finite number"):
+            env.step(action)
 
 
 @pytest.mark.parametrize("fixture", ["ppo-swirl-seed0", "rarl_angle_swirl_turning_clipped_blind_sixteenth-seed0"])

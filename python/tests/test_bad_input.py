@@ -416,6 +416,12 @@ def test_numpy_bools_in_a_config_are_bools():
     assert make_config(memory=np.bool_(False)).memory == "none"
 
 
+def test_a_config_that_is_not_a_dict_is_refused_naming_it():
+    for config in ([("dt", 0.1)], "dt = 0.1", 3):
+        with pytest.raises(TypeError, match=r"config must be a dict of the EnvConfig's keys \(or an EnvConfig\), got a "):
+            make_config(config=config)
+
+
 @pytest.mark.parametrize(
     "function",
     [

@@ -52,6 +52,26 @@ def test_a_config_pickles_to_an_equal_config_that_flies_the_same(tmp_path):
     assert make_config("swirl") == make_config("swirl") != make_config("current_h")
     assert make_config("swirl") != "swirl"
     assert len({make_config("swirl"), make_config("swirl"), make_config("zero")}) == 2
+    # Equal configs hash equal, whatever the sign of a zero (which TOML
+    # prints).
+    plus = make_config({"kind": "swirl", "b": 0.5, "x0": 0.0, "y0": 1.0})
+    minus = make_config({"kind": "swirl", "b": 0.5, "x0": -0.0, "y0": 1.0})
+    assert plus == minus and hash(plus) == hash(minus) and len({plus, minus}) == 1
+    assert plus.to_toml() != minus.to_toml()
+
+
+def test_a_randomising_config_reads_back_from_its_toml():
+    import tomllib
+
+    config = make_config(config={"randomized_disturbance": {}})
+    assert config.label == "randomized"
+    table = tomllib.loads(config.to_toml())
+    assert "disturbance" not in table
+    again = make_config(config=table)
+    assert again == config and again.label == "randomized"
+    # A config of one field keeps its field (and its keys' order).
+    swirl = make_config("swirl")
+    assert swirl.to_toml().startswith("dt = ") and make_config(config=tomllib.loads(swirl.to_toml())) == swirl
 
 
 def test_a_pickle_that_is_no_config_is_refused():

@@ -104,6 +104,19 @@ def test_a_policy_that_is_not_the_baseline_scores_otherwise():
             "disturbance = { kind = 'zero', b = 3.0 }\n",
             "unknown field `b`",
         ),
+        # Nor a file inside a sum, as a list or a table of kind "sum".
+        (
+            "name = 'x'\n[starts]\ncount = 5\nseed = 1\n[[fields]]\nname = 'a'\n"
+            "disturbance = ['swirl', ['zero', '/etc/passwd']]\n",
+            "field `a`: unknown disturbance `/etc/passwd`: .*\\(a suite names fields, never files\\)",
+        ),
+        (
+            "name = 'x'\n[starts]\ncount = 5\nseed = 1\n[[fields]]\nname = 'a'\n"
+            "disturbance = { kind = 'sum', fields = ['swirl', 'fields/mine.toml'] }\n",
+            "field `a`: unknown disturbance `fields/mine.toml`",
+        ),
+        # Nesting beyond what Python reads is a clear refusal.
+        ("name = 'x'\nfields = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
     ],
 )
 def test_bad_suite_files_are_refused_naming_the_file(tmp_path, text, message):
@@ -153,6 +166,8 @@ def test_devices_pipes_and_huge_files_are_refused_before_they_are_read(tmp_path)
         ({"start_seed": -1}, r"starts.seed must be in \[0, 2\*\*64\), got -1"),
         ({"name": "a b"}, "`name` must be letters"),
         ({"fields": [("a", "whirlpool")]}, "unknown disturbance `whirlpool`"),
+        ({"fields": [("a", ["swirl", Path("gulf.toml")])]}, "unknown disturbance `gulf.toml`"),
+        ({"fields": {"a": "swirl"}}, "fields must be a list of \\(name, disturbance\\) pairs, got a dict"),
     ],
 )
 def test_a_suite_made_in_python_is_checked_as_a_file_is(kwargs, message):
@@ -165,6 +180,12 @@ def test_committed_lengths_refuses_what_holds_no_suite(tmp_path):
     path = tmp_path / "job.json"
     path.write_text('{"robustness": null}')
     with pytest.raises(ValueError, match="no suite record"):
+        committed_lengths(path)
+    path.write_text('{"robustness": {"suite": []}}')
+    with pytest.raises(ValueError, match="`robustness.suite` is empty"):
+        committed_lengths(path)
+    path.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ValueError, match="job.json: not a job result: its values are nested too deeply"):
         committed_lengths(path)
     with pytest.raises(ValueError, match="'deterministic' or 'stochastic'"):
         committed_lengths(JOBS / "oracle-suite.json", actions="mean")

@@ -320,3 +320,41 @@ def test_gymnasiums_vector_wrappers_take_the_env_as_the_readme_says():
     assert config.label == "randomized"
     with pytest.raises(ValueError, match="randomises the field"):
         config.disturbance_at(0.0, 0.0)
+
+
+def test_a_thread_writing_the_actions_during_a_step_changes_nothing():
+    """The actions are copied before the step, which runs without the GIL:
+    a second thread writing NaN into them meanwhile is either seen by the
+    check (a ValueError naming the environment) or not at all, never a
+    panic or a non-finite state."""
+    import threading
+
+    n = 200_000
+    env = UnderwaterNavVectorEnv(n, "swirl")
+    env.reset(seed=0)
+    actions = np.zeros((n, 2))
+    stop = threading.Event()
+
+    def writer() -> None:
+        while not stop.is_set():
+            actions[-1, 1] = np.nan
+            actions[-1, 1] = 0.0
+
+    thread = threading.Thread(target=writer)
+    thread.start()
+    outcomes = {"refused": 0, "stepped": 0}
+    try:
+        for _ in range(30):
+            try:
+                observations, *_ = env.step(actions)
+            except ValueError as err:
+                assert "actions of environment 199999 are not finite" in str(err)
+                outcomes["refused"] += 1
+                continue
+            assert np.isfinite(observations).all()
+            outcomes["stepped"] += 1
+    finally:
+        stop.set()
+        thread.join()
+    assert outcomes["stepped"] > 0, outcomes
+

@@ -103,6 +103,11 @@ class AttackerEnv(gym.Env):
         if values.size != 1:
             raise ValueError(f"AttackerEnv.step: the action is one number (shape (1,)), got shape {values.shape}")
         angle = np.pi * float(values.reshape(-1)[0])
+        if not np.isfinite(angle):
+            raise ValueError(
+                f"AttackerEnv.step: the action must be a finite number (π times it is the push's angle), "
+                f"got {values.reshape(-1)[0]!r}"
+            )
         observation = self._observation
         push = angle_push(angle, observation[0], observation[1], self.budget)
         vehicle_action = self.vehicle_policy(observation)

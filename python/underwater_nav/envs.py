@@ -44,6 +44,10 @@ def make_config(disturbance: Any = None, memory: Any = None, config: dict | None
         if memory is not None:
             raise TypeError("an EnvConfig holds its memory: pass memory only with a dict config")
         return config if disturbance is None else config.under(disturbance)
+    if config is not None and not isinstance(config, dict):
+        raise TypeError(
+            f"config must be a dict of the EnvConfig's keys (or an EnvConfig), got a {type(config).__name__}"
+        )
     return _core.EnvConfig(disturbance=disturbance, memory=memory, config=config)
 
 

@@ -104,7 +104,11 @@ class Suite:
         count = self.start_count
         if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or not 1 <= count <= MAX_STARTS:
             raise ValueError(f"starts.count must be an integer in 1..={MAX_STARTS}, got {count!r}")
-        if not isinstance(self.fields, (list, tuple)) or not self.fields:
+        if not isinstance(self.fields, (list, tuple)):
+            raise ValueError(
+                f"fields must be a list of (name, disturbance) pairs, got a {type(self.fields).__name__}"
+            )
+        if not self.fields:
             raise ValueError("a suite needs at least one field")
         seen: set[str] = set()
         for i, entry in enumerate(self.fields, start=1):
@@ -122,13 +126,14 @@ class Suite:
                     f"field `{field_name}`: the disturbance is None: expected one of "
                     "swirl, current_v, current_h, constant, zero, or a field's table"
                 )
-            if isinstance(disturbance, os.PathLike) or (
-                isinstance(disturbance, str) and disturbance not in NAMED_FIELDS
-            ):
-                # A suite names fields, never files (Rust reads no path here).
+            named_file = _file_named_in(disturbance)
+            if named_file is not None:
+                # A suite names fields, never files (Rust reads no path
+                # here), nor inside a sum.
                 raise ValueError(
-                    f"field `{field_name}`: unknown disturbance `{os.fspath(disturbance)}`: expected one of "
-                    "swirl, current_v, current_h, constant, zero, or a field's table"
+                    f"field `{field_name}`: unknown disturbance `{named_file}`: expected one of "
+                    "swirl, current_v, current_h, constant, zero, or a field's table (a suite names "
+                    "fields, never files)"
                 )
             try:
                 make_config(disturbance)
@@ -156,6 +161,8 @@ class Suite:
             table = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise ValueError(f"{path}: not a suite file: {err}") from err
+        except RecursionError as err:
+            raise ValueError(f"{path}: not a suite file: its values are nested too deeply to read") from err
         unknown = set(table) - {"name", "generator", "starts", "fields"}
         if unknown:
             raise ValueError(f"{path}: unknown keys {sorted(unknown)} (a suite has name, generator, starts, fields)")
@@ -235,6 +242,32 @@ class Suite:
         return outcomes
 
 
+def _file_named_in(disturbance: Any, depth: int = 0) -> str | None:
+    """The first path, or string that names no field, in a suite field's
+    ``disturbance``, terms of sums included (a list, or a table of kind
+    ``"sum"``); ``None`` if there is none. Past ``make_config``'s depth
+    limit it looks no further (``make_config`` refuses the value then)."""
+    if isinstance(disturbance, os.PathLike):
+        return os.fspath(disturbance)
+    if isinstance(disturbance, str):
+        return None if disturbance in NAMED_FIELDS else disturbance
+    if depth >= 100:
+        return None
+    if isinstance(disturbance, (list, tuple)):
+        terms = disturbance
+    elif isinstance(disturbance, dict) and disturbance.get("kind") == "sum":
+        terms = disturbance.get("fields")
+        if not isinstance(terms, (list, tuple)):
+            return None
+    else:
+        return None
+    for term in terms:
+        found = _file_named_in(term, depth + 1)
+        if found is not None:
+            return found
+    return None
+
+
 def running_actions(policy: Callable[[np.ndarray], Any], observations: np.ndarray, running: np.ndarray) -> np.ndarray:
     """``policy``'s actions for the rows of ``observations`` that
     ``running`` marks, zero for the others (``n × 2``, float64): the Rust
@@ -304,10 +337,14 @@ def committed_lengths(path: str | Path, actions: str = "deterministic") -> dict[
         suite = record["robustness"]["suite"]
     except _KeyGivenTwice as err:
         raise ValueError(f"{path}: {err}") from err
+    except RecursionError as err:
+        raise ValueError(f"{path}: not a job result: its values are nested too deeply to read") from err
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ValueError(f"{path}: no suite record in this job result ({err!r})") from err
     if not isinstance(suite, list):
         raise ValueError(f"{path}: no suite record in this job result (`robustness.suite` is a {type(suite).__name__}, not a list)")
+    if not suite:
+        raise ValueError(f"{path}: `robustness.suite` is empty; a suite has at least one field")
     outcomes: dict[str, Outcomes] = {}
     for i, entry in enumerate(suite):
         name = entry.get("field") if isinstance(entry, dict) else None

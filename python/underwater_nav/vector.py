@@ -163,7 +163,8 @@ class UnderwaterNavVectorEnv(VectorEnv):
         self, actions: Any, *, pushes: Any = None, disturbances: Any = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         """One step of every environment under ``actions``
-        (``(num_envs, 2)``; float32 and float64 arrays are read in place).
+        (``(num_envs, 2)``; copied before the step, which runs without the GIL,
+        so another thread writing the array meanwhile changes nothing).
 
         An adversary acts through the keywords, each ``(num_envs, 2)``:
         ``pushes`` are added to the field at each position, ``disturbances``
