@@ -76,6 +76,9 @@ impl SuiteCmd {
         if !self.no_oracle {
             experiments::disjoint_suite_starts(&suite, &env, &[]).map_err(anyhow::Error::msg)?;
         }
+        // No input to overwrite, but a run's own files (its checkpoint, its
+        // lock) are refused as every command's outputs are.
+        experiments::check_not_an_input(&self.out, "--out", &[]).map_err(anyhow::Error::msg)?;
         check_writable(&self.out).map_err(anyhow::Error::msg)?;
         write_atomic(&self.out, suite.to_toml().as_bytes())
             .with_context(|| format!("writing {}", self.out.display()))?;

@@ -310,6 +310,31 @@ fn no_command_writes_over_its_own_inputs_or_before_its_checks() {
             "{target:?}: {stderr}"
         );
     }
+    // A suite over a run's checkpoint, or its lock (another process could
+    // then take the run while this one holds it).
+    let before: Vec<Vec<u8>> = ["checkpoint.json", ".lock"]
+        .iter()
+        .map(|name| std::fs::read(run.join(name)).unwrap())
+        .collect();
+    for name in ["checkpoint.json", ".lock"] {
+        let target = run.join(name);
+        let output = xtask(&[
+            "suite",
+            "--out",
+            target.to_str().unwrap(),
+            "--no-oracle",
+            "--per-family",
+            "1",
+            "--starts",
+            "2",
+        ]);
+        one_line_error(&output, &["--out ", "would overwrite a file of the run"]);
+    }
+    let after: Vec<Vec<u8>> = ["checkpoint.json", ".lock"]
+        .iter()
+        .map(|name| std::fs::read(run.join(name)).unwrap())
+        .collect();
+    assert_eq!(before, after);
     assert_eq!(std::fs::read_to_string(&field).unwrap(), field_text);
     assert_eq!(std::fs::read_to_string(&starts).unwrap(), starts_text);
     // A suite refused for its threads leaves the file it would replace.
@@ -374,16 +399,84 @@ fn devices_and_pipes_are_refused_as_inputs_before_they_are_read() {
         ];
         for (args, what) in cases {
             // A command that waits on the pipe is killed, and fails the test.
-            let output = xtask_within_a_minute(&args, &dir);
+            let output = xtask_or_hang(&args, &dir);
             one_line_error(&output, &[&format!("{what} {input}"), "not a regular file"]);
         }
     }
     assert!(!dir.join("run").exists(), "a run was started");
 }
 
+#[test]
+fn devices_and_pipes_are_refused_as_outputs_and_left_as_they_are() {
+    // A write is a rename over the output, so it replaced a device or a
+    // pipe with a file: `--out /dev/null`, run as root, turned the system's
+    // `/dev/null` into a file. A pipe stands for both here.
+    let dir = temp_dir("devices-out");
+    let fifo = dir.join("fifo");
+    let made = Command::new("mkfifo").arg(&fifo).status();
+    assert!(made.is_ok_and(|status| status.success()), "mkfifo");
+    std::fs::create_dir(dir.join("episodes")).unwrap();
+    let in_folder = dir.join("episodes/baseline_swirl.csv");
+    let made = Command::new("mkfifo").arg(&in_folder).status();
+    assert!(made.is_ok_and(|status| status.success()), "mkfifo");
+    std::fs::write(dir.join("starts.csv"), "x,y,vx,vy\n3,4,0,0\n").unwrap();
+    let checkpoint = workspace_root().join("python/tests/fixtures/ppo-swirl-seed0.json");
+    let checkpoint = checkpoint.to_str().unwrap();
+    let cases: [Vec<&str>; 4] = [
+        vec![
+            "suite",
+            "--out",
+            "fifo",
+            "--no-oracle",
+            "--per-family",
+            "1",
+            "--starts",
+            "3",
+        ],
+        vec![
+            "oracle",
+            "--disturbance",
+            "swirl",
+            "--starts",
+            "starts.csv",
+            "--out",
+            "fifo",
+        ],
+        vec![
+            "eval",
+            "--checkpoint",
+            checkpoint,
+            "--disturbance",
+            "swirl",
+            "--starts",
+            "starts.csv",
+            "--episodes",
+            "fifo",
+        ],
+        vec![
+            "baseline",
+            "--disturbance",
+            "swirl",
+            "--starts",
+            "starts.csv",
+            "--episodes",
+            "episodes",
+        ],
+    ];
+    for args in cases {
+        let output = xtask_or_hang(&args, &dir);
+        one_line_error(&output, &["cannot write ", "is not a regular file"]);
+        for pipe in [&fifo, &in_folder] {
+            let kind = std::fs::symlink_metadata(pipe).unwrap().file_type();
+            assert!(!kind.is_file(), "{args:?} replaced {}", pipe.display());
+        }
+    }
+}
+
 /// Runs `xtask` with `args` from `dir`, killed (failing the test) if it has
-/// not ended within a minute.
-fn xtask_within_a_minute(args: &[&str], dir: &std::path::Path) -> Output {
+/// not ended within ten minutes: a guard against the endless loops these
+/// tests were written for, not a measure of speed (each call takes seconds).
+fn xtask_or_hang(args: &[&str], dir: &std::path::Path) -> Output {
     let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
         .args(args)
         .current_dir(dir)
@@ -391,11 +484,11 @@ fn xtask_within_a_minute(args: &[&str], dir: &std::path::Path) -> Output {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(600);
     while child.try_wait().unwrap().is_none() {
         if std::time::Instant::now() > deadline {
             child.kill().unwrap();
-            panic!("{args:?} still running after a minute");
+            panic!("{args:?} still running after ten minutes: it does not end");
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
@@ -429,11 +522,10 @@ fn table_ends_on_a_curve_spread_beyond_f64() {
     result["curve"][0] = serde_json::json!(-9e307);
     result["curve"][1] = serde_json::json!(9e307);
     std::fs::write(&path, serde_json::to_string(&result).unwrap()).unwrap();
-    let output = xtask_within_a_minute(&["table", "--config", "quick.toml"], &dir);
-    // Drawn without the absurd values, or refused naming the job result.
-    if !output.status.success() {
-        one_line_error(&output, &["ppo-swirl-seed2.json"]);
-    }
+    let output = xtask_or_hang(&["table", "--config", "quick.toml"], &dir);
+    // Refused, naming the job result and the bound its curve breaks.
+    assert!(!output.status.success(), "{output:?}");
+    one_line_error(&output, &["ppo-swirl-seed2.json", "outside [-"]);
 }
 
 #[test]
@@ -446,7 +538,7 @@ fn a_variant_title_with_a_pipe_keeps_the_results_tables_whole() {
     assert!(text.contains(title), "the quick profile's variant changed");
     let piped = text.replace(title, "title = \"Robust | angle nature, correcting");
     std::fs::write(&profile, piped).unwrap();
-    let output = xtask_within_a_minute(&["table", "--config", "quick.toml"], &dir);
+    let output = xtask_or_hang(&["table", "--config", "quick.toml"], &dir);
     assert!(output.status.success(), "{output:?}");
     let readme = std::fs::read_to_string(dir.join("results/quick/README.md")).unwrap();
     // Every row of a table has its header's number of cells.
@@ -618,7 +710,7 @@ fn oracle_random_guesses_above_their_bound_are_refused() {
     let out = dir.join("plans.csv");
     for value in ["4294967295", "10001"] {
         // Accepted, the largest ran for days: killed after a minute.
-        let output = xtask_within_a_minute(
+        let output = xtask_or_hang(
             &[
                 "oracle",
                 "--disturbance",

@@ -102,7 +102,7 @@ fn bad_input_is_one_clear_error_and_a_failure() {
                 "--suite",
                 "/nonexistent.toml",
             ],
-            "error: ",
+            "error: cannot read checkpoint /nonexistent: ",
         ),
     ];
     for (args, message) in cases {
@@ -515,7 +515,13 @@ fn train_then_eval_round_trip() {
             assert_eq!(&std::fs::read(out.join(file)).unwrap(), bytes, "{file}");
         }
 
-        // Resuming a finished run trains nothing more and succeeds.
+        // Resuming a finished run trains nothing more and succeeds: every
+        // file of the run is as it was.
+        let before: Vec<(String, Vec<u8>)> = folder_files(&out);
+        assert!(
+            before.iter().any(|(name, _)| name == "log_vehicle.csv"),
+            "{before:?}"
+        );
         let mut args = vec![
             "train",
             "--config",
@@ -528,6 +534,11 @@ fn train_then_eval_round_trip() {
         args.extend(extra.iter().copied());
         let output = xtask(&args);
         assert!(output.status.success(), "{output:?}");
+        assert_eq!(
+            folder_files(&out),
+            before,
+            "resuming a finished run changed it"
+        );
         // A new run into the same directory is refused.
         let output = xtask(&[
             "train",
@@ -593,6 +604,21 @@ fn train_then_eval_round_trip() {
             "{stderr}"
         );
     }
+}
+
+/// Every file of a run folder but its lock, by name, with its bytes.
+fn folder_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.file_name().is_some_and(|name| name != ".lock"))
+        .map(|path| {
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&path).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
 }
 
 #[test]

@@ -211,7 +211,8 @@ impl Field {
 
     /// Checks, recursively through sums, that every parameter is finite and
     /// within the physical range fields are defined over: strengths up to
-    /// [`MAX_STRENGTH`] in size, centres and axes within [`MAX_COORDINATE`]
+    /// [`MAX_STRENGTH`] in size (a sum's peak, its terms' strengths added,
+    /// too), centres and axes within [`MAX_COORDINATE`]
     /// of the goal, breadths from [`MIN_BREADTH`] to [`MAX_BREADTH`] in size
     /// (zero is refused as such); any finite angle.
     pub fn validate(&self) -> Result<(), FieldError> {
@@ -278,7 +279,21 @@ impl Field {
                     Ok(())
                 }
             }
-            Field::Sum(ref fields) => fields.iter().try_for_each(Field::validate),
+            Field::Sum(ref fields) => {
+                fields.iter().try_for_each(Field::validate)?;
+                // The bound on one field's strength holds for the sum's
+                // peak too (three constants of 100 are not one of 300).
+                let peak = self.peak_magnitude();
+                if peak > MAX_STRENGTH {
+                    return Err(FieldError::OutOfRange {
+                        kind,
+                        parameter: "peak",
+                        range: "at most 100, the terms' strengths added (the thrust is 1)",
+                        value: peak,
+                    });
+                }
+                Ok(())
+            }
         }
     }
 
@@ -649,15 +664,27 @@ mod tests {
                 .contains("`w` must be at least 0.001 m in size"),
             "{err}"
         );
+        // A sum's peak is bounded as one field's strength is.
+        let three = Field::Sum(vec![
+            Field::Constant {
+                a: 100.0,
+                alpha: 0.0,
+            };
+            3
+        ]);
+        assert_eq!(
+            three.validate().unwrap_err().to_string(),
+            "sum: parameter `peak` must be at most 100, the terms' strengths added (the thrust is 1), got 300"
+        );
         // At the limits, fields stay finite wherever the vehicle can go.
         let strong = Field::Sum(vec![
             Field::Swirl {
-                b: 100.0,
+                b: 60.0,
                 x0: 1e4,
                 y0: -1e4,
             },
             Field::CurrentH {
-                c: -100.0,
+                c: -40.0,
                 y0: 3.0,
                 w: 1e-3,
             },

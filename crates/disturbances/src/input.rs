@@ -50,7 +50,14 @@ fn read_bounded(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
         )
     };
     // Looked at before it is opened: opening a pipe waits for a writer.
-    if !std::fs::metadata(path)?.is_file() {
+    let kind = std::fs::metadata(path)?;
+    if kind.is_dir() {
+        return Err(Error::new(
+            ErrorKind::InvalidInput,
+            "not a regular file: it is a directory",
+        ));
+    }
+    if !kind.is_file() {
         return Err(not_a_file());
     }
     let file = std::fs::File::open(path)?;

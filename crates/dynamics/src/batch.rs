@@ -219,6 +219,28 @@ impl BatchEnv {
                 self.held[i]
             ));
         }
+        // Observations are `f32` for the networks: a state beyond that range
+        // (only an edited file holds one) would make them infinite.
+        let limit = f64::from(f32::MAX);
+        let states = [
+            ("x", &self.x),
+            ("y", &self.y),
+            ("vx", &self.vx),
+            ("vy", &self.vy),
+            ("previous x", &self.previous[0]),
+            ("previous y", &self.previous[1]),
+            ("previous vx", &self.previous[2]),
+            ("previous vy", &self.previous[3]),
+            ("history", &self.history),
+            ("final_observations", &self.final_observations),
+        ];
+        for (name, values) in states {
+            if let Some(v) = values.iter().find(|v| v.is_nan() || v.abs() > limit) {
+                return Err(format!(
+                    "the batch's `{name}` holds {v:e}, beyond the range of an observation (f32)"
+                ));
+            }
+        }
         let max_steps = self.config.max_episode_steps;
         if let Some(i) = self.steps.iter().position(|&s| s > max_steps) {
             return Err(format!(

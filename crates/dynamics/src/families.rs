@@ -88,13 +88,25 @@ impl FieldFamily {
 pub struct FieldFamilies {
     /// The range of a field's peak magnitude (for a sum, of the sum of its
     /// terms' peaks).
+    #[serde(deserialize_with = "low_high")]
     pub magnitude: [f64; 2],
     /// Centres and axes are drawn in `[−arena, arena]`.
     pub arena: f64,
     /// The range of a current's breadth `w`.
+    #[serde(deserialize_with = "low_high")]
     pub breadth: [f64; 2],
     /// The range of the share of a sum's magnitude its first term takes.
+    #[serde(deserialize_with = "low_high")]
     pub sum_share: [f64; 2],
+}
+
+/// A `[low, high]` range read from exactly two numbers: TOML's reader hands
+/// a fixed-size array the first two of a longer list and drops the rest
+/// without a word.
+fn low_high<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<[f64; 2], D::Error> {
+    let values = Vec::<f64>::deserialize(deserializer)?;
+    <[f64; 2]>::try_from(values.as_slice())
+        .map_err(|_| serde::de::Error::invalid_length(values.len(), &"two numbers, [low, high]"))
 }
 
 impl Default for FieldFamilies {
@@ -269,6 +281,29 @@ mod tests {
         };
         assert_eq!(draw(5), draw(5));
         assert_ne!(draw(5), draw(6));
+    }
+
+    #[test]
+    fn a_range_of_other_than_two_numbers_is_refused_when_read() {
+        let read = |text: &str| toml::from_str::<FieldFamilies>(text);
+        let read_back = read("magnitude = [0.2, 0.9]\nbreadth = [2.0, 3.0]").unwrap();
+        assert_eq!(
+            (read_back.magnitude, read_back.breadth),
+            ([0.2, 0.9], [2.0, 3.0])
+        );
+        assert_eq!(read("").unwrap(), FieldFamilies::default());
+        for text in [
+            "magnitude = [0.1, 1.0, 500.0]",
+            "breadth = [1.0, 6.0, -5.0]",
+            "sum_share = [0.25]",
+        ] {
+            let err = read(text).unwrap_err().to_string();
+            assert!(err.contains("two numbers, [low, high]"), "{text}: {err}");
+        }
+        // Written and read back, the same.
+        let families = FieldFamilies::default();
+        let text = toml::to_string(&families).unwrap();
+        assert_eq!(read(&text).unwrap(), families);
     }
 
     #[test]

@@ -504,7 +504,9 @@ mod tests {
     #[test]
     fn three_measurements_of_a_swirl_identify_it() {
         // Any swirl, measured at three points a step apart along a straight
-        // path: the fit is the swirl, to rounding.
+        // path: the fit is the swirl, to rounding (`b` within 5e-16 of it
+        // over these 948 cases, the centre within 6e-11, where the normals
+        // cross at a shallow angle and magnify the rounding).
         let mut rng = ChaCha8Rng::seed_from_u64(23);
         for _ in 0..1000 {
             let b = rng.random_range(-1.0..1.0);
@@ -533,7 +535,7 @@ mod tests {
                 continue;
             };
             assert!(
-                (fb - b).abs() < 1e-6 && (fx - x0).abs() < 1e-4 && (fy - y0).abs() < 1e-4,
+                (fb - b).abs() < 1e-12 && (fx - x0).abs() < 1e-9 && (fy - y0).abs() < 1e-9,
                 "{swirl:?}: fitted ({fb}, {fx}, {fy})"
             );
         }

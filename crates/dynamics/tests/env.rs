@@ -117,12 +117,14 @@ fn golden_text(field: &Field) -> String {
 fn golden_trajectories() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data");
     let update = std::env::var_os("UPDATE_GOLDEN").is_some();
+    let mut updated = Vec::new();
     for (name, field) in golden_fields() {
         let path = dir.join(format!("golden_{name}.csv"));
         let text = golden_text(&field);
         if update {
             std::fs::create_dir_all(&dir).unwrap();
             std::fs::write(&path, &text).unwrap();
+            updated.push(path.display().to_string());
             continue;
         }
         let golden = std::fs::read_to_string(&path)
@@ -142,6 +144,12 @@ fn golden_trajectories() {
             "{name}: length differs"
         );
     }
+    // Rewriting the golden files compares nothing: say so by failing, so
+    // that a stray UPDATE_GOLDEN never passes as a check.
+    assert!(
+        updated.is_empty(),
+        "golden files rewritten, nothing compared (rerun without UPDATE_GOLDEN): {updated:?}"
+    );
 }
 
 // ---------------------------------------------------------------------------
@@ -1675,13 +1683,18 @@ fn the_stability_bound_on_friction_is_where_trajectories_stay_finite() {
     };
     let mut env = NavEnv::new(edge.clone(), 0).unwrap();
     env.reset_with_seed(1);
+    let mut steps = 0;
     for _ in 0..100_000 {
         let step = env.step([1.0, 0.0]);
+        steps += 1;
         assert!(step.observation.iter().all(|v| v.is_finite()));
         if step.terminated || step.truncated {
             break;
         }
     }
+    // The whole episode ran: the field carries the vehicle away from the
+    // goal, and only the time limit ends it.
+    assert_eq!(steps, 100_000);
     let beyond = EnvConfig {
         friction: 0.2 + 1e-9,
         ..edge

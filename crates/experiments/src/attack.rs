@@ -130,8 +130,12 @@ impl AttackConfig {
         if self.select_every == 0 {
             return Err("`select_every` must be at least 1, got 0".into());
         }
-        if self.validation_starts == 0 {
-            return Err("`validation_starts` must be at least 1, got 0".into());
+        let most = crate::sweep::MAX_VALIDATION_STARTS;
+        if !(1..=most).contains(&self.validation_starts) {
+            return Err(format!(
+                "`validation_starts` must be in [1, {most}] (a profile's validation starts are bounded alike), got {}",
+                self.validation_starts
+            ));
         }
         self.ppo()
             .validate()

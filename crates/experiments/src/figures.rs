@@ -1448,13 +1448,22 @@ mod tests {
             panel("current_h", Field::named("current_h").unwrap()),
             panel("constant", Field::named("constant").unwrap()),
         ];
-        assert_eq!(figure1_svg(&panels), figure1_svg(&panels));
         let curves = [CurvePanel {
             title: "t".into(),
             y_label: "y".into(),
             curves: vec![curve("a", 20, 0.0), curve("b", 20, 5.0)],
         }];
-        assert_eq!(learning_curves_svg(&curves), learning_curves_svg(&curves));
+        // Drawn again on another thread (its own hash seeds and thread
+        // locals): nothing but the input decides a byte. `table --check`
+        // holds the committed figures to what the committed jobs draw.
+        let (figure, learning) = (figure1_svg(&panels), learning_curves_svg(&curves));
+        let elsewhere = std::thread::scope(|scope| {
+            scope
+                .spawn(|| (figure1_svg(&panels), learning_curves_svg(&curves)))
+                .join()
+                .unwrap()
+        });
+        assert_eq!((figure, learning), elsewhere);
         // Empty inputs still give a valid picture.
         assert_well_formed(&figure1_svg(&[]));
         assert_well_formed(&learning_curves_svg(&[]));

@@ -81,6 +81,12 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
             path.display()
         ));
     }
+    if ppo::refuse_special_file(path).is_err() {
+        return Err(format!(
+            "cannot write {}: it is not a regular file (a device, a pipe or a socket), which writing would replace: choose a file",
+            path.display()
+        ));
+    }
     if let Some(file) = parent.ancestors().find(|folder| folder.is_file()) {
         return Err(format!(
             "cannot write {}: {} is a file, not a folder",
@@ -296,6 +302,7 @@ impl EpisodeWriter {
             .map_err(|e| e.to_string())
             .and_then(|buffer| buffer.into_inner().map_err(|e| e.to_string()))
             .and_then(|file| file.sync_all().map_err(|e| e.to_string()))
+            .and_then(|()| ppo::refuse_special_file(&self.path).map_err(|e| e.to_string()))
             .and_then(|()| std::fs::rename(&self.temporary, &self.path).map_err(|e| e.to_string()));
         if let Err(e) = finished {
             let _ = std::fs::remove_file(&self.temporary);
@@ -382,12 +389,20 @@ mod tests {
         for temporary in [&stale, &live] {
             std::fs::write(temporary, "x,y\n").unwrap();
         }
-        std::fs::File::options()
-            .write(true)
-            .open(&stale)
-            .unwrap()
-            .set_modified(std::time::SystemTime::now() - std::time::Duration::from_secs(3600))
-            .unwrap();
+        // One an hour old, one an hour from now (so no clock makes it stale
+        // before the writer looks).
+        let hour = std::time::Duration::from_secs(3600);
+        for (temporary, modified) in [
+            (&stale, std::time::SystemTime::now() - hour),
+            (&live, std::time::SystemTime::now() + hour),
+        ] {
+            std::fs::File::options()
+                .write(true)
+                .open(temporary)
+                .unwrap()
+                .set_modified(modified)
+                .unwrap();
+        }
         EpisodeWriter::create(&path).unwrap().finish().unwrap();
         assert!(path.is_file() && !stale.exists() && live.exists());
         std::fs::remove_file(&live).unwrap();

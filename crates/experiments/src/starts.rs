@@ -195,6 +195,39 @@ fn visit_file(path: &Path, each: impl FnMut(State) -> Result<(), ()>) -> Result<
     visit_starts(bytes.as_slice(), &path.display().to_string(), each)
 }
 
+/// A reader whose line ends are all `\n`: a `\r\n` becomes `\n`, a lone
+/// `\r` (old Mac files) too, so that the CSV reader's line numbers, which
+/// count `\n`, are the file's lines whatever its line ends.
+struct LineEnds<R> {
+    inner: R,
+    /// Whether the last byte read was a `\r` (a `\n` next is its pair).
+    after_cr: bool,
+}
+
+impl<R: std::io::Read> std::io::Read for LineEnds<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        loop {
+            let read = self.inner.read(buf)?;
+            let mut kept = 0;
+            for k in 0..read {
+                let byte = buf[k];
+                if byte == b'\n' && self.after_cr {
+                    self.after_cr = false;
+                    continue;
+                }
+                self.after_cr = byte == b'\r';
+                buf[kept] = if self.after_cr { b'\n' } else { byte };
+                kept += 1;
+            }
+            // A buffer that held only the `\n` of a `\r\n` is read again,
+            // as 0 would mean the end.
+            if kept > 0 || read == 0 {
+                return Ok(kept);
+            }
+        }
+    }
+}
+
 /// Parses a starts file from `source` as it reads it, handing each start to
 /// `each` (which may stop the reading by failing).
 fn visit_starts(
@@ -209,7 +242,10 @@ fn visit_starts(
     };
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
-        .from_reader(source);
+        .from_reader(LineEnds {
+            inner: source,
+            after_cr: false,
+        });
     let header = reader
         .headers()
         .map_err(|e| malformed(Some(1), e.to_string()))?
@@ -301,6 +337,47 @@ mod tests {
                 .iter()
                 .all(|s| s.vx.abs() <= 2.0 && s.vy.abs() <= 2.0)
         );
+    }
+
+    #[test]
+    fn every_kind_of_line_end_reads_alike_and_counts_lines() {
+        let lf = "x,y,vx,vy\n1,2,0,0\n3,4,0,0\n5,abc,0,0\n";
+        for text in [
+            lf.to_owned(),
+            lf.replace('\n', "\r\n"),
+            lf.replace('\n', "\r"),
+        ] {
+            let err = parse_starts(&text, "f.csv").unwrap_err();
+            assert_eq!(
+                err.to_string(),
+                "f.csv, line 4: `y` is not a number: `abc`",
+                "{text:?}"
+            );
+            let good = text.replace("abc", "6");
+            assert_eq!(
+                parse_starts(&good, "f.csv").unwrap(),
+                parse_starts(&lf.replace("abc", "6"), "f.csv").unwrap()
+            );
+            // Read a byte at a time, a `\r\n` split across two reads.
+            struct OneByte<'a>(&'a [u8]);
+            impl std::io::Read for OneByte<'_> {
+                fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+                    let Some((&first, rest)) = self.0.split_first() else {
+                        return Ok(0);
+                    };
+                    buf[0] = first;
+                    self.0 = rest;
+                    Ok(1)
+                }
+            }
+            let mut starts = Vec::new();
+            visit_starts(OneByte(good.as_bytes()), "f.csv", |s| {
+                starts.push(s);
+                Ok(())
+            })
+            .unwrap();
+            assert_eq!(starts, parse_starts(&good, "f.csv").unwrap());
+        }
     }
 
     #[test]

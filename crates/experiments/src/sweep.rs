@@ -1945,7 +1945,7 @@ mod tests {
             profile
                 .validate()
                 .unwrap_err()
-                .contains("`iterations` must be at least 1")
+                .contains("`iterations` must be from 1 to 1000000, got 0")
         );
         let profile: Profile = toml::from_str(&with("seeds = [0, 1]", "seeds = []")).unwrap();
         assert!(

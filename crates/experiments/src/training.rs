@@ -385,6 +385,14 @@ pub fn log_name(player: &str) -> String {
     format!("log_{player}.csv")
 }
 
+/// The refusal of a new run into `dir`, which holds files.
+fn not_empty(dir: &Path) -> String {
+    format!(
+        "{} is not empty: resume it with --resume, or choose another --out",
+        dir.display()
+    )
+}
+
 /// Trains under `config` in `dir` and evaluates the result.
 ///
 /// - A new run needs a directory that is absent or empty: an existing run is
@@ -425,6 +433,12 @@ pub fn run_training(
             "cannot resume: {} holds no run (start it without --resume)",
             dir.display()
         ));
+    }
+    // A new run into a folder that holds anything is refused before the
+    // lock is taken, so that the refusal leaves no lock file behind (and
+    // again under the lock, below, against a run started meanwhile).
+    if !options.resume && dir.is_dir() && crate::files::own_file_in(dir)?.is_some() {
+        return Err(not_empty(dir));
     }
     // One process at a time in a run directory.
     let _lock = crate::files::FolderLock::acquire(dir, &format!("run {}", dir.display()))?;
@@ -488,10 +502,7 @@ pub fn run_training(
         training
     } else {
         if crate::files::own_file_in(dir)?.is_some() {
-            return Err(format!(
-                "{} is not empty: resume it with --resume, or choose another --out",
-                dir.display()
-            ));
+            return Err(not_empty(dir));
         }
         let training = new_training(config).map_err(|e| e.to_string())?;
         let text = toml::to_string(config).map_err(|e| e.to_string())?;

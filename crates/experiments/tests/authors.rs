@@ -9,9 +9,10 @@ use temp_dir::TempDir;
 use std::path::Path;
 
 use experiments::{
-    AUTHORS_SEEDS, AuthorsMethod, ImportedAgent, Method, Profile, SweepPaths,
-    agent_from_state_dict, jobs, load_agent, load_checkpoint, read_state_dict, read_stored_test,
-    render_results, run_sweep,
+    AUTHORS_SEEDS, AuthorsMethod, EvalSummary, ImportedAgent, Method, Profile, SweepPaths,
+    agent_from_state_dict, compare_with_stored, evaluate_agent_episodes, jobs, load_agent,
+    load_checkpoint, paper_test_starts, read_state_dict, read_stored_test, render_results,
+    run_sweep,
 };
 
 /// A fresh, empty folder of this test process, named `name`: removed when
@@ -252,6 +253,7 @@ fn the_imported_network_computes_the_authors_forward_pass() {
         get(&specs, "pi.mu_net.4.bias"),
     );
     let ours = agent.mean_action(&agent.input(&obs)).to_row_major();
+    assert_eq!(ours.len(), mean.len());
     for (a, b) in ours.iter().zip(&mean) {
         assert!((a - b).abs() < 1e-6, "ours {ours:?}, PyTorch's {mean:?}");
     }
@@ -531,6 +533,118 @@ fn the_authors_test_records_read_their_returns() {
     let err = read_stored_test(&other).unwrap_err();
     assert!(
         err.contains("other.pickle") && err.contains("`test`"),
+        "{err}"
+    );
+}
+
+/// The authors' test record of `episodes` (undiscounted return, discounted
+/// return, steps, start), each start stored as the first of its `states`, a
+/// float64 NumPy array as `pickle.dump` (protocol 2) writes one.
+fn stored_test(episodes: &[(f64, f64, u32, [f64; 4])]) -> Vec<u8> {
+    let mut p = Pickle::default();
+    p.proto().op(b"}(").str("test").op(b"](");
+    for &(reward, disc, steps, start) in episodes {
+        p.op(b"}(")
+            .str("episode_reward")
+            .float(reward)
+            .str("episode_reward_disc")
+            .float(disc)
+            .str("episode_timestaps")
+            .int(steps as i32)
+            .str("states")
+            .op(b"](");
+        // numpy.core.multiarray._reconstruct(numpy.ndarray, (0,), b'b'),
+        // then its state (1, (4,), dtype('f8'), False, data).
+        p.global("numpy.core.multiarray", "_reconstruct")
+            .global("numpy", "ndarray")
+            .int(0)
+            .op(b"\x85")
+            .op(b"C\x01b")
+            .op(b"\x87R")
+            .op(b"(")
+            .int(1)
+            .int(4)
+            .op(b"\x85");
+        p.global("numpy", "dtype")
+            .str("f8")
+            .int(0)
+            .int(1)
+            .op(b"\x87R")
+            .op(b"(")
+            .int(3)
+            .str("<")
+            .op(b"NNN")
+            .int(-1)
+            .int(-1)
+            .int(0)
+            .op(b"tb");
+        let data: Vec<u8> = start.iter().flat_map(|v| v.to_le_bytes()).collect();
+        p.op(&[0x89, b'C', data.len() as u8]).op(&data).op(b"tb");
+        p.op(b"e").op(b"u");
+    }
+    p.op(b"e").op(b"u").stop();
+    p.0
+}
+
+#[test]
+fn a_comparison_with_the_stored_test_counts_the_same_starts_and_the_spread() {
+    let dir = temp_dir("stored");
+    fake_res(&dir);
+    let env = dynamics::EnvConfig::default();
+    let imported = ImportedAgent::read(&dir, AuthorsMethod::Ppo, 0, Some("swirl"), &env).unwrap();
+    let starts = paper_test_starts();
+    // Their returns: made up, known; 7 of their starts 1e-6 m off ours.
+    let episodes: Vec<(f64, f64, u32, [f64; 4])> = starts
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let off = if i % 14 == 3 { 1e-6 } else { 0.0 };
+            let steps = 40 + (i as u32 * 7) % 61;
+            let disc = -(steps as f64) + 0.01 * i as f64;
+            (-(steps as f64), disc, steps, [s.x + off, s.y, s.vx, s.vy])
+        })
+        .collect();
+    let path = dir.join("data_test_ppo_0_swirl.pickle");
+    std::fs::write(&path, stored_test(&episodes)).unwrap();
+    let stored = read_stored_test(&path).unwrap();
+    assert_eq!(stored[5].start, Some(episodes[5].3));
+    let c = compare_with_stored(&dir, &imported, "swirl", &starts).unwrap();
+    assert_eq!(c.same_starts, (93, 100));
+    // Theirs: the mean and population std of the stored returns.
+    let n = episodes.len() as f64;
+    let mean = episodes.iter().map(|e| e.1).sum::<f64>() / n;
+    let std = (episodes.iter().map(|e| (e.1 - mean).powi(2)).sum::<f64>() / n).sqrt();
+    assert!(
+        (c.theirs.mean - mean).abs() < 1e-12,
+        "{} vs {mean}",
+        c.theirs.mean
+    );
+    assert!(
+        (c.theirs.std - std).abs() < 1e-12,
+        "{} vs {std}",
+        c.theirs.std
+    );
+    let undiscounted = episodes.iter().map(|e| e.0).sum::<f64>() / n;
+    assert!((c.theirs_undiscounted.mean - undiscounted).abs() < 1e-12);
+    // Ours: the agent's own evaluation under the swirl, sampled and mean.
+    let under = imported
+        .env
+        .under(disturbances::Field::named("swirl").unwrap());
+    let ours = |stochastic| {
+        let episodes = evaluate_agent_episodes(&imported.agent, &starts, &under, stochastic);
+        EvalSummary::of(&episodes.unwrap()).discounted
+    };
+    let (sampled, deterministic) = (ours(true), ours(false));
+    assert_eq!(c.ours, sampled);
+    assert_eq!(c.ours_mean_actions, deterministic);
+    assert_ne!(sampled, deterministic);
+    let z = (sampled.mean - mean) / (sampled.std.powi(2) / n + std.powi(2) / n).sqrt();
+    assert!((c.z - z).abs() < 1e-9, "{} vs {z}", c.z);
+    // A record of another length is refused, naming it.
+    std::fs::write(&path, stored_test(&episodes[..99])).unwrap();
+    let err = compare_with_stored(&dir, &imported, "swirl", &starts).unwrap_err();
+    assert!(
+        err.contains("data_test_ppo_0_swirl.pickle") && err.contains("99 episodes"),
         "{err}"
     );
 }

@@ -222,7 +222,10 @@ mod tests {
         assert_eq!(tanh_f32(0.0), 0.0);
         assert_eq!(tanh_f32(1e-6), 1e-6);
         assert_eq!(tanh_f32(-0.3), -tanh_f32(0.3));
-        assert!((tanh_f32(100.0) - 1.0).abs() < 1e-6);
-        assert!((tanh_f32(-100.0) + 1.0).abs() < 1e-6);
+        // Beyond the clamp, the value at the clamp (0.9999998), within 3 eps
+        // of 1.
+        assert_eq!(tanh_f32(100.0), tanh_f32(7.905_311));
+        assert_eq!(tanh_f32(-100.0), -tanh_f32(100.0));
+        assert!(error_in_eps(tanh_f32(100.0), 1.0) < 3.0);
     }
 }

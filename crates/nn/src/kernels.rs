@@ -1490,7 +1490,11 @@ pub(crate) mod tests {
     }
 
     /// The AVX-512 and the AVX2 copies of the elementwise loops agree bit for
-    /// bit (on a processor without AVX-512 both calls take the same path).
+    /// bit, and with the same loops compiled for the baseline target (SSE2,
+    /// no dispatch), which a processor without AVX2 runs. On a processor
+    /// without AVX-512 the two dispatched calls take the same path, so there
+    /// only the comparison with the baseline compilation can fail (the test
+    /// prints which it checked).
     #[test]
     fn every_instruction_set_gives_the_same_bits() {
         let mut rng = ChaCha8Rng::seed_from_u64(15);
@@ -1516,16 +1520,39 @@ pub(crate) mod tests {
             simd(len, || map_in_place_body(&mut out, crate::tanh_f32));
             out
         };
+        #[cfg(target_arch = "x86_64")]
+        eprintln!(
+            "AVX-512 {}: the dispatched loops {} compared with each other",
+            if avx512_available() {
+                "present"
+            } else {
+                "absent"
+            },
+            if avx512_available() { "are" } else { "are not" }
+        );
+        // The baseline compilation: the same body, called outside `simd`.
+        let mut baseline = x.clone();
+        map_in_place_body(&mut baseline, crate::tanh_f32);
         let (narrow, wide) = (tanh_at(0), tanh_at(usize::MAX));
-        for (k, (a, b)) in zip(&narrow, &wide).enumerate() {
+        for (k, ((a, b), c)) in zip(zip(&narrow, &wide), &baseline).enumerate() {
+            let same = |p: &f32, q: &f32| p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan());
+            assert!(same(a, b), "tanh of {}: {a} vs {b}", x[k]);
             assert!(
-                a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
-                "tanh of {}: {a} vs {b}",
+                same(a, c),
+                "tanh of {}: {a} vs {c} compiled for the baseline",
                 x[k]
             );
         }
         let finite: Vec<f32> = x.iter().copied().filter(|v| v.is_finite()).collect();
         let sums = [0, usize::MAX].map(|len| simd(len, || sum_body(&finite)));
         assert_eq!(sums[0].to_bits(), sums[1].to_bits());
+        assert_eq!(sums[0].to_bits(), sum_body(&finite).to_bits());
+        // The fixed order itself: 16 running sums, entry `i` into sum `i %
+        // 16`, written out plainly here.
+        let mut partial = [0.0f32; SUM_LANES];
+        for (i, v) in finite.iter().enumerate() {
+            partial[i % SUM_LANES] += v;
+        }
+        assert_eq!(sums[0].to_bits(), combine_partials(&mut partial).to_bits());
     }
 }

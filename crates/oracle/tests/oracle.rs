@@ -99,9 +99,11 @@ fn uniform_configs() -> Vec<EnvConfig> {
 fn uniform_minimum_matches_a_dense_search_over_constant_headings() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let headings = 2000;
+    let (mut cases, mut matched) = (0, 0);
     for config in uniform_configs() {
         let oracle = oracle(&config);
         for _ in 0..6 {
+            cases += 1;
             let start = config.sample_start(&mut rng);
             let plan = oracle.plan(start);
             // Exact, or the baseline where nothing at all arrives in time.
@@ -129,9 +131,15 @@ fn uniform_minimum_matches_a_dense_search_over_constant_headings() {
                 config.goal_radius - reachable_set(&config, start, plan.steps).distance_to_goal();
             if margin > 1e-3 {
                 assert_eq!(plan.steps, brute, "{start:?} under {config:?}");
+                matched += 1;
             }
         }
     }
+    // 22 of the 24 are compared exactly today.
+    assert!(
+        matched >= 18,
+        "only {matched} of {cases} cases were compared exactly"
+    );
 }
 
 /// The fewest steps, up to `depth`, of any sequence of headings from a grid of
@@ -269,17 +277,23 @@ fn never_worse_than_the_baseline_and_every_plan_replays() {
 #[test]
 fn plans_match_the_reference_planner_on_the_paper_starts() {
     // An independent planner reached these discounted means on the paper's
-    // 100 test starts; the oracle must match or beat them.
+    // 100 test starts, and the oracle matches them to the two decimals the
+    // README's Oracle column shows: a drift either way (a worse plan, or a
+    // return counted wrongly) fails. Every plan replays in the environment.
     let starts = paper_test_starts();
     for (name, reference) in [
-        ("swirl", -63.06),
-        ("current_v", -61.11),
-        ("current_h", -60.09),
+        ("swirl", "-63.06"),
+        ("current_v", "-61.11"),
+        ("current_h", "-60.09"),
     ] {
         let config = EnvConfig::with_disturbance(Field::named(name).unwrap());
         let plans = oracle(&config).plan_all(&starts);
+        assert_eq!(plans.len(), 100);
         let mean = plans.iter().map(|p| p.discounted_return).sum::<f64>() / plans.len() as f64;
-        assert!(mean >= reference - 0.005, "{name}: {mean} vs {reference}");
+        assert_eq!(format!("{mean:.2}"), reference, "{name}: {mean}");
+        for plan in &plans {
+            assert_replays(&config, plan);
+        }
     }
 }
 

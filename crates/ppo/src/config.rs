@@ -12,6 +12,12 @@ const MAX_HIDDEN_WIDTH: usize = 4096;
 const MAX_BATCH_SIZE: usize = 10_000_000;
 /// The most memory a gradient step's activations may take, in GiB.
 const MAX_ACTIVATION_GIB: f64 = 8.0;
+/// The most training iterations (the paper's 2000 a few hundred times
+/// over): a mistyped count is refused rather than run for years.
+const MAX_ITERATIONS: u32 = 1_000_000;
+/// The most gradient steps of one kind per iteration (Spinning Up's
+/// `pi_iters`, `v_iters`) or passes over a rollout (`epochs`).
+const MAX_UPDATE_PASSES: u32 = 10_000;
 
 /// How an episode cut by the time limit is treated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -257,8 +263,12 @@ impl PpoConfig {
         let unit = |value: f64| value.is_finite() && (0.0..=1.0).contains(&value);
         let positive = |value: f64| value.is_finite() && value > 0.0;
         let non_negative = |value: f64| value.is_finite() && value >= 0.0;
-        if self.iterations == 0 {
-            return invalid("iterations", "at least 1", "0".into());
+        if !(1..=MAX_ITERATIONS).contains(&self.iterations) {
+            return invalid(
+                "iterations",
+                "from 1 to 1000000",
+                self.iterations.to_string(),
+            );
         }
         if self.n_envs == 0 {
             return invalid("n_envs", "at least 1", "0".into());
@@ -354,10 +364,11 @@ impl PpoConfig {
                 v_iters,
                 target_kl,
             } => {
-                if pi_iters == 0 || v_iters == 0 {
+                let passes = 1..=MAX_UPDATE_PASSES;
+                if !passes.contains(&pi_iters) || !passes.contains(&v_iters) {
                     return invalid(
                         "update.pi_iters/v_iters",
-                        "at least 1",
+                        "each from 1 to 10000",
                         format!("{pi_iters}/{v_iters}"),
                     );
                 }
@@ -375,8 +386,8 @@ impl PpoConfig {
                 max_grad_norm,
                 target_kl,
             } => {
-                if epochs == 0 {
-                    return invalid("update.epochs", "at least 1", "0".into());
+                if !(1..=MAX_UPDATE_PASSES).contains(&epochs) {
+                    return invalid("update.epochs", "from 1 to 10000", epochs.to_string());
                 }
                 if minibatches == 0 || !self.batch_size().is_multiple_of(minibatches) {
                     return invalid(
@@ -560,6 +571,37 @@ mod tests {
                     ..PpoConfig::fast()
                 },
                 "ppo config: `update.minibatches` must be at least 1 and a divisor of n_envs × n_steps, got 10 (n_envs × n_steps = 21)",
+            ),
+            // Counts that would run for years.
+            (
+                PpoConfig {
+                    iterations: u32::MAX,
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `iterations` must be from 1 to 1000000, got 4294967295",
+            ),
+            (
+                PpoConfig {
+                    update: Update::Minibatch {
+                        epochs: 10_001,
+                        minibatches: 10,
+                        max_grad_norm: 0.5,
+                        target_kl: 0.0,
+                    },
+                    ..PpoConfig::fast()
+                },
+                "ppo config: `update.epochs` must be from 1 to 10000, got 10001",
+            ),
+            (
+                PpoConfig {
+                    update: Update::SpinningUp {
+                        pi_iters: 80,
+                        v_iters: u32::MAX,
+                        target_kl: 0.01,
+                    },
+                    ..PpoConfig::spinning_up()
+                },
+                "ppo config: `update.pi_iters/v_iters` must be each from 1 to 10000, got 80/4294967295",
             ),
         ];
         for (config, message) in cases {

@@ -108,12 +108,31 @@ pub fn bad_checkpoint(path: &Path, reason: String) -> TrainError {
     }
 }
 
+/// An error unless `path` is absent, a regular file or a folder (which a
+/// rename cannot replace anyway): a device, a pipe or a socket there would
+/// be replaced by a file of ours (`--out /dev/null`, run as root, once
+/// turned the system's `/dev/null` into a file).
+pub fn refuse_special_file(path: &Path) -> std::io::Result<()> {
+    match std::fs::metadata(path) {
+        Ok(meta) if !meta.is_file() && !meta.is_dir() => Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "{} is not a regular file (a device, a pipe or a socket), which writing would replace: choose a file",
+                path.display()
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Writes `contents` to `path` atomically: into a temporary file in the same
 /// directory, flushed to disk, then renamed over `path` (and the rename
 /// flushed, the folder synced). A reader sees the old file or the new one,
 /// never a part; a crash leaves the old one intact.
-/// Creates the parent directories.
+/// Creates the parent directories. Refuses to replace a device, a pipe or
+/// a socket ([`refuse_special_file`]).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
+    refuse_special_file(path)?;
     let parent = match path.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent.to_owned(),
         _ => PathBuf::from("."),

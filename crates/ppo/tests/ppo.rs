@@ -179,7 +179,7 @@ fn inconsistent_checkpoints_are_refused_naming_the_part_never_a_panic() {
     let file: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&good).unwrap()).unwrap();
     type Edit = fn(&mut serde_json::Value);
-    let cases: [(&str, Edit, &str); 9] = [
+    let cases: [(&str, Edit, &str); 11] = [
         (
             "adam",
             |t| {
@@ -238,6 +238,18 @@ fn inconsistent_checkpoints_are_refused_naming_the_part_never_a_panic() {
             "iteration",
             |t| t["iteration"] = 1000.into(),
             "past its config's",
+        ),
+        // A state beyond f32 made infinite observations, NaN actions and a
+        // panic in the step on resume.
+        (
+            "position",
+            |t| t["env"]["x"][0] = 1e39.into(),
+            "the batch's `x` holds 1e39, beyond the range of an observation",
+        ),
+        (
+            "history",
+            |t| t["env"]["previous"][2][0] = (-1e308).into(),
+            "the batch's `previous vx` holds -1e308",
         ),
     ];
     for (name, edit, expected) in cases {
