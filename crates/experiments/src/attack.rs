@@ -325,6 +325,7 @@ impl VecEnv for AttackEnv<'_> {
 
 /// The vehicle's outcomes under each attacker, on the same starts.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AttackReport {
     /// The length of every push.
     pub budget: f64,

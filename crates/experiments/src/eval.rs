@@ -591,6 +591,7 @@ impl EvalSummary {
 /// Per-episode outcomes: enough to recompute every statistic exactly (the
 /// discounted return is a function of the length, the reward being −1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Outcomes {
     /// Episode lengths in steps.
     pub lengths: Vec<u32>,

@@ -49,6 +49,7 @@ pub struct Robustness {
 
 /// A vehicle's outcomes on one field of a suite.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SuiteOutcomes {
     /// The field's name in the suite.
     pub field: String,

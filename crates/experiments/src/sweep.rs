@@ -755,6 +755,7 @@ impl Profile {
 
 /// One unit of a sweep.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Job {
     /// The method.
     pub method: Method,
@@ -864,6 +865,7 @@ pub fn shard(jobs: &[Job], k: usize, n: usize) -> Vec<Job> {
 
 /// A job's evaluation under one disturbance.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JobEvaluation {
     /// The disturbance's label.
     pub disturbance: String,
@@ -882,6 +884,7 @@ pub struct JobEvaluation {
 
 /// What a job leaves behind.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JobResult {
     /// The job.
     pub job: Job,
@@ -988,6 +991,7 @@ impl Evaluated {
 
 /// The provenance of an imported job's agent.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ImportedFrom {
     /// The file's name in the authors' `res/`.
     pub source: String,
@@ -1148,6 +1152,7 @@ impl JobResult {
 
 /// A job's scores over the held-out suite and under attack.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JobRobustness {
     /// The [`Suite::fingerprint`] of the suite it was scored on (another
     /// suite makes the result stale).

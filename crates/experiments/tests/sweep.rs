@@ -748,6 +748,30 @@ fn a_result_that_does_not_hold_what_its_job_makes_is_refused() {
         },
         "ended after 5 steps without reaching the goal",
     );
+    // A key no job writes, at the top or within: refused, naming it (it
+    // was read past, and a misspelt key went unnoticed).
+    for pointer in [
+        "",
+        "/evaluations/0",
+        "/evaluations/0/test_deterministic",
+        "/robustness",
+        "/robustness/attack",
+        "/job",
+    ] {
+        let mut edited = made.clone();
+        edited
+            .pointer_mut(pointer)
+            .unwrap()
+            .as_object_mut()
+            .unwrap()
+            .insert("colour".into(), 1.into());
+        std::fs::write(&path, serde_json::to_string(&edited).unwrap()).unwrap();
+        let err = read_job_result(&paths, &profile, &job).unwrap_err();
+        assert!(
+            err.contains("corrupt job result") && err.contains("unknown field `colour`"),
+            "{pointer}: {err}"
+        );
+    }
     // Put back, it is current again.
     std::fs::write(&path, serde_json::to_string(&made).unwrap()).unwrap();
     assert!(read_job_result(&paths, &profile, &job).unwrap().is_some());
