@@ -416,6 +416,24 @@ def test_numpy_bools_in_a_config_are_bools():
     assert make_config(memory=np.bool_(False)).memory == "none"
 
 
+def test_an_argument_that_is_no_real_number_is_refused_naming_it():
+    observation = np.zeros(22)
+    calls = [
+        (lambda v: underwater_nav.AttackerEnv(underwater_nav.baseline_action, budget=v), "budget"),
+        (lambda v: underwater_nav.nature_push((0.1, 0.2), budget=v), "budget"),
+        (lambda v: underwater_nav.angle_push(v, 1.0, 2.0), "angle"),
+        (lambda v: underwater_nav.compensator_action(observation[:6], friction=v), "friction"),
+        (lambda v: underwater_nav.intercept_action(observation[:6], dt=v), "dt"),
+        (lambda v: underwater_nav.PersistentPushes(v, 2), "persistence"),
+    ]
+    for call, name in calls:
+        for value in (None, "0.5", 1j):
+            with pytest.raises(TypeError, match=f"{name} must be a real number, got "):
+                call(value)
+    # Numbers of any kind are numbers.
+    assert underwater_nav.angle_push(np.float32(0.0), 3, np.int64(4)) == underwater_nav.angle_push(0.0, 3.0, 4.0)
+
+
 def test_a_config_that_is_not_a_dict_is_refused_naming_it():
     for config in ([("dt", 0.1)], "dt = 0.1", 3):
         with pytest.raises(TypeError, match=r"config must be a dict of the EnvConfig's keys \(or an EnvConfig\), got a "):

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from . import _core
+from .envs import real
 from .vector import check_num_envs
 
 NATURE_BUDGET = 0.5
@@ -33,13 +34,13 @@ def nature_push(action, budget: float = NATURE_BUDGET) -> tuple[float, float]:
     ``dynamics::unit_heading``, as the paper's robust training turns
     nature's action into its disturbance (there the push takes the field's
     place: ``step(action, disturbance=nature_push(a))``)."""
-    return _core.nature_push(np.asarray(action, dtype=np.float64), float(budget))
+    return _core.nature_push(np.asarray(action, dtype=np.float64), real(budget, "budget"))
 
 
 def nature_pushes(actions, budget: float = NATURE_BUDGET) -> np.ndarray:
     """:func:`nature_push` of every row of ``actions`` (``n × 2``), ``n × 2``
     float64, in one call."""
-    return _core.nature_pushes(np.asarray(actions, dtype=np.float64), float(budget))
+    return _core.nature_pushes(np.asarray(actions, dtype=np.float64), real(budget, "budget"))
 
 
 def angle_push(angle: float, x: float, y: float, budget: float = NATURE_BUDGET) -> tuple[float, float]:
@@ -49,7 +50,7 @@ def angle_push(angle: float, x: float, y: float, budget: float = NATURE_BUDGET) 
     vehicle straight away. Bit for bit the Rust ``dynamics::angle_push``,
     the parametrisation of the worst-case attacker and of the angle nature
     (both add it to the field: ``step(action, push=angle_push(...))``)."""
-    return _core.angle_push(float(angle), float(x), float(y), float(budget))
+    return _core.angle_push(real(angle, "angle"), real(x, "x"), real(y, "y"), real(budget, "budget"))
 
 
 def angle_pushes(angles, observations, budget: float = NATURE_BUDGET) -> np.ndarray:
@@ -58,7 +59,7 @@ def angle_pushes(angles, observations, budget: float = NATURE_BUDGET) -> np.ndar
     ``i`` of ``observations`` (``n × obs_dim``), ``n × 2`` float64, in one
     call."""
     return _core.angle_pushes(
-        np.asarray(angles, dtype=np.float64), np.asarray(observations, dtype=np.float64), float(budget)
+        np.asarray(angles, dtype=np.float64), np.asarray(observations, dtype=np.float64), real(budget, "budget")
     )
 
 
@@ -83,7 +84,7 @@ class PersistentPushes:
     """
 
     def __init__(self, persistence: float, num_envs: int) -> None:
-        persistence = float(persistence)
+        persistence = real(persistence, "persistence")
         if not 0.0 <= persistence < 1.0:
             raise ValueError(f"persistence must be in [0, 1), got {persistence}")
         check_num_envs(num_envs)

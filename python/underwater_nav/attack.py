@@ -21,7 +21,7 @@ from gymnasium import spaces
 from . import _core
 from .adversary import NATURE_BUDGET, angle_push
 from .agent import Agent
-from .envs import UnderwaterNavEnv, check_seed, refuse_copy
+from .envs import UnderwaterNavEnv, check_seed, real, refuse_copy
 
 
 MAX_BUDGET = _core.MAX_BUDGET
@@ -70,7 +70,7 @@ class AttackerEnv(gym.Env):
             raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
         if not callable(vehicle_policy):
             raise ValueError(f"vehicle_policy must be callable (observation -> action), got {vehicle_policy!r}")
-        budget = float(budget)
+        budget = real(budget, "budget")
         if not (np.isfinite(budget) and 0.0 <= budget <= MAX_BUDGET):
             raise ValueError(f"budget {budget} must be in [0, {MAX_BUDGET}] (the thrust is 1), as `cargo xtask attack` takes it")
         if config is None and memory is None and isinstance(vehicle_policy, Agent):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from .envs import real
 
 
 def baseline_action(observation) -> tuple[float, float]:
@@ -39,7 +40,7 @@ def compensator_action(observation, friction: float = 0.5) -> tuple[float, float
     current as strong as the thrust. ``friction`` is the config's
     ``k_f``. Bit for bit the Rust ``dynamics::compensator_heading``, what
     ``prior="compensator"`` adds to the action."""
-    return _core.compensator_action(_observation(observation, "compensator_action", 6), float(friction))
+    return _core.compensator_action(_observation(observation, "compensator_action", 6), real(friction, "friction"))
 
 
 def intercept_action(
@@ -125,7 +126,7 @@ def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> t
     types it takes; it checks the vehicle and goal as an environment's config
     is checked (``ValueError`` naming the parameter), ``max_episode_steps``
     an integer."""
-    return controller(values, float(friction), float(dt), float(goal_radius), max_episode_steps)
+    return controller(values, real(friction, "friction"), real(dt, "dt"), real(goal_radius, "goal_radius"), max_episode_steps)
 
 
 def _observation(observation, function: str, count: int) -> list[float]:

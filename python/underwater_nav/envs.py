@@ -80,6 +80,16 @@ def entropy_seed() -> int:
     return int(np.random.SeedSequence().generate_state(1, dtype=np.uint64)[0])
 
 
+def real(value: Any, name: str) -> float:
+    """``value`` as a float, or ``TypeError`` naming the argument ``name``
+    for what is no real number (``None``, a string, a complex number)."""
+    if isinstance(value, (str, bytes, complex, np.complexfloating)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
 def check_seed(seed: Any, what: str = "seed") -> int:
     """``seed`` as a ``u64``, or ``ValueError`` naming it as ``what``."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):

@@ -80,6 +80,12 @@ impl Reproduce {
             None => FolderLock::acquire(&paths.results, &what),
         }
         .map_err(anyhow::Error::msg)?;
+        if self.shard.is_none() {
+            // The profile is ours alone: what a killed sweep left half
+            // written goes (a job result's temporary was left for good, as
+            // the job is not written again).
+            experiments::remove_results_temporaries(&paths.results);
+        }
         if self.fresh && self.authors.is_none() && has_authors_results(&paths, &profile) {
             // Starting over without the authors' files: their rows cannot be
             // made again, so they go with the rest.
@@ -151,10 +157,10 @@ impl Table {
         let _lock = if self.check {
             None
         } else {
-            Some(
-                FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
-                    .map_err(anyhow::Error::msg)?,
-            )
+            let lock = FolderLock::acquire(&paths.results, &format!("profile `{}`", profile.name))
+                .map_err(anyhow::Error::msg)?;
+            experiments::remove_results_temporaries(&paths.results);
+            Some(lock)
         };
         write_tables(&profile, &paths, self.check)
     }

@@ -315,6 +315,29 @@ impl EpisodeWriter {
     }
 }
 
+/// Removes the temporaries that killed writers left in a profile's results
+/// (`results`, its tables and figures, and `results/jobs`, its job
+/// results), whatever their age: the caller holds the profile's exclusive
+/// lock ([`FolderLock::acquire`]), which no writer of them shares. (Under
+/// shards' shared claims another shard may be writing: its temporaries are
+/// left to the rule of [`ppo::remove_temporaries`].) Returns how many went.
+pub fn remove_results_temporaries(results: &Path) -> usize {
+    let mut removed = 0;
+    for folder in [results.to_path_buf(), results.join("jobs")] {
+        let Ok(entries) = std::fs::read_dir(&folder) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let temporary = name != LOCK_FILE && is_housekeeping(&name);
+            if temporary && entry.path().is_file() && std::fs::remove_file(entry.path()).is_ok() {
+                removed += 1;
+            }
+        }
+    }
+    removed
+}
+
 /// Removes the temporaries of a run's own files in `dir` (its checkpoint,
 /// config, summaries and logs) that killed writers left, whatever their
 /// age: the caller holds the run's lock, which every writer of them takes.
@@ -420,6 +443,29 @@ mod tests {
             .collect();
         left.sort();
         assert_eq!(left, ["blocked.csv", "e.csv"]);
+    }
+
+    #[test]
+    fn a_profiles_results_lose_what_killed_writers_left_and_keep_the_rest() {
+        let dir = temp_dir("results-temporaries");
+        std::fs::create_dir_all(dir.join("jobs")).unwrap();
+        let kept = ["jobs/ppo-swirl-seed0.json", "README.md", LOCK_FILE];
+        let left = [
+            "jobs/.ppo-swirl-seed0.json.22702.64.tmp",
+            ".README.md.22702.3.tmp",
+        ];
+        for name in kept.iter().chain(&left) {
+            std::fs::write(dir.join(name), "x").unwrap();
+        }
+        assert_eq!(remove_results_temporaries(&dir), 2);
+        for name in kept {
+            assert!(dir.join(name).exists(), "{name}");
+        }
+        for name in left {
+            assert!(!dir.join(name).exists(), "{name}");
+        }
+        // A folder with no results yet is no error.
+        assert_eq!(remove_results_temporaries(&dir.join("none")), 0);
     }
 
     #[test]

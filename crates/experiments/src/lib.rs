@@ -68,7 +68,8 @@ pub use figures::{
 };
 pub use files::{
     EpisodeWriter, FolderLock, LOCK_FILE, NamedField, check_not_an_input, check_writable,
-    episodes_csv, file_name_for, is_housekeeping, path_component, resolve_disturbance,
+    episodes_csv, file_name_for, is_housekeeping, path_component, remove_results_temporaries,
+    resolve_disturbance,
 };
 pub use pickle::{PickleError, Value as PickleValue};
 pub use ppo::write_atomic;
