@@ -1,0 +1,741 @@
+//! What a sweep profile says: its methods (the built-in ones and the
+//! variants a profile defines), fields, seeds and budgets, read from TOML
+//! and checked whole before any job runs, and the training config each job
+//! gets from it.
+
+use std::path::{Path, PathBuf};
+
+use disturbances::{Field, PAPER_DISTURBANCES};
+use dynamics::{EnvConfig, Memory, State};
+use oracle::{Oracle, OracleOptions};
+use ppo::PpoConfig;
+use serde::{Deserialize, Serialize};
+
+use super::{Job, MAX_VALIDATION_STARTS, job_field, jobs};
+use crate::attack::AttackConfig;
+use crate::authors::AuthorsMethod;
+use crate::eval::FieldModel;
+use crate::files::resolve_disturbance;
+use crate::robustness::{Robustness, disjoint_suite_starts};
+use crate::starts::paper_test_starts;
+use crate::suite::Suite;
+use crate::training::{Algo, TrainConfig};
+
+/// How the authors' agents' method names begin (`authors_ppo`, ...): no
+/// variant's may.
+pub const AUTHORS_PREFIX: &str = "authors_";
+
+/// A method of Table 1 (and the oracle row), or a variant the profile
+/// defines.
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Method {
+    /// PPO trained on the disturbance it is tested on (the paper's "optimal").
+    Ppo,
+    /// Robust PPO with memory: observes `[s_n, s_{n−1}]`.
+    RobustMemory,
+    /// Robust PPO without memory.
+    Robust,
+    /// The baseline θ = atan2(−y, −x).
+    Baseline,
+    /// The compensating controller: it steers by the last step's
+    /// disturbance estimate as if the field were uniform
+    /// ([`dynamics::compensator_heading`]). Not learned, like the baseline.
+    Compensator,
+    /// An intercepting controller: every step it plans the earliest arrival
+    /// of a constant heading under the field its [`FieldModel`] says: the
+    /// last step's disturbance estimate as a uniform field (`intercept`,
+    /// [`dynamics::intercept_heading`]), the field's change fitted to the
+    /// last three measurements along the path (`intercept_path`,
+    /// [`dynamics::intercept_heading_along_path`]), or a swirl identified
+    /// from them where one fits (`intercept_swirl`,
+    /// [`dynamics::intercept_heading_identified`]; with plans that also
+    /// turn, `intercept_swirl_turning`,
+    /// [`dynamics::intercept_heading_identified_turning`]). Not learned,
+    /// like the baseline.
+    Intercept(FieldModel),
+    /// The planner that knows the field.
+    Oracle,
+    /// A learned method defined under `[variants.<name>]` of the profile:
+    /// robust training with nature's own settings, or domain randomisation,
+    /// with any memory. Not tied to one field, like the robust methods.
+    Variant(String),
+    /// One of the authors' methods, its agents imported from their released
+    /// networks (`reproduce --authors DIR`) rather than trained; their seeds
+    /// are the authors' ([`crate::AUTHORS_SEEDS`]).
+    Authors(AuthorsMethod),
+}
+
+impl Method {
+    /// The built-in methods, by name.
+    const BUILT_IN: [(&'static str, Method); 10] = [
+        ("ppo", Method::Ppo),
+        ("robust_memory", Method::RobustMemory),
+        ("robust", Method::Robust),
+        ("baseline", Method::Baseline),
+        ("compensator", Method::Compensator),
+        ("intercept", Method::Intercept(FieldModel::Uniform)),
+        ("intercept_path", Method::Intercept(FieldModel::AlongPath)),
+        (
+            "intercept_swirl",
+            Method::Intercept(FieldModel::IdentifiedSwirl),
+        ),
+        (
+            "intercept_swirl_turning",
+            Method::Intercept(FieldModel::IdentifiedSwirlTurning),
+        ),
+        ("oracle", Method::Oracle),
+    ];
+
+    /// The method's name in profiles and job ids.
+    pub fn name(&self) -> &str {
+        match self {
+            Method::Ppo => "ppo",
+            Method::RobustMemory => "robust_memory",
+            Method::Robust => "robust",
+            Method::Baseline => "baseline",
+            Method::Compensator => "compensator",
+            Method::Intercept(FieldModel::Uniform) => "intercept",
+            Method::Intercept(FieldModel::AlongPath) => "intercept_path",
+            Method::Intercept(FieldModel::IdentifiedSwirl) => "intercept_swirl",
+            Method::Intercept(FieldModel::IdentifiedSwirlTurning) => "intercept_swirl_turning",
+            Method::Oracle => "oracle",
+            Method::Variant(name) => name,
+            Method::Authors(m) => m.name(),
+        }
+    }
+
+    /// The method called `name`: a built-in one, one of the authors', else a
+    /// variant.
+    pub fn from_name(name: &str) -> Method {
+        if let Some(authors) = AuthorsMethod::from_name(name) {
+            return Method::Authors(authors);
+        }
+        Method::BUILT_IN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or_else(|| Method::Variant(name.to_owned()), |(_, m)| m.clone())
+    }
+
+    /// How tables call a built-in method (a variant's title is its
+    /// profile's: [`Profile::title`]).
+    pub fn title(&self) -> &str {
+        match self {
+            Method::Ppo => "PPO (trained on the field)",
+            Method::RobustMemory => "Robust PPO with memory",
+            Method::Robust => "Robust PPO without memory",
+            Method::Baseline => "Baseline",
+            Method::Compensator => "Compensating controller, d̂",
+            Method::Intercept(FieldModel::Uniform) => "Intercepting controller, d̂",
+            Method::Intercept(FieldModel::AlongPath) => "Intercepting controller, d̂ along the path",
+            Method::Intercept(FieldModel::IdentifiedSwirl) => {
+                "Intercepting controller, swirl identified"
+            }
+            Method::Intercept(FieldModel::IdentifiedSwirlTurning) => {
+                "Intercepting controller, swirl identified, turning plans"
+            }
+            Method::Oracle => "Oracle (knows the field)",
+            Method::Variant(name) => name,
+            Method::Authors(m) => m.title(),
+        }
+    }
+
+    /// Whether it is learned (and so has seeds): trained here, or imported.
+    pub fn learns(&self) -> bool {
+        !matches!(
+            self,
+            Method::Baseline | Method::Compensator | Method::Intercept(_) | Method::Oracle
+        )
+    }
+
+    /// Whether its agents are imported, not trained here.
+    pub fn is_imported(&self) -> bool {
+        matches!(self, Method::Authors(_))
+    }
+
+    /// Whether it trains on no single field, so is tested under every one
+    /// (the robust methods and the variants).
+    pub fn is_general(&self) -> bool {
+        matches!(
+            self,
+            Method::RobustMemory
+                | Method::Robust
+                | Method::Variant(_)
+                | Method::Authors(AuthorsMethod::RobustMemory | AuthorsMethod::Robust)
+        )
+    }
+}
+
+impl Serialize for Method {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Method {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Method, D::Error> {
+        let name = String::deserialize(deserializer)?;
+        Ok(Method::from_name(&name))
+    }
+}
+
+/// Which of the profile's PPO sections a variant starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Base {
+    /// `[ppo]`.
+    Ppo,
+    /// `[robust]`.
+    Robust,
+}
+
+/// A learned method of the profile's own, `[variants.<name>]`:
+///
+/// ```toml
+/// [variants.dr_state_action]
+/// title = "PPO, domain randomisation, state+thrust memory"
+/// short = "DR, s+u"            # optional: the figure's label
+/// algo = "ppo"                 # "ppo" needs `randomized_disturbance`; or "rarl"
+/// base = "ppo"                 # start from the profile's [ppo] (or [robust])
+/// memory = "state_action"
+/// iterations = 300             # optional overrides of the base
+/// ent_coef = 0.01
+/// log_std_min = -1.6
+/// hidden_sizes = [128, 128]
+/// normalize_observations = true
+/// [variants.dr_state_action.randomized_disturbance]   # the families (defaults)
+/// [variants.robust_angle.nature]                      # rarl: nature's settings
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Variant {
+    /// How tables call it.
+    pub title: String,
+    /// How figures call it, in a few characters (default: its name).
+    #[serde(default)]
+    pub short: Option<String>,
+    /// `ppo` (domain randomisation) or `rarl` (robust training).
+    pub algo: Algo,
+    /// The PPO section it starts from.
+    pub base: Base,
+    /// What the vehicle's observation remembers.
+    #[serde(default)]
+    pub memory: dynamics::Memory,
+    /// Domain randomisation's training families (`algo = "ppo"`).
+    #[serde(default)]
+    pub randomized_disturbance: Option<dynamics::FieldFamilies>,
+    /// Nature's own settings (`algo = "rarl"`; absent: the paper's nature).
+    #[serde(default)]
+    pub nature: Option<rarl::NatureConfig>,
+    /// Training iterations, if not the base's.
+    #[serde(default)]
+    pub iterations: Option<u32>,
+    /// The vehicle's entropy bonus, if not the base's.
+    #[serde(default)]
+    pub ent_coef: Option<f64>,
+    /// The scale of the vehicle's policy output layer at initialisation, if
+    /// not the base's (0 for residual learning: see `PpoConfig`).
+    #[serde(default)]
+    pub policy_head_scale: Option<f64>,
+    /// A floor for the vehicle's log-std, if not the base's.
+    #[serde(default)]
+    pub log_std_min: Option<f64>,
+    /// The hidden layers of the vehicle's networks, if not the base's.
+    #[serde(default)]
+    pub hidden_sizes: Option<Vec<usize>>,
+    /// Whether the vehicle normalises its observations, if not as the base.
+    #[serde(default)]
+    pub normalize_observations: Option<bool>,
+    /// The sensing diagnostic: the field at this many points towards the
+    /// goal in the observation (`[env] probes`; absent: none).
+    #[serde(default)]
+    pub probes: usize,
+    /// What the environment adds to the vehicle's action (`[env] prior`;
+    /// absent: nothing): `"compensator"` makes the policy a correction of
+    /// the compensating controller (residual learning).
+    #[serde(default)]
+    pub prior: dynamics::Prior,
+    /// Under a prior, the weight of the vehicle's action in its correction
+    /// (`[env] residual_scale`; absent: 1).
+    #[serde(default)]
+    pub residual_scale: Option<f64>,
+    /// Under a prior, whether the vehicle's action is clipped to `[−1, 1]`
+    /// per component before it is weighed (`[env] clip_residual`; absent:
+    /// false), so that `residual_scale` bounds the correction.
+    #[serde(default)]
+    pub clip_residual: bool,
+    /// Under a prior, whether the vehicle observes the memory that the
+    /// prior steers by (`[env] observe_memory`; absent: true). False is the
+    /// memoryless counterpart of a residual policy.
+    #[serde(default)]
+    pub observe_memory: Option<bool>,
+    /// Under `prior = "intercept_swirl"` or `"intercept_swirl_turning"`,
+    /// the steps a plan under an identified swirl is followed for (`[env]
+    /// replan_every`; absent: 1, a plan every step).
+    #[serde(default)]
+    pub replan_every: Option<u32>,
+    /// With `replan_every` above 1, whether a plan whose swirl stops
+    /// fitting the measurements is made again at once (`[env]
+    /// replan_on_misfit`; absent: false).
+    #[serde(default)]
+    pub replan_on_misfit: bool,
+}
+
+/// The validation starts: drawn from the start distribution with a fixed seed,
+/// used only to choose a best seed honestly (never the test starts).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValidationStarts {
+    /// How many.
+    pub count: usize,
+    /// The seed they are drawn from.
+    pub seed: u64,
+}
+
+/// A sweep profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Profile {
+    /// The profile's name: results go to `results/<name>/`, runs to `runs/<name>/`.
+    pub name: String,
+    /// The seeds of every learned method.
+    pub seeds: Vec<u64>,
+    /// The disturbances (names, or TOML files), in table order.
+    pub disturbances: Vec<String>,
+    /// The methods, in table order.
+    pub methods: Vec<Method>,
+    /// Checkpoint every this many iterations.
+    pub checkpoint_every: u32,
+    /// How many test starts Figure 1 draws (the first ones).
+    pub figure_starts: usize,
+    /// The validation starts.
+    pub validation: ValidationStarts,
+    /// The environment of every job (its disturbance must be `zero`: jobs set it).
+    #[serde(default)]
+    pub env: EnvConfig,
+    /// PPO's config for the `ppo` method (its seed is replaced by each job's).
+    pub ppo: PpoConfig,
+    /// PPO's config for both players of the robust methods (may be left out
+    /// by a profile without them; `PpoConfig`'s defaults then).
+    #[serde(default)]
+    pub robust: PpoConfig,
+    /// The oracle's options.
+    #[serde(default)]
+    pub oracle: OracleOptions,
+    /// The held-out suite and the attack, if the sweep measures robustness.
+    #[serde(default)]
+    pub robustness: Option<Robustness>,
+    /// Learned methods of the profile's own, by name (listed in `methods`).
+    #[serde(default)]
+    pub variants: std::collections::BTreeMap<String, Variant>,
+    /// The folder that files named in the profile (the suite, disturbance
+    /// files) are read from: the profile's own folder when it was read from
+    /// a file, the current directory if empty. Not part of the TOML.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+    /// The file the profile was read from, if it was. Not part of the TOML.
+    #[serde(skip)]
+    pub file: Option<PathBuf>,
+}
+
+impl Profile {
+    /// Reads a profile, refusing unknown keys, methods and disturbances.
+    /// Files it names are read relative to its folder.
+    pub fn from_file(path: &Path) -> Result<Profile, String> {
+        let text = disturbances::read_input_text(path)
+            .map_err(|e| format!("cannot read profile {}: {e}", path.display()))?;
+        let base_dir = path.parent().map(Path::to_owned).unwrap_or_default();
+        let mut profile = Profile::parse(&text, &format!("profile {}", path.display()), &base_dir)?;
+        profile.file = Some(path.to_owned());
+        Ok(profile)
+    }
+
+    /// The profile's file as the commands that made its results name it:
+    /// relative to the current directory where it lies inside it (so
+    /// `./configs/quick.toml` and an absolute path to it both read
+    /// `configs/quick.toml`), as given otherwise; `configs/<name>.toml` for
+    /// a profile not read from a file.
+    pub fn file_label(&self) -> String {
+        let Some(file) = &self.file else {
+            return format!("configs/{}.toml", self.name);
+        };
+        let relative = std::env::current_dir()
+            .ok()
+            .and_then(|cwd| {
+                let absolute = std::path::absolute(file).ok()?;
+                Some(absolute.strip_prefix(&cwd).ok()?.to_owned())
+            })
+            .unwrap_or_else(|| file.clone());
+        let tidy: PathBuf = relative
+            .components()
+            .filter(|c| !matches!(c, std::path::Component::CurDir))
+            .collect();
+        tidy.display().to_string()
+    }
+
+    /// Parses and validates the text of a profile; `origin` names it in
+    /// errors, and files it names are read relative to `base_dir`.
+    pub fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Profile, String> {
+        let mut profile: Profile =
+            toml::from_str(text).map_err(|e| crate::files::toml_error(origin, text, &e))?;
+        profile.base_dir = base_dir.to_owned();
+        profile.validate().map_err(|e| format!("{origin}: {e}"))?;
+        Ok(profile)
+    }
+
+    /// A file the profile names, relative to its folder.
+    fn path(&self, name: &Path) -> PathBuf {
+        self.base_dir.join(name)
+    }
+
+    /// Checks everything a job will need, so that a bad profile fails before
+    /// any job starts.
+    pub fn validate(&self) -> Result<(), String> {
+        Suite::check_name(&self.name).map_err(|e| format!("`name` {e}"))?;
+        if self.methods.is_empty() || self.disturbances.is_empty() {
+            return Err("`methods` and `disturbances` must not be empty".into());
+        }
+        if self.methods.iter().any(|m| m.learns()) && self.seeds.is_empty() {
+            return Err("`seeds` must not be empty when a method learns".into());
+        }
+        for (i, a) in self.methods.iter().enumerate() {
+            if self.methods[..i].contains(a) {
+                return Err(format!("method `{}` is listed twice", a.name()));
+            }
+        }
+        for (i, seed) in self.seeds.iter().enumerate() {
+            if self.seeds[..i].contains(seed) {
+                return Err(format!(
+                    "seed {seed} is listed twice in `seeds` (each seed is one run)"
+                ));
+            }
+        }
+        if !(1..=MAX_VALIDATION_STARTS).contains(&self.validation.count) {
+            return Err(format!(
+                "`validation.count` must be in [1, {MAX_VALIDATION_STARTS}], got {}",
+                self.validation.count
+            ));
+        }
+        let test_starts = paper_test_starts().len();
+        if self.figure_starts > test_starts {
+            return Err(format!(
+                "`figure_starts` must be at most {test_starts} (the test starts), got {}",
+                self.figure_starts
+            ));
+        }
+        if self.env.disturbance != Field::Zero
+            || self.env.memory.remembers()
+            || self.env.randomized_disturbance.is_some()
+        {
+            return Err(
+                "`env` must leave `disturbance`, `memory` and `randomized_disturbance` unset: each job sets them".into(),
+            );
+        }
+        let fields = self.fields()?;
+        for (i, (label, _)) in fields.iter().enumerate() {
+            if let Some(first) = fields[..i].iter().position(|(other, _)| other == label) {
+                let (a, b) = (&self.disturbances[first], &self.disturbances[i]);
+                return Err(if a == b {
+                    format!("disturbance `{label}` is listed twice in `disturbances`")
+                } else {
+                    format!(
+                        "disturbances `{a}` and `{b}` are both labelled `{label}` (a field file is labelled by its name, which names its jobs and rows): rename one of them"
+                    )
+                });
+            }
+        }
+        if self.methods.contains(&Method::Authors(AuthorsMethod::Ppo))
+            && let Some((label, _)) = fields
+                .iter()
+                .find(|(label, _)| !PAPER_DISTURBANCES.contains(&label.as_str()))
+        {
+            return Err(format!(
+                "method `authors_ppo`: the authors released PPO agents for the paper's four fields only, and the profile has `{label}`"
+            ));
+        }
+        for (method, ppo) in [(Algo::Ppo, &self.ppo), (Algo::Rarl, &self.robust)] {
+            let config = TrainConfig {
+                algo: method,
+                checkpoint_every: self.checkpoint_every,
+                env: self.env.clone(),
+                ppo: ppo.clone(),
+                nature: None,
+            };
+            config.validate()?;
+        }
+        for method in &self.methods {
+            if let Method::Variant(name) = method
+                && !self.variants.contains_key(name)
+            {
+                return Err(format!(
+                    "method `{name}` is neither built in (ppo, robust_memory, robust, baseline, oracle) nor defined under `[variants.{name}]`"
+                ));
+            }
+        }
+        // Every variant defined is checked, used or not.
+        for (name, variant) in &self.variants {
+            if !matches!(Method::from_name(name), Method::Variant(_)) {
+                return Err(format!(
+                    "`[variants.{name}]`: `{name}` is a built-in method, which a variant cannot redefine; give the variant another name"
+                ));
+            }
+            if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+                return Err(format!(
+                    "variant name `{name}` must be letters, digits or _"
+                ));
+            }
+            if name.starts_with(AUTHORS_PREFIX) {
+                return Err(format!(
+                    "variant name `{name}`: names beginning with `{AUTHORS_PREFIX}` are the authors' agents' (`import-authors`); give the variant another name"
+                ));
+            }
+            let short = variant.short.as_deref().unwrap_or_default();
+            for (what, text) in [("title", variant.title.as_str()), ("short", short)] {
+                if text.chars().any(|c| c.is_control() && c != '\t') {
+                    return Err(format!(
+                        "`variants.{name}.{what}` must be one line (no line breaks or other control characters but tabs), got {text:?}"
+                    ));
+                }
+            }
+            if variant.algo == Algo::Ppo && variant.randomized_disturbance.is_none() {
+                return Err(format!(
+                    "`variants.{name}`: algo `ppo` needs `randomized_disturbance` (a variant is tested under every field, so it trains on none in particular)"
+                ));
+            }
+            self.variant_config(variant, 0)
+                .validate()
+                .map_err(|e| format!("`variants.{name}`: {e}"))?;
+        }
+        // Two jobs of one id would share their files (a field file called
+        // `suite.toml` and the held-out suite's jobs).
+        let ids: Vec<(String, Job)> = jobs(self).into_iter().map(|job| (job.id(), job)).collect();
+        for (i, (id, job)) in ids.iter().enumerate() {
+            if let Some((_, other)) = ids[..i].iter().find(|(other, _)| other == id) {
+                let what = |job: &Job| match &job.disturbance {
+                    Some(label) => format!("`{}` on disturbance `{label}`", job.method.name()),
+                    None => format!("`{}` on the held-out suite", job.method.name()),
+                };
+                return Err(format!(
+                    "the jobs of {} and of {} would both be `{id}` and share their files: rename a disturbance's file",
+                    what(other),
+                    what(job)
+                ));
+            }
+        }
+        Oracle::new(self.env.clone(), self.oracle.clone()).map_err(|e| e.to_string())?;
+        if let Some(robustness) = &self.robustness {
+            // The Robustness tables measure every method against the oracle.
+            if !self.methods.contains(&Method::Oracle) {
+                return Err(
+                    "a `[robustness]` section measures every method against the oracle: add \"oracle\" to `methods`, or remove the section".into(),
+                );
+            }
+            let suite = self.suite()?.expect("the profile has a suite");
+            disjoint_suite_starts(&suite, &self.env, &self.validation_starts())?;
+            robustness
+                .attack
+                .validate()
+                .map_err(|e| format!("`robustness.attack`: {e}"))?;
+            if let Some(seeds) = &robustness.attack_seeds
+                && let Some(seed) = seeds.iter().find(|s| !self.seeds.contains(s))
+            {
+                return Err(format!(
+                    "`robustness.attack_seeds` lists seed {seed}, which is not in `seeds`"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The held-out suite of the `[robustness]` section, read from its file.
+    pub fn suite(&self) -> Result<Option<Suite>, String> {
+        self.robustness
+            .as_ref()
+            .map(|r| Suite::from_file(&self.path(&r.suite)))
+            .transpose()
+    }
+
+    /// How the job is attacked, if it is: learned jobs whose seed is in
+    /// `attack_seeds` (every seed if absent), and the baseline's suite job.
+    /// The attack's seed is the job's (0 for the baseline).
+    pub fn attack_config(&self, job: &Job) -> Option<AttackConfig> {
+        let robustness = self.robustness.as_ref()?;
+        let attacked = match job.method {
+            Method::Ppo
+            | Method::RobustMemory
+            | Method::Robust
+            | Method::Variant(_)
+            | Method::Authors(_) => {
+                let seed = job.seed.expect("learned jobs have a seed");
+                robustness
+                    .attack_seeds
+                    .as_ref()
+                    .is_none_or(|seeds| seeds.contains(&seed))
+            }
+            Method::Baseline | Method::Compensator | Method::Intercept(_) => {
+                job.disturbance.is_none()
+            }
+            Method::Oracle => false,
+        };
+        attacked.then(|| AttackConfig {
+            seed: job.seed.unwrap_or(0),
+            ..robustness.attack.clone()
+        })
+    }
+
+    /// Whether the job scores an agent over the held-out suite: every
+    /// learned job, and the baseline's and the oracle's suite jobs.
+    pub(crate) fn scores_suite(&self, job: &Job) -> bool {
+        self.robustness.is_some() && (job.method.learns() || job.disturbance.is_none())
+    }
+
+    /// The disturbances, resolved.
+    pub fn fields(&self) -> Result<Vec<(String, Field)>, String> {
+        self.disturbances
+            .iter()
+            .map(|argument| {
+                // A file beside the profile, else a name or a file from here.
+                let beside = self.path(Path::new(argument));
+                let argument = match beside.to_str() {
+                    Some(path) if beside.is_file() => path,
+                    // Not read from here in its place: it would be another.
+                    None if beside.is_file() => {
+                        return Err(format!(
+                            "disturbance `{argument}`: its path beside the profile, {}, is not UTF-8, which a disturbance's path must be",
+                            beside.display()
+                        ));
+                    }
+                    _ => argument.as_str(),
+                };
+                resolve_disturbance(argument).map(|named| (named.label, named.field))
+            })
+            .collect()
+    }
+
+    /// The validation starts (deterministic from the profile).
+    pub fn validation_starts(&self) -> Vec<State> {
+        self.env
+            .sample_starts(self.validation.seed, self.validation.count)
+    }
+
+    /// How tables call `method`: its title, or its variant's.
+    pub fn title(&self, method: &Method) -> String {
+        match method {
+            Method::Variant(name) => self
+                .variants
+                .get(name)
+                .map_or_else(|| name.clone(), |v| v.title.clone()),
+            builtin => builtin.title().to_owned(),
+        }
+    }
+
+    /// The environment the authors' agents of `method` act in: the
+    /// profile's, with the method's memory.
+    pub fn authors_env(&self, method: AuthorsMethod) -> EnvConfig {
+        EnvConfig {
+            memory: method.memory(),
+            ..self.env.clone()
+        }
+    }
+
+    /// Adds the authors' three methods (after the learned ones, before the
+    /// baseline and the oracle), unless the profile lists them already.
+    pub fn add_authors(&mut self) {
+        let at = self
+            .methods
+            .iter()
+            .position(|m| !m.learns())
+            .unwrap_or(self.methods.len());
+        let new: Vec<Method> = AuthorsMethod::ALL
+            .into_iter()
+            .map(Method::Authors)
+            .filter(|m| !self.methods.contains(m))
+            .collect();
+        self.methods.splice(at..at, new);
+    }
+
+    /// What `job` trains under (its run's `config.toml`), for a job this
+    /// profile trains; `None` for one that trains nothing (a controller,
+    /// the oracle, the authors' imported agents).
+    ///
+    /// # Errors
+    /// If the job's field cannot be read (its file).
+    pub fn job_train_config(&self, job: &Job) -> Result<Option<TrainConfig>, String> {
+        if !job.method.learns() || job.method.is_imported() {
+            return Ok(None);
+        }
+        let field = job_field(self, job)?;
+        Ok(Some(self.train_config(job, field.as_ref())))
+    }
+
+    /// The training config of a learned job.
+    pub(crate) fn train_config(&self, job: &Job, field: Option<&Field>) -> TrainConfig {
+        let seed = job.seed.expect("learned jobs have a seed");
+        let (algo, memory, ppo) = match &job.method {
+            Method::Ppo => (Algo::Ppo, Memory::None, &self.ppo),
+            Method::RobustMemory => (Algo::Rarl, Memory::State, &self.robust),
+            Method::Robust => (Algo::Rarl, Memory::None, &self.robust),
+            Method::Variant(name) => return self.variant_config(&self.variants[name], seed),
+            Method::Baseline
+            | Method::Compensator
+            | Method::Intercept(_)
+            | Method::Oracle
+            | Method::Authors(_) => {
+                unreachable!("only learned jobs train")
+            }
+        };
+        TrainConfig {
+            algo,
+            checkpoint_every: self.checkpoint_every,
+            env: EnvConfig {
+                disturbance: field.cloned().unwrap_or(Field::Zero),
+                memory,
+                ..self.env.clone()
+            },
+            ppo: PpoConfig {
+                seed,
+                ..ppo.clone()
+            },
+            nature: None,
+        }
+    }
+
+    /// The training config of a variant's job with `seed`.
+    fn variant_config(&self, variant: &Variant, seed: u64) -> TrainConfig {
+        let base = match variant.base {
+            Base::Ppo => &self.ppo,
+            Base::Robust => &self.robust,
+        };
+        TrainConfig {
+            algo: variant.algo,
+            checkpoint_every: self.checkpoint_every,
+            env: EnvConfig {
+                memory: variant.memory,
+                randomized_disturbance: variant.randomized_disturbance.clone(),
+                probes: variant.probes,
+                prior: variant.prior,
+                residual_scale: variant.residual_scale.unwrap_or(1.0),
+                clip_residual: variant.clip_residual,
+                observe_memory: variant.observe_memory.unwrap_or(true),
+                replan_every: variant.replan_every.unwrap_or(1),
+                replan_on_misfit: variant.replan_on_misfit,
+                ..self.env.clone()
+            },
+            ppo: PpoConfig {
+                seed,
+                iterations: variant.iterations.unwrap_or(base.iterations),
+                ent_coef: variant.ent_coef.unwrap_or(base.ent_coef),
+                log_std_min: variant.log_std_min.or(base.log_std_min),
+                policy_head_scale: variant.policy_head_scale.unwrap_or(base.policy_head_scale),
+                hidden_sizes: variant
+                    .hidden_sizes
+                    .clone()
+                    .unwrap_or_else(|| base.hidden_sizes.clone()),
+                normalize_observations: variant
+                    .normalize_observations
+                    .unwrap_or(base.normalize_observations),
+                ..base.clone()
+            },
+            nature: variant.nature.clone(),
+        }
+    }
+}
