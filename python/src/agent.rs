@@ -261,8 +261,13 @@ pub struct PySampler {
 impl PySampler {
     /// `agent` is an `underwater_nav.Agent` (or the `_core.Agent` it holds).
     #[new]
-    #[pyo3(signature = (agent, seed=EVAL_NOISE_SEED))]
-    fn new(agent: &Bound<'_, PyAny>, seed: u64) -> PyResult<PySampler> {
+    #[pyo3(signature = (agent, seed=None))]
+    fn new(agent: &Bound<'_, PyAny>, seed: Option<&Bound<'_, PyAny>>) -> PyResult<PySampler> {
+        // `None`: the Rust evaluation's seed, EVAL_NOISE_SEED.
+        let seed = match seed {
+            None => EVAL_NOISE_SEED,
+            Some(seed) => crate::convert::whole_number(seed, "Sampler: seed")?,
+        };
         let core = match agent.cast::<PyAgent>() {
             Ok(core) => core.clone().unbind(),
             Err(_) => agent

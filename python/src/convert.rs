@@ -19,6 +19,39 @@ pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
     nested_to_toml(value, path, 0)
 }
 
+/// `value` as a non-negative whole number that fits a `u64`, or
+/// `ValueError` naming `what` (`TypeError` for what is no integer: a bool,
+/// a float, a string), where PyO3 alone raises `OverflowError` for `-1`
+/// and takes `True` for 1. NumPy integers count, by `__index__`.
+pub fn whole_number(value: &Bound<'_, PyAny>, what: &str) -> PyResult<u64> {
+    let is_bool = value.is_instance_of::<PyBool>()
+        || value
+            .get_type()
+            .name()
+            .is_ok_and(|name| matches!(name.to_string().as_str(), "bool" | "bool_"));
+    let index = if is_bool {
+        None
+    } else {
+        value.call_method0("__index__").ok()
+    };
+    let Some(index) = index else {
+        return Err(PyTypeError::new_err(format!(
+            "{what} must be a non-negative integer, got {}",
+            value
+                .repr()
+                .map_or_else(|_| "a value".into(), |r| r.to_string())
+        )));
+    };
+    index.extract::<u64>().map_err(|_| {
+        PyValueError::new_err(format!(
+            "{what} must be an integer in [0, 2**64), got {}",
+            index
+                .repr()
+                .map_or_else(|_| "a value".into(), |r| r.to_string())
+        ))
+    })
+}
+
 /// The deepest nesting of lists and dicts [`to_toml`] reads: far beyond
 /// any field or config (a sum of sums of ... fields), and short of what
 /// would exhaust the stack.

@@ -322,9 +322,12 @@ impl PyEnvConfig {
     fn sample_starts<'py>(
         &self,
         py: Python<'py>,
-        seed: u64,
-        count: usize,
+        seed: &Bound<'py, PyAny>,
+        count: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let seed = crate::convert::whole_number(seed, "EnvConfig.sample_starts: seed")?;
+        let count = crate::convert::whole_number(count, "EnvConfig.sample_starts: count")?;
+        let count = usize::try_from(count).unwrap_or(usize::MAX);
         if count > MAX_SAMPLED_STARTS {
             return Err(PyValueError::new_err(format!(
                 "EnvConfig.sample_starts: count {count} is more than {MAX_SAMPLED_STARTS}"

@@ -434,6 +434,26 @@ def test_an_argument_that_is_no_real_number_is_refused_naming_it():
     assert underwater_nav.angle_push(np.float32(0.0), 3, np.int64(4)) == underwater_nav.angle_push(0.0, 3.0, 4.0)
 
 
+def test_a_seed_or_count_that_is_no_whole_number_is_refused_naming_it():
+    config = make_config()
+    with pytest.raises(ValueError, match=r"EnvConfig.sample_starts: seed must be an integer in \[0, 2\*\*64\), got -1"):
+        config.sample_starts(-1, 3)
+    with pytest.raises(ValueError, match=r"EnvConfig.sample_starts: count must be an integer in \[0, 2\*\*64\), got -3"):
+        config.sample_starts(0, -3)
+    for bad in (True, np.True_, 1.5, "3"):
+        with pytest.raises(TypeError, match="EnvConfig.sample_starts: count must be a non-negative integer"):
+            config.sample_starts(0, bad)
+    assert np.array_equal(config.sample_starts(np.uint64(5), np.int64(3)), config.sample_starts(5, 3))
+    loaded = underwater_nav.Agent.load(REPO / "python" / "tests" / "fixtures" / "ppo-swirl-seed0.json")
+    with pytest.raises(ValueError, match=r"Sampler: seed must be an integer in \[0, 2\*\*64\), got -1"):
+        underwater_nav.Sampler(loaded, -1)
+    observations = np.zeros((3, 4))
+    assert np.array_equal(
+        underwater_nav.Sampler(loaded).act(observations),
+        underwater_nav.Sampler(loaded, underwater_nav.EVAL_NOISE_SEED).act(observations),
+    )
+
+
 def test_a_config_that_is_not_a_dict_is_refused_naming_it():
     for config in ([("dt", 0.1)], "dt = 0.1", 3):
         with pytest.raises(TypeError, match=r"config must be a dict of the EnvConfig's keys \(or an EnvConfig\), got a "):
