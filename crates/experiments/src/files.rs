@@ -81,12 +81,7 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
             path.display()
         ));
     }
-    if ppo::refuse_special_file(path).is_err() {
-        return Err(format!(
-            "cannot write {}: it is not a regular file (a device, a pipe or a socket), which writing would replace: choose a file",
-            path.display()
-        ));
-    }
+    ppo::refuse_special_file(path).map_err(|e| format!("cannot write {e}"))?;
     if let Some(file) = parent.ancestors().find(|folder| folder.is_file()) {
         return Err(format!(
             "cannot write {}: {} is a file, not a folder",

@@ -117,7 +117,7 @@ pub fn refuse_special_file(path: &Path) -> std::io::Result<()> {
         Ok(meta) if !meta.is_file() && !meta.is_dir() => Err(std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
             format!(
-                "{} is not a regular file (a device, a pipe or a socket), which writing would replace: choose a file",
+                "{}: it is not a regular file (a device, a pipe or a socket), which writing would replace: choose a file",
                 path.display()
             ),
         )),
