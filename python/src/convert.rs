@@ -24,12 +24,8 @@ pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
 /// a float, a string), where PyO3 alone raises `OverflowError` for `-1`
 /// and takes `True` for 1. NumPy integers count, by `__index__`.
 pub fn whole_number(value: &Bound<'_, PyAny>, what: &str) -> PyResult<u64> {
-    let is_bool = value.is_instance_of::<PyBool>()
-        || value
-            .get_type()
-            .name()
-            .is_ok_and(|name| matches!(name.to_string().as_str(), "bool" | "bool_"));
-    let index = if is_bool {
+    // Python's bool has `__index__`; NumPy's has none.
+    let index = if value.is_instance_of::<PyBool>() {
         None
     } else {
         value.call_method0("__index__").ok()

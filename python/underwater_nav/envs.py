@@ -83,9 +83,7 @@ def entropy_seed() -> int:
 def real(value: Any, name: str) -> float:
     """``value`` as a float, or ``TypeError`` naming the argument ``name``
     for what is no real number (``None``, a string, a complex number)."""
-    if isinstance(value, (str, bytes, complex, np.complexfloating)) or not isinstance(
-        value, (int, float, np.integer, np.floating)
-    ):
+    if not isinstance(value, (int, float, np.integer, np.floating)):
         raise TypeError(f"{name} must be a real number, got {value!r}")
     return float(value)
 
