@@ -2,6 +2,7 @@
 //! descriptions (and their validation and messages) read Python dicts,
 //! lists and scalars exactly as they read a TOML file.
 
+use pyo3::IntoPyObjectExt;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -17,6 +18,33 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 /// dicts nested more than [`MAX_DEPTH`] deep.
 pub fn to_toml(value: &Bound<'_, PyAny>, path: &str) -> PyResult<toml::Value> {
     nested_to_toml(value, path, 0)
+}
+
+/// The Python value of a TOML value, the reverse of [`to_toml`]: tables as
+/// dicts, arrays as lists, and `bool`, `int`, `float` and `str`; a date or
+/// time (which no config holds) as its TOML text.
+pub fn from_toml<'py>(py: Python<'py>, value: &toml::Value) -> PyResult<Bound<'py, PyAny>> {
+    match value {
+        toml::Value::Boolean(flag) => flag.into_bound_py_any(py),
+        toml::Value::Integer(integer) => integer.into_bound_py_any(py),
+        toml::Value::Float(number) => number.into_bound_py_any(py),
+        toml::Value::String(text) => text.into_bound_py_any(py),
+        toml::Value::Datetime(time) => time.to_string().into_bound_py_any(py),
+        toml::Value::Array(items) => {
+            let items = items
+                .iter()
+                .map(|item| from_toml(py, item))
+                .collect::<PyResult<Vec<_>>>()?;
+            PyList::new(py, items)?.into_bound_py_any(py)
+        }
+        toml::Value::Table(table) => {
+            let dict = PyDict::new(py);
+            for (key, item) in table {
+                dict.set_item(key, from_toml(py, item)?)?;
+            }
+            dict.into_bound_py_any(py)
+        }
+    }
 }
 
 /// `value` as a non-negative whole number that fits a `u64`, or

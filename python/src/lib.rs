@@ -346,14 +346,22 @@ impl PyEnvConfig {
     /// episodes draw their own) is left out, as `make_config` refuses the
     /// two together.
     fn to_toml(&self) -> PyResult<String> {
-        let error = |err: &dyn std::fmt::Display| PyValueError::new_err(err.to_string());
         if self.config.randomized_disturbance.is_none() {
-            return toml::to_string(&self.config).map_err(|e| error(&e));
+            return toml::to_string(&self.config).map_err(|e| PyValueError::new_err(e.to_string()));
         }
         // (Its keys then in alphabetical order, a `toml::Table`'s.)
-        let mut table = toml::Table::try_from(&self.config).map_err(|e| error(&e))?;
-        table.remove("disturbance");
-        toml::to_string(&table).map_err(|e| error(&e))
+        toml::to_string(&self.table()?).map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// The config as a dict of plain values (`dict`, `list`, `str`, `int`,
+    /// `float`, `bool`): what [`PyEnvConfig::to_toml`] writes, read back,
+    /// so that `make_config(config=...)` and `gym.make(..., config=...)`
+    /// make the same config from it (labelled by its field's kind where
+    /// the field was read from a file, whose name it does not hold). Unlike the `EnvConfig` itself it can
+    /// be written as JSON: with it as `config`, an environment's
+    /// `env.spec.to_json()` (which Minari, for one, writes) works.
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        crate::convert::from_toml(py, &toml::Value::Table(self.table()?))
     }
 
     /// The config itself: it is immutable, so a copy is the same config
@@ -428,6 +436,18 @@ impl PyEnvConfig {
                 )
         };
         PyEnvConfig { config, label }
+    }
+
+    /// The config as the table `to_toml` and `to_dict` write: a randomising
+    /// config's unused `disturbance` (its episodes draw their own) is left
+    /// out, as `make_config` refuses the two together.
+    fn table(&self) -> PyResult<toml::Table> {
+        let mut table = toml::Table::try_from(&self.config)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        if self.config.randomized_disturbance.is_some() {
+            table.remove("disturbance");
+        }
+        Ok(table)
     }
 }
 

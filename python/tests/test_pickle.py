@@ -74,6 +74,41 @@ def test_a_randomising_config_reads_back_from_its_toml():
     assert swirl.to_toml().startswith("dt = ") and make_config(config=tomllib.loads(swirl.to_toml())) == swirl
 
 
+def test_a_config_as_a_dict_writes_as_json_and_makes_the_same_environment(tmp_path):
+    import json
+
+    from gymnasium.envs.registration import EnvSpec
+
+    for config in configs(tmp_path):
+        table = config.to_dict()
+        # Plain values, through JSON and back, make an equal config.
+        again = make_config(config=json.loads(json.dumps(table)))
+        assert again == config and again.to_toml() == config.to_toml()
+        # As `config`, it leaves an environment whose spec writes as JSON
+        # (an EnvConfig does not) and makes the same environment again.
+        env = gym.make("UnderwaterNav-v0", config=table)
+        made = gym.make(EnvSpec.from_json(env.spec.to_json()))
+        assert made.unwrapped.config == config
+        flown = []
+        for one in (env, made):
+            seen = [one.reset(seed=11)[0]]
+            seen += [one.step((np.cos(step), np.sin(step)))[0] for step in range(5)]
+            flown.append(np.array(seen))
+        assert np.array_equal(flown[0], flown[1])
+        env.close()
+        made.close()
+    # A field read from a file is labelled by the file's name, which the
+    # dict does not hold: the config it makes is labelled by the field's
+    # kind, and makes the same environment.
+    field = tmp_path / "gulf.toml"
+    from_file = make_config(field)
+    again = make_config(config=from_file.to_dict())
+    assert (from_file.label, again.label) == ("gulf", "constant") and again != from_file
+    assert again.to_toml() == from_file.to_toml() and np.array_equal(trajectory(again), trajectory(from_file))
+    with pytest.raises(TypeError, match="EnvConfig is not JSON serializable"):
+        gym.make("UnderwaterNav-v0", config=make_config("swirl")).spec.to_json()
+
+
 def test_a_pickle_that_is_no_config_is_refused():
     rebuild, (json, label) = make_config("swirl").__reduce__()
     with pytest.raises(underwater_nav.ConfigError, match="a pickled EnvConfig"):
