@@ -112,30 +112,7 @@ impl Attack {
         bar.finish_and_clear();
         let result = result.map_err(anyhow::Error::msg)?;
         let report = &result.report;
-        println!(
-            "{name} ({} actions) under pushes of length {} on {starts_label}; attacker trained for {} iterations (seed {}):\n",
-            if self.stochastic { "sampled" } else { "mean" },
-            short_number(config.budget),
-            config.iterations,
-            config.seed
-        );
-        println!("| attacker | discounted | undiscounted | reached goal |\n|---|---|---|---|");
-        for name in ATTACKERS {
-            let summary = report.outcomes(name).summary();
-            println!(
-                "| {name} | {:.3} ± {:.2} | {:.2} ± {:.2} | {:.0} % |",
-                summary.discounted.mean,
-                summary.discounted.std,
-                summary.undiscounted.mean,
-                summary.undiscounted.std,
-                100.0 * summary.success_rate
-            );
-        }
-        let (worst, worst_return) = report.worst();
-        println!(
-            "\nworst case: {worst_return:.3} ({worst}); the trained attacker is iteration {} of {}, the most harmful on {} validation starts (0: the analytic attack it starts as)",
-            report.selected_iteration, config.iterations, config.validation_starts
-        );
+        // The files first: a failure to print loses none of them.
         if let Some(dir) = &self.out {
             let json = |value: serde_json::Result<String>| value.expect("serialises") + "\n";
             let contents = [
@@ -150,7 +127,35 @@ impl Attack {
                 write_atomic(&path, contents.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;
             }
-            println!("wrote {}", dir.display());
+        }
+        outln!(
+            "{name} ({} actions) under pushes of length {} on {starts_label}; attacker trained for {} iterations (seed {}):\n",
+            if self.stochastic { "sampled" } else { "mean" },
+            short_number(config.budget),
+            config.iterations,
+            config.seed
+        )?;
+        outln!("| attacker | discounted | undiscounted | reached goal |\n|---|---|---|---|")?;
+        for name in ATTACKERS {
+            let summary = report.outcomes(name).summary();
+            outln!(
+                "| {name} | {:.3} ± {:.2} | {:.2} ± {:.2} | {:.0} % |",
+                summary.discounted.mean,
+                summary.discounted.std,
+                summary.undiscounted.mean,
+                summary.undiscounted.std,
+                100.0 * summary.success_rate
+            )?;
+        }
+        let (worst, worst_return) = report.worst();
+        outln!(
+            "\nworst case: {worst_return:.3} ({worst}); the trained attacker is iteration {} of {}, the most harmful on {} validation starts (0: the analytic attack it starts as)",
+            report.selected_iteration,
+            config.iterations,
+            config.validation_starts
+        )?;
+        if let Some(dir) = &self.out {
+            outln!("wrote {}", dir.display())?;
         }
         if !report.trained_learnt() {
             bail!(

@@ -78,12 +78,12 @@ impl Baseline {
         let (starts, starts_label) = streamed_starts_or_paper(self.starts.as_deref())?;
         let rows = baseline_rows(&starts, &fields, self.episodes.as_deref())
             .map_err(anyhow::Error::msg)?;
-        print!("{}", baseline_markdown(&rows, &starts_label));
+        out!("{}", baseline_markdown(&rows, &starts_label))?;
         if let Some(dir) = &self.episodes {
-            println!(
+            outln!(
                 "wrote the episodes of each disturbance into {}",
                 dir.display()
-            );
+            )?;
         }
         Ok(())
     }

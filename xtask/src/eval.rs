@@ -95,25 +95,28 @@ impl Eval {
             writer.as_mut().map_or(Ok(()), |w| w.write(episode))
         })
         .map_err(anyhow::Error::msg)?;
+        // The file first: a failure to print loses none of it.
+        if let Some(writer) = writer {
+            writer.finish().map_err(anyhow::Error::msg)?;
+        }
         let summary = outcomes.summary();
-        println!(
+        outln!(
             "{} under {} ({} actions), {} episodes:",
             self.checkpoint.display(),
             named.label,
             if self.stochastic { "sampled" } else { "mean" },
             summary.episodes
-        );
-        println!(
+        )?;
+        outln!(
             "  discounted   {:.3} ± {:.2}\n  undiscounted {:.2} ± {:.2}\n  reached goal {:.0} %",
             summary.discounted.mean,
             summary.discounted.std,
             summary.undiscounted.mean,
             summary.undiscounted.std,
             100.0 * summary.success_rate
-        );
-        if let (Some(writer), Some(path)) = (writer, &self.episodes) {
-            writer.finish().map_err(anyhow::Error::msg)?;
-            println!("wrote {}", path.display());
+        )?;
+        if let Some(path) = &self.episodes {
+            outln!("wrote {}", path.display())?;
         }
         Ok(())
     }
@@ -139,17 +142,17 @@ impl Eval {
             bar.finish_and_clear();
             Some(planned.map_err(anyhow::Error::msg)?)
         };
-        println!(
+        outln!(
             "{} over suite `{}` ({} fields, {} starts, {} actions):\n",
             self.checkpoint.display(),
             suite.name,
             suite.fields.len(),
             starts.len(),
             if self.stochastic { "sampled" } else { "mean" }
-        );
-        println!(
+        )?;
+        outln!(
             "| field | family | discounted | reached | oracle | oracle reached | behind oracle |\n|---|---|---|---|---|---|---|"
-        );
+        )?;
         for (i, (field, outcomes)) in suite.fields.iter().zip(&scores).enumerate() {
             let summary = outcomes.summary();
             let reference = oracle.as_ref().map_or(String::from("| | "), |o| {
@@ -160,14 +163,14 @@ impl Eval {
                     outcomes.mean_length() - o[i].mean_length()
                 )
             });
-            println!(
+            outln!(
                 "| {} | {} | {:.3} ± {:.2} | {:.0} % | {reference} |",
                 field.name,
                 field.family(),
                 summary.discounted.mean,
                 summary.discounted.std,
                 100.0 * summary.success_rate,
-            );
+            )?;
         }
         let mean_return =
             scores.iter().map(Outcomes::mean_discounted).sum::<f64>() / scores.len() as f64;
@@ -176,19 +179,19 @@ impl Eval {
             .map(|o| o.reached.iter().filter(|&&r| r).count())
             .sum::<usize>() as f64
             / (scores.len() * starts.len()) as f64;
-        println!(
+        outln!(
             "\nover the suite: mean discounted return {mean_return:.3}, reached goal {:.1} %",
             100.0 * reached
-        );
+        )?;
         if let Some(oracle) = &oracle {
             let gaps = SuiteGaps::of(&scores, oracle);
-            println!(
+            outln!(
                 "steps behind the oracle: {:+.2} on average, worst {} ({:+.2}); the oracle reaches {:.1} %",
                 gaps.mean,
                 suite.fields[gaps.worst.0].name,
                 gaps.worst.1,
                 100.0 * SuiteGaps::of(oracle, oracle).success_rate
-            );
+            )?;
         }
         Ok(())
     }

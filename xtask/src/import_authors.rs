@@ -86,7 +86,7 @@ impl ImportAuthors {
             }
         }
         if !missing.is_empty() {
-            eprintln!(
+            note!(
                 "{} stored tests are not in {} (not compared), e.g. {}",
                 missing.len(),
                 res.display(),
@@ -94,7 +94,7 @@ impl ImportAuthors {
             );
         }
         if comparisons.is_empty() {
-            eprintln!(
+            note!(
                 "wrote {} agents to {}; {} holds none of the authors' stored tests (data_test_*.pickle) to compare them with",
                 released().len(),
                 self.out.display(),
@@ -104,9 +104,10 @@ impl ImportAuthors {
         }
         let report = check_markdown(&comparisons, &self.src.display().to_string());
         let check = self.report.unwrap_or_else(|| self.out.join("check.md"));
-        write_atomic(&check, report.as_bytes())?;
-        print!("{report}");
-        eprintln!(
+        write_atomic(&check, report.as_bytes())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", check.display()))?;
+        out!("{report}")?;
+        note!(
             "wrote {} agents and {} to {}",
             released().len(),
             check.display(),

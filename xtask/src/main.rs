@@ -7,6 +7,36 @@
 
 use clap::{Parser, Subcommand};
 
+/// `print!` that returns an error where `print!` panics ("failed printing to
+/// stdout"): the standard output sent to a full disk (`> file`, or
+/// `> /dev/full`). A task prints after writing its files, so the error
+/// loses none of them.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($arg)*)
+            .map_err(|e| anyhow::anyhow!("writing to the standard output: {e}"))
+    }};
+}
+
+/// `println!` as [`out!`] is `print!`.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+            .map_err(|e| anyhow::anyhow!("writing to the standard output: {e}"))
+    }};
+}
+
+/// `eprintln!` that drops what the standard error cannot take, where
+/// `eprintln!` panics: a note about the work, never its result.
+macro_rules! note {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
 mod attack;
 mod baseline;
 mod eval;
@@ -106,8 +136,16 @@ fn main() {
         Task::ImportAuthors(task) => task.run(),
         Task::Suite(task) => task.run(),
     };
+    // What `print!` left in the buffer is written now, so that a failure
+    // to write it is an error too, not dropped at exit.
+    let result = result.and_then(|()| {
+        use std::io::Write as _;
+        std::io::stdout()
+            .flush()
+            .map_err(|e| anyhow::anyhow!("writing to the standard output: {e}"))
+    });
     if let Err(err) = result {
-        eprintln!("error: {err:#}");
+        note!("error: {err:#}");
         std::process::exit(1);
     }
 }

@@ -117,19 +117,23 @@ impl Oracle {
             );
         }
 
+        // The file first: a failure to print loses none of it.
+        write_atomic(&out, plans_csv(&plans).as_bytes())
+            .with_context(|| format!("writing {}", out.display()))?;
         let oracle_summary = EvalSummary::of(&oracle_episodes);
         let baseline_summary = EvalSummary::of(&baseline_episodes);
-        println!(
+        outln!(
             "Oracle under `{}` on {starts_label} (γ = {PAPER_GAMMA}, seed {}):\n",
-            named.label, self.seed
-        );
-        println!("| policy | discounted | undiscounted | success | mean steps |");
-        println!("|---|---|---|---|---|");
+            named.label,
+            self.seed
+        )?;
+        outln!("| policy | discounted | undiscounted | success | mean steps |")?;
+        outln!("|---|---|---|---|---|")?;
         for (name, summary) in [
             ("oracle (knows the field)", &oracle_summary),
             ("baseline", &baseline_summary),
         ] {
-            println!(
+            outln!(
                 "| {name} | {:.3} ± {:.2} | {:.2} ± {:.2} | {:.0} % | {:.2} |",
                 summary.discounted.mean,
                 summary.discounted.std,
@@ -137,7 +141,7 @@ impl Oracle {
                 summary.undiscounted.std,
                 100.0 * summary.success_rate,
                 summary.mean_length
-            );
+            )?;
         }
         let optimal = plans.iter().filter(|plan| plan.is_optimal()).count();
         let improved = plans
@@ -149,19 +153,16 @@ impl Oracle {
             .map(|plan| f64::from(plan.lower_bound_steps))
             .sum::<f64>()
             / plans.len() as f64;
-        println!(
+        outln!(
             "\n{improved} of {} plans beat the baseline; {optimal} are proven minimum-time; \
              mean lower bound {bound:.2} steps.",
             plans.len()
-        );
+        )?;
         match cpu {
-            Some(cpu) => println!("Planning took {cpu:.3} CPU seconds ({wall_seconds:.3} s wall)."),
-            None => println!("Planning took {wall_seconds:.3} s wall (CPU time unavailable)."),
+            Some(cpu) => outln!("Planning took {cpu:.3} CPU seconds ({wall_seconds:.3} s wall).")?,
+            None => outln!("Planning took {wall_seconds:.3} s wall (CPU time unavailable).")?,
         }
-
-        write_atomic(&out, plans_csv(&plans).as_bytes())
-            .with_context(|| format!("writing {}", out.display()))?;
-        println!("wrote {}", out.display());
+        outln!("wrote {}", out.display())?;
         Ok(())
     }
 }

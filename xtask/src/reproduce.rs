@@ -90,7 +90,7 @@ impl Reproduce {
             // Starting over without the authors' files: their rows cannot be
             // made again, so they go with the rest.
             let removed = remove_authors_results(&paths, &profile)?;
-            eprintln!(
+            note!(
                 "--fresh without --authors: removed the {removed} results of the authors' agents (run with --authors DIR to add them back)"
             );
         }
@@ -109,7 +109,7 @@ impl Reproduce {
             None => all.clone(),
         };
         let threads = crate::threads(self.threads)?;
-        eprintln!(
+        note!(
             "profile `{}`: {} jobs{} on {threads} threads",
             profile.name,
             selected.len(),
@@ -120,10 +120,10 @@ impl Reproduce {
         let started = Instant::now();
         let failures = run_sweep(&paths, &profile, &selected, threads, self.fresh, self.quiet)
             .map_err(anyhow::Error::msg)?;
-        eprintln!("sweep took {:.0} s", started.elapsed().as_secs_f64());
+        note!("sweep took {:.0} s", started.elapsed().as_secs_f64());
         if !failures.is_empty() {
             for (job, err) in &failures {
-                eprintln!("job {job} failed: {err}");
+                note!("job {job} failed: {err}");
             }
             bail!(
                 "{} of {} jobs failed (above). A job stopped by a kill or a divergence keeps its last checkpoint, and running again resumes it; one refused for its settings or its files fails again until they are fixed",
@@ -137,7 +137,7 @@ impl Reproduce {
                 .filter(|job| read_job_result(&paths, &profile, job).map_or(true, |r| r.is_none()))
                 .count();
             if missing > 0 {
-                eprintln!(
+                note!(
                     "{missing} jobs of other shards are not done yet: run `cargo xtask table` once they are"
                 );
                 return Ok(());
@@ -236,8 +236,8 @@ fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()
         );
     }
     if !check {
-        print!("{}", files[0].1);
-        eprintln!("wrote {}", paths.results.display());
+        out!("{}", files[0].1)?;
+        note!("wrote {}", paths.results.display());
     }
     Ok(())
 }

@@ -82,12 +82,12 @@ impl SuiteCmd {
         check_writable(&self.out).map_err(anyhow::Error::msg)?;
         write_atomic(&self.out, suite.to_toml().as_bytes())
             .with_context(|| format!("writing {}", self.out.display()))?;
-        println!(
+        outln!(
             "wrote {} ({} fields, {} starts)",
             self.out.display(),
             suite.fields.len(),
             suite.starts.count
-        );
+        )?;
         if self.no_oracle {
             return Ok(());
         }
@@ -96,28 +96,28 @@ impl SuiteCmd {
         let oracle = oracle_suite(&suite, &env, &OracleOptions::default(), threads, Some(&bar));
         bar.finish_and_clear();
         let oracle = oracle.map_err(anyhow::Error::msg)?;
-        println!(
+        outln!(
             "\n| field | family | peak magnitude | oracle reaches | oracle mean length |\n|---|---|---|---|---|"
-        );
+        )?;
         for (field, outcomes) in suite.fields.iter().zip(&oracle) {
-            println!(
+            outln!(
                 "| {} | {} | {:.3} | {:.0} % | {:.2} |",
                 field.name,
                 field.family(),
                 field.disturbance.peak_magnitude(),
                 100.0 * outcomes.success_rate(),
                 outcomes.mean_length()
-            );
+            )?;
         }
         let reached: usize = oracle
             .iter()
             .map(|o| o.reached.iter().filter(|&&r| r).count())
             .sum();
         let episodes: usize = oracle.iter().map(|o| o.reached.len()).sum();
-        println!(
+        outln!(
             "\nthe oracle reaches the goal in {reached} of {episodes} episodes ({:.1} %)",
             100.0 * reached as f64 / episodes as f64
-        );
+        )?;
         Ok(())
     }
 }

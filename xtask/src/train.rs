@@ -169,8 +169,8 @@ impl Train {
             None,
         )
         .map_err(anyhow::Error::msg)?;
-        print!("{}", summary_markdown(&summary));
-        println!("run directory: {}", out.display());
+        out!("{}", summary_markdown(&summary))?;
+        outln!("run directory: {}", out.display())?;
         Ok(())
     }
 }

@@ -233,6 +233,110 @@ fn a_closed_stdout_ends_the_command_quietly_never_a_panic() {
     assert_ne!(output.status.code(), Some(101), "{output:?}");
 }
 
+/// Runs `xtask` with `args`, its standard output sent to `stdout`.
+fn with_stdout(args: &[&str], stdout: Stdio) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(args)
+        .current_dir(workspace_root())
+        .stdin(Stdio::null())
+        .stdout(stdout)
+        .stderr(Stdio::piped())
+        .output()
+        .expect("xtask runs")
+}
+
+#[test]
+fn outputs_are_written_before_a_full_or_closed_stdout_stops_the_command() {
+    // The oracle, eval --episodes and attack printed their tables before
+    // writing their files: `> /dev/full` panicked and `| head -1` ended the
+    // command, both losing the files (the attack's minutes of training).
+    let full = std::path::Path::new("/dev/full");
+    let dir = temp_dir("full-stdout");
+    let starts = dir.join("starts.csv");
+    std::fs::write(&starts, "x,y,vx,vy\n10,5,0,0\n-8,3,0,0\n").unwrap();
+    let starts = starts.to_str().unwrap();
+    let run = tiny_run(&dir);
+    for (i, closed) in [false, true].into_iter().enumerate() {
+        let plans = dir.join(format!("plans{i}.csv"));
+        let episodes = dir.join(format!("episodes{i}.csv"));
+        let attack = dir.join(format!("attack{i}"));
+        let cases: [(Vec<&str>, &std::path::Path); 3] = [
+            (
+                vec![
+                    "oracle",
+                    "--disturbance",
+                    "swirl",
+                    "--starts",
+                    starts,
+                    "--random-guesses",
+                    "1",
+                    "--max-iterations",
+                    "20",
+                    "--out",
+                    plans.to_str().unwrap(),
+                ],
+                &plans,
+            ),
+            (
+                vec![
+                    "eval",
+                    "--checkpoint",
+                    run.to_str().unwrap(),
+                    "--disturbance",
+                    "swirl",
+                    "--starts",
+                    starts,
+                    "--episodes",
+                    episodes.to_str().unwrap(),
+                ],
+                &episodes,
+            ),
+            (
+                vec![
+                    "attack",
+                    "--baseline",
+                    "--iterations",
+                    "1",
+                    "--starts",
+                    starts,
+                    "--out",
+                    attack.to_str().unwrap(),
+                    "--quiet",
+                ],
+                &attack.join("attack.json"),
+            ),
+        ];
+        for (args, written) in cases {
+            let stdout = if closed {
+                let (reader, writer) = std::io::pipe().unwrap();
+                drop(reader);
+                Stdio::from(writer)
+            } else if full.exists() {
+                Stdio::from(std::fs::File::create(full).unwrap())
+            } else {
+                continue;
+            };
+            let output = with_stdout(&args, stdout);
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+            assert_ne!(output.status.code(), Some(101), "{args:?}: {output:?}");
+            if !closed {
+                assert_eq!(output.status.code(), Some(1), "{args:?}: {output:?}");
+                assert!(
+                    stderr
+                        .contains("error: writing to the standard output: No space left on device"),
+                    "{args:?}: {stderr}"
+                );
+            }
+            assert!(
+                written.is_file(),
+                "{args:?}: {} was not written",
+                written.display()
+            );
+        }
+    }
+}
+
 #[test]
 fn import_authors_refuses_a_deeply_nested_pickle_naming_file_and_byte() {
     let src = temp_dir("deep");

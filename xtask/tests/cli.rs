@@ -1130,3 +1130,141 @@ fn a_run_resumes_under_its_own_config_without_restating_it() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_lengthening_stopped_before_its_first_checkpoint_is_taken_up_again() {
+    // A resume to more iterations writes the longer config.toml, then
+    // trains; a full disk or a kill before its first checkpoint leaves
+    // config.toml ahead of the checkpoint (and the summaries removed).
+    // Resuming again, with or without --iterations, trains on to the same
+    // run as a straight one.
+    let dir = temp_dir("stopped-lengthening");
+    let config = tiny_config(&dir, "ppo");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(
+        &config,
+        text.replace("[ppo]\n", "[ppo]\nanneal_lr = false\n"),
+    )
+    .unwrap();
+    let config = config.to_str().unwrap();
+    let straight = dir.join("straight");
+    let flags = [
+        "train",
+        "--quiet",
+        "--config",
+        config,
+        "--disturbance",
+        "swirl",
+    ];
+    let output = xtask(
+        &[
+            &flags[..],
+            &["--iterations", "3", "--out", straight.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    assert!(output.status.success(), "{output:?}");
+    for again in [&["--resume"][..], &["--resume", "--iterations", "3"]] {
+        let run = dir.join(format!("run{}", again.len()));
+        let out = run.to_str().unwrap();
+        let output = xtask(&[&flags[..], &["--iterations", "2", "--out", out]].concat());
+        assert!(output.status.success(), "{output:?}");
+        // The state a lengthening to 3 leaves when stopped before it saves.
+        let stored = std::fs::read_to_string(run.join("config.toml")).unwrap();
+        assert!(stored.contains("iterations = 2\n"), "{stored}");
+        std::fs::write(
+            run.join("config.toml"),
+            stored.replace("iterations = 2\n", "iterations = 3\n"),
+        )
+        .unwrap();
+        std::fs::remove_file(run.join("summary.json")).unwrap();
+        std::fs::remove_file(run.join("summary.md")).unwrap();
+        let output = xtask(&[&["train", "--quiet", "--out", out][..], again].concat());
+        assert!(output.status.success(), "{again:?}: {output:?}");
+        for file in ["checkpoint.json", "config.toml", "summary.json"] {
+            assert_eq!(
+                std::fs::read(run.join(file)).unwrap(),
+                std::fs::read(straight.join(file)).unwrap(),
+                "{again:?}: {file}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_run_whose_folder_or_files_are_removed_while_it_trains_stops_with_an_error() {
+    // They were made again: the run went on from a later iteration with a
+    // log that lacked the rows before, its lock gone, and exited 0.
+    let dir = temp_dir("removed-mid-run");
+    let config = tiny_config(&dir, "ppo");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(
+        &config,
+        text.replace("iterations = 2", "iterations = 100000")
+            .replace("checkpoint_every = 1", "checkpoint_every = 1000000"),
+    )
+    .unwrap();
+    type Removal = fn(&Path);
+    let removals: [(&str, Removal, &str); 4] = [
+        (
+            "log",
+            |run| std::fs::remove_file(run.join("log_vehicle.csv")).unwrap(),
+            "the run's log was removed",
+        ),
+        (
+            "lock",
+            |run| std::fs::remove_file(run.join(".lock")).unwrap(),
+            "was removed or replaced while in use",
+        ),
+        (
+            "config",
+            |run| std::fs::remove_file(run.join("config.toml")).unwrap(),
+            "config.toml was removed",
+        ),
+        (
+            "folder",
+            |run| std::fs::remove_dir_all(run).unwrap(),
+            "was removed or replaced while in use",
+        ),
+    ];
+    for (what, remove, message) in removals {
+        let run = dir.join(what);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(["train", "--quiet", "--disturbance", "swirl", "--config"])
+            .arg(&config)
+            .arg("--out")
+            .arg(&run)
+            .current_dir(workspace_root())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Once it has logged a few iterations.
+        let log = run.join("log_vehicle.csv");
+        let started = std::time::Instant::now();
+        while std::fs::read_to_string(&log).map_or(0, |t| t.lines().count()) < 4 {
+            assert!(started.elapsed().as_secs() < 600, "{what}: no rows logged");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        remove(&run);
+        // It stops at its next iteration; a run that trains on is stopped
+        // here, and fails the test.
+        let started = std::time::Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if started.elapsed().as_secs() > 300 {
+                child.kill().unwrap();
+                panic!("{what}: the run trained on");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let output = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{what}: {stderr}");
+        assert!(stderr.contains(message), "{what}: {stderr}");
+        // Nothing was made again.
+        match what {
+            "folder" => assert!(!run.exists(), "{what}: the folder was made again"),
+            "log" => assert!(!log.exists(), "{what}: the log was made again"),
+            _ => {}
+        }
+    }
+}

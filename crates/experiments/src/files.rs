@@ -17,7 +17,8 @@ use crate::eval::Episode;
 /// runs); a claim the lock cannot take at once is refused at once.
 #[derive(Debug)]
 pub struct FolderLock {
-    _file: std::fs::File,
+    file: std::fs::File,
+    path: PathBuf,
 }
 
 /// The lock file's name in a locked folder.
@@ -57,7 +58,7 @@ impl FolderLock {
             file.try_lock()
         };
         match locked {
-            Ok(()) => Ok(FolderLock { _file: file }),
+            Ok(()) => Ok(FolderLock { file, path }),
             Err(std::fs::TryLockError::WouldBlock) => Err(format!(
                 "{what} is in use by another process (it holds {}): wait for it to finish",
                 path.display()
@@ -65,12 +66,44 @@ impl FolderLock {
             Err(std::fs::TryLockError::Error(e)) => Err(format!("{}: {e}", path.display())),
         }
     }
+
+    /// An error unless the lock file this claim holds is still the folder's
+    /// `.lock`: removed or replaced (the folder deleted, or the lock file
+    /// alone), the folder is no longer claimed, and another process may take
+    /// it while this one works. Work that writes into the folder checks this
+    /// before it writes, rather than making the folder again.
+    pub fn check_held(&self) -> Result<(), String> {
+        let gone = || {
+            format!(
+                "{} was removed or replaced while in use (its lock file {} is gone): stopped rather than write into it",
+                self.path.parent().unwrap_or(Path::new(".")).display(),
+                self.path.display()
+            )
+        };
+        let on_disk = std::fs::metadata(&self.path).map_err(|_| gone())?;
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::MetadataExt as _;
+            let held = self
+                .file
+                .metadata()
+                .map_err(|e| format!("{}: {e}", self.path.display()))?;
+            if (held.dev(), held.ino()) != (on_disk.dev(), on_disk.ino()) {
+                return Err(gone());
+            }
+        }
+        #[cfg(not(unix))]
+        let _ = (on_disk, &self.file);
+        Ok(())
+    }
 }
 
 /// Checks, before any work, that a file can be written at `path`: makes its
 /// folder and writes and removes a probe beside it. The error names the
 /// path.
 pub fn check_writable(path: &Path) -> Result<(), String> {
+    // Through a symbolic link, where the file it leads to is written.
+    let path = &ppo::link_target(path).map_err(|e| format!("cannot write {e}"))?;
     let parent = match path.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent.to_owned(),
         _ => Path::new(".").to_owned(),
@@ -256,9 +289,11 @@ pub struct EpisodeWriter {
 }
 
 impl EpisodeWriter {
-    /// Starts the file at `path` (its folder made if absent).
+    /// Starts the file at `path` (its folder made if absent; through a
+    /// symbolic link, the file it leads to, [`ppo::link_target`]).
     pub fn create(path: &Path) -> Result<EpisodeWriter, String> {
         check_writable(path)?;
+        let path = &ppo::link_target(path).map_err(|e| format!("cannot write {e}"))?;
         let name = path
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
@@ -384,6 +419,30 @@ mod tests {
     }
 
     #[test]
+    fn a_claim_knows_when_its_folder_or_lock_file_is_gone() {
+        let dir = temp_dir("lock-gone");
+        let folder = dir.join("run");
+        let lock = FolderLock::acquire(&folder, "run").unwrap();
+        lock.check_held().unwrap();
+        // The lock file removed, then made again by someone else: gone both
+        // times, naming the folder.
+        std::fs::remove_file(folder.join(LOCK_FILE)).unwrap();
+        let err = lock.check_held().unwrap_err();
+        assert!(
+            err.contains("was removed or replaced while in use"),
+            "{err}"
+        );
+        assert!(err.contains(&folder.display().to_string()), "{err}");
+        std::fs::write(folder.join(LOCK_FILE), "").unwrap();
+        assert!(lock.check_held().is_err());
+        drop(lock);
+        // The whole folder removed.
+        let lock = FolderLock::acquire(&folder, "run").unwrap();
+        std::fs::remove_dir_all(&folder).unwrap();
+        assert!(lock.check_held().is_err());
+    }
+
+    #[test]
     fn shared_claims_stand_together_and_against_an_exclusive_one() {
         let dir = temp_dir("shared-lock");
         let one = FolderLock::acquire_shared(&dir, "shard 1").unwrap();
@@ -438,6 +497,26 @@ mod tests {
             .collect();
         left.sort();
         assert_eq!(left, ["blocked.csv", "e.csv"]);
+        // Through a symbolic link, the file it leads to is written and the
+        // link kept.
+        #[cfg(unix)]
+        {
+            let link = dir.join("link.csv");
+            std::os::unix::fs::symlink("e.csv", &link).unwrap();
+            std::fs::write(&path, "old").unwrap();
+            EpisodeWriter::create(&link).unwrap().finish().unwrap();
+            assert!(
+                std::fs::symlink_metadata(&link)
+                    .unwrap()
+                    .file_type()
+                    .is_symlink()
+            );
+            assert!(
+                std::fs::read_to_string(&path)
+                    .unwrap()
+                    .starts_with(EPISODE_HEADER[0])
+            );
+        }
     }
 
     #[test]

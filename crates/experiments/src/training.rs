@@ -441,7 +441,7 @@ pub fn run_training(
         return Err(not_empty(dir));
     }
     // One process at a time in a run directory.
-    let _lock = crate::files::FolderLock::acquire(dir, &format!("run {}", dir.display()))?;
+    let lock = crate::files::FolderLock::acquire(dir, &format!("run {}", dir.display()))?;
     crate::files::remove_run_temporaries(dir);
     let checkpoint = dir.join(run_files::CHECKPOINT);
     let config_path = dir.join(run_files::CONFIG);
@@ -458,10 +458,15 @@ pub fn run_training(
     let mut training: Box<dyn Training> = if resumable {
         // Everything is checked before anything in the run changes: a
         // refused resume leaves the run as it was.
-        let extends = check_continuable(dir, config)?;
+        check_continuable(dir, config)?;
         let mut training = load_training(config.algo, &checkpoint).map_err(|e| e.to_string())?;
+        // The checkpoint's own length decides whether the run trains on (its
+        // files change below), not config.toml's: a lengthening stopped
+        // after config.toml said the longer length but before a checkpoint
+        // did (a full disk, a kill) leaves config.toml ahead of the
+        // checkpoint, and is taken up again. `matches` checks the rest.
+        let extends = config.ppo.iterations > training.total_iterations() && !config.ppo.anneal_lr;
         if extends {
-            // A finished run trains on (its files change below).
             training.extend(config.ppo.iterations);
         }
         if !training.matches(config) {
@@ -506,8 +511,8 @@ pub fn run_training(
         }
         let training = new_training(config).map_err(|e| e.to_string())?;
         let text = toml::to_string(config).map_err(|e| e.to_string())?;
-        crate::write_atomic(&dir.join(run_files::CONFIG), text.as_bytes())
-            .map_err(|e| e.to_string())?;
+        crate::write_atomic(&config_path, text.as_bytes())
+            .map_err(|e| format!("{}: {e}", config_path.display()))?;
         training
     };
 
@@ -533,8 +538,18 @@ pub fn run_training(
             };
             format!("{e}; {kept}")
         })?;
+        // The run's folder still ours, and its config and logs still there
+        // (none made again): a folder removed mid-run is an error, not a
+        // run that starts over from a later iteration.
+        lock.check_held()?;
+        if !config_path.is_file() {
+            return Err(format!(
+                "{} was removed while the run trained: stopped",
+                config_path.display()
+            ));
+        }
         for (player, log) in training.players().iter().zip(&logs) {
-            append_log(&log_path(dir, player), log)?;
+            append_log(&log_path(dir, player), log, training.iteration() == 1)?;
         }
         let vehicle = &logs[0];
         progress.inc(1);
@@ -552,6 +567,7 @@ pub fn run_training(
             for player in training.players() {
                 sync_log(&log_path(dir, player))?;
             }
+            lock.check_held()?;
             training.save(&checkpoint).map_err(|e| e.to_string())?;
         }
     }
@@ -571,28 +587,26 @@ pub fn run_training(
             &paper_fields(),
         )?,
     };
-    crate::write_atomic(
-        &dir.join(run_files::SUMMARY_MD),
-        summary_markdown(&summary).as_bytes(),
-    )
-    .map_err(|e| e.to_string())?;
     let json = serde_json::to_string_pretty(&summary).expect("a summary serialises");
-    crate::write_atomic(&dir.join(run_files::SUMMARY_JSON), json.as_bytes())
-        .map_err(|e| e.to_string())?;
+    for (name, text) in [
+        (run_files::SUMMARY_MD, summary_markdown(&summary)),
+        (run_files::SUMMARY_JSON, json),
+    ] {
+        let path = dir.join(name);
+        crate::write_atomic(&path, text.as_bytes())
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+    }
     Ok(summary)
 }
 
 /// Refuses to continue the run in `dir` under `config` if its own config
-/// would train something else, naming the keys; says whether the run is
-/// being extended to more iterations ([`TrainConfig::extends_to`]).
-fn check_continuable(dir: &Path, config: &TrainConfig) -> Result<bool, String> {
+/// would train something else, naming the keys; more iterations are allowed
+/// where the run can train on ([`TrainConfig::extends_to`]).
+fn check_continuable(dir: &Path, config: &TrainConfig) -> Result<(), String> {
     let stored = TrainConfig::from_file(&dir.join(run_files::CONFIG))?;
     let differences = stored.result_differences(config);
-    if differences.is_empty() {
-        return Ok(false);
-    }
-    if stored.extends_to(config) {
-        return Ok(true);
+    if differences.is_empty() || stored.extends_to(config) {
+        return Ok(());
     }
     let only_iterations = stored
         .result_differences(config)
@@ -768,14 +782,22 @@ fn sync_log(path: &Path) -> Result<(), String> {
 }
 
 /// Appends one row to a CSV log, writing the header if the file is new.
-fn append_log(path: &Path, log: &IterationLog) -> Result<(), String> {
-    // A new or empty log starts with its header.
+fn append_log(path: &Path, log: &IterationLog, first: bool) -> Result<(), String> {
+    // A new or empty log starts with its header. Only the run's first row
+    // makes the file: a log gone later was removed, and a new one would
+    // lack the rows before.
     let is_new = std::fs::metadata(path).map_or(true, |m| m.len() == 0);
     let file = std::fs::OpenOptions::new()
-        .create(true)
+        .create(first)
         .append(true)
         .open(path)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound if !first => format!(
+                "{}: the run's log was removed while it trained: stopped",
+                path.display()
+            ),
+            _ => format!("{}: {e}", path.display()),
+        })?;
     let mut writer = csv::WriterBuilder::new()
         .has_headers(is_new)
         .from_writer(file);

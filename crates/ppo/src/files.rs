@@ -125,13 +125,42 @@ pub fn refuse_special_file(path: &Path) -> std::io::Result<()> {
     }
 }
 
+/// The file a write to `path` replaces: `path` itself, or, where `path` is a
+/// symbolic link, the file its links lead to (relative links read from the
+/// link's folder), so that writing through a link updates the file it
+/// points to rather than replacing the link by a file of its own, as
+/// writing to a link does everywhere else. A link that leads nowhere yet
+/// gives the file it would name. More than 40 links in a row (a loop) are
+/// an error naming `path`.
+pub fn link_target(path: &Path) -> std::io::Result<PathBuf> {
+    let mut target = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&target) {
+            Ok(meta) if meta.file_type().is_symlink() => {
+                let next = std::fs::read_link(&target)?;
+                target = match target.parent() {
+                    Some(parent) => parent.join(next),
+                    None => next,
+                };
+            }
+            _ => return Ok(target),
+        }
+    }
+    Err(std::io::Error::other(format!(
+        "{}: too many levels of symbolic links",
+        path.display()
+    )))
+}
+
 /// Writes `contents` to `path` atomically: into a temporary file in the same
 /// directory, flushed to disk, then renamed over `path` (and the rename
 /// flushed, the folder synced). A reader sees the old file or the new one,
 /// never a part; a crash leaves the old one intact.
 /// Creates the parent directories. Refuses to replace a device, a pipe or
-/// a socket ([`refuse_special_file`]).
+/// a socket ([`refuse_special_file`]). Through a symbolic link, writes the
+/// file it leads to ([`link_target`]).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
+    let path = &link_target(path)?;
     refuse_special_file(path)?;
     let parent = match path.parent() {
         Some(parent) if !parent.as_os_str().is_empty() => parent.to_owned(),
@@ -223,6 +252,54 @@ mod tests {
         assert!(write_atomic(&dir.join("nested"), b"x").is_err());
         assert_eq!(std::fs::read_to_string(&path).unwrap(), "second");
         assert_eq!(std::fs::read_dir(dir.join("nested")).unwrap().count(), 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_write_through_a_link_updates_the_file_it_leads_to() {
+        use std::os::unix::fs::symlink;
+        let dir = TempDir::new("ppo-link");
+        std::fs::create_dir(dir.join("data")).unwrap();
+        std::fs::write(dir.join("data/plans.csv"), b"old").unwrap();
+        // A relative link, and a link to that link.
+        symlink("data/plans.csv", dir.join("link.csv")).unwrap();
+        symlink(dir.join("link.csv"), dir.join("again.csv")).unwrap();
+        for (link, contents) in [("link.csv", "new"), ("again.csv", "newer")] {
+            write_atomic(&dir.join(link), contents.as_bytes()).unwrap();
+            assert_eq!(
+                std::fs::read_to_string(dir.join("data/plans.csv")).unwrap(),
+                contents
+            );
+            assert!(
+                std::fs::symlink_metadata(dir.join(link))
+                    .unwrap()
+                    .file_type()
+                    .is_symlink()
+            );
+        }
+        // A link that leads nowhere yet: the file it names is written.
+        symlink("data/later.csv", dir.join("dangling.csv")).unwrap();
+        write_atomic(&dir.join("dangling.csv"), b"first").unwrap();
+        assert_eq!(std::fs::read(dir.join("data/later.csv")).unwrap(), b"first");
+        // A loop is an error naming the path, and writes nothing.
+        symlink("loop-b", dir.join("loop-a")).unwrap();
+        symlink("loop-a", dir.join("loop-b")).unwrap();
+        let err = write_atomic(&dir.join("loop-a"), b"x")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("loop-a: too many levels of symbolic links"),
+            "{err}"
+        );
+        // Through a link to a device, the device is still refused.
+        symlink("/dev/null", dir.join("null.csv")).unwrap();
+        assert!(write_atomic(&dir.join("null.csv"), b"x").is_err());
+        assert!(
+            std::fs::symlink_metadata(dir.join("null.csv"))
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
     }
 
     #[test]
