@@ -66,3 +66,35 @@ def test_spaces_are_the_rust_ones():
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
     assert env.observation_space.dtype == np.float64
     assert np.all(np.isinf(env.observation_space.low)) and np.all(np.isinf(env.observation_space.high))
+
+
+def test_a_render_mode_is_refused_as_an_argument_sb3_then_leaves_out():
+    # SB3's make_vec_env(env_id) and PPO("MlpPolicy", env_id) ask for
+    # render_mode="rgb_array" and, on a TypeError alone, make the
+    # environment again without it; a ValueError stopped them.
+    from underwater_nav import AttackerEnv, UnderwaterNavVectorEnv, baseline_action
+
+    makers = [
+        lambda **kw: UnderwaterNavEnv("swirl", **kw),
+        lambda **kw: UnderwaterNavVectorEnv(2, "swirl", **kw),
+        lambda **kw: AttackerEnv(baseline_action, "swirl", **kw),
+    ]
+    for make in makers:
+        with pytest.raises(TypeError, match="render_mode 'rgb_array' is not supported"):
+            make(render_mode="rgb_array")
+        make(render_mode=None).close()
+    for env_id in ("UnderwaterNav-v0", "UnderwaterNavAttacker-v0"):
+        kwargs = {"disturbance": "swirl"}
+        if env_id == "UnderwaterNavAttacker-v0":
+            kwargs["vehicle_policy"] = baseline_action
+        with warnings.catch_warnings():
+            # Gymnasium's make warns that the mode is not among the
+            # environment's (none).
+            warnings.simplefilter("ignore")
+            try:
+                env = gym.make(env_id, render_mode="rgb_array", **kwargs)
+            except TypeError:
+                env = gym.make(env_id, **kwargs)
+        observation, _ = env.reset(seed=0)
+        assert env.observation_space.contains(observation)
+        env.close()

@@ -305,6 +305,21 @@ def test_gymnasiums_vector_wrappers_take_the_env_as_the_readme_says():
         wrapped.step(np.zeros((3, 2), dtype=np.float32))
     with pytest.raises(ValueError, match="autoreset_mode"):
         vector_wrappers.NormalizeObservation(envs)
+    # The episode statistics count every step of every episode, the first
+    # of an autoreset one too (Gymnasium before 1.4 took every vector env
+    # for next-step autoreset, and counted the later episodes one short).
+    recorded = vector_wrappers.RecordEpisodeStatistics(envs)
+    recorded.reset(seed=0)
+    counted, lengths, seen = np.zeros(3, dtype=int), [], []
+    for _ in range(420):
+        _, _, terminated, truncated, infos = recorded.step(np.tile([-1.0, 0.0], (3, 1)).astype(np.float32))
+        counted += 1
+        done = terminated | truncated
+        lengths += list(counted[done])
+        counted[done] = 0
+        if "episode" in infos:
+            seen += list(infos["episode"]["l"][infos["_episode"]])
+    assert len(lengths) >= 9 and seen == lengths
     # The single env wrapped, then vectorised.
     synced = gym.make_vec(
         underwater_nav.ENV_ID,

@@ -21,7 +21,7 @@ from gymnasium import spaces
 from . import _core
 from .adversary import NATURE_BUDGET, angle_push
 from .agent import Agent
-from .envs import UnderwaterNavEnv, check_seed, real, refuse_copy
+from .envs import UnderwaterNavEnv, check_seed, real, refuse_copy, refuse_render_mode
 
 
 MAX_BUDGET = _core.MAX_BUDGET
@@ -66,8 +66,7 @@ class AttackerEnv(gym.Env):
         stream: int = 0,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+        refuse_render_mode(render_mode)
         if not callable(vehicle_policy):
             raise ValueError(f"vehicle_policy must be callable (observation -> action), got {vehicle_policy!r}")
         budget = real(budget, "budget")

@@ -51,6 +51,16 @@ def make_config(disturbance: Any = None, memory: Any = None, config: dict | None
     return _core.EnvConfig(disturbance=disturbance, memory=memory, config=config)
 
 
+def refuse_render_mode(render_mode: Any) -> None:
+    """Raises ``TypeError`` for any ``render_mode`` but ``None``: the
+    environments do not render. A ``TypeError``, as for an argument the
+    constructor does not take, so that SB3's ``make_vec_env`` and
+    ``PPO("MlpPolicy", env_id)``, which ask for ``"rgb_array"`` and make the
+    environment again without it on a ``TypeError``, make it."""
+    if render_mode is not None:
+        raise TypeError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+
+
 def refuse_copy(env: Any) -> NoReturn:
     """Raises ``TypeError`` for a copy of ``env``: its simulator lives in
     Rust, and a shallow copy would share it (stepping one would step both),
@@ -130,8 +140,7 @@ class UnderwaterNavEnv(gym.Env):
         stream: int = 0,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+        refuse_render_mode(render_mode)
         self.config = make_config(disturbance, memory, config)
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.float32, np.float64):

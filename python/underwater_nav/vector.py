@@ -11,7 +11,15 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
-from .envs import action_space, check_seed, entropy_seed, make_config, observation_space, refuse_copy
+from .envs import (
+    action_space,
+    check_seed,
+    entropy_seed,
+    make_config,
+    observation_space,
+    refuse_copy,
+    refuse_render_mode,
+)
 
 MAX_ENVS = _core.MAX_ENVS
 """The most environments one vector env holds (as many as a held-out suite
@@ -106,8 +114,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
         dtype: Any = np.float64,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+        refuse_render_mode(render_mode)
         check_num_envs(num_envs)
         self.config = make_config(disturbance, memory, config)
         self.dtype = np.dtype(dtype)
