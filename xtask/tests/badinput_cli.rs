@@ -862,3 +862,51 @@ fn a_disturbance_that_is_not_utf8_is_refused_naming_the_flag() {
         );
     }
 }
+
+#[test]
+fn a_value_of_the_wrong_type_in_a_config_names_its_key() {
+    // Serde's message names the type alone (`invalid type: string "two",
+    // expected u32`); the key is found from the value's place in the file.
+    let dir = temp_dir("typed-keys");
+    let config = dir.join("c.toml");
+    let update = "mode = \"minibatch\"\nminibatches = 2\nmax_grad_norm = 0.5\ntarget_kl = 0.0\n";
+    let cases = [
+        (
+            "algo = \"ppo\"\n[ppo]\niterations = \"two\"\n".to_owned(),
+            "line 3, column 14: `ppo.iterations`: invalid type: string \"two\", expected u32",
+        ),
+        (
+            "algo = \"ppo\"\n[ppo]\nhidden_sizes = [8, \"x\"]\n".to_owned(),
+            "line 3, column 20: `ppo.hidden_sizes[1]`: invalid type: string \"x\", expected usize",
+        ),
+        (
+            "algo = \"ppo\"\ncheckpoint_every = true\n".to_owned(),
+            "line 2, column 20: `checkpoint_every`: invalid type: boolean `true`, expected u32",
+        ),
+        (
+            "algo = \"rarl\"\n[nature]\nbudget = \"big\"\n".to_owned(),
+            "line 3, column 10: `nature.budget`: invalid type: string \"big\", expected f64",
+        ),
+        // In an internally tagged table, read from a buffer: the value's
+        // own key and line, not the table's header.
+        (
+            format!("algo = \"ppo\"\n[ppo.update]\n{update}epochs = -1\n"),
+            "line 7, column 1: `epochs`: invalid value: integer `-1`, expected u32",
+        ),
+    ];
+    for (text, expected) in cases {
+        std::fs::write(&config, &text).unwrap();
+        let output = xtask(&[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            dir.join("run").to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            !output.status.success() && stderr.contains(expected),
+            "{text}\n{stderr}\nexpected {expected}"
+        );
+    }
+}

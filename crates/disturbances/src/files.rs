@@ -76,7 +76,17 @@ pub fn toml_error(origin: &str, text: &str, err: &toml::de::Error) -> String {
                 message = format!("`{name}`: {message}");
                 Some(key)
             })
-            .unwrap_or(span)
+            .unwrap_or_else(|| {
+                // A value of the wrong type elsewhere: serde's message
+                // (`invalid type: ...`, `invalid value: ...`) names no key,
+                // but the span is the value's.
+                if message.starts_with("invalid ")
+                    && let Some(name) = key_of_value(text, &span)
+                {
+                    message = format!("`{name}`: {message}");
+                }
+                span
+            })
     });
     if message == "duplicate key"
         && let Some(key) = span.as_ref().and_then(|span| text.get(span.clone()))
@@ -161,10 +171,12 @@ fn narrow_span(text: &str, span: Range<usize>, message: &str) -> Option<Range<us
     None
 }
 
-/// The key (its span and name) of the value that an "invalid type" error
-/// quotes, within `span`: for ``invalid type: string "1", expected f64``
-/// the key whose value is the string `"1"`, for a boolean, a sequence or a
-/// map the first key of that type of value. `None` where no key fits.
+/// The key (its span and name) of the value that an "invalid type" (or
+/// "invalid value") error quotes, within `span`: for ``invalid type: string
+/// "1", expected f64`` the key whose value is the string `"1"`, for
+/// ``invalid value: integer `-1`, expected u32`` the key whose value is
+/// -1, for a boolean, a sequence or a map the first key of that type of
+/// value. `None` where no key fits.
 fn wrong_type_key(text: &str, span: Range<usize>, message: &str) -> Option<(Range<usize>, String)> {
     use toml::de::{DeTable, DeValue};
 
@@ -186,7 +198,8 @@ fn wrong_type_key(text: &str, span: Range<usize>, message: &str) -> Option<(Rang
     }
 
     let found_part = message
-        .strip_prefix("invalid type: ")?
+        .strip_prefix("invalid type: ")
+        .or_else(|| message.strip_prefix("invalid value: "))?
         .split(", expected")
         .next()?;
     // Only an error pointing at a whole table (the document, an inline
@@ -211,6 +224,8 @@ fn wrong_type_key(text: &str, span: Range<usize>, message: &str) -> Option<(Rang
     let fits = |value: &DeValue<'_>| match value {
         DeValue::String(s) => found_part == format!("string {:?}", s.as_ref()),
         DeValue::Boolean(b) => found_part == format!("boolean `{b}`"),
+        DeValue::Integer(i) => i64::from_str_radix(&i.as_str().replace('_', ""), i.radix())
+            .is_ok_and(|i| found_part == format!("integer `{i}`")),
         DeValue::Array(_) => found_part == "sequence",
         DeValue::Table(_) => found_part == "map",
         _ => false,
@@ -218,6 +233,46 @@ fn wrong_type_key(text: &str, span: Range<usize>, message: &str) -> Option<(Rang
     all.into_iter()
         .find(|(key, _, value)| key.start >= span.start && key.end <= end && fits(value))
         .map(|(key, name, _)| (key, name))
+}
+
+/// The dotted name (`ppo.iterations`, `ppo.hidden_sizes[1]`) of the key
+/// whose value, or item of its value, is exactly at `span` in `text`:
+/// what an error at a value names, where serde's message names no key
+/// (``invalid type: string "two", expected u32``).
+fn key_of_value(text: &str, span: &Range<usize>) -> Option<String> {
+    use toml::de::{DeTable, DeValue};
+
+    fn in_value(
+        value: &toml::Spanned<DeValue<'_>>,
+        span: &Range<usize>,
+        name: String,
+    ) -> Option<String> {
+        if value.span() == *span {
+            return Some(name);
+        }
+        match value.get_ref() {
+            DeValue::Table(inner) => in_table(inner, span, &name),
+            DeValue::Array(items) => items
+                .iter()
+                .enumerate()
+                .find_map(|(i, item)| in_value(item, span, format!("{name}[{i}]"))),
+            _ => None,
+        }
+    }
+
+    fn in_table(table: &DeTable<'_>, span: &Range<usize>, path: &str) -> Option<String> {
+        table.iter().find_map(|(key, value)| {
+            let name = if path.is_empty() {
+                key.get_ref().to_string()
+            } else {
+                format!("{path}.{}", key.get_ref())
+            };
+            in_value(value, span, name)
+        })
+    }
+
+    let document = DeTable::parse(text).ok()?;
+    in_table(document.get_ref(), span, "")
 }
 
 #[cfg(test)]
