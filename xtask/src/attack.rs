@@ -7,8 +7,8 @@ use anyhow::{Context, Result, bail};
 use disturbances::short_number;
 use dynamics::EnvConfig;
 use experiments::{
-    ATTACKERS, AttackConfig, Target, attack, check_not_an_input, check_writable, load_agent,
-    write_atomic,
+    ATTACKERS, AttackConfig, FolderLock, Target, attack, check_not_an_input, check_writable,
+    load_agent, write_atomic,
 };
 
 /// The files `--out DIR` receives: the report, the trained attacker and its
@@ -67,6 +67,11 @@ impl Attack {
             .validate()
             .map_err(|e| anyhow::anyhow!("attack: {e}"))?;
         let (starts, starts_label) = crate::baseline::starts_or_paper(self.starts.as_deref())?;
+        // The folder is this attack's until its files are written: a second
+        // attack into it at once is refused, where both passed the check
+        // for a report below and left one's report beside the other's
+        // attacker.
+        let mut _lock = None;
         if let Some(dir) = &self.out {
             if dir.exists() && !dir.is_dir() {
                 bail!(
@@ -74,6 +79,10 @@ impl Attack {
                     dir.display()
                 );
             }
+            _lock = Some(
+                FolderLock::acquire(dir, &format!("attack folder {}", dir.display()))
+                    .map_err(anyhow::Error::msg)?,
+            );
             // An earlier report is another attack's result: never replaced.
             if dir.join("attack.json").exists() {
                 bail!(

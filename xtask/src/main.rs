@@ -106,7 +106,7 @@ fn disturbance_argument() -> impl clap::builder::TypedValueParser<Value = String
 /// default action, which Rust's runtime sets to "ignore": ignored, the write
 /// fails and `println!` panics ("failed printing to stdout: Broken pipe").
 /// The process then ends as a kill ends it, which loses nothing: files are
-/// written atomically (at worst a `.<name>.<pid>.<n>.tmp` is left beside one)
+/// written atomically (at worst a `.<name>.<pid>.<token>.<n>.tmp` is left beside one)
 /// and before what is printed about them, and a run resumes after a kill.
 #[cfg(unix)]
 fn end_quietly_on_a_closed_pipe() {

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use experiments::{
-    FolderLock, JobStatus, Profile, SweepPaths, authors_res, job_status, jobs, read_job_result,
-    render_results, run_sweep, shard, write_atomic,
+    FolderLock, Job, JobStatus, Profile, SweepPaths, authors_res, job_status, jobs,
+    read_job_result, render_results, run_sweep, shard, write_atomic,
 };
 
 /// The default profile: `configs/quick.toml`.
@@ -86,13 +86,22 @@ impl Reproduce {
             // the job is not written again).
             experiments::remove_results_temporaries(&paths.results);
         }
-        if self.fresh && self.authors.is_none() && has_authors_results(&paths, &profile) {
+        let shard_of = self.shard.as_deref().map(parse_shard).transpose()?;
+        if self.fresh && self.authors.is_none() {
             // Starting over without the authors' files: their rows cannot be
-            // made again, so they go with the rest.
-            let removed = remove_authors_results(&paths, &profile)?;
-            note!(
-                "--fresh without --authors: removed the {removed} results of the authors' agents (run with --authors DIR to add them back)"
-            );
+            // made again, so they go with the rest; a shard's share of them
+            // only (below), as the other shards may be reading theirs.
+            let authors = authors_jobs(&profile);
+            let mine = match shard_of {
+                Some((k, n)) => shard(&authors, k, n),
+                None => authors,
+            };
+            let removed = remove_results(&paths, &mine)?;
+            if removed > 0 {
+                note!(
+                    "--fresh without --authors: removed the {removed} results of the authors' agents (run with --authors DIR to add them back)"
+                );
+            }
         }
         if self.authors.is_some() || has_authors_results(&paths, &profile) {
             profile.add_authors();
@@ -101,11 +110,8 @@ impl Reproduce {
             })?;
         }
         let all = jobs(&profile);
-        let selected = match &self.shard {
-            Some(text) => {
-                let (k, n) = parse_shard(text)?;
-                shard(&all, k, n)
-            }
+        let selected = match shard_of {
+            Some((k, n)) => shard(&all, k, n),
             None => all.clone(),
         };
         let threads = crate::threads(self.threads)?;
@@ -166,33 +172,36 @@ impl Table {
     }
 }
 
-/// The result files of the authors' agents' jobs in the profile's results
-/// (made by an earlier `reproduce --authors`) that exist: those of the jobs
-/// `add_authors` adds, by their ids, not any file of that prefix.
-fn authors_results(paths: &SweepPaths, profile: &Profile) -> Vec<PathBuf> {
+/// The jobs of the authors' agents: those `add_authors` adds to the
+/// profile (or it lists already), in the profile's order.
+fn authors_jobs(profile: &Profile) -> Vec<Job> {
     let mut with_authors = profile.clone();
     with_authors.add_authors();
     jobs(&with_authors)
-        .iter()
+        .into_iter()
         .filter(|job| job.method.is_imported())
-        .map(|job| paths.job_result(job))
-        .filter(|path| path.is_file())
         .collect()
 }
 
-/// Whether the profile's results hold jobs of the authors' agents: then
-/// its tables show them.
+/// Whether the profile's results hold a result of the authors' agents' jobs
+/// (made by an earlier `reproduce --authors`; by the jobs' ids, not any
+/// file of that prefix): then its tables show them.
 fn has_authors_results(paths: &SweepPaths, profile: &Profile) -> bool {
-    !authors_results(paths, profile).is_empty()
+    authors_jobs(profile)
+        .iter()
+        .any(|job| paths.job_result(job).is_file())
 }
 
-/// Deletes the results of the authors' agents' jobs; returns how many.
-fn remove_authors_results(paths: &SweepPaths, profile: &Profile) -> Result<usize> {
-    let found = authors_results(paths, profile);
-    for path in &found {
-        std::fs::remove_file(path).with_context(|| format!("removing {}", path.display()))?;
+/// Deletes the results of `jobs` that exist; returns how many.
+fn remove_results(paths: &SweepPaths, jobs: &[Job]) -> Result<usize> {
+    let mut removed = 0;
+    for path in jobs.iter().map(|job| paths.job_result(job)) {
+        if path.is_file() {
+            std::fs::remove_file(&path).with_context(|| format!("removing {}", path.display()))?;
+            removed += 1;
+        }
     }
-    Ok(found.len())
+    Ok(removed)
 }
 
 /// Renders the tables and figures from every job's result, and writes them

@@ -437,6 +437,37 @@ fn train_then_eval_round_trip() {
         }
         assert_eq!(std::fs::read(&checkpoint).unwrap(), kept);
         assert!(std::fs::read_to_string(&starts).unwrap().starts_with("x,y"));
+        // A run before its first checkpoint is a run too: its config, its
+        // log and its lock (here a folder holding only a config, or only a
+        // lock).
+        for (file, present) in [
+            ("config.toml", "config.toml"),
+            ("log_vehicle.csv", "config.toml"),
+            ("log_vehicle.csv", ".lock"),
+        ] {
+            let young = dir.join(format!("young-{present}"));
+            std::fs::create_dir_all(&young).unwrap();
+            std::fs::write(young.join(present), "kept").unwrap();
+            let target = young.join(file);
+            let output = xtask(&[
+                "eval",
+                "--checkpoint",
+                out.to_str().unwrap(),
+                "--disturbance",
+                "swirl",
+                "--episodes",
+                target.to_str().unwrap(),
+            ]);
+            let stderr = String::from_utf8(output.stderr).unwrap();
+            assert!(
+                !output.status.success() && stderr.contains("would overwrite a file of the run"),
+                "{target:?}: {stderr}"
+            );
+            assert_eq!(
+                std::fs::read_to_string(young.join(present)).unwrap(),
+                "kept"
+            );
+        }
 
         // Over a whole suite, against the oracle: one line per field and a
         // summary.
@@ -491,6 +522,21 @@ fn train_then_eval_round_trip() {
             "{stderr}"
         );
         assert_eq!(std::fs::read(report.join("attack.json")).unwrap(), first);
+        // So is one into a folder another process works in (its lock held:
+        // an attack running into it, or the run training there): two at
+        // once both passed the check above and mixed their files.
+        let busy = dir.join(format!("busy-{algo}"));
+        std::fs::create_dir_all(&busy).unwrap();
+        let held = std::fs::File::create(busy.join(".lock")).unwrap();
+        held.try_lock().unwrap();
+        let output = attack(&busy);
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(
+            !output.status.success() && stderr.contains("is in use by another process"),
+            "{stderr}"
+        );
+        assert!(!busy.join("attack.json").exists());
+        drop(held);
         // The run's own folder takes the report beside the agent: its files
         // are not the attack's.
         let run_files: Vec<_> = ["checkpoint.json", "config.toml", "log_vehicle.csv"]

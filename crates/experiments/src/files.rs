@@ -124,7 +124,7 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
     }
     std::fs::create_dir_all(&parent)
         .map_err(|e| format!("cannot write {}: {}: {e}", path.display(), parent.display()))?;
-    let probe = parent.join(format!(".write-probe.{}.tmp", std::process::id()));
+    let probe = parent.join(ppo::temporary_name("write-probe"));
     std::fs::write(&probe, b"").map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
@@ -172,7 +172,16 @@ pub fn check_not_an_input(output: &Path, flag: &str, inputs: &[&Path]) -> Result
             .iter()
             .any(|player| name == crate::training::log_name(player))
         || is_housekeeping(&name);
-    if run_file && parent.join(crate::run_files::CHECKPOINT).exists() {
+    // A run is a folder holding a checkpoint, or, before its first one,
+    // its config or its lock.
+    let is_run = [
+        crate::run_files::CHECKPOINT,
+        crate::run_files::CONFIG,
+        LOCK_FILE,
+    ]
+    .iter()
+    .any(|file| parent.join(file).exists());
+    if run_file && is_run {
         return Err(format!(
             "{flag} {} would overwrite a file of the run in {}: choose another file",
             output.display(),
@@ -297,7 +306,7 @@ impl EpisodeWriter {
         let name = path
             .file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-        let temporary = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+        let temporary = path.with_file_name(ppo::temporary_name(&name));
         let file = std::fs::File::create(&temporary)
             .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         let mut writer = csv::Writer::from_writer(std::io::BufWriter::new(file));

@@ -140,14 +140,24 @@ pub fn jobs(profile: &Profile) -> Vec<Job> {
 /// per agent and field).
 pub const MAX_VALIDATION_STARTS: usize = 1_000_000;
 
-/// A slice `k` of `n` (1-based, `k ≤ n`) of a job list: the jobs whose index
-/// is `k − 1` modulo `n`. The `n` shards cover every job exactly once.
+/// A slice `k` of `n` (1-based, `k ≤ n`) of a job list: of the jobs the
+/// profile runs itself, those whose index among them is `k − 1` modulo `n`,
+/// then of the authors' imported ones alike. The `n` shards cover every job
+/// exactly once, and which of the profile's own jobs a shard takes does not
+/// depend on whether the authors' are in the list (which they are once
+/// their results exist): shards started before and after those results
+/// agree.
 pub fn shard(jobs: &[Job], k: usize, n: usize) -> Vec<Job> {
     assert!(
         n >= 1 && (1..=n).contains(&k),
         "shard {k}/{n}: need 1 ≤ k ≤ n"
     );
-    jobs.iter().skip(k - 1).step_by(n).cloned().collect()
+    let (imported, own): (Vec<&Job>, Vec<&Job>) =
+        jobs.iter().partition(|job| job.method.is_imported());
+    let slice = |list: Vec<&Job>| -> Vec<Job> {
+        list.into_iter().skip(k - 1).step_by(n).cloned().collect()
+    };
+    [slice(own), slice(imported)].concat()
 }
 
 /// Where a profile's results and runs go.
@@ -776,6 +786,21 @@ mod tests {
             let mut expected: Vec<String> = all.iter().map(Job::id).collect();
             expected.sort();
             assert_eq!(seen, expected, "n = {n}");
+        }
+        // With the authors' jobs added (their results exist), every shard
+        // takes the same of the profile's own jobs as without them.
+        let mut with_authors = tiny_profile();
+        with_authors.add_authors();
+        let more = jobs(&with_authors);
+        assert!(more.len() > all.len());
+        for n in 1..=12 {
+            for k in 1..=n {
+                let own: Vec<Job> = shard(&more, k, n)
+                    .into_iter()
+                    .filter(|job| !job.method.is_imported())
+                    .collect();
+                assert_eq!(own, shard(&all, k, n), "shard {k}/{n}");
+            }
         }
     }
 

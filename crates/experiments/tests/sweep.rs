@@ -1056,7 +1056,7 @@ fn a_refused_fresh_deletes_nothing_and_results_are_checked_writable_first() {
 
 #[test]
 fn a_run_resumed_under_its_lock_keeps_no_temporary_of_a_killed_writer() {
-    // A kill mid-write leaves `.checkpoint.json.<pid>.<n>.tmp`; a finished
+    // A kill mid-write leaves `.checkpoint.json.<pid>.<token>.<n>.tmp`; a finished
     // run never writes its checkpoint again, so the resume that takes the
     // run's lock removes it, however young, and leaves other files alone.
     let root = temp_root("run-temporaries");

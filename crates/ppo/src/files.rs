@@ -170,15 +170,7 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     let file_name = path
         .file_name()
         .ok_or_else(|| std::io::Error::other(format!("{} names no file", path.display())))?;
-    // Unique to this call: threads of one process may write the same file
-    // (the last rename wins, whole).
-    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let temporary = parent.join(format!(
-        ".{}.{}.{}.tmp",
-        file_name.to_string_lossy(),
-        std::process::id(),
-        WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-    ));
+    let temporary = parent.join(temporary_name(&file_name.to_string_lossy()));
     let result = (|| {
         let mut file = std::fs::File::create(&temporary)?;
         file.write_all(contents)?;
@@ -197,6 +189,29 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
         remove_temporaries(&parent, &file_name.to_string_lossy(), STALE_AFTER);
     }
     result
+}
+
+/// A name for a temporary of the file `file_name`, beside it, unique to
+/// this call: `.<file_name>.<pid>.<token>.<n>.tmp`, where threads of one
+/// process differ by `n` (the last rename wins, whole) and processes by
+/// their id and a random token of the process, since processes of two
+/// machines or containers sharing a folder (shards on cluster nodes) may
+/// have the same id.
+pub fn temporary_name(file_name: &str) -> String {
+    use std::hash::{BuildHasher, Hasher};
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    static TOKEN: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    // The standard library seeds each `RandomState` from the OS's randomness.
+    let token = TOKEN.get_or_init(|| {
+        std::collections::hash_map::RandomState::new()
+            .build_hasher()
+            .finish()
+    });
+    format!(
+        ".{file_name}.{}.{token:016x}.{}.tmp",
+        std::process::id(),
+        WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    )
 }
 
 /// How long a temporary of [`write_atomic`] lasts at most while its writer
@@ -300,6 +315,19 @@ mod tests {
                 .file_type()
                 .is_symlink()
         );
+    }
+
+    #[test]
+    fn temporaries_are_named_for_their_file_process_and_call() {
+        let (one, two) = (temporary_name("table.md"), temporary_name("table.md"));
+        let pid = format!(".table.md.{}.", std::process::id());
+        for name in [&one, &two] {
+            assert!(name.starts_with(&pid) && name.ends_with(".tmp"), "{name}");
+            // The process's random token, then the call's number.
+            let token = name[pid.len()..].split('.').next().unwrap();
+            assert_eq!(token.len(), 16, "{name}");
+        }
+        assert_ne!(one, two);
     }
 
     #[test]

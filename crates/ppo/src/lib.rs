@@ -20,7 +20,7 @@ pub use agent::{ACT_DIM, ActOutput, ActorCritic, MAX_LOG_STD, RunningMeanStd};
 pub use config::{Compat, PpoConfig, PpoConfigError, TimeLimit, Update, ValueTarget};
 pub use files::{
     STALE_AFTER, bad_checkpoint, fnv1a, link_target, load_checkpoint, refuse_special_file,
-    remove_temporaries, save_checkpoint, write_atomic,
+    remove_temporaries, save_checkpoint, temporary_name, write_atomic,
 };
 pub use gae::{Advantages, compute_advantages};
 pub use rollout::{EpisodeRecord, EpisodeTracker, Rollout, collect_rollout};
