@@ -679,29 +679,35 @@ impl PyBatchEnv {
             .expect("the config was validated when the batch was made");
     }
 
-    /// The current observations as an `n_envs × obs_dim` array.
-    fn observation_batch<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        let shape = (self.batch.n_envs(), self.batch.obs_dim());
+    /// The shape of an observation batch: `n_envs × obs_dim`.
+    fn shape(&self) -> (usize, usize) {
+        (self.batch.n_envs(), self.batch.obs_dim())
+    }
+
+    /// The current observations, row-major `n_envs × obs_dim`, in the
+    /// environments' dtype (made without the GIL in a step).
+    fn observation_values(&self) -> Values {
+        let len = self.batch.n_envs() * self.batch.obs_dim();
         if self.float32 {
-            let mut values = vec![0.0f32; shape.0 * shape.1];
+            let mut values = vec![0.0f32; len];
             self.batch.observations_into(&mut values);
-            into_array(py, shape, values)
+            Values::F32(values)
         } else {
-            let mut values = vec![0.0f64; shape.0 * shape.1];
+            let mut values = vec![0.0f64; len];
             self.batch.observations_into(&mut values);
-            into_array(py, shape, values)
+            Values::F64(values)
         }
     }
 
+    /// The current observations as an `n_envs × obs_dim` array.
+    fn observation_batch<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
+        self.observation_values().into_array(py, self.shape())
+    }
+
     /// The final observations of the episodes that ended in the last step
-    /// (zero rows elsewhere) and the mask of those environments, or `None`.
-    fn final_batch<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (
-        Option<Bound<'py, PyAny>>,
-        Option<Bound<'py, PyArray1<bool>>>,
-    ) {
+    /// (zero rows elsewhere) and the mask of those environments, or `None`
+    /// (made without the GIL in a step).
+    fn final_values(&self) -> Option<(Values, Vec<bool>)> {
         let ended: Vec<bool> = self
             .batch
             .terminated()
@@ -710,19 +716,19 @@ impl PyBatchEnv {
             .map(|(&terminated, &truncated)| terminated || truncated)
             .collect();
         if !ended.contains(&true) {
-            return (None, None);
+            return None;
         }
-        let shape = (self.batch.n_envs(), self.batch.obs_dim());
+        let len = self.batch.n_envs() * self.batch.obs_dim();
         let finals = if self.float32 {
-            let mut values = vec![0.0f32; shape.0 * shape.1];
+            let mut values = vec![0.0f32; len];
             fill_finals(&self.batch, &ended, &mut values, |v| v as f32);
-            into_array(py, shape, values)
+            Values::F32(values)
         } else {
-            let mut values = vec![0.0f64; shape.0 * shape.1];
+            let mut values = vec![0.0f64; len];
             fill_finals(&self.batch, &ended, &mut values, |v| v);
-            into_array(py, shape, values)
+            Values::F64(values)
         };
-        (Some(finals), Some(PyArray1::from_vec(py, ended)))
+        Some((finals, ended))
     }
 
     /// Checks `actions` (`n_envs × 2`, finite), steps every environment
@@ -744,19 +750,39 @@ impl PyBatchEnv {
                 "BatchEnv::step: actions of environment {row} are not finite: [{a}, {b}]"
             )));
         }
-        let batch = &mut self.batch;
-        py.detach(|| match disturbing {
-            Disturbing::Field => batch.step(actions),
-            Disturbing::Push(pushes) => batch.step_with_added_disturbance(actions, pushes),
-            Disturbing::Instead(disturbances) => batch.step_with_disturbance(actions, disturbances),
+        // The step and the results' values without the GIL (building the
+        // observations is most of a step with a long memory); only wrapping
+        // them as arrays, which copies nothing, under it.
+        let this = &mut *self;
+        let (observations, finals, rewards, terminated, truncated) = py.detach(|| {
+            match disturbing {
+                Disturbing::Field => this.batch.step(actions),
+                Disturbing::Push(pushes) => this.batch.step_with_added_disturbance(actions, pushes),
+                Disturbing::Instead(disturbances) => {
+                    this.batch.step_with_disturbance(actions, disturbances)
+                }
+            }
+            (
+                this.observation_values(),
+                this.final_values(),
+                vec![STEP_REWARD; this.batch.n_envs()],
+                this.batch.terminated().to_vec(),
+                this.batch.truncated().to_vec(),
+            )
         });
-        let n_envs = self.batch.n_envs();
-        let (finals, ended) = self.final_batch(py);
+        let shape = self.shape();
+        let (finals, ended) = match finals {
+            Some((values, ended)) => (
+                Some(values.into_array(py, shape)),
+                Some(PyArray1::from_vec(py, ended)),
+            ),
+            None => (None, None),
+        };
         Ok((
-            self.observation_batch(py),
-            PyArray1::from_vec(py, vec![STEP_REWARD; n_envs]),
-            PyArray1::from_slice(py, self.batch.terminated()),
-            PyArray1::from_slice(py, self.batch.truncated()),
+            observations.into_array(py, shape),
+            PyArray1::from_vec(py, rewards),
+            PyArray1::from_vec(py, terminated),
+            PyArray1::from_vec(py, truncated),
             finals,
             ended,
         ))
@@ -801,6 +827,23 @@ impl PyBatchEnv {
             )));
         }
         Ok(())
+    }
+}
+
+/// An array's values in the environments' dtype, made without the GIL and
+/// wrapped as an array under it.
+enum Values {
+    F32(Vec<f32>),
+    F64(Vec<f64>),
+}
+
+impl Values {
+    /// The values as an array of `shape` (their buffer, not a copy).
+    fn into_array(self, py: Python<'_>, shape: (usize, usize)) -> Bound<'_, PyAny> {
+        match self {
+            Values::F32(values) => into_array(py, shape, values),
+            Values::F64(values) => into_array(py, shape, values),
+        }
     }
 }
 

@@ -373,3 +373,71 @@ def test_a_thread_writing_the_actions_during_a_step_changes_nothing():
         thread.join()
     assert outcomes["stepped"] > 0, outcomes
 
+
+
+def test_close_releases_the_simulator_and_a_later_use_says_so():
+    import sys
+
+    from underwater_nav import AttackerEnv, UnderwaterNavEnv, baseline_action
+
+    envs = underwater_nav.UnderwaterNavVectorEnv(4, "swirl")
+    envs.reset(seed=0)
+    batch = envs._batch
+    held = sys.getrefcount(batch)
+    envs.close()
+    # The env no longer holds the Rust batch (its memory goes with the
+    # last reference), while the env object lives.
+    assert sys.getrefcount(batch) == held - 1
+    del batch
+    for call in (lambda: envs.step(np.zeros((4, 2))), lambda: envs.reset(seed=1), envs.steps):
+        with pytest.raises(RuntimeError, match="UnderwaterNavVectorEnv is closed"):
+            call()
+    envs.close()
+    for env, action in ((UnderwaterNavEnv("swirl"), (0.0, 0.0)), (AttackerEnv(baseline_action, "swirl"), (0.0,))):
+        env.reset(seed=0)
+        env.close()
+        with pytest.raises(RuntimeError, match="UnderwaterNavEnv is closed"):
+            env.step(action)
+        env.close()
+    # Through gym.make's wrappers, as Gymnasium closes an environment.
+    made = gym.make(underwater_nav.ENV_ID)
+    made.reset(seed=0)
+    made.close()
+    with pytest.raises(RuntimeError, match="is closed"):
+        made.reset(seed=0)
+
+
+def test_a_reset_refused_for_another_threads_step_changes_no_seed():
+    import threading
+
+    envs = underwater_nav.UnderwaterNavVectorEnv(200_000, "swirl", memory={"history": 8})
+    envs.reset(seed=1)
+    actions = np.zeros((200_000, 2))
+    done = threading.Event()
+
+    def stepper():
+        while not done.is_set():
+            try:
+                envs.step(actions)
+            except RuntimeError:
+                pass  # refused for the main thread's reset
+
+    stepping = threading.Thread(target=stepper)
+    stepping.start()
+    refused, current = 0, envs.np_random_seed
+    try:
+        for attempt in range(1000):
+            try:
+                envs.reset(seed=1000 + attempt)
+                current = envs.np_random_seed
+            except RuntimeError as err:
+                assert "in use by another thread" in str(err)
+                # Refused, it changed nothing: not the seed either.
+                assert envs.np_random_seed == current
+                refused += 1
+                if refused == 3:
+                    break
+    finally:
+        done.set()
+        stepping.join()
+    assert refused == 3

@@ -115,6 +115,12 @@ class AttackerEnv(gym.Env):
         self._observation, _, terminated, truncated, info = self.vehicle.step(vehicle_action, push=push)
         return self._observation, 1.0, terminated, truncated, info
 
+    def close(self) -> None:
+        """Closes the vehicle's environment (its simulator released): any
+        later use raises ``RuntimeError``."""
+        self.vehicle.close()
+        super().close()
+
     def __copy__(self) -> NoReturn:
         """Refused (:func:`underwater_nav.envs.refuse_copy`): its vehicle's
         simulator lives in Rust."""

@@ -61,6 +61,19 @@ def refuse_render_mode(render_mode: Any) -> None:
         raise TypeError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
 
 
+class Closed:
+    """Stands for a closed environment's simulator: ``close()`` releases the
+    Rust memory (a vector env of a million environments holds gigabytes),
+    and any later use raises ``RuntimeError`` naming the environment,
+    rather than step a simulator the user has let go."""
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+
+    def __getattr__(self, attribute: str) -> NoReturn:
+        raise RuntimeError(f"{self._name} is closed (close() released its simulator): make another")
+
+
 def refuse_copy(env: Any) -> NoReturn:
     """Raises ``TypeError`` for a copy of ``env``: its simulator lives in
     Rust, and a shallow copy would share it (stepping one would step both),
@@ -208,6 +221,12 @@ class UnderwaterNavEnv(gym.Env):
     def disturbance_at(self, x: float, y: float) -> tuple[float, float]:
         """The current episode's field at ``(x, y)``."""
         return self._env.disturbance_at(x, y)
+
+    def close(self) -> None:
+        """Releases the simulator (:class:`Closed`): any later use raises
+        ``RuntimeError``; closing again does nothing."""
+        self._env = Closed(type(self).__name__)
+        super().close()
 
     def __copy__(self) -> NoReturn:
         """Refused (:func:`refuse_copy`)."""

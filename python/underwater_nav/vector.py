@@ -12,6 +12,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import _core
 from .envs import (
+    Closed,
     action_space,
     check_seed,
     entropy_seed,
@@ -161,9 +162,12 @@ class UnderwaterNavVectorEnv(VectorEnv):
             super().reset(seed=seed)
             self._reset_once = True
             return observations, {}
+        # The batch first: a reset it refuses (another thread's step) leaves
+        # `np_random` as it was too.
+        observations = self._batch.reset(seed)
         super().reset(seed=seed)
         self._reset_once = True
-        return self._batch.reset(seed), {}
+        return observations, {}
 
     @_one_thread_at_a_time
     def step(
@@ -216,4 +220,6 @@ class UnderwaterNavVectorEnv(VectorEnv):
         refuse_copy(self)
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Nothing to release: the batch lives in this process."""
+        """Releases the batch (:class:`underwater_nav.envs.Closed`): its
+        memory is freed, and any later use raises ``RuntimeError``."""
+        self._batch = Closed(type(self).__name__)
