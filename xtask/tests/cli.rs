@@ -1139,17 +1139,23 @@ fn a_suite_of_no_fields_or_no_starts_is_refused_by_its_flag() {
     }
 }
 
-#[test]
-fn a_run_resumes_under_its_own_config_without_restating_it() {
-    let dir = temp_dir("own-config");
-    let config = tiny_config(&dir, "ppo");
+/// A tiny PPO config ([`tiny_config`]) whose learning rates do not anneal,
+/// so that its run may train on to more iterations; written to `dir`.
+fn config_that_trains_on(dir: &Path) -> PathBuf {
+    let config = tiny_config(dir, "ppo");
     let text = std::fs::read_to_string(&config).unwrap();
-    // Learning rates that do not anneal: the run may train on.
     std::fs::write(
         &config,
         text.replace("[ppo]\n", "[ppo]\nanneal_lr = false\n"),
     )
     .unwrap();
+    config
+}
+
+#[test]
+fn a_run_resumes_under_its_own_config_without_restating_it() {
+    let dir = temp_dir("own-config");
+    let config = config_that_trains_on(&dir);
     let train = |out: &str, extra: &[&str]| {
         let mut args = vec!["train", "--quiet", "--out", out];
         args.extend(extra);
@@ -1185,13 +1191,7 @@ fn a_lengthening_stopped_before_its_first_checkpoint_is_taken_up_again() {
     // Resuming again, with or without --iterations, trains on to the same
     // run as a straight one.
     let dir = temp_dir("stopped-lengthening");
-    let config = tiny_config(&dir, "ppo");
-    let text = std::fs::read_to_string(&config).unwrap();
-    std::fs::write(
-        &config,
-        text.replace("[ppo]\n", "[ppo]\nanneal_lr = false\n"),
-    )
-    .unwrap();
+    let config = config_that_trains_on(&dir);
     let config = config.to_str().unwrap();
     let straight = dir.join("straight");
     let flags = [

@@ -539,8 +539,9 @@ pub fn run_training(
             format!("{e}; {kept}")
         })?;
         // The run's folder still ours, and its config and logs still there
-        // (none made again): a folder removed mid-run is an error, not a
-        // run that starts over from a later iteration.
+        // (none made again), before this iteration writes its rows and its
+        // checkpoint: a folder removed mid-run is an error, not a run that
+        // starts over from a later iteration.
         lock.check_held()?;
         if !config_path.is_file() {
             return Err(format!(
@@ -567,7 +568,6 @@ pub fn run_training(
             for player in training.players() {
                 sync_log(&log_path(dir, player))?;
             }
-            lock.check_held()?;
             training.save(&checkpoint).map_err(|e| e.to_string())?;
         }
     }
