@@ -18,6 +18,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from .envs import real
@@ -27,7 +28,7 @@ NATURE_BUDGET = 0.5
 """The length of the paper's nature's push (``dynamics::NATURE_LIMIT``)."""
 
 
-def nature_push(action, budget: float = NATURE_BUDGET) -> tuple[float, float]:
+def nature_push(action: ArrayLike, budget: float = NATURE_BUDGET) -> tuple[float, float]:
     """The paper's nature: the raw action ``(a_x, a_y)`` clipped to
     ``[-budget, budget]`` per component, then scaled to length ``budget``
     (the zero action pushes along +x). Bit for bit the Rust
@@ -37,7 +38,7 @@ def nature_push(action, budget: float = NATURE_BUDGET) -> tuple[float, float]:
     return _core.nature_push(np.asarray(action, dtype=np.float64), real(budget, "budget"))
 
 
-def nature_pushes(actions, budget: float = NATURE_BUDGET) -> np.ndarray:
+def nature_pushes(actions: ArrayLike, budget: float = NATURE_BUDGET) -> np.ndarray:
     """:func:`nature_push` of every row of ``actions`` (``n × 2``), ``n × 2``
     float64, in one call."""
     return _core.nature_pushes(np.asarray(actions, dtype=np.float64), real(budget, "budget"))
@@ -53,7 +54,7 @@ def angle_push(angle: float, x: float, y: float, budget: float = NATURE_BUDGET) 
     return _core.angle_push(real(angle, "angle"), real(x, "x"), real(y, "y"), real(budget, "budget"))
 
 
-def angle_pushes(angles, observations, budget: float = NATURE_BUDGET) -> np.ndarray:
+def angle_pushes(angles: ArrayLike, observations: ArrayLike, budget: float = NATURE_BUDGET) -> np.ndarray:
     """:func:`angle_push` for a batch: ``angles[i]`` (``(n,)``, or ``(n,
     1)``: a batch of one-number actions) at the position that begins row
     ``i`` of ``observations`` (``n × obs_dim``), ``n × 2`` float64, in one

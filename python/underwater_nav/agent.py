@@ -39,12 +39,12 @@ class Agent:
     wherever this package takes one (``Suite.evaluate(agent)``,
     ``AttackerEnv(vehicle_policy=agent)``)."""
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike[str]) -> None:
         self._agent = _core.Agent(os.fspath(path))
         self.path = os.fspath(path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> Agent:
+    def load(cls, path: str | os.PathLike[str]) -> Agent:
         """The agent of a run directory, a checkpoint file in one (PPO's or
         robust training's) or an imported agent's file; :class:`AgentError`
         (a ``ValueError``) naming the file if it is none of these."""
@@ -127,7 +127,7 @@ class Agent:
         it in the spec)."""
         return self
 
-    def __deepcopy__(self, memo: dict) -> Agent:
+    def __deepcopy__(self, memo: dict[Any, Any]) -> Agent:
         """The agent itself, as :meth:`__copy__`."""
         return self
 

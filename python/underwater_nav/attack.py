@@ -61,7 +61,7 @@ class AttackerEnv(gym.Env):
         vehicle_policy: Callable[[np.ndarray], Any],
         disturbance: Any = None,
         memory: Any = None,
-        config: dict | _core.EnvConfig | None = None,
+        config: dict[str, Any] | _core.EnvConfig | None = None,
         budget: float = NATURE_BUDGET,
         stream: int = 0,
         render_mode: str | None = None,
@@ -83,7 +83,7 @@ class AttackerEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self._observation: np.ndarray | None = None
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts the vehicle's episode (``options={"start": (x, y, v_x,
         v_y)}`` as ``UnderwaterNavEnv.reset``; a refused one changes
         nothing)."""
@@ -93,7 +93,7 @@ class AttackerEnv(gym.Env):
         super().reset(seed=seed)
         return self._observation, info
 
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """The vehicle acts on its observation, pushed at ``π · action[0]``
         radians from the direction away from the goal."""
         if self._observation is None:

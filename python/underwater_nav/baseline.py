@@ -4,13 +4,16 @@ estimate."""
 
 from __future__ import annotations
 
+from typing import Any, Callable
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from .envs import real
 
 
-def baseline_action(observation) -> tuple[float, float]:
+def baseline_action(observation: ArrayLike) -> tuple[float, float]:
     """The baseline's action ``(cos θ, sin θ)``, ``θ = atan2(-y, -x)``, from
     an observation whose first two values are the position.
 
@@ -23,14 +26,14 @@ def baseline_action(observation) -> tuple[float, float]:
     return _core.baseline_action(x, y)
 
 
-def baseline_actions(observations: np.ndarray) -> np.ndarray:
+def baseline_actions(observations: ArrayLike) -> np.ndarray:
     """The baseline's actions for a batch of observations (``n × obs_dim``),
     ``n × 2`` float64: :func:`baseline_action` of every row, bit for bit, in
     one call."""
     return _core.baseline_actions(np.asarray(observations))
 
 
-def compensator_action(observation, friction: float = 0.5) -> tuple[float, float]:
+def compensator_action(observation: ArrayLike, friction: float = 0.5) -> tuple[float, float]:
     """The compensating controller's unit heading from an observation that
     holds the last step's disturbance estimate right after the state
     (``memory="estimate"`` or ``{"estimates": k}``): it treats the estimate
@@ -44,7 +47,7 @@ def compensator_action(observation, friction: float = 0.5) -> tuple[float, float
 
 
 def intercept_action(
-    observation,
+    observation: ArrayLike,
     friction: float = 0.5,
     dt: float = 0.1,
     goal_radius: float = 1.0,
@@ -63,7 +66,7 @@ def intercept_action(
 
 
 def intercept_path_action(
-    observation,
+    observation: ArrayLike,
     friction: float = 0.5,
     dt: float = 0.1,
     goal_radius: float = 1.0,
@@ -86,7 +89,7 @@ def intercept_path_action(
 
 
 def intercept_swirl_action(
-    observation,
+    observation: ArrayLike,
     friction: float = 0.5,
     dt: float = 0.1,
     goal_radius: float = 1.0,
@@ -105,7 +108,7 @@ def intercept_swirl_action(
 
 
 def intercept_swirl_turning_action(
-    observation,
+    observation: ArrayLike,
     friction: float = 0.5,
     dt: float = 0.1,
     goal_radius: float = 1.0,
@@ -121,7 +124,14 @@ def intercept_swirl_turning_action(
     return _plan(_core.intercept_swirl_turning_action, _observation(observation, "intercept_swirl_turning_action", 22), friction, dt, goal_radius, max_episode_steps)
 
 
-def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> tuple[float, float]:
+def _plan(
+    controller: Callable[[list[float], float, float, float, Any], tuple[float, float]],
+    values: list[float],
+    friction: Any,
+    dt: Any,
+    goal_radius: Any,
+    max_episode_steps: Any,
+) -> tuple[float, float]:
     """Calls a planning controller of the Rust core with its arguments as the
     types it takes; it checks the vehicle and goal as an environment's config
     is checked (``ValueError`` naming the parameter), ``max_episode_steps``
@@ -129,7 +139,7 @@ def _plan(controller, values, friction, dt, goal_radius, max_episode_steps) -> t
     return controller(values, real(friction, "friction"), real(dt, "dt"), real(goal_radius, "goal_radius"), max_episode_steps)
 
 
-def _observation(observation, function: str, count: int) -> list[float]:
+def _observation(observation: ArrayLike, function: str, count: int) -> list[float]:
     """The first ``count`` values (at most) of one observation, as floats;
     ``ValueError`` naming ``function`` for anything but one observation of
     real numbers (a batch, complex or text values), or one of fewer than

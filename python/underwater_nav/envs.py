@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, NoReturn
+from typing import Any, NoReturn, cast
 
 import gymnasium as gym
 import numpy as np
@@ -11,7 +11,9 @@ from gymnasium import spaces
 from . import _core
 
 
-def make_config(disturbance: Any = None, memory: Any = None, config: dict | None = None) -> _core.EnvConfig:
+def make_config(
+    disturbance: Any = None, memory: Any = None, config: dict[str, Any] | _core.EnvConfig | None = None
+) -> _core.EnvConfig:
     """Builds and validates an environment config on the Rust side.
 
     ``disturbance``: a paper field's name (``"swirl"``, ``"current_v"``,
@@ -115,10 +117,10 @@ def check_seed(seed: Any, what: str = "seed") -> int:
     """``seed`` as a ``u64``, or ``ValueError`` naming it as ``what``."""
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
         raise ValueError(f"{what} must be a non-negative integer, got {seed!r}")
-    seed = int(seed)
-    if not 0 <= seed < 2**64:
-        raise ValueError(f"{what} must be in [0, 2**64), got {seed}")
-    return seed
+    value = int(seed)
+    if not 0 <= value < 2**64:
+        raise ValueError(f"{what} must be in [0, 2**64), got {value}")
+    return value
 
 
 class UnderwaterNavEnv(gym.Env):
@@ -148,7 +150,7 @@ class UnderwaterNavEnv(gym.Env):
         self,
         disturbance: Any = None,
         memory: Any = None,
-        config: dict | _core.EnvConfig | None = None,
+        config: dict[str, Any] | _core.EnvConfig | None = None,
         dtype: Any = np.float64,
         stream: int = 0,
         render_mode: str | None = None,
@@ -165,7 +167,7 @@ class UnderwaterNavEnv(gym.Env):
             self.config, entropy_seed(), stream=self.stream, float32=self.dtype == np.float32
         )
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts an episode: from ``options["start"]`` if given, else drawn
         from the Rust RNG, re-seeded first when ``seed`` is given. A
         refused seed, option or start (``ValueError``) changes nothing."""
@@ -191,7 +193,7 @@ class UnderwaterNavEnv(gym.Env):
 
     def step(
         self, action: Any, *, push: Any = None, disturbance: Any = None
-    ) -> tuple[np.ndarray, float, bool, bool, dict]:
+    ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """One step; ``action`` is any two numbers (clipped and scaled to
         unit length by the simulator).
 
@@ -225,7 +227,8 @@ class UnderwaterNavEnv(gym.Env):
     def close(self) -> None:
         """Releases the simulator (:class:`Closed`): any later use raises
         ``RuntimeError``; closing again does nothing."""
-        self._env = Closed(type(self).__name__)
+        # Closed stands in for the simulator: every use of it raises.
+        self._env = cast(_core.NavEnv, Closed(type(self).__name__))
         super().close()
 
     def __copy__(self) -> NoReturn:

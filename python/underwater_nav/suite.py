@@ -193,11 +193,11 @@ class Suite:
                 raise ValueError(f"{path}: field {i} must hold exactly `name` and `disturbance`, got {entry!r}")
             fields.append((entry["name"], entry["disturbance"]))
         try:
-            return cls(name=table.get("name"), fields=fields, start_seed=starts["seed"], start_count=starts["count"])
+            return cls(name=table["name"], fields=fields, start_seed=starts["seed"], start_count=starts["count"])
         except ValueError as err:
             raise ValueError(f"{path}: {err}") from err
 
-    def starts(self, config: dict | EnvConfig | None = None, memory: Any = None) -> np.ndarray:
+    def starts(self, config: dict[str, Any] | EnvConfig | None = None, memory: Any = None) -> np.ndarray:
         """The suite's starts, ``(start_count, 4)`` rows ``(x, y, v_x,
         v_y)``, under the start distribution of ``config`` (the paper's by
         default; with ``memory``, as the environment takes them, which a
@@ -209,7 +209,7 @@ class Suite:
         self,
         policy: Callable[[np.ndarray], Any],
         memory: Any = None,
-        config: dict | EnvConfig | None = None,
+        config: dict[str, Any] | EnvConfig | None = None,
         sampled: bool = False,
     ) -> dict[str, Outcomes]:
         """Every field's :class:`Outcomes` for ``policy`` from the suite's
@@ -233,7 +233,7 @@ class Suite:
         outcomes: dict[str, Outcomes] = {}
         for name, disturbance in self.fields:
             envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config)
-            acting = policy.sampler() if sampled else policy
+            acting = policy.sampler() if sampled and isinstance(policy, Agent) else policy
             outcomes[name] = first_episodes(
                 envs,
                 starts,
@@ -248,11 +248,12 @@ def _file_named_in(disturbance: Any, depth: int = 0) -> str | None:
     ``"sum"``); ``None`` if there is none. Past ``make_config``'s depth
     limit it looks no further (``make_config`` refuses the value then)."""
     if isinstance(disturbance, os.PathLike):
-        return os.fspath(disturbance)
+        return os.fsdecode(disturbance)
     if isinstance(disturbance, str):
         return None if disturbance in NAMED_FIELDS else disturbance
     if depth >= 100:
         return None
+    terms: Any
     if isinstance(disturbance, (list, tuple)):
         terms = disturbance
     elif isinstance(disturbance, dict) and disturbance.get("kind") == "sum":
@@ -291,7 +292,7 @@ def running_actions(policy: Callable[[np.ndarray], Any], observations: np.ndarra
 def first_episodes(
     envs: UnderwaterNavVectorEnv,
     starts: np.ndarray,
-    step: Callable[[np.ndarray, np.ndarray], tuple],
+    step: Callable[[np.ndarray, np.ndarray], tuple[Any, ...]],
 ) -> Outcomes:
     """The :class:`Outcomes` of the episodes ``envs`` begin from ``starts``
     (one row an environment): ``step(observations, running)`` steps

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import functools
-from typing import Any, Callable, TypeVar, NoReturn
+from typing import Any, Callable, TypeVar, NoReturn, cast
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -111,7 +111,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
         num_envs: int,
         disturbance: Any = None,
         memory: Any = None,
-        config: dict | _core.EnvConfig | None = None,
+        config: dict[str, Any] | _core.EnvConfig | None = None,
         dtype: Any = np.float64,
         render_mode: str | None = None,
     ) -> None:
@@ -134,7 +134,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
         self._reset_once = False
 
     @_one_thread_at_a_time
-    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Starts a new episode in every environment: from
         ``options["starts"]`` (``(num_envs, 4)``) if given, else drawn from
         the Rust RNGs, re-seeded first when ``seed`` is given (see the class
@@ -172,7 +172,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
     @_one_thread_at_a_time
     def step(
         self, actions: Any, *, pushes: Any = None, disturbances: Any = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """One step of every environment under ``actions``
         (``(num_envs, 2)``; copied before the step, which runs without the GIL,
         so another thread writing the array meanwhile changes nothing).
@@ -187,9 +187,9 @@ class UnderwaterNavVectorEnv(VectorEnv):
         observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
             actions, pushes=pushes, disturbances=disturbances
         )
-        if final_obs is None:
+        if final_obs is None or ended is None:
             return observations, rewards, terminated, truncated, {}
-        infos = {
+        infos: dict[str, Any] = {
             "final_obs": final_obs,
             "_final_obs": ended,
             "final_info": {},
@@ -222,4 +222,5 @@ class UnderwaterNavVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         """Releases the batch (:class:`underwater_nav.envs.Closed`): its
         memory is freed, and any later use raises ``RuntimeError``."""
-        self._batch = Closed(type(self).__name__)
+        # Closed stands in for the simulator: every use of it raises.
+        self._batch = cast(_core.BatchEnv, Closed(type(self).__name__))
