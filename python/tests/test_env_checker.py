@@ -30,10 +30,10 @@ MEMORIES = [
 ALLOWED = ("space minimum value is -infinity", "space maximum value is infinity")
 
 
-def run_checker(env: gym.Env) -> None:
+def run_checker(env: gym.Env, skip_render_check: bool = True) -> None:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env, skip_render_check=True)
+        check_env(env, skip_render_check=skip_render_check)
     unexpected = [str(w.message) for w in caught if not any(a in str(w.message) for a in ALLOWED)]
     assert not unexpected, unexpected
 
@@ -68,33 +68,31 @@ def test_spaces_are_the_rust_ones():
     assert np.all(np.isinf(env.observation_space.low)) and np.all(np.isinf(env.observation_space.high))
 
 
-def test_a_render_mode_is_refused_as_an_argument_sb3_then_leaves_out():
+def test_a_render_mode_not_supported_is_refused_as_an_argument_sb3_then_leaves_out():
     # SB3's make_vec_env(env_id) and PPO("MlpPolicy", env_id) ask for
     # render_mode="rgb_array" and, on a TypeError alone, make the
-    # environment again without it; a ValueError stopped them.
+    # environment again without it; a ValueError stopped them. The single
+    # env and the attacker render rgb_array (test_render.py); the vector
+    # env renders nothing, and "human" none of them (Gymnasium's make
+    # shows the rgb_array frames for it, through pygame's HumanRendering).
     from underwater_nav import AttackerEnv, UnderwaterNavVectorEnv, baseline_action
 
-    makers = [
-        lambda **kw: UnderwaterNavEnv("swirl", **kw),
-        lambda **kw: UnderwaterNavVectorEnv(2, "swirl", **kw),
-        lambda **kw: AttackerEnv(baseline_action, "swirl", **kw),
+    refused = [
+        (lambda **kw: UnderwaterNavEnv("swirl", **kw), "human"),
+        (lambda **kw: AttackerEnv(baseline_action, "swirl", **kw), "human"),
+        (lambda **kw: UnderwaterNavVectorEnv(2, "swirl", **kw), "rgb_array"),
+        (lambda **kw: UnderwaterNavVectorEnv(2, "swirl", **kw), "human"),
     ]
-    for make in makers:
-        with pytest.raises(TypeError, match="render_mode 'rgb_array' is not supported"):
-            make(render_mode="rgb_array")
+    for make, mode in refused:
+        with pytest.raises(TypeError, match=f"render_mode '{mode}' is not supported"):
+            make(render_mode=mode)
         make(render_mode=None).close()
     for env_id in ("UnderwaterNav-v0", "UnderwaterNavAttacker-v0"):
         kwargs = {"disturbance": "swirl"}
         if env_id == "UnderwaterNavAttacker-v0":
             kwargs["vehicle_policy"] = baseline_action
-        with warnings.catch_warnings():
-            # Gymnasium's make warns that the mode is not among the
-            # environment's (none).
-            warnings.simplefilter("ignore")
-            try:
-                env = gym.make(env_id, render_mode="rgb_array", **kwargs)
-            except TypeError:
-                env = gym.make(env_id, **kwargs)
+        env = gym.make(env_id, render_mode="rgb_array", **kwargs)
+        assert env.render_mode == "rgb_array"
         observation, _ = env.reset(seed=0)
         assert env.observation_space.contains(observation)
         env.close()

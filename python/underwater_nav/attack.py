@@ -22,6 +22,7 @@ from . import _core
 from .adversary import NATURE_BUDGET, angle_push
 from .agent import Agent
 from .envs import UnderwaterNavEnv, check_seed, real, refuse_copy, refuse_render_mode
+from .render import RENDER_FPS
 
 
 MAX_BUDGET = _core.MAX_BUDGET
@@ -54,7 +55,7 @@ class AttackerEnv(gym.Env):
     still water, whatever field it was trained on, as the Rust attack
     scores it), as ``Suite.evaluate`` does."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
 
     def __init__(
         self,
@@ -66,7 +67,7 @@ class AttackerEnv(gym.Env):
         stream: int = 0,
         render_mode: str | None = None,
     ) -> None:
-        refuse_render_mode(render_mode)
+        refuse_render_mode(render_mode, ("rgb_array",))
         if not callable(vehicle_policy):
             raise ValueError(f"vehicle_policy must be callable (observation -> action), got {vehicle_policy!r}")
         budget = real(budget, "budget")
@@ -76,7 +77,8 @@ class AttackerEnv(gym.Env):
             # Not `env_config` itself: that holds the field it was trained on.
             config = vehicle_policy.config("zero" if disturbance is None else disturbance)
             disturbance = None
-        self.vehicle = UnderwaterNavEnv(disturbance, memory, config, stream=stream)
+        self.vehicle = UnderwaterNavEnv(disturbance, memory, config, stream=stream, render_mode=render_mode)
+        self.render_mode = render_mode
         self.vehicle_policy = vehicle_policy
         self.budget = budget
         self.observation_space = self.vehicle.observation_space
@@ -114,6 +116,11 @@ class AttackerEnv(gym.Env):
         # bit for bit the Rust attack's disturbance.
         self._observation, _, terminated, truncated, info = self.vehicle.step(vehicle_action, push=push)
         return self._observation, 1.0, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """The vehicle's frame (:meth:`UnderwaterNavEnv.render`): its path
+        under the attack so far, over its environment's own field."""
+        return self.vehicle.render()
 
     def close(self) -> None:
         """Closes the vehicle's environment (its simulator released): any

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import _core
+from .render import RENDER_FPS, Frames
 
 
 def make_config(
@@ -53,14 +54,16 @@ def make_config(
     return _core.EnvConfig(disturbance=disturbance, memory=memory, config=config)
 
 
-def refuse_render_mode(render_mode: Any) -> None:
-    """Raises ``TypeError`` for any ``render_mode`` but ``None``: the
-    environments do not render. A ``TypeError``, as for an argument the
-    constructor does not take, so that SB3's ``make_vec_env`` and
-    ``PPO("MlpPolicy", env_id)``, which ask for ``"rgb_array"`` and make the
-    environment again without it on a ``TypeError``, make it."""
-    if render_mode is not None:
-        raise TypeError(f"render_mode {render_mode!r} is not supported (the environment does not render)")
+def refuse_render_mode(render_mode: Any, supported: tuple[str, ...] = ()) -> None:
+    """Raises ``TypeError`` for a ``render_mode`` other than ``None`` and
+    those ``supported``. A ``TypeError``, as for an argument the constructor
+    does not take, so that SB3's ``make_vec_env`` and ``PPO("MlpPolicy",
+    env_id)``, which ask for ``"rgb_array"`` and make the environment again
+    without it on a ``TypeError``, make the vector env, which does not
+    render."""
+    if render_mode is not None and render_mode not in supported:
+        what = f"renders {', '.join(map(repr, supported))} only" if supported else "does not render"
+        raise TypeError(f"render_mode {render_mode!r} is not supported (the environment {what})")
 
 
 class Closed:
@@ -142,9 +145,13 @@ class UnderwaterNavEnv(gym.Env):
 
     The Rust RNG, not ``self.np_random``, draws every start: ``np_random``
     is seeded as Gymnasium requires but unused.
+
+    ``render_mode="rgb_array"``: :meth:`render` returns the frame of the
+    episode so far (the field's arrows, the goal, the path, the vehicle;
+    :mod:`underwater_nav.render`), for ``RecordVideo`` and the like.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
 
     def __init__(
         self,
@@ -155,12 +162,18 @@ class UnderwaterNavEnv(gym.Env):
         stream: int = 0,
         render_mode: str | None = None,
     ) -> None:
-        refuse_render_mode(render_mode)
+        refuse_render_mode(render_mode, ("rgb_array",))
         self.config = make_config(disturbance, memory, config)
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {self.dtype}")
         self.stream = check_seed(stream)
+        self.render_mode = render_mode
+        self._frames = (
+            Frames(1.2 * self.config.start_position_bound, self.config.goal_radius)
+            if render_mode == "rgb_array"
+            else None
+        )
         self.observation_space = observation_space(self.config, self.dtype)
         self.action_space = action_space()
         self._env = _core.NavEnv(
@@ -189,6 +202,9 @@ class UnderwaterNavEnv(gym.Env):
         else:
             observation = self._env.reset(seed)
         super().reset(seed=seed)
+        if self._frames is not None:
+            x, y, _, _ = self._env.state
+            self._frames.start(self._env.disturbance_at, x, y)
         return observation, {}
 
     def step(
@@ -208,7 +224,21 @@ class UnderwaterNavEnv(gym.Env):
         observation, reward, terminated, truncated = self._env.step(
             action, push=push, disturbance=disturbance
         )
+        if self._frames is not None:
+            x, y, _, _ = self._env.state
+            self._frames.moved(x, y)
         return observation, reward, terminated, truncated, {}
+
+    def render(self) -> np.ndarray | None:
+        """The frame of the episode so far, ``(480, 480, 3)`` ``uint8`` RGB,
+        under ``render_mode="rgb_array"``; ``None`` (with Gymnasium's
+        warning) without a render mode."""
+        if self._frames is None:
+            gym.logger.warn(
+                "UnderwaterNavEnv.render: no render mode was given; make the env with render_mode='rgb_array'"
+            )
+            return None
+        return self._frames.frame()
 
     @property
     def state(self) -> tuple[float, float, float, float]:

@@ -1,0 +1,134 @@
+"""``render_mode="rgb_array"``: frames of the field, the goal, the path and
+the vehicle (``underwater_nav/render.py``), which change nothing of the
+episode."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.wrappers import RenderCollection
+from test_env_checker import run_checker
+
+import underwater_nav
+from underwater_nav import AttackerEnv, UnderwaterNavEnv, baseline_action
+from underwater_nav.render import FRAME_SIZE, _FIELD, _GOAL, _PATH, _VEHICLE
+
+
+def pixel(world_x: float, world_y: float, env: UnderwaterNavEnv) -> tuple[int, int]:
+    """The (row, column) of a world position in the env's frames."""
+    half = 1.2 * env.config.start_position_bound
+    scale = (FRAME_SIZE - 1) / (2 * half)
+    return int(round((half - world_y) * scale)), int(round((world_x + half) * scale))
+
+
+def has_colour(frame: np.ndarray, colour: tuple[int, int, int]) -> np.ndarray:
+    return np.all(frame == np.array(colour, dtype=np.uint8), axis=-1)
+
+
+def run_baseline(env: gym.Env, seed: int, render_every_step: bool) -> tuple[list[np.ndarray], np.ndarray | None]:
+    observation, _ = env.reset(seed=seed)
+    observations, frame = [observation], None
+    done = False
+    while not done:
+        observation, _, terminated, truncated, _ = env.step(baseline_action(observation))
+        observations.append(observation)
+        done = terminated or truncated
+        if render_every_step:
+            frame = env.render()
+    if not render_every_step and env.render_mode is not None:
+        frame = env.render()
+    return observations, frame
+
+
+def test_a_frame_shows_the_goal_the_vehicle_its_path_and_the_field():
+    env = UnderwaterNavEnv("swirl", render_mode="rgb_array")
+    assert env.metadata["render_modes"] == ["rgb_array"] and env.metadata["render_fps"] == 10
+    env.reset(seed=4)
+    start = env.state
+    first = env.render()
+    assert first.shape == (FRAME_SIZE, FRAME_SIZE, 3) and first.dtype == np.uint8
+    assert has_colour(first, _GOAL)[pixel(0.0, 0.0, env)]
+    row, column = pixel(start[0], start[1], env)
+    assert has_colour(first, _VEHICLE)[row, column]
+    assert has_colour(first, _FIELD).sum() > 1000  # the swirl's arrows
+    assert not has_colour(first, _PATH).any()  # no step yet
+    for _ in range(20):
+        env.step(baseline_action(env.state))
+    later = env.render()
+    row, column = pixel(env.state[0], env.state[1], env)
+    assert has_colour(later, _VEHICLE)[row, column]
+    assert has_colour(later, _PATH).sum() > 20
+    # The start is on the path now, under the vehicle no more.
+    row, column = pixel(start[0], start[1], env)
+    assert not has_colour(later, _VEHICLE)[row, column]
+    # A new episode starts a new path.
+    env.reset(seed=5)
+    assert not has_colour(env.render(), _PATH).any()
+    # Still water: no arrows.
+    still = UnderwaterNavEnv("zero", render_mode="rgb_array")
+    still.reset(seed=4)
+    assert not has_colour(still.render(), _FIELD).any()
+
+
+def test_rendering_changes_nothing_of_the_episode_and_every_frame_is_the_same_however_often_asked():
+    plain = UnderwaterNavEnv("swirl")
+    every = UnderwaterNavEnv("swirl", render_mode="rgb_array")
+    once = UnderwaterNavEnv("swirl", render_mode="rgb_array")
+    for seed in (0, 7):
+        observations, _ = run_baseline(plain, seed, False)
+        with_every, frame_every = run_baseline(every, seed, True)
+        with_once, frame_once = run_baseline(once, seed, False)
+        for a, b, c in zip(observations, with_every, with_once, strict=True):
+            assert a.tobytes() == b.tobytes() == c.tobytes()
+        # The path drawn segment by segment as frames are asked for is the
+        # path drawn at once.
+        assert np.array_equal(frame_every, frame_once)
+
+
+def test_without_a_render_mode_render_warns_and_returns_none():
+    env = UnderwaterNavEnv("swirl")
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode='rgb_array'"):
+        assert env.render() is None
+
+
+def test_gymnasiums_checker_and_render_wrappers_take_the_frames():
+    # Through make, so that the checker also tries the other modes (None).
+    run_checker(
+        gym.make(underwater_nav.ENV_ID, disturbance="swirl", memory="estimate", render_mode="rgb_array").unwrapped,
+        skip_render_check=False,
+    )
+    env = RenderCollection(gym.make(underwater_nav.ENV_ID, disturbance="current_h", render_mode="rgb_array"))
+    observation, _ = env.reset(seed=2)
+    for _ in range(5):
+        observation, *_ = env.step(baseline_action(observation))
+    frames = env.render()
+    assert len(frames) == 6 and all(f.shape == (FRAME_SIZE, FRAME_SIZE, 3) for f in frames)
+    assert not np.array_equal(frames[0], frames[-1])
+
+
+def test_the_attacker_renders_its_vehicle_under_attack():
+    env = AttackerEnv(baseline_action, "zero", render_mode="rgb_array")
+    assert env.render_mode == "rgb_array"
+    env.reset(seed=3)
+    for _ in range(10):
+        env.step(np.array([0.0], dtype=np.float32))
+    frame = env.render()
+    row, column = pixel(env.vehicle.state[0], env.vehicle.state[1], env.vehicle)
+    assert has_colour(frame, _VEHICLE)[row, column]
+    assert has_colour(frame, _PATH).sum() > 10
+    assert np.array_equal(frame, env.vehicle.render())
+
+
+def test_a_path_far_outside_the_view_or_not_finite_is_drawn_to_the_edge_or_left_out():
+    from underwater_nav.render import Frames
+
+    frames = Frames(12.0, 1.0, size=64)
+    frames.start(lambda x, y: (0.0, 0.0), 0.0, 5.0)
+    for point in [(30.0, 5.0), (1e300, 1e300), (float("nan"), 0.0), (0.0, -5.0)]:
+        frames.moved(*point)
+        frame = frames.frame()
+        assert frame.shape == (64, 64, 3)
+    # The first segment runs to the right edge.
+    assert has_colour(frame, _PATH)[:, -1].any()

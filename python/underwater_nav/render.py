@@ -1,0 +1,140 @@
+"""Frames of an episode for ``render_mode="rgb_array"``: the field, the
+goal, the path so far and the vehicle, drawn with NumPy alone (no plotting
+library, no window).
+
+The view is the square of the start distribution (``start_position_bound``,
+10 m by default) with a margin; a path that leaves it is drawn to its edge.
+The field is drawn as arrows on a grid, from the environment's own field at
+the episode's start (an adversary's pushes are not in it); the arrow of the
+strongest field on the grid is as long as a grid cell.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+FRAME_SIZE = 480
+"""The frames' width and height in pixels."""
+
+RENDER_FPS = 10
+"""Frames per second of a recording: one a step of 0.1 s, real time."""
+
+_BACKGROUND = (255, 255, 255)
+_FIELD = (150, 185, 230)
+_GOAL = (60, 170, 90)
+_PATH = (70, 70, 70)
+_VEHICLE = (215, 50, 40)
+_GRID_CELLS = 12
+
+
+class Frames:
+    """Draws one environment's frames: the field's arrows once an episode
+    (:meth:`start`), the path as it grows and the vehicle (:meth:`frame`).
+    A reset and a step only record what to draw (:meth:`start`,
+    :meth:`moved`): the drawing is done when a frame is asked for, the
+    field once an episode and each segment of the path once, so that an
+    environment made with a render mode it never renders (as SB3's
+    ``make_vec_env`` makes them) steps at nearly its own speed."""
+
+    def __init__(self, view_half_width: float, goal_radius: float, size: int = FRAME_SIZE) -> None:
+        self.size = size
+        self.half_width = view_half_width
+        self.goal_radius = goal_radius
+        self._canvas = np.full((size, size, 3), _BACKGROUND, dtype=np.uint8)
+        self._path: list[tuple[float, float]] = []
+        # How many of the path's points are drawn on the canvas.
+        self._drawn = 0
+        # The episode's field, until its arrows are drawn.
+        self._field: Callable[[float, float], tuple[float, float]] | None = None
+
+    def _pixels(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """World ``(x, y)`` rows as pixel ``(column, row)`` rows, y upwards."""
+        scale = (self.size - 1) / (2.0 * self.half_width)
+        columns = (points[:, 0] + self.half_width) * scale
+        rows = (self.half_width - points[:, 1]) * scale
+        return np.stack([columns, rows], axis=1)
+
+    def start(self, field_at: Callable[[float, float], tuple[float, float]], x: float, y: float) -> None:
+        """A new episode from ``(x, y)`` under the field ``field_at``, read
+        when the episode's first frame is drawn (an episode's field is the
+        same at every step of it)."""
+        self._field = field_at
+        self._path = [(x, y)]
+        self._drawn = 0
+
+    def _draw_field(self, field_at: Callable[[float, float], tuple[float, float]]) -> None:
+        """The canvas of a new episode: the field's arrows and the goal."""
+        image = np.full((self.size, self.size, 3), _BACKGROUND, dtype=np.uint8)
+        cell = 2.0 * self.half_width / _GRID_CELLS
+        centres = -self.half_width + cell * (np.arange(_GRID_CELLS) + 0.5)
+        tails = np.array([(cx, cy) for cy in centres for cx in centres])
+        field = np.array([field_at(float(cx), float(cy)) for cx, cy in tails])
+        strongest = float(np.max(np.hypot(field[:, 0], field[:, 1]))) if len(field) else 0.0
+        if np.isfinite(strongest) and strongest > 0.0:
+            arrows = field * (0.8 * cell / strongest)
+            for tail, arrow in zip(tails, arrows):
+                if np.hypot(arrow[0], arrow[1]) < 0.02 * cell:
+                    continue
+                head = tail + arrow
+                _line(image, self._pixels(np.array([tail, head])), _FIELD, 1)
+                # Two barbs a quarter of the arrow long.
+                for turn in (2.6, -2.6):
+                    c, s = np.cos(turn), np.sin(turn)
+                    barb = 0.25 * np.array([c * arrow[0] - s * arrow[1], s * arrow[0] + c * arrow[1]])
+                    _line(image, self._pixels(np.array([head, head + barb])), _FIELD, 1)
+        _disk(image, self._pixels(np.zeros((1, 2)))[0], self.goal_radius * (self.size - 1) / (2 * self.half_width), _GOAL)
+        self._canvas = image
+
+    def moved(self, x: float, y: float) -> None:
+        """The vehicle's position after a step."""
+        self._path.append((x, y))
+
+    def frame(self) -> NDArray[np.uint8]:
+        """The current frame, ``(size, size, 3)`` ``uint8`` RGB."""
+        if self._field is not None:
+            self._draw_field(self._field)
+            self._field = None
+        if not self._path:
+            return self._canvas.copy()
+        new = self._pixels(np.array(self._path[max(self._drawn - 1, 0) :], dtype=np.float64))
+        for a, b in zip(new[:-1], new[1:]):
+            if np.all(np.isfinite(a)) and np.all(np.isfinite(b)):
+                _line(self._canvas, np.array([a, b]), _PATH, 2)
+        self._drawn = len(self._path)
+        image = self._canvas.copy()
+        if np.all(np.isfinite(new[-1])):
+            _disk(image, new[-1], 5.0, _VEHICLE)
+        return image
+
+
+def _line(image: NDArray[np.uint8], ends: NDArray[np.float64], colour: tuple[int, int, int], width: int) -> None:
+    """A segment between two pixel positions, ``width`` pixels wide, clipped
+    to the image (a segment far outside it is skipped)."""
+    size = image.shape[0]
+    (c0, r0), (c1, r1) = ends
+    if max(abs(c0), abs(r0), abs(c1), abs(r1)) > 100 * size:
+        return
+    count = int(max(abs(c1 - c0), abs(r1 - r0))) + 2
+    columns = np.rint(np.linspace(c0, c1, count)).astype(np.int64)
+    rows = np.rint(np.linspace(r0, r1, count)).astype(np.int64)
+    for dc in range(width):
+        for dr in range(width):
+            cs, rs = columns + dc - width // 2, rows + dr - width // 2
+            inside = (cs >= 0) & (cs < size) & (rs >= 0) & (rs < size)
+            image[rs[inside], cs[inside]] = colour
+
+
+def _disk(image: NDArray[np.uint8], centre: NDArray[np.float64], radius: float, colour: tuple[int, int, int]) -> None:
+    """A filled disk at a pixel position (clipped to the image)."""
+    size = image.shape[0]
+    column, row = centre
+    low_c, high_c = max(int(column - radius), 0), min(int(column + radius) + 1, size)
+    low_r, high_r = max(int(row - radius), 0), min(int(row + radius) + 1, size)
+    if low_c >= high_c or low_r >= high_r:
+        return
+    rs, cs = np.mgrid[low_r:high_r, low_c:high_c]
+    inside = (cs - column) ** 2 + (rs - row) ** 2 <= radius**2
+    image[rs[inside], cs[inside]] = colour
