@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use experiments::{
-    FolderLock, Job, JobStatus, Profile, SweepPaths, authors_res, job_status, jobs,
-    read_job_result, render_results, run_sweep, shard, write_atomic,
+    FolderLock, Job, JobStatus, Profile, ROBUSTNESS_FILES, SweepPaths, authors_res, job_status,
+    jobs, read_job_result, render_results, run_sweep, shard, write_atomic,
 };
 
 /// The default profile: `configs/quick.toml`.
@@ -106,7 +106,20 @@ impl Reproduce {
         if self.authors.is_some() || has_authors_results(&paths, &profile) {
             profile.add_authors();
             profile.validate().map_err(|e| {
-                anyhow::anyhow!("{}: with the authors' agents: {e}", self.config.display())
+                // Their rows come with their results, unasked for: say how
+                // to go without them.
+                let without = if self.authors.is_none() {
+                    format!(
+                        " (their rows are added because {} holds their results: remove those `authors_*.json` files, or run with --fresh, to go on without them)",
+                        paths.results.join("jobs").display()
+                    )
+                } else {
+                    String::new()
+                };
+                anyhow::anyhow!(
+                    "{}: with the authors' agents: {e}{without}",
+                    self.config.display()
+                )
             })?;
         }
         let all = jobs(&profile);
@@ -238,6 +251,27 @@ fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()
                 .with_context(|| format!("writing {}", path.display()))?;
         }
     }
+    // What an earlier run made and this profile no longer does (its
+    // `[robustness]` section removed): left, it would read as current.
+    for name in ROBUSTNESS_FILES {
+        let path = paths.results.join(name);
+        if files.iter().any(|(made, _)| *made == name) || !path.exists() {
+            continue;
+        }
+        if check {
+            stale.push(format!(
+                "{} (the profile has no `[robustness]` section)",
+                path.display()
+            ));
+        } else {
+            std::fs::remove_file(&path).with_context(|| {
+                format!(
+                    "removing {}, which the profile no longer makes",
+                    path.display()
+                )
+            })?;
+        }
+    }
     if !stale.is_empty() {
         bail!(
             "committed results differ from the job results: {} (run `cargo xtask table` and commit)",
@@ -247,6 +281,14 @@ fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()
     if !check {
         out!("{}", files[0].1)?;
         note!("wrote {}", paths.results.display());
+        let unrecorded = results.iter().filter(|r| r.evaluated.is_none()).count();
+        if unrecorded > 0 {
+            note!(
+                "{unrecorded} of the {} job results predate the record of what they were scored under (`evaluated`): a change since they were made to `[oracle]`, `[validation]`'s seed, a field file's parameters, or `[env]` for a job that does not train, is not detected for them; delete those files in {} to have `reproduce` score them again (from their runs' checkpoints where those exist)",
+                results.len(),
+                paths.results.join("jobs").display()
+            );
+        }
     }
     Ok(())
 }

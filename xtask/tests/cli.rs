@@ -275,6 +275,51 @@ fn table_check_fails_on_a_stale_table() {
 }
 
 #[test]
+fn robustness_files_a_profile_no_longer_makes_are_removed_and_fail_the_check() {
+    // Left by a run of the profile with a `[robustness]` section since
+    // removed: they read as current, and `--check` passed.
+    let dir = temp_dir("stale-robustness");
+    let root = workspace_root();
+    std::fs::create_dir_all(dir.join("configs")).unwrap();
+    std::fs::copy(
+        root.join("configs/paper-swirl.toml"),
+        dir.join("configs/paper-swirl.toml"),
+    )
+    .unwrap();
+    copy_dir(
+        &root.join("results/paper-swirl"),
+        &dir.join("results/paper-swirl"),
+    );
+    let results = dir.join("results/paper-swirl");
+    let table = |check: bool| {
+        let mut args = vec!["table", "--config", "configs/paper-swirl.toml"];
+        if check {
+            args.push("--check");
+        }
+        Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(&args)
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    assert!(table(true).status.success());
+    std::fs::write(results.join("robustness.csv"), "old").unwrap();
+    std::fs::write(results.join("robustness.svg"), "old").unwrap();
+    let output = table(true);
+    assert!(!output.status.success());
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains("robustness.csv (the profile has no `[robustness]` section)")
+            && stderr.contains("robustness.svg (the profile has no `[robustness]` section)"),
+        "{stderr}"
+    );
+    let output = table(false);
+    assert!(output.status.success(), "{output:?}");
+    assert!(!results.join("robustness.csv").exists() && !results.join("robustness.svg").exists());
+    assert!(table(true).status.success());
+}
+
+#[test]
 fn only_the_authors_jobs_results_add_their_rows() {
     // A stray file of their prefix made every `table` ask for the authors'
     // results, which this copy does not have.

@@ -88,8 +88,8 @@ pub use sweep::{
     run_job, run_sweep, shard,
 };
 pub use tables::{
-    Actions, HonestCell, PAPER_TABLE_1, PaperCell, SeedOutcome, SweepResults, TableRow,
-    honest_cell, is_paper_set, paper_cell, render_results, rows_csv,
+    Actions, HonestCell, PAPER_TABLE_1, PaperCell, ROBUSTNESS_FILES, SeedOutcome, SweepResults,
+    TableRow, honest_cell, is_paper_set, paper_cell, render_results, rows_csv,
 };
 pub use torch_file::{TorchFileError, TorchTensor, parse_state_dict, read_state_dict};
 pub use training::{

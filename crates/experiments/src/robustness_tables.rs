@@ -272,16 +272,15 @@ impl<'a> RobustnessResults<'a> {
                 worst = i;
             }
         }
-        let per_family = FieldFamily::ALL
-            .iter()
-            .filter_map(|family| {
-                let gaps: Vec<f64> = fields
+        let per_family = families_of(&self.suite)
+            .into_iter()
+            .map(|family| {
+                let gaps = fields
                     .iter()
                     .zip(&per_field)
-                    .filter(|(f, _)| f.family() == family.name())
-                    .map(|(_, &g)| g)
-                    .collect();
-                (!gaps.is_empty()).then(|| (family.name().to_owned(), mean_of(gaps)))
+                    .filter(|(f, _)| f.family() == family)
+                    .map(|(_, &g)| g);
+                (family.to_owned(), mean_of(gaps))
             })
             .collect();
         SuiteRow {
@@ -335,11 +334,7 @@ impl<'a> RobustnessResults<'a> {
     pub fn markdown(&self, profile: &Profile) -> String {
         let oracle = self.oracle_outcomes();
         let oracle_reach = SuiteGaps::of(&oracle, &oracle).success_rate;
-        let families: Vec<&str> = FieldFamily::ALL
-            .iter()
-            .map(|f| f.name())
-            .filter(|name| self.suite.fields.iter().any(|f| f.family() == *name))
-            .collect();
+        let families = families_of(&self.suite);
         let count = |family: &str| {
             self.suite
                 .fields
@@ -352,11 +347,12 @@ impl<'a> RobustnessResults<'a> {
             .map(|f| format!("{} {f}", count(f)))
             .collect();
         let mut text = format!(
-            "## Robustness\n\nThe held-out suite `{name}` ({path}): {n} fields ({composition}), none of them trained on, each scored on {starts} fresh starts (seed {seed}) drawn from the start distribution, disjoint from the test and validation starts. The oracle, which knows each field, reaches the goal in {reach:.1} % of these episodes. \"Behind oracle\": a field's mean episode length minus the oracle's, averaged over the fields; mean over seeds ± std across seeds. \"Worst field\": the field with the largest gap (mean over seeds). \"Reached\": the share of all episodes that reach the goal. \"Suite return\": the mean discounted return over the fields.\n",
+            "## Robustness\n\nThe held-out suite `{name}` ({path}): {n} fields ({composition}), {trained}, each scored on {starts} fresh starts (seed {seed}) drawn from the start distribution, disjoint from the test and validation starts. The oracle, which knows each field, reaches the goal in {reach:.1} % of these episodes. \"Behind oracle\": a field's mean episode length minus the oracle's, averaged over the fields; mean over seeds ± std across seeds. \"Worst field\": the field with the largest gap (mean over seeds). \"Reached\": the share of all episodes that reach the goal. \"Suite return\": the mean discounted return over the fields.\n",
             name = self.suite.name,
             path = robustness_path(profile),
             n = self.suite.fields.len(),
             composition = composition.join(", "),
+            trained = trained_on_text(&self.suite, profile),
             starts = self.suite.starts.count,
             seed = self.suite.starts.seed,
             reach = 100.0 * oracle_reach,
@@ -426,8 +422,13 @@ impl<'a> RobustnessResults<'a> {
         if !attacks.is_empty() {
             let _ = write!(
                 text,
-                "\n### Under attack\n\nDiscounted return on the paper's 100 test starts when every step adds a push of length {budget} (the paper's nature; the thrust is 1), {vehicle} actions: no push; a push in a uniformly random direction every step; the analytic attacker (straight away from the goal); and an attacker trained against the frozen vehicle by PPO ({iterations} iterations, no entropy bonus, an angle from the away-from-goal direction, starting as the analytic attacker; the iterate most harmful on {validation} validation starts of its own is kept if it beats the analytic attack there by more than two standard errors). \"Worst case\": each seed's lowest return over the four, mean ± std across the attacked seeds. \"Trained ≥ analytic\": seeds whose trained attacker cost the vehicle at least as many steps as the analytic one; \"kept the analytic\": seeds whose trained attacker is the analytic attack it started as (no iterate beat it on the validation starts), for which that holds trivially.\n\n| method | attacked seeds | none | random | analytic | trained | worst case | trained ≥ analytic | kept the analytic |\n|---|---|---|---|---|---|---|---|---|\n",
+                "\n### Under attack\n\nDiscounted return on the paper's 100 test starts when every step adds a push of length {budget} ({whose}; the thrust is 1), {vehicle} actions: no push; a push in a uniformly random direction every step; the analytic attacker (straight away from the goal); and an attacker trained against the frozen vehicle by PPO ({iterations} iterations, no entropy bonus, an angle from the away-from-goal direction, starting as the analytic attacker; the iterate most harmful on {validation} validation starts of its own is kept if it beats the analytic attack there by more than two standard errors). \"Worst case\": each seed's lowest return over the four, mean ± population std across the attacked seeds (none with one). \"Trained ≥ analytic\": seeds whose trained attacker cost the vehicle at least as many steps as the analytic one; \"kept the analytic\": seeds whose trained attacker is the analytic attack it started as (no iterate beat it on the validation starts), for which that holds trivially.\n\n| method | attacked seeds | none | random | analytic | trained | worst case | trained ≥ analytic | kept the analytic |\n|---|---|---|---|---|---|---|---|---|\n",
                 budget = self.config.budget,
+                whose = if self.config.budget == dynamics::NATURE_LIMIT {
+                    "the paper's nature's".to_owned()
+                } else {
+                    format!("the paper's nature pushes {}", dynamics::NATURE_LIMIT)
+                },
                 vehicle = if self.config.vehicle_stochastic {
                     "sampled"
                 } else {
@@ -447,14 +448,17 @@ impl<'a> RobustnessResults<'a> {
                     .iter()
                     .map(|(_, r)| format!("{r:.2}"))
                     .collect();
+                let worst = if row.seeds.len() > 1 {
+                    format!("{:.2} ± {:.2}", row.worst_case.mean, row.worst_case.std)
+                } else {
+                    format!("{:.2}", row.worst_case.mean)
+                };
                 let _ = writeln!(
                     text,
-                    "| {} | {} | {} | {:.2} ± {:.2} | {}/{} | {}/{} |",
+                    "| {} | {} | {} | {worst} | {}/{} | {}/{} |",
                     markdown_cell(&row.title),
                     seeds.join(", "),
                     cells.join(" | "),
-                    row.worst_case.mean,
-                    row.worst_case.std,
                     row.trained_learnt,
                     row.seeds.len(),
                     row.kept_analytic,
@@ -668,10 +672,131 @@ fn ranking(rows: &[SuiteRow]) -> String {
     format!("\nClosest to the oracle first: {}.\n", order.join(", "))
 }
 
+/// The families of a suite's fields, in [`FieldFamily::ALL`]'s order, then
+/// `"other"` if a field is of none (a zero field, say).
+fn families_of(suite: &Suite) -> Vec<&'static str> {
+    FieldFamily::ALL
+        .iter()
+        .map(|f| f.name())
+        .chain(["other"])
+        .filter(|name| suite.fields.iter().any(|f| f.family() == *name))
+        .collect()
+}
+
+/// Whether the profile trains on fields of the suite, as words: "none of
+/// them trained on", or which are (a learned method trains on each of the
+/// profile's `disturbances`; on those its rows are not held out).
+fn trained_on_text(suite: &Suite, profile: &Profile) -> String {
+    let trained: Vec<&str> = if profile.methods.iter().any(Method::learns) {
+        let fields = profile.fields().unwrap_or_default();
+        suite
+            .fields
+            .iter()
+            .filter(|s| fields.iter().any(|(_, f)| *f == s.disturbance))
+            .map(|s| s.name.as_str())
+            .collect()
+    } else {
+        Vec::new()
+    };
+    match trained.as_slice() {
+        [] => "none of them trained on".to_owned(),
+        names => format!(
+            "{} of them also trained on by this profile's learned methods ({}: there they are not held out)",
+            names.len(),
+            names
+                .iter()
+                .map(|n| format!("`{}`", markdown_cell(n)))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
 /// The suite's path as the profile names it.
 fn robustness_path(profile: &Profile) -> String {
     profile
         .robustness
         .as_ref()
         .map_or(String::new(), |r| r.suite.display().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::suite::{SuiteField, SuiteStarts};
+    use disturbances::Field;
+
+    fn suite(fields: Vec<(&str, Field)>) -> Suite {
+        Suite {
+            name: "s".into(),
+            generator: None,
+            starts: SuiteStarts { count: 2, seed: 1 },
+            fields: fields
+                .into_iter()
+                .map(|(name, disturbance)| SuiteField {
+                    name: name.into(),
+                    disturbance,
+                })
+                .collect(),
+        }
+    }
+
+    fn profile(dir: &std::path::Path, disturbances: &str, methods: &str) -> Profile {
+        let text = format!(
+            "name = \"p\"\nseeds = [0]\ndisturbances = {disturbances}\nmethods = {methods}\n\
+             checkpoint_every = 1\nfigure_starts = 1\n[validation]\ncount = 2\nseed = 3\n\
+             [ppo]\niterations = 1\n"
+        );
+        Profile::parse(&text, "p", dir).unwrap()
+    }
+
+    #[test]
+    fn fields_trained_on_are_named_and_fields_of_no_family_counted() {
+        let dir = crate::temp_dir::TempDir::new("experiments-trained-on");
+        std::fs::write(
+            dir.join("mine.toml"),
+            "kind = \"swirl\"\nb = 0.7\nx0 = 1.0\ny0 = -2.0\n",
+        )
+        .unwrap();
+        let held_out = suite(vec![
+            ("calm", Field::Zero),
+            (
+                "twin",
+                Field::Swirl {
+                    b: 0.7,
+                    x0: 1.0,
+                    y0: -2.0,
+                },
+            ),
+            (
+                "other-swirl",
+                Field::Swirl {
+                    b: 0.7,
+                    x0: 1.0,
+                    y0: 2.0,
+                },
+            ),
+        ]);
+        // The profile trains on two of the suite's fields, by name and by
+        // file: "none of them trained on" was printed whatever they were.
+        let training = profile(&dir, "[\"zero\", \"mine.toml\", \"swirl\"]", "[\"ppo\"]");
+        assert_eq!(
+            trained_on_text(&held_out, &training),
+            "2 of them also trained on by this profile's learned methods (`calm`, `twin`: there they are not held out)"
+        );
+        // Nothing learned, nothing trained on.
+        let fixed = profile(&dir, "[\"zero\", \"mine.toml\"]", "[\"baseline\"]");
+        assert_eq!(
+            trained_on_text(&held_out, &fixed),
+            "none of them trained on"
+        );
+        let elsewhere = profile(&dir, "[\"swirl\"]", "[\"ppo\"]");
+        assert_eq!(
+            trained_on_text(&held_out, &elsewhere),
+            "none of them trained on"
+        );
+        // The zero field is of no family: counted as "other", where it was
+        // left out of the suite's composition and its per-family table.
+        assert_eq!(families_of(&held_out), ["swirl", "other"]);
+    }
 }

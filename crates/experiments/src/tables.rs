@@ -14,6 +14,7 @@ use crate::figures::{
 use crate::robustness_tables::RobustnessResults;
 use crate::sweep::{JobEvaluation, JobResult, Method, Profile};
 use crate::training::{Algo, paper_fields};
+use dynamics::EnvConfig;
 
 /// The paper's Table 1, best seed (best three seeds), discounted return on
 /// the authors' test starts with sampled actions: rows swirl, vertical
@@ -346,7 +347,7 @@ impl<'a> SweepResults<'a> {
     /// The honest protocol as Markdown: every seed counts.
     pub fn honest_markdown(&self) -> String {
         let mut text = String::from(
-            "## Honest protocol\n\nDiscounted return (γ = 0.9999) on the authors' 100 test starts. \"All seeds\": the mean over seeds of each seed's mean, ± the std of those means across seeds. \"Validation-best\": the seed with the best mean on separate validation starts, scored on the test starts. \"Beat baseline\": seeds whose mean beats the baseline's. \"Behind oracle\": mean episode length minus the oracle's, in steps.\n",
+            "## Honest protocol\n\nDiscounted return (γ = 0.9999) on the authors' 100 test starts. \"All seeds\": the mean over seeds of each seed's mean, ± the population std of those means across seeds (none with one seed). \"Validation-best\": the seed with the best mean on separate validation starts, scored on the test starts. \"Beat baseline\": seeds whose mean beats the baseline's. \"Behind oracle\": mean episode length minus the oracle's, in steps.\n",
         );
         for actions in [Actions::Deterministic, Actions::Stochastic] {
             let _ = write!(
@@ -375,7 +376,7 @@ impl<'a> SweepResults<'a> {
                     let behind = cell
                         .steps_behind_oracle
                         .map_or(String::new(), |s| format!("{s:+.2}"));
-                    let all = if method.learns() {
+                    let all = if method.learns() && cell.seeds > 1 {
                         format!(
                             "{:.3} ± {:.2}",
                             cell.across_seeds.mean, cell.across_seeds.std
@@ -627,9 +628,20 @@ fn row(text: &mut String, label: &str, cells: &[String]) {
     let _ = writeln!(text, "| {} | {} |", markdown_cell(label), cells.join(" | "));
 }
 
-/// Whether the profile's disturbances are the paper's four (then the
-/// paper's numbers are comparable).
+/// Whether the profile's disturbances are the paper's four and its task the
+/// paper's (the vehicle, the goal, the time limit and the starts of
+/// [`EnvConfig::default`]): then the paper's numbers are comparable.
 pub fn is_paper_set(profile: &Profile) -> bool {
+    let (env, paper) = (&profile.env, EnvConfig::default());
+    let same_task = env.dt == paper.dt
+        && env.friction == paper.friction
+        && env.goal_radius == paper.goal_radius
+        && env.max_episode_steps == paper.max_episode_steps
+        && env.start_position_bound == paper.start_position_bound
+        && env.start_velocity_bound == paper.start_velocity_bound;
+    if !same_task {
+        return false;
+    }
     let labels: Vec<String> = profile
         .fields()
         .map(|f| f.into_iter().map(|(l, _)| l).collect())
@@ -686,19 +698,30 @@ pub fn render_results(
         ("learning_curves.svg", sweep.learning_curves()),
     ];
     if let Some(robustness) = &robustness {
-        files.extend([
-            ("robustness.csv", robustness.csv()),
-            ("robustness_fields.csv", robustness.fields_csv()),
-            ("robustness.json", robustness.json()),
-            ("robustness.svg", robustness.figure()),
-        ]);
+        files.extend(ROBUSTNESS_FILES.into_iter().zip([
+            robustness.csv(),
+            robustness.fields_csv(),
+            robustness.json(),
+            robustness.figure(),
+        ]));
     }
     Ok(files)
 }
 
+/// The files [`render_results`] writes for a profile with a `[robustness]`
+/// section only: a profile without one leaves none of them (`cargo xtask
+/// table` removes those an earlier run of it left).
+pub const ROBUSTNESS_FILES: [&str; 4] = [
+    "robustness.csv",
+    "robustness_fields.csv",
+    "robustness.json",
+    "robustness.svg",
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     fn evaluation(lengths: &[u32], validation: &[u32]) -> JobEvaluation {
         let outcomes = |l: &[u32]| Outcomes {
@@ -858,6 +881,89 @@ mod tests {
             assert_tables_whole(&markdown);
             assert!(markdown.contains("DR \\| memory"), "{markdown}");
             assert!(markdown.contains("| a\\|b |"), "{markdown}");
+        }
+    }
+
+    /// The profile text of a tiny sweep on the paper's four fields.
+    fn paper_fields_profile(seeds: &str, env: &str) -> Profile {
+        let text = format!(
+            "name = \"tiny\"\nseeds = {seeds}\n\
+             disturbances = [\"swirl\", \"current_v\", \"current_h\", \"constant\"]\n\
+             methods = [\"ppo\", \"baseline\"]\ncheckpoint_every = 1\nfigure_starts = 1\n\
+             [validation]\ncount = 2\nseed = 3\n[ppo]\niterations = 1\n{env}"
+        );
+        Profile::parse(&text, "tiny", Path::new(".")).unwrap()
+    }
+
+    fn results_of(profile: &Profile) -> Vec<JobResult> {
+        let labels: Vec<String> = profile.fields().unwrap().into_iter().map(|f| f.0).collect();
+        crate::sweep::jobs(profile)
+            .into_iter()
+            .map(|job| JobResult {
+                config: None,
+                curve: vec![Some(-90.0)],
+                evaluations: labels
+                    .iter()
+                    .filter(|label| job.disturbance.as_ref().is_none_or(|d| d == *label))
+                    .map(|label| JobEvaluation {
+                        disturbance: label.clone(),
+                        ..evaluation(&[10 + job.seed.unwrap_or(0) as u32, 30], &[20, 20])
+                    })
+                    .collect(),
+                job,
+                robustness: None,
+                imported: None,
+                evaluated: None,
+            })
+            .collect()
+    }
+
+    /// The "all seeds" cell of the honest table's first PPO row.
+    fn all_seeds_cell(profile: &Profile) -> String {
+        let results = results_of(profile);
+        let markdown = SweepResults::new(profile, &results)
+            .unwrap()
+            .honest_markdown();
+        let row = markdown
+            .lines()
+            .find(|line| line.starts_with("| swirl | PPO"))
+            .unwrap_or_else(|| panic!("{markdown}"))
+            .to_owned();
+        row.split(" | ").nth(2).unwrap().to_owned()
+    }
+
+    #[test]
+    fn one_seed_shows_no_spread_across_seeds() {
+        // A population std of one number, 0, printed as "± 0.00" read as a
+        // measured spread.
+        let one = all_seeds_cell(&paper_fields_profile("[0]", ""));
+        assert!(!one.contains('±'), "{one}");
+        let two = all_seeds_cell(&paper_fields_profile("[0, 1]", ""));
+        assert!(two.contains(" ± "), "{two}");
+    }
+
+    #[test]
+    fn the_papers_table_is_shown_only_beside_the_papers_task() {
+        let paper = paper_fields_profile("[0]", "");
+        assert!(is_paper_set(&paper));
+        let results = results_of(&paper);
+        let table = SweepResults::new(&paper, &results)
+            .unwrap()
+            .paper_markdown();
+        assert!(table.contains("The paper's Table 1"), "{table}");
+        for env in [
+            "[env]\nmax_episode_steps = 40\n",
+            "[env]\nfriction = 0.9\n",
+            "[env]\ngoal_radius = 2.0\n",
+            "[env]\nstart_position_bound = 5.0\n",
+        ] {
+            let other = paper_fields_profile("[0]", env);
+            assert!(!is_paper_set(&other), "{env}");
+            let results = results_of(&other);
+            let table = SweepResults::new(&other, &results)
+                .unwrap()
+                .paper_markdown();
+            assert!(!table.contains("The paper's Table 1"), "{env}: {table}");
         }
     }
 }

@@ -594,6 +594,7 @@ impl Profile {
             .iter()
             .map(|argument| {
                 // A file beside the profile, else a name or a file from here.
+                let own = argument;
                 let beside = self.path(Path::new(argument));
                 let argument = match beside.to_str() {
                     Some(path) if beside.is_file() => path,
@@ -606,7 +607,18 @@ impl Profile {
                     }
                     _ => argument.as_str(),
                 };
-                resolve_disturbance(argument).map(|named| (named.label, named.field))
+                resolve_disturbance(argument).map(|named| {
+                    // A file named for a field (`swirl.toml`) is labelled by
+                    // its path: the profile's own words for it, not the path
+                    // joined to the profile's folder, which depends on how
+                    // the profile was named on the command line.
+                    let label = if named.label == argument {
+                        own.clone()
+                    } else {
+                        named.label
+                    };
+                    (label, named.field)
+                })
             })
             .collect()
     }
@@ -736,6 +748,42 @@ impl Profile {
                 ..base.clone()
             },
             nature: variant.nature.clone(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_file_named_for_a_field_is_labelled_as_the_profile_names_it() {
+        // Labelled by its path joined to the profile's folder, which
+        // changed with how the profile was named on the command line (and
+        // with it every job's id).
+        let dir = crate::temp_dir::TempDir::new("experiments-file-label");
+        std::fs::write(
+            dir.join("swirl.toml"),
+            "kind = \"swirl\"\nb = 0.3\nx0 = 0.0\ny0 = 0.0\n",
+        )
+        .unwrap();
+        let absolute = std::fs::canonicalize(&*dir).unwrap();
+        let relative = absolute.join("..").join(absolute.file_name().unwrap());
+        for base in [absolute.clone(), relative] {
+            let labels: Vec<String> = Profile::parse(
+                "name = \"p\"\nseeds = [0]\ndisturbances = [\"swirl.toml\", \"swirl\"]\n\
+                 methods = [\"ppo\"]\ncheckpoint_every = 1\nfigure_starts = 1\n\
+                 [validation]\ncount = 2\nseed = 3\n[ppo]\niterations = 1\n",
+                "p",
+                &base,
+            )
+            .unwrap()
+            .fields()
+            .unwrap()
+            .into_iter()
+            .map(|(label, _)| label)
+            .collect();
+            assert_eq!(labels, ["swirl.toml", "swirl"], "{}", base.display());
         }
     }
 }
