@@ -896,8 +896,8 @@ mod tests {
     #[test]
     fn two_field_files_of_one_name_are_refused_naming_both() {
         let dir = crate::temp_dir::TempDir::new("experiments-sweep-one-name");
-        let field = "kind = \"constant\"\na = 0.3\nalpha = 2.0\n";
-        for folder in ["atlantic", "pacific"] {
+        for (folder, a) in [("atlantic", 0.3), ("pacific", 0.4)] {
+            let field = format!("kind = \"constant\"\na = {a}\nalpha = 2.0\n");
             std::fs::create_dir_all(dir.join(folder)).unwrap();
             std::fs::write(dir.join(folder).join("field.toml"), field).unwrap();
         }

@@ -300,7 +300,7 @@ impl<'a> SweepResults<'a> {
     /// the paper's own numbers below.
     pub fn paper_markdown(&self) -> String {
         let mut text = String::from(
-            "## Paper protocol\n\nDiscounted return (γ = 0.9999) on the authors' 100 test starts, sampled actions: the best seed chosen on the test starts by its mean, and in brackets the three best seeds (by undiscounted mean) pooled, mean ± population std over episodes. Baseline and oracle have no seeds.\n\n",
+            "## Paper protocol\n\nDiscounted return (γ = 0.9999) on the authors' 100 test starts, sampled actions: the best seed chosen on the test starts by its mean, and in brackets (with three seeds or more) the three best seeds (by undiscounted mean) pooled, mean ± population std over episodes. Baseline and oracle have no seeds.\n\n",
         );
         let titles: Vec<String> = self
             .profile

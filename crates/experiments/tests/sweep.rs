@@ -844,7 +844,8 @@ fn job_files_stay_in_their_folders_and_never_share_a_name() {
     // Plain labels keep their names: two that differ only beyond ASCII,
     // or by a space, are two jobs.
     for (a, b) in [("黄海", "東海"), ("Gênes", "Génes"), ("a b", "a_b")] {
-        for name in [a, b] {
+        for (name, strength) in [(a, 0.3), (b, 0.4)] {
+            let field = format!("kind = \"constant\"\na = {strength}\nalpha = 1.0\n");
             std::fs::write(root.join(format!("{name}.toml")), field).unwrap();
         }
         let profile = with(&format!("[\"{a}.toml\", \"{b}.toml\"]")).unwrap();

@@ -431,7 +431,18 @@ impl Profile {
             );
         }
         let fields = self.fields()?;
-        for (i, (label, _)) in fields.iter().enumerate() {
+        for (i, (label, field)) in fields.iter().enumerate() {
+            if let Some(first) = fields[..i]
+                .iter()
+                .position(|(other, f)| other != label && f == field)
+            {
+                // Two rows of one field (`zero` and `none`, or a file of a
+                // named field's parameters): a table that reads as two.
+                return Err(format!(
+                    "disturbances `{}` and `{}` are the same field: list it once",
+                    self.disturbances[first], self.disturbances[i]
+                ));
+            }
             if let Some(first) = fields[..i].iter().position(|(other, _)| other == label) {
                 let (a, b) = (&self.disturbances[first], &self.disturbances[i]);
                 return Err(if a == b {
@@ -785,5 +796,43 @@ mod tests {
             .collect();
             assert_eq!(labels, ["swirl.toml", "swirl"], "{}", base.display());
         }
+    }
+
+    #[test]
+    fn two_disturbances_of_one_field_are_refused() {
+        let dir = crate::temp_dir::TempDir::new("experiments-same-field");
+        // The paper's constant field, written out.
+        std::fs::write(
+            dir.join("mine.toml"),
+            format!(
+                "kind = \"constant\"\na = 0.1\nalpha = {:?}\n",
+                std::f64::consts::FRAC_PI_4
+            ),
+        )
+        .unwrap();
+        let profile = |disturbances: &str| {
+            Profile::parse(
+                &format!(
+                    "name = \"p\"\nseeds = [0]\ndisturbances = {disturbances}\n\
+                     methods = [\"ppo\"]\ncheckpoint_every = 1\nfigure_starts = 1\n\
+                     [validation]\ncount = 2\nseed = 3\n[ppo]\niterations = 1\n"
+                ),
+                "p",
+                &dir,
+            )
+            .map(|_| ())
+        };
+        assert_eq!(
+            profile("[\"zero\", \"swirl\", \"none\"]"),
+            Err("p: disturbances `zero` and `none` are the same field: list it once".into())
+        );
+        assert_eq!(
+            profile("[\"constant\", \"mine.toml\"]"),
+            Err(
+                "p: disturbances `constant` and `mine.toml` are the same field: list it once"
+                    .into()
+            )
+        );
+        assert_eq!(profile("[\"zero\", \"swirl\", \"mine.toml\"]"), Ok(()));
     }
 }
