@@ -83,6 +83,11 @@ impl Attack {
                 FolderLock::acquire(dir, &format!("attack folder {}", dir.display()))
                     .map_err(anyhow::Error::msg)?,
             );
+            // Under the lock, which every writer of these files takes, a
+            // temporary of one is a killed attack's, whatever its age.
+            for file in OUT_FILES {
+                ppo::remove_temporaries(dir, file, std::time::Duration::ZERO);
+            }
             // An earlier report is another attack's result: never replaced.
             if dir.join("attack.json").exists() {
                 bail!(

@@ -159,11 +159,28 @@ impl Train {
             };
             PathBuf::from(format!("runs/{name}-seed{}", config.ppo.seed))
         });
+        // A run stopped before it wrote its config kept nothing: resumed
+        // with its settings it starts over, as one stopped before its first
+        // checkpoint does; without them, what to train is not known.
+        let mut resume = self.resume;
+        if resume && experiments::stopped_before_its_config(&out) {
+            if config_file.is_none() && !flagged {
+                bail!(
+                    "cannot resume: {} holds no run: it was stopped before its config.toml was written, so it kept nothing; start it over with its settings (--config, --algo, --disturbance, ...), with or without --resume",
+                    out.display()
+                );
+            }
+            note!(
+                "{}: the run was stopped before its config.toml was written: starting it over",
+                out.display()
+            );
+            resume = false;
+        }
         let summary = run_training(
             &out,
             &config,
             RunOptions {
-                resume: self.resume,
+                resume,
                 quiet: self.quiet,
             },
             None,

@@ -549,7 +549,13 @@ fn train_then_eval_round_trip() {
                 into.to_str().unwrap(),
             ])
         };
+        // A killed attack's temporary, however young, goes: every writer of
+        // the folder's files holds its lock (one was left for a minute).
+        std::fs::create_dir_all(&report).unwrap();
+        let dead = report.join(".attacker.json.1.0000000000000000.0.tmp");
+        std::fs::write(&dead, "half").unwrap();
         let output = attack(&report);
+        assert!(!dead.exists(), "{algo}");
         let stdout = String::from_utf8(output.stdout).unwrap();
         for attacker in ["| none |", "| random |", "| analytic |", "| trained |"] {
             assert!(stdout.contains(attacker), "{attacker} missing in {stdout}");
@@ -639,6 +645,49 @@ fn train_then_eval_round_trip() {
             out.to_str().unwrap(),
         ]);
         assert!(!output.status.success());
+
+        // A run stopped before it wrote its config.toml (killed at its
+        // first write) kept nothing but its lock and a temporary: resuming
+        // it was refused as "no run" whatever was given.
+        let early = dir.join(format!("early-{algo}"));
+        std::fs::create_dir_all(&early).unwrap();
+        std::fs::write(early.join(".lock"), "").unwrap();
+        std::fs::write(early.join(".config.toml.1.0000000000000000.0.tmp"), "half").unwrap();
+        let output = xtask(&[
+            "train",
+            "--resume",
+            "--out",
+            early.to_str().unwrap(),
+            "--quiet",
+        ]);
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(
+            !output.status.success()
+                && stderr.contains("it was stopped before its config.toml was written"),
+            "{stderr}"
+        );
+        // Resumed with its settings, it starts over and ends as the run that
+        // never stopped.
+        let mut args = vec![
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            early.to_str().unwrap(),
+            "--quiet",
+            "--resume",
+        ];
+        args.extend(extra.iter().copied());
+        let output = xtask(&args);
+        assert!(output.status.success(), "{output:?}");
+        for file in ["checkpoint.json", "config.toml", "summary.json"] {
+            assert_eq!(
+                std::fs::read(early.join(file)).unwrap(),
+                std::fs::read(out.join(file)).unwrap(),
+                "{algo}: {file}"
+            );
+        }
+        assert!(!early.join(".config.toml.1.0000000000000000.0.tmp").exists());
 
         // A hand-edited checkpoint is refused by its checksum, naming the
         // file.

@@ -208,6 +208,17 @@ pub(crate) fn own_file_in(dir: &Path) -> Result<Option<String>, String> {
         .find(|name| !is_housekeeping(name)))
 }
 
+/// The names of the files in `dir` that are more than housekeeping
+/// ([`is_housekeeping`]).
+pub(crate) fn own_files_in(dir: &Path) -> Result<Vec<String>, String> {
+    Ok(std::fs::read_dir(dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?
+        .flatten()
+        .map(|entry| entry.file_name().to_string_lossy().into_owned())
+        .filter(|name| !is_housekeeping(name))
+        .collect())
+}
+
 /// A label as one component of a path: the path separators (`/`, `\`) and
 /// control characters made `_`, anything else kept, so that a field called
 /// by its path (`fields/swirl.toml`) names a file or folder of its own,

@@ -95,5 +95,5 @@ pub use torch_file::{TorchFileError, TorchTensor, parse_state_dict, read_state_d
 pub use training::{
     Algo, DisturbanceEval, LoadedAgent, RunOptions, RunSummary, TrainConfig, Training,
     evaluate_agent, load_agent, load_checkpoint, load_training, log_path, logs_csv, paper_fields,
-    progress_bar, run_files, run_training, summary_markdown,
+    progress_bar, run_files, run_training, stopped_before_its_config, summary_markdown,
 };

@@ -559,13 +559,7 @@ fn clear_job(
         _ => {}
     }
     if lock.is_some() {
-        // Everything but the lock, which is held until the run is empty.
-        for entry in std::fs::read_dir(&dir).map_err(|e| format!("{}: {e}", dir.display()))? {
-            let entry = entry.map_err(|e| format!("{}: {e}", dir.display()))?;
-            if entry.file_name() == crate::files::LOCK_FILE {
-                continue;
-            }
-            let path = entry.path();
+        for path in in_removal_order(&dir)? {
             let removed = if path.is_dir() {
                 std::fs::remove_dir_all(&path)
             } else {
@@ -581,6 +575,34 @@ fn clear_job(
         }
     }
     Ok(())
+}
+
+/// The files of the run in `dir` but its lock, in the order `--fresh`
+/// removes them, which leaves a run at every step should the removal be
+/// stopped (a kill): its summaries first (a finished run not evaluated
+/// yet), then its checkpoint (a run killed before its first checkpoint,
+/// which starts over), its other files, and its config last (no run).
+/// Removed in the folder's order, a kill could leave a config and
+/// summaries without their checkpoint, which no run resumes from.
+pub(crate) fn in_removal_order(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    use crate::run_files;
+    let rank = |name: &str| match name {
+        run_files::SUMMARY_JSON | run_files::SUMMARY_MD => 0,
+        run_files::CHECKPOINT => 1,
+        run_files::CONFIG => 3,
+        _ => 2,
+    };
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))? {
+        let entry = entry.map_err(|e| format!("{}: {e}", dir.display()))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name != crate::files::LOCK_FILE {
+            names.push(name);
+        }
+    }
+    // The name second, so that the order is the same on every file system.
+    names.sort_by(|a, b| rank(a).cmp(&rank(b)).then_with(|| a.cmp(b)));
+    Ok(names.into_iter().map(|name| dir.join(name)).collect())
 }
 
 /// The training iterations of `job` (per player) and those of its attack:
@@ -706,6 +728,64 @@ mod tests {
 
     /// A profile small enough for tests (shared with tests/sweep.rs).
     const TINY: &str = include_str!("../tests/data/tiny.toml");
+
+    #[test]
+    fn a_fresh_start_stopped_at_any_file_leaves_a_run_that_a_plain_sweep_takes_up() {
+        // Removed in the folder's order, a killed `--fresh` could leave a
+        // config and summaries without a checkpoint, which every later
+        // sweep refused (and one refusal removed the config).
+        let root = crate::temp_dir::TempDir::new("experiments-fresh-stopped");
+        let profile = tiny_profile();
+        let job = jobs(&profile)
+            .into_iter()
+            .find(|j| j.method == Method::Ppo)
+            .unwrap();
+        let one = std::slice::from_ref(&job);
+        let straight = SweepPaths::new(&root.join("straight"), &profile);
+        assert!(
+            run_sweep(&straight, &profile, one, 1, false, true)
+                .unwrap()
+                .is_empty()
+        );
+        let result = std::fs::read(straight.job_result(&job)).unwrap();
+        let order = in_removal_order(&straight.run_dir(&job)).unwrap();
+        let names: Vec<String> = order
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names[..3],
+            [
+                run_files::SUMMARY_JSON,
+                run_files::SUMMARY_MD,
+                run_files::CHECKPOINT
+            ]
+        );
+        assert_eq!(names.last().unwrap(), run_files::CONFIG);
+        assert!(!names.iter().any(|n| n == crate::files::LOCK_FILE));
+        for stopped_after in 0..=names.len() {
+            // The job's result goes first; the run's files then one by one.
+            let paths = SweepPaths::new(&root.join(format!("stopped-{stopped_after}")), &profile);
+            let dir = paths.run_dir(&job);
+            std::fs::create_dir_all(&dir).unwrap();
+            for entry in std::fs::read_dir(straight.run_dir(&job)).unwrap().flatten() {
+                std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
+            }
+            for name in &names[..stopped_after] {
+                std::fs::remove_file(dir.join(name)).unwrap();
+            }
+            let failures = run_sweep(&paths, &profile, one, 1, false, true).unwrap();
+            assert!(
+                failures.is_empty(),
+                "stopped after {stopped_after}: {failures:?}"
+            );
+            assert_eq!(
+                std::fs::read(paths.job_result(&job)).unwrap(),
+                result,
+                "stopped after {stopped_after}"
+            );
+        }
+    }
 
     #[test]
     fn jobs_cover_the_profile_in_order() {

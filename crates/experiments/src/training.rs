@@ -385,6 +385,13 @@ pub fn log_name(player: &str) -> String {
     format!("log_{player}.csv")
 }
 
+/// Whether `dir` holds a run stopped before it wrote its `config.toml`
+/// (a kill, a full disk): its lock, and nothing but housekeeping.
+pub fn stopped_before_its_config(dir: &Path) -> bool {
+    dir.join(crate::files::LOCK_FILE).is_file()
+        && crate::files::own_file_in(dir).is_ok_and(|own| own.is_none())
+}
+
 /// The refusal of a new run into `dir`, which holds files.
 fn not_empty(dir: &Path) -> String {
     format!(
@@ -450,6 +457,24 @@ pub fn run_training(
     let resumable = options.resume && checkpoint.exists();
     if options.resume && !resumable && config_path.exists() {
         check_continuable(dir, config)?;
+        // Only what such a run holds (its config and logs) is removed, and
+        // only if that is all it holds: a run missing its checkpoint beside
+        // other files (a summary) is damaged, and refusing it changes
+        // nothing in it.
+        let logs = run_files::PLAYERS.map(log_name);
+        let started = [run_files::CONFIG]
+            .into_iter()
+            .chain(logs.iter().map(String::as_str));
+        if let Some(other) = crate::files::own_files_in(dir)?
+            .into_iter()
+            .find(|name| !started.clone().any(|n| n == name))
+        {
+            return Err(format!(
+                "cannot resume: {} holds {other} but no {}: restore the checkpoint, or remove the folder to start the run over",
+                dir.display(),
+                run_files::CHECKPOINT
+            ));
+        }
         for player in run_files::PLAYERS {
             remove_if_present(&log_path(dir, player))?;
         }

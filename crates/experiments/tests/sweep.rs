@@ -213,6 +213,27 @@ fn a_run_killed_before_its_first_checkpoint_resumes_by_starting_over() {
     );
 }
 
+#[test]
+fn a_run_missing_its_checkpoint_beside_a_summary_is_refused_unchanged() {
+    // Refused as "not empty" only after its config and logs were removed,
+    // so the next resume found a different run again.
+    let root = temp_root("damaged");
+    let config = tiny_run(2, true);
+    let dir = root.join("damaged");
+    run_training(&dir, &config, options(false), None).unwrap();
+    std::fs::remove_file(dir.join(run_files::CHECKPOINT)).unwrap();
+    std::fs::remove_file(dir.join(run_files::SUMMARY_JSON)).unwrap();
+    let before = snapshot(&dir);
+    for _ in 0..2 {
+        let err = run_training(&dir, &config, options(true), None).unwrap_err();
+        assert!(
+            err.contains("holds summary.md but no checkpoint.json"),
+            "{err}"
+        );
+        assert_eq!(snapshot(&dir), before);
+    }
+}
+
 /// The tiny profile, its paths under `root`, and its first PPO job.
 fn tiny_ppo_job(root: &Path) -> (Profile, SweepPaths, Job) {
     let profile = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
