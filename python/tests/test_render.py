@@ -12,12 +12,12 @@ from test_env_checker import run_checker
 
 import underwater_nav
 from underwater_nav import AttackerEnv, UnderwaterNavEnv, baseline_action
-from underwater_nav.render import FRAME_SIZE, _FIELD, _GOAL, _PATH, _VEHICLE
+from underwater_nav.render import FRAME_SIZE, _FIELD, _GOAL, _PATH, _VEHICLE, view_half_width
 
 
 def pixel(world_x: float, world_y: float, env: UnderwaterNavEnv) -> tuple[int, int]:
     """The (row, column) of a world position in the env's frames."""
-    half = 1.2 * env.config.start_position_bound
+    half = view_half_width(env.config)
     scale = (FRAME_SIZE - 1) / (2 * half)
     return int(round((half - world_y) * scale)), int(round((world_x + half) * scale))
 
@@ -119,6 +119,21 @@ def test_the_attacker_renders_its_vehicle_under_attack():
     assert has_colour(frame, _VEHICLE)[row, column]
     assert has_colour(frame, _PATH).sum() > 10
     assert np.array_equal(frame, env.vehicle.render())
+
+
+def test_every_valid_start_square_makes_a_view():
+    # Starts all at the goal (a bound of 0) divided by zero.
+    for config in (
+        {"start_position_bound": 0.0},
+        {"start_position_bound": 0.0, "goal_radius": 1e-6},
+        {"start_position_bound": 1000.0},
+    ):
+        env = UnderwaterNavEnv("swirl", config=config, render_mode="rgb_array")
+        env.reset(seed=0)
+        env.step(np.array([1.0, 0.0]))
+        frame = env.render()
+        assert frame.shape == (FRAME_SIZE, FRAME_SIZE, 3), config
+        assert has_colour(frame, _VEHICLE).any() or has_colour(frame, _GOAL).any(), config
 
 
 def test_a_path_far_outside_the_view_or_not_finite_is_drawn_to_the_edge_or_left_out():

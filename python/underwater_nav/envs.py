@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import _core
-from .render import RENDER_FPS, Frames
+from .render import RENDER_FPS, Frames, view_half_width
 
 
 def make_config(
@@ -170,7 +170,7 @@ class UnderwaterNavEnv(gym.Env):
         self.stream = check_seed(stream)
         self.render_mode = render_mode
         self._frames = (
-            Frames(1.2 * self.config.start_position_bound, self.config.goal_radius)
+            Frames(view_half_width(self.config), self.config.goal_radius)
             if render_mode == "rgb_array"
             else None
         )

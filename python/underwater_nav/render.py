@@ -16,6 +16,8 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from ._core import EnvConfig
+
 FRAME_SIZE = 480
 """The frames' width and height in pixels."""
 
@@ -30,6 +32,13 @@ _VEHICLE = (215, 50, 40)
 _GRID_CELLS = 12
 
 
+def view_half_width(config: EnvConfig) -> float:
+    """Half the width of the view of ``config``'s episodes: the start square
+    with a margin, and at least the goal with one (starts all at the goal,
+    ``start_position_bound = 0``, still make a view)."""
+    return max(1.2 * config.start_position_bound, 1.5 * config.goal_radius)
+
+
 class Frames:
     """Draws one environment's frames: the field's arrows once an episode
     (:meth:`start`), the path as it grows and the vehicle (:meth:`frame`).
@@ -41,6 +50,8 @@ class Frames:
 
     def __init__(self, view_half_width: float, goal_radius: float, size: int = FRAME_SIZE) -> None:
         self.size = size
+        if not (np.isfinite(view_half_width) and view_half_width > 0.0):
+            raise ValueError(f"the view's half width must be finite and positive, got {view_half_width}")
         self.half_width = view_half_width
         self.goal_radius = goal_radius
         self._canvas = np.full((size, size, 3), _BACKGROUND, dtype=np.uint8)
