@@ -340,17 +340,36 @@ impl PyEnvConfig {
             .into_pyarray(py))
     }
 
-    /// The config as the TOML the Rust side reads (`[env]` of a training
-    /// config), which `make_config(config=tomllib.loads(...))` reads back to
-    /// an equal config: a randomising config's unused `disturbance` (its
-    /// episodes draw their own) is left out, as `make_config` refuses the
-    /// two together.
-    fn to_toml(&self) -> PyResult<String> {
-        if self.config.randomized_disturbance.is_none() {
-            return toml::to_string(&self.config).map_err(|e| PyValueError::new_err(e.to_string()));
+    /// The config as the TOML the Rust side reads: the keys of a training
+    /// config's `[env]` table, which `make_config(config=tomllib.loads(...))`
+    /// reads back to an equal config; with `table="env"`, that table itself
+    /// (`[env]`, `[env.disturbance]`, ...), to paste into a training config
+    /// file beside its `[ppo]`. A randomising config's unused `disturbance`
+    /// (its episodes draw their own) is left out, as `make_config` refuses
+    /// the two together.
+    #[pyo3(signature = (table=None))]
+    fn to_toml(&self, table: Option<&str>) -> PyResult<String> {
+        let error = |e: toml::ser::Error| PyValueError::new_err(e.to_string());
+        let Some(name) = table else {
+            if self.config.randomized_disturbance.is_none() {
+                return toml::to_string(&self.config).map_err(error);
+            }
+            // (Its keys then in alphabetical order, a `toml::Table`'s.)
+            return toml::to_string(&self.table()?).map_err(error);
+        };
+        if name.is_empty() {
+            return Err(PyValueError::new_err(
+                "EnvConfig.to_toml: `table` names the table to write the config as (\"env\"), got an empty name",
+            ));
         }
-        // (Its keys then in alphabetical order, a `toml::Table`'s.)
-        toml::to_string(&self.table()?).map_err(|e| PyValueError::new_err(e.to_string()))
+        let keys = if self.config.randomized_disturbance.is_none() {
+            toml::Table::try_from(&self.config).map_err(|e| PyValueError::new_err(e.to_string()))?
+        } else {
+            self.table()?
+        };
+        let mut outer = toml::Table::new();
+        outer.insert(name.to_owned(), toml::Value::Table(keys));
+        toml::to_string(&outer).map_err(error)
     }
 
     /// The config as a dict of plain values (`dict`, `list`, `str`, `int`,

@@ -74,6 +74,26 @@ def test_a_randomising_config_reads_back_from_its_toml():
     assert swirl.to_toml().startswith("dt = ") and make_config(config=tomllib.loads(swirl.to_toml())) == swirl
 
 
+def test_a_config_as_a_named_table_is_the_env_table_of_a_training_config(tmp_path):
+    import tomllib
+
+    # to_toml() writes the keys of `[env]`, whose fields and memories are
+    # tables of their own: pasted under `[env]`, they were read as the
+    # training config's own keys, and refused.
+    for config in configs(tmp_path):
+        as_env = tomllib.loads(config.to_toml("env"))
+        assert list(as_env) == ["env"]
+        assert as_env["env"] == tomllib.loads(config.to_toml())
+        assert make_config(config=as_env["env"]) == make_config(config=tomllib.loads(config.to_toml()))
+        # Beside a training config's other tables, it is one of them.
+        training = tomllib.loads('algo = "ppo"\n' + config.to_toml("env") + "[ppo]\niterations = 1\n")
+        assert set(training) == {"algo", "env", "ppo"}
+    text = make_config("swirl", {"history": 3}).to_toml("env")
+    assert "[env.disturbance]" in text and "[env.memory]" in text
+    with pytest.raises(ValueError, match="`table` names the table"):
+        make_config("swirl").to_toml("")
+
+
 def test_a_config_as_a_dict_writes_as_json_and_makes_the_same_environment(tmp_path):
     import json
 

@@ -42,6 +42,13 @@ def test_the_baseline_on_the_heldout_suite_replays_the_committed_measurement():
     for name, outcome in mine.items():
         assert np.array_equal(outcome.lengths, committed[name].lengths), name
         assert np.array_equal(outcome.reached, committed[name].reached), name
+    # Compared whole, as a user would (`==` of two results raised "the truth
+    # value of an array is ambiguous").
+    assert mine == committed
+    first = next(iter(mine))
+    changed = dict(mine, **{first: type(mine[first])(mine[first].lengths + 1, mine[first].reached)})
+    assert changed != committed and mine[first] != changed[first]
+    assert mine[first] != "not outcomes"
     # Steps behind the oracle, as the committed Robustness table gives them.
     behind = steps_behind(mine, committed_lengths(JOBS / "oracle-suite.json"))
     with FIELDS_CSV.open() as file:

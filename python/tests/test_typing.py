@@ -53,7 +53,7 @@ USER_MISTAKES = {
     'label: int = underwater_nav.make_config("swirl").label': "Incompatible types in assignment",
     "state: str = UnderwaterNavEnv().state": "Incompatible types in assignment",
     "underwater_nav.angle_push(0.5, 1.0)": "Missing positional argument",
-    'underwater_nav.EnvConfig("swirl").under("current_h").to_toml(1)': "Too many arguments",
+    'underwater_nav.EnvConfig("swirl").under("current_h").obs_dim()': '"int" not callable',
     "underwater_nav.make_config(colour=1)": 'Unexpected keyword argument "colour"',
 }
 

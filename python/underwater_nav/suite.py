@@ -49,13 +49,23 @@ MAX_EPISODES = 10_000_000
 """The most episodes (fields × starts) a suite may hold, as in Rust."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Outcomes:
     """One field's episodes: their lengths (steps; the return is minus the
-    length) and whether each reached the goal, in the order of the starts."""
+    length) and whether each reached the goal, in the order of the starts.
+    Two are equal when both arrays are (``mine == committed``; the
+    dataclass's own ``==`` raised "the truth value of an array is
+    ambiguous")."""
 
     lengths: np.ndarray
     reached: np.ndarray
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Outcomes):
+            return NotImplemented
+        return bool(np.array_equal(self.lengths, other.lengths) and np.array_equal(self.reached, other.reached))
+
+    __hash__ = None  # type: ignore[assignment]  # equal by arrays, which do not hash
 
     @property
     def mean_length(self) -> float:
