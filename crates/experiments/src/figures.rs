@@ -484,17 +484,22 @@ pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
 /// (and at least to 0), with a little room. Points whose value is NaN,
 /// infinite or beyond ±10¹⁵ are skipped: they have no place on the
 /// axis, and the mean bar is the mean of the other points.
+///
+/// A column is labelled under its strip where every label of its panel
+/// fits its column whole (wrapped at a space, at a smaller size if need
+/// be); where one would not, the panel's columns are numbered and a key
+/// under the panel names them, whole (the figure is widened for the
+/// numbers and the key's longest entry): a label cut short ("current…")
+/// could name two columns, or none.
 pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
     // Display sizes in pixels; the canvas is SCALE times larger.
-    const WIDTH: i32 = 900;
+    const MIN_WIDTH: i32 = 900;
     const PLOT_H: i32 = 240;
     const PAD: i32 = 8;
     const LEFT: i32 = 70;
     const RIGHT: i32 = 16;
     const TITLE: i32 = 28;
     const BOTTOM: i32 = 44;
-    const PLOT_W: i32 = WIDTH - LEFT - RIGHT;
-    const PANEL_H: i32 = TITLE + PLOT_H + BOTTOM + PAD;
     // A column's dots spread over at most this width and its mean bar is at
     // most this long: wide enough to show the spread, and capped so that a
     // panel of few columns keeps them compact instead of smearing the dots.
@@ -502,8 +507,41 @@ pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
     const BAR_W: f64 = 72.0;
 
     if panels.is_empty() {
-        return render(WIDTH, 40, |_| {});
+        return render(MIN_WIDTH, 40, |_| {});
     }
+    // Which panels are numbered, and what that needs: a slot wide enough
+    // for the largest number, a key as wide as its longest entry.
+    let fits = |panel: &StripPanel, width: i32| {
+        let slot = f64::from(width - LEFT - RIGHT) / panel.columns.len().max(1) as f64;
+        let labels: Vec<&str> = panel.columns.iter().map(|c| c.label.as_str()).collect();
+        fit_labels(&labels, slot.floor() as i32 - 8).is_some()
+    };
+    let numbered: Vec<bool> = panels.iter().map(|p| !fits(p, MIN_WIDTH)).collect();
+    let mut width = MIN_WIDTH;
+    for (panel, _) in panels.iter().zip(&numbered).filter(|(_, n)| **n) {
+        let n = panel.columns.len() as i32;
+        width = width.max(LEFT + RIGHT + n * (text_width(&n.to_string(), COLUMN_LABEL_SIZE) + 8));
+        let longest = key_entries(panel)
+            .iter()
+            .map(|e| text_width(e, KEY_SIZE))
+            .max();
+        width = width.max(LEFT + RIGHT + longest.unwrap_or(0));
+    }
+    let plot_w = width - LEFT - RIGHT;
+    let key_rows = |panel: &StripPanel| key_layout(&key_entries(panel), plot_w).1;
+    let key_h = panels
+        .iter()
+        .zip(&numbered)
+        .map(|(panel, n)| {
+            if *n {
+                KEY_ROW * key_rows(panel) + PAD
+            } else {
+                0
+            }
+        })
+        .max()
+        .unwrap_or(0);
+    let panel_h = TITLE + PLOT_H + BOTTOM + PAD + key_h;
     // Only plottable points count: a family whose every value was skipped
     // would be a legend entry with nothing to point at.
     let families = names_in_order(
@@ -536,20 +574,20 @@ pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
             dashed: true,
         },
     });
-    let legend_rows = legend_layout(&entries, WIDTH - 40);
+    let legend_rows = legend_layout(&entries, width - 40);
     let legend_h = 16 + LEGEND_ROW * legend_rows.len() as i32;
-    let height = panels.len() as i32 * PANEL_H + legend_h;
+    let height = panels.len() as i32 * panel_h + legend_h;
 
-    render(WIDTH, height, |root| {
+    render(width, height, |root| {
         let (panel_area, legend_area) =
-            root.split_vertically(panels.len() as i32 * PANEL_H * SCALE);
+            root.split_vertically(panels.len() as i32 * panel_h * SCALE);
         let areas = panel_area.split_evenly((panels.len(), 1));
-        for (panel, area) in panels.iter().zip(&areas) {
-            draw_title(area, &panel.title, LEFT + PLOT_W / 2, TITLE);
+        for ((panel, area), numbered) in panels.iter().zip(&areas).zip(&numbered) {
+            draw_title(area, &panel.title, LEFT + plot_w / 2, TITLE);
             let n = panel.columns.len().max(1);
             // One column's share of the plot's width, in display pixels.
-            let slot = f64::from(PLOT_W) / n as f64;
-            let body = area.margin(TITLE * SCALE, PAD * SCALE, 0, 0);
+            let slot = f64::from(plot_w) / n as f64;
+            let body = area.margin(TITLE * SCALE, (PAD + key_h) * SCALE, 0, 0);
             let mut chart = ChartBuilder::on(&body)
                 .margin_left(PAD * SCALE)
                 .margin_right(RIGHT * SCALE)
@@ -625,9 +663,19 @@ pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
                 BLACK.stroke_width(px(1)),
             ))
             .expect("drawing to memory");
-            let labels: Vec<&str> = panel.columns.iter().map(|c| c.label.as_str()).collect();
+            let numbers: Vec<String> = (1..=panel.columns.len()).map(|i| i.to_string()).collect();
+            let labels: Vec<&str> = if *numbered {
+                numbers.iter().map(String::as_str).collect()
+            } else {
+                panel.columns.iter().map(|c| c.label.as_str()).collect()
+            };
             // A little gap between neighbouring labels.
-            let (size, lines) = fit_labels(&labels, slot.floor() as i32 - 8);
+            let (size, lines) = fit_labels(&labels, slot.floor() as i32 - 8).unwrap_or_else(|| {
+                (
+                    COLUMN_LABEL_MIN_SIZE,
+                    labels.iter().map(|l| vec![(*l).to_owned()]).collect(),
+                )
+            });
             for (i, label_lines) in lines.iter().enumerate() {
                 let cx = xs.start + ((i as f64 + 0.5) * slot * f64::from(SCALE)).round() as i32;
                 root.draw(&PathElement::new(
@@ -642,8 +690,21 @@ pub fn strip_plot_svg(panels: &[StripPanel]) -> String {
                         .expect("drawing to memory");
                 }
             }
+            if *numbered {
+                // The key, under the column numbers, column by column.
+                let keys = key_entries(panel);
+                let (columns, rows) = key_layout(&keys, plot_w);
+                let column_w = plot_w / columns.max(1) as i32;
+                let style = font(KEY_SIZE).pos(Pos::new(HPos::Left, VPos::Top));
+                let top = axis_y + (BOTTOM + PAD / 2) * SCALE;
+                for (k, key) in keys.iter().enumerate() {
+                    let (c, r) = ((k / rows as usize) as i32, (k % rows as usize) as i32);
+                    let at = (xs.start + c * column_w * SCALE, top + r * KEY_ROW * SCALE);
+                    root.draw_text(key, &style, at).expect("drawing to memory");
+                }
+            }
         }
-        draw_legend(&legend_area, &entries, &legend_rows, WIDTH / 2, 8);
+        draw_legend(&legend_area, &entries, &legend_rows, width / 2, 8);
     })
 }
 
@@ -683,32 +744,57 @@ fn strip_jitter(k: usize) -> f64 {
     (0.5 + k as f64 * GOLDEN).fract()
 }
 
+/// The font size of a numbered panel's key.
+const KEY_SIZE: i32 = 10;
+/// The height of one of its rows.
+const KEY_ROW: i32 = 14;
+
+/// A numbered panel's key: "1  its first column's label", ...
+fn key_entries(panel: &StripPanel) -> Vec<String> {
+    panel
+        .columns
+        .iter()
+        .enumerate()
+        .map(|(i, c)| format!("{}  {}", i + 1, c.label))
+        .collect()
+}
+
+/// How a key's entries are laid out in `width` display pixels: as many
+/// columns as its longest entry allows (a gap between them), filled column
+/// by column; returns the columns and the rows.
+fn key_layout(entries: &[String], width: i32) -> (usize, i32) {
+    let longest = entries
+        .iter()
+        .map(|e| text_width(e, KEY_SIZE))
+        .max()
+        .unwrap_or(0)
+        + 16;
+    let columns = (width / longest.max(1)).max(1) as usize;
+    let rows = entries.len().div_ceil(columns).max(1);
+    (columns, rows as i32)
+}
+
 /// The largest tick-label size the column labels are drawn at.
 const COLUMN_LABEL_SIZE: i32 = 11;
-/// The smallest: below it they are cut short with an ellipsis instead.
+/// The smallest.
 const COLUMN_LABEL_MIN_SIZE: i32 = 8;
 
 /// The font size and the lines of each column label so that every line fits
 /// `width` display pixels: the largest size at which each label fits on one
-/// line or, wrapped at a space, on two; at the smallest size, lines that
-/// still do not fit are cut short with "…" (overlapping labels would be
-/// unreadable, a cut one is only shortened).
-fn fit_labels(labels: &[&str], width: i32) -> (i32, Vec<Vec<String>>) {
-    let wrap_all = |size: i32| -> Vec<Vec<String>> {
-        labels.iter().map(|l| wrap_label(l, size, width)).collect()
-    };
-    for size in (COLUMN_LABEL_MIN_SIZE + 1..=COLUMN_LABEL_SIZE).rev() {
-        let lines = wrap_all(size);
-        if lines.iter().flatten().all(|l| text_width(l, size) <= width) {
-            return (size, lines);
-        }
-    }
-    let size = COLUMN_LABEL_MIN_SIZE;
-    let cut = wrap_all(size)
-        .into_iter()
-        .map(|lines| lines.iter().map(|l| shorten(l, size, width)).collect())
-        .collect();
-    (size, cut)
+/// line or, wrapped at a space, on two; `None` if at the smallest size one
+/// still does not (the panel's columns are numbered then, and keyed).
+fn fit_labels(labels: &[&str], width: i32) -> Option<(i32, Vec<Vec<String>>)> {
+    (COLUMN_LABEL_MIN_SIZE..=COLUMN_LABEL_SIZE)
+        .rev()
+        .find_map(|size| {
+            let lines: Vec<Vec<String>> =
+                labels.iter().map(|l| wrap_label(l, size, width)).collect();
+            lines
+                .iter()
+                .flatten()
+                .all(|l| text_width(l, size) <= width)
+                .then_some((size, lines))
+        })
 }
 
 /// `label` on one line if it fits `width` at `size`, else split at the space
@@ -727,20 +813,6 @@ fn wrap_label(label: &str, size: i32, width: i32) -> Vec<String> {
             || vec![label.to_owned()],
             |(a, b)| vec![a.to_owned(), b.to_owned()],
         )
-}
-
-/// `line`, or as many of its first characters as fit `width` at `size`
-/// followed by "…".
-fn shorten(line: &str, size: i32, width: i32) -> String {
-    if text_width(line, size) <= width {
-        return line.to_owned();
-    }
-    let mut out: String = line.chars().collect();
-    while !out.is_empty() && text_width(&out, size) + text_width("…", size) > width {
-        out.pop();
-    }
-    out.push('…');
-    out
 }
 
 /// Draws on a fresh white canvas of `width × height` display pixels and
@@ -1529,7 +1601,7 @@ mod tests {
         // is a text of its own, and none is wider than the column.
         let slot = (900 - 70 - 16) / 8;
         let labels: Vec<&str> = panels[0].columns.iter().map(|c| c.label.as_str()).collect();
-        let (size, lines) = fit_labels(&labels, slot - 8);
+        let (size, lines) = fit_labels(&labels, slot - 8).expect("they fit, wrapped");
         assert!(size >= 10, "{size}");
         for (label, lines) in labels.iter().zip(&lines) {
             assert!(lines.len() <= 2, "{lines:?}");
@@ -1630,20 +1702,19 @@ mod tests {
     }
 
     #[test]
-    fn column_labels_wrap_then_shrink_then_shorten() {
+    fn column_labels_wrap_then_shrink_or_do_not_fit() {
         assert_eq!(wrap_label("Baseline", 11, 100), vec!["Baseline"]);
         assert_eq!(
             wrap_label("Robust, memory and more", 11, 100),
             vec!["Robust, memory", "and more"]
         );
-        let (size, lines) = fit_labels(&["a rather long label indeed"], 60);
-        assert_eq!(size, COLUMN_LABEL_MIN_SIZE);
+        assert_eq!(fit_labels(&["a rather long label indeed"], 60), None);
+        let (size, lines) = fit_labels(&["a long label", "b"], 30).unwrap();
         assert!(
-            lines[0].iter().all(|l| text_width(l, size) <= 60),
-            "{lines:?}"
+            size < COLUMN_LABEL_SIZE && lines[0].len() == 2,
+            "{size} {lines:?}"
         );
-        assert!(lines[0].iter().any(|l| l.ends_with('…')), "{lines:?}");
-        let (size, lines) = fit_labels(&["short", "PPO: swirl"], 100);
+        let (size, lines) = fit_labels(&["short", "PPO: swirl"], 100).unwrap();
         assert_eq!(
             (size, lines),
             (
@@ -1651,6 +1722,59 @@ mod tests {
                 vec![vec!["short".to_owned()], vec!["PPO: swirl".to_owned()]]
             )
         );
+    }
+
+    #[test]
+    fn columns_whose_labels_do_not_fit_are_numbered_and_keyed_whole() {
+        // 40 long labels, two sharing their first 20 characters: cut short
+        // ("PPO trained on curr…") they named two columns alike.
+        let labels: Vec<String> = (0..40)
+            .map(|i| {
+                format!(
+                    "PPO trained on current_{} with a long descriptive tail {i}",
+                    if i % 2 == 0 { "v" } else { "h" }
+                )
+            })
+            .collect();
+        let panels: Vec<StripPanel> = (0..2)
+            .map(|p| StripPanel {
+                title: format!("panel {p}"),
+                y_label: "steps".into(),
+                columns: labels
+                    .iter()
+                    .map(|label| StripColumn {
+                        label: label.clone(),
+                        points: vec![("swirl".into(), 1.0 + p as f64)],
+                    })
+                    .collect(),
+            })
+            .collect();
+        let svg = strip_plot_svg(&panels);
+        assert_well_formed(&svg);
+        assert!(!svg.contains('…'), "nothing cut short");
+        for (i, label) in labels.iter().enumerate() {
+            let entry = format!("{}  {label}", i + 1);
+            assert_eq!(
+                svg.matches(&format!(">{entry}<")).count()
+                    + svg.matches(&format!(">\n{entry}\n<")).count(),
+                2,
+                "{entry}: in each panel's key"
+            );
+        }
+        // Wide enough for the longest entry.
+        let longest = labels
+            .iter()
+            .map(|l| text_width(&format!("40  {l}"), KEY_SIZE))
+            .max()
+            .unwrap();
+        let width: i32 = svg["<svg width=\"".len()..]
+            .split('"')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(width >= longest + 70 + 16, "{width} {longest}");
+        assert_eq!(svg, strip_plot_svg(&panels), "same input, same bytes");
     }
 
     #[test]
