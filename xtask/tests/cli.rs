@@ -1408,3 +1408,90 @@ fn a_run_whose_folder_or_files_are_removed_while_it_trains_stops_with_an_error()
         }
     }
 }
+
+/// The columns `docs/outputs.md` documents under each of its sections, in
+/// order (the first cell of each row of its tables).
+fn documented_columns() -> Vec<(String, Vec<String>)> {
+    let text = std::fs::read_to_string(workspace_root().join("docs/outputs.md")).unwrap();
+    let mut sections: Vec<(String, Vec<String>)> = Vec::new();
+    for line in text.lines() {
+        if let Some(title) = line.strip_prefix("## ") {
+            sections.push((title.to_owned(), Vec::new()));
+        } else if let Some(rest) = line.strip_prefix("| `")
+            && let Some((column, _)) = rest.split_once("` |")
+        {
+            sections.last_mut().unwrap().1.push(column.to_owned());
+        }
+    }
+    sections
+}
+
+/// The header row of a CSV file.
+fn header(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    text.lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect()
+}
+
+#[test]
+fn the_output_columns_are_those_documented() {
+    let dir = temp_dir("documented-columns");
+    let run = tiny_run(&dir);
+    let starts = dir.join("starts.csv");
+    std::fs::write(&starts, "x,y,vx,vy\n3.0,4.0,0.0,0.0\n").unwrap();
+    let episodes = dir.join("episodes");
+    let output = xtask(&[
+        "baseline",
+        "--disturbance",
+        "swirl",
+        "--starts",
+        starts.to_str().unwrap(),
+        "--episodes",
+        episodes.to_str().unwrap(),
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let plans = dir.join("plans.csv");
+    let output = xtask(&[
+        "oracle",
+        "--disturbance",
+        "zero",
+        "--starts",
+        starts.to_str().unwrap(),
+        "--out",
+        plans.to_str().unwrap(),
+        "--random-guesses",
+        "0",
+        "--max-iterations",
+        "1",
+    ]);
+    assert!(output.status.success(), "{output:?}");
+    let quick = workspace_root().join("results/quick");
+    let files = [
+        ("Training logs", run.join("log_vehicle.csv")),
+        ("Episodes", episodes.join("baseline_swirl.csv")),
+        ("The oracle's plans", plans),
+        ("Table 1", quick.join("table.csv")),
+        ("Robustness:", quick.join("robustness.csv")),
+        ("Robustness per field", quick.join("robustness_fields.csv")),
+    ];
+    let sections = documented_columns();
+    assert_eq!(sections.len(), files.len(), "{sections:?}");
+    for ((title, documented), (starts_with, file)) in sections.iter().zip(&files) {
+        assert!(title.starts_with(starts_with), "{title}");
+        let mut written = header(file);
+        // One column per family of the suite, documented as a pattern.
+        if let Some(at) = documented.iter().position(|c| c == "behind_<family>") {
+            let families = written
+                .iter()
+                .filter(|c| c.starts_with("behind_") && !c.starts_with("behind_oracle"))
+                .count();
+            assert!(families > 0, "{written:?}");
+            written.splice(at..at + families, ["behind_<family>".to_owned()]);
+        }
+        assert_eq!(&written, documented, "{title}: {}", file.display());
+    }
+}
