@@ -374,6 +374,17 @@ pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
             curve.max.len()
         );
     }
+    if panels.is_empty() {
+        // Said, where a blank image was linked as the curves.
+        return render(PANEL_W, 40, |root| {
+            draw_title(
+                root,
+                "No learned method, so no learning curves",
+                PANEL_W / 2,
+                40,
+            );
+        });
+    }
     let labels = names_in_order(
         panels
             .iter()
@@ -441,6 +452,21 @@ pub fn learning_curves_svg(panels: &[CurvePanel]) -> String {
                 .draw()
                 .expect("drawing to memory");
             let plot = chart.plotting_area();
+            let nothing = panel
+                .curves
+                .iter()
+                .all(|c| !c.mean.iter().copied().any(plottable));
+            if nothing {
+                // Empty axes are not a curve at 0..1.
+                let (xs, ys) = plot.get_pixel_range();
+                let style = font(12).pos(Pos::new(HPos::Center, VPos::Center));
+                root.draw_text(
+                    "no training episode ended",
+                    &style,
+                    ((xs.start + xs.end) / 2, (ys.start + ys.end) / 2),
+                )
+                .expect("drawing to memory");
+            }
             for curve in &panel.curves {
                 let color = palette(color_index(&labels, &curve.label));
                 let band_runs = runs(&curve.iterations, |i| {
@@ -1808,6 +1834,31 @@ mod tests {
             min,
             max,
         }
+    }
+
+    #[test]
+    fn learning_curves_say_when_there_are_none() {
+        // A blank image was linked as the curves.
+        let none = learning_curves_svg(&[]);
+        assert_well_formed(&none);
+        assert!(
+            none.contains("No learned method, so no learning curves"),
+            "{none}"
+        );
+        // Axes with nothing on them were read as curves at 0..1.
+        let empty = learning_curves_svg(&[CurvePanel {
+            title: "PPO on swirl".into(),
+            y_label: "training return".into(),
+            curves: vec![curve_through(&[f64::NAN, f64::NAN])],
+        }]);
+        assert_well_formed(&empty);
+        assert!(empty.contains("no training episode ended"), "{empty}");
+        let drawn = learning_curves_svg(&[CurvePanel {
+            title: "PPO on swirl".into(),
+            y_label: "training return".into(),
+            curves: vec![curve_through(&[-90.0, -80.0])],
+        }]);
+        assert!(!drawn.contains("no training episode ended"));
     }
 
     #[test]

@@ -679,13 +679,22 @@ pub fn render_results(
         ""
     };
     let readme = format!(
-        "# Results: profile `{name}`\n\nMade by `cargo xtask reproduce --config {file}` (tables and figures: `cargo xtask table --config {file}`) from the job results in `jobs/`. Seeds {seeds:?}; see the profile for the budgets.{authors}\n\n{paper}\n{honest}{robustness_section}\n## Figures\n\n- [Figure 1](figure1.svg): trajectories from the first {figure} test starts with mean actions (learned methods: the validation-best seed; the oracle dashed).\n- [Learning curves](learning_curves.svg): the vehicle's mean training return per iteration, mean over seeds with a min–max band.\n{robustness_figure}",
+        "# Results: profile `{name}`\n\nMade by `cargo xtask reproduce --config {file}` (tables and figures: `cargo xtask table --config {file}`) from the job results in `jobs/`. Seeds {seeds:?}; see the profile for the budgets.{authors}\n\n{paper}\n{honest}{robustness_section}\n## Figures\n\n- [Figure 1](figure1.svg): trajectories from the first {figure} test starts with mean actions (learned methods: the validation-best seed; the oracle dashed).\n- [Learning curves](learning_curves.svg): {curves}\n{robustness_figure}",
         name = profile.name,
         file = profile.file_label(),
         seeds = profile.seeds,
         paper = sweep.paper_markdown(),
         honest = sweep.honest_markdown(),
         figure = profile.figure_starts,
+        curves = if profile
+            .methods
+            .iter()
+            .any(|m| m.learns() && !m.is_imported())
+        {
+            "the vehicle's mean training return per iteration, mean over seeds with a min–max band."
+        } else {
+            "none: no method of the profile trains."
+        },
     );
     let mut files = vec![
         ("README.md", readme),
