@@ -1251,8 +1251,13 @@ fn planned<'a>(
 #[pyfunction]
 #[pyo3(signature = (observation, friction=0.5))]
 fn compensator_action(observation: Vec<f64>, friction: f64) -> PyResult<(f64, f64)> {
+    // The controller takes no `dt`, which does not enter it: the vehicle
+    // checked is one of a step short enough for every friction an
+    // environment takes (friction · dt ≤ 2), where the paper's 0.1 refused
+    // a friction over 20 that an environment of a shorter step accepts.
     let vehicle = EnvConfig {
         friction,
+        dt: 1e-3,
         ..EnvConfig::default()
     };
     let (state, past) = state_and_past(

@@ -220,11 +220,18 @@ def test_the_compensator_checks_its_friction():
     for friction, value in ((-1.0, "-1"), (1e300, "1e300")):
         with pytest.raises(ValueError, match=exact(f"compensator_action: friction must be in [0, 100] per second, got {value}")):
             underwater_nav.compensator_action(ESTIMATE, friction=friction)
-    # Under the paper's Δ = 0.1 s, k_f·Δ ≤ 2 (the Euler step's stability):
-    # at most 20 per second.
-    assert underwater_nav.compensator_action(ESTIMATE, friction=20.0)
-    with pytest.raises(ValueError, match=r"compensator_action: friction must be at most 2 / dt .*got 100"):
-        underwater_nav.compensator_action(ESTIMATE, friction=100.0)
+    # The controller takes no Δ, which does not enter it: every friction an
+    # environment takes is taken (one of 100 needs Δ ≤ 0.02 s there, and
+    # was refused here under the paper's 0.1 s).
+    for friction in (20.0, 100.0):
+        hx, hy = underwater_nav.compensator_action(ESTIMATE, friction=friction)
+        assert abs(hx * hx + hy * hy - 1.0) < 1e-12
+    env = underwater_nav.UnderwaterNavEnv(
+        "swirl", memory="estimate", config={"dt": 0.02, "friction": 100.0, "prior": "compensator"}
+    )
+    env.reset(seed=0)
+    observation, *_ = env.step((0.0, 0.0))
+    assert underwater_nav.compensator_action(observation, friction=100.0)
 
 
 # --- 7. committed job results -----------------------------------------------------

@@ -88,10 +88,10 @@ impl<'de> Visitor<'de> for FieldVisitor {
 
     fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<Field, A::Error> {
         let field: Field = Table::deserialize(de::value::MapAccessDeserializer::new(map))?.into();
-        // Sums validated their terms as they were read; this checks the rest.
-        if !matches!(field, Field::Sum(_)) {
-            field.validate().map_err(de::Error::custom)?;
-        }
+        // A sum too: its terms were each checked as they were read, but not
+        // its peak, the terms' strengths added (two constants of 60 passed
+        // here, and made commands that trust a read field panic).
+        field.validate().map_err(de::Error::custom)?;
         Ok(field)
     }
 
@@ -100,7 +100,9 @@ impl<'de> Visitor<'de> for FieldVisitor {
         while let Some(field) = seq.next_element::<Field>()? {
             fields.push(field);
         }
-        Ok(Field::Sum(fields))
+        let field = Field::Sum(fields);
+        field.validate().map_err(de::Error::custom)?;
+        Ok(field)
     }
 }
 
@@ -259,5 +261,27 @@ mod tests {
         let err = parse("disturbance = { kind = \"swirl\", b = \"strong\", x0 = 5, y0 = 1 }")
             .unwrap_err();
         assert!(err.contains("invalid type"), "{err}");
+    }
+
+    #[test]
+    fn a_sum_stronger_than_the_bound_is_refused_as_it_is_read() {
+        // Two constants of 60: each within the bound, their sum not. As a
+        // table of kind "sum" and as a list.
+        #[derive(Debug, serde::Deserialize)]
+        struct Holder {
+            #[allow(dead_code)]
+            disturbance: Field,
+        }
+        let term = "{ kind = \"constant\", a = 60.0, alpha = 0.0 }";
+        for text in [
+            format!("disturbance = {{ kind = \"sum\", fields = [{term}, {term}] }}\n"),
+            format!("disturbance = [{term}, {term}]\n"),
+        ] {
+            let err = toml::from_str::<Holder>(&text).unwrap_err().to_string();
+            assert!(err.contains("peak") && err.contains("120"), "{text}: {err}");
+        }
+        let within =
+            format!("disturbance = [{term}, {{ kind = \"constant\", a = 40.0, alpha = 0.0 }}]\n");
+        toml::from_str::<Holder>(&within).unwrap();
     }
 }

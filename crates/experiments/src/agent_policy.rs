@@ -31,6 +31,28 @@ pub fn evaluate_agent_episodes(
     evaluate(&mut AgentPolicy::new(agent, mode), starts, env, PAPER_GAMMA)
 }
 
+/// As [`evaluate_agent_episodes`], keeping no trajectory
+/// ([`crate::eval::evaluate_untraced`]): for summaries.
+pub fn evaluate_agent_outcomes(
+    agent: &ActorCritic,
+    starts: &[State],
+    env: &EnvConfig,
+    stochastic: bool,
+) -> Result<Vec<Episode>, RolloutError> {
+    let mode = if stochastic {
+        ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED)))
+    } else {
+        ActionMode::Deterministic
+    };
+    crate::eval::evaluate_untraced(
+        &mut AgentPolicy::new(agent, mode),
+        None,
+        starts,
+        env,
+        PAPER_GAMMA,
+    )
+}
+
 /// How a learned policy picks its action at evaluation.
 #[derive(Debug, Clone)]
 pub enum ActionMode {

@@ -37,8 +37,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::{ActionMode, AgentPolicy, EVAL_NOISE_SEED};
 use crate::eval::{
-    Baseline, Compensator, Disturber, Episode, Intercept, Outcomes, PAPER_GAMMA, Policy, evaluate,
-    evaluate_disturbed, mean_of,
+    Baseline, Compensator, Disturber, Episode, Intercept, Outcomes, PAPER_GAMMA, Policy,
+    evaluate_disturbed, evaluate_untraced, mean_of,
 };
 
 /// The attacker's action: one angle.
@@ -565,11 +565,10 @@ pub fn attack(
     let noise = vehicle_noise(EVAL_NOISE_SEED);
     let score = |disturber: Option<&mut dyn Disturber>| -> Result<Outcomes, String> {
         let mut vehicle = target.policy(noise);
-        let episodes: Vec<Episode> = match disturber {
-            None => evaluate(vehicle.as_mut(), starts, &env, PAPER_GAMMA),
-            Some(d) => evaluate_disturbed(vehicle.as_mut(), d, starts, &env, PAPER_GAMMA),
-        }
-        .map_err(|e| format!("attack, scoring: {e}"))?;
+        // Lengths alone: no trajectory kept.
+        let episodes: Vec<Episode> =
+            evaluate_untraced(vehicle.as_mut(), disturber, starts, &env, PAPER_GAMMA)
+                .map_err(|e| format!("attack, scoring: {e}"))?;
         Ok(Outcomes::of(&episodes))
     };
     let budget = config.budget;

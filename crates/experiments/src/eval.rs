@@ -429,6 +429,21 @@ pub fn evaluate_disturbed<P: Policy + ?Sized, D: Disturber + ?Sized>(
     run_episodes(policy, Some(disturber), starts, config, gamma, true)
 }
 
+/// As [`evaluate`] (with `disturber`: [`evaluate_disturbed`]), the same
+/// episodes bit for bit, keeping no trajectory (an episode's `trajectory`
+/// holds its start only, its `actions` nothing): for what needs their
+/// lengths and returns alone. A trajectory is 48 bytes a step, which under
+/// a long `max_episode_steps` grew to gigabytes.
+pub fn evaluate_untraced<P: Policy + ?Sized>(
+    policy: &mut P,
+    disturber: Option<&mut dyn Disturber>,
+    starts: &[State],
+    config: &EnvConfig,
+    gamma: f64,
+) -> Result<Vec<Episode>, RolloutError> {
+    run_episodes(policy, disturber, starts, config, gamma, false)
+}
+
 fn run_episodes<P: Policy + ?Sized, D: Disturber + ?Sized>(
     policy: &mut P,
     mut disturber: Option<&mut D>,
@@ -743,6 +758,54 @@ mod tests {
                 "{model:?}"
             );
         }
+    }
+
+    #[test]
+    fn untraced_episodes_are_the_traced_ones_without_their_paths() {
+        // Summaries and attacks kept every step's state and action (48
+        // bytes a step): gigabytes under a long `max_episode_steps`.
+        let starts = paper_test_starts();
+        let config = EnvConfig::with_disturbance(Field::named("swirl").unwrap());
+        let traced = evaluate(&mut Baseline, &starts, &config, PAPER_GAMMA).unwrap();
+        let untraced =
+            evaluate_untraced(&mut Baseline, None, &starts, &config, PAPER_GAMMA).unwrap();
+        let mut push = crate::attack::AwayFromGoal { budget: 0.5 };
+        let pushed =
+            evaluate_disturbed(&mut Baseline, &mut push, &starts, &config, PAPER_GAMMA).unwrap();
+        let mut push = crate::attack::AwayFromGoal { budget: 0.5 };
+        let pushed_untraced = evaluate_untraced(
+            &mut Baseline,
+            Some(&mut push),
+            &starts,
+            &config,
+            PAPER_GAMMA,
+        )
+        .unwrap();
+        for (full, bare) in traced
+            .iter()
+            .zip(&untraced)
+            .chain(pushed.iter().zip(&pushed_untraced))
+        {
+            assert_eq!(
+                (full.start, full.length, full.reached),
+                (bare.start, bare.length, bare.reached)
+            );
+            assert_eq!(
+                full.discounted_return.to_bits(),
+                bare.discounted_return.to_bits()
+            );
+            assert_eq!(
+                full.undiscounted_return.to_bits(),
+                bare.undiscounted_return.to_bits()
+            );
+            assert!(
+                full.trajectory.len() > 1 && bare.trajectory.len() <= 1 && bare.actions.is_empty()
+            );
+        }
+        assert_ne!(
+            traced.iter().map(|e| e.length).collect::<Vec<_>>(),
+            pushed.iter().map(|e| e.length).collect::<Vec<_>>()
+        );
     }
 
     #[test]

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::agent_policy::EVAL_NOISE_SEED;
 use crate::attack::{AttackConfig, Target};
 use crate::eval::Outcomes;
-use crate::eval::{PAPER_GAMMA, evaluate};
+use crate::eval::{PAPER_GAMMA, evaluate_untraced};
 use crate::suite::Suite;
 
 /// The `[robustness]` section of a profile.
@@ -107,7 +107,7 @@ pub fn suite_outcomes(
         .map(|field| {
             let config = env.under(field.disturbance.clone());
             let mut policy = target.policy(noise_seed);
-            evaluate(policy.as_mut(), &starts, &config, PAPER_GAMMA)
+            evaluate_untraced(policy.as_mut(), None, &starts, &config, PAPER_GAMMA)
                 .map(|episodes| Outcomes::of(&episodes))
                 .map_err(|e| format!("suite field {}: {e}", field.name))
         })

@@ -21,7 +21,7 @@ use ppo::{ActorCritic, IterationLog, PpoConfig, TrainError, Trainer};
 use rarl::{NatureConfig, RarlTrainer};
 use serde::{Deserialize, Serialize};
 
-use crate::agent_policy::evaluate_agent_episodes;
+use crate::agent_policy::evaluate_agent_outcomes;
 use crate::eval::{EvalSummary, PAPER_GAMMA};
 use crate::starts::paper_test_starts;
 
@@ -334,7 +334,7 @@ pub fn evaluate_agent(
         .map(|(name, field)| {
             let config = env.under(field.clone());
             let run = |stochastic| {
-                evaluate_agent_episodes(agent, starts, &config, stochastic)
+                evaluate_agent_outcomes(agent, starts, &config, stochastic)
                     .map(|episodes| EvalSummary::of(&episodes))
                     .map_err(|e| format!("evaluation on {name}: {e}"))
             };

@@ -397,10 +397,14 @@ impl fmt::Display for TrainError {
                 quantity,
                 value,
             } => {
-                let player = player.map_or(String::new(), |p| format!("{p} "));
+                // "in the vehicle player's update: the policy's log-std ..." (the
+                // player's name glued to the quantity read "vehicle the
+                // policy's log-std").
+                let player =
+                    player.map_or(String::new(), |p| format!(" in the {p} player's update"));
                 write!(
                     f,
-                    "training diverged at iteration {iteration}: {player}{quantity} is {value}"
+                    "training diverged at iteration {iteration}{player}: {quantity} is {value}"
                 )
             }
             TrainError::Io { path, source } => write!(f, "{}: {source}", path.display()),

@@ -254,7 +254,7 @@ fn divergence_names_the_player() {
     let err = trainer.iterate().unwrap_err();
     assert_eq!(
         err.to_string(),
-        "training diverged at iteration 1: nature policy loss is NaN"
+        "training diverged at iteration 1 in the nature player's update: policy loss is NaN"
     );
 }
 
