@@ -23,12 +23,12 @@ pub fn evaluate_agent_episodes(
     env: &EnvConfig,
     stochastic: bool,
 ) -> Result<Vec<Episode>, RolloutError> {
-    let mode = if stochastic {
-        ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED)))
-    } else {
-        ActionMode::Deterministic
-    };
-    evaluate(&mut AgentPolicy::new(agent, mode), starts, env, PAPER_GAMMA)
+    evaluate(
+        &mut AgentPolicy::new(agent, ActionMode::evaluation(stochastic)),
+        starts,
+        env,
+        PAPER_GAMMA,
+    )
 }
 
 /// As [`evaluate_agent_episodes`], keeping no trajectory
@@ -39,13 +39,8 @@ pub fn evaluate_agent_outcomes(
     env: &EnvConfig,
     stochastic: bool,
 ) -> Result<Vec<Episode>, RolloutError> {
-    let mode = if stochastic {
-        ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED)))
-    } else {
-        ActionMode::Deterministic
-    };
     crate::eval::evaluate_untraced(
-        &mut AgentPolicy::new(agent, mode),
+        &mut AgentPolicy::new(agent, ActionMode::evaluation(stochastic)),
         None,
         starts,
         env,
@@ -60,6 +55,18 @@ pub enum ActionMode {
     Deterministic,
     /// A sample from it, drawn from this RNG (the authors' protocol).
     Stochastic(Box<ChaCha8Rng>),
+}
+
+impl ActionMode {
+    /// The evaluation's: the mean, or, if `stochastic`, samples with noise
+    /// from [`EVAL_NOISE_SEED`].
+    pub fn evaluation(stochastic: bool) -> ActionMode {
+        if stochastic {
+            ActionMode::Stochastic(Box::new(ChaCha8Rng::seed_from_u64(EVAL_NOISE_SEED)))
+        } else {
+            ActionMode::Deterministic
+        }
+    }
 }
 
 /// An [`ActorCritic`] as a [`Policy`]: observations are cast to `f32` (and
