@@ -1495,3 +1495,50 @@ fn the_output_columns_are_those_documented() {
         assert_eq!(&written, documented, "{title}: {}", file.display());
     }
 }
+
+#[test]
+fn a_profile_outside_the_current_folder_is_named_alike_however_spelled() {
+    // Its README quoted the path as typed, so `table --check` failed on
+    // another spelling of the same file.
+    let dir = temp_dir("outside-profile");
+    let work = dir.join("work");
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let root = workspace_root();
+    std::fs::copy(
+        root.join("configs/paper-swirl.toml"),
+        elsewhere.join("paper-swirl.toml"),
+    )
+    .unwrap();
+    copy_dir(
+        &root.join("results/paper-swirl"),
+        &work.join("results/paper-swirl"),
+    );
+    let table = |config: &str, check: bool| {
+        let mut args = vec!["table", "--config", config];
+        if check {
+            args.push("--check");
+        }
+        Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(&args)
+            .current_dir(&work)
+            .output()
+            .unwrap()
+    };
+    let absolute = elsewhere.join("paper-swirl.toml");
+    let output = table(absolute.to_str().unwrap(), false);
+    assert!(output.status.success(), "{output:?}");
+    for spelling in [
+        "../elsewhere/paper-swirl.toml",
+        "./../elsewhere/./paper-swirl.toml",
+    ] {
+        let output = table(spelling, true);
+        assert!(output.status.success(), "{spelling}: {output:?}");
+    }
+    let readme = std::fs::read_to_string(work.join("results/paper-swirl/README.md")).unwrap();
+    let canonical = std::fs::canonicalize(&absolute).unwrap();
+    assert!(
+        readme.contains(&format!("--config {}", canonical.display())),
+        "{readme}"
+    );
+}

@@ -358,13 +358,21 @@ impl Profile {
         let Some(file) = &self.file else {
             return format!("configs/{}.toml", self.name);
         };
-        let relative = std::env::current_dir()
+        // Relative to the current folder if it is inside it, else absolute:
+        // both canonical, so that every spelling of one file (`../x/p.toml`,
+        // `/abs/x/p.toml`) labels it alike (the README quotes it, and
+        // `table --check` compared the spellings).
+        let canonical = std::fs::canonicalize(file).ok();
+        let cwd = std::env::current_dir()
             .ok()
-            .and_then(|cwd| {
-                let absolute = std::path::absolute(file).ok()?;
-                Some(absolute.strip_prefix(&cwd).ok()?.to_owned())
-            })
-            .unwrap_or_else(|| file.clone());
+            .and_then(|cwd| std::fs::canonicalize(cwd).ok());
+        let relative = match (canonical, cwd) {
+            (Some(file), Some(cwd)) => match file.strip_prefix(&cwd) {
+                Ok(inside) => inside.to_owned(),
+                Err(_) => file,
+            },
+            _ => file.clone(),
+        };
         let tidy: PathBuf = relative
             .components()
             .filter(|c| !matches!(c, std::path::Component::CurDir))
