@@ -1363,7 +1363,14 @@ fn a_run_whose_folder_or_files_are_removed_while_it_trains_stops_with_an_error()
         ),
         (
             "folder",
-            |run| std::fs::remove_dir_all(run).unwrap(),
+            // Moved away at once, then removed: removed file by file, the
+            // run could see its config gone before its lock, and say so
+            // instead (CI saw it once).
+            |run| {
+                let gone = run.with_extension("gone");
+                std::fs::rename(run, &gone).unwrap();
+                std::fs::remove_dir_all(gone).unwrap();
+            },
             "was removed or replaced while in use",
         ),
     ];
