@@ -1363,9 +1363,7 @@ fn a_run_whose_folder_or_files_are_removed_while_it_trains_stops_with_an_error()
         ),
         (
             "folder",
-            // Moved away at once, then removed: removed file by file, the
-            // run could see its config gone before its lock, and say so
-            // instead (CI saw it once).
+            // Moved away at once, then removed.
             |run| {
                 let gone = run.with_extension("gone");
                 std::fs::rename(run, &gone).unwrap();
@@ -1406,7 +1404,21 @@ fn a_run_whose_folder_or_files_are_removed_while_it_trains_stops_with_an_error()
         let output = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert_eq!(output.status.code(), Some(1), "{what}: {stderr}");
-        assert!(stderr.contains(message), "{what}: {stderr}");
+        // A folder removed between two of an iteration's checks is found
+        // missing by the next: its lock's, its config's, or its log's, each
+        // message true of it (CI saw all three).
+        let found = if what == "folder" {
+            [
+                message,
+                "config.toml was removed",
+                "the run's log was removed",
+            ]
+            .iter()
+            .any(|m| stderr.contains(m))
+        } else {
+            stderr.contains(message)
+        };
+        assert!(found, "{what}: {stderr}");
         // Nothing was made again.
         match what {
             "folder" => assert!(!run.exists(), "{what}: the folder was made again"),
