@@ -619,18 +619,22 @@ fn train_then_eval_round_trip() {
             before.iter().any(|(name, _)| name == "log_vehicle.csv"),
             "{before:?}"
         );
-        let mut args = vec![
-            "train",
-            "--config",
-            config.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-            "--resume",
-        ];
-        args.extend(extra.iter().copied());
-        let output = xtask(&args);
-        assert!(output.status.success(), "{output:?}");
+        // `train --resume` of the run in `dir` with its settings.
+        let resume = |dir: &Path| {
+            let mut args = vec![
+                "train",
+                "--config",
+                config.to_str().unwrap(),
+                "--out",
+                dir.to_str().unwrap(),
+                "--quiet",
+                "--resume",
+            ];
+            args.extend(extra.iter().copied());
+            let output = xtask(&args);
+            assert!(output.status.success(), "{output:?}");
+        };
+        resume(&out);
         assert_eq!(
             folder_files(&out),
             before,
@@ -668,18 +672,7 @@ fn train_then_eval_round_trip() {
         );
         // Resumed with its settings, it starts over and ends as the run that
         // never stopped.
-        let mut args = vec![
-            "train",
-            "--config",
-            config.to_str().unwrap(),
-            "--out",
-            early.to_str().unwrap(),
-            "--quiet",
-            "--resume",
-        ];
-        args.extend(extra.iter().copied());
-        let output = xtask(&args);
-        assert!(output.status.success(), "{output:?}");
+        resume(&early);
         for file in ["checkpoint.json", "config.toml", "summary.json"] {
             assert_eq!(
                 std::fs::read(early.join(file)).unwrap(),

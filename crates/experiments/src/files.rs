@@ -201,11 +201,7 @@ pub fn is_housekeeping(name: &str) -> bool {
 /// ([`is_housekeeping`]), if there is one: a folder holding only a lock or
 /// a killed writer's temporaries is as good as empty.
 pub(crate) fn own_file_in(dir: &Path) -> Result<Option<String>, String> {
-    Ok(std::fs::read_dir(dir)
-        .map_err(|e| format!("{}: {e}", dir.display()))?
-        .flatten()
-        .map(|entry| entry.file_name().to_string_lossy().into_owned())
-        .find(|name| !is_housekeeping(name)))
+    Ok(own_files_in(dir)?.into_iter().next())
 }
 
 /// The names of the files in `dir` that are more than housekeeping
