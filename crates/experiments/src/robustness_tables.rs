@@ -466,6 +466,25 @@ impl<'a> RobustnessResults<'a> {
                 );
             }
         }
+        // A method none of whose seeds is attacked has no row above: say so,
+        // rather than leave it out unnoticed.
+        let unattacked: Vec<String> = self
+            .rows
+            .iter()
+            .filter(|row| {
+                !attacks
+                    .iter()
+                    .any(|a| a.method == row.method && a.trained_on == row.trained_on)
+            })
+            .map(|row| markdown_cell(&row.title))
+            .collect();
+        if !unattacked.is_empty() {
+            let _ = write!(
+                text,
+                "\nNot attacked, as `robustness.attack_seeds` lists none of their seeds: {}.\n",
+                unattacked.join("; ")
+            );
+        }
         text
     }
 

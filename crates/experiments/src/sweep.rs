@@ -948,7 +948,14 @@ mod tests {
             (
                 "figure_starts = 2",
                 "figure_starts = 1000",
-                "`figure_starts` must be at most 100",
+                "`figure_starts` must be in [1, 100]",
+            ),
+            // No trajectory: Figure 1 was drawn empty, and the README said
+            // it shows "the first 0 test starts".
+            (
+                "figure_starts = 2",
+                "figure_starts = 0",
+                "`figure_starts` must be in [1, 100]",
             ),
             // A variant may not take a built-in method's name, nor go
             // unchecked because no method uses it.
@@ -971,6 +978,59 @@ mod tests {
                 .unwrap_err();
             assert!(err.contains(expected), "{to}: {err}");
         }
+    }
+
+    #[test]
+    fn a_profile_lacks_a_ppo_section_only_when_none_of_its_methods_trains_with_it() {
+        let dir = Path::new("tests/data");
+        // The tiny profile's sections, cut out one at a time.
+        let section = |name: &str| {
+            let start = TINY.find(&format!("[{name}]\n")).unwrap();
+            let end = start + TINY[start..].find("target_kl = 0.0\n").unwrap() + 16;
+            TINY[start..end].to_owned()
+        };
+        let without = |name: &str| TINY.replace(&section(name), "");
+        for (name, user) in [
+            ("ppo", "method `ppo`"),
+            ("robust", "method `robust_memory`"),
+        ] {
+            let err = Profile::parse(&without(name), "tiny", dir).unwrap_err();
+            assert!(
+                err.contains(&format!(
+                    "{user} trains with `[{name}]`, which the profile lacks"
+                )),
+                "{err}"
+            );
+        }
+        // A variant based on it needs it too.
+        let err = Profile::parse(
+            &without("robust").replace(
+                "\"ppo\", \"robust_memory\", \"dr_state_action\", \"rarl_angle\"",
+                "\"ppo\"",
+            ),
+            "tiny",
+            dir,
+        )
+        .unwrap_err();
+        assert!(
+            err.contains("`[variants.rarl_angle]` (base = \"robust\") trains with `[robust]`"),
+            "{err}"
+        );
+        // A profile of controllers needs neither (it was refused for want of
+        // `[ppo]`); an empty section takes the defaults on purpose.
+        let controllers = without("ppo").replace(&section("robust"), "").replace(
+            "\"ppo\", \"robust_memory\", \"dr_state_action\", \"rarl_angle\", ",
+            "",
+        );
+        let variants = controllers.find("[variants.").unwrap();
+        let controllers = &controllers[..variants];
+        let profile = Profile::parse(controllers, "tiny", dir).unwrap();
+        assert_eq!(profile.methods, [Method::Baseline, Method::Oracle]);
+        let empty = without("ppo").replace("[validation]", "[ppo]\n[validation]");
+        assert_eq!(
+            Profile::parse(&empty, "tiny", dir).unwrap().ppo,
+            ppo::PpoConfig::default()
+        );
     }
 
     #[test]

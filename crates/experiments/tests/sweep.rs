@@ -1106,3 +1106,54 @@ fn a_run_resumed_under_its_lock_keeps_no_temporary_of_a_killed_writer() {
         |files: &[(String, Vec<u8>)]| files.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
     assert_eq!(names(&after), names(&before));
 }
+
+#[test]
+fn methods_that_no_listed_seed_attacks_are_named_beside_the_attack_table() {
+    // `attack_seeds = []`: the baseline is attacked, no learned agent is.
+    // PPO's row was left out of the attack table without a word.
+    let text = TINY
+        .replace("seeds = [0, 1]", "seeds = [0]")
+        .replace(
+            "disturbances = [\"swirl\", \"constant\"]",
+            "disturbances = [\"swirl\"]",
+        )
+        .replace(
+            "\"ppo\", \"robust_memory\", \"dr_state_action\", \"rarl_angle\", ",
+            "\"ppo\", ",
+        )
+        .replace("attack_seeds = [1]", "attack_seeds = []");
+    let profile = Profile::parse(&text, "tiny", Path::new("tests/data")).unwrap();
+    assert_eq!(
+        profile.methods,
+        [Method::Ppo, Method::Baseline, Method::Oracle]
+    );
+    let root = temp_root("unattacked");
+    let all = jobs(&profile);
+    assert!(
+        run_sweep(
+            &SweepPaths::new(&root, &profile),
+            &profile,
+            &all,
+            1,
+            false,
+            true
+        )
+        .unwrap()
+        .is_empty()
+    );
+    let files = tables(&root, &profile);
+    let readme = &files
+        .iter()
+        .find(|(name, _)| *name == "README.md")
+        .unwrap()
+        .1;
+    let attack = &readme[readme
+        .find("### Under attack")
+        .expect("the baseline is attacked")..];
+    assert!(attack.contains("| Baseline |"), "{attack}");
+    assert!(
+        attack
+            .contains("Not attacked, as `robustness.attack_seeds` lists none of their seeds: PPO"),
+        "{attack}"
+    );
+}

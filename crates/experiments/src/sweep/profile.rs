@@ -188,6 +188,16 @@ pub enum Base {
     Robust,
 }
 
+impl Base {
+    /// The profile's section of this base, as written in TOML.
+    pub fn section(self) -> &'static str {
+        match self {
+            Base::Ppo => "ppo",
+            Base::Robust => "robust",
+        }
+    }
+}
+
 /// A learned method of the profile's own, `[variants.<name>]`:
 ///
 /// ```toml
@@ -312,10 +322,14 @@ pub struct Profile {
     /// The environment of every job (its disturbance must be `zero`: jobs set it).
     #[serde(default)]
     pub env: EnvConfig,
-    /// PPO's config for the `ppo` method (its seed is replaced by each job's).
+    /// PPO's config for the `ppo` method and the variants based on it (its
+    /// seed is replaced by each job's). A profile none of whose methods
+    /// trains with it may leave it out (`PpoConfig`'s defaults then); one
+    /// that needs it is refused without it ([`Profile::parse`]).
+    #[serde(default)]
     pub ppo: PpoConfig,
-    /// PPO's config for both players of the robust methods (may be left out
-    /// by a profile without them; `PpoConfig`'s defaults then).
+    /// PPO's config for both players of the robust methods and the variants
+    /// based on it; left out as `[ppo]` may be.
     #[serde(default)]
     pub robust: PpoConfig,
     /// The oracle's options.
@@ -382,12 +396,47 @@ impl Profile {
 
     /// Parses and validates the text of a profile; `origin` names it in
     /// errors, and files it names are read relative to `base_dir`.
+    ///
+    /// A profile whose methods train with `[ppo]` or `[robust]` must hold
+    /// that section: its defaults, taken unnoticed, are not what a quick
+    /// profile means (an empty section takes them on purpose).
     pub fn parse(text: &str, origin: &str, base_dir: &Path) -> Result<Profile, String> {
         let mut profile: Profile =
             toml::from_str(text).map_err(|e| crate::files::toml_error(origin, text, &e))?;
         profile.base_dir = base_dir.to_owned();
+        let table: toml::Table =
+            toml::from_str(text).map_err(|e| crate::files::toml_error(origin, text, &e))?;
+        for base in [Base::Ppo, Base::Robust] {
+            let section = base.section();
+            if let Some(user) = profile.trains_with(base)
+                && !table.contains_key(section)
+            {
+                let defaults = PpoConfig::default();
+                return Err(format!(
+                    "{origin}: {user} trains with `[{section}]`, which the profile lacks: add the section (an empty `[{section}]` takes the defaults, {} iterations of {} environments × {} steps)",
+                    defaults.iterations, defaults.n_envs, defaults.n_steps
+                ));
+            }
+        }
         profile.validate().map_err(|e| format!("{origin}: {e}"))?;
         Ok(profile)
+    }
+
+    /// The first method (or variant) that trains with `base`'s section, as
+    /// an error names it.
+    fn trains_with(&self, base: Base) -> Option<String> {
+        let method = self.methods.iter().find(|m| match m {
+            Method::Ppo => base == Base::Ppo,
+            Method::RobustMemory | Method::Robust => base == Base::Robust,
+            _ => false,
+        });
+        if let Some(method) = method {
+            return Some(format!("method `{}`", method.name()));
+        }
+        self.variants
+            .iter()
+            .find(|(_, v)| v.base == base)
+            .map(|(name, _)| format!("`[variants.{name}]` (base = \"{}\")", base.section()))
     }
 
     /// A file the profile names, relative to its folder.
@@ -424,9 +473,9 @@ impl Profile {
             ));
         }
         let test_starts = paper_test_starts().len();
-        if self.figure_starts > test_starts {
+        if !(1..=test_starts).contains(&self.figure_starts) {
             return Err(format!(
-                "`figure_starts` must be at most {test_starts} (the test starts), got {}",
+                "`figure_starts` must be in [1, {test_starts}] (Figure 1's trajectories, from the first test starts), got {}",
                 self.figure_starts
             ));
         }
