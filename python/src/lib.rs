@@ -30,7 +30,7 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
-use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyIndexError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyList, PyString, PyTuple};
 use serde::Deserialize;
@@ -1038,6 +1038,32 @@ impl PyBatchEnv {
     /// The steps taken in each environment's current episode.
     fn steps<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u32>> {
         PyArray1::from_slice(py, self.batch.steps())
+    }
+
+    /// Every vehicle's state, `n_envs × 4`, rows `(x, y, v_x, v_y)` (after a
+    /// step, an ended episode's row is the next one's start).
+    fn states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let n_envs = self.batch.n_envs();
+        let values: Vec<f64> = (0..n_envs)
+            .flat_map(|i| self.batch.state(i).to_array())
+            .collect();
+        Array2::from_shape_vec((n_envs, 4), values)
+            .expect("four values an environment")
+            .into_pyarray(py)
+    }
+
+    /// The disturbance `(d_x, d_y)` of environment `env`'s current field at
+    /// `(x, y)` (the drawn one under domain randomisation); `IndexError` for
+    /// an environment the batch does not hold.
+    fn disturbance_at(&self, env: usize, x: f64, y: f64) -> PyResult<(f64, f64)> {
+        let n_envs = self.batch.n_envs();
+        if env >= n_envs {
+            return Err(PyIndexError::new_err(format!(
+                "BatchEnv.disturbance_at: environment {env} is not in the batch of {n_envs}"
+            )));
+        }
+        let [dx, dy] = self.batch.field(env).at(x, y);
+        Ok((dx, dy))
     }
 }
 

@@ -72,15 +72,14 @@ def test_a_render_mode_not_supported_is_refused_as_an_argument_sb3_then_leaves_o
     # SB3's make_vec_env(env_id) and PPO("MlpPolicy", env_id) ask for
     # render_mode="rgb_array" and, on a TypeError alone, make the
     # environment again without it; a ValueError stopped them. The single
-    # env and the attacker render rgb_array (test_render.py); the vector
-    # env renders nothing, and "human" none of them (Gymnasium's make
-    # shows the rgb_array frames for it, through pygame's HumanRendering).
+    # env, the attacker and the vector env render rgb_array
+    # (test_render.py), and "human" none of them (Gymnasium's make shows
+    # the rgb_array frames for it, through pygame's HumanRendering).
     from underwater_nav import AttackerEnv, UnderwaterNavVectorEnv, baseline_action
 
     refused = [
         (lambda **kw: UnderwaterNavEnv("swirl", **kw), "human"),
         (lambda **kw: AttackerEnv(baseline_action, "swirl", **kw), "human"),
-        (lambda **kw: UnderwaterNavVectorEnv(2, "swirl", **kw), "rgb_array"),
         (lambda **kw: UnderwaterNavVectorEnv(2, "swirl", **kw), "human"),
     ]
     for make, mode in refused:

@@ -147,3 +147,76 @@ def test_a_path_far_outside_the_view_or_not_finite_is_drawn_to_the_edge_or_left_
         assert frame.shape == (64, 64, 3)
     # The first segment runs to the right edge.
     assert has_colour(frame, _PATH)[:, -1].any()
+
+
+def test_the_vector_env_renders_each_environment_as_gymnasiums_sync_vector_env_does():
+    # Domain randomisation (a field an episode) and short episodes: frames
+    # after same-step autoresets, each under its own environment's field.
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    from underwater_nav import UnderwaterNavVectorEnv
+
+    n, seed = 3, 11
+    kwargs = {
+        "disturbance": None,
+        "memory": "estimate",
+        "config": {"randomized_disturbance": {}, "max_episode_steps": 20, "goal_radius": 2.0},
+    }
+    ours = UnderwaterNavVectorEnv(n, **kwargs, render_mode="rgb_array")
+    theirs = SyncVectorEnv(
+        [lambda i=i: UnderwaterNavEnv(**kwargs, stream=i, render_mode="rgb_array") for i in range(n)],
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )
+    assert ours.render_mode == theirs.render_mode == "rgb_array"
+    assert ours.metadata["render_modes"] == ["rgb_array"] and ours.metadata["render_fps"] == 10
+    ours.reset(seed=seed)
+    theirs.reset(seed=[seed] * n)
+    rng = np.random.default_rng(5)
+    endings = compared = 0
+    for step in range(70):
+        actions = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
+        _, _, terminated, truncated, _ = ours.step(actions)
+        theirs.step(actions)
+        endings += int((terminated | truncated).sum())
+        # Not every step: a frame asked for after several steps draws them all.
+        if rng.random() < 0.4 or step == 69:
+            frames = ours.render()
+            assert isinstance(frames, tuple) and len(frames) == n
+            for mine, its in zip(frames, theirs.render()):
+                assert mine.shape == (FRAME_SIZE, FRAME_SIZE, 3) and mine.dtype == np.uint8
+                assert np.array_equal(mine, its)
+            compared += 1
+    assert endings > n and compared > 10
+    # 600 steps unrendered: the steps are handed to the frames every 256,
+    # several episodes ending meanwhile.
+    for _ in range(600):
+        actions = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
+        ours.step(actions)
+        theirs.step(actions)
+    for mine, its in zip(ours.render(), theirs.render()):
+        assert np.array_equal(mine, its)
+    # Three environments, three pictures.
+    frames = ours.render()
+    assert not np.array_equal(frames[0], frames[1]) and not np.array_equal(frames[1], frames[2])
+    # A reset to given starts starts every picture again there.
+    starts = np.array([[3.0, 4.0, 0.0, 0.0], [-5.0, 1.0, 0.0, 0.0], [0.0, -6.0, 0.0, 0.0]])
+    ours.reset(options={"starts": starts})
+    for frame, (x, y, _, _) in zip(ours.render(), starts):
+        assert not has_colour(frame, _PATH).any()
+        row, column = pixel(x, y, UnderwaterNavEnv(**kwargs))
+        assert has_colour(frame, _VEHICLE)[row, column]
+
+
+def test_the_vector_env_made_by_make_vec_renders_and_without_a_mode_warns():
+    from underwater_nav import UnderwaterNavVectorEnv
+
+    envs = gym.make_vec(underwater_nav.ENV_ID, num_envs=2, disturbance="swirl", render_mode="rgb_array")
+    assert isinstance(envs.unwrapped, UnderwaterNavVectorEnv) and envs.render_mode == "rgb_array"
+    envs.reset(seed=0)
+    envs.step(np.zeros((2, 2), dtype=np.float32))
+    frames = envs.render()
+    assert len(frames) == 2 and all(has_colour(f, _VEHICLE).any() for f in frames)
+    plain = UnderwaterNavVectorEnv(2, "swirl")
+    plain.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode='rgb_array'"):
+        assert plain.render() is None

@@ -54,8 +54,11 @@ class Frames:
             raise ValueError(f"the view's half width must be finite and positive, got {view_half_width}")
         self.half_width = view_half_width
         self.goal_radius = goal_radius
-        self._canvas = np.full((size, size, 3), _BACKGROUND, dtype=np.uint8)
-        self._path: list[tuple[float, float]] = []
+        # Allocated when first drawn: a vector env holds one of these per
+        # environment, rendered or not.
+        self._canvas: NDArray[np.uint8] | None = None
+        # Points (x, y), as tuples or as lists.
+        self._path: list[tuple[float, float] | list[float]] = []
         # How many of the path's points are drawn on the canvas.
         self._drawn = 0
         # The episode's field, until its arrows are drawn.
@@ -103,11 +106,17 @@ class Frames:
         """The vehicle's position after a step."""
         self._path.append((x, y))
 
+    def extend(self, points: list[list[float]]) -> None:
+        """The vehicle's positions after several steps, ``[x, y]`` each."""
+        self._path.extend(points)
+
     def frame(self) -> NDArray[np.uint8]:
         """The current frame, ``(size, size, 3)`` ``uint8`` RGB."""
         if self._field is not None:
             self._draw_field(self._field)
             self._field = None
+        if self._canvas is None:
+            self._canvas = np.full((self.size, self.size, 3), _BACKGROUND, dtype=np.uint8)
         if not self._path:
             return self._canvas.copy()
         new = self._pixels(np.array(self._path[max(self._drawn - 1, 0) :], dtype=np.float64))

@@ -6,11 +6,13 @@ from __future__ import annotations
 import functools
 from typing import Any, Callable, TypeVar, NoReturn, cast
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
+from .render import RENDER_FPS, Frames, view_half_width
 from .envs import (
     Closed,
     action_space,
@@ -28,6 +30,10 @@ has starts; the Rust ``BatchEnv`` binding's bound)."""
 
 
 _Method = TypeVar("_Method", bound=Callable[..., Any])
+
+# Under a render mode, the steps recorded between two hand-overs to the
+# environments' frames (`UnderwaterNavVectorEnv._record`).
+_FLUSH_EVERY = 256
 
 # PyO3's messages when a call finds the Rust batch in use (a step runs
 # without the GIL, so another thread may call in meanwhile).
@@ -88,6 +94,14 @@ class UnderwaterNavVectorEnv(VectorEnv):
 
     No step is ever spent on a reset, so there is no ``reset_mask`` option.
 
+    ``render_mode="rgb_array"``: :meth:`render` returns one frame an
+    environment, each the frame its single env (``UnderwaterNavEnv(stream=i)``
+    seeded alike) would draw, as ``SyncVectorEnv`` does; the frame after a
+    step that ended an episode is the next episode's first (same-step
+    autoreset), so an ended episode's last segment is not drawn, as
+    Gymnasium's vector ``RecordVideo`` warns. A step records each position
+    only; the drawing waits for :meth:`render`.
+
     Seeding: ``reset(seed=s)`` makes environment ``i`` draw its starts from
     the Rust ``env_rng(s, i)`` (stream ``i`` of seed ``s``), exactly as
     ``UnderwaterNavEnv(stream=i)`` after ``reset(seed=s)``, whatever
@@ -115,15 +129,28 @@ class UnderwaterNavVectorEnv(VectorEnv):
         dtype: Any = np.float64,
         render_mode: str | None = None,
     ) -> None:
-        refuse_render_mode(render_mode)
+        refuse_render_mode(render_mode, ("rgb_array",))
         check_num_envs(num_envs)
         self.config = make_config(disturbance, memory, config)
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {self.dtype}")
         self.num_envs = int(num_envs)
-        self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": []}
-        self.render_mode = None
+        self.metadata = {
+            "autoreset_mode": AutoresetMode.SAME_STEP,
+            "render_modes": ["rgb_array"],
+            "render_fps": RENDER_FPS,
+        }
+        self.render_mode = render_mode
+        self._frames = (
+            [Frames(view_half_width(self.config), self.config.goal_radius) for _ in range(self.num_envs)]
+            if render_mode == "rgb_array"
+            else None
+        )
+        # Under the render mode, the positions and episode starts of the
+        # steps not yet handed to `_frames` (`_record`, `_flush`).
+        self._positions: list[np.ndarray] = []
+        self._started: list[np.ndarray] = []
         self.single_observation_space = observation_space(self.config, self.dtype)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -159,15 +186,62 @@ class UnderwaterNavVectorEnv(VectorEnv):
                 )
             # The Rust side refuses a non-finite start before changing anything.
             observations = self._batch.reset_to(starts, seed)
-            super().reset(seed=seed)
-            self._reset_once = True
-            return observations, {}
-        # The batch first: a reset it refuses (another thread's step) leaves
-        # `np_random` as it was too.
-        observations = self._batch.reset(seed)
+        else:
+            # The batch first: a reset it refuses (another thread's step)
+            # leaves `np_random` as it was too.
+            observations = self._batch.reset(seed)
         super().reset(seed=seed)
         self._reset_once = True
+        self._record(None)
         return observations, {}
+
+    def _record(self, started: np.ndarray | None) -> None:
+        """Under a render mode, each environment's position: a new episode's
+        start where ``started`` is set (everywhere if it is ``None``, after
+        a reset), a step of its path elsewhere. Kept as arrays, and handed
+        to each environment's frames every ``_FLUSH_EVERY`` steps or when a
+        frame is asked for, so that a step costs no Python loop over the
+        environments."""
+        if self._frames is None:
+            return
+        self._positions.append(self._batch.states()[:, :2])
+        self._started.append(np.ones(self.num_envs, dtype=bool) if started is None else started)
+        if len(self._positions) >= _FLUSH_EVERY:
+            self._flush()
+
+    def _flush(self) -> None:
+        """Hands the recorded steps to each environment's frames: from its
+        latest episode start among them, if any (its earlier ones would not
+        be drawn), else all of them."""
+        if self._frames is None or not self._positions:
+            return
+        positions = np.stack(self._positions)
+        started = np.stack(self._started)
+        self._positions, self._started = [], []
+        count = len(positions)
+        last_start = np.where(started.any(axis=0), count - 1 - np.argmax(started[::-1], axis=0), -1)
+        batch = self._batch
+        for i, frames in enumerate(self._frames):
+            first = int(last_start[i])
+            if first >= 0:
+                x, y = positions[first, i].tolist()
+                # The environment's field now is its latest episode's.
+                frames.start(functools.partial(batch.disturbance_at, i), x, y)
+            frames.extend(positions[first + 1 :, i].tolist())
+
+    @_one_thread_at_a_time
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One frame an environment, each ``(480, 480, 3)`` ``uint8`` RGB,
+        under ``render_mode="rgb_array"``; ``None`` (with Gymnasium's
+        warning) without a render mode. Each environment keeps its own
+        canvas (0.7 MB) once it is drawn."""
+        if self._frames is None:
+            gym.logger.warn(
+                "UnderwaterNavVectorEnv.render: no render mode was given; make the env with render_mode='rgb_array'"
+            )
+            return None
+        self._flush()
+        return tuple(frames.frame() for frames in self._frames)
 
     @_one_thread_at_a_time
     def step(
@@ -187,6 +261,8 @@ class UnderwaterNavVectorEnv(VectorEnv):
         observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
             actions, pushes=pushes, disturbances=disturbances
         )
+        if self._frames is not None:
+            self._record(np.zeros(self.num_envs, dtype=bool) if ended is None else ended)
         if final_obs is None or ended is None:
             return observations, rewards, terminated, truncated, {}
         infos: dict[str, Any] = {
