@@ -878,20 +878,24 @@ fn job_files_stay_in_their_folders_and_never_share_a_name() {
         );
     }
     // A file beside a profile whose folder's name is not UTF-8 is refused,
-    // not looked for from the current folder.
-    let odd = root.join(<std::ffi::OsStr as std::os::unix::ffi::OsStrExt>::from_bytes(b"n\xffu"));
-    std::fs::create_dir_all(&odd).unwrap();
-    std::fs::write(odd.join("f.toml"), field).unwrap();
-    let text = TINY.replace(
-        "disturbances = [\"swirl\", \"constant\"]",
-        "disturbances = [\"f.toml\"]",
-    );
-    let err = Profile::parse(&text, "tiny", &odd).unwrap_err();
-    assert!(
-        err.contains("disturbance `f.toml`: its path beside the profile")
-            && err.contains("is not UTF-8"),
-        "{err}"
-    );
+    // not looked for from the current folder (such names are Unix's).
+    #[cfg(unix)]
+    {
+        let odd =
+            root.join(<std::ffi::OsStr as std::os::unix::ffi::OsStrExt>::from_bytes(b"n\xffu"));
+        std::fs::create_dir_all(&odd).unwrap();
+        std::fs::write(odd.join("f.toml"), field).unwrap();
+        let text = TINY.replace(
+            "disturbances = [\"swirl\", \"constant\"]",
+            "disturbances = [\"f.toml\"]",
+        );
+        let err = Profile::parse(&text, "tiny", &odd).unwrap_err();
+        assert!(
+            err.contains("disturbance `f.toml`: its path beside the profile")
+                && err.contains("is not UTF-8"),
+            "{err}"
+        );
+    }
     // The authors' names are theirs; a title is one line.
     let err = Profile::parse(
         &TINY.replace("dr_state_action", "authors_dr"),

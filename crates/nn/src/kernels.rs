@@ -81,6 +81,7 @@ pub(crate) fn simd_kernel<K: Kernel>(len: usize, kernel: K) -> K::Output {
 }
 
 /// The shortest loop that [`simd`] runs at AVX-512.
+#[cfg(target_arch = "x86_64")]
 const AVX512_MIN_LEN: usize = 64;
 
 /// Whether the processor has the AVX-512 subsets [`with_avx512`] enables

@@ -297,6 +297,7 @@ mod tests {
         assert_eq!(f64_cases, 20, "f64 shapes");
     }
 
+    #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_portable_dot_product_is_the_vectorised_one() {
         let mut rng = ChaCha8Rng::seed_from_u64(41);
@@ -304,7 +305,6 @@ mod tests {
             let x: Vec<f32> = values(k, &mut rng);
             let w: Vec<f32> = values(k * 16, &mut rng);
             let portable: Vec<f32> = w.chunks_exact(k).map(|c| dot_groups(c, &x)).collect();
-            #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2")
                 && std::arch::is_x86_feature_detected!("fma")
             {
