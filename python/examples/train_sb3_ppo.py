@@ -13,8 +13,8 @@ and run from the repository root:
 
 Two ways to hand the environment to SB3:
 
-- ``--vec-env batch`` (default): :class:`UnderwaterNavSB3VecEnv` below, an
-  SB3 ``VecEnv`` over the Rust-backed ``UnderwaterNavVectorEnv``: one call
+- ``--vec-env batch`` (default): ``underwater_nav.sb3.UnderwaterNavSB3VecEnv``,
+  an SB3 ``VecEnv`` over the Rust-backed ``UnderwaterNavVectorEnv``: one call
   per step for all environments. SB3's own VecEnv API also resets an ended
   environment in the same step and hands back its last observation as
   ``infos[i]["terminal_observation"]``, with ``infos[i]["TimeLimit.truncated"]``
@@ -34,76 +34,19 @@ import argparse
 import csv
 import math
 from pathlib import Path
-from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecMonitor
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 import underwater_nav
-from underwater_nav import UnderwaterNavEnv, UnderwaterNavVectorEnv, baseline_action
+from underwater_nav import UnderwaterNavEnv, baseline_action
+from underwater_nav.sb3 import UnderwaterNavSB3VecEnv
 
 REPO = Path(__file__).resolve().parents[2]
 PAPER_TEST_STARTS = REPO / "crates" / "experiments" / "data" / "paper_test_starts.csv"
 PAPER_GAMMA = 0.9999
-
-
-class UnderwaterNavSB3VecEnv(VecEnv):
-    """An SB3 ``VecEnv`` backed by the Rust ``BatchEnv`` (through
-    :class:`underwater_nav.UnderwaterNavVectorEnv`), float32 observations.
-
-    Seeding: SB3 gives environment ``i`` the seed ``seed + i``; the batch
-    takes one seed (``seed``, environment ``i`` on its RNG stream ``i``),
-    so only the first is used.
-    """
-
-    def __init__(self, num_envs: int, **env_kwargs: Any) -> None:
-        # Before VecEnv.__init__, which asks get_attr("render_mode").
-        self.vector = UnderwaterNavVectorEnv(num_envs, dtype=np.float32, **env_kwargs)
-        super().__init__(num_envs, self.vector.single_observation_space, self.vector.single_action_space)
-        self._actions: np.ndarray | None = None
-
-    def reset(self) -> np.ndarray:
-        seed = self._seeds[0]
-        observations, _ = self.vector.reset(seed=seed)
-        self._reset_seeds()
-        self._reset_options()
-        return observations
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = actions
-
-    def step_wait(self) -> VecEnvStepReturn:
-        observations, rewards, terminated, truncated, info = self.vector.step(self._actions)
-        dones = terminated | truncated
-        # SB3 wants one dict per environment; only the ended ones carry data.
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        if info:
-            final_obs = info["final_obs"]
-            for i in np.flatnonzero(dones):
-                infos[i]["terminal_observation"] = final_obs[i]
-                infos[i]["TimeLimit.truncated"] = bool(truncated[i])
-        return observations, rewards.astype(np.float32), dones, infos
-
-    def close(self) -> None:
-        self.vector.close()
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(self.vector, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        # One batch holds every environment: an attribute is set for all.
-        setattr(self.vector, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
-        method = getattr(self.vector, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
 
 
 def read_starts(path: Path) -> list[tuple[float, float, float, float]]:

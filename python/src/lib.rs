@@ -1054,14 +1054,16 @@ impl PyBatchEnv {
 
     /// The disturbance `(d_x, d_y)` of environment `env`'s current field at
     /// `(x, y)` (the drawn one under domain randomisation); `IndexError` for
-    /// an environment the batch does not hold.
-    fn disturbance_at(&self, env: usize, x: f64, y: f64) -> PyResult<(f64, f64)> {
+    /// an environment the batch does not hold, `TypeError` or `ValueError`
+    /// for what is no environment number (a bool, a float, a negative).
+    fn disturbance_at(&self, env: &Bound<'_, PyAny>, x: f64, y: f64) -> PyResult<(f64, f64)> {
         let n_envs = self.batch.n_envs();
-        if env >= n_envs {
+        let index = crate::convert::whole_number(env, "BatchEnv.disturbance_at: env")?;
+        let Some(env) = usize::try_from(index).ok().filter(|&i| i < n_envs) else {
             return Err(PyIndexError::new_err(format!(
-                "BatchEnv.disturbance_at: environment {env} is not in the batch of {n_envs}"
+                "BatchEnv.disturbance_at: environment {index} is not in the batch of {n_envs}"
             )));
-        }
+        };
         let [dx, dy] = self.batch.field(env).at(x, y);
         Ok((dx, dy))
     }

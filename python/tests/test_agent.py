@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -87,18 +88,12 @@ def test_the_promoted_agent_in_still_water_replays_the_attacks_unpushed_row(pape
     # The Rust attack's "none" row scores the agent in its own environment
     # in still water with mean actions; the analytic attack (replayed in
     # test_attack.py) costs it steps.
+    # As the Rust attack acts: one call a step on the episodes still
+    # running (a loop of one observation at a time may end an episode a
+    # step apart: a one-row product rounds otherwise).
     loaded = agent(PROMOTED)
     record = job(PROMOTED)["robustness"]["attack"]
-    env = loaded.make_env("zero")
-    lengths, reached = [], []
-    for start in paper_starts:
-        observation, _ = env.reset(options={"start": start})
-        steps, terminated, truncated = 0, False, False
-        while not (terminated or truncated):
-            observation, reward, terminated, truncated, _ = env.step(loaded.act(observation))
-            steps -= int(reward)
-        lengths.append(steps)
-        reached.append(terminated)
+    lengths, reached = episodes_from(loaded, loaded.make_vec(len(paper_starts), "zero"), np.array(paper_starts))
     assert lengths == record["none"]["lengths"] and reached == record["none"]["reached"]
     assert sum(record["analytic"]["lengths"]) > sum(lengths)
 
@@ -306,3 +301,35 @@ def test_files_that_hold_no_agent_are_refused_naming_the_file(tmp_path):
             Agent.load("/dev/zero")
     # AgentError is a ValueError.
     assert issubclass(AgentError, ValueError)
+
+
+def test_a_sampler_acts_in_its_agents_environment_and_a_foreign_one_is_warned_of():
+    # A sampler was taken for a plain policy: the default environment, no
+    # prior, every episode timed out without a word.
+    suite = Suite.load(REPO / "crates" / "experiments" / "tests" / "data" / "tiny_suite.toml")
+    loaded = agent(PROMOTED)
+    sampled = suite.evaluate(loaded, sampled=True)
+    # `sampled=True` draws each field afresh; one sampler goes on through
+    # the fields, so its first field is the same.
+    first = next(iter(sampled))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert suite.evaluate(loaded.sampler())[first] == sampled[first]
+        attacker = underwater_nav.AttackerEnv(loaded.sampler())
+    assert attacker.vehicle.config == loaded.config("zero")
+    # A config in place of its own replaces what its action means: where it
+    # observes as many values, it ran without a word. Warned, naming the
+    # keys.
+    other = {key: value for key, value in loaded.env_config.to_dict().items() if key != "disturbance"}
+    other["residual_scale"] = 0.125
+    for run in (
+        lambda: suite.evaluate(loaded, config=other),
+        lambda: suite.evaluate(loaded.sampler(), config=other),
+        lambda: underwater_nav.AttackerEnv(loaded, config=other),
+    ):
+        with pytest.warns(UserWarning, match="trained with residual_scale = 0.0625.*has residual_scale = 0.125"):
+            run()
+    # Its own config under another field: no warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        suite.evaluate(loaded, config=loaded.config("swirl"))

@@ -144,8 +144,10 @@ def test_an_attacker_against_an_agent_puts_it_in_its_own_environment():
         env.reset(seed=3)
     for _ in range(5):
         assert np.array_equal(attacker.step([0.25])[0], explicit.step([0.25])[0])
-    # Given a memory or config, the attacker's environment is that one.
-    assert "prior" not in AttackerEnv(agent, memory="state").vehicle.config.to_toml()
+    # Given a memory or config, the attacker's environment is that one, with
+    # a warning when the agent's actions mean something else there.
+    with pytest.warns(UserWarning, match="trained with memory = \\{'history': 3\\}, prior = "):
+        assert "prior" not in AttackerEnv(agent, memory="state").vehicle.config.to_toml()
 
 
 # --- 5. seeds ----------------------------------------------------------------

@@ -220,3 +220,100 @@ def test_the_vector_env_made_by_make_vec_renders_and_without_a_mode_warns():
     plain.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode='rgb_array'"):
         assert plain.render() is None
+
+
+def test_a_render_from_another_thread_during_a_step_is_refused_and_changes_nothing():
+    # A render is Python through and through: it was not refused, and raced
+    # the step's recording (frames wrong, or a step failing after it moved).
+    import sys
+    import threading
+
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    from underwater_nav import UnderwaterNavVectorEnv
+
+    n = 2
+    kwargs = {"disturbance": "constant", "config": {"max_episode_steps": 15}}
+    ours = UnderwaterNavVectorEnv(n, **kwargs, render_mode="rgb_array")
+    theirs = SyncVectorEnv(
+        [lambda i=i: UnderwaterNavEnv(**kwargs, stream=i, render_mode="rgb_array") for i in range(n)],
+        autoreset_mode=AutoresetMode.SAME_STEP,
+    )
+    ours.reset(seed=4)
+    theirs.reset(seed=[4] * n)
+    rng = np.random.default_rng(8)
+    taken: list[np.ndarray] = []
+    refused = {"step": 0, "render": 0}
+    done = threading.Event()
+
+    def stepping() -> None:
+        for _ in range(3000):
+            actions = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
+            try:
+                ours.step(actions)
+            except RuntimeError as err:
+                assert "in use by another thread" in str(err)
+                refused["step"] += 1
+                continue
+            taken.append(actions)
+        done.set()
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        thread = threading.Thread(target=stepping)
+        thread.start()
+        while not done.is_set():
+            try:
+                ours.render()
+            except RuntimeError as err:
+                assert "in use by another thread" in str(err)
+                refused["render"] += 1
+        thread.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert sum(refused.values()) > 0, refused
+    for actions in taken:
+        theirs.step(actions)
+    for mine, its in zip(ours.render(), theirs.render()):
+        assert np.array_equal(mine, its)
+
+
+@pytest.mark.parametrize("rendered_first", [False, True])
+def test_a_closed_env_releases_its_simulator_and_refuses_to_render(rendered_first):
+    # A field not yet drawn held the simulator past close(), and a render
+    # after it worked or not by what had been drawn.
+    import sys
+
+    from underwater_nav import UnderwaterNavVectorEnv
+
+    for env, inner in (
+        (UnderwaterNavVectorEnv(3, "swirl", render_mode="rgb_array"), "_batch"),
+        (UnderwaterNavEnv("swirl", render_mode="rgb_array"), "_env"),
+    ):
+        env.reset(seed=1)
+        if rendered_first:
+            env.render()
+        env.reset(seed=2)
+        simulator = getattr(env, inner)
+        before = sys.getrefcount(simulator)
+        env.close()
+        # Only `simulator` and the call's argument are left.
+        assert sys.getrefcount(simulator) == 2 < before, type(env).__name__
+        with pytest.raises(RuntimeError, match="is closed"):
+            env.render()
+
+
+def test_the_vector_envs_field_of_one_environment_is_read_by_its_index():
+    from underwater_nav import UnderwaterNavVectorEnv
+
+    envs = UnderwaterNavVectorEnv(3, config={"randomized_disturbance": {}})
+    observations, _ = envs.reset(seed=0)
+    batch = envs._batch
+    # Domain randomisation: a field an environment.
+    fields = [batch.disturbance_at(i, 1.0, 2.0) for i in range(3)]
+    assert len(set(fields)) == 3
+    assert np.array_equal(batch.states(), observations[:, :4])
+    for bad, error in ((3, IndexError), (10**30, ValueError), (-1, ValueError), (1.0, TypeError), (True, TypeError)):
+        with pytest.raises(error, match="BatchEnv.disturbance_at"):
+            batch.disturbance_at(bad, 0.0, 0.0)

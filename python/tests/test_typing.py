@@ -5,6 +5,7 @@ package type-checks under ``mypy --strict`` against them (it is marked
 
 from __future__ import annotations
 
+import importlib.util
 import re
 import subprocess
 import sys
@@ -25,7 +26,13 @@ def run(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 def test_the_stubs_of_the_rust_extension_match_it(tmp_path: Path) -> None:
     # Every class, function, method, parameter, default and constant of the
     # compiled module is in the stub, and nothing else.
-    result = run(["mypy.stubtest", "--concise", "--mypy-config-file", "/dev/null", "underwater_nav"], tmp_path)
+    args = ["mypy.stubtest", "--concise", "--mypy-config-file", "/dev/null", "underwater_nav"]
+    if importlib.util.find_spec("stable_baselines3") is None:
+        # `underwater_nav.sb3` cannot be imported without SB3 (it says so).
+        allowlist = tmp_path / "allowlist.txt"
+        allowlist.write_text("underwater_nav.sb3\n")
+        args += ["--allowlist", str(allowlist)]
+    result = run(args, tmp_path)
     assert result.returncode == 0, result.stdout + result.stderr
 
 

@@ -21,6 +21,7 @@ environment adds it to the controller's heading (weighed by
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any
 
 import numpy as np
@@ -133,6 +134,56 @@ class Agent:
 
     def __repr__(self) -> str:
         return repr(self._agent)
+
+
+# The keys of an environment that say what an agent observes and what its
+# action means: under others, its observations or actions mean something else.
+_ACTING_KEYS = (
+    "memory",
+    "probes",
+    "prior",
+    "residual_scale",
+    "clip_residual",
+    "observe_memory",
+    "replan_every",
+    "replan_on_misfit",
+)
+
+
+def own_config(policy: object) -> _core.EnvConfig | None:
+    """The environment a trained policy acts in: an :class:`Agent`'s
+    ``env_config``, or its sampler's agent's; ``None`` for any other
+    policy."""
+    if isinstance(policy, Agent):
+        return policy.env_config
+    if isinstance(policy, Sampler):
+        return policy.agent.env_config
+    return None
+
+
+def warn_unless_its_own(policy: object, config: _core.EnvConfig, where: str) -> None:
+    """Warns (``UserWarning``) when a trained policy is to act in an
+    environment that differs from its own in what it observes or what its
+    action means (:data:`_ACTING_KEYS`): a memory or config given for an
+    agent replaces its own whole, prior included, and the episodes then run
+    without error but mean nothing."""
+    own = own_config(policy)
+    if own is None:
+        return
+    mine, given = own.to_dict(), config.to_dict()
+    differ = [key for key in _ACTING_KEYS if mine.get(key) != given.get(key)]
+    if differ:
+
+        def shown(table: dict[str, Any]) -> str:
+            return ", ".join(f"{key} = {table[key]!r}" if key in table else f"{key} unset" for key in differ)
+
+        warnings.warn(
+            f"{where}: the agent was trained with {shown(mine)}, but the environment given has "
+            f"{shown(given)}, so its observations or actions mean something else there; leave "
+            "memory and config out to run it in its own environment, or pass agent.config(field)",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 __all__ = ["EVAL_NOISE_SEED", "Agent", "AgentError", "Sampler"]

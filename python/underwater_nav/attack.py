@@ -20,7 +20,7 @@ from gymnasium import spaces
 
 from . import _core
 from .adversary import NATURE_BUDGET, angle_push
-from .agent import Agent
+from .agent import own_config, warn_unless_its_own
 from .envs import UnderwaterNavEnv, check_seed, real, refuse_copy, refuse_render_mode
 from .render import RENDER_FPS
 
@@ -73,11 +73,14 @@ class AttackerEnv(gym.Env):
         budget = real(budget, "budget")
         if not (np.isfinite(budget) and 0.0 <= budget <= MAX_BUDGET):
             raise ValueError(f"budget {budget} must be in [0, {MAX_BUDGET}] (the thrust is 1), as `cargo xtask attack` takes it")
-        if config is None and memory is None and isinstance(vehicle_policy, Agent):
-            # Not `env_config` itself: that holds the field it was trained on.
-            config = vehicle_policy.config("zero" if disturbance is None else disturbance)
+        own = own_config(vehicle_policy)
+        if config is None and memory is None and own is not None:
+            # An agent's, or its sampler's agent's, own environment; not
+            # `env_config` itself, which holds the field it was trained on.
+            config = own.under("zero" if disturbance is None else disturbance)
             disturbance = None
         self.vehicle = UnderwaterNavEnv(disturbance, memory, config, stream=stream, render_mode=render_mode)
+        warn_unless_its_own(vehicle_policy, self.vehicle.config, "AttackerEnv")
         self.render_mode = render_mode
         self.vehicle_policy = vehicle_policy
         self.budget = budget

@@ -76,7 +76,12 @@ class Closed:
         self._name = name
 
     def __getattr__(self, attribute: str) -> NoReturn:
-        raise RuntimeError(f"{self._name} is closed (close() released its simulator): make another")
+        raise closed_error(self._name)
+
+
+def closed_error(name: str) -> RuntimeError:
+    """What a closed environment's every use raises (:class:`Closed`)."""
+    return RuntimeError(f"{name} is closed (close() released its simulator): make another")
 
 
 def refuse_copy(env: Any) -> NoReturn:
@@ -238,6 +243,8 @@ class UnderwaterNavEnv(gym.Env):
                 "UnderwaterNavEnv.render: no render mode was given; make the env with render_mode='rgb_array'"
             )
             return None
+        if isinstance(self._env, Closed):
+            raise closed_error(type(self).__name__)
         return self._frames.frame()
 
     @property
@@ -257,8 +264,11 @@ class UnderwaterNavEnv(gym.Env):
     def close(self) -> None:
         """Releases the simulator (:class:`Closed`): any later use raises
         ``RuntimeError``; closing again does nothing."""
-        # Closed stands in for the simulator: every use of it raises.
+        # Closed stands in for the simulator: every use of it raises. A
+        # field not yet drawn holds the simulator: dropped.
         self._env = cast(_core.NavEnv, Closed(type(self).__name__))
+        if self._frames is not None:
+            self._frames.forget()
         super().close()
 
     def __copy__(self) -> NoReturn:

@@ -110,6 +110,11 @@ class Frames:
         """The vehicle's positions after several steps, ``[x, y]`` each."""
         self._path.extend(points)
 
+    def forget(self) -> None:
+        """Drops the episode's field before it is drawn (it may hold the
+        simulator: :meth:`start`'s ``field_at``)."""
+        self._field = None
+
     def frame(self) -> NDArray[np.uint8]:
         """The current frame, ``(size, size, 3)`` ``uint8`` RGB."""
         if self._field is not None:
@@ -158,3 +163,69 @@ def _disk(image: NDArray[np.uint8], centre: NDArray[np.float64], radius: float, 
     rs, cs = np.mgrid[low_r:high_r, low_c:high_c]
     inside = (cs - column) ** 2 + (rs - row) ** 2 <= radius**2
     image[rs[inside], cs[inside]] = colour
+
+
+class Trails:
+    """The frames of a vector env's environments: each environment's path in
+    its current episode, all of them in one array, recorded by a step at
+    the cost of a few array operations whatever the number of environments
+    (:meth:`record`); each environment's :class:`Frames` is made, and
+    handed its path, only when frames are asked for (:meth:`frames`).
+
+    Memory: 16 bytes an environment a step of the longest episode running
+    (1.6 KB an environment at the default 101-step limit), and once drawn a
+    canvas of 0.7 MB an environment."""
+
+    def __init__(self, num_envs: int, view_half_width: float, goal_radius: float) -> None:
+        self.num_envs = num_envs
+        self._view = (view_half_width, goal_radius)
+        # Point k of environment i's current episode: `_points[k, i]`.
+        self._points = np.zeros((16, num_envs, 2), dtype=np.float64)
+        self._lengths = np.zeros(num_envs, dtype=np.int64)
+        # A count of each environment's episodes, and the episode (and how
+        # many of its points) each environment's frames were last given.
+        self._episodes = np.zeros(num_envs, dtype=np.int64)
+        self._shown = np.full(num_envs, -1, dtype=np.int64)
+        self._given = np.zeros(num_envs, dtype=np.int64)
+        self._frames: list[Frames] | None = None
+        self._columns = np.arange(num_envs)
+        # The most points an environment's episode holds (`_lengths.max()`).
+        self._longest = 0
+
+    def record(self, positions: NDArray[np.float64], started: NDArray[np.bool_] | None, reset: bool = False) -> None:
+        """Every environment's position ``(num_envs, 2)`` after a step or a
+        reset: the first of a new episode where ``started`` is set (every
+        environment after a ``reset``), the next of the path elsewhere
+        (everywhere if ``started`` is ``None``)."""
+        if reset:
+            self._lengths[:] = 0
+            self._episodes += 1
+            self._longest = 0
+        elif started is not None:
+            self._lengths[started] = 0
+            self._episodes[started] += 1
+            self._longest = int(self._lengths.max())
+        if self._longest >= len(self._points):
+            grown = np.zeros((2 * len(self._points), self.num_envs, 2), dtype=np.float64)
+            grown[: len(self._points)] = self._points
+            self._points = grown
+        self._points[self._lengths, self._columns] = positions
+        self._lengths += 1
+        self._longest += 1
+
+    def frames(self, field_of: Callable[[int], Callable[[float, float], tuple[float, float]]]) -> tuple[NDArray[np.uint8], ...]:
+        """Every environment's frame; ``field_of(i)`` is environment ``i``'s
+        current field (read for an episode its frames have not drawn yet)."""
+        if self._frames is None:
+            self._frames = [Frames(*self._view) for _ in range(self.num_envs)]
+        out = []
+        for i, frames in enumerate(self._frames):
+            length = int(self._lengths[i])
+            if self._shown[i] != self._episodes[i]:
+                x, y = self._points[0, i].tolist()
+                frames.start(field_of(i), x, y)
+                self._shown[i], self._given[i] = self._episodes[i], 1
+            frames.extend(self._points[int(self._given[i]) : length, i].tolist())
+            self._given[i] = length
+            out.append(frames.frame())
+        return tuple(out)

@@ -32,7 +32,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ._core import PAPER_DISTURBANCES, EnvConfig, read_input
-from .agent import Agent
+from .agent import Agent, own_config, warn_unless_its_own
 from .envs import check_seed, make_config
 from .vector import UnderwaterNavVectorEnv
 
@@ -237,8 +237,10 @@ class Suite:
         every field, seeded with ``EVAL_NOISE_SEED``, as in Rust)."""
         if sampled and not isinstance(policy, Agent):
             raise ValueError("sampled=True needs an Agent (it samples from agent.sampler(), afresh for every field)")
-        if config is None and memory is None and isinstance(policy, Agent):
-            config = policy.env_config
+        if config is None and memory is None:
+            # An agent's, or its sampler's agent's, own environment.
+            config = own_config(policy)
+        warn_unless_its_own(policy, make_config(None, memory, config), "Suite.evaluate")
         starts = self.starts(config, memory)
         outcomes: dict[str, Outcomes] = {}
         for name, disturbance in self.fields:

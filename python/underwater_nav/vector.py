@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 from typing import Any, Callable, TypeVar, NoReturn, cast
 
 import gymnasium as gym
@@ -12,9 +13,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
-from .render import RENDER_FPS, Frames, view_half_width
+from .render import RENDER_FPS, Trails, view_half_width
 from .envs import (
     Closed,
+    closed_error,
     action_space,
     check_seed,
     entropy_seed,
@@ -31,31 +33,37 @@ has starts; the Rust ``BatchEnv`` binding's bound)."""
 
 _Method = TypeVar("_Method", bound=Callable[..., Any])
 
-# Under a render mode, the steps recorded between two hand-overs to the
-# environments' frames (`UnderwaterNavVectorEnv._record`).
-_FLUSH_EVERY = 256
-
 # PyO3's messages when a call finds the Rust batch in use (a step runs
 # without the GIL, so another thread may call in meanwhile).
 _IN_USE = ("Already borrowed", "Already mutably borrowed")
 
 
 def _one_thread_at_a_time(method: _Method) -> _Method:
-    """Says plainly that the env was called from two threads at once, where
-    PyO3 says "Already borrowed": the call is refused and changes nothing."""
+    """Refuses a call made while another thread's call runs, and says so
+    plainly: the env's own lock, taken without waiting, and PyO3's "Already
+    borrowed" for a call that reaches the Rust batch anyway. The refused
+    call changes nothing."""
+
+    def in_use() -> RuntimeError:
+        return RuntimeError(
+            f"UnderwaterNavVectorEnv.{method.__name__}: the env is in use by another thread "
+            "(a step runs without the GIL); one vector env takes one call at a time: give each "
+            "thread its own env, or hold a lock around the calls"
+        )
 
     @functools.wraps(method)
     def checked(self: Any, *args: Any, **kwargs: Any) -> Any:
+        lock: threading.Lock = self._calls
+        if not lock.acquire(blocking=False):
+            raise in_use()
         try:
             return method(self, *args, **kwargs)
         except RuntimeError as err:
             if str(err) not in _IN_USE:
                 raise
-            raise RuntimeError(
-                f"UnderwaterNavVectorEnv.{method.__name__}: the env is in use by another thread "
-                "(a step runs without the GIL); one vector env takes one call at a time: give each "
-                "thread its own env, or hold a lock around the calls"
-            ) from None
+            raise in_use() from None
+        finally:
+            lock.release()
 
     return checked  # type: ignore[return-value]
 
@@ -142,15 +150,13 @@ class UnderwaterNavVectorEnv(VectorEnv):
             "render_fps": RENDER_FPS,
         }
         self.render_mode = render_mode
-        self._frames = (
-            [Frames(view_half_width(self.config), self.config.goal_radius) for _ in range(self.num_envs)]
+        self._trails = (
+            Trails(self.num_envs, view_half_width(self.config), self.config.goal_radius)
             if render_mode == "rgb_array"
             else None
         )
-        # Under the render mode, the positions and episode starts of the
-        # steps not yet handed to `_frames` (`_record`, `_flush`).
-        self._positions: list[np.ndarray] = []
-        self._started: list[np.ndarray] = []
+        # Held by every public call but close (`_one_thread_at_a_time`).
+        self._calls = threading.Lock()
         self.single_observation_space = observation_space(self.config, self.dtype)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -192,56 +198,31 @@ class UnderwaterNavVectorEnv(VectorEnv):
             observations = self._batch.reset(seed)
         super().reset(seed=seed)
         self._reset_once = True
-        self._record(None)
+        self._record(None, reset=True)
         return observations, {}
 
-    def _record(self, started: np.ndarray | None) -> None:
-        """Under a render mode, each environment's position: a new episode's
-        start where ``started`` is set (everywhere if it is ``None``, after
-        a reset), a step of its path elsewhere. Kept as arrays, and handed
-        to each environment's frames every ``_FLUSH_EVERY`` steps or when a
-        frame is asked for, so that a step costs no Python loop over the
-        environments."""
-        if self._frames is None:
-            return
-        self._positions.append(self._batch.states()[:, :2])
-        self._started.append(np.ones(self.num_envs, dtype=bool) if started is None else started)
-        if len(self._positions) >= _FLUSH_EVERY:
-            self._flush()
-
-    def _flush(self) -> None:
-        """Hands the recorded steps to each environment's frames: from its
-        latest episode start among them, if any (its earlier ones would not
-        be drawn), else all of them."""
-        if self._frames is None or not self._positions:
-            return
-        positions = np.stack(self._positions)
-        started = np.stack(self._started)
-        self._positions, self._started = [], []
-        count = len(positions)
-        last_start = np.where(started.any(axis=0), count - 1 - np.argmax(started[::-1], axis=0), -1)
-        batch = self._batch
-        for i, frames in enumerate(self._frames):
-            first = int(last_start[i])
-            if first >= 0:
-                x, y = positions[first, i].tolist()
-                # The environment's field now is its latest episode's.
-                frames.start(functools.partial(batch.disturbance_at, i), x, y)
-            frames.extend(positions[first + 1 :, i].tolist())
+    def _record(self, started: np.ndarray | None, reset: bool = False) -> None:
+        """Under a render mode, every environment's position, a new
+        episode's start where ``started`` is set (everywhere after a
+        ``reset``; nowhere if ``None``)."""
+        if self._trails is not None:
+            self._trails.record(self._batch.states()[:, :2], started, reset)
 
     @_one_thread_at_a_time
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One frame an environment, each ``(480, 480, 3)`` ``uint8`` RGB,
         under ``render_mode="rgb_array"``; ``None`` (with Gymnasium's
-        warning) without a render mode. Each environment keeps its own
-        canvas (0.7 MB) once it is drawn."""
-        if self._frames is None:
+        warning) without a render mode; ``RuntimeError`` once closed. Each
+        environment keeps its own canvas (0.7 MB) once it is drawn."""
+        if self.render_mode is None:
             gym.logger.warn(
                 "UnderwaterNavVectorEnv.render: no render mode was given; make the env with render_mode='rgb_array'"
             )
             return None
-        self._flush()
-        return tuple(frames.frame() for frames in self._frames)
+        if self._trails is None:
+            raise closed_error(type(self).__name__)
+        batch = self._batch
+        return self._trails.frames(lambda i: functools.partial(batch.disturbance_at, i))
 
     @_one_thread_at_a_time
     def step(
@@ -261,8 +242,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
         observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
             actions, pushes=pushes, disturbances=disturbances
         )
-        if self._frames is not None:
-            self._record(np.zeros(self.num_envs, dtype=bool) if ended is None else ended)
+        self._record(ended)
         if final_obs is None or ended is None:
             return observations, rewards, terminated, truncated, {}
         infos: dict[str, Any] = {
@@ -298,5 +278,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         """Releases the batch (:class:`underwater_nav.envs.Closed`): its
         memory is freed, and any later use raises ``RuntimeError``."""
-        # Closed stands in for the simulator: every use of it raises.
+        # Closed stands in for the simulator: every use of it raises. The
+        # frames go too (their canvases; a field not yet drawn holds the batch).
         self._batch = cast(_core.BatchEnv, Closed(type(self).__name__))
+        self._trails = None

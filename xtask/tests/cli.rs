@@ -564,6 +564,21 @@ fn train_then_eval_round_trip() {
         for file in ["attack.json", "attacker.json", "log_attacker.csv"] {
             assert!(report.join(file).exists(), "{algo}: no {file}");
         }
+        // The attacker is a network alone: evaluated as a vehicle, it is
+        // refused saying so (it said only "missing field `format`").
+        let output = xtask(&[
+            "eval",
+            "--checkpoint",
+            report.join("attacker.json").to_str().unwrap(),
+            "--disturbance",
+            "swirl",
+        ]);
+        let stderr = String::from_utf8(output.stderr).unwrap();
+        assert!(
+            !output.status.success()
+                && stderr.contains("it is a network alone, not a training checkpoint (an attacker"),
+            "{stderr}"
+        );
         // A second attack into the same folder is refused, before any work.
         let first = std::fs::read(report.join("attack.json")).unwrap();
         let output = attack(&report);

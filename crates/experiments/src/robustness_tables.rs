@@ -479,6 +479,9 @@ impl<'a> RobustnessResults<'a> {
             .map(|row| markdown_cell(&row.title))
             .collect();
         if !unattacked.is_empty() {
+            if attacks.is_empty() {
+                text.push_str("\n### Under attack\n\nNo method is attacked.\n");
+            }
             let _ = write!(
                 text,
                 "\nNot attacked, as `robustness.attack_seeds` lists none of their seeds: {}.\n",

@@ -996,9 +996,7 @@ mod tests {
         ] {
             let err = Profile::parse(&without(name), "tiny", dir).unwrap_err();
             assert!(
-                err.contains(&format!(
-                    "{user} trains with `[{name}]`, which the profile lacks"
-                )),
+                err.contains(&format!("{user} needs `[{name}]`, which the profile lacks")),
                 "{err}"
             );
         }
@@ -1013,7 +1011,7 @@ mod tests {
         )
         .unwrap_err();
         assert!(
-            err.contains("`[variants.rarl_angle]` (base = \"robust\") trains with `[robust]`"),
+            err.contains("`[variants.rarl_angle]` (base = \"robust\") needs `[robust]`"),
             "{err}"
         );
         // A profile of controllers needs neither (it was refused for want of

@@ -708,10 +708,23 @@ pub fn load_checkpoint(path: &Path) -> Result<Box<dyn Training>, String> {
     let bytes = disturbances::read_input(&file)
         .map_err(|e| format!("cannot read checkpoint {}: {e}", file.display()))?;
     let header: Header = serde_json::from_slice(&bytes).map_err(|e| {
-        format!(
-            "checkpoint {} refused: not a checkpoint ({e})",
-            file.display()
-        )
+        // A network alone (the attacker `attack --out` writes) has no
+        // format: say what it is rather than which key it lacks.
+        let network = serde_json::from_slice::<serde_json::Value>(&bytes)
+            .ok()
+            .is_some_and(|v| v.get("policy").is_some() && v.get("pi_params").is_some());
+        if network {
+            format!(
+                "checkpoint {} refused: it is a network alone, not a training checkpoint (an attacker, `attacker.json`, as `cargo xtask attack --out` writes it?): give a run directory or its `{}`",
+                file.display(),
+                run_files::CHECKPOINT
+            )
+        } else {
+            format!(
+                "checkpoint {} refused: not a checkpoint ({e})",
+                file.display()
+            )
+        }
     })?;
     let algo = match header.format.as_str() {
         ppo::CHECKPOINT_FORMAT => Algo::Ppo,

@@ -1160,4 +1160,23 @@ fn methods_that_no_listed_seed_attacks_are_named_beside_the_attack_table() {
             .contains("Not attacked, as `robustness.attack_seeds` lists none of their seeds: PPO"),
         "{attack}"
     );
+    // Without the baseline nothing is attacked: the line has its section
+    // still (it hung under the suite's tables).
+    let alone = Profile::parse(
+        &text.replace("\"ppo\", \"baseline\", ", "\"ppo\", "),
+        "tiny",
+        Path::new("tests/data"),
+    )
+    .unwrap();
+    assert_eq!(alone.methods, [Method::Ppo, Method::Oracle]);
+    let files = tables(&root, &alone);
+    let readme = &files
+        .iter()
+        .find(|(name, _)| *name == "README.md")
+        .unwrap()
+        .1;
+    assert!(
+        readme.contains("### Under attack\n\nNo method is attacked.\n\nNot attacked, as `robustness.attack_seeds` lists none of their seeds: PPO"),
+        "{readme}"
+    );
 }

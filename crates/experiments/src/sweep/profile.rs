@@ -413,7 +413,7 @@ impl Profile {
             {
                 let defaults = PpoConfig::default();
                 return Err(format!(
-                    "{origin}: {user} trains with `[{section}]`, which the profile lacks: add the section (an empty `[{section}]` takes the defaults, {} iterations of {} environments × {} steps)",
+                    "{origin}: {user} needs `[{section}]`, which the profile lacks: add the section (an empty `[{section}]` takes the defaults, {} iterations of {} environments × {} steps)",
                     defaults.iterations, defaults.n_envs, defaults.n_steps
                 ));
             }
@@ -422,8 +422,9 @@ impl Profile {
         Ok(profile)
     }
 
-    /// The first method (or variant) that trains with `base`'s section, as
-    /// an error names it.
+    /// The first method that trains with `base`'s section, or else the first
+    /// variant based on it (checked whether listed or not, as every
+    /// variant is), as an error names it.
     fn trains_with(&self, base: Base) -> Option<String> {
         let method = self.methods.iter().find(|m| match m {
             Method::Ppo => base == Base::Ppo,

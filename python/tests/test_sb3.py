@@ -1,0 +1,92 @@
+"""``underwater_nav.sb3``: SB3's ``VecEnv`` over the Rust batch, step for
+step SB3's own ``DummyVecEnv`` of single environments, and SB3's PPO
+learns on it. Skipped where stable-baselines3 is not installed (CI does
+not install torch); without it, importing the module says what it needs."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from underwater_nav import UnderwaterNavEnv, baseline_action
+
+
+def test_without_sb3_the_module_says_what_it_needs():
+    if importlib.util.find_spec("stable_baselines3") is not None:
+        pytest.skip("stable-baselines3 is installed")
+    result = subprocess.run(
+        [sys.executable, "-c", "import underwater_nav.sb3"], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 1
+    assert "underwater_nav.sb3 needs stable-baselines3 (pip install stable-baselines3)" in result.stderr
+
+
+def test_the_vec_env_steps_as_sb3s_dummy_vec_env_of_single_envs():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from underwater_nav.sb3 import UnderwaterNavSB3VecEnv
+
+    n, seed = 4, 21
+    kwargs = {"disturbance": "swirl", "memory": "estimate", "config": {"max_episode_steps": 60, "goal_radius": 2.0}}
+    ours = UnderwaterNavSB3VecEnv(n, **kwargs, seed=seed)
+    theirs = DummyVecEnv([lambda i=i: UnderwaterNavEnv(**kwargs, dtype=np.float32, stream=i) for i in range(n)])
+    # SB3 seeds environment i with seed + i; the batch takes one seed and
+    # gives environment i its stream i: the single envs are seeded alike.
+    theirs.seed(seed)
+    theirs._seeds = [seed] * n
+    assert ours.observation_space == theirs.observation_space
+    assert ours.action_space == theirs.action_space
+    assert np.array_equal(ours.reset(), theirs.reset())
+    rng = np.random.default_rng(2)
+    endings = truncations = 0
+    # Reset again, unseeded: each environment goes on from its RNG.
+    observations = ours.reset()
+    assert np.array_equal(observations, theirs.reset())
+    for _ in range(300):
+        # Mostly the baseline's heading, so that some episodes reach the goal.
+        actions = np.array([baseline_action(o) for o in observations], dtype=np.float32)
+        actions[rng.random(n) < 0.3] = rng.uniform(-1.0, 1.0, 2)
+        obs_a, rewards_a, dones_a, infos_a = ours.step(actions)
+        obs_b, rewards_b, dones_b, infos_b = theirs.step(actions)
+        assert obs_a.dtype == np.float32 and rewards_a.dtype == np.float32
+        assert np.array_equal(obs_a, obs_b) and np.array_equal(rewards_a, rewards_b)
+        assert np.array_equal(dones_a, dones_b)
+        for i in np.flatnonzero(dones_b):
+            assert np.array_equal(infos_a[i]["terminal_observation"], infos_b[i]["terminal_observation"])
+            assert infos_a[i]["TimeLimit.truncated"] == infos_b[i]["TimeLimit.truncated"]
+            truncations += infos_b[i]["TimeLimit.truncated"]
+        for i in np.flatnonzero(~dones_b):
+            assert infos_a[i] == {}
+        endings += int(dones_b.sum())
+        observations = obs_a
+    assert endings > n and 0 < truncations < endings
+    assert np.array_equal(ours.reset(), theirs.reset())
+    ours.close()
+
+
+def test_sb3s_ppo_learns_on_it_and_its_render_tiles_the_frames():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from underwater_nav.sb3 import UnderwaterNavSB3VecEnv
+
+    venv = VecMonitor(UnderwaterNavSB3VecEnv(4, disturbance="current_h", render_mode="rgb_array", seed=0))
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=512)
+    # VecMonitor saw episodes end (128 steps an environment, past the time limit).
+    assert len(model.ep_info_buffer) > 0
+    image = venv.render(mode="rgb_array")
+    assert image.shape == (960, 960, 3) and image.dtype == np.uint8
+    # SB3's per-environment reset options are refused, naming the batch's own.
+    inner = venv.venv
+    inner.set_options({"start": (1.0, 2.0, 0.0, 0.0)})
+    with pytest.raises(ValueError, match="options are not supported.*'starts'"):
+        inner.reset()
+    venv.close()
