@@ -57,20 +57,53 @@ def test_the_vec_env_steps_as_sb3s_dummy_vec_env_of_single_envs():
         assert obs_a.dtype == np.float32 and rewards_a.dtype == np.float32
         assert np.array_equal(obs_a, obs_b) and np.array_equal(rewards_a, rewards_b)
         assert np.array_equal(dones_a, dones_b)
-        for i in np.flatnonzero(dones_b):
-            assert np.array_equal(infos_a[i]["terminal_observation"], infos_b[i]["terminal_observation"])
-            assert infos_a[i]["TimeLimit.truncated"] == infos_b[i]["TimeLimit.truncated"]
-            truncations += infos_b[i]["TimeLimit.truncated"]
-        for i in np.flatnonzero(~dones_b):
-            assert infos_a[i] == {}
+        for a, b in zip(infos_a, infos_b):
+            # The same keys (the time limit told in every environment's).
+            assert a.keys() == b.keys()
+            assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            if "terminal_observation" in b:
+                assert np.array_equal(a["terminal_observation"], b["terminal_observation"])
+            truncations += b["TimeLimit.truncated"]
         endings += int(dones_b.sum())
         observations = obs_a
     assert endings > n and 0 < truncations < endings
     assert np.array_equal(ours.reset(), theirs.reset())
+    # SB3's seed convention, told: every environment gets the seed.
+    assert ours.seed(5) == [5] * n
     ours.close()
 
 
-def test_sb3s_ppo_learns_on_it_and_its_render_tiles_the_frames():
+def test_sb3s_per_environment_calls_reach_the_batch_or_are_refused():
+    pytest.importorskip("stable_baselines3")
+    from underwater_nav.sb3 import UnderwaterNavSB3VecEnv
+
+    venv = UnderwaterNavSB3VecEnv(3, disturbance="swirl", seed=0)
+    venv.reset()
+    for _ in range(3):
+        venv.step(np.ones((3, 2), dtype=np.float32))
+    # One environment's spaces, as DummyVecEnv's get_attr gives them.
+    assert venv.get_attr("observation_space")[0].shape == (4,)
+    assert venv.get_attr("action_space", indices=[2])[0].shape == (2,)
+    with pytest.raises(IndexError, match="environment 5 is not among the 3"):
+        venv.get_attr("render_mode", indices=5)
+    # A reset of one environment through env_method reset them all, three
+    # times over: refused for a subset, done once for all.
+    with pytest.raises(ValueError, match="reaches every environment at once"):
+        venv.env_method("reset", indices=[1])
+    assert np.array_equal(venv.vector.steps(), [3, 3, 3])
+    finished = venv.env_method("episodes_finished")
+    assert len(finished) == 3 and all(np.array_equal(f, [0, 0, 0]) for f in finished)
+    with pytest.raises(ValueError, match="reaches every environment at once"):
+        venv.set_attr("colour", 1, indices=0)
+    with pytest.raises(ValueError, match="render_mode is fixed"):
+        venv.set_attr("render_mode", "rgb_array")
+    with pytest.warns(UserWarning, match="assumes it is `rgb_array`"):
+        assert venv.get_images() == [None, None, None]
+    # VecVideoRecorder reads the frame rate from here (30 fps without it).
+    assert venv.metadata["render_fps"] == 10
+
+
+def test_sb3s_ppo_trains_on_it_and_its_render_tiles_the_frames(tmp_path):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
@@ -84,6 +117,17 @@ def test_sb3s_ppo_learns_on_it_and_its_render_tiles_the_frames():
     assert len(model.ep_info_buffer) > 0
     image = venv.render(mode="rgb_array")
     assert image.shape == (960, 960, 3) and image.dtype == np.uint8
+    # A model saved on it loads onto the registered env of the same dtype
+    # (SB3 compares the spaces, dtype included).
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import underwater_nav
+
+    path = tmp_path / "model"
+    model.save(path)
+    PPO.load(path, env=make_vec_env(underwater_nav.ENV_ID, n_envs=2, env_kwargs={"dtype": np.float32}))
+    with pytest.raises(ValueError, match="Observation spaces do not match"):
+        PPO.load(path, env=make_vec_env(underwater_nav.ENV_ID, n_envs=2))
     # SB3's per-environment reset options are refused, naming the batch's own.
     inner = venv.venv
     inner.set_options({"start": (1.0, 2.0, 0.0, 0.0)})

@@ -220,7 +220,12 @@ class UnderwaterNavVectorEnv(VectorEnv):
             )
             return None
         if self._trails is None:
-            raise closed_error(type(self).__name__)
+            if isinstance(self._batch, Closed):
+                raise closed_error(type(self).__name__)
+            raise RuntimeError(
+                "UnderwaterNavVectorEnv.render: render_mode was set after the env was made without one; "
+                "make it with render_mode='rgb_array'"
+            )
         batch = self._batch
         return self._trails.frames(lambda i: functools.partial(batch.disturbance_at, i))
 
