@@ -16,11 +16,12 @@ import pytest
 from underwater_nav import UnderwaterNavEnv, baseline_action
 
 
-def test_without_sb3_the_module_says_what_it_needs():
+def test_without_sb3_the_module_says_what_it_needs(tmp_path):
     if importlib.util.find_spec("stable_baselines3") is not None:
         pytest.skip("stable-baselines3 is installed")
+    # From outside the source tree, so that the installed package is imported.
     result = subprocess.run(
-        [sys.executable, "-c", "import underwater_nav.sb3"], capture_output=True, text=True, timeout=60
+        [sys.executable, "-c", "import underwater_nav.sb3"], capture_output=True, text=True, timeout=60, cwd=tmp_path
     )
     assert result.returncode == 1
     assert "underwater_nav.sb3 needs stable-baselines3 (pip install stable-baselines3)" in result.stderr
