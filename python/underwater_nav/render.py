@@ -54,8 +54,7 @@ class Frames:
             raise ValueError(f"the view's half width must be finite and positive, got {view_half_width}")
         self.half_width = view_half_width
         self.goal_radius = goal_radius
-        # Allocated when first drawn: a vector env holds one of these per
-        # environment, rendered or not.
+        # Allocated when first drawn.
         self._canvas: NDArray[np.uint8] | None = None
         # Points (x, y), as tuples or as lists.
         self._path: list[tuple[float, float] | list[float]] = []
