@@ -171,9 +171,10 @@ class Trails:
     (:meth:`record`); each environment's :class:`Frames` is made, and
     handed its path, only when frames are asked for (:meth:`frames`).
 
-    Memory: 16 bytes an environment a step of the longest episode running
-    (1.6 KB an environment at the default 101-step limit), and once drawn a
-    canvas of 0.7 MB an environment."""
+    Memory: 16 bytes an environment a step of the longest episode running,
+    the rows doubled from 16 as needed (2 KB an environment at the default
+    101-step limit: 128 rows), and once drawn a canvas of 0.7 MB an
+    environment."""
 
     def __init__(self, num_envs: int, view_half_width: float, goal_radius: float) -> None:
         self.num_envs = num_envs
