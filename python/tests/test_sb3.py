@@ -104,8 +104,11 @@ def test_sb3s_per_environment_calls_reach_the_batch_or_are_refused():
     assert venv.metadata["render_fps"] == 10
 
 
-def test_sb3s_ppo_trains_on_it_and_its_render_tiles_the_frames(tmp_path):
+def test_sb3s_ppo_trains_on_it_and_its_render_tiles_the_frames(tmp_path, monkeypatch):
     pytest.importorskip("stable_baselines3")
+    # SB3's logger makes a folder of its own in the system's temporary one
+    # for every model; keep it in the test's.
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3-log"))
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
