@@ -22,6 +22,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use disturbances::Field;
 use dynamics::{EnvConfig, State};
 use oracle::Oracle;
+use ppo::PpoConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::agent_policy::evaluate_agent_episodes;
@@ -346,8 +347,25 @@ pub fn run_job(
                 let differences = stored.result_differences(&config);
                 extends = stored.extends_to(&config);
                 if !differences.is_empty() && !extends {
+                    // Longer, but its learning rates anneal over the
+                    // length it was made for: it cannot train on.
+                    let annealed = stored.ppo.anneal_lr
+                        && config.ppo.iterations > stored.ppo.iterations
+                        && TrainConfig {
+                            ppo: PpoConfig {
+                                iterations: config.ppo.iterations,
+                                ..stored.ppo.clone()
+                            },
+                            ..stored.clone()
+                        }
+                        .same_results(&config);
+                    let why = if annealed {
+                        " (its learning rates anneal to 0 over its own length, `anneal_lr`, so it cannot train on to more iterations)"
+                    } else {
+                        ""
+                    };
                     return Err(format!(
-                        "{} was trained under other settings than the profile's: {} (the run's against the profile's); restore them, or start the job over with --fresh",
+                        "{} was trained under other settings than the profile's: {} (the run's against the profile's){why}; restore them, or remove that run folder to train this job over (--fresh would start every job of the profile over)",
                         dir.display(),
                         differences.join(", ")
                     ));
@@ -363,7 +381,7 @@ pub fn run_job(
                     // trains afresh. Anything else is not ours to delete.
                     if let Some(name) = crate::files::own_file_in(&dir)? {
                         return Err(format!(
-                            "{} holds {name} but no {}: restore the run's {}, or start the job over with --fresh",
+                            "{} holds {name} but no {}: restore the run's {}, or remove that run folder to train this job over (--fresh would start every job of the profile over)",
                             dir.display(),
                             run_files::CONFIG,
                             run_files::CONFIG
@@ -383,7 +401,7 @@ pub fn run_job(
             let training = load_checkpoint(&dir)?;
             if !training.matches(&config) {
                 return Err(format!(
-                    "{}: trained under another config (run with --fresh)",
+                    "{}: trained under another config than its config.toml: remove that run folder to train this job over (--fresh would start every job of the profile over)",
                     dir.display()
                 ));
             }

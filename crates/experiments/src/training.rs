@@ -892,7 +892,7 @@ pub(crate) fn finished_log(
     let path = log_path(dir, player);
     let refuse = |what: String| {
         format!(
-            "{}: {what}; the run finished at iteration {iterations} (restore the log, or start the job over with --fresh)",
+            "{}: {what}; the run finished at iteration {iterations} (restore the log, or remove the run folder to train it over)",
             path.display()
         )
     };

@@ -418,6 +418,16 @@ fn only_settings_that_change_results_make_a_sweep_redo_a_job() {
         failures[0].1.contains("ppo.iterations (2 against 3)"),
         "{failures:?}"
     );
+    // Why a longer run cannot train on, and the remedy for this job alone.
+    assert!(
+        failures[0]
+            .1
+            .contains("its learning rates anneal to 0 over its own length")
+            && failures[0]
+                .1
+                .contains("remove that run folder to train this job over"),
+        "{failures:?}"
+    );
     assert!(paths.run_dir(&job).join(run_files::SUMMARY_JSON).exists());
     // A hand-edited result is refused by name.
     let path = paths.job_result(&job);
@@ -1178,5 +1188,60 @@ fn methods_that_no_listed_seed_attacks_are_named_beside_the_attack_table() {
     assert!(
         readme.contains("### Under attack\n\nNo method is attacked.\n\nNot attacked, as `robustness.attack_seeds` lists none of their seeds: PPO"),
         "{readme}"
+    );
+}
+
+#[test]
+fn a_changed_attack_or_suite_makes_a_result_stale_by_name() {
+    // Each said only "another held-out suite or attack than the profile's".
+    let root = temp_root("robustness-stale");
+    let profile = Profile::parse(TINY, "tiny", Path::new("tests/data")).unwrap();
+    let paths = SweepPaths::new(&root, &profile);
+    let baseline = jobs(&profile)
+        .into_iter()
+        .find(|j| j.method == Method::Baseline && j.disturbance.is_none())
+        .unwrap();
+    assert!(
+        run_sweep(
+            &paths,
+            &profile,
+            std::slice::from_ref(&baseline),
+            1,
+            false,
+            true
+        )
+        .unwrap()
+        .is_empty()
+    );
+    let edited = |from: &str, to: &str| {
+        assert!(TINY.contains(from), "{from}");
+        Profile::parse(&TINY.replacen(from, to, 1), "tiny", Path::new("tests/data")).unwrap()
+    };
+    let reason = stale_reason(
+        &paths,
+        &edited(
+            "iterations = 2\nselect_every",
+            "iterations = 3\nselect_every",
+        ),
+        &baseline,
+    );
+    assert!(
+        reason.contains("attacked under other settings than the profile's: robustness.attack.iterations (2 against 3)"),
+        "{reason}"
+    );
+    assert!(!reason.contains("held-out suite"), "{reason}");
+    // Another suite: the copy of the tiny one with one start moved.
+    let suite = std::fs::read_to_string("tests/data/tiny_suite.toml").unwrap();
+    let other = root.join("other_suite.toml");
+    std::fs::write(&other, suite.replacen("seed = ", "seed = 1", 1)).unwrap();
+    assert_ne!(std::fs::read_to_string(&other).unwrap(), suite);
+    let moved = edited(
+        "suite = \"tiny_suite.toml\"",
+        &format!("suite = {:?}", other.to_str().unwrap()),
+    );
+    let reason = stale_reason(&paths, &moved, &baseline);
+    assert!(
+        reason.contains("scored on another held-out suite than the profile's `robustness.suite`"),
+        "{reason}"
     );
 }

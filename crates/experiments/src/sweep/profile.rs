@@ -406,6 +406,29 @@ impl Profile {
         profile.base_dir = base_dir.to_owned();
         let table: toml::Table =
             toml::from_str(text).map_err(|e| crate::files::toml_error(origin, text, &e))?;
+        // A seed that each job replaces: accepted, it would change nothing.
+        let seed_of = |path: &[&str]| {
+            let mut value = table.get(path[0]);
+            for key in &path[1..] {
+                value = value.and_then(|v| v.get(key));
+            }
+            value.and_then(|v| v.get("seed")).is_some()
+        };
+        for (path, why) in [
+            (&["ppo"][..], "each job's seed (`seeds`) replaces it"),
+            (&["robust"][..], "each job's seed (`seeds`) replaces it"),
+            (
+                &["robustness", "attack"][..],
+                "each attack takes its job's seed (`seeds`; `robustness.attack_seeds` picks the attacked ones)",
+            ),
+        ] {
+            if seed_of(path) {
+                return Err(format!(
+                    "{origin}: `{}.seed` has no effect in a profile: {why}; remove it",
+                    path.join(".")
+                ));
+            }
+        }
         for base in [Base::Ppo, Base::Robust] {
             let section = base.section();
             if let Some(user) = profile.trains_with(base)
@@ -419,6 +442,9 @@ impl Profile {
             }
         }
         profile.validate().map_err(|e| format!("{origin}: {e}"))?;
+        // A set: listed in any order, the same jobs, the same shards and the
+        // same tables (a tie between seeds goes to the lowest).
+        profile.seeds.sort_unstable();
         Ok(profile)
     }
 
@@ -487,6 +513,28 @@ impl Profile {
             return Err(
                 "`env` must leave `disturbance`, `memory` and `randomized_disturbance` unset: each job sets them".into(),
             );
+        }
+        // What a method observes and how it acts: a variant sets each of
+        // these by its own keys (its defaults where it leaves one out), so
+        // `[env]`'s would reach the built-in methods and not the variants.
+        let plain = EnvConfig::default();
+        let env = &self.env;
+        let own = [
+            ("probes", env.probes != plain.probes),
+            ("prior", env.prior != plain.prior),
+            ("residual_scale", env.residual_scale != plain.residual_scale),
+            ("clip_residual", env.clip_residual != plain.clip_residual),
+            ("observe_memory", env.observe_memory != plain.observe_memory),
+            ("replan_every", env.replan_every != plain.replan_every),
+            (
+                "replan_on_misfit",
+                env.replan_on_misfit != plain.replan_on_misfit,
+            ),
+        ];
+        if let Some((key, _)) = own.iter().find(|(_, set)| *set) {
+            return Err(format!(
+                "`env.{key}` is a method's setting, not the environment's: set it in a variant (`[variants.NAME] {key} = ...`), which the built-in methods, the controllers and the oracle do not take"
+            ));
         }
         let fields = self.fields()?;
         for (i, (label, field)) in fields.iter().enumerate() {
@@ -892,5 +940,86 @@ mod tests {
             )
         );
         assert_eq!(profile("[\"zero\", \"swirl\", \"mine.toml\"]"), Ok(()));
+    }
+}
+
+#[cfg(test)]
+mod setting_tests {
+    use super::*;
+
+    /// A profile of PPO and a robust variant, `ppo` and `robust` appended to
+    /// those sections and `extra` at the end.
+    fn parse_with(ppo: &str, robust: &str, extra: &str) -> Result<Profile, String> {
+        Profile::parse(
+            &format!(
+                "name = \"p\"\nseeds = [0]\ndisturbances = [\"swirl\"]\n\
+                 methods = [\"ppo\", \"rarl_v\", \"baseline\", \"oracle\"]\n\
+                 checkpoint_every = 1\nfigure_starts = 1\n[validation]\ncount = 2\nseed = 3\n\
+                 [ppo]\niterations = 1\n{ppo}[robust]\niterations = 1\n{robust}\
+                 [variants.rarl_v]\ntitle = \"v\"\nalgo = \"rarl\"\nbase = \"robust\"\n{extra}"
+            ),
+            "p",
+            Path::new("."),
+        )
+    }
+
+    fn parse(extra: &str) -> Result<Profile, String> {
+        parse_with("", "", extra)
+    }
+
+    #[test]
+    fn seeds_are_taken_in_order_however_they_are_listed() {
+        // Their order broke ties in the tables (the validation-best seed).
+        let text = |seeds: &str| {
+            format!(
+                "name = \"p\"\nseeds = {seeds}\ndisturbances = [\"swirl\"]\nmethods = [\"ppo\"]\n\
+                 checkpoint_every = 1\nfigure_starts = 1\n[validation]\ncount = 2\nseed = 3\n[ppo]\n"
+            )
+        };
+        let parse = |seeds: &str| Profile::parse(&text(seeds), "p", Path::new(".")).unwrap();
+        assert_eq!(parse("[4, 0, 2]").seeds, [0, 2, 4]);
+        assert_eq!(parse("[4, 0, 2]"), parse("[0, 2, 4]"));
+    }
+
+    #[test]
+    fn seeds_that_each_job_replaces_are_refused() {
+        assert!(parse("").is_ok());
+        let err = parse_with("seed = 5\n", "", "").unwrap_err();
+        assert!(
+            err.contains(
+                "`ppo.seed` has no effect in a profile: each job's seed (`seeds`) replaces it"
+            ),
+            "{err}"
+        );
+        let err = parse_with("", "seed = 5\n", "").unwrap_err();
+        assert!(err.contains("`robust.seed` has no effect"), "{err}");
+        // Refused before the suite is read (it does not exist here).
+        let err = parse("[robustness]\nsuite = \"none.toml\"\n[robustness.attack]\nseed = 7\n")
+            .unwrap_err();
+        assert!(
+            err.contains("`robustness.attack.seed` has no effect in a profile: each attack takes its job's seed"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_methods_own_settings_in_env_are_refused() {
+        for (key, value) in [
+            ("probes", "2"),
+            ("prior", "\"intercept\""),
+            ("residual_scale", "0.5"),
+            ("clip_residual", "true"),
+            ("observe_memory", "false"),
+            ("replan_every", "4"),
+            ("replan_on_misfit", "true"),
+        ] {
+            let err = parse(&format!("[env]\n{key} = {value}\n")).unwrap_err();
+            assert!(
+                err.contains(&format!("`env.{key}` is a method's setting")),
+                "{key}: {err}"
+            );
+        }
+        // The environment's own keys stay allowed.
+        assert!(parse("[env]\nfriction = 0.6\n").is_ok());
     }
 }

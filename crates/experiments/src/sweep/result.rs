@@ -384,10 +384,10 @@ pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<Jo
     {
         Some("its agent acted in another environment than the profile's `[env]`".to_owned())
     } else if result.robustness.as_ref().map(settings) != expected_robustness {
-        Some(
-            "it was scored on another held-out suite or attack than the profile's `[robustness]`"
-                .to_owned(),
-        )
+        Some(robustness_difference(
+            result.robustness.as_ref().map(settings),
+            expected_robustness,
+        ))
     } else if !evaluation_differences.is_empty() {
         Some(format!(
             "it was scored under other settings than the profile's: {} (the result's against the profile's)",
@@ -426,6 +426,58 @@ pub fn job_status(paths: &SweepPaths, profile: &Profile, job: &Job) -> Result<Jo
 
 /// What a job's robustness result must have been made under: the suite's
 /// fingerprint and the attack config, for the jobs that score the suite.
+/// Why a result's robustness settings (`stored`: its suite's fingerprint
+/// and its attack) are not the profile's (`expected`), key by key where
+/// the attack's differ.
+fn robustness_difference(
+    stored: Option<(String, Option<AttackConfig>)>,
+    expected: Option<(String, Option<AttackConfig>)>,
+) -> String {
+    let (stored, expected) = match (stored, expected) {
+        (None, None) => unreachable!("only differing settings are described"),
+        (Some(_), None) => {
+            return "it holds held-out suite scores that the profile no longer asks for (no `[robustness]`, or none for this job)".to_owned();
+        }
+        (None, Some(_)) => {
+            return "it holds no held-out suite scores, which the profile's `[robustness]` asks for".to_owned();
+        }
+        (Some(stored), Some(expected)) => (stored, expected),
+    };
+    let mut reasons = Vec::new();
+    if stored.0 != expected.0 {
+        reasons.push(
+            "it was scored on another held-out suite than the profile's `robustness.suite` (its fields or starts differ)"
+                .to_owned(),
+        );
+    }
+    match (&stored.1, &expected.1) {
+        (Some(_), None) => reasons.push(
+            "it was attacked, which the profile no longer asks for (`robustness.attack_seeds`)"
+                .to_owned(),
+        ),
+        (None, Some(_)) => reasons.push(
+            "it was not attacked, which the profile's `robustness.attack_seeds` asks for"
+                .to_owned(),
+        ),
+        (Some(stored), Some(expected)) if stored != expected => {
+            let as_json = |a: &AttackConfig| serde_json::to_value(a).expect("settings serialise");
+            let mut keys = Vec::new();
+            crate::training::json_differences(
+                "robustness.attack",
+                &as_json(stored),
+                &as_json(expected),
+                &mut keys,
+            );
+            reasons.push(format!(
+                "it was attacked under other settings than the profile's: {} (the result's against the profile's)",
+                keys.join(", ")
+            ));
+        }
+        _ => {}
+    }
+    reasons.join("; ")
+}
+
 fn robustness_settings(
     profile: &Profile,
     job: &Job,
