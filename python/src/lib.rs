@@ -751,12 +751,14 @@ impl PyBatchEnv {
     }
 
     /// Checks `actions` (`n_envs × 2`, finite), steps every environment
-    /// without the GIL, and gathers the results.
+    /// (but the `held` ones, `BatchEnv::holding`) without the GIL, and
+    /// gathers the results.
     fn step_slice<'py, T>(
         &mut self,
         py: Python<'py>,
         actions: &[T],
         disturbing: &Disturbing<Vec<f64>>,
+        held: Option<&[bool]>,
     ) -> PyResult<StepResult<'py>>
     where
         T: Copy + Into<f64> + Send + Sync,
@@ -774,17 +776,31 @@ impl PyBatchEnv {
         // them as arrays, which copies nothing, under it.
         let this = &mut *self;
         let (observations, finals, rewards, terminated, truncated) = py.detach(|| {
-            match disturbing {
-                Disturbing::Field => this.batch.step(actions),
-                Disturbing::Push(pushes) => this.batch.step_with_added_disturbance(actions, pushes),
+            let step = |batch: &mut BatchEnv| match disturbing {
+                Disturbing::Field => batch.step(actions),
+                Disturbing::Push(pushes) => batch.step_with_added_disturbance(actions, pushes),
                 Disturbing::Instead(disturbances) => {
-                    this.batch.step_with_disturbance(actions, disturbances)
+                    batch.step_with_disturbance(actions, disturbances)
                 }
+            };
+            match held {
+                Some(held) => this.batch.holding(held, step),
+                None => step(&mut this.batch),
             }
             (
                 this.observation_values(),
                 this.final_values(),
-                vec![STEP_REWARD; this.batch.n_envs()],
+                // A held environment earns nothing: it spent the step on
+                // its reset.
+                (0..this.batch.n_envs())
+                    .map(|i| {
+                        if held.is_some_and(|held| held[i]) {
+                            0.0
+                        } else {
+                            STEP_REWARD
+                        }
+                    })
+                    .collect::<Vec<f64>>(),
                 this.batch.terminated().to_vec(),
                 this.batch.truncated().to_vec(),
             )
@@ -817,6 +833,7 @@ impl PyBatchEnv {
         py: Python<'py>,
         actions: &Bound<'py, PyArray2<T>>,
         disturbing: &Disturbing<Vec<f64>>,
+        held: Option<&[bool]>,
     ) -> PyResult<StepResult<'py>>
     where
         T: Element + Copy + Into<f64> + Send + Sync,
@@ -829,13 +846,29 @@ impl PyBatchEnv {
         match actions.as_slice() {
             Ok(slice) if c_contiguous => {
                 let owned = slice.to_vec();
-                self.step_slice(py, &owned, disturbing)
+                self.step_slice(py, &owned, disturbing, held)
             }
             _ => {
                 let owned: Vec<T> = actions.as_array().iter().copied().collect();
-                self.step_slice(py, &owned, disturbing)
+                self.step_slice(py, &owned, disturbing, held)
             }
         }
+    }
+
+    /// The environment `env` names, for `what`'s errors: `IndexError` for
+    /// one the batch does not hold, `TypeError` or `ValueError` for what is
+    /// no environment number (a bool, a float, a negative).
+    fn env_index(&self, env: &Bound<'_, PyAny>, what: &str) -> PyResult<usize> {
+        let n_envs = self.batch.n_envs();
+        let index = crate::convert::whole_number(env, &format!("{what}: env"))?;
+        usize::try_from(index)
+            .ok()
+            .filter(|&i| i < n_envs)
+            .ok_or_else(|| {
+                PyIndexError::new_err(format!(
+                    "{what}: environment {index} is not in the batch of {n_envs}"
+                ))
+            })
     }
 
     fn check_shape(&self, shape: &[usize]) -> PyResult<()> {
@@ -978,22 +1011,36 @@ impl PyBatchEnv {
     /// `pushes` (`n_envs × 2`) are added to the field at each position
     /// (`BatchEnv::step_with_added_disturbance`); `disturbances` take the
     /// field's place (`BatchEnv::step_with_disturbance`); at most one of the
-    /// two, checked before any environment moves.
-    #[pyo3(signature = (actions, pushes=None, disturbances=None))]
+    /// two, checked before any environment moves. `held` (`n_envs` flags):
+    /// environments left as they are, not stepped, earning 0
+    /// (`BatchEnv::holding`; a next-step autoreset's reset step).
+    #[pyo3(signature = (actions, pushes=None, disturbances=None, held=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
         pushes: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
         disturbances: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
+        held: Option<PyArrayLikeDyn<'py, bool, AllowTypeChange>>,
     ) -> PyResult<StepResult<'py>> {
         let n_envs = self.batch.n_envs();
         let disturbing = batch_disturbing("BatchEnv::step", n_envs, pushes, disturbances)?;
+        let held: Option<Vec<bool>> = match held {
+            Some(held) if held.shape() != [n_envs] => {
+                return Err(PyValueError::new_err(format!(
+                    "BatchEnv::step: held has shape {:?}, expected (n_envs,) = ({n_envs},)",
+                    held.shape()
+                )));
+            }
+            Some(held) => Some(held.as_array().iter().copied().collect()),
+            None => None,
+        };
+        let held = held.as_deref();
         if let Ok(actions) = actions.cast::<PyArray2<f32>>() {
-            return self.step_array(py, actions, &disturbing);
+            return self.step_array(py, actions, &disturbing, held);
         }
         if let Ok(actions) = actions.cast::<PyArray2<f64>>() {
-            return self.step_array(py, actions, &disturbing);
+            return self.step_array(py, actions, &disturbing, held);
         }
         let actions = actions
             .extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>()
@@ -1004,7 +1051,7 @@ impl PyBatchEnv {
             })?;
         self.check_shape(actions.shape())?;
         let owned: Vec<f64> = actions.as_array().iter().copied().collect();
-        self.step_slice(py, &owned, &disturbing)
+        self.step_slice(py, &owned, &disturbing, held)
     }
 
     /// The current observations, `n_envs × obs_dim`.
@@ -1057,19 +1104,89 @@ impl PyBatchEnv {
     /// an environment the batch does not hold, `TypeError` or `ValueError`
     /// for what is no environment number (a bool, a float, a negative).
     fn disturbance_at(&self, env: &Bound<'_, PyAny>, x: f64, y: f64) -> PyResult<(f64, f64)> {
-        let n_envs = self.batch.n_envs();
-        let index = crate::convert::whole_number(env, "BatchEnv.disturbance_at: env")?;
-        let Some(env) = usize::try_from(index).ok().filter(|&i| i < n_envs) else {
-            return Err(PyIndexError::new_err(format!(
-                "BatchEnv.disturbance_at: environment {index} is not in the batch of {n_envs}"
-            )));
-        };
+        let env = self.env_index(env, "BatchEnv.disturbance_at")?;
         let [dx, dy] = self.batch.field(env).at(x, y);
         Ok((dx, dy))
     }
+
+    /// The field of environment `env`'s current episode, as the batch's
+    /// config under it (domain randomisation's draw, or the config's own):
+    /// its `disturbance_at` stays that field's after the episode ends.
+    /// Errors as `disturbance_at`'s.
+    fn episode_field(&self, env: &Bound<'_, PyAny>) -> PyResult<PyEnvConfig> {
+        let env = self.env_index(env, "BatchEnv.episode_field")?;
+        Ok(PyEnvConfig {
+            config: self.batch.config().under(self.batch.field(env).clone()),
+            label: format!("the field of environment {env}'s episode"),
+        })
+    }
+
+    /// The state `(x, y, v_x, v_y)` each environment ended its episode in
+    /// during the last step, `n_envs × 4` (the first values of its final
+    /// observation, in `f64` whatever the observations' dtype); zeros
+    /// where none ended.
+    fn final_states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let n_envs = self.batch.n_envs();
+        let values: Vec<f64> = (0..n_envs)
+            .flat_map(|i| {
+                let ended = self.batch.terminated()[i] || self.batch.truncated()[i];
+                let row = self.batch.final_observation(i);
+                if ended {
+                    [row[0], row[1], row[2], row[3]]
+                } else {
+                    [0.0; 4]
+                }
+            })
+            .collect();
+        Array2::from_shape_vec((n_envs, 4), values)
+            .expect("4 values an environment")
+            .into_pyarray(py)
+    }
 }
 
-/// The extension module.
+/// The paper's 100 test starts (the authors' `test_data.npz`, committed as
+/// `crates/experiments/data/paper_test_starts.csv`), `100 × 4`, rows
+/// `(x, y, v_x, v_y)`: `experiments::paper_test_starts`.
+#[pyfunction]
+fn paper_test_starts(py: Python<'_>) -> Bound<'_, PyArray2<f64>> {
+    let starts = experiments::paper_test_starts();
+    let values: Vec<f64> = starts.iter().flat_map(|s| s.to_array()).collect();
+    Array2::from_shape_vec((starts.len(), 4), values)
+        .expect("4 values a start")
+        .into_pyarray(py)
+}
+
+/// The discounted return (γ = `PAPER_GAMMA`, −1 a step) of an episode of
+/// each of `lengths` steps, bit for bit as the Rust evaluation's
+/// (`experiments::Outcomes::discounted`): the paper's score of an episode.
+#[pyfunction]
+fn discounted_returns<'py>(
+    py: Python<'py>,
+    lengths: PyArrayLikeDyn<'py, i64, AllowTypeChange>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let lengths = lengths.as_array();
+    if lengths.ndim() != 1 {
+        return Err(PyValueError::new_err(format!(
+            "discounted_returns: lengths must be one-dimensional, got shape {:?}",
+            lengths.shape()
+        )));
+    }
+    let lengths = lengths
+        .iter()
+        .map(|&l| {
+            u32::try_from(l).map_err(|_| {
+                PyValueError::new_err(format!(
+                    "discounted_returns: a length must be a whole number of steps in 0..={}, got {l}",
+                    u32::MAX
+                ))
+            })
+        })
+        .collect::<PyResult<Vec<u32>>>()?;
+    let reached = vec![false; lengths.len()];
+    let outcomes = experiments::Outcomes { lengths, reached };
+    Ok(PyArray1::from_vec(py, outcomes.discounted()))
+}
+
 /// The paper's baseline action `(cos θ, sin θ)`, θ = atan2(−y, −x), at
 /// position `(x, y)`: `dynamics::baseline_action`, bit for bit.
 #[pyfunction]
@@ -1465,8 +1582,9 @@ mod _core {
     use super::{
         _env_config_from_json, ConfigError, DisturbanceError, PyBatchEnv, PyEnvConfig, PyNavEnv,
         angle_push, angle_pushes, baseline_action, baseline_actions, compensator_action,
-        intercept_action, intercept_path_action, intercept_swirl_action,
-        intercept_swirl_turning_action, nature_push, nature_pushes, persistent_pushes, read_input,
+        discounted_returns, intercept_action, intercept_path_action, intercept_swirl_action,
+        intercept_swirl_turning_action, nature_push, nature_pushes, paper_test_starts,
+        persistent_pushes, read_input,
     };
 
     use pyo3::prelude::*;
@@ -1474,6 +1592,7 @@ mod _core {
     #[pymodule_init]
     fn init(module: &Bound<'_, PyModule>) -> PyResult<()> {
         module.add("STEP_REWARD", dynamics::STEP_REWARD)?;
+        module.add("PAPER_GAMMA", experiments::PAPER_GAMMA)?;
         module.add("EVAL_NOISE_SEED", experiments::EVAL_NOISE_SEED)?;
         module.add("MAX_HISTORY", dynamics::Memory::MAX_HISTORY)?;
         module.add("MAX_INPUT_BYTES", disturbances::MAX_INPUT_BYTES)?;

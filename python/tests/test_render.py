@@ -149,9 +149,10 @@ def test_a_path_far_outside_the_view_or_not_finite_is_drawn_to_the_edge_or_left_
     assert has_colour(frame, _PATH)[:, -1].any()
 
 
-def test_the_vector_env_renders_each_environment_as_gymnasiums_sync_vector_env_does():
+@pytest.mark.parametrize("mode", ["SameStep", "NextStep"])
+def test_the_vector_env_renders_each_environment_as_gymnasiums_sync_vector_env_does(mode):
     # Domain randomisation (a field an episode) and short episodes: frames
-    # after same-step autoresets, each under its own environment's field.
+    # after autoresets of either mode, each under its own environment's field.
     from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
     from underwater_nav import UnderwaterNavVectorEnv
@@ -162,10 +163,10 @@ def test_the_vector_env_renders_each_environment_as_gymnasiums_sync_vector_env_d
         "memory": "estimate",
         "config": {"randomized_disturbance": {}, "max_episode_steps": 20, "goal_radius": 2.0},
     }
-    ours = UnderwaterNavVectorEnv(n, **kwargs, render_mode="rgb_array")
+    ours = UnderwaterNavVectorEnv(n, **kwargs, render_mode="rgb_array", autoreset_mode=mode)
     theirs = SyncVectorEnv(
         [lambda i=i: UnderwaterNavEnv(**kwargs, stream=i, render_mode="rgb_array") for i in range(n)],
-        autoreset_mode=AutoresetMode.SAME_STEP,
+        autoreset_mode=AutoresetMode(mode),
     )
     assert ours.render_mode == theirs.render_mode == "rgb_array"
     assert ours.metadata["render_modes"] == ["rgb_array"] and ours.metadata["render_fps"] == 10
@@ -195,6 +196,22 @@ def test_the_vector_env_renders_each_environment_as_gymnasiums_sync_vector_env_d
         theirs.step(actions)
     for mine, its in zip(ours.render(), theirs.render()):
         assert np.array_equal(mine, its)
+    # An episode drawn first at the step that ends it (next-step autoreset
+    # shows its last position then), under its own field: the batch holds
+    # the next episode's by then.
+    ends = np.zeros(n, dtype=int)
+    for _ in range(200):
+        actions = rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32)
+        _, _, terminated, truncated, _ = ours.step(actions)
+        theirs.step(actions)
+        ends += terminated | truncated
+        # A second end since the last frame: an episode wholly unrendered.
+        if (ends >= 2).any():
+            for mine, its in zip(ours.render(), theirs.render()):
+                assert np.array_equal(mine, its)
+            break
+    else:
+        raise AssertionError("no episode ended twice")
     # Three environments, three pictures.
     frames = ours.render()
     assert not np.array_equal(frames[0], frames[1]) and not np.array_equal(frames[1], frames[2])

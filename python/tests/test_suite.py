@@ -227,3 +227,47 @@ def test_a_memory_given_beside_a_prior_reaches_the_starts_and_the_envs():
     # The prior flies: heading along +x alone does far worse.
     assert sum(apart[n].lengths.sum() for n in apart) < sum(plain[n].lengths.sum() for n in plain)
     assert np.array_equal(suite.starts({"prior": "compensator"}, "estimate"), suite.starts())
+
+
+def test_a_users_policy_is_scored_on_the_paper_test_starts_as_the_rust_evaluation_scores_it():
+    import json
+
+    from conftest import read_starts
+
+    starts = underwater_nav.paper_test_starts()
+    # The committed starts, built into the extension.
+    assert starts.shape == (100, 4) and starts.dtype == np.float64
+    assert np.array_equal(starts, np.array(read_starts()))
+    outcomes = underwater_nav.evaluate_starts(underwater_nav.baseline_actions, starts, "swirl")
+    committed = json.loads((JOBS / "baseline-swirl.json").read_text())["evaluations"][0]["test_deterministic"]
+    assert outcomes.lengths.tolist() == committed["lengths"]
+    assert outcomes.reached.tolist() == committed["reached"]
+    # The paper's score, as the README and the tables give it.
+    returns = outcomes.discounted_returns()
+    assert f"{returns.mean():.3f} ± {returns.std():.2f}" == "-79.117 ± 25.15"
+    assert underwater_nav.PAPER_GAMMA == 0.9999
+    # -Σ_{t<L} γ^t, summed (the closed form differs in the last bits).
+    assert np.allclose(returns, -(1.0 - 0.9999**outcomes.lengths) / (1.0 - 0.9999), rtol=1e-12, atol=0.0)
+    # A float32 policy sees float32 observations; the episodes are its own.
+    seen = []
+
+    def float32_policy(observations):
+        seen.append(observations.dtype)
+        return underwater_nav.baseline_actions(observations.astype(np.float64))
+
+    underwater_nav.evaluate_starts(float32_policy, starts[:5], "swirl", dtype=np.float32)
+    assert set(seen) == {np.dtype(np.float32)}
+    suite = Suite("s", [("swirl", "swirl")], start_seed=1, start_count=3)
+    seen.clear()
+    suite.evaluate(float32_policy, dtype=np.float32)
+    assert set(seen) == {np.dtype(np.float32)}
+    # Bad lengths and starts are refused by name.
+    with pytest.raises(ValueError, match="a length must be a whole number of steps"):
+        underwater_nav.discounted_returns([3, -1])
+    with pytest.raises(ValueError, match="one-dimensional"):
+        underwater_nav.discounted_returns([[3]])
+    for bad in ([2.5], [True, False], ["3"]):
+        with pytest.raises(ValueError, match="lengths must be whole numbers of steps"):
+            underwater_nav.discounted_returns(bad)
+    with pytest.raises(ValueError, match=r"starts must be rows \(x, y, v_x, v_y\)"):
+        underwater_nav.evaluate_starts(underwater_nav.baseline_actions, starts[:, :3], "swirl")

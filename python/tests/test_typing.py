@@ -53,6 +53,10 @@ observations, infos = envs.reset(seed=1)
 steps: int = env.steps
 width: int = config.obs_dim
 suite = Suite.load("heldout.toml")
+# The spaces are Boxes (CleanRL sizes its networks and scales its actions so).
+obs_dim: int = env.observation_space.shape[0]
+low: np.ndarray = envs.single_action_space.low
+batch_shape: tuple[int, ...] = envs.observation_space.shape
 '''
 
 # Each line a mistake a type checker should catch, with what mypy says.

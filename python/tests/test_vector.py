@@ -200,6 +200,100 @@ def test_vector_env_matches_gymnasium_sync_vector_env_in_same_step_mode():
     assert endings > 0
 
 
+NEXT_STEP_CASES = [
+    ("swirl", "estimate", {"max_episode_steps": 30}),
+    (None, "state_action", {"randomized_disturbance": {}, "probes": 2, "max_episode_steps": 12, "goal_radius": 3.0}),
+    # A plan held over steps, and episodes of 2 steps (every other step a reset).
+    (
+        "swirl",
+        {"history": 3},
+        {"prior": "intercept_swirl_turning", "residual_scale": 0.25, "clip_residual": True, "replan_every": 4},
+    ),
+    ("current_h", False, {"max_episode_steps": 2}),
+]
+
+
+@pytest.mark.parametrize(("disturbance", "memory", "config"), NEXT_STEP_CASES)
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_next_step_mode_matches_gymnasium_sync_vector_env(disturbance, memory, config, dtype):
+    # AutoresetMode.NEXT_STEP: an ended episode's last observation is the
+    # step's; the next step resets that environment (reward 0, its action
+    # ignored). Step for step as SyncVectorEnv of the single envs in that mode.
+    n, seed = 4, 3
+    kwargs = {"disturbance": disturbance, "memory": memory, "config": config, "dtype": dtype}
+    ours = UnderwaterNavVectorEnv(n, **kwargs, autoreset_mode=AutoresetMode.NEXT_STEP)
+    theirs = SyncVectorEnv(
+        [lambda i=i: UnderwaterNavEnv(**kwargs, stream=i) for i in range(n)],
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+    )
+    assert ours.metadata["autoreset_mode"] == theirs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert ours.observation_space == theirs.observation_space
+    obs_ours, _ = ours.reset(seed=seed)
+    obs_theirs, _ = theirs.reset(seed=[seed] * n)
+    assert np.array_equal(obs_ours, obs_theirs)
+    rng = np.random.default_rng(2)
+    resets = 0
+    for _ in range(150):
+        actions = random_actions(rng, n, np.float32)
+        a = ours.step(actions)
+        b = theirs.step(actions)
+        for x, y in zip(a[:4], b[:4]):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+        assert a[4] == b[4] == {}
+        resets += int((a[1] == 0.0).sum())
+        assert np.array_equal(ours.episode_lengths() > 0, a[2] | a[3])
+    assert resets > n
+    # A reset in the middle clears what was pending.
+    ours.step(np.zeros((n, 2)))
+    theirs.step(np.zeros((n, 2)))
+    assert np.array_equal(ours.reset(seed=9)[0], theirs.reset(seed=[9] * n)[0])
+    for _ in range(5):
+        actions = random_actions(rng, n, np.float32)
+        for x, y in zip(ours.step(actions)[:4], theirs.step(actions)[:4]):
+            assert np.array_equal(x, y)
+
+
+def test_next_step_mode_takes_gymnasiums_vector_observation_wrappers():
+    # Refused in same-step mode; as on SyncVectorEnv in next-step mode.
+    import gymnasium.wrappers.vector as vector_wrappers
+
+    n = 3
+    ours = gym.make_vec(underwater_nav.ENV_ID, num_envs=n, disturbance="swirl", autoreset_mode="NextStep")
+    assert isinstance(ours.unwrapped, UnderwaterNavVectorEnv)
+    theirs = SyncVectorEnv(
+        [lambda i=i: UnderwaterNavEnv("swirl", stream=i) for i in range(n)], autoreset_mode=AutoresetMode.NEXT_STEP
+    )
+    wrap = lambda envs: vector_wrappers.RecordEpisodeStatistics(  # noqa: E731
+        vector_wrappers.TransformObservation(
+            vector_wrappers.NormalizeObservation(envs), lambda o: np.clip(o, -10.0, 10.0), envs.observation_space
+        )
+    )
+    ours, theirs = wrap(ours), wrap(theirs)
+    a, _ = ours.reset(seed=1)
+    b, _ = theirs.reset(seed=[1] * n)
+    assert np.array_equal(a, b)
+    episodes = 0
+    for _ in range(250):
+        actions = np.tile([-1.0, 0.3], (n, 1)).astype(np.float32)
+        a = ours.step(actions)
+        b = theirs.step(actions)
+        for x, y in zip(a[:4], b[:4]):
+            assert np.array_equal(x, y)
+        assert a[4].keys() == b[4].keys()
+        if "episode" in b[4]:
+            episodes += int(b[4]["_episode"].sum())
+            for key in ("r", "l"):
+                assert np.array_equal(a[4]["episode"][key], b[4]["episode"][key])
+    assert episodes >= n
+
+
+def test_autoreset_modes_other_than_same_and_next_step_are_refused():
+    for mode in (AutoresetMode.DISABLED, "Disabled", "next_step", 1):
+        with pytest.raises(ValueError, match=r"autoreset_mode must be AutoresetMode.SAME_STEP or AutoresetMode.NEXT_STEP"):
+            UnderwaterNavVectorEnv(2, autoreset_mode=mode)
+    assert UnderwaterNavVectorEnv(2).metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+
+
 def test_make_vec_uses_the_batch_and_truncates_at_101_steps():
     envs = gym.make_vec(underwater_nav.ENV_ID, num_envs=3, disturbance="zero")
     assert isinstance(envs.unwrapped, UnderwaterNavVectorEnv)
@@ -217,6 +311,36 @@ def test_make_vec_uses_the_batch_and_truncates_at_101_steps():
         assert counts.dtype == np.int64
     assert np.array_equal(-envs.unwrapped.episode_lengths(), [-101, -101, -101])
     assert infos["final_obs"].shape == (3, 4)
+
+
+def test_max_episode_steps_is_the_simulators_time_limit_in_make_vec_and_make():
+    # gym.make_vec hands it to the vector env, which refused the keyword.
+    envs = gym.make_vec(underwater_nav.ENV_ID, num_envs=2, disturbance="zero", max_episode_steps=5)
+    assert envs.unwrapped.config.max_episode_steps == 5
+    observations, _ = envs.reset(seed=0)
+    for step in range(1, 6):
+        observations, _, terminated, truncated, _ = envs.step(observations[:, :2].astype(np.float32))
+        assert not terminated.any() and truncated.all() == (step == 5)
+    # Its spec makes it again, limit included.
+    assert gym.make_vec(envs.spec).unwrapped.config.max_episode_steps == 5
+    # Longer than the default too, and for the single env built directly.
+    assert UnderwaterNavVectorEnv(2, max_episode_steps=300).config.max_episode_steps == 300
+    assert UnderwaterNavEnv(max_episode_steps=300).config.max_episode_steps == 300
+    # Two limits that disagree, or one that is not a count, are refused.
+    with pytest.raises(ValueError, match=r"max_episode_steps=5, but config has max_episode_steps = 7"):
+        UnderwaterNavVectorEnv(2, config={"max_episode_steps": 7}, max_episode_steps=5)
+    with pytest.raises(ValueError, match="the EnvConfig given has max_episode_steps = 101"):
+        UnderwaterNavEnv(config=underwater_nav.make_config("swirl"), max_episode_steps=5)
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="max_episode_steps must be a positive integer"):
+            UnderwaterNavVectorEnv(2, max_episode_steps=bad)
+    # gym.make keeps its `max_episode_steps` for its TimeLimit wrapper,
+    # which can only shorten the simulator's episodes (the README says so).
+    env = gym.make(underwater_nav.ENV_ID, disturbance="zero", max_episode_steps=50)
+    observation, _ = env.reset(seed=0)
+    for step in range(1, 51):
+        observation, _, terminated, truncated, _ = env.step(observation[:2].astype(np.float32))
+    assert truncated and not terminated and env.unwrapped.steps == 50
 
 
 def test_actions_in_any_float_layout():

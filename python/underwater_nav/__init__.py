@@ -56,7 +56,16 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 
 from gymnasium.envs.registration import register, registry
 
-from ._core import MAX_HISTORY, PAPER_DISTURBANCES, STEP_REWARD, ConfigError, DisturbanceError, EnvConfig
+from ._core import (
+    MAX_HISTORY,
+    PAPER_DISTURBANCES,
+    PAPER_GAMMA,
+    STEP_REWARD,
+    ConfigError,
+    DisturbanceError,
+    EnvConfig,
+    paper_test_starts,
+)
 from .adversary import NATURE_BUDGET, PersistentPushes, angle_push, angle_pushes, nature_push, nature_pushes
 from .agent import EVAL_NOISE_SEED, Agent, AgentError, Sampler
 from .attack import AttackerEnv
@@ -70,7 +79,7 @@ from .baseline import (
     intercept_swirl_turning_action,
 )
 from .envs import UnderwaterNavEnv, make_config
-from .suite import Suite
+from .suite import Outcomes, Suite, discounted_returns, evaluate_starts
 from .vector import UnderwaterNavVectorEnv
 
 ENV_ID = "UnderwaterNav-v0"
@@ -103,7 +112,9 @@ __all__ = [
     "EVAL_NOISE_SEED",
     "MAX_HISTORY",
     "NATURE_BUDGET",
+    "Outcomes",
     "PAPER_DISTURBANCES",
+    "PAPER_GAMMA",
     "PersistentPushes",
     "STEP_REWARD",
     "Sampler",
@@ -118,6 +129,8 @@ __all__ = [
     "baseline_action",
     "baseline_actions",
     "compensator_action",
+    "discounted_returns",
+    "evaluate_starts",
     "intercept_action",
     "intercept_path_action",
     "intercept_swirl_action",
@@ -125,4 +138,5 @@ __all__ = [
     "make_config",
     "nature_push",
     "nature_pushes",
+    "paper_test_starts",
 ]

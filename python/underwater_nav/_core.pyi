@@ -27,6 +27,7 @@ __all__ = [
     "MAX_STRENGTH",
     "NavEnv",
     "PAPER_DISTURBANCES",
+    "PAPER_GAMMA",
     "STEP_REWARD",
     "Sampler",
     "_agent_from_json",
@@ -36,12 +37,14 @@ __all__ = [
     "baseline_action",
     "baseline_actions",
     "compensator_action",
+    "discounted_returns",
     "intercept_action",
     "intercept_path_action",
     "intercept_swirl_action",
     "intercept_swirl_turning_action",
     "nature_push",
     "nature_pushes",
+    "paper_test_starts",
     "persistent_pushes",
     "read_input",
 ]
@@ -53,6 +56,7 @@ MAX_HISTORY: int
 MAX_INPUT_BYTES: int
 MAX_STRENGTH: float
 PAPER_DISTURBANCES: list[str]
+PAPER_GAMMA: float
 STEP_REWARD: float
 
 class ConfigError(ValueError):
@@ -135,6 +139,7 @@ class BatchEnv:
         actions: ArrayLike,
         pushes: ArrayLike | None = None,
         disturbances: ArrayLike | None = None,
+        held: ArrayLike | None = None,
     ) -> tuple[
         NDArray[Any],
         NDArray[np.float64],
@@ -153,6 +158,8 @@ class BatchEnv:
     def steps(self) -> NDArray[np.uint32]: ...
     def states(self) -> NDArray[np.float64]: ...
     def disturbance_at(self, env: int, x: float, y: float) -> tuple[float, float]: ...
+    def episode_field(self, env: int) -> EnvConfig: ...
+    def final_states(self) -> NDArray[np.float64]: ...
 
 @final
 class Agent:
@@ -182,6 +189,8 @@ class Sampler:
     @property
     def agent(self) -> Agent: ...
 
+def paper_test_starts() -> NDArray[np.float64]: ...
+def discounted_returns(lengths: ArrayLike) -> NDArray[np.float64]: ...
 def baseline_action(x: float, y: float) -> tuple[float, float]: ...
 def baseline_actions(observations: ArrayLike) -> NDArray[np.float64]: ...
 def compensator_action(observation: list[float], friction: float = 0.5) -> tuple[float, float]: ...

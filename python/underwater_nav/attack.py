@@ -56,6 +56,8 @@ class AttackerEnv(gym.Env):
     scores it), as ``Suite.evaluate`` does."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
+    observation_space: spaces.Box
+    action_space: spaces.Box
 
     def __init__(
         self,

@@ -54,6 +54,40 @@ def make_config(
     return _core.EnvConfig(disturbance=disturbance, memory=memory, config=config)
 
 
+def time_limited_config(
+    disturbance: Any, memory: Any, config: dict[str, Any] | _core.EnvConfig | None, max_episode_steps: Any
+) -> _core.EnvConfig:
+    """:func:`make_config`, with ``max_episode_steps`` (if not ``None``) as
+    the simulator's own time limit, the config key of that name: what
+    Gymnasium's ``max_episode_steps`` means (``gym.make_vec`` hands it to
+    the vector env). ``ValueError`` where ``config`` says otherwise."""
+    if max_episode_steps is None:
+        return make_config(disturbance, memory, config)
+    if (
+        isinstance(max_episode_steps, (bool, np.bool_))
+        or not isinstance(max_episode_steps, (int, np.integer))
+        or max_episode_steps < 1
+    ):
+        raise ValueError(f"max_episode_steps must be a positive integer, got {max_episode_steps!r}")
+    limit = int(max_episode_steps)
+    if isinstance(config, _core.EnvConfig):
+        built = make_config(disturbance, memory, config)
+        if built.max_episode_steps != limit:
+            raise ValueError(
+                f"max_episode_steps={limit}, but the EnvConfig given has max_episode_steps = "
+                f"{built.max_episode_steps}: give one of the two"
+            )
+        return built
+    merged = dict(config or {})
+    if merged.get("max_episode_steps", limit) != limit:
+        raise ValueError(
+            f"max_episode_steps={limit}, but config has max_episode_steps = "
+            f"{merged['max_episode_steps']!r}: give one of the two"
+        )
+    merged["max_episode_steps"] = limit
+    return make_config(disturbance, memory, merged)
+
+
 def refuse_render_mode(render_mode: Any, supported: tuple[str, ...] = ()) -> None:
     """Raises ``TypeError`` for a ``render_mode`` other than ``None`` and
     those ``supported``. A ``TypeError``, as for an argument the constructor
@@ -157,6 +191,9 @@ class UnderwaterNavEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
+    # Boxes, not Gymnasium's `Space[Any]`: `.shape[0]`, `.low` type-check.
+    observation_space: spaces.Box
+    action_space: spaces.Box
 
     def __init__(
         self,
@@ -166,9 +203,10 @@ class UnderwaterNavEnv(gym.Env):
         dtype: Any = np.float64,
         stream: int = 0,
         render_mode: str | None = None,
+        max_episode_steps: int | None = None,
     ) -> None:
         refuse_render_mode(render_mode, ("rgb_array",))
-        self.config = make_config(disturbance, memory, config)
+        self.config = time_limited_config(disturbance, memory, config, max_episode_steps)
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {self.dtype}")

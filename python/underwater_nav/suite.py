@@ -31,6 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import _core
 from ._core import PAPER_DISTURBANCES, EnvConfig, read_input
 from .agent import Agent, own_config, warn_unless_its_own
 from .envs import check_seed, make_config
@@ -76,6 +77,23 @@ class Outcomes:
     def success_rate(self) -> float:
         """The share of episodes that reached the goal."""
         return float(np.sum(self.reached)) / len(self.reached)
+
+    def discounted_returns(self) -> np.ndarray:
+        """Each episode's discounted return (γ = ``PAPER_GAMMA``, 0.9999),
+        the paper's score, bit for bit as the Rust evaluation's: their mean
+        and population std (``np.std``) are the tables' ``mean ± std``."""
+        return discounted_returns(self.lengths)
+
+
+def discounted_returns(lengths: Any) -> np.ndarray:
+    """The discounted return (γ = ``PAPER_GAMMA``, -1 a step) of an episode
+    of each of ``lengths`` steps (integers, one-dimensional), bit for bit as
+    the Rust evaluation's: the paper's score of an episode. ``ValueError``
+    for anything but whole numbers of steps."""
+    array = np.asarray(lengths)
+    if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
+        raise ValueError(f"discounted_returns: lengths must be whole numbers of steps, got {array.dtype} values")
+    return _core.discounted_returns(array)
 
 
 MAX_STARTS = 1_000_000
@@ -221,12 +239,14 @@ class Suite:
         memory: Any = None,
         config: dict[str, Any] | EnvConfig | None = None,
         sampled: bool = False,
+        dtype: Any = np.float64,
     ) -> dict[str, Outcomes]:
         """Every field's :class:`Outcomes` for ``policy`` from the suite's
         starts, as the Rust robustness measurement runs its agents.
 
-        ``policy`` maps a batch of observations (``n × obs_dim``, float64)
-        to actions (``n × 2``); it is called once a step with the
+        ``policy`` maps a batch of observations (``n × obs_dim``, float64,
+        or ``dtype``'s: ``np.float32`` for a network trained on float32
+        observations) to actions (``n × 2``); it is called once a step with the
         observations of the episodes still running, in the order of the
         starts (:func:`first_episodes`). ``memory`` and ``config`` are the
         environment's (the field is the suite's); a trained :class:`Agent`
@@ -244,7 +264,9 @@ class Suite:
         starts = self.starts(config, memory)
         outcomes: dict[str, Outcomes] = {}
         for name, disturbance in self.fields:
-            envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config)
+            envs = UnderwaterNavVectorEnv(
+                len(starts), disturbance=disturbance, memory=memory, config=config, dtype=dtype
+            )
             acting = policy.sampler() if sampled and isinstance(policy, Agent) else policy
             outcomes[name] = first_episodes(
                 envs,
@@ -252,6 +274,33 @@ class Suite:
                 lambda observations, running: envs.step(running_actions(acting, observations, running)),
             )
         return outcomes
+
+
+def evaluate_starts(
+    policy: Callable[[np.ndarray], Any],
+    starts: Any,
+    disturbance: Any = None,
+    memory: Any = None,
+    config: dict[str, Any] | EnvConfig | None = None,
+    dtype: Any = np.float64,
+) -> Outcomes:
+    """The :class:`Outcomes` of one episode of ``policy`` from each of
+    ``starts`` (``n × 4`` rows ``(x, y, v_x, v_y)``, such as
+    :func:`paper_test_starts`) under ``disturbance``, as the Rust
+    evaluation runs them: ``policy`` maps the running episodes'
+    observations (``dtype``, float64 by default) to their actions, once a
+    step (:func:`first_episodes`). ``outcomes.discounted_returns()`` gives
+    the paper's score of each episode. A trained :class:`Agent` acts in its
+    own environment unless ``memory`` or ``config`` say otherwise (a
+    warning names a key that changes what it observes or does)."""
+    starts = np.asarray(starts, dtype=np.float64)
+    if starts.ndim != 2 or starts.shape[1] != 4 or len(starts) == 0:
+        raise ValueError(f"starts must be rows (x, y, v_x, v_y), shape (n, 4) with n ≥ 1, got shape {starts.shape}")
+    if config is None and memory is None:
+        config = own_config(policy)
+    warn_unless_its_own(policy, make_config(None, memory, config), "evaluate_starts")
+    envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config, dtype=dtype)
+    return first_episodes(envs, starts, lambda observations, running: envs.step(running_actions(policy, observations, running)))
 
 
 def _file_named_in(disturbance: Any, depth: int = 0) -> str | None:

@@ -9,6 +9,7 @@ from typing import Any, Callable, TypeVar, NoReturn, cast
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -20,10 +21,10 @@ from .envs import (
     action_space,
     check_seed,
     entropy_seed,
-    make_config,
     observation_space,
     refuse_copy,
     refuse_render_mode,
+    time_limited_config,
 )
 
 MAX_ENVS = _core.MAX_ENVS
@@ -68,6 +69,22 @@ def _one_thread_at_a_time(method: _Method) -> _Method:
     return checked  # type: ignore[return-value]
 
 
+def check_autoreset_mode(mode: Any) -> AutoresetMode:
+    """The autoreset mode ``mode`` names (an ``AutoresetMode`` or its value,
+    ``"SameStep"`` or ``"NextStep"``); ``ValueError`` for another, naming
+    the two (``DISABLED`` is not offered: the simulator resets by itself)."""
+    try:
+        named = AutoresetMode(mode)
+    except ValueError:
+        named = None
+    if named not in (AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP):
+        raise ValueError(
+            f"autoreset_mode must be AutoresetMode.SAME_STEP or AutoresetMode.NEXT_STEP "
+            f"('SameStep' or 'NextStep'), got {mode!r}"
+        )
+    return named
+
+
 def check_num_envs(num_envs: Any) -> None:
     """``ValueError`` unless ``num_envs`` is an integer in ``1..=MAX_ENVS``,
     checked before anything is allocated."""
@@ -101,13 +118,27 @@ class UnderwaterNavVectorEnv(VectorEnv):
       environment's step info is empty).
 
     No step is ever spent on a reset, so there is no ``reset_mask`` option.
+    Gymnasium's vector observation wrappers refuse this mode.
+
+    ``autoreset_mode=AutoresetMode.NEXT_STEP`` (or ``"NextStep"``):
+    Gymnasium's default mode instead, as ``SyncVectorEnv`` in it. The step
+    that ends an episode returns its last observation; the next step spends
+    that environment on its reset (its action ignored): the new episode's
+    first observation, reward 0, neither terminated nor truncated; ``infos``
+    is ``{}``. The batch holds the environment unstepped meanwhile
+    (``BatchEnv.step(held=...)``), so :meth:`steps` reads 0 for it.
+
+    ``max_episode_steps``: the time limit (the config key of that name),
+    as ``gym.make_vec(..., max_episode_steps=k)`` hands it.
 
     ``render_mode="rgb_array"``: :meth:`render` returns one frame an
     environment, each the frame its single env (``UnderwaterNavEnv(stream=i)``
     seeded alike) would draw, as ``SyncVectorEnv`` does; the frame after a
     step that ended an episode is the next episode's first (same-step
     autoreset), so an ended episode's last segment is not drawn, as
-    Gymnasium's vector ``RecordVideo`` warns. A step records each position
+    Gymnasium's vector ``RecordVideo`` warns; under next-step autoreset it
+    is the ended episode's whole path, under its own field, as there. A
+    step records each position
     only; the drawing waits for :meth:`render`.
 
     Seeding: ``reset(seed=s)`` makes environment ``i`` draw its starts from
@@ -128,6 +159,12 @@ class UnderwaterNavVectorEnv(VectorEnv):
     and changes nothing.
     """
 
+    # Boxes, not Gymnasium's `Space[Any]`: `.shape[0]`, `.low` type-check.
+    single_observation_space: spaces.Box
+    single_action_space: spaces.Box
+    observation_space: spaces.Box
+    action_space: spaces.Box
+
     def __init__(
         self,
         num_envs: int,
@@ -136,16 +173,19 @@ class UnderwaterNavVectorEnv(VectorEnv):
         config: dict[str, Any] | _core.EnvConfig | None = None,
         dtype: Any = np.float64,
         render_mode: str | None = None,
+        max_episode_steps: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.SAME_STEP,
     ) -> None:
         refuse_render_mode(render_mode, ("rgb_array",))
         check_num_envs(num_envs)
-        self.config = make_config(disturbance, memory, config)
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode)
+        self.config = time_limited_config(disturbance, memory, config, max_episode_steps)
         self.dtype = np.dtype(dtype)
         if self.dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype must be float32 or float64, got {self.dtype}")
         self.num_envs = int(num_envs)
         self.metadata = {
-            "autoreset_mode": AutoresetMode.SAME_STEP,
+            "autoreset_mode": self.autoreset_mode,
             "render_modes": ["rgb_array"],
             "render_fps": RENDER_FPS,
         }
@@ -159,12 +199,20 @@ class UnderwaterNavVectorEnv(VectorEnv):
         self._calls = threading.Lock()
         self.single_observation_space = observation_space(self.config, self.dtype)
         self.single_action_space = action_space()
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        # `batch_space` of a Box is a Box (typed as any Space).
+        self.observation_space = cast(spaces.Box, batch_space(self.single_observation_space, self.num_envs))
+        self.action_space = cast(spaces.Box, batch_space(self.single_action_space, self.num_envs))
         self._batch = _core.BatchEnv(
             self.config, self.num_envs, entropy_seed(), float32=self.dtype == np.float32
         )
         self._reset_once = False
+        # Next-step autoreset: the environments whose episode ended in the
+        # last step, which spend this one on their reset (held by the batch).
+        self._resetting = np.zeros(self.num_envs, dtype=bool)
+        # Next-step autoreset under a render mode and domain randomisation:
+        # each environment's episode's field, kept for its frames past the
+        # step that ended it (the batch then holds the next one's already).
+        self._episode_fields: list[_core.EnvConfig] | None = None
 
     @_one_thread_at_a_time
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -198,15 +246,27 @@ class UnderwaterNavVectorEnv(VectorEnv):
             observations = self._batch.reset(seed)
         super().reset(seed=seed)
         self._reset_once = True
+        self._resetting[:] = False
         self._record(None, reset=True)
         return observations, {}
 
-    def _record(self, started: np.ndarray | None, reset: bool = False) -> None:
+    def _record(self, started: np.ndarray | None, reset: bool = False, ended: np.ndarray | None = None) -> None:
         """Under a render mode, every environment's position, a new
         episode's start where ``started`` is set (everywhere after a
-        ``reset``; nowhere if ``None``)."""
-        if self._trails is not None:
-            self._trails.record(self._batch.states()[:, :2], started, reset)
+        ``reset``; nowhere if ``None``); where ``ended`` is set (next-step
+        autoreset), the position its episode ended at instead."""
+        if self._trails is None:
+            return
+        positions = self._batch.states()[:, :2]
+        if ended is not None:
+            positions[ended] = self._batch.final_states()[ended, :2]
+        self._trails.record(positions, started, reset)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self.config.randomized:
+            if reset or self._episode_fields is None:
+                self._episode_fields = [self._batch.episode_field(i) for i in range(self.num_envs)]
+            elif started is not None:
+                for i in np.flatnonzero(started).tolist():
+                    self._episode_fields[i] = self._batch.episode_field(i)
 
     @_one_thread_at_a_time
     def render(self) -> tuple[np.ndarray, ...] | None:
@@ -226,7 +286,9 @@ class UnderwaterNavVectorEnv(VectorEnv):
                 "UnderwaterNavVectorEnv.render: render_mode was set after the env was made without one; "
                 "make it with render_mode='rgb_array'"
             )
-        batch = self._batch
+        batch, fields = self._batch, self._episode_fields
+        if fields is not None:
+            return self._trails.frames(lambda i: fields[i].disturbance_at)
         return self._trails.frames(lambda i: functools.partial(batch.disturbance_at, i))
 
     @_one_thread_at_a_time
@@ -244,6 +306,8 @@ class UnderwaterNavVectorEnv(VectorEnv):
         before the first ``reset``, as for the single env."""
         if not self._reset_once:
             raise RuntimeError("UnderwaterNavVectorEnv.step: call reset first")
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            return self._step_next(actions, pushes, disturbances)
         observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
             actions, pushes=pushes, disturbances=disturbances
         )
@@ -257,6 +321,27 @@ class UnderwaterNavVectorEnv(VectorEnv):
             "_final_info": ended.copy(),
         }
         return observations, rewards, terminated, truncated, infos
+
+    def _step_next(
+        self, actions: Any, pushes: Any, disturbances: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """:meth:`step` under next-step autoreset: an environment whose
+        episode ended in the last step is not stepped (its action ignored)
+        and returns its new episode's first observation with reward 0,
+        neither terminated nor truncated; one whose episode ends now returns
+        that episode's last observation. ``infos`` is ``{}``, as
+        ``SyncVectorEnv``'s of these environments."""
+        held = self._resetting.copy()
+        observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
+            actions, pushes=pushes, disturbances=disturbances, held=held if held.any() else None
+        )
+        if final_obs is not None and ended is not None:
+            observations[ended] = final_obs[ended]
+            self._resetting = ended
+        else:
+            self._resetting = np.zeros(self.num_envs, dtype=bool)
+        self._record(held if held.any() else None, ended=ended)
+        return observations, rewards, terminated, truncated, {}
 
     @_one_thread_at_a_time
     def episode_lengths(self) -> np.ndarray:

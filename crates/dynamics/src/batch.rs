@@ -448,6 +448,105 @@ impl BatchEnv {
         );
     }
 
+    /// Runs `step` (one of the step methods: [`BatchEnv::step`],
+    /// [`BatchEnv::step_with_added_disturbance`] or
+    /// [`BatchEnv::step_with_disturbance`]) with every environment `i` where
+    /// `held[i]` is set left exactly as it was: not stepped, its state,
+    /// memory, plan, RNG and counts unchanged, neither terminated nor
+    /// truncated, and no episode ended (its action, push or disturbance is
+    /// ignored). The others step as they would without it. What a
+    /// next-step autoreset needs: an environment whose episode ended in the
+    /// last step spends this one on its reset (Gymnasium's
+    /// `AutoresetMode.NEXT_STEP`), having been reset at once already.
+    ///
+    /// # Panics
+    /// If `held` does not hold `n_envs` flags, or where `step` panics.
+    pub fn holding(&mut self, held: &[bool], step: impl FnOnce(&mut BatchEnv)) {
+        assert_eq!(
+            held.len(),
+            self.n_envs(),
+            "BatchEnv::holding: {} flags for {} environments",
+            held.len(),
+            self.n_envs()
+        );
+        let kept: Vec<(usize, HeldEnv)> = (0..self.n_envs())
+            .filter(|&i| held[i])
+            .map(|i| (i, self.held_env(i)))
+            .collect();
+        step(self);
+        for (i, env) in kept {
+            self.restore_held_env(i, env);
+        }
+    }
+
+    /// Everything of environment `i` that a step may change (every
+    /// per-environment field, named one by one so that a new one cannot be
+    /// forgotten here).
+    fn held_env(&self, i: usize) -> HeldEnv {
+        let BatchEnv {
+            config,
+            vehicle: _,
+            rngs,
+            x,
+            y,
+            vx,
+            vy,
+            previous,
+            history,
+            fields,
+            held,
+            steps,
+            dx,
+            dy,
+            terminated: _,
+            truncated: _,
+            final_observations,
+            episode_lengths: _,
+            episodes_finished,
+        } = self;
+        let lags = config.memory.stored();
+        let obs_dim = config.obs_dim();
+        HeldEnv {
+            rng: rngs[i].clone(),
+            state: [x[i], y[i], vx[i], vy[i]],
+            previous: previous.each_ref().map(|component| component[i]),
+            history: history[i * lags..(i + 1) * lags].to_vec(),
+            field: fields.get(i).cloned(),
+            plan: held.get(i).copied(),
+            steps: steps[i],
+            disturbance: [dx[i], dy[i]],
+            final_observation: final_observations[i * obs_dim..(i + 1) * obs_dim].to_vec(),
+            episodes_finished: episodes_finished[i],
+        }
+    }
+
+    /// Puts back what [`BatchEnv::held_env`] kept of environment `i`, and
+    /// marks it as having ended no episode in this step.
+    fn restore_held_env(&mut self, i: usize, env: HeldEnv) {
+        let lags = self.config.memory.stored();
+        let obs_dim = self.config.obs_dim();
+        self.rngs[i] = env.rng;
+        [self.x[i], self.y[i], self.vx[i], self.vy[i]] = env.state;
+        for (component, value) in self.previous.iter_mut().zip(env.previous) {
+            component[i] = value;
+        }
+        self.history[i * lags..(i + 1) * lags].copy_from_slice(&env.history);
+        if let Some(field) = env.field {
+            self.fields[i] = field;
+        }
+        if let Some(plan) = env.plan {
+            self.held[i] = plan;
+        }
+        self.steps[i] = env.steps;
+        [self.dx[i], self.dy[i]] = env.disturbance;
+        self.final_observations[i * obs_dim..(i + 1) * obs_dim]
+            .copy_from_slice(&env.final_observation);
+        self.episodes_finished[i] = env.episodes_finished;
+        self.terminated[i] = false;
+        self.truncated[i] = false;
+        self.episode_lengths[i] = 0;
+    }
+
     #[inline(always)]
     fn advance<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         // A few environments (the paper's one) in blocks of their own size:
@@ -666,6 +765,20 @@ impl BatchEnv {
         }
         self.steps[i] = 0;
     }
+}
+
+/// What [`BatchEnv::holding`] keeps of one environment across a step.
+struct HeldEnv {
+    rng: ChaCha8Rng,
+    state: [f64; 4],
+    previous: [f64; 4],
+    history: Vec<f64>,
+    field: Option<Field>,
+    plan: Option<HeldPlan>,
+    steps: u32,
+    disturbance: [f64; 2],
+    final_observation: Vec<f64>,
+    episodes_finished: u64,
 }
 
 /// The largest squared distance `d²` with `√d² ≤ goal_radius`: since the

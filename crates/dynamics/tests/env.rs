@@ -535,6 +535,101 @@ fn batch_environments_replay_as_single_environments_replanning_every_few_steps()
 }
 
 #[test]
+fn a_held_batch_environment_is_left_as_it_was_and_the_others_step() {
+    // `BatchEnv::holding`: a held environment is not stepped (a next-step
+    // autoreset's reset step); each environment replays a NavEnv given the
+    // actions of the steps it was not held in, with every memory, probes,
+    // domain randomisation, and a swirl prior holding its plans, under each
+    // kind of step. Held: every other step of every third environment, and
+    // the step after each episode that ended.
+    let swirl_prior = EnvConfig {
+        memory: Memory::History(3),
+        prior: Prior::InterceptSwirlTurning,
+        residual_scale: 0.25,
+        clip_residual: true,
+        replan_every: 5,
+        replan_on_misfit: true,
+        ..config(paper("swirl"))
+    };
+    // Episodes of 2 steps: a held environment's step would end one, and
+    // draw the next start and field.
+    let short = EnvConfig {
+        max_episode_steps: 2,
+        memory: Memory::State,
+        randomized_disturbance: Some(FieldFamilies::default()),
+        ..config(Field::Zero)
+    };
+    let configs = every_memory_under(Field::Sum(vec![paper("current_v"), paper("swirl")]))
+        .chain([swirl_prior, short]);
+    for (c, config) in configs.enumerate() {
+        let (n_envs, seed) = (7, 13);
+        let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
+        let obs_dim = batch.obs_dim();
+        let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
+        let mut actions = vec![0.0f64; n_envs * 2];
+        let pushes: Vec<f64> = (0..2 * n_envs).map(|k| 0.05 * (k as f64).cos()).collect();
+        let mut ended_before = vec![false; n_envs];
+        let (mut ended, mut held_count) = (0, 0);
+        // Under the swirl prior the field's own steps alone, so that the
+        // swirl fits its measurements and plans are made and held.
+        let planning = config.prior != Prior::None;
+        for t in 0..300u32 {
+            let kind = if planning { 0 } else { t % 3 };
+            batch.observations_into(&mut batch_obs);
+            let held: Vec<bool> = (0..n_envs)
+                .map(|i| ended_before[i] || (i % 3 == 0 && t % 2 == 0))
+                .collect();
+            for i in 0..n_envs {
+                assert_eq!(
+                    &batch_obs[i * obs_dim..(i + 1) * obs_dim],
+                    &single_obs[i][..],
+                    "config {c} t {t} env {i}"
+                );
+                [actions[2 * i], actions[2 * i + 1]] = swaying_action(t, i, &single_obs[i]);
+            }
+            let before = batch.episodes_finished().to_vec();
+            match kind {
+                0 => batch.holding(&held, |b| b.step(&actions)),
+                1 => batch.holding(&held, |b| b.step_with_added_disturbance(&actions, &pushes)),
+                _ => batch.holding(&held, |b| b.step_with_disturbance(&actions, &pushes)),
+            }
+            for i in 0..n_envs {
+                if held[i] {
+                    held_count += 1;
+                    assert!(!batch.terminated()[i] && !batch.truncated()[i]);
+                    assert_eq!(batch.episode_lengths()[i], 0);
+                    assert_eq!(batch.episodes_finished()[i], before[i]);
+                    ended_before[i] = false;
+                    continue;
+                }
+                let action = [actions[2 * i], actions[2 * i + 1]];
+                let push = [pushes[2 * i], pushes[2 * i + 1]];
+                let transition = match kind {
+                    0 => singles[i].step(action),
+                    1 => singles[i].step_with_added_disturbance(action, push),
+                    _ => singles[i].step_with_disturbance(action, push),
+                };
+                assert_eq!(batch.terminated()[i], transition.terminated);
+                assert_eq!(batch.truncated()[i], transition.truncated);
+                ended_before[i] = transition.done();
+                if transition.done() {
+                    ended += 1;
+                    assert_eq!(batch.final_observation(i), &transition.observation[..]);
+                    single_obs[i] = singles[i].reset().to_vec();
+                    assert_eq!(batch.field(i), singles[i].field());
+                } else {
+                    single_obs[i] = transition.observation.to_vec();
+                }
+            }
+        }
+        assert!(
+            ended >= 10 && held_count >= 300,
+            "config {c}: {ended} ended, {held_count} held"
+        );
+    }
+}
+
+#[test]
 fn a_plan_followed_for_its_steps_flies_the_path_its_search_flew() {
     // With replan_every = 101 and a zero action under the paper's swirl,
     // the plan made at the first step a swirl fits is followed to the end:
