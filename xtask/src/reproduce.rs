@@ -80,6 +80,7 @@ impl Reproduce {
             None => FolderLock::acquire(&paths.results, &what),
         }
         .map_err(anyhow::Error::msg)?;
+        note_another_profile_file(&profile, &paths);
         if self.shard.is_none() {
             // The profile is ours alone: what a killed sweep left half
             // written goes (a job result's temporary was left for good, as
@@ -136,6 +137,9 @@ impl Reproduce {
                 .as_ref()
                 .map_or(String::new(), |s| format!(" (shard {s} of {})", all.len()))
         );
+        if !self.fresh {
+            note_what_will_run(&paths, &profile, &selected)?;
+        }
         let started = Instant::now();
         let failures = run_sweep(&paths, &profile, &selected, threads, self.fresh, self.quiet)
             .map_err(anyhow::Error::msg)?;
@@ -157,7 +161,7 @@ impl Reproduce {
                 .count();
             if missing > 0 {
                 note!(
-                    "{missing} jobs of other shards are not done yet: run `cargo xtask table` once they are"
+                    "{missing} jobs of other shards have no current result yet (none, or a stale one): run `cargo xtask table` once their shards have run"
                 );
                 return Ok(());
             }
@@ -170,6 +174,7 @@ impl Table {
     pub fn run(self) -> Result<()> {
         let mut profile = Profile::from_file(&self.config).map_err(anyhow::Error::msg)?;
         let paths = SweepPaths::new(Path::new("."), &profile);
+        note_another_profile_file(&profile, &paths);
         if has_authors_results(&paths, &profile) {
             profile.add_authors();
         }
@@ -182,6 +187,65 @@ impl Table {
             Some(lock)
         };
         write_tables(&profile, &paths, self.check)
+    }
+}
+
+/// Says how many of `jobs` will run, and why the stale ones will (without a
+/// terminal's progress bar, nothing else says which were made again).
+fn note_what_will_run(paths: &SweepPaths, profile: &Profile, jobs: &[Job]) -> Result<()> {
+    let (mut missing, mut stale) = (0, Vec::new());
+    for job in jobs {
+        match job_status(paths, profile, job).map_err(anyhow::Error::msg)? {
+            JobStatus::Current(_) => {}
+            JobStatus::Missing => missing += 1,
+            JobStatus::Stale(reason) => stale.push(reason),
+        }
+    }
+    // Nothing stale, and none or all to run (all current, or a first run):
+    // nothing to tell.
+    if stale.is_empty() && (missing == 0 || missing == jobs.len()) {
+        return Ok(());
+    }
+    const SHOWN: usize = 3;
+    let mut lines: Vec<String> = stale
+        .iter()
+        .take(SHOWN)
+        .map(|r| format!("\n  {r}"))
+        .collect();
+    if stale.len() > SHOWN {
+        lines.push(format!("\n  and {} more", stale.len() - SHOWN));
+    }
+    note!(
+        "{} of the {} jobs to run: {missing} without a result, {} whose result is stale{}",
+        missing + stale.len(),
+        jobs.len(),
+        stale.len(),
+        lines.concat()
+    );
+    Ok(())
+}
+
+/// Says so where the profile's results were made from another profile file
+/// of the same `name` (their README names it): the two share the results,
+/// each making again what the other made under other settings.
+fn note_another_profile_file(profile: &Profile, paths: &SweepPaths) {
+    const MARK: &str = "Made by `cargo xtask reproduce --config ";
+    let Ok(readme) = std::fs::read_to_string(paths.results.join("README.md")) else {
+        return;
+    };
+    let made = readme
+        .find(MARK)
+        .map(|at| &readme[at + MARK.len()..])
+        .and_then(|rest| rest.find('`').map(|end| &rest[..end]));
+    let mine = profile.file_label();
+    if let Some(made) = made
+        && made != mine
+    {
+        note!(
+            "{} was made from the profile {made}; {mine} has the same `name` (`{}`), so the two share those results: each makes again what the other made under other settings, and the tables name the last one run. Give this one a `name` of its own to keep both",
+            paths.results.display(),
+            profile.name
+        );
     }
 }
 
@@ -221,22 +285,44 @@ fn remove_results(paths: &SweepPaths, jobs: &[Job]) -> Result<usize> {
 /// (or, with `check`, compares them with the files).
 fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()> {
     let mut results = Vec::new();
-    for job in jobs(profile) {
-        match job_status(paths, profile, &job).map_err(anyhow::Error::msg)? {
+    // Every job without a current result, not the first alone.
+    let mut wanting = Vec::new();
+    let mut authors_missing = false;
+    let all = jobs(profile);
+    for job in &all {
+        match job_status(paths, profile, job).map_err(anyhow::Error::msg)? {
             JobStatus::Current(result) => results.push(*result),
-            JobStatus::Missing => bail!(
-                "job {job} has no result in {}: run `cargo xtask reproduce --config <profile>{}`",
-                paths.job_result(&job).display(),
-                if job.method.is_imported() {
-                    " --authors DIR"
-                } else {
-                    ""
-                }
-            ),
-            JobStatus::Stale(reason) => bail!(
-                "job {job}'s result is stale, {reason}: run `cargo xtask reproduce --config <profile>`"
-            ),
+            JobStatus::Missing => {
+                authors_missing |= job.method.is_imported();
+                wanting.push(format!(
+                    "job {job} has no result in {}",
+                    paths.job_result(job).display()
+                ));
+            }
+            JobStatus::Stale(reason) => {
+                wanting.push(format!("job {job}'s result is stale, {reason}"));
+            }
         }
+    }
+    if !wanting.is_empty() {
+        const SHOWN: usize = 5;
+        let more = wanting.len().saturating_sub(SHOWN);
+        bail!(
+            "{} of the {} jobs have no current result:\n  {}{}\nrun `cargo xtask reproduce --config <profile>{}`",
+            wanting.len(),
+            all.len(),
+            wanting[..wanting.len().min(SHOWN)].join("\n  "),
+            if more > 0 {
+                format!("\n  and {more} more")
+            } else {
+                String::new()
+            },
+            if authors_missing {
+                " --authors DIR"
+            } else {
+                ""
+            }
+        );
     }
     let files = render_results(profile, &results).map_err(anyhow::Error::msg)?;
     let mut stale = Vec::new();

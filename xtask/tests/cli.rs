@@ -1028,7 +1028,7 @@ fn a_second_sweep_of_a_profile_is_refused_while_one_runs() {
     assert!(output.status.success(), "{output:?}");
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
-        stderr.contains("jobs of other shards are not done yet"),
+        stderr.contains("jobs of other shards have no current result yet"),
         "{stderr}"
     );
     let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
@@ -1205,6 +1205,67 @@ fn references_labels_and_outputs_say_what_they_are() {
 }
 
 #[test]
+fn a_second_profile_file_of_the_same_name_is_told_it_shares_the_results() {
+    let dir = quick_copy("same-name");
+    std::fs::copy(
+        dir.join("configs/quick.toml"),
+        dir.join("configs/other.toml"),
+    )
+    .unwrap();
+    let table = |profile: &str| {
+        Command::new(env!("CARGO_BIN_EXE_xtask"))
+            .args(["table", "--check", "--config", profile])
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    // The same settings: the tables differ only by the file they name.
+    let output = table("configs/other.toml");
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains("was made from the profile configs/quick.toml; configs/other.toml has the same `name` (`quick`)"),
+        "{stderr}"
+    );
+    let output = table("configs/quick.toml");
+    assert!(output.status.success(), "{output:?}");
+    assert!(
+        !String::from_utf8(output.stderr)
+            .unwrap()
+            .contains("was made from")
+    );
+}
+
+#[test]
+fn reproduce_says_which_jobs_it_makes_again_and_why() {
+    // Without a terminal nothing said which jobs a sweep made again.
+    let dir = quick_copy("what-will-run");
+    let job = dir.join("results/quick/jobs/baseline-swirl.json");
+    let text = std::fs::read_to_string(&job).unwrap();
+    let edited = text.replacen("\"b\":0.5,", "\"b\":0.25,", 1);
+    assert_ne!(edited, text);
+    std::fs::write(&job, edited).unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["reproduce", "--quiet", "--threads", "1"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    let stderr = String::from_utf8(output.stderr).unwrap();
+    assert!(
+        stderr.contains(" jobs to run: 0 without a result, 1 whose result is stale")
+            && stderr.contains("baseline-swirl.json: it was scored under other settings")
+            && stderr.contains("\"b\":0.25"),
+        "{stderr}"
+    );
+    // Made again as committed.
+    assert_eq!(
+        std::fs::read_to_string(&job).unwrap(),
+        std::fs::read_to_string(workspace_root().join("results/quick/jobs/baseline-swirl.json"))
+            .unwrap()
+    );
+}
+
+#[test]
 fn a_stale_job_result_says_why() {
     let dir = quick_copy("stale-why");
     let job = dir.join("results/quick/jobs/ppo-swirl-seed0.json");
@@ -1214,6 +1275,16 @@ fn a_stale_job_result_says_why() {
         text.replacen("\"iterations\":200", "\"iterations\":201", 1),
     )
     .unwrap();
+    // Two more: every job without a current result is named (only the
+    // first was).
+    let second = dir.join("results/quick/jobs/ppo-swirl-seed1.json");
+    let text = std::fs::read_to_string(&second).unwrap();
+    std::fs::write(
+        &second,
+        text.replacen("\"iterations\":200", "\"iterations\":202", 1),
+    )
+    .unwrap();
+    std::fs::remove_file(dir.join("results/quick/jobs/baseline-swirl.json")).unwrap();
     let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
         .args(["table", "--check"])
         .current_dir(&dir)
@@ -1223,7 +1294,11 @@ fn a_stale_job_result_says_why() {
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
         stderr.contains("job ppo-swirl-seed0's result is stale")
-            && stderr.contains("ppo.iterations (201 against 200)"),
+            && stderr.contains("ppo.iterations (201 against 200)")
+            && stderr.contains("job ppo-swirl-seed1's result is stale")
+            && stderr.contains("ppo.iterations (202 against 200)")
+            && stderr.contains("job baseline-swirl has no result")
+            && stderr.contains("3 of the "),
         "{stderr}"
     );
 }
