@@ -694,8 +694,11 @@ impl PyBatchEnv {
     fn reseed(&mut self, seed: u64) {
         let config = self.batch.config().clone();
         let n_envs = self.batch.n_envs();
+        let next_step = self.batch.next_step_autoreset();
         self.batch = BatchEnv::new(config, n_envs, seed)
             .expect("the config was validated when the batch was made");
+        // Its autoreset mode kept (nothing waits in a fresh batch).
+        self.batch.set_next_step_autoreset(next_step);
     }
 
     /// The shape of an observation batch: `n_envs × obs_dim`.
@@ -751,14 +754,12 @@ impl PyBatchEnv {
     }
 
     /// Checks `actions` (`n_envs × 2`, finite), steps every environment
-    /// (but the `held` ones, `BatchEnv::holding`) without the GIL, and
-    /// gathers the results.
+    /// without the GIL, and gathers the results.
     fn step_slice<'py, T>(
         &mut self,
         py: Python<'py>,
         actions: &[T],
         disturbing: &Disturbing<Vec<f64>>,
-        held: Option<&[bool]>,
     ) -> PyResult<StepResult<'py>>
     where
         T: Copy + Into<f64> + Send + Sync,
@@ -776,25 +777,22 @@ impl PyBatchEnv {
         // them as arrays, which copies nothing, under it.
         let this = &mut *self;
         let (observations, finals, rewards, terminated, truncated) = py.detach(|| {
-            let step = |batch: &mut BatchEnv| match disturbing {
-                Disturbing::Field => batch.step(actions),
-                Disturbing::Push(pushes) => batch.step_with_added_disturbance(actions, pushes),
+            // Under next-step autoreset, those this step spends on a reset.
+            let resetting = this.batch.pending_resets().to_vec();
+            match disturbing {
+                Disturbing::Field => this.batch.step(actions),
+                Disturbing::Push(pushes) => this.batch.step_with_added_disturbance(actions, pushes),
                 Disturbing::Instead(disturbances) => {
-                    batch.step_with_disturbance(actions, disturbances)
+                    this.batch.step_with_disturbance(actions, disturbances)
                 }
-            };
-            match held {
-                Some(held) => this.batch.holding(held, step),
-                None => step(&mut this.batch),
             }
             (
                 this.observation_values(),
                 this.final_values(),
-                // A held environment earns nothing: it spent the step on
-                // its reset.
+                // One that spent the step on its reset earns nothing.
                 (0..this.batch.n_envs())
                     .map(|i| {
-                        if held.is_some_and(|held| held[i]) {
+                        if resetting.get(i) == Some(&true) {
                             0.0
                         } else {
                             STEP_REWARD
@@ -833,7 +831,6 @@ impl PyBatchEnv {
         py: Python<'py>,
         actions: &Bound<'py, PyArray2<T>>,
         disturbing: &Disturbing<Vec<f64>>,
-        held: Option<&[bool]>,
     ) -> PyResult<StepResult<'py>>
     where
         T: Element + Copy + Into<f64> + Send + Sync,
@@ -846,11 +843,11 @@ impl PyBatchEnv {
         match actions.as_slice() {
             Ok(slice) if c_contiguous => {
                 let owned = slice.to_vec();
-                self.step_slice(py, &owned, disturbing, held)
+                self.step_slice(py, &owned, disturbing)
             }
             _ => {
                 let owned: Vec<T> = actions.as_array().iter().copied().collect();
-                self.step_slice(py, &owned, disturbing, held)
+                self.step_slice(py, &owned, disturbing)
             }
         }
     }
@@ -926,10 +923,17 @@ fn fill_finals<T>(batch: &BatchEnv, ended: &[bool], out: &mut [T], from: impl Fn
 #[pymethods]
 impl PyBatchEnv {
     /// `n_envs` environments under `config`, already reset (environment `i`
-    /// from `env_rng(seed, i)`).
+    /// from `env_rng(seed, i)`); with `next_step`, under next-step autoreset
+    /// (`BatchEnv::set_next_step_autoreset`).
     #[new]
-    #[pyo3(signature = (config, n_envs, seed, float32=false))]
-    fn new(config: &PyEnvConfig, n_envs: usize, seed: u64, float32: bool) -> PyResult<PyBatchEnv> {
+    #[pyo3(signature = (config, n_envs, seed, float32=false, next_step=false))]
+    fn new(
+        config: &PyEnvConfig,
+        n_envs: usize,
+        seed: u64,
+        float32: bool,
+        next_step: bool,
+    ) -> PyResult<PyBatchEnv> {
         if n_envs == 0 {
             return Err(PyValueError::new_err(
                 "BatchEnv: n_envs must be at least 1, got 0",
@@ -940,8 +944,9 @@ impl PyBatchEnv {
                 "BatchEnv: n_envs must be at most {MAX_ENVS}, got {n_envs}"
             )));
         }
-        let batch =
+        let mut batch =
             BatchEnv::new(config.config.clone(), n_envs, seed).map_err(|err| config_error(&err))?;
+        batch.set_next_step_autoreset(next_step);
         Ok(PyBatchEnv { batch, float32 })
     }
 
@@ -1011,36 +1016,23 @@ impl PyBatchEnv {
     /// `pushes` (`n_envs × 2`) are added to the field at each position
     /// (`BatchEnv::step_with_added_disturbance`); `disturbances` take the
     /// field's place (`BatchEnv::step_with_disturbance`); at most one of the
-    /// two, checked before any environment moves. `held` (`n_envs` flags):
-    /// environments left as they are, not stepped, earning 0
-    /// (`BatchEnv::holding`; a next-step autoreset's reset step).
-    #[pyo3(signature = (actions, pushes=None, disturbances=None, held=None))]
+    /// two, checked before any environment moves. Under next-step
+    /// autoreset an environment the step spends on its reset earns 0.
+    #[pyo3(signature = (actions, pushes=None, disturbances=None))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         actions: &Bound<'py, PyAny>,
         pushes: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
         disturbances: Option<PyArrayLikeDyn<'py, f64, AllowTypeChange>>,
-        held: Option<PyArrayLikeDyn<'py, bool, AllowTypeChange>>,
     ) -> PyResult<StepResult<'py>> {
         let n_envs = self.batch.n_envs();
         let disturbing = batch_disturbing("BatchEnv::step", n_envs, pushes, disturbances)?;
-        let held: Option<Vec<bool>> = match held {
-            Some(held) if held.shape() != [n_envs] => {
-                return Err(PyValueError::new_err(format!(
-                    "BatchEnv::step: held has shape {:?}, expected (n_envs,) = ({n_envs},)",
-                    held.shape()
-                )));
-            }
-            Some(held) => Some(held.as_array().iter().copied().collect()),
-            None => None,
-        };
-        let held = held.as_deref();
         if let Ok(actions) = actions.cast::<PyArray2<f32>>() {
-            return self.step_array(py, actions, &disturbing, held);
+            return self.step_array(py, actions, &disturbing);
         }
         if let Ok(actions) = actions.cast::<PyArray2<f64>>() {
-            return self.step_array(py, actions, &disturbing, held);
+            return self.step_array(py, actions, &disturbing);
         }
         let actions = actions
             .extract::<PyArrayLikeDyn<'py, f64, AllowTypeChange>>()
@@ -1051,7 +1043,7 @@ impl PyBatchEnv {
             })?;
         self.check_shape(actions.shape())?;
         let owned: Vec<f64> = actions.as_array().iter().copied().collect();
-        self.step_slice(py, &owned, &disturbing, held)
+        self.step_slice(py, &owned, &disturbing)
     }
 
     /// The current observations, `n_envs × obs_dim`.
@@ -1107,40 +1099,6 @@ impl PyBatchEnv {
         let env = self.env_index(env, "BatchEnv.disturbance_at")?;
         let [dx, dy] = self.batch.field(env).at(x, y);
         Ok((dx, dy))
-    }
-
-    /// The field of environment `env`'s current episode, as the batch's
-    /// config under it (domain randomisation's draw, or the config's own):
-    /// its `disturbance_at` stays that field's after the episode ends.
-    /// Errors as `disturbance_at`'s.
-    fn episode_field(&self, env: &Bound<'_, PyAny>) -> PyResult<PyEnvConfig> {
-        let env = self.env_index(env, "BatchEnv.episode_field")?;
-        Ok(PyEnvConfig {
-            config: self.batch.config().under(self.batch.field(env).clone()),
-            label: format!("the field of environment {env}'s episode"),
-        })
-    }
-
-    /// The state `(x, y, v_x, v_y)` each environment ended its episode in
-    /// during the last step, `n_envs × 4` (the first values of its final
-    /// observation, in `f64` whatever the observations' dtype); zeros
-    /// where none ended.
-    fn final_states<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        let n_envs = self.batch.n_envs();
-        let values: Vec<f64> = (0..n_envs)
-            .flat_map(|i| {
-                let ended = self.batch.terminated()[i] || self.batch.truncated()[i];
-                let row = self.batch.final_observation(i);
-                if ended {
-                    [row[0], row[1], row[2], row[3]]
-                } else {
-                    [0.0; 4]
-                }
-            })
-            .collect();
-        Array2::from_shape_vec((n_envs, 4), values)
-            .expect("4 values an environment")
-            .into_pyarray(py)
     }
 }
 

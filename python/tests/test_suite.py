@@ -269,5 +269,16 @@ def test_a_users_policy_is_scored_on_the_paper_test_starts_as_the_rust_evaluatio
     for bad in ([2.5], [True, False], ["3"]):
         with pytest.raises(ValueError, match="lengths must be whole numbers of steps"):
             underwater_nav.discounted_returns(bad)
+    with pytest.raises(ValueError, match=f"in 0..={2**32 - 1}, got {2**63 + 5}"):
+        underwater_nav.discounted_returns(np.array([2**63 + 5], dtype=np.uint64))
+    assert underwater_nav.discounted_returns([]).shape == (0,)
+    # Under domain randomisation the fields come from `seed`: the same call,
+    # the same episodes; another seed, other fields.
+    randomising = {"config": {"randomized_disturbance": {}}}
+    runs = [
+        underwater_nav.evaluate_starts(underwater_nav.baseline_actions, starts[:20], **randomising, seed=seed)
+        for seed in (0, 0, 1)
+    ]
+    assert runs[0] == runs[1] and runs[0] != runs[2]
     with pytest.raises(ValueError, match=r"starts must be rows \(x, y, v_x, v_y\)"):
         underwater_nav.evaluate_starts(underwater_nav.baseline_actions, starts[:, :3], "swirl")

@@ -243,14 +243,64 @@ def test_next_step_mode_matches_gymnasium_sync_vector_env(disturbance, memory, c
         resets += int((a[1] == 0.0).sum())
         assert np.array_equal(ours.episode_lengths() > 0, a[2] | a[3])
     assert resets > n
-    # A reset in the middle clears what was pending.
-    ours.step(np.zeros((n, 2)))
-    theirs.step(np.zeros((n, 2)))
-    assert np.array_equal(ours.reset(seed=9)[0], theirs.reset(seed=[9] * n)[0])
-    for _ in range(5):
-        actions = random_actions(rng, n, np.float32)
-        for x, y in zip(ours.step(actions)[:4], theirs.step(actions)[:4]):
-            assert np.array_equal(x, y)
+    # Resets while resets wait (without a seed they drew once too often,
+    # and every later episode of those environments was another's).
+    for reset in ({}, {"options": {"starts": np.tile([4.0, -3.0, 0.0, 0.0], (n, 1))}}, {"seed": 9}):
+        for _ in range(200):
+            actions = random_actions(rng, n, np.float32)
+            _, _, terminated, truncated, _ = ours.step(actions)
+            theirs.step(actions)
+            if (terminated | truncated).any():
+                break
+        assert ours._resetting is not None and ours._resetting.any()
+        # SyncVectorEnv hands its options to every single env alike.
+        theirs_reset = (
+            {"seed": [reset["seed"]] * n}
+            if "seed" in reset
+            else {"options": {"start": (4.0, -3.0, 0.0, 0.0)}} if "options" in reset else {}
+        )
+        assert np.array_equal(ours.reset(**reset)[0], theirs.reset(**theirs_reset)[0])
+        for _ in range(60):
+            actions = random_actions(rng, n, np.float32)
+            for x, y in zip(ours.step(actions)[:4], theirs.step(actions)[:4]):
+                assert np.array_equal(x, y)
+            # The steps of each episode, its last included, as there.
+            assert ours.steps().tolist() == [env.steps for env in theirs.envs]
+
+
+def test_next_step_mode_with_pushes_steps_as_single_envs_reset_on_the_next_step():
+    # An adversary's pushes or disturbances, and rows of a resetting
+    # environment that hold anything at all (ignored, as its action).
+    n = 3
+    kwargs = {"disturbance": "swirl", "memory": True, "config": {"max_episode_steps": 9, "goal_radius": 2.0}}
+    ours = UnderwaterNavVectorEnv(n, **kwargs, autoreset_mode="NextStep")
+    singles = [UnderwaterNavEnv(**kwargs, stream=i) for i in range(n)]
+    ours.reset(seed=4)
+    for env in singles:
+        env.reset(seed=4)
+    rng = np.random.default_rng(7)
+    waiting = np.zeros(n, dtype=bool)
+    resets = 0
+    for t in range(120):
+        actions = random_actions(rng, n, np.float64)
+        pushes = rng.uniform(-0.4, 0.4, (n, 2))
+        actions[waiting] = np.nan
+        pushes[waiting] = np.inf
+        keyword = "pushes" if t % 2 else "disturbances"
+        observations, rewards, terminated, truncated, infos = ours.step(actions, **{keyword: pushes})
+        assert infos == {}
+        for i, env in enumerate(singles):
+            if waiting[i]:
+                expected = (env.reset()[0], 0.0, False, False)
+                resets += 1
+            else:
+                single = {"pushes": "push", "disturbances": "disturbance"}[keyword]
+                obs, reward, term, trunc, _ = env.step(actions[i], **{single: pushes[i]})
+                expected = (obs, reward, term, trunc)
+            assert np.array_equal(observations[i], expected[0]), (t, i)
+            assert (rewards[i], terminated[i], truncated[i]) == expected[1:], (t, i)
+        waiting = terminated | truncated
+    assert resets > n
 
 
 def test_next_step_mode_takes_gymnasiums_vector_observation_wrappers():

@@ -91,8 +91,16 @@ def discounted_returns(lengths: Any) -> np.ndarray:
     the Rust evaluation's: the paper's score of an episode. ``ValueError``
     for anything but whole numbers of steps."""
     array = np.asarray(lengths)
+    if array.size == 0:
+        return np.zeros(0)
     if array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.integer):
         raise ValueError(f"discounted_returns: lengths must be whole numbers of steps, got {array.dtype} values")
+    low, high = int(array.min()), int(array.max())
+    if low < 0 or high > 2**32 - 1:
+        raise ValueError(
+            f"discounted_returns: a length must be a whole number of steps in 0..={2**32 - 1}, "
+            f"got {low if low < 0 else high}"
+        )
     return _core.discounted_returns(array)
 
 
@@ -283,6 +291,7 @@ def evaluate_starts(
     memory: Any = None,
     config: dict[str, Any] | EnvConfig | None = None,
     dtype: Any = np.float64,
+    seed: int = 0,
 ) -> Outcomes:
     """The :class:`Outcomes` of one episode of ``policy`` from each of
     ``starts`` (``n × 4`` rows ``(x, y, v_x, v_y)``, such as
@@ -292,15 +301,21 @@ def evaluate_starts(
     step (:func:`first_episodes`). ``outcomes.discounted_returns()`` gives
     the paper's score of each episode. A trained :class:`Agent` acts in its
     own environment unless ``memory`` or ``config`` say otherwise (a
-    warning names a key that changes what it observes or does)."""
+    warning names a key that changes what it observes or does). ``seed``
+    seeds the environments' RNGs (stream ``i`` of it for start ``i``),
+    which draw the fields under domain randomisation: the same call, the
+    same episodes."""
     starts = np.asarray(starts, dtype=np.float64)
     if starts.ndim != 2 or starts.shape[1] != 4 or len(starts) == 0:
         raise ValueError(f"starts must be rows (x, y, v_x, v_y), shape (n, 4) with n ≥ 1, got shape {starts.shape}")
     if config is None and memory is None:
         config = own_config(policy)
     warn_unless_its_own(policy, make_config(None, memory, config), "evaluate_starts")
+    seed = check_seed(seed)
     envs = UnderwaterNavVectorEnv(len(starts), disturbance=disturbance, memory=memory, config=config, dtype=dtype)
-    return first_episodes(envs, starts, lambda observations, running: envs.step(running_actions(policy, observations, running)))
+    return first_episodes(
+        envs, starts, lambda observations, running: envs.step(running_actions(policy, observations, running)), seed
+    )
 
 
 def _file_named_in(disturbance: Any, depth: int = 0) -> str | None:
@@ -354,6 +369,7 @@ def first_episodes(
     envs: UnderwaterNavVectorEnv,
     starts: np.ndarray,
     step: Callable[[np.ndarray, np.ndarray], tuple[Any, ...]],
+    seed: int | None = None,
 ) -> Outcomes:
     """The :class:`Outcomes` of the episodes ``envs`` begin from ``starts``
     (one row an environment): ``step(observations, running)`` steps
@@ -362,8 +378,9 @@ def first_episodes(
     and returns its result, until every environment has ended its first
     episode. ``running`` marks the environments whose first episode goes
     on; the others keep being stepped from new starts, whatever their
-    actions, and are not counted."""
-    observations, _ = envs.reset(options={"starts": starts})
+    actions, and are not counted. ``seed``, if given, re-seeds ``envs``
+    first (``reset(seed=...)``)."""
+    observations, _ = envs.reset(seed=seed, options={"starts": starts})
     lengths = np.zeros(len(starts), dtype=np.int64)
     reached = np.zeros(len(starts), dtype=bool)
     done = np.zeros(len(starts), dtype=bool)

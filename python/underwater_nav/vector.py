@@ -69,6 +69,17 @@ def _one_thread_at_a_time(method: _Method) -> _Method:
     return checked  # type: ignore[return-value]
 
 
+def ignoring_rows(values: Any, rows: np.ndarray, name: str) -> np.ndarray:
+    """``values`` (``(num_envs, 2)``) as a float64 copy with ``rows`` zero,
+    for a step that ignores them; other shapes are left to the step to
+    refuse, naming ``name``."""
+    array = np.array(values, dtype=np.float64)
+    if array.shape != (len(rows), 2):
+        raise ValueError(f"{name} must have shape (num_envs, 2) = ({len(rows)}, 2), got shape {array.shape}")
+    array[rows] = 0.0
+    return array
+
+
 def check_autoreset_mode(mode: Any) -> AutoresetMode:
     """The autoreset mode ``mode`` names (an ``AutoresetMode`` or its value,
     ``"SameStep"`` or ``"NextStep"``); ``ValueError`` for another, naming
@@ -125,8 +136,10 @@ class UnderwaterNavVectorEnv(VectorEnv):
     that ends an episode returns its last observation; the next step spends
     that environment on its reset (its action ignored): the new episode's
     first observation, reward 0, neither terminated nor truncated; ``infos``
-    is ``{}``. The batch holds the environment unstepped meanwhile
-    (``BatchEnv.step(held=...)``), so :meth:`steps` reads 0 for it.
+    is ``{}``. The batch itself autoresets on the next step
+    (``BatchEnv(next_step=True)``), its RNG drawn then, so a ``reset`` in
+    between draws as ``SyncVectorEnv``'s does, and :meth:`steps` reads the
+    ended episode's length until the reset.
 
     ``max_episode_steps``: the time limit (the config key of that name),
     as ``gym.make_vec(..., max_episode_steps=k)`` hands it.
@@ -203,16 +216,17 @@ class UnderwaterNavVectorEnv(VectorEnv):
         self.observation_space = cast(spaces.Box, batch_space(self.single_observation_space, self.num_envs))
         self.action_space = cast(spaces.Box, batch_space(self.single_action_space, self.num_envs))
         self._batch = _core.BatchEnv(
-            self.config, self.num_envs, entropy_seed(), float32=self.dtype == np.float32
+            self.config,
+            self.num_envs,
+            entropy_seed(),
+            float32=self.dtype == np.float32,
+            next_step=self.autoreset_mode == AutoresetMode.NEXT_STEP,
         )
         self._reset_once = False
         # Next-step autoreset: the environments whose episode ended in the
-        # last step, which spend this one on their reset (held by the batch).
-        self._resetting = np.zeros(self.num_envs, dtype=bool)
-        # Next-step autoreset under a render mode and domain randomisation:
-        # each environment's episode's field, kept for its frames past the
-        # step that ended it (the batch then holds the next one's already).
-        self._episode_fields: list[_core.EnvConfig] | None = None
+        # last step, which the batch resets in the next (it waits till then);
+        # `None` where none did.
+        self._resetting: np.ndarray | None = None
 
     @_one_thread_at_a_time
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -246,27 +260,16 @@ class UnderwaterNavVectorEnv(VectorEnv):
             observations = self._batch.reset(seed)
         super().reset(seed=seed)
         self._reset_once = True
-        self._resetting[:] = False
+        self._resetting = None
         self._record(None, reset=True)
         return observations, {}
 
-    def _record(self, started: np.ndarray | None, reset: bool = False, ended: np.ndarray | None = None) -> None:
+    def _record(self, started: np.ndarray | None, reset: bool = False) -> None:
         """Under a render mode, every environment's position, a new
         episode's start where ``started`` is set (everywhere after a
-        ``reset``; nowhere if ``None``); where ``ended`` is set (next-step
-        autoreset), the position its episode ended at instead."""
-        if self._trails is None:
-            return
-        positions = self._batch.states()[:, :2]
-        if ended is not None:
-            positions[ended] = self._batch.final_states()[ended, :2]
-        self._trails.record(positions, started, reset)
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self.config.randomized:
-            if reset or self._episode_fields is None:
-                self._episode_fields = [self._batch.episode_field(i) for i in range(self.num_envs)]
-            elif started is not None:
-                for i in np.flatnonzero(started).tolist():
-                    self._episode_fields[i] = self._batch.episode_field(i)
+        ``reset``; nowhere if ``None``)."""
+        if self._trails is not None:
+            self._trails.record(self._batch.states()[:, :2], started, reset)
 
     @_one_thread_at_a_time
     def render(self) -> tuple[np.ndarray, ...] | None:
@@ -286,9 +289,7 @@ class UnderwaterNavVectorEnv(VectorEnv):
                 "UnderwaterNavVectorEnv.render: render_mode was set after the env was made without one; "
                 "make it with render_mode='rgb_array'"
             )
-        batch, fields = self._batch, self._episode_fields
-        if fields is not None:
-            return self._trails.frames(lambda i: fields[i].disturbance_at)
+        batch = self._batch
         return self._trails.frames(lambda i: functools.partial(batch.disturbance_at, i))
 
     @_one_thread_at_a_time
@@ -326,21 +327,24 @@ class UnderwaterNavVectorEnv(VectorEnv):
         self, actions: Any, pushes: Any, disturbances: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """:meth:`step` under next-step autoreset: an environment whose
-        episode ended in the last step is not stepped (its action ignored)
-        and returns its new episode's first observation with reward 0,
-        neither terminated nor truncated; one whose episode ends now returns
-        that episode's last observation. ``infos`` is ``{}``, as
-        ``SyncVectorEnv``'s of these environments."""
-        held = self._resetting.copy()
-        observations, rewards, terminated, truncated, final_obs, ended = self._batch.step(
-            actions, pushes=pushes, disturbances=disturbances, held=held if held.any() else None
+        episode ended in the last step is reset now and not stepped (its
+        action, push or disturbance ignored, whatever it holds) and returns
+        its new episode's first observation with reward 0, neither
+        terminated nor truncated; one whose episode ends now returns that
+        episode's last observation (the batch waits there). ``infos`` is
+        ``{}``, as ``SyncVectorEnv``'s of these environments."""
+        resetting = self._resetting
+        if resetting is not None:
+            # Their rows are ignored: whatever they hold is not checked.
+            actions = ignoring_rows(actions, resetting, "actions")
+            pushes = None if pushes is None else ignoring_rows(pushes, resetting, "pushes")
+            disturbances = None if disturbances is None else ignoring_rows(disturbances, resetting, "disturbances")
+        observations, rewards, terminated, truncated, _, ended = self._batch.step(
+            actions, pushes=pushes, disturbances=disturbances
         )
-        if final_obs is not None and ended is not None:
-            observations[ended] = final_obs[ended]
-            self._resetting = ended
-        else:
-            self._resetting = np.zeros(self.num_envs, dtype=bool)
-        self._record(held if held.any() else None, ended=ended)
+        # The batch returns the mask only where an episode ended.
+        self._resetting = ended
+        self._record(resetting)
         return observations, rewards, terminated, truncated, {}
 
     @_one_thread_at_a_time

@@ -308,9 +308,10 @@ fn write_tables(profile: &Profile, paths: &SweepPaths, check: bool) -> Result<()
         const SHOWN: usize = 5;
         let more = wanting.len().saturating_sub(SHOWN);
         bail!(
-            "{} of the {} jobs have no current result:\n  {}{}\nrun `cargo xtask reproduce --config <profile>{}`",
+            "{} of the {} jobs {} no current result:\n  {}{}\nrun `cargo xtask reproduce --config <profile>{}`",
             wanting.len(),
             all.len(),
+            if wanting.len() == 1 { "has" } else { "have" },
             wanting[..wanting.len().min(SHOWN)].join("\n  "),
             if more > 0 {
                 format!("\n  and {more} more")

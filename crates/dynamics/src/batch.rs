@@ -111,6 +111,11 @@ pub struct BatchEnv {
     /// The length of the episode that ended in the last step, 0 where none did.
     episode_lengths: Vec<u32>,
     episodes_finished: Vec<u64>,
+    /// Under next-step autoreset ([`BatchEnv::set_next_step_autoreset`]),
+    /// the environments whose episode ended in the last step, waiting at
+    /// their final state for their reset (empty otherwise).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pending: Vec<bool>,
 }
 
 impl BatchEnv {
@@ -147,6 +152,7 @@ impl BatchEnv {
             final_observations: vec![0.0; n_envs * obs_dim],
             episode_lengths: vec![0; n_envs],
             episodes_finished: vec![0; n_envs],
+            pending: Vec::new(),
             config,
         };
         for i in 0..n_envs {
@@ -206,6 +212,11 @@ impl BatchEnv {
             ),
             ("episode_lengths", self.episode_lengths.len(), n),
             ("episodes_finished", self.episodes_finished.len(), n),
+            (
+                "pending",
+                self.pending.len(),
+                if self.pending.is_empty() { 0 } else { n },
+            ),
         ];
         if let Some((name, len, expected)) = sizes.iter().find(|(_, len, want)| len != want) {
             return Err(format!(
@@ -366,13 +377,15 @@ impl BatchEnv {
     /// If `actions` does not hold `n_envs × 2` values, or one is not finite.
     pub fn step<A: Copy + Into<f64>>(&mut self, actions: &[A]) {
         check_finite_rows("actions", actions, self.n_envs());
-        widest(
-            #[inline(always)]
-            || {
-                self.evaluate_fields();
-                self.advance(actions);
-            },
-        );
+        self.resetting_pending(|batch| {
+            widest(
+                #[inline(always)]
+                || {
+                    batch.evaluate_fields();
+                    batch.advance(actions);
+                },
+            )
+        });
     }
 
     /// The field of each environment at its position, into `dx`, `dy`.
@@ -410,17 +423,19 @@ impl BatchEnv {
     ) {
         check_finite_rows("actions", actions, self.n_envs());
         check_finite_rows("pushes", pushes, self.n_envs());
-        widest(
-            #[inline(always)]
-            || {
-                self.evaluate_fields();
-                for (i, pair) in pushes.chunks_exact(2).enumerate() {
-                    self.dx[i] += pair[0].into();
-                    self.dy[i] += pair[1].into();
-                }
-                self.advance(actions);
-            },
-        );
+        self.resetting_pending(|batch| {
+            widest(
+                #[inline(always)]
+                || {
+                    batch.evaluate_fields();
+                    for (i, pair) in pushes.chunks_exact(2).enumerate() {
+                        batch.dx[i] += pair[0].into();
+                        batch.dy[i] += pair[1].into();
+                    }
+                    batch.advance(actions);
+                },
+            )
+        });
     }
 
     /// One step of every environment under the policy's actions, disturbed by
@@ -436,16 +451,73 @@ impl BatchEnv {
     ) {
         check_finite_rows("actions", actions, self.n_envs());
         check_finite_rows("disturbances", disturbances, self.n_envs());
-        widest(
-            #[inline(always)]
-            || {
-                for (i, pair) in disturbances.chunks_exact(2).enumerate() {
-                    self.dx[i] = pair[0].into();
-                    self.dy[i] = pair[1].into();
-                }
-                self.advance(actions);
-            },
-        );
+        self.resetting_pending(|batch| {
+            widest(
+                #[inline(always)]
+                || {
+                    for (i, pair) in disturbances.chunks_exact(2).enumerate() {
+                        batch.dx[i] = pair[0].into();
+                        batch.dy[i] = pair[1].into();
+                    }
+                    batch.advance(actions);
+                },
+            )
+        });
+    }
+
+    /// Next-step autoreset (Gymnasium's `AutoresetMode.NEXT_STEP`) or, with
+    /// `false`, the same-step autoreset a batch starts with: an environment
+    /// whose episode ends then waits at its final state (its observation is
+    /// the episode's last, its `steps` the episode's length), and the next
+    /// step spends it on its reset, drawn then from its RNG: it is not
+    /// stepped (its action, push or disturbance is ignored, but must be
+    /// finite), neither terminated nor truncated, ends no episode, and
+    /// starts the step at the new episode's start. A reset in between
+    /// ([`BatchEnv::reset_all`], [`BatchEnv::reset_env_to`]) takes its
+    /// place, so the RNG draws exactly as a single environment reset on the
+    /// next step does. Turned off, the waiting environments are reset at
+    /// once, as same-step autoreset would have.
+    pub fn set_next_step_autoreset(&mut self, on: bool) {
+        if on {
+            if self.pending.is_empty() {
+                self.pending = vec![false; self.n_envs()];
+            }
+            return;
+        }
+        for i in 0..self.pending.len() {
+            if self.pending[i] {
+                self.reset_env(i);
+            }
+        }
+        self.pending = Vec::new();
+    }
+
+    /// Whether [`BatchEnv::set_next_step_autoreset`] is on.
+    pub fn next_step_autoreset(&self) -> bool {
+        !self.pending.is_empty()
+    }
+
+    /// The environments the next step spends on their reset (next-step
+    /// autoreset; all `false` otherwise, or an empty slice when it is off).
+    pub fn pending_resets(&self) -> &[bool] {
+        &self.pending
+    }
+
+    /// Runs `step`, the waiting environments of a next-step autoreset first
+    /// reset and then held ([`BatchEnv::holding`]).
+    #[inline(always)]
+    fn resetting_pending(&mut self, step: impl FnOnce(&mut BatchEnv)) {
+        if !self.pending.contains(&true) {
+            return step(self);
+        }
+        let n_envs = self.n_envs();
+        let waiting = std::mem::replace(&mut self.pending, vec![false; n_envs]);
+        for (i, &wait) in waiting.iter().enumerate() {
+            if wait {
+                self.reset_env(i);
+            }
+        }
+        self.holding(&waiting, step);
     }
 
     /// Runs `step` (one of the step methods: [`BatchEnv::step`],
@@ -503,6 +575,7 @@ impl BatchEnv {
             final_observations,
             episode_lengths: _,
             episodes_finished,
+            pending: _,
         } = self;
         let lags = config.memory.stored();
         let obs_dim = config.obs_dim();
@@ -545,6 +618,10 @@ impl BatchEnv {
         self.terminated[i] = false;
         self.truncated[i] = false;
         self.episode_lengths[i] = 0;
+        // An episode its step ended is none: nothing waits for a reset.
+        if let Some(wait) = self.pending.get_mut(i) {
+            *wait = false;
+        }
     }
 
     #[inline(always)]
@@ -711,7 +788,11 @@ impl BatchEnv {
         write_probes(field, self.x[i], self.y[i], &mut row[past..], |v| v);
         self.episode_lengths[i] = self.steps[i];
         self.episodes_finished[i] += 1;
-        self.reset_env(i);
+        match self.pending.get_mut(i) {
+            // Next-step autoreset: it waits at its final state.
+            Some(wait) => *wait = true,
+            None => self.reset_env(i),
+        }
     }
 
     /// Starts a new episode in every environment, each from its RNG, as if
@@ -720,6 +801,7 @@ impl BatchEnv {
         for i in 0..self.n_envs() {
             self.reset_env(i);
         }
+        self.pending.fill(false);
         self.terminated.fill(false);
         self.truncated.fill(false);
         self.episode_lengths.fill(0);
@@ -738,6 +820,9 @@ impl BatchEnv {
             "BatchEnv::reset_env_to: start {start:?} of environment {i} is not finite"
         );
         self.start_env(i, start);
+        if let Some(wait) = self.pending.get_mut(i) {
+            *wait = false;
+        }
     }
 
     /// Starts a new episode in environment `i` from its RNG.

@@ -630,6 +630,106 @@ fn a_held_batch_environment_is_left_as_it_was_and_the_others_step() {
 }
 
 #[test]
+fn under_next_step_autoreset_an_ended_environment_waits_and_the_next_step_resets_it() {
+    // Each environment replays a NavEnv that is reset on the step after its
+    // episode ends (Gymnasium's next-step autoreset), its RNG drawn then:
+    // also when the batch is reset while some wait (the reset takes the
+    // waiting one's place), with every memory, probes, domain
+    // randomisation, a swirl prior holding its plans, 2-step episodes, and
+    // a non-finite action is still refused for every row.
+    let swirl_prior = EnvConfig {
+        memory: Memory::History(3),
+        prior: Prior::InterceptSwirlTurning,
+        residual_scale: 0.25,
+        clip_residual: true,
+        replan_every: 5,
+        ..config(paper("swirl"))
+    };
+    let short = EnvConfig {
+        max_episode_steps: 2,
+        memory: Memory::State,
+        randomized_disturbance: Some(FieldFamilies::default()),
+        ..config(Field::Zero)
+    };
+    let configs = every_memory_under(Field::Sum(vec![paper("current_v"), paper("swirl")]))
+        .chain([swirl_prior, short]);
+    for (c, config) in configs.enumerate() {
+        let (n_envs, seed) = (6, 21);
+        let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
+        batch.set_next_step_autoreset(true);
+        assert!(batch.next_step_autoreset());
+        let obs_dim = batch.obs_dim();
+        let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
+        let mut actions = vec![0.0f64; n_envs * 2];
+        let mut waiting = vec![false; n_envs];
+        let (mut ended, mut resets_between) = (0, 0);
+        for t in 0..260u32 {
+            batch.observations_into(&mut batch_obs);
+            for i in 0..n_envs {
+                assert_eq!(
+                    &batch_obs[i * obs_dim..(i + 1) * obs_dim],
+                    &single_obs[i][..],
+                    "config {c} t {t} env {i}"
+                );
+                [actions[2 * i], actions[2 * i + 1]] = swaying_action(t, i, &single_obs[i]);
+            }
+            assert_eq!(batch.pending_resets(), &waiting[..], "config {c} t {t}");
+            if waiting.contains(&true) && ((resets_between == 0 && t >= 60) || t % 37 == 36) {
+                // A reset of the batch while some wait.
+                batch.reset_all();
+                for i in 0..n_envs {
+                    single_obs[i] = singles[i].reset().to_vec();
+                }
+                waiting.fill(false);
+                resets_between += 1;
+                continue;
+            }
+            batch.step(&actions);
+            for i in 0..n_envs {
+                if waiting[i] {
+                    single_obs[i] = singles[i].reset().to_vec();
+                    assert!(!batch.terminated()[i] && !batch.truncated()[i]);
+                    assert_eq!(batch.episode_lengths()[i], 0);
+                    assert_eq!(batch.steps()[i], 0);
+                    waiting[i] = false;
+                    continue;
+                }
+                let transition = singles[i].step([actions[2 * i], actions[2 * i + 1]]);
+                assert_eq!(batch.terminated()[i], transition.terminated);
+                assert_eq!(batch.truncated()[i], transition.truncated);
+                single_obs[i] = transition.observation.to_vec();
+                if transition.done() {
+                    ended += 1;
+                    waiting[i] = true;
+                    assert_eq!(batch.final_observation(i), &transition.observation[..]);
+                    assert_eq!(batch.episode_lengths()[i], singles[i].steps());
+                    // It waits at its final state: its steps are the episode's.
+                    assert_eq!(batch.steps()[i], singles[i].steps());
+                } else {
+                    assert_eq!(batch.episode_lengths()[i], 0);
+                }
+            }
+        }
+        assert!(
+            ended >= 10 && resets_between >= 1,
+            "config {c}: {ended} ended"
+        );
+        // Turned off, the waiting ones are reset at once, as same-step would.
+        let waiting_now: Vec<usize> = (0..n_envs).filter(|&i| waiting[i]).collect();
+        batch.set_next_step_autoreset(false);
+        assert!(batch.pending_resets().is_empty());
+        batch.observations_into(&mut batch_obs);
+        for i in waiting_now {
+            assert_eq!(
+                &batch_obs[i * obs_dim..(i + 1) * obs_dim],
+                &singles[i].reset()[..],
+                "config {c} env {i}"
+            );
+        }
+    }
+}
+
+#[test]
 fn a_plan_followed_for_its_steps_flies_the_path_its_search_flew() {
     // With replan_every = 101 and a zero action under the paper's swirl,
     // the plan made at the first step a swirl fits is followed to the end:
