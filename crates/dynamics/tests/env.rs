@@ -534,14 +534,11 @@ fn batch_environments_replay_as_single_environments_replanning_every_few_steps()
     }
 }
 
-#[test]
-fn a_held_batch_environment_is_left_as_it_was_and_the_others_step() {
-    // `BatchEnv::holding`: a held environment is not stepped (a next-step
-    // autoreset's reset step); each environment replays a NavEnv given the
-    // actions of the steps it was not held in, with every memory, probes,
-    // domain randomisation, and a swirl prior holding its plans, under each
-    // kind of step. Held: every other step of every third environment, and
-    // the step after each episode that ended.
+/// The configs of the tests of environments held or waiting for a reset:
+/// every memory (with probes, with domain randomisation), a swirl prior
+/// holding its plans, and episodes of 2 steps (a held environment's step
+/// would end one, and draw the next start and field).
+fn waiting_configs() -> impl Iterator<Item = EnvConfig> {
     let swirl_prior = EnvConfig {
         memory: Memory::History(3),
         prior: Prior::InterceptSwirlTurning,
@@ -551,17 +548,25 @@ fn a_held_batch_environment_is_left_as_it_was_and_the_others_step() {
         replan_on_misfit: true,
         ..config(paper("swirl"))
     };
-    // Episodes of 2 steps: a held environment's step would end one, and
-    // draw the next start and field.
     let short = EnvConfig {
         max_episode_steps: 2,
         memory: Memory::State,
         randomized_disturbance: Some(FieldFamilies::default()),
         ..config(Field::Zero)
     };
-    let configs = every_memory_under(Field::Sum(vec![paper("current_v"), paper("swirl")]))
-        .chain([swirl_prior, short]);
-    for (c, config) in configs.enumerate() {
+    every_memory_under(Field::Sum(vec![paper("current_v"), paper("swirl")]))
+        .chain([swirl_prior, short])
+}
+
+#[test]
+fn a_held_batch_environment_is_left_as_it_was_and_the_others_step() {
+    // `BatchEnv::holding`: a held environment is not stepped (a next-step
+    // autoreset's reset step); each environment replays a NavEnv given the
+    // actions of the steps it was not held in, with every memory, probes,
+    // domain randomisation, and a swirl prior holding its plans, under each
+    // kind of step. Held: every other step of every third environment, and
+    // the step after each episode that ended.
+    for (c, config) in waiting_configs().enumerate() {
         let (n_envs, seed) = (7, 13);
         let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
         let obs_dim = batch.obs_dim();
@@ -637,23 +642,7 @@ fn under_next_step_autoreset_an_ended_environment_waits_and_the_next_step_resets
     // waiting one's place), with every memory, probes, domain
     // randomisation, a swirl prior holding its plans, 2-step episodes, and
     // a non-finite action is still refused for every row.
-    let swirl_prior = EnvConfig {
-        memory: Memory::History(3),
-        prior: Prior::InterceptSwirlTurning,
-        residual_scale: 0.25,
-        clip_residual: true,
-        replan_every: 5,
-        ..config(paper("swirl"))
-    };
-    let short = EnvConfig {
-        max_episode_steps: 2,
-        memory: Memory::State,
-        randomized_disturbance: Some(FieldFamilies::default()),
-        ..config(Field::Zero)
-    };
-    let configs = every_memory_under(Field::Sum(vec![paper("current_v"), paper("swirl")]))
-        .chain([swirl_prior, short]);
-    for (c, config) in configs.enumerate() {
+    for (c, config) in waiting_configs().enumerate() {
         let (n_envs, seed) = (6, 21);
         let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
         batch.set_next_step_autoreset(true);
