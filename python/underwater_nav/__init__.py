@@ -16,8 +16,11 @@ repository (the ``dynamics`` and ``disturbances`` crates).
 
 - :class:`UnderwaterNavEnv`: the ``gymnasium.Env`` (Rust ``NavEnv``).
 - :class:`UnderwaterNavVectorEnv`: the ``gymnasium.vector.VectorEnv`` (Rust
-  ``BatchEnv``), autoreset mode ``SAME_STEP``.
+  ``BatchEnv``), autoreset mode ``SAME_STEP`` (``NEXT_STEP`` on request).
 - :func:`make_config`: a validated Rust ``EnvConfig`` from Python values.
+- :func:`paper_test_starts`, :func:`evaluate_starts`,
+  :func:`discounted_returns`: a policy scored on the paper's 100 test starts
+  as the Rust evaluation scores it.
 - :class:`ConfigError`, :class:`DisturbanceError`: what a refused config
   raises (both ``ValueError``), with the Rust error's message.
 - :func:`baseline_action`: the paper's baseline policy.
