@@ -379,6 +379,17 @@ fn swaying_action(t: u32, i: usize, obs: &[f64]) -> [f64; 2] {
     [-obs[0] + (f64::from(t) * 0.1 + i as f64).sin(), -obs[1]]
 }
 
+/// Asserts that `batch`'s observations are `single_obs`, row for row
+/// (`context` names the step in a failure).
+fn assert_batch_observes(batch: &BatchEnv, single_obs: &[Vec<f64>], context: &str) {
+    let obs_dim = batch.obs_dim();
+    let mut batch_obs = vec![0.0f64; batch.n_envs() * obs_dim];
+    batch.observations_into(&mut batch_obs);
+    for (i, row) in batch_obs.chunks_exact(obs_dim).enumerate() {
+        assert_eq!(row, &single_obs[i][..], "{context} env {i}");
+    }
+}
+
 /// Steps `batch` and `singles` in lockstep for `steps` steps under
 /// [`swaying_action`], asserting that they agree bit for bit.
 fn assert_lockstep(
@@ -398,18 +409,12 @@ fn assert_lockstep_under(
     steps: u32,
     action: fn(u32, usize, &[f64]) -> [f64; 2],
 ) -> usize {
-    let (n_envs, obs_dim) = (batch.n_envs(), batch.obs_dim());
-    let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
+    let n_envs = batch.n_envs();
     let mut actions = vec![0.0f64; n_envs * 2];
     let mut ended = 0;
     for t in 0..steps {
-        batch.observations_into(&mut batch_obs);
+        assert_batch_observes(batch, single_obs, &format!("t {t}"));
         for i in 0..n_envs {
-            assert_eq!(
-                &batch_obs[i * obs_dim..(i + 1) * obs_dim],
-                &single_obs[i][..],
-                "t {t} env {i}"
-            );
             [actions[2 * i], actions[2 * i + 1]] = action(t, i, &single_obs[i]);
         }
         batch.step(&actions);
@@ -569,8 +574,6 @@ fn a_held_batch_environment_is_left_as_it_was_and_the_others_step() {
     for (c, config) in waiting_configs().enumerate() {
         let (n_envs, seed) = (7, 13);
         let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
-        let obs_dim = batch.obs_dim();
-        let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
         let mut actions = vec![0.0f64; n_envs * 2];
         let pushes: Vec<f64> = (0..2 * n_envs).map(|k| 0.05 * (k as f64).cos()).collect();
         let mut ended_before = vec![false; n_envs];
@@ -580,16 +583,11 @@ fn a_held_batch_environment_is_left_as_it_was_and_the_others_step() {
         let planning = config.prior != Prior::None;
         for t in 0..300u32 {
             let kind = if planning { 0 } else { t % 3 };
-            batch.observations_into(&mut batch_obs);
             let held: Vec<bool> = (0..n_envs)
                 .map(|i| ended_before[i] || (i % 3 == 0 && t % 2 == 0))
                 .collect();
+            assert_batch_observes(&batch, &single_obs, &format!("config {c} t {t}"));
             for i in 0..n_envs {
-                assert_eq!(
-                    &batch_obs[i * obs_dim..(i + 1) * obs_dim],
-                    &single_obs[i][..],
-                    "config {c} t {t} env {i}"
-                );
                 [actions[2 * i], actions[2 * i + 1]] = swaying_action(t, i, &single_obs[i]);
             }
             let before = batch.episodes_finished().to_vec();
@@ -647,19 +645,12 @@ fn under_next_step_autoreset_an_ended_environment_waits_and_the_next_step_resets
         let (mut batch, mut singles, mut single_obs) = batch_and_singles(&config, n_envs, seed);
         batch.set_next_step_autoreset(true);
         assert!(batch.next_step_autoreset());
-        let obs_dim = batch.obs_dim();
-        let mut batch_obs = vec![0.0f64; n_envs * obs_dim];
         let mut actions = vec![0.0f64; n_envs * 2];
         let mut waiting = vec![false; n_envs];
         let (mut ended, mut resets_between) = (0, 0);
         for t in 0..260u32 {
-            batch.observations_into(&mut batch_obs);
+            assert_batch_observes(&batch, &single_obs, &format!("config {c} t {t}"));
             for i in 0..n_envs {
-                assert_eq!(
-                    &batch_obs[i * obs_dim..(i + 1) * obs_dim],
-                    &single_obs[i][..],
-                    "config {c} t {t} env {i}"
-                );
                 [actions[2 * i], actions[2 * i + 1]] = swaying_action(t, i, &single_obs[i]);
             }
             assert_eq!(batch.pending_resets(), &waiting[..], "config {c} t {t}");
@@ -707,14 +698,10 @@ fn under_next_step_autoreset_an_ended_environment_waits_and_the_next_step_resets
         let waiting_now: Vec<usize> = (0..n_envs).filter(|&i| waiting[i]).collect();
         batch.set_next_step_autoreset(false);
         assert!(batch.pending_resets().is_empty());
-        batch.observations_into(&mut batch_obs);
         for i in waiting_now {
-            assert_eq!(
-                &batch_obs[i * obs_dim..(i + 1) * obs_dim],
-                &singles[i].reset()[..],
-                "config {c} env {i}"
-            );
+            single_obs[i] = singles[i].reset().to_vec();
         }
+        assert_batch_observes(&batch, &single_obs, &format!("config {c}, turned off"));
     }
 }
 
