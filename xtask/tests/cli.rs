@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 mod common;
-use common::{temp_dir, tiny_config, tiny_run, workspace_root, xtask};
+use common::{temp_dir, tiny_config, tiny_run, workspace_root, xtask, xtask_in};
 
 #[test]
 fn baseline_prints_the_reference_row() {
@@ -261,11 +261,7 @@ fn committed_results_are_what_the_code_makes() {
 fn table_check_fails_on_a_stale_table() {
     let dir = quick_copy("stale");
     std::fs::write(dir.join("results/quick/README.md"), "old").unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["table", "--check"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let output = xtask_in(&dir, &["table", "--check"]);
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
@@ -296,11 +292,7 @@ fn robustness_files_a_profile_no_longer_makes_are_removed_and_fail_the_check() {
         if check {
             args.push("--check");
         }
-        Command::new(env!("CARGO_BIN_EXE_xtask"))
-            .args(&args)
-            .current_dir(&dir)
-            .output()
-            .unwrap()
+        xtask_in(&dir, &args)
     };
     assert!(table(true).status.success());
     std::fs::write(results.join("robustness.csv"), "old").unwrap();
@@ -331,11 +323,7 @@ fn only_the_authors_jobs_results_add_their_rows() {
         }
     }
     std::fs::write(jobs.join("authors_notes.txt"), "mine").unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["table"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let output = xtask_in(&dir, &["table"]);
     assert!(output.status.success(), "{output:?}");
     let readme = std::fs::read_to_string(dir.join("results/quick/README.md")).unwrap();
     assert!(
@@ -1002,11 +990,7 @@ fn a_second_sweep_of_a_profile_is_refused_while_one_runs() {
     }
     // Another process's sweep holds the profile's lock.
     let held = experiments::FolderLock::acquire(&dir.join("results/tiny"), "held").unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["reproduce", "--config", "tiny.toml", "--quiet"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let output = xtask_in(&dir, &["reproduce", "--config", "tiny.toml", "--quiet"]);
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
@@ -1031,11 +1015,7 @@ fn a_second_sweep_of_a_profile_is_refused_while_one_runs() {
         stderr.contains("jobs of other shards have no current result yet"),
         "{stderr}"
     );
-    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["reproduce", "--config", "tiny.toml", "--quiet"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let output = xtask_in(&dir, &["reproduce", "--config", "tiny.toml", "--quiet"]);
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
         !output.status.success() && stderr.contains("profile `tiny` is in use by another process"),
@@ -1043,11 +1023,10 @@ fn a_second_sweep_of_a_profile_is_refused_while_one_runs() {
     );
     drop(other_shard);
     // And --threads 0 is refused rather than run on one.
-    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["reproduce", "--config", "tiny.toml", "--threads", "0"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let output = xtask_in(
+        &dir,
+        &["reproduce", "--config", "tiny.toml", "--threads", "0"],
+    );
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
@@ -1212,13 +1191,7 @@ fn a_second_profile_file_of_the_same_name_is_told_it_shares_the_results() {
         dir.join("configs/other.toml"),
     )
     .unwrap();
-    let table = |profile: &str| {
-        Command::new(env!("CARGO_BIN_EXE_xtask"))
-            .args(["table", "--check", "--config", profile])
-            .current_dir(&dir)
-            .output()
-            .unwrap()
-    };
+    let table = |profile: &str| xtask_in(&dir, &["table", "--check", "--config", profile]);
     // The same settings: the tables differ only by the file they name.
     let output = table("configs/other.toml");
     let stderr = String::from_utf8(output.stderr).unwrap();
@@ -1244,11 +1217,7 @@ fn reproduce_says_which_jobs_it_makes_again_and_why() {
     let edited = text.replacen("\"b\":0.5,", "\"b\":0.25,", 1);
     assert_ne!(edited, text);
     std::fs::write(&job, edited).unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["reproduce", "--quiet", "--threads", "1"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let output = xtask_in(&dir, &["reproduce", "--quiet", "--threads", "1"]);
     assert!(output.status.success(), "{output:?}");
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
@@ -1285,11 +1254,7 @@ fn a_stale_job_result_says_why() {
     )
     .unwrap();
     std::fs::remove_file(dir.join("results/quick/jobs/baseline-swirl.json")).unwrap();
-    let output = Command::new(env!("CARGO_BIN_EXE_xtask"))
-        .args(["table", "--check"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let output = xtask_in(&dir, &["table", "--check"]);
     assert!(!output.status.success());
     let stderr = String::from_utf8(output.stderr).unwrap();
     assert!(
@@ -1621,11 +1586,7 @@ fn a_profile_outside_the_current_folder_is_named_alike_however_spelled() {
         if check {
             args.push("--check");
         }
-        Command::new(env!("CARGO_BIN_EXE_xtask"))
-            .args(&args)
-            .current_dir(&work)
-            .output()
-            .unwrap()
+        xtask_in(&work, &args)
     };
     let absolute = elsewhere.join("paper-swirl.toml");
     let output = table(absolute.to_str().unwrap(), false);

@@ -4,14 +4,19 @@
 mod temp_dir;
 pub use temp_dir::TempDir;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// Runs `xtask` with `args` from the workspace root.
 pub fn xtask(args: &[&str]) -> Output {
+    xtask_in(&workspace_root(), args)
+}
+
+/// Runs `xtask` with `args` from `dir`.
+pub fn xtask_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_xtask"))
         .args(args)
-        .current_dir(workspace_root())
+        .current_dir(dir)
         .output()
         .expect("xtask runs")
 }
